@@ -1,0 +1,713 @@
+//! The arena: one match between two humanoids, stepped at the control rate.
+//!
+//! Per physics step: the serve machine launches when the referee says so; the carriages follow
+//! their bang-bang references; the ball's flight (drag, Magnus) is integrated by RK4 and handed to
+//! rapier as the step's velocity, so rapier's collision detection, CCD and contact solver see the
+//! right motion; after the step, rapier's contact pairs with a non-zero impulse become touches
+//! for the referee; the table bounce follows [`BounceModel`]; joint velocity limits are enforced;
+//! motion capture samples the ball.
+
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::*;
+
+use crate::ball::{BounceModel, FlightModel, V3};
+use crate::config::{ArenaConfig, BaseMode};
+use crate::error::ArenaError;
+use crate::mocap::Mocap;
+use crate::obs::{Action, BallObs, StepFlags, StepOutput};
+use crate::referee::{Event, Referee, Touch};
+use crate::robot::RobotModel;
+use crate::world::{BALL_PARK, CARRIAGE_AXES, CARRIAGE_KD, CARRIAGE_KP, Side, Surface, World};
+
+/// The arena's version, recorded with every match: matches from different versions are never
+/// compared or replayed against each other.
+pub const ARENA_VERSION: &str = concat!("arena-", env!("CARGO_PKG_VERSION"), "+physics.1");
+
+/// Tolerance on joint targets beyond the URDF limits (rad): rounding slack only.
+pub const JOINT_TARGET_SLACK_RAD: f32 = 1e-3;
+
+/// Whether this build uses rapier's cross-platform `enhanced-determinism`.
+pub const ENHANCED_DETERMINISM: bool = cfg!(feature = "enhanced-determinism");
+
+#[derive(Debug, Clone, Copy, Default)]
+struct AxisRef {
+    pos: f64,
+    vel: f64,
+}
+
+impl AxisRef {
+    /// Time-optimal bang-bang toward `target` under speed and acceleration limits.
+    fn advance(&mut self, target: f64, v_max: f64, a_max: f64, dt: f64) {
+        let d = target - self.pos;
+        let v_des = d.signum() * (2.0 * a_max * d.abs()).sqrt().min(v_max);
+        self.vel += (v_des - self.vel).clamp(-a_max * dt, a_max * dt);
+        self.pos += self.vel * dt;
+        if (target - self.pos).abs() < 1e-5 && self.vel.abs() <= a_max * dt {
+            self.pos = target;
+            self.vel = 0.0;
+        }
+    }
+}
+
+/// The ball's true state (world frame, f64).
+#[derive(Debug, Clone, Copy)]
+struct BallState {
+    p: V3,
+    v: V3,
+    w: V3,
+    parked: bool,
+}
+
+/// Surfaces tracked for contact starts, indexed by [`surface_slot`].
+const SLOTS: usize = 7;
+fn surface_slot(s: Surface) -> Option<usize> {
+    Some(match s {
+        Surface::Table => 0,
+        Surface::Net => 1,
+        Surface::Floor => 2,
+        Surface::Paddle(Side::A) => 3,
+        Surface::Paddle(Side::B) => 4,
+        Surface::Body(Side::A) => 5,
+        Surface::Body(Side::B) => 6,
+        _ => return None,
+    })
+}
+
+/// Deterministic RNG streams of an arena: each one is a pure function of the seed.
+mod stream {
+    pub const NOISE: u64 = 1;
+    pub const DELAY: u64 = 2;
+    pub const SERVE: u64 = 3;
+}
+
+fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&stream.to_le_bytes());
+    key[16..24].copy_from_slice(&index.to_le_bytes());
+    ChaCha8Rng::from_seed(key)
+}
+
+/// One table-tennis match.
+#[derive(Debug)]
+pub struct Arena {
+    cfg: ArenaConfig,
+    robot: Arc<RobotModel>,
+    seed: u64,
+    /// The rapier world (public so tools can read poses; mutate only through the arena).
+    pub world: World,
+    flight: FlightModel,
+    bounce: BounceModel,
+    ball: BallState,
+    referee: Referee,
+    mocap: Mocap,
+    noise_rng: ChaCha8Rng,
+    t_s: f64,
+    step_index: u64,
+    carriage_ref: [[AxisRef; 3]; 2],
+    base_target: [[f64; 3]; 2],
+    in_contact: [bool; SLOTS],
+    table_contact_s: f64,
+    on_table: [bool; 2],
+    last_sample: [Option<crate::mocap::MocapSample>; 2],
+    output: StepOutput,
+    config_hash: String,
+}
+
+impl Arena {
+    /// A new match. `seed` decides the serves, the noise and the delay; nothing else is random.
+    pub fn new(cfg: ArenaConfig, seed: u64) -> Result<Self, ArenaError> {
+        cfg.validate()?;
+        let robot = Arc::new(RobotModel::load(&cfg.robot.name)?);
+        Self::with_robot(cfg, robot, seed)
+    }
+
+    /// A new match with an already loaded robot (batches share one).
+    pub fn with_robot(
+        cfg: ArenaConfig,
+        robot: Arc<RobotModel>,
+        seed: u64,
+    ) -> Result<Self, ArenaError> {
+        cfg.validate()?;
+        let world = World::build(&cfg, &robot)?;
+        let n = robot.num_joints();
+        let flight = FlightModel::from_config(&cfg.ball, cfg.physics.gravity_mps2);
+        let bounce = BounceModel::table(&cfg.table, &cfg.ball);
+        let mut delay_rng = rng_for(seed, stream::DELAY, 0);
+        let mocap = Mocap::new(&cfg.mocap, &mut delay_rng);
+        let referee = Referee::new(
+            cfg.rules.clone(),
+            if seed % 2 == 0 { Side::A } else { Side::B },
+            cfg.serve.first_delay_s,
+            cfg.serve.interval_s,
+        );
+        let config_hash = cfg.hash();
+        let park = [BALL_PARK.x as f64, BALL_PARK.y as f64, BALL_PARK.z as f64];
+        let mut arena = Self {
+            robot,
+            seed,
+            world,
+            flight,
+            bounce,
+            ball: BallState { p: park, v: [0.0; 3], w: [0.0; 3], parked: true },
+            referee,
+            mocap,
+            noise_rng: rng_for(seed, stream::NOISE, 0),
+            t_s: 0.0,
+            step_index: 0,
+            carriage_ref: [[AxisRef::default(); 3]; 2],
+            base_target: [[0.0; 3]; 2],
+            in_contact: [false; SLOTS],
+            table_contact_s: 0.0,
+            on_table: [false; 2],
+            last_sample: [None; 2],
+            output: StepOutput::with_capacity(n),
+            config_hash,
+            cfg,
+        };
+        arena.write_observations();
+        Ok(arena)
+    }
+
+    /// Restarts the match from scratch with a new seed (the world is rebuilt, so the state after
+    /// `reset(s)` equals that of `Arena::new(cfg, s)`).
+    pub fn reset(&mut self, seed: u64) -> Result<(), ArenaError> {
+        *self = Self::with_robot(self.cfg.clone(), self.robot.clone(), seed)?;
+        Ok(())
+    }
+
+    /// The config.
+    pub fn config(&self) -> &ArenaConfig {
+        &self.cfg
+    }
+    /// The robot both players drive.
+    pub fn robot(&self) -> &Arc<RobotModel> {
+        &self.robot
+    }
+    /// The seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// Hash of the effective config (see [`ArenaConfig::hash`]).
+    pub fn config_hash(&self) -> &str {
+        &self.config_hash
+    }
+    /// Simulation time (s).
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+    /// Physics steps taken.
+    pub fn physics_steps(&self) -> u64 {
+        self.step_index
+    }
+    /// The latest output (observations of the initial state before the first step).
+    pub fn output(&self) -> &StepOutput {
+        &self.output
+    }
+    /// The referee (score, server, whose turn).
+    pub fn referee(&self) -> &Referee {
+        &self.referee
+    }
+    /// The ball's true position, velocity and spin (world frame) and whether it is parked.
+    pub fn ball_truth(&self) -> ([f64; 3], [f64; 3], [f64; 3], bool) {
+        (self.ball.p, self.ball.v, self.ball.w, self.ball.parked)
+    }
+
+    /// Puts the ball at a state of the caller's choosing (world frame), for scripted scenarios
+    /// and physics tests. Ignored while the ball is not in play.
+    pub fn set_ball_state(&mut self, p: [f64; 3], v: [f64; 3], w: [f64; 3]) {
+        if self.ball.parked {
+            return;
+        }
+        self.ball.p = p;
+        self.ball.v = v;
+        self.ball.w = w;
+        let rb = &mut self.world.bodies[self.world.ball_body];
+        rb.set_translation(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32), true);
+        rb.set_linvel(Vector::new(v[0] as f32, v[1] as f32, v[2] as f32), true);
+        rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), true);
+    }
+
+    /// Checks an action without applying it.
+    pub fn validate_action(&self, player: usize, a: &Action) -> Result<(), ArenaError> {
+        let n = self.robot.num_joints();
+        if a.joint_targets.len() != n {
+            return Err(ArenaError::ActionShape { player, expected: n, got: a.joint_targets.len() });
+        }
+        for (j, (&q, info)) in a.joint_targets.iter().zip(&self.robot.joints).enumerate() {
+            if !q.is_finite() {
+                return Err(ArenaError::ActionNotFinite {
+                    player,
+                    what: format!("joint_targets[{j}] ({})", info.name),
+                    value: q,
+                });
+            }
+            let (lo, hi) = (info.lower as f32, info.upper as f32);
+            if q < lo - JOINT_TARGET_SLACK_RAD || q > hi + JOINT_TARGET_SLACK_RAD {
+                return Err(ArenaError::ActionOutOfRange {
+                    player,
+                    what: format!("joint_targets[{j}] ({})", info.name),
+                    value: q,
+                    lo,
+                    hi,
+                });
+            }
+        }
+        let rc = &self.cfg.robot;
+        for (k, (name, range)) in
+            [("x", rc.carriage_x_m), ("y", rc.carriage_y_m), ("yaw", rc.carriage_yaw_rad)]
+                .into_iter()
+                .enumerate()
+        {
+            let v = a.base_target[k];
+            if !v.is_finite() {
+                return Err(ArenaError::ActionNotFinite {
+                    player,
+                    what: format!("base_target.{name}"),
+                    value: v,
+                });
+            }
+            if (v as f64) < range[0] - 1e-6 || (v as f64) > range[1] + 1e-6 {
+                return Err(ArenaError::ActionOutOfRange {
+                    player,
+                    what: format!("base_target.{name}"),
+                    value: v,
+                    lo: range[0] as f32,
+                    hi: range[1] as f32,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// One control step: applies both actions for `substeps` physics steps. Invalid actions are
+    /// rejected before anything changes.
+    pub fn step(&mut self, actions: &[Action; 2]) -> Result<&StepOutput, ArenaError> {
+        self.step_probed(actions, &mut |_| {})
+    }
+
+    /// [`Arena::step`], calling `probe(true)` just before and `probe(false)` just after each rapier
+    /// step, so a caller can tell the arena's own work from rapier's (allocation counting,
+    /// profiling).
+    pub fn step_probed(
+        &mut self,
+        actions: &[Action; 2],
+        probe: &mut dyn FnMut(bool),
+    ) -> Result<&StepOutput, ArenaError> {
+        if self.referee.is_over() {
+            return Err(ArenaError::MatchOver);
+        }
+        for (p, a) in actions.iter().enumerate() {
+            self.validate_action(p, a)?;
+        }
+        self.apply_joint_targets(actions);
+        self.output.events.clear();
+        self.output.rallies.clear();
+        for m in &mut self.output.mocap {
+            m.clear();
+        }
+        self.output.flags = [StepFlags {
+            min_paddle_ball_dist_m: f32::INFINITY,
+            ..StepFlags::default()
+        }; 2];
+        for _ in 0..self.cfg.physics.substeps {
+            self.physics_step(probe);
+            if self.referee.is_over() {
+                break;
+            }
+        }
+        self.deliver_mocap();
+        self.write_observations();
+        Ok(&self.output)
+    }
+
+    fn apply_joint_targets(&mut self, actions: &[Action; 2]) {
+        for side in Side::BOTH {
+            let a = &actions[side.index()];
+            for k in 0..3 {
+                self.base_target[side.index()][k] = a.base_target[k] as f64;
+            }
+            let links = &self.world.humanoids[side.index()].joint_links;
+            let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.world.humanoids[side.index()].multibody) else { continue };
+            for (k, info) in self.robot.joints.iter().enumerate() {
+                if let Some(link) = mb.link_mut(links[k]) {
+                    let q = a.joint_targets[k].clamp(info.lower as f32, info.upper as f32);
+                    link.joint.data.set_motor(JointAxis::AngX, q, 0.0, info.kp as f32, info.kd as f32);
+                }
+            }
+        }
+    }
+
+    fn launch_serve(&mut self, server: Side) {
+        let s = &self.cfg.serve;
+        let t = &self.cfg.table;
+        let mut rng = rng_for(self.seed, stream::SERVE, self.referee.serve_index() as u64);
+        let vx = rng.random_range(s.vx_mps[0]..=s.vx_mps[1]);
+        let vy = rng.random_range(s.vy_mps[0]..=s.vy_mps[1]);
+        let vz = rng.random_range(s.vz_mps[0]..=s.vz_mps[1]);
+        let y0 = if s.launch_y_m > 0.0 { rng.random_range(-s.launch_y_m..=s.launch_y_m) } else { 0.0 };
+        let mut spin = [0.0; 3];
+        if s.spin_radps > 0.0 {
+            for w in &mut spin {
+                *w = rng.random_range(-s.spin_radps..=s.spin_radps);
+            }
+        }
+        // TTRL's layout: the server at +x launching toward the receiver at -x, vy in that frame.
+        // A serve from A is the same launch rotated by 180 degrees about z.
+        let x0 = t.half_length_m() + s.launch_behind_end_m;
+        let z0 = t.height_m + s.launch_height_m;
+        let m = if server == Side::B { 1.0 } else { -1.0 };
+        let p = [m * x0, m * y0, z0];
+        let v = [-m * vx, m * vy, vz];
+        let w = [m * spin[0], m * spin[1], spin[2]];
+        self.ball.parked = false;
+        self.set_ball_state(p, v, w);
+        self.in_contact = [false; SLOTS];
+        self.table_contact_s = 0.0;
+    }
+
+    fn park_ball(&mut self) {
+        self.ball.parked = true;
+        self.ball.p = [BALL_PARK.x as f64, BALL_PARK.y as f64, BALL_PARK.z as f64];
+        self.ball.v = [0.0; 3];
+        self.ball.w = [0.0; 3];
+        let rb = &mut self.world.bodies[self.world.ball_body];
+        rb.set_translation(BALL_PARK, true);
+        rb.set_linvel(Vector::ZERO, true);
+        rb.set_angvel(Vector::ZERO, true);
+    }
+
+    fn physics_step(&mut self, probe: &mut dyn FnMut(bool)) {
+        let dt = self.cfg.physics.dt_s;
+        let t0 = self.t_s;
+        let mut launched = false;
+        if let Some(server) = self.referee.poll_launch(t0, self.step_index, &mut self.output.events)
+        {
+            self.launch_serve(server);
+            launched = true;
+        }
+        self.drive_carriages(dt);
+
+        // Ball: RK4 over the step, handed to rapier as the chord velocity.
+        let p0 = self.ball.p;
+        let v0 = self.ball.v;
+        let (p1, v1) = if self.ball.parked {
+            (p0, [0.0; 3])
+        } else {
+            self.flight.rk4(p0, v0, self.ball.w, dt)
+        };
+        {
+            let rb = &mut self.world.bodies[self.world.ball_body];
+            let chord = [(p1[0] - p0[0]) / dt, (p1[1] - p0[1]) / dt, (p1[2] - p0[2]) / dt];
+            rb.set_linvel(Vector::new(chord[0] as f32, chord[1] as f32, chord[2] as f32), false);
+            let w = self.ball.w;
+            rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), false);
+        }
+
+        probe(true);
+        self.world.step_physics();
+        probe(false);
+
+        self.enforce_velocity_limits();
+        self.t_s = t0 + dt;
+        self.step_index += 1;
+        let t = self.t_s;
+
+        // Contacts with a non-zero impulse this step.
+        let mut touching = [false; SLOTS];
+        let mut table_side = Side::A;
+        {
+            let ball_c = self.world.ball_collider;
+            for pair in self.world.narrow_phase.contact_pairs_with(ball_c) {
+                if pair.total_impulse_magnitude() <= 0.0 {
+                    continue;
+                }
+                let other = if pair.collider1 == ball_c { pair.collider2 } else { pair.collider1 };
+                let Some(co) = self.world.colliders.get(other) else { continue };
+                if let Some(slot) = Surface::from_code(co.user_data).and_then(surface_slot) {
+                    touching[slot] = true;
+                }
+            }
+        }
+        let rb = &self.world.bodies[self.world.ball_body];
+        let pos = rb.translation();
+        let p_after = [pos.x as f64, pos.y as f64, pos.z as f64];
+        if !self.ball.parked {
+            if touching.iter().any(|&b| b) {
+                let lv = rb.linvel();
+                let av = rb.angvel();
+                self.ball.v = [lv.x as f64, lv.y as f64, lv.z as f64];
+                self.ball.w = [av.x as f64, av.y as f64, av.z as f64];
+                if touching[0] && !self.in_contact[0] {
+                    table_side = Side::of_x(p_after[0]);
+                    let (v, w) = self.bounce.apply(v0, self.ball.w);
+                    self.ball.v = v;
+                    self.ball.w = w;
+                }
+            } else {
+                self.ball.v = v1;
+            }
+            self.ball.p = p_after;
+        }
+        if touching[0] && self.in_contact[0] {
+            table_side = Side::of_x(p_after[0]);
+        }
+
+        // Contact starts become touches, in a fixed order.
+        let in_play = self.referee.in_play() && !launched;
+        let mut ended = None;
+        if in_play {
+            if touching[0] {
+                self.table_contact_s += dt;
+            } else {
+                self.table_contact_s = 0.0;
+            }
+            let rolling = self.table_contact_s >= self.cfg.rules.rolling_as_bounce_s;
+            for slot in [3, 4, 5, 6, 1, 0, 2] {
+                let started = touching[slot] && !self.in_contact[slot];
+                let touch = match slot {
+                    0 if started || rolling => {
+                        if rolling {
+                            self.table_contact_s = 0.0;
+                        }
+                        Touch::Table(table_side)
+                    }
+                    1 if started => Touch::Net,
+                    2 if started => Touch::Floor,
+                    3 if started => Touch::Paddle(Side::A),
+                    4 if started => Touch::Paddle(Side::B),
+                    5 if started => Touch::Body(Side::A),
+                    6 if started => Touch::Body(Side::B),
+                    _ => continue,
+                };
+                if let Touch::Paddle(p) = touch {
+                    self.output.flags[p.index()].contact = true;
+                }
+                let n_before = self.output.events.len();
+                let out = self.referee.touch(touch, t, self.step_index, &mut self.output.events);
+                self.mark_valid_returns(n_before);
+                if out.is_some() {
+                    ended = out;
+                    break;
+                }
+            }
+        }
+        self.in_contact = touching;
+
+        // A humanoid touching the table.
+        if ended.is_none() {
+            let mut on_table = [false; 2];
+            for (c1, c2, hit) in self.world.narrow_phase.intersection_pairs_with(self.world.table_sensor) {
+                if !hit {
+                    continue;
+                }
+                let other = if c1 == self.world.table_sensor { c2 } else { c1 };
+                if let Some(Surface::Body(p)) =
+                    self.world.colliders.get(other).and_then(|c| Surface::from_code(c.user_data))
+                {
+                    on_table[p.index()] = true;
+                }
+            }
+            for side in Side::BOTH {
+                let i = side.index();
+                if on_table[i] && !self.on_table[i] && self.referee.in_play() && ended.is_none() {
+                    ended = self.referee.touch(
+                        Touch::HumanoidOnTable(side),
+                        t,
+                        self.step_index,
+                        &mut self.output.events,
+                    );
+                }
+            }
+            self.on_table = on_table;
+        }
+
+        // Paddle distances (hit@tau) and the timeout.
+        for side in Side::BOTH {
+            let d = self.paddle_ball_distance(side);
+            let f = &mut self.output.flags[side.index()];
+            f.paddle_ball_dist_m = d;
+            f.min_paddle_ball_dist_m = f.min_paddle_ball_dist_m.min(d);
+            if self.referee.receiving_serve() && side == self.referee.striker() {
+                self.referee.observe_receiver_distance(d);
+            }
+        }
+        if ended.is_none() {
+            ended = self.referee.poll_timeout(t, self.step_index, &mut self.output.events);
+        }
+        let visible = !self.ball.parked && !launched;
+        self.mocap.capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
+        if let Some(outcome) = ended {
+            if self.output.rallies.len() < self.output.rallies.capacity() {
+                self.output.rallies.push(outcome);
+            }
+            self.park_ball();
+        }
+    }
+
+    fn mark_valid_returns(&mut self, from: usize) {
+        for e in &self.output.events[from..] {
+            if let crate::referee::EventKind::ValidReturn { player } = e.kind {
+                self.output.flags[player.index()].valid_return = true;
+            }
+        }
+    }
+
+    fn drive_carriages(&mut self, dt: f64) {
+        if self.cfg.robot.base_mode != BaseMode::Carriage {
+            return;
+        }
+        let rc = &self.cfg.robot;
+        let limits = [
+            (rc.carriage_speed_mps_max, rc.carriage_accel_mps2_max),
+            (rc.carriage_speed_mps_max, rc.carriage_accel_mps2_max),
+            (rc.carriage_yaw_rate_radps_max, rc.carriage_yaw_accel_radps2_max),
+        ];
+        for side in Side::BOTH {
+            let i = side.index();
+            let Some((link_id, _)) = self.world.humanoids[i].carriage else { continue };
+            for k in 0..3 {
+                self.carriage_ref[i][k].advance(self.base_target[i][k], limits[k].0, limits[k].1, dt);
+            }
+            let refs = self.carriage_ref[i];
+            let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.world.humanoids[i].multibody) else { continue };
+            if let Some(link) = mb.link_mut(link_id) {
+                for (k, axis) in CARRIAGE_AXES.into_iter().enumerate() {
+                    link.joint.data.set_motor(
+                        axis,
+                        refs[k].pos as f32,
+                        refs[k].vel as f32,
+                        CARRIAGE_KP,
+                        CARRIAGE_KD,
+                    );
+                }
+            }
+        }
+    }
+
+    fn enforce_velocity_limits(&mut self) {
+        for side in Side::BOTH {
+            let h = &self.world.humanoids[side.index()];
+            let Some(mb) = self.world.multibody_joints.get_multibody_mut(h.multibody) else { continue };
+            let mut vel = mb.generalized_velocity_mut();
+            for (k, info) in self.robot.joints.iter().enumerate() {
+                let dof = h.joint_dofs[k];
+                let v_max = info.velocity as f32;
+                if let Some(v) = vel.get_mut(dof) {
+                    *v = v.clamp(-v_max, v_max);
+                }
+            }
+        }
+    }
+
+    /// Ball surface to blade distance (m, 0 when touching): the blade is a disc of the robot's
+    /// paddle radius and half thickness, normal along the paddle link's +x.
+    pub fn paddle_ball_distance(&self, side: Side) -> f32 {
+        if self.ball.parked {
+            return f32::INFINITY;
+        }
+        let h = &self.world.humanoids[side.index()];
+        let pose = self.world.bodies[h.paddle_body].position();
+        let b = self.world.bodies[self.world.ball_body].translation();
+        let local = pose.inverse_transform_point(b);
+        let spec = &self.robot.spec;
+        let radial = (local.y * local.y + local.z * local.z).sqrt();
+        let dr = (radial - spec.paddle_radius_m as f32).max(0.0);
+        let dx = (local.x.abs() - spec.paddle_half_thickness_m as f32).max(0.0);
+        ((dr * dr + dx * dx).sqrt() - self.cfg.ball.radius_m as f32).max(0.0)
+    }
+
+    fn deliver_mocap(&mut self) {
+        // Deliver into A's buffer, then copy to B's, transforming each into its own frame.
+        let t = self.t_s;
+        let [a, b] = &mut self.output.mocap;
+        self.mocap.deliver(t, a);
+        b.extend_from_slice(a);
+        for side in Side::BOTH {
+            let frame_inv = self.world.humanoids[side.index()].frame.inverse();
+            for s in &mut self.output.mocap[side.index()] {
+                let p = frame_inv.transform_point(Vector::new(s.pos[0], s.pos[1], s.pos[2]));
+                s.pos = [p.x, p.y, p.z];
+            }
+            if let Some(last) = self.output.mocap[side.index()].last() {
+                self.last_sample[side.index()] = Some(*last);
+            }
+        }
+        if self.ball.parked {
+            self.last_sample = [None; 2];
+        }
+    }
+
+    fn write_observations(&mut self) {
+        let t = self.t_s;
+        let in_play = self.referee.in_play();
+        let server = self.referee.server();
+        for side in Side::BOTH {
+            let i = side.index();
+            let h = &self.world.humanoids[i];
+            let inv = h.frame.inverse();
+            let mb = &self.world.multibody_joints[h.multibody];
+            let gv = mb.generalized_velocity();
+            let o = &mut self.output.obs[i];
+            o.t_s = t;
+            o.joint_pos.clear();
+            o.joint_vel.clear();
+            for (k, &link_id) in h.joint_links.iter().enumerate() {
+                let q = mb.link(link_id).map(|l| l.joint().coords()[3]).unwrap_or(0.0);
+                o.joint_pos.push(q);
+                o.joint_vel.push(gv.get(h.joint_dofs[k]).copied().unwrap_or(0.0));
+            }
+            let base = &self.world.bodies[h.base_body];
+            let bp = inv * *base.position();
+            o.base_pos = bp.translation.to_array();
+            o.base_quat = bp.rotation.to_array();
+            o.base_lin_vel = (inv.rotation * base.linvel()).to_array();
+            o.base_ang_vel = (inv.rotation * base.angvel()).to_array();
+            o.gravity_base =
+                (base.position().rotation.inverse() * Vector::new(0.0, 0.0, -1.0)).to_array();
+            if let Some((link_id, dof)) = h.carriage {
+                let c = mb.link(link_id).map(|l| l.joint().coords()).unwrap_or_default();
+                o.carriage = [c[0], c[1], c[5]];
+                let v = |k: usize| gv.get(dof + k).copied().unwrap_or(0.0);
+                o.carriage_vel = [v(0), v(1), v(2)];
+            }
+            let paddle = &self.world.bodies[h.paddle_body];
+            let pp = inv * *paddle.position();
+            o.paddle_pos = pp.translation.to_array();
+            o.paddle_quat = pp.rotation.to_array();
+            o.paddle_normal = (pp.rotation * Vector::X).to_array();
+            o.paddle_lin_vel = (inv.rotation * paddle.linvel()).to_array();
+            o.paddle_ang_vel = (inv.rotation * paddle.angvel()).to_array();
+            o.ball = match self.last_sample[i] {
+                Some(s) => BallObs {
+                    pos: s.pos,
+                    t_capture_s: s.t_s,
+                    age_s: (t - s.t_s) as f32,
+                    visible: true,
+                },
+                None => BallObs::default(),
+            };
+            o.serving = server == side;
+            o.in_play = in_play;
+        }
+        self.output.score = self.referee.score();
+        self.output.done = self.referee.is_over();
+    }
+
+    /// Every link's world pose of one humanoid, in the robot's link order (for export/render).
+    pub fn link_poses(&self, side: Side) -> impl Iterator<Item = (&str, Pose)> + '_ {
+        let h = &self.world.humanoids[side.index()];
+        h.link_names
+            .iter()
+            .zip(&h.link_bodies)
+            .map(|(n, b)| (n.as_str(), *self.world.bodies[*b].position()))
+    }
+
+    /// The events since the last step, as a convenience.
+    pub fn events(&self) -> &[Event] {
+        &self.output.events
+    }
+}

@@ -1,0 +1,160 @@
+//! `arena`: play, export, render and benchmark table-tennis matches locally.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use arena::config::ArenaConfig;
+use arena::tools;
+use clap::{Parser, Subcommand};
+
+/// Local tools for the table-tennis arena: no league, no network.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// Arena config (TOML; every field optional, defaults documented in arena/src/config.rs).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    /// Robot: a built-in (g1, k1) or a robot spec TOML path. Overrides the config's.
+    #[arg(long, global = true)]
+    robot: Option<String>,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Play a local match between two scripted players and print the event log and score.
+    Play {
+        /// Player on side A: idle or tracker.
+        #[arg(long, default_value = "tracker")]
+        a: String,
+        /// Player on side B: idle or tracker.
+        #[arg(long, default_value = "tracker")]
+        b: String,
+        /// Seed (serves, noise, delay).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Stop after this much simulated time (s).
+        #[arg(long, default_value_t = 600.0)]
+        max_sim_s: f64,
+    },
+    /// Write one rally (ball state, every link's pose, events) as CSV or JSON lines.
+    Export {
+        /// Output file (.csv or .jsonl).
+        #[arg(long)]
+        out: PathBuf,
+        /// Player on side A.
+        #[arg(long, default_value = "tracker")]
+        a: String,
+        /// Player on side B.
+        #[arg(long, default_value = "tracker")]
+        b: String,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Which rally (0 = the first).
+        #[arg(long, default_value_t = 0)]
+        rally: u32,
+    },
+    /// Draw one rally: ball path and stick figures, top and side views, as PNG frames or a GIF.
+    Render {
+        /// Output: a .gif file, or a folder for PNG frames.
+        #[arg(long)]
+        out: PathBuf,
+        /// Player on side A.
+        #[arg(long, default_value = "tracker")]
+        a: String,
+        /// Player on side B.
+        #[arg(long, default_value = "tracker")]
+        b: String,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Which rally.
+        #[arg(long, default_value_t = 0)]
+        rally: u32,
+        /// Frames per simulated second.
+        #[arg(long, default_value_t = 25.0)]
+        fps: f64,
+    },
+    /// Measure agent steps per second on all cores, and the arena's overhead over bare rapier.
+    Bench {
+        /// Arenas per thread.
+        #[arg(long, default_value_t = 8)]
+        arenas_per_thread: usize,
+        /// Threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Shorter run (finishes within 60 s).
+        #[arg(long)]
+        quick: bool,
+        /// Print one JSON object as the last line.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn load_config(cli: &Cli) -> Result<ArenaConfig> {
+    let mut cfg = match &cli.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            ArenaConfig::from_toml(&text)?
+        }
+        None => ArenaConfig::default(),
+    };
+    if let Some(r) = &cli.robot {
+        cfg.robot.name = r.clone();
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let cfg = load_config(&cli)?;
+    match &cli.cmd {
+        Cmd::Play { a, b, seed, max_sim_s } => {
+            println!(
+                "{} config {} robot {}: {a} (A) vs {b} (B), seed {seed}",
+                arena::ARENA_VERSION,
+                cfg.hash(),
+                cfg.robot.name
+            );
+            let mut out = std::io::stdout();
+            let r = tools::play::play(&cfg, *seed, a, b, *max_sim_s, Some(&mut out))?;
+            let lets = r.rallies.iter().filter(|o| matches!(o.result, arena::RallyResult::Let { .. })).count();
+            println!(
+                "final score: A {} - {} B (games {}-{}), {} rallies ({} lets), {:.1} s simulated{}",
+                r.score.total_points[0],
+                r.score.total_points[1],
+                r.score.games[0],
+                r.score.games[1],
+                r.rallies.len(),
+                lets,
+                r.sim_s,
+                match r.score.winner {
+                    Some(w) => format!(", winner {w:?}"),
+                    None => ", unfinished".into(),
+                }
+            );
+        }
+        Cmd::Export { out, a, b, seed, rally } => {
+            let n = tools::export::export(&cfg, *seed, a, b, *rally, out)?;
+            println!("wrote {n} rows to {}", out.display());
+        }
+        Cmd::Render { out, a, b, seed, rally, fps } => {
+            let n = tools::render::render(&cfg, *seed, a, b, *rally, *fps, out)?;
+            println!("wrote {n} frames to {}", out.display());
+        }
+        Cmd::Bench { arenas_per_thread, threads, quick, json } => {
+            if *arenas_per_thread == 0 {
+                bail!("--arenas-per-thread must be at least 1");
+            }
+            let report = tools::bench::run(&cfg, *arenas_per_thread, *threads, *quick, true)?;
+            if *json {
+                println!("{}", serde_json::to_string(&report)?);
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! Forward kinematics and damped-least-squares inverse kinematics over a robot's URDF chain, in
+//! the player's own frame (x toward the opponent, z up, origin at the carriage anchor on the
+//! floor). Players use it as their model of their own body; the arena never calls it while
+//! stepping.
+
+use nalgebra::{DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use crate::robot::RobotModel;
+
+/// One element of the chain from the base to the paddle.
+#[derive(Debug, Clone)]
+struct ChainJoint {
+    /// Fixed transform parent -> joint frame.
+    origin: Isometry3<f64>,
+    /// Rotation axis in the joint frame, for revolute joints.
+    axis: Option<Vector3<f64>>,
+    /// Index into the robot's actuated joints.
+    joint: Option<usize>,
+}
+
+/// The kinematic chain from the carriage through the base link to the paddle link.
+#[derive(Debug, Clone)]
+pub struct PaddleChain {
+    elems: Vec<ChainJoint>,
+    /// Actuated joints on the chain (robot indices), base to paddle.
+    pub joints: Vec<usize>,
+    base_height_m: f64,
+}
+
+/// The paddle's pose in the player's own frame.
+#[derive(Debug, Clone, Copy)]
+pub struct PaddlePose {
+    /// Blade centre.
+    pub pos: Vector3<f64>,
+    /// Face normal (the link's +x).
+    pub normal: Vector3<f64>,
+}
+
+fn rpy_iso(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+impl PaddleChain {
+    /// The chain of a robot, with its base at `base_height_m` above the anchor.
+    pub fn new(robot: &RobotModel, base_height_m: f64) -> Self {
+        let mut elems = Vec::new();
+        let mut link = robot.spec.paddle_link.clone();
+        while link != robot.spec.base_link {
+            let Some(j) = robot.urdf.joints.iter().find(|j| j.child.link == link) else { break };
+            let origin = rpy_iso(j.origin.xyz.0, j.origin.rpy.0);
+            let joint = robot.joints.iter().position(|ji| ji.name == j.name);
+            let axis = joint.map(|_| Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]).normalize());
+            elems.push(ChainJoint { origin, axis, joint });
+            link = j.parent.link.clone();
+        }
+        elems.reverse();
+        let joints = elems.iter().filter_map(|e| e.joint).collect();
+        Self { elems, joints, base_height_m }
+    }
+
+    /// Paddle pose for joint angles `q` (robot order) and carriage `(x, y, yaw)`.
+    pub fn forward(&self, q: &[f64], base: [f64; 3]) -> PaddlePose {
+        let mut t = Isometry3::from_parts(
+            Translation3::new(base[0], base[1], self.base_height_m),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), base[2]),
+        );
+        for e in &self.elems {
+            t *= e.origin;
+            if let (Some(axis), Some(j)) = (e.axis, e.joint) {
+                let axis = nalgebra::Unit::new_normalize(axis);
+                t *= UnitQuaternion::from_axis_angle(&axis, q[j]);
+            }
+        }
+        PaddlePose { pos: t.translation.vector, normal: t.rotation * Vector3::x() }
+    }
+
+    /// Damped least squares for the paddle centre (and, with `normal_weight` > 0, its normal):
+    /// updates `q` in place for the chain joints, respecting `lower`/`upper`. Returns the final
+    /// position error (m). Allocates its small matrices; called at the control rate, not per
+    /// physics step.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &self,
+        q: &mut [f64],
+        base: [f64; 3],
+        target: Vector3<f64>,
+        normal: Option<Vector3<f64>>,
+        normal_weight: f64,
+        lower: &[f64],
+        upper: &[f64],
+        iterations: usize,
+    ) -> f64 {
+        let n = self.joints.len();
+        let rows = if normal.is_some() { 6 } else { 3 };
+        let damping = 0.05;
+        let eps = 1e-5;
+        let mut err = f64::INFINITY;
+        for _ in 0..iterations {
+            let p = self.forward(q, base);
+            let mut e = DVector::zeros(rows);
+            let dp = target - p.pos;
+            e.fixed_rows_mut::<3>(0).copy_from(&dp);
+            if let Some(nt) = normal {
+                e.fixed_rows_mut::<3>(3).copy_from(&((nt - p.normal) * normal_weight));
+            }
+            err = dp.norm();
+            if err < 1e-4 {
+                break;
+            }
+            let mut jac = DMatrix::zeros(rows, n);
+            for (c, &j) in self.joints.iter().enumerate() {
+                let saved = q[j];
+                q[j] = saved + eps;
+                let p2 = self.forward(q, base);
+                q[j] = saved;
+                let dpos = (p2.pos - p.pos) / eps;
+                jac.fixed_view_mut::<3, 1>(0, c).copy_from(&dpos);
+                if rows == 6 {
+                    let dn = (p2.normal - p.normal) / eps * normal_weight;
+                    jac.fixed_view_mut::<3, 1>(3, c).copy_from(&dn);
+                }
+            }
+            let jt = jac.transpose();
+            let a = &jac * &jt + DMatrix::identity(rows, rows) * (damping * damping);
+            let Some(chol) = a.cholesky() else { break };
+            let dq = &jt * chol.solve(&e);
+            for (c, &j) in self.joints.iter().enumerate() {
+                q[j] = (q[j] + dq[c].clamp(-0.3, 0.3)).clamp(lower[j], upper[j]);
+            }
+        }
+        err
+    }
+}

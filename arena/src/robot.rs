@@ -1,0 +1,280 @@
+//! Robot descriptions: a URDF plus a small spec TOML that names the links and joint groups the
+//! arena needs (base, paddle, arm chains), the stance pose and the PD gains.
+//!
+//! The arena is robot-agnostic: any URDF whose movable joints are revolute, whose root is the
+//! named base link, and which has a paddle link can play. Two robots ship built in (`g1`, `k1`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rapier3d_urdf::urdf_rs;
+use serde::{Deserialize, Serialize};
+
+use crate::error::ArenaError;
+
+/// A PD gain rule: the first rule whose `pattern` is a substring of a joint's name applies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainRule {
+    /// Substring of joint names ("" matches every joint).
+    pub pattern: String,
+    /// Stiffness (N m/rad).
+    pub kp: f64,
+    /// Damping (N m s/rad).
+    pub kd: f64,
+}
+
+/// The spec TOML beside a URDF.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Robot name, recorded with matches.
+    pub name: String,
+    /// URDF file, relative to the spec file.
+    pub urdf: String,
+    /// The root link (the pelvis that rides the carriage).
+    pub base_link: String,
+    /// The link whose collider is the paddle blade: a disc whose face normal is the link's +x.
+    pub paddle_link: String,
+    /// Blade radius (m).
+    pub paddle_radius_m: f64,
+    /// Blade half thickness (m).
+    pub paddle_half_thickness_m: f64,
+    /// Pelvis height in carriage mode (m).
+    pub carriage_height_m: f64,
+    /// Pelvis height at the start in floating mode (m).
+    pub standing_height_m: f64,
+    /// Waist joints, base to torso.
+    pub waist: Vec<String>,
+    /// Right-arm joints, shoulder to wrist (the paddle arm).
+    pub right_arm: Vec<String>,
+    /// Left-arm joints.
+    pub left_arm: Vec<String>,
+    /// Stance angle per joint; joints not named stand at 0.
+    pub stance: BTreeMap<String, f64>,
+    /// PD gain rules.
+    pub gains: Vec<GainRule>,
+}
+
+/// One actuated (revolute) joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointInfo {
+    /// URDF joint name.
+    pub name: String,
+    /// Child link name.
+    pub child_link: String,
+    /// Lower position limit (rad).
+    pub lower: f64,
+    /// Upper position limit (rad).
+    pub upper: f64,
+    /// Effort limit (N m), enforced on the PD torque.
+    pub effort: f64,
+    /// Velocity limit (rad/s), enforced after every physics step.
+    pub velocity: f64,
+    /// PD stiffness (N m/rad).
+    pub kp: f64,
+    /// PD damping (N m s/rad).
+    pub kd: f64,
+    /// Stance angle (rad).
+    pub stance: f64,
+}
+
+/// A loaded, validated robot.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    /// The spec.
+    pub spec: RobotSpec,
+    /// The URDF text (kept so each arena builds its own rapier bodies from it).
+    pub urdf_text: String,
+    /// The parsed URDF.
+    pub urdf: urdf_rs::Robot,
+    /// Actuated joints, in URDF order: the order of every joint vector in observations/actions.
+    pub joints: Vec<JointInfo>,
+    /// Indices into `joints` of the right arm (shoulder to wrist).
+    pub right_arm: Vec<usize>,
+    /// Indices into `joints` of the waist.
+    pub waist: Vec<usize>,
+    /// Indices into `joints` of the left arm.
+    pub left_arm: Vec<usize>,
+    /// Where meshes would be looked up (primitive shapes only are used).
+    pub dir: PathBuf,
+}
+
+const G1_SPEC: &str = include_str!("../robots/g1.toml");
+const G1_URDF: &str = include_str!("../robots/g1.urdf");
+const K1_SPEC: &str = include_str!("../robots/k1.toml");
+const K1_URDF: &str = include_str!("../robots/k1.urdf");
+
+/// The names of the built-in robots.
+pub const BUILTIN_ROBOTS: [&str; 2] = ["g1", "k1"];
+
+impl RobotModel {
+    /// A built-in robot (`g1`, `k1`) or a spec TOML path.
+    pub fn load(name_or_path: &str) -> Result<Self, ArenaError> {
+        match name_or_path {
+            "g1" => Self::from_parts(G1_SPEC, G1_URDF, Path::new(".")),
+            "k1" => Self::from_parts(K1_SPEC, K1_URDF, Path::new(".")),
+            path => {
+                let spec_path = Path::new(path);
+                let spec_text = std::fs::read_to_string(spec_path).map_err(|e| {
+                    ArenaError::Robot(format!(
+                        "'{path}' is neither a built-in robot ({}) nor a readable spec file: {e}",
+                        BUILTIN_ROBOTS.join(", ")
+                    ))
+                })?;
+                let spec: RobotSpec = toml::from_str(&spec_text)
+                    .map_err(|e| ArenaError::Robot(format!("{path}: {e}")))?;
+                let dir = spec_path.parent().unwrap_or(Path::new(".")).to_path_buf();
+                let urdf_path = dir.join(&spec.urdf);
+                let urdf_text = std::fs::read_to_string(&urdf_path).map_err(|e| {
+                    ArenaError::Robot(format!("cannot read URDF {}: {e}", urdf_path.display()))
+                })?;
+                Self::from_parts(&spec_text, &urdf_text, &dir)
+            }
+        }
+    }
+
+    /// Builds a model from a spec TOML and URDF text.
+    pub fn from_parts(spec_text: &str, urdf_text: &str, dir: &Path) -> Result<Self, ArenaError> {
+        let spec: RobotSpec =
+            toml::from_str(spec_text).map_err(|e| ArenaError::Robot(format!("spec: {e}")))?;
+        let urdf = urdf_rs::read_from_string(urdf_text)
+            .map_err(|e| ArenaError::Robot(format!("URDF: {e}")))?;
+        let link_names: Vec<&str> = urdf.links.iter().map(|l| l.name.as_str()).collect();
+        for (what, link) in [("base_link", &spec.base_link), ("paddle_link", &spec.paddle_link)] {
+            if !link_names.contains(&link.as_str()) {
+                return Err(ArenaError::Robot(format!("{what} '{link}' is not a URDF link")));
+            }
+        }
+        if urdf.joints.iter().any(|j| j.child.link == spec.base_link) {
+            return Err(ArenaError::Robot(format!(
+                "base_link '{}' must be the URDF root",
+                spec.base_link
+            )));
+        }
+        for (what, v) in [
+            ("paddle_radius_m", spec.paddle_radius_m),
+            ("paddle_half_thickness_m", spec.paddle_half_thickness_m),
+            ("carriage_height_m", spec.carriage_height_m),
+            ("standing_height_m", spec.standing_height_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ArenaError::Robot(format!("{what} must be > 0, got {v}")));
+            }
+        }
+        let mut joints = Vec::new();
+        for j in &urdf.joints {
+            match j.joint_type {
+                urdf_rs::JointType::Fixed => continue,
+                urdf_rs::JointType::Revolute => {}
+                ref other => {
+                    return Err(ArenaError::Robot(format!(
+                        "joint '{}' is {other:?}: only revolute and fixed joints are supported",
+                        j.name
+                    )));
+                }
+            }
+            let (lower, upper) = (j.limit.lower, j.limit.upper);
+            if !(lower.is_finite() && upper.is_finite() && lower < upper) {
+                return Err(ArenaError::Robot(format!("joint '{}' has no valid limits", j.name)));
+            }
+            if !(j.limit.effort > 0.0 && j.limit.velocity > 0.0) {
+                return Err(ArenaError::Robot(format!(
+                    "joint '{}' needs positive effort and velocity limits",
+                    j.name
+                )));
+            }
+            let gain = spec.gains.iter().find(|g| j.name.contains(&g.pattern)).ok_or_else(|| {
+                ArenaError::Robot(format!("no gain rule matches joint '{}'", j.name))
+            })?;
+            let stance = spec.stance.get(&j.name).copied().unwrap_or(0.0);
+            if stance < lower || stance > upper {
+                return Err(ArenaError::Robot(format!(
+                    "stance {stance} of '{}' is outside [{lower}, {upper}]",
+                    j.name
+                )));
+            }
+            joints.push(JointInfo {
+                name: j.name.clone(),
+                child_link: j.child.link.clone(),
+                lower,
+                upper,
+                effort: j.limit.effort,
+                velocity: j.limit.velocity,
+                kp: gain.kp,
+                kd: gain.kd,
+                stance,
+            });
+        }
+        for name in spec.stance.keys() {
+            if !joints.iter().any(|j| &j.name == name) {
+                return Err(ArenaError::Robot(format!("stance names unknown joint '{name}'")));
+            }
+        }
+        let index = |group: &[String], what: &str| -> Result<Vec<usize>, ArenaError> {
+            group
+                .iter()
+                .map(|n| {
+                    joints.iter().position(|j| &j.name == n).ok_or_else(|| {
+                        ArenaError::Robot(format!("{what} names unknown joint '{n}'"))
+                    })
+                })
+                .collect()
+        };
+        let right_arm = index(&spec.right_arm, "right_arm")?;
+        let left_arm = index(&spec.left_arm, "left_arm")?;
+        let waist = index(&spec.waist, "waist")?;
+        if right_arm.is_empty() {
+            return Err(ArenaError::Robot("right_arm must name the paddle arm's joints".into()));
+        }
+        Ok(Self {
+            spec,
+            urdf_text: urdf_text.to_string(),
+            urdf,
+            joints,
+            right_arm,
+            waist,
+            left_arm,
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// Number of actuated joints.
+    pub fn num_joints(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// The stance pose, one angle per joint.
+    pub fn stance(&self) -> Vec<f32> {
+        self.joints.iter().map(|j| j.stance as f32).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_robots_have_their_dof() {
+        assert_eq!(RobotModel::load("g1").unwrap().num_joints(), 29);
+        assert_eq!(RobotModel::load("k1").unwrap().num_joints(), 22);
+    }
+
+    #[test]
+    fn bad_descriptions_are_errors() {
+        let spec = G1_SPEC;
+        for (s, u) in [
+            (spec, "<robot name=\"x\"><link name=\"a\"/>"),
+            (spec.replace("paddle_link = \"paddle\"", "paddle_link = \"nope\"").as_str(), G1_URDF),
+            (spec.replace("right_elbow_joint = 1.3", "right_elbow_joint = 9.0").as_str(), G1_URDF),
+            ("name = 1", G1_URDF),
+            (spec, G1_URDF.replace("type=\"revolute\"", "type=\"prismatic\"").as_str()),
+        ] {
+            assert!(matches!(
+                RobotModel::from_parts(s, u, Path::new(".")),
+                Err(ArenaError::Robot(_))
+            ));
+        }
+        assert!(RobotModel::load("/nonexistent/robot.toml").is_err());
+    }
+}

@@ -1,0 +1,116 @@
+//! Two reference controllers that drive the arena for its own tools, tests and benchmarks:
+//! `idle` holds the stance; `tracker` moves its paddle toward the ball with damped-least-squares
+//! inverse kinematics so that contacts happen. They see only their observation, like any player;
+//! the `player` crate offers them as player kinds beside the planner.
+
+use nalgebra::Vector3;
+
+use crate::config::ArenaConfig;
+use crate::kinematics::PaddleChain;
+use crate::obs::{Action, Observation};
+use crate::robot::RobotModel;
+
+/// A controller that maps an observation to an action.
+pub trait Controller: Send {
+    /// The action for this observation.
+    fn act(&mut self, obs: &Observation) -> Action;
+}
+
+/// Holds the stance, carriage at its anchor.
+#[derive(Debug, Clone)]
+pub struct Idle {
+    action: Action,
+}
+
+impl Idle {
+    /// For a robot.
+    pub fn new(robot: &RobotModel) -> Self {
+        Self { action: Action::hold(&robot.stance()) }
+    }
+}
+
+impl Controller for Idle {
+    fn act(&mut self, _obs: &Observation) -> Action {
+        self.action.clone()
+    }
+}
+
+/// Follows the ball with the paddle: the carriage keeps the paddle arm behind the ball's lateral
+/// position, and IK places the blade at the ball's position clamped to a box in front of the
+/// robot, face toward the opponent.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    chain: PaddleChain,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    stance: Vec<f32>,
+    q: Vec<f64>,
+    carriage_y: [f64; 2],
+    /// Reach box in the own frame: x range (m from the anchor), z range (m above the floor).
+    reach_x_m: [f64; 2],
+    reach_z_m: [f64; 2],
+    /// Lateral offset of the blade from the pelvis centre in stance (m).
+    paddle_y_m: f64,
+}
+
+impl Tracker {
+    /// For a robot under a config (carriage height and range).
+    pub fn new(robot: &RobotModel, cfg: &ArenaConfig) -> Self {
+        let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+        let stance = robot.stance();
+        let q: Vec<f64> = stance.iter().map(|&x| x as f64).collect();
+        let rest = chain.forward(&q, [0.0; 3]);
+        let end = cfg.robot.anchor_behind_end_m;
+        Self {
+            lower: robot.joints.iter().map(|j| j.lower).collect(),
+            upper: robot.joints.iter().map(|j| j.upper).collect(),
+            chain,
+            stance,
+            q,
+            carriage_y: cfg.robot.carriage_y_m,
+            reach_x_m: [rest.pos.x - 0.15, (rest.pos.x + 0.25).min(end)],
+            reach_z_m: [cfg.table.height_m - 0.05, cfg.table.height_m + 0.55],
+            paddle_y_m: rest.pos.y,
+        }
+    }
+}
+
+impl Controller for Tracker {
+    fn act(&mut self, obs: &Observation) -> Action {
+        let mut action = Action::hold(&self.stance);
+        if !obs.ball.visible {
+            return action;
+        }
+        let b = obs.ball.pos;
+        let base_y = (b[1] as f64 - self.paddle_y_m).clamp(self.carriage_y[0], self.carriage_y[1]);
+        action.base_target = [0.0, base_y as f32, 0.0];
+        let target = Vector3::new(
+            (b[0] as f64).clamp(self.reach_x_m[0], self.reach_x_m[1]),
+            b[1] as f64,
+            (b[2] as f64).clamp(self.reach_z_m[0], self.reach_z_m[1]),
+        );
+        for (q, &p) in self.q.iter_mut().zip(&obs.joint_pos) {
+            *q = p as f64;
+        }
+        let base = [obs.carriage[0] as f64, obs.carriage[1] as f64, obs.carriage[2] as f64];
+        let normal = Vector3::new(1.0, 0.0, 0.25).normalize();
+        self.chain.solve(&mut self.q, base, target, Some(normal), 0.3, &self.lower, &self.upper, 6);
+        for &j in &self.chain.joints {
+            action.joint_targets[j] = self.q[j] as f32;
+        }
+        action
+    }
+}
+
+/// A controller by name: `idle` or `tracker`.
+pub fn by_name(
+    name: &str,
+    robot: &RobotModel,
+    cfg: &ArenaConfig,
+) -> Result<Box<dyn Controller>, String> {
+    match name {
+        "idle" => Ok(Box::new(Idle::new(robot))),
+        "tracker" => Ok(Box::new(Tracker::new(robot, cfg))),
+        other => Err(format!("unknown scripted player '{other}' (expected idle or tracker)")),
+    }
+}
