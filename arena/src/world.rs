@@ -515,7 +515,8 @@ fn insert_humanoid(
         disp[joint_dofs[k]] = j.stance as f32;
     }
     mb.apply_displacements(&disp);
-    mb.forward_kinematics(bodies, false);
+    // Read the root pose from its body: the anchor (carriage) or the shifted pelvis (floating).
+    mb.forward_kinematics(bodies, true);
     mb.update_rigid_bodies(bodies, false);
 
     Ok(Humanoid {

@@ -1,12 +1,152 @@
-//! `arena bench`.
+//! `arena bench`: agent control steps per second for [`ArenaBatch`] on all cores, tracker vs
+//! tracker with every motor and limit on, against the same world (same builder, same parameters,
+//! same threads) stepped by rapier alone, so `overhead_ratio` shows the arena's own cost.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::batch::ArenaBatch;
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
+use crate::robot::RobotModel;
+use crate::scripted::{Controller, Tracker};
+use crate::world::World;
 
-/// Bench report.
-#[derive(Debug, serde::Serialize)]
-pub struct Report {}
+/// The benchmark's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Agent control steps per second (two agents per arena control step), median of the reps.
+    pub agent_steps_per_s: f64,
+    /// Physics steps per second of the full arena, median.
+    pub arena_physics_steps_per_s: f64,
+    /// Physics steps per second of the same world stepped by rapier alone, median.
+    pub bare_physics_steps_per_s: f64,
+    /// bare / arena: the arena's own cost factor.
+    pub overhead_ratio: f64,
+    /// Robot.
+    pub robot: String,
+    /// Threads.
+    pub threads: usize,
+    /// Arenas in the batch.
+    pub arenas: usize,
+    /// Repetitions the medians are over.
+    pub reps: usize,
+    /// Seconds per repetition.
+    pub rep_s: f64,
+    /// Config hash.
+    pub config_hash: String,
+    /// Arena version.
+    pub arena_version: String,
+    /// Whether rapier's enhanced determinism is compiled in.
+    pub enhanced_determinism: bool,
+}
 
-/// Runs the benchmark.
-pub fn run(_cfg: &ArenaConfig, _per: usize, _threads: usize, _quick: bool, _progress: bool) -> Result<Report, ArenaError> {
-    Err(ArenaError::Config("bench is not built yet".into()))
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs the benchmark; `progress` prints one line per repetition to stderr.
+pub fn run(
+    cfg: &ArenaConfig,
+    arenas_per_thread: usize,
+    threads: usize,
+    quick: bool,
+    progress: bool,
+) -> Result<Report, ArenaError> {
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let n = threads * arenas_per_thread;
+    let (reps, rep_s) = if quick { (3, 2.0) } else { (5, 6.0) };
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    let robot = RobotModel::load(&cfg.robot.name)?;
+    let substeps = cfg.physics.substeps as f64;
+
+    let mut batch = ArenaBatch::new(cfg, &seeds, threads)?;
+    let mut players: Vec<[Tracker; 2]> =
+        (0..n).map(|_| [Tracker::new(&robot, cfg), Tracker::new(&robot, cfg)]).collect();
+    let mut arena_rates = Vec::new();
+    for rep in 0..reps {
+        let start = Instant::now();
+        let mut control_steps = 0u64;
+        while start.elapsed().as_secs_f64() < rep_s {
+            batch.step_with(&mut players, |p, arena| {
+                let o = arena.output();
+                [p[0].act(&o.obs[0]), p[1].act(&o.obs[1])]
+            });
+            for (i, r) in batch.results.iter_mut().enumerate() {
+                if r.is_err() {
+                    // A finished match: start a new one so the batch keeps its size.
+                    batch.arenas[i].reset(1_000 + i as u64 + control_steps)?;
+                    *r = Ok(());
+                }
+            }
+            control_steps += n as u64;
+        }
+        let secs = start.elapsed().as_secs_f64();
+        let rate = control_steps as f64 * substeps / secs;
+        if progress {
+            eprintln!("arena rep {}/{reps}: {:.0} physics steps/s, {:.0} agent steps/s", rep + 1, rate, 2.0 * rate / substeps);
+        }
+        arena_rates.push(rate);
+    }
+    drop(batch);
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ArenaError::Config(format!("thread pool: {e}")))?;
+    let mut worlds = (0..n).map(|_| World::build(cfg, &robot)).collect::<Result<Vec<_>, _>>()?;
+    let mut bare_rates = Vec::new();
+    for rep in 0..reps {
+        let start = Instant::now();
+        let mut steps = 0u64;
+        while start.elapsed().as_secs_f64() < rep_s {
+            pool.install(|| {
+                worlds.par_iter_mut().for_each(|w| {
+                    for _ in 0..cfg.physics.substeps {
+                        w.step_physics();
+                    }
+                })
+            });
+            steps += n as u64 * cfg.physics.substeps as u64;
+        }
+        let rate = steps as f64 / start.elapsed().as_secs_f64();
+        if progress {
+            eprintln!("bare  rep {}/{reps}: {:.0} physics steps/s", rep + 1, rate);
+        }
+        bare_rates.push(rate);
+    }
+    let arena_physics = median(arena_rates);
+    let bare = median(bare_rates);
+    let report = Report {
+        agent_steps_per_s: 2.0 * arena_physics / substeps,
+        arena_physics_steps_per_s: arena_physics,
+        bare_physics_steps_per_s: bare,
+        overhead_ratio: bare / arena_physics,
+        robot: cfg.robot.name.clone(),
+        threads,
+        arenas: n,
+        reps,
+        rep_s,
+        config_hash: cfg.hash(),
+        arena_version: crate::ARENA_VERSION.to_string(),
+        enhanced_determinism: crate::arena::ENHANCED_DETERMINISM,
+    };
+    if progress {
+        eprintln!(
+            "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3}",
+            report.robot, report.config_hash, threads, n, report.agent_steps_per_s,
+            arena_physics, bare, report.overhead_ratio
+        );
+    }
+    Ok(report)
 }

@@ -1,0 +1,102 @@
+//! Same build, config and seed: bit-identical events and final state; bad input changes nothing.
+
+use arena::batch::ArenaBatch;
+use arena::config::ArenaConfig;
+use arena::scripted::{Controller, Tracker};
+use arena::{Action, Arena, ArenaError, Event};
+
+fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {
+    let cfg = ArenaConfig::default();
+    let mut arena = Arena::new(cfg.clone(), seed).unwrap();
+    let robot = arena.robot().clone();
+    let mut p = [Tracker::new(&robot, &cfg), Tracker::new(&robot, &cfg)];
+    let mut events = vec![];
+    for _ in 0..control_steps {
+        let o = arena.output();
+        let a = [p[0].act(&o.obs[0]), p[1].act(&o.obs[1])];
+        events.extend_from_slice(&arena.step(&a).unwrap().events);
+    }
+    (events, state_bits(&arena))
+}
+
+fn state_bits(arena: &Arena) -> Vec<u32> {
+    let (p, v, w, _) = arena.ball_truth();
+    let mut bits: Vec<u32> = p.iter().chain(&v).chain(&w).map(|x| (*x as f32).to_bits()).collect();
+    for o in &arena.output().obs {
+        bits.extend(o.joint_pos.iter().chain(&o.joint_vel).chain(&o.paddle_pos).map(|x| x.to_bits()));
+    }
+    bits
+}
+
+#[test]
+fn same_seed_same_events_and_state() {
+    let (e1, s1) = run(7, 150);
+    let (e2, s2) = run(7, 150);
+    assert!(!e1.is_empty());
+    assert_eq!(e1, e2);
+    assert_eq!(s1, s2);
+    let (e3, _) = run(8, 150);
+    assert_ne!(e1, e3, "another seed gives another match");
+}
+
+#[test]
+fn batch_results_do_not_depend_on_threads() {
+    let cfg = ArenaConfig::default();
+    let seeds = [3, 4, 5];
+    let mut runs = vec![];
+    for threads in [1, 2] {
+        let mut batch = ArenaBatch::new(&cfg, &seeds, threads).unwrap();
+        let robot = batch.arenas[0].robot().clone();
+        let mut players: Vec<[Tracker; 2]> =
+            seeds.iter().map(|_| [Tracker::new(&robot, &cfg), Tracker::new(&robot, &cfg)]).collect();
+        let mut events = vec![vec![]; seeds.len()];
+        for _ in 0..100 {
+            batch.step_with(&mut players, |p, a| {
+                let o = a.output();
+                [p[0].act(&o.obs[0]), p[1].act(&o.obs[1])]
+            });
+            for (i, a) in batch.arenas.iter().enumerate() {
+                events[i].extend_from_slice(&a.output().events);
+            }
+        }
+        let states: Vec<Vec<u32>> = batch.arenas.iter().map(state_bits).collect();
+        runs.push((events, states));
+    }
+    assert_eq!(runs[0], runs[1]);
+}
+
+#[test]
+fn bad_actions_are_errors_and_change_nothing() {
+    let cfg = ArenaConfig::default();
+    let mut a1 = Arena::new(cfg.clone(), 11).unwrap();
+    let mut a2 = Arena::new(cfg, 11).unwrap();
+    let good = crate::hold(&a1);
+    let n = good[0].joint_targets.len();
+    let mut nan = good.clone();
+    nan[1].joint_targets[3] = f32::NAN;
+    let mut inf = good.clone();
+    inf[0].base_target[1] = f32::INFINITY;
+    let mut far = good.clone();
+    far[0].joint_targets[0] = 10.0;
+    let mut base_far = good.clone();
+    base_far[1].base_target[0] = 5.0;
+    let mut short = good.clone();
+    short[0].joint_targets.truncate(n - 1);
+    for _ in 0..30 {
+        a1.step(&good).unwrap();
+        a2.step(&good).unwrap();
+    }
+    let before = state_bits(&a1);
+    assert!(matches!(a1.step(&nan), Err(ArenaError::ActionNotFinite { player: 1, .. })));
+    assert!(matches!(a1.step(&inf), Err(ArenaError::ActionNotFinite { player: 0, .. })));
+    assert!(matches!(a1.step(&far), Err(ArenaError::ActionOutOfRange { player: 0, .. })));
+    assert!(matches!(a1.step(&base_far), Err(ArenaError::ActionOutOfRange { player: 1, .. })));
+    assert!(matches!(a1.step(&short), Err(ArenaError::ActionShape { player: 0, .. })));
+    assert_eq!(state_bits(&a1), before);
+    for _ in 0..30 {
+        a1.step(&good).unwrap();
+        a2.step(&good).unwrap();
+    }
+    assert_eq!(state_bits(&a1), state_bits(&a2), "rejected actions left no trace");
+    let _: Action = good[0].clone();
+}
