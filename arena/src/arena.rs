@@ -289,9 +289,9 @@ impl Arena {
         self.step_probed(actions, &mut |_| {})
     }
 
-    /// [`Arena::step`], calling `probe(true)` just before and `probe(false)` just after each rapier
-    /// step, so a caller can tell the arena's own work from rapier's (allocation counting,
-    /// profiling).
+    /// [`Arena::step`], calling `probe(true)` when the arena starts handing state to rapier (motor
+    /// targets, the ball's velocity, the step itself) and `probe(false)` when it is done, so a
+    /// caller can tell the arena's own work from rapier's (allocation counting, profiling).
     pub fn step_probed(
         &mut self,
         actions: &[Action; 2],
@@ -303,7 +303,9 @@ impl Arena {
         for (p, a) in actions.iter().enumerate() {
             self.validate_action(p, a)?;
         }
+        probe(true);
         self.apply_joint_targets(actions);
+        probe(false);
         self.output.events.clear();
         self.output.rallies.clear();
         for m in &mut self.output.mocap {
@@ -330,13 +332,9 @@ impl Arena {
             for k in 0..3 {
                 self.base_target[side.index()][k] = a.base_target[k] as f64;
             }
-            let links = &self.world.humanoids[side.index()].joint_links;
-            let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.world.humanoids[side.index()].multibody) else { continue };
             for (k, info) in self.robot.joints.iter().enumerate() {
-                if let Some(link) = mb.link_mut(links[k]) {
-                    let q = a.joint_targets[k].clamp(info.lower as f32, info.upper as f32);
-                    link.joint.data.set_motor(JointAxis::AngX, q, 0.0, info.kp as f32, info.kd as f32);
-                }
+                let q = a.joint_targets[k].clamp(info.lower as f32, info.upper as f32);
+                self.world.set_joint_target(side, k, q, info.kp as f32, info.kd as f32);
             }
         }
     }
@@ -386,11 +384,11 @@ impl Arena {
         let mut launched = false;
         if let Some(server) = self.referee.poll_launch(t0, self.step_index, &mut self.output.events)
         {
+            probe(true);
             self.launch_serve(server);
+            probe(false);
             launched = true;
         }
-        self.drive_carriages(dt);
-
         // Ball: RK4 over the step, handed to rapier as the chord velocity.
         let p0 = self.ball.p;
         let v0 = self.ball.v;
@@ -399,6 +397,10 @@ impl Arena {
         } else {
             self.flight.rk4(p0, v0, self.ball.w, dt)
         };
+        // From here to the end of rapier's step, every call is into rapier (body and joint
+        // writes, then the step itself).
+        probe(true);
+        self.drive_carriages(dt);
         {
             let rb = &mut self.world.bodies[self.world.ball_body];
             let chord = [(p1[0] - p0[0]) / dt, (p1[1] - p0[1]) / dt, (p1[2] - p0[2]) / dt];
@@ -407,11 +409,10 @@ impl Arena {
             rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), false);
         }
 
-        probe(true);
         self.world.step_physics();
+        self.enforce_velocity_limits();
         probe(false);
 
-        self.enforce_velocity_limits();
         self.t_s = t0 + dt;
         self.step_index += 1;
         let t = self.t_s;
@@ -544,7 +545,9 @@ impl Arena {
             if self.output.rallies.len() < self.output.rallies.capacity() {
                 self.output.rallies.push(outcome);
             }
+            probe(true);
             self.park_ball();
+            probe(false);
         }
     }
 
@@ -590,15 +593,8 @@ impl Arena {
 
     fn enforce_velocity_limits(&mut self) {
         for side in Side::BOTH {
-            let h = &self.world.humanoids[side.index()];
-            let Some(mb) = self.world.multibody_joints.get_multibody_mut(h.multibody) else { continue };
-            let mut vel = mb.generalized_velocity_mut();
             for (k, info) in self.robot.joints.iter().enumerate() {
-                let dof = h.joint_dofs[k];
-                let v_max = info.velocity as f32;
-                if let Some(v) = vel.get_mut(dof) {
-                    *v = v.clamp(-v_max, v_max);
-                }
+                self.world.clamp_joint_velocity(side, k, info.velocity as f32);
             }
         }
     }
@@ -655,10 +651,10 @@ impl Arena {
             o.t_s = t;
             o.joint_pos.clear();
             o.joint_vel.clear();
-            for (k, &link_id) in h.joint_links.iter().enumerate() {
-                let q = mb.link(link_id).map(|l| l.joint().coords()[3]).unwrap_or(0.0);
+            for k in 0..h.joints.len() {
+                let (q, qd) = self.world.joint_state(side, k);
                 o.joint_pos.push(q);
-                o.joint_vel.push(gv.get(h.joint_dofs[k]).copied().unwrap_or(0.0));
+                o.joint_vel.push(qd);
             }
             let base = &self.world.bodies[h.base_body];
             let bp = inv * *base.position();

@@ -303,6 +303,9 @@ pub struct RobotConfig {
     pub name: String,
     /// Base mode.
     pub base_mode: BaseMode,
+    /// In carriage mode, attach the robot's `split_joints` limbs as impulse joints (see
+    /// `RobotSpec::split_joints`); false keeps the whole robot one multibody.
+    pub split_limbs: bool,
     /// Carriage anchor distance behind the end line (chosen so the stance paddle sits about
     /// 0.3 m behind the end line, where the default serves arrive at hitting height).
     pub anchor_behind_end_m: f64,
@@ -327,6 +330,7 @@ impl Default for RobotConfig {
         Self {
             name: "g1".into(),
             base_mode: BaseMode::Carriage,
+            split_limbs: true,
             anchor_behind_end_m: 0.55,
             carriage_x_m: [-0.6, 0.45],
             carriage_y_m: [-0.9, 0.9],

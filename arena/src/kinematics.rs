@@ -107,7 +107,7 @@ impl PaddleChain {
                 e.fixed_rows_mut::<3>(3).copy_from(&((nt - p.normal) * normal_weight));
             }
             err = dp.norm();
-            if err < 1e-4 {
+            if e.norm() < 1e-4 {
                 break;
             }
             let mut jac = DMatrix::zeros(rows, n);

@@ -50,6 +50,13 @@ pub struct RobotSpec {
     pub right_arm: Vec<String>,
     /// Left-arm joints.
     pub left_arm: Vec<String>,
+    /// Joints that link a limb to the rest of the body as an impulse joint, making the limb its
+    /// own small multibody (carriage mode, `robot.split_limbs`): rapier's multibody cost grows
+    /// with links x dofs^2, so one 32-dof tree costs several times more than a 13-dof trunk and
+    /// three limbs. Their motors, limits and effort caps are the same; their joint is solved
+    /// iteratively instead of exactly.
+    #[serde(default)]
+    pub split_joints: Vec<String>,
     /// Stance angle per joint; joints not named stand at 0.
     pub stance: BTreeMap<String, f64>,
     /// PD gain rules.
@@ -221,6 +228,7 @@ impl RobotModel {
                 })
                 .collect()
         };
+        index(&spec.split_joints, "split_joints")?;
         let right_arm = index(&spec.right_arm, "right_arm")?;
         let left_arm = index(&spec.left_arm, "left_arm")?;
         let waist = index(&spec.waist, "waist")?;

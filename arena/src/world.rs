@@ -7,7 +7,7 @@
 //! humanoid touching it.
 
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use crate::config::{ArenaConfig, BaseMode};
 use crate::error::ArenaError;
@@ -122,17 +122,47 @@ fn groups(memberships: Group, filter: Group) -> InteractionGroups {
 /// Carriage axes in the multibody joint's coordinate layout.
 pub const CARRIAGE_AXES: [JointAxis; 3] = [JointAxis::LinX, JointAxis::LinY, JointAxis::AngZ];
 
+/// Where an actuated joint lives: inside a multibody (reduced coordinates), or as an impulse
+/// joint linking a split-off limb's multibody to its parent (see `RobotSpec::split_joints`).
+#[derive(Debug, Clone, Copy)]
+pub enum JointRef {
+    /// A multibody joint.
+    Multibody {
+        /// The multibody.
+        mb: MultibodyIndex,
+        /// The child link's id in it.
+        link: usize,
+        /// The joint's generalized-coordinate index.
+        dof: usize,
+    },
+    /// An impulse joint (revolute about its frames' x axis).
+    Impulse {
+        /// The joint.
+        handle: ImpulseJointHandle,
+        /// Parent body.
+        body1: RigidBodyHandle,
+        /// Child body (the root of the limb's multibody).
+        body2: RigidBodyHandle,
+        /// Joint frame on the parent.
+        frame1: Pose,
+        /// Joint frame on the child.
+        frame2: Pose,
+        /// The limb's multibody (its root is `body2`).
+        limb: MultibodyIndex,
+    },
+}
+
 /// Handles of one humanoid.
 #[derive(Debug, Clone)]
 pub struct Humanoid {
     /// Its side.
     pub side: Side,
-    /// The multibody holding it (anchor + carriage + robot, or the robot alone when floating).
+    /// The multibody holding the base (anchor + carriage + pelvis and what is not split off).
     pub multibody: MultibodyIndex,
-    /// Per actuated joint (robot order): its link id in the multibody.
-    pub joint_links: Vec<usize>,
-    /// Per actuated joint: its generalized-coordinate index in the multibody.
-    pub joint_dofs: Vec<usize>,
+    /// Every multibody of this humanoid: the base's first, then split-off limbs.
+    pub multibodies: Vec<MultibodyIndex>,
+    /// Per actuated joint (robot order): where its state and motor live.
+    pub joints: Vec<JointRef>,
     /// The carriage joint's link id and first dof (x, y, yaw follow), in carriage mode.
     pub carriage: Option<(usize, usize)>,
     /// The pelvis body.
@@ -218,6 +248,7 @@ impl World {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut multibody_joints = MultibodyJointSet::new();
+        let mut impulse_joints = ImpulseJointSet::new();
 
         let (hl, hw, h) = (t.half_length_m() as f32, t.half_width_m() as f32, t.height_m as f32);
         let slab = 0.015_f32;
@@ -316,6 +347,7 @@ impl World {
                 side,
                 &mut bodies,
                 &mut colliders,
+                &mut impulse_joints,
                 &mut multibody_joints,
             )?);
         }
@@ -331,7 +363,7 @@ impl World {
             narrow_phase: NarrowPhase::new(),
             bodies,
             colliders,
-            impulse_joints: ImpulseJointSet::new(),
+            impulse_joints,
             multibody_joints,
             soft_bodies: SoftBodySet::new(),
             ccd: CCDSolver::new(),
@@ -373,12 +405,85 @@ impl World {
     }
 }
 
+impl World {
+    /// Sets an actuated joint's PD target (rad) with its gains.
+    pub fn set_joint_target(&mut self, side: Side, k: usize, q: f32, kp: f32, kd: f32) {
+        match self.humanoids[side.index()].joints[k] {
+            JointRef::Multibody { mb, link, .. } => {
+                if let Some(l) =
+                    self.multibody_joints.get_multibody_mut(mb).and_then(|m| m.link_mut(link))
+                {
+                    l.joint.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
+                }
+            }
+            JointRef::Impulse { handle, .. } => {
+                if let Some(j) = self.impulse_joints.get_mut(handle, false) {
+                    j.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
+                }
+            }
+        }
+    }
+
+    /// An actuated joint's position (rad) and velocity (rad/s).
+    pub fn joint_state(&self, side: Side, k: usize) -> (f32, f32) {
+        match self.humanoids[side.index()].joints[k] {
+            JointRef::Multibody { mb, link, dof } => {
+                let Some(m) = self.multibody_joints.get_multibody(mb) else { return (0.0, 0.0) };
+                let q = m.link(link).map(|l| l.joint().coords()[3]).unwrap_or(0.0);
+                let qd = m.generalized_velocity().get(dof).copied().unwrap_or(0.0);
+                (q, qd)
+            }
+            JointRef::Impulse { body1, body2, frame1, frame2, .. } => {
+                let (b1, b2) = (&self.bodies[body1], &self.bodies[body2]);
+                let f1 = *b1.position() * frame1;
+                let f2 = *b2.position() * frame2;
+                let rel = f1.rotation.inverse() * f2.rotation;
+                let (x, w) = if rel.w < 0.0 { (-rel.x, -rel.w) } else { (rel.x, rel.w) };
+                let axis = f1.rotation * Vector::X;
+                (2.0 * x.atan2(w), (b2.angvel() - b1.angvel()).dot(axis))
+            }
+        }
+    }
+
+    /// Caps an actuated joint's velocity at `v_max` (rad/s).
+    pub fn clamp_joint_velocity(&mut self, side: Side, k: usize, v_max: f32) {
+        match self.humanoids[side.index()].joints[k] {
+            JointRef::Multibody { mb, dof, .. } => {
+                if let Some(m) = self.multibody_joints.get_multibody_mut(mb) {
+                    if let Some(v) = m.generalized_velocity_mut().get_mut(dof) {
+                        *v = v.clamp(-v_max, v_max);
+                    }
+                }
+            }
+            JointRef::Impulse { body1, frame1, limb, .. } => {
+                let (_, qd) = self.joint_state(side, k);
+                let excess = qd - qd.clamp(-v_max, v_max);
+                if excess == 0.0 {
+                    return;
+                }
+                // The limb's root is free: its generalized velocity is (linear, angular) in the
+                // world frame; remove the excess rotation about the joint axis.
+                let axis = (*self.bodies[body1].position() * frame1).rotation * Vector::X;
+                if let Some(m) = self.multibody_joints.get_multibody_mut(limb) {
+                    let mut v = m.generalized_velocity_mut();
+                    if v.len() >= 6 {
+                        for i in 0..3 {
+                            v[3 + i] -= excess * axis[i];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 fn insert_humanoid(
     cfg: &ArenaConfig,
     robot: &RobotModel,
     side: Side,
     bodies: &mut RigidBodySet,
     colliders: &mut ColliderSet,
+    impulse_joints: &mut ImpulseJointSet,
     multibody_joints: &mut MultibodyJointSet,
 ) -> Result<Humanoid, ArenaError> {
     let rc = &cfg.robot;
@@ -405,13 +510,38 @@ fn insert_humanoid(
         .iter()
         .map(|l| robot.urdf.links[l.urdf_link_index].name.clone())
         .collect();
-    let handles = urdf_robot.insert_using_multibody_joints(
-        bodies,
-        colliders,
-        multibody_joints,
-        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-    );
-    let link_bodies: Vec<RigidBodyHandle> = handles.links.iter().map(|l| l.body).collect();
+    // Insert links and colliders, then joints: multibody joints, except the robot's split joints
+    // (carriage mode), which become impulse joints so each limb is its own small multibody
+    // (rapier's multibody cost grows with links x dofs^2).
+    let split = cfg.robot.split_limbs && !floating;
+    let mut link_handles = Vec::with_capacity(urdf_robot.links.len());
+    let mut link_colliders = Vec::with_capacity(urdf_robot.links.len());
+    for link in urdf_robot.links {
+        let body = bodies.insert(link.body);
+        let cs: Vec<ColliderHandle> = link
+            .colliders
+            .into_iter()
+            .map(|c| colliders.insert_with_parent(c.collider, body, bodies))
+            .collect();
+        link_handles.push(body);
+        link_colliders.push(cs);
+    }
+    let mut impulse = Vec::new();
+    for j in urdf_robot.joints {
+        let name = &robot.urdf.joints[j.urdf_joint_index].name;
+        let (b1, b2) = (link_handles[j.link1], link_handles[j.link2]);
+        if split && robot.spec.split_joints.iter().any(|n| n == name) {
+            let mut data = j.joint;
+            data.contacts_enabled = false;
+            let h = impulse_joints.insert(b1, b2, data, true);
+            impulse.push((name.clone(), h, b1, b2, data.local_frame1, data.local_frame2));
+        } else {
+            multibody_joints
+                .insert(b1, b2, j.joint, true)
+                .ok_or_else(|| ArenaError::Robot(format!("joint '{name}' closes a loop")))?;
+        }
+    }
+    let link_bodies: Vec<RigidBodyHandle> = link_handles;
     let body_of = |name: &str| -> Result<RigidBodyHandle, ArenaError> {
         link_names
             .iter()
@@ -422,10 +552,9 @@ fn insert_humanoid(
     let base_body = body_of(&robot.spec.base_link)?;
     let paddle_body = body_of(&robot.spec.paddle_link)?;
     let paddle_index = link_names.iter().position(|n| n == &robot.spec.paddle_link).unwrap_or(0);
-    let paddle_collider = handles.links[paddle_index]
-        .colliders
+    let paddle_collider = link_colliders[paddle_index]
         .first()
-        .map(|c| c.handle)
+        .copied()
         .ok_or_else(|| ArenaError::Robot("the paddle link has no collision shape".into()))?;
 
     let (body_group, paddle_surface, body_surface) = match side {
@@ -433,9 +562,9 @@ fn insert_humanoid(
         Side::B => (G_BODY_B, Surface::Paddle(Side::B), Surface::Body(Side::B)),
     };
     let body_filter = if floating { G_BALL | G_SENSOR | G_FLOOR } else { G_BALL | G_SENSOR };
-    for (i, link) in handles.links.iter().enumerate() {
-        for c in &link.colliders {
-            let co = &mut colliders[c.handle];
+    for (i, cs) in link_colliders.iter().enumerate() {
+        for &c in cs {
+            let co = &mut colliders[c];
             if i == paddle_index {
                 co.set_collision_groups(groups(G_PADDLE, G_BALL));
                 co.set_restitution(cfg.ball.paddle_restitution as f32);
@@ -479,51 +608,84 @@ fn insert_humanoid(
         .rigid_body_link(base_body)
         .ok_or_else(|| ArenaError::Robot("the base link is not in a multibody".into()))?;
     let mb_index = link_id.multibody;
-    let mut joint_links = Vec::with_capacity(robot.joints.len());
-    let mut joint_dofs = Vec::with_capacity(robot.joints.len());
-    for j in &robot.joints {
-        let body = body_of(&j.child_link)?;
-        let id = multibody_joints
-            .rigid_body_link(body)
-            .ok_or_else(|| ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name)))?
-            .id;
-        joint_links.push(id);
+    if let Some(mb) = multibody_joints.get_multibody_mut(mb_index) {
+        if !floating {
+            let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
+            carriage = Some((link_id.id, dof));
+        }
     }
-    let mb = multibody_joints
-        .get_multibody_mut(mb_index)
-        .ok_or_else(|| ArenaError::Robot("the robot's multibody vanished".into()))?;
-    mb.set_self_contacts_enabled(false);
-    for (k, j) in robot.joints.iter().enumerate() {
-        let link = mb.link(joint_links[k]).ok_or_else(|| ArenaError::Robot("bad link".into()))?;
+    // Resolve every actuated joint and configure its motor (force-based PD, effort-capped).
+    let mut joints = Vec::with_capacity(robot.joints.len());
+    let mut multibodies = vec![mb_index];
+    for j in &robot.joints {
+        let child = body_of(&j.child_link)?;
+        if let Some(&(_, handle, body1, body2, frame1, frame2)) =
+            impulse.iter().find(|(n, ..)| n == &j.name).map(|x| x)
+        {
+            let limb = multibody_joints
+                .rigid_body_link(body2)
+                .map(|l| l.multibody)
+                .ok_or_else(|| ArenaError::Robot(format!("limb of '{}' has no multibody", j.name)))?;
+            if !multibodies.contains(&limb) {
+                multibodies.push(limb);
+            }
+            if let Some(joint) = impulse_joints.get_mut(handle, false) {
+                configure_motor(&mut joint.data, j);
+            }
+            joints.push(JointRef::Impulse { handle, body1, body2, frame1, frame2, limb });
+            continue;
+        }
+        let l = *multibody_joints
+            .rigid_body_link(child)
+            .ok_or_else(|| ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name)))?;
+        let mb = multibody_joints
+            .get_multibody_mut(l.multibody)
+            .ok_or_else(|| ArenaError::Robot("multibody vanished".into()))?;
+        let link = mb.link_mut(l.id).ok_or_else(|| ArenaError::Robot("bad link".into()))?;
         if link.joint().ndofs() != 1 {
             return Err(ArenaError::Robot(format!("joint '{}' is not a 1-DoF joint", j.name)));
         }
-        joint_dofs.push(link.assembly_id());
-        let data = &mut mb.link_mut(joint_links[k]).unwrap_or_else(|| unreachable!()).joint.data;
-        data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
-        data.set_motor(JointAxis::AngX, j.stance as f32, 0.0, j.kp as f32, j.kd as f32);
-        data.set_motor_max_force(JointAxis::AngX, j.effort as f32);
+        let dof = link.assembly_id();
+        configure_motor(&mut link.joint.data, j);
+        joints.push(JointRef::Multibody { mb: l.multibody, link: l.id, dof });
+        if !multibodies.contains(&l.multibody) {
+            multibodies.push(l.multibody);
+        }
     }
-    if !floating {
-        let base_link_id = link_id.id;
-        let dof = mb.link(base_link_id).map(|l| l.assembly_id()).unwrap_or(0);
-        carriage = Some((base_link_id, dof));
+    // Apply the stance pose (insertion leaves every coordinate at 0), base multibody first, then
+    // each split-off limb placed from its parent through its impulse joint at the stance angle.
+    for &mbi in &multibodies {
+        for (k, j) in robot.joints.iter().enumerate() {
+            if let JointRef::Impulse { body1, body2, frame1, frame2, limb, .. } = joints[k] {
+                if limb == mbi {
+                    let parent = *bodies[body1].position();
+                    let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
+                    let pose = parent * frame1 * rot * frame2.inverse();
+                    bodies[body2].set_position(pose, false);
+                }
+            }
+        }
+        let Some(mb) = multibody_joints.get_multibody_mut(mbi) else { continue };
+        mb.set_self_contacts_enabled(false);
+        let mut disp = vec![0.0; mb.ndofs()];
+        for (k, j) in robot.joints.iter().enumerate() {
+            if let JointRef::Multibody { mb: m, dof, .. } = joints[k] {
+                if m == mbi {
+                    disp[dof] = j.stance as f32;
+                }
+            }
+        }
+        mb.apply_displacements(&disp);
+        // Read the root pose from its body: the anchor, the shifted pelvis, or a placed limb root.
+        mb.forward_kinematics(bodies, true);
+        mb.update_rigid_bodies(bodies, false);
     }
-    // Apply the stance pose (insertion leaves every coordinate at 0).
-    let mut disp = vec![0.0; mb.ndofs()];
-    for (k, j) in robot.joints.iter().enumerate() {
-        disp[joint_dofs[k]] = j.stance as f32;
-    }
-    mb.apply_displacements(&disp);
-    // Read the root pose from its body: the anchor (carriage) or the shifted pelvis (floating).
-    mb.forward_kinematics(bodies, true);
-    mb.update_rigid_bodies(bodies, false);
 
     Ok(Humanoid {
         side,
         multibody: mb_index,
-        joint_links,
-        joint_dofs,
+        multibodies,
+        joints,
         carriage,
         base_body,
         paddle_body,
@@ -532,6 +694,12 @@ fn insert_humanoid(
         link_names,
         frame,
     })
+}
+
+fn configure_motor(data: &mut GenericJoint, j: &crate::robot::JointInfo) {
+    data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+    data.set_motor(JointAxis::AngX, j.stance as f32, 0.0, j.kp as f32, j.kd as f32);
+    data.set_motor_max_force(JointAxis::AngX, j.effort as f32);
 }
 
 /// Carriage position-servo stiffness (N/m, and N m/rad for yaw): stiff enough to track the
