@@ -52,8 +52,10 @@ pub struct PhysicsConfig {
     pub dt_s: f64,
     /// Physics steps per control step (TTRL decimation 10: control at 50 Hz).
     pub substeps: u32,
-    /// Constraint-solver iterations per physics step (rapier's default is 4; 4 holds the PD
-    /// targets within a degree at 500 Hz).
+    /// Constraint-solver substeps per physics step (rapier's default is 4). At 500 Hz one is
+    /// enough: the stance error is the PD law's gravity sag, the same at 1, 2 and 4 (measured:
+    /// worst joint 1.49, 1.58, 1.61 degrees before the gains were raised), and each substep
+    /// recomputes every multibody's mass matrix, the arena's main cost.
     pub solver_iterations: u32,
     /// Gravity (m/s^2, standard gravity).
     pub gravity_mps2: f64,
@@ -61,7 +63,7 @@ pub struct PhysicsConfig {
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
-        Self { dt_s: 0.002, substeps: 10, solver_iterations: 4, gravity_mps2: 9.81 }
+        Self { dt_s: 0.002, substeps: 10, solver_iterations: 1, gravity_mps2: 9.81 }
     }
 }
 

@@ -147,8 +147,8 @@ pub enum JointRef {
         frame1: Pose,
         /// Joint frame on the child.
         frame2: Pose,
-        /// The limb's multibody (its root is `body2`).
-        limb: MultibodyIndex,
+        /// The limb's multibody (its root is `body2`), if `body2` has multibody children.
+        limb: Option<MultibodyIndex>,
     },
 }
 
@@ -455,7 +455,7 @@ impl World {
                     }
                 }
             }
-            JointRef::Impulse { body1, frame1, limb, .. } => {
+            JointRef::Impulse { body1, body2, frame1, limb, .. } => {
                 let (_, qd) = self.joint_state(side, k);
                 let excess = qd - qd.clamp(-v_max, v_max);
                 if excess == 0.0 {
@@ -464,12 +464,19 @@ impl World {
                 // The limb's root is free: its generalized velocity is (linear, angular) in the
                 // world frame; remove the excess rotation about the joint axis.
                 let axis = (*self.bodies[body1].position() * frame1).rotation * Vector::X;
-                if let Some(m) = self.multibody_joints.get_multibody_mut(limb) {
-                    let mut v = m.generalized_velocity_mut();
-                    if v.len() >= 6 {
-                        for i in 0..3 {
-                            v[3 + i] -= excess * axis[i];
+                match limb.and_then(|l| self.multibody_joints.get_multibody_mut(l)) {
+                    Some(m) => {
+                        let mut v = m.generalized_velocity_mut();
+                        if v.len() >= 6 {
+                            for i in 0..3 {
+                                v[3 + i] -= excess * axis[i];
+                            }
                         }
+                    }
+                    None => {
+                        let b = &mut self.bodies[body2];
+                        let w = b.angvel() - axis * excess;
+                        b.set_angvel(w, false);
                     }
                 }
             }
@@ -622,12 +629,11 @@ fn insert_humanoid(
         if let Some(&(_, handle, body1, body2, frame1, frame2)) =
             impulse.iter().find(|(n, ..)| n == &j.name).map(|x| x)
         {
-            let limb = multibody_joints
-                .rigid_body_link(body2)
-                .map(|l| l.multibody)
-                .ok_or_else(|| ArenaError::Robot(format!("limb of '{}' has no multibody", j.name)))?;
-            if !multibodies.contains(&limb) {
-                multibodies.push(limb);
+            let limb = multibody_joints.rigid_body_link(body2).map(|l| l.multibody);
+            if let Some(limb) = limb {
+                if !multibodies.contains(&limb) {
+                    multibodies.push(limb);
+                }
             }
             if let Some(joint) = impulse_joints.get_mut(handle, false) {
                 configure_motor(&mut joint.data, j);
@@ -652,12 +658,20 @@ fn insert_humanoid(
             multibodies.push(l.multibody);
         }
     }
+    // Links that are no multibody's (a chain split at every joint) are placed in joint order.
+    for (k, j) in robot.joints.iter().enumerate() {
+        if let JointRef::Impulse { body1, body2, frame1, frame2, limb: None, .. } = joints[k] {
+            let parent = *bodies[body1].position();
+            let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
+            bodies[body2].set_position(parent * frame1 * rot * frame2.inverse(), false);
+        }
+    }
     // Apply the stance pose (insertion leaves every coordinate at 0), base multibody first, then
     // each split-off limb placed from its parent through its impulse joint at the stance angle.
     for &mbi in &multibodies {
         for (k, j) in robot.joints.iter().enumerate() {
             if let JointRef::Impulse { body1, body2, frame1, frame2, limb, .. } = joints[k] {
-                if limb == mbi {
+                if limb == Some(mbi) {
                     let parent = *bodies[body1].position();
                     let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
                     let pose = parent * frame1 * rot * frame2.inverse();
