@@ -104,3 +104,131 @@ fn drop_rebounds_to_the_model_height() {
     let rel = (apex - z).abs() / z;
     assert!(rel < 0.05, "rebound {apex:.4} m vs model {z:.4} m ({:.1} %)", rel * 100.0);
 }
+
+#[test]
+fn default_serves_land_on_the_receivers_half() {
+    use arena::batch::ArenaBatch;
+    use arena::config::MatchFormat;
+    use arena::{EventKind, Side};
+    let mut cfg = ArenaConfig::default();
+    cfg.serve.first_delay_s = 0.0;
+    cfg.serve.interval_s = 0.02;
+    cfg.rules.rally_timeout_s = 0.7;
+    cfg.rules.max_consecutive_lets = u32::MAX;
+    cfg.rules.format = MatchFormat::FirstTo { points: 1_000_000 };
+    let seeds = [100, 101];
+    let mut batch = ArenaBatch::new(&cfg, &seeds, 2).unwrap();
+    let mut a = hold(&batch.arenas[0]);
+    for act in &mut a {
+        act.base_target = [-0.6, 0.0, 0.0]; // nobody touches the serve
+    }
+    let actions = vec![a.clone(), a];
+    let per_arena = 500;
+    let mut serves = [0usize; 2];
+    let mut good = 0usize;
+    let mut first: [Option<(Side, bool)>; 2] = [None; 2]; // (receiver, net seen) of the open serve
+    while serves.iter().any(|&n| n < per_arena) || first.iter().any(Option::is_some) {
+        batch.step(&actions);
+        for (i, arena) in batch.arenas.iter().enumerate() {
+            for e in &arena.output().events {
+                match e.kind {
+                    EventKind::Serve { server, .. } if serves[i] < per_arena => {
+                        serves[i] += 1;
+                        first[i] = Some((server.other(), false));
+                    }
+                    EventKind::Net => {
+                        if let Some(f) = &mut first[i] {
+                            f.1 = true;
+                        }
+                    }
+                    EventKind::Bounce { side } => {
+                        if let Some((receiver, net)) = first[i].take() {
+                            if side == receiver && !net {
+                                good += 1;
+                            }
+                        }
+                    }
+                    EventKind::Floor | EventKind::Let { .. } => {
+                        first[i] = None;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    let total = serves.iter().sum::<usize>();
+    assert_eq!(total, 2 * per_arena);
+    let rate = good as f64 / total as f64;
+    println!("{good} of {total} default serves landed on the receiver's half clear of the net");
+    assert!(rate >= 0.99, "only {:.1} % landed on the receiver's half", rate * 100.0);
+}
+
+#[test]
+fn fast_balls_never_pass_through_a_swinging_paddle() {
+    use arena::{Arena, EventKind, Side};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let mut speeds = vec![];
+    for trial in 0..30 {
+        let mut cfg = ArenaConfig::default();
+        cfg.serve.first_delay_s = 0.6;
+        let mut arena = Arena::new(cfg, 2 + 2 * trial).unwrap();
+        let robot = arena.robot().clone();
+        let mut a = hold(&arena);
+        let pose = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<f32> {
+            let mut q = robot.stance();
+            for &j in &robot.right_arm {
+                let info = &robot.joints[j];
+                let mid = q[j] as f64;
+                let span = 0.6 * (info.upper - info.lower).min(2.0);
+                q[j] = (mid + rng.random_range(-0.5..0.5) * span).clamp(info.lower, info.upper) as f32;
+            }
+            q
+        };
+        a[1].joint_targets = pose(&mut rng);
+        while !arena.referee().in_play() {
+            arena.step(&a).unwrap();
+        }
+        // Swing to another pose; aim once the blade is moving.
+        a[1].joint_targets = pose(&mut rng);
+        arena.step(&a).unwrap();
+        arena.step(&a).unwrap();
+        let h = &arena.world.humanoids[1];
+        let body = &arena.world.bodies[h.paddle_body];
+        let (c, vel, rot) = (body.translation(), body.linvel(), body.rotation());
+        speeds.push(vel.length());
+        let n = rot * rapier3d::math::Vector::X;
+        let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        // A direction within about 40 degrees of the face normal, from either side.
+        let jitter = rapier3d::math::Vector::new(
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+        );
+        let dir = (n * sign + jitter).normalize();
+        let speed = 30.0;
+        let dist = 0.25;
+        let lead = dist / speed;
+        let target = c + vel * lead;
+        let start = target + dir * dist;
+        let v = -dir * speed;
+        arena.set_ball_state(
+            [start.x as f64, start.y as f64, start.z as f64],
+            [v.x as f64, v.y as f64, v.z as f64],
+            [0.0; 3],
+        );
+        let mut hit = false;
+        for _ in 0..3 {
+            let out = arena.step(&a).unwrap();
+            hit |= out.events.iter().any(|e| {
+                matches!(e.kind, EventKind::Contact { player: Side::B, .. } | EventKind::BodyHit { player: Side::B })
+            });
+            if hit || !out.rallies.is_empty() {
+                break;
+            }
+        }
+        assert!(hit, "trial {trial}: a 30 m/s ball passed a blade moving {:.1} m/s", vel.length());
+    }
+    let max = speeds.iter().cloned().fold(0.0f32, f32::max);
+    println!("30 trials, blade speeds up to {max:.1} m/s at aim time: every ball collided");
+}
