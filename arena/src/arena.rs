@@ -152,7 +152,12 @@ impl Arena {
             world,
             flight,
             bounce,
-            ball: BallState { p: park, v: [0.0; 3], w: [0.0; 3], parked: true },
+            ball: BallState {
+                p: park,
+                v: [0.0; 3],
+                w: [0.0; 3],
+                parked: true,
+            },
             referee,
             mocap,
             noise_rng: rng_for(seed, stream::NOISE, 0),
@@ -235,7 +240,11 @@ impl Arena {
     pub fn validate_action(&self, player: usize, a: &Action) -> Result<(), ArenaError> {
         let n = self.robot.num_joints();
         if a.joint_targets.len() != n {
-            return Err(ArenaError::ActionShape { player, expected: n, got: a.joint_targets.len() });
+            return Err(ArenaError::ActionShape {
+                player,
+                expected: n,
+                got: a.joint_targets.len(),
+            });
         }
         for (j, (&q, info)) in a.joint_targets.iter().zip(&self.robot.joints).enumerate() {
             if !q.is_finite() {
@@ -257,10 +266,13 @@ impl Arena {
             }
         }
         let rc = &self.cfg.robot;
-        for (k, (name, range)) in
-            [("x", rc.carriage_x_m), ("y", rc.carriage_y_m), ("yaw", rc.carriage_yaw_rad)]
-                .into_iter()
-                .enumerate()
+        for (k, (name, range)) in [
+            ("x", rc.carriage_x_m),
+            ("y", rc.carriage_y_m),
+            ("yaw", rc.carriage_yaw_rad),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let v = a.base_target[k];
             if !v.is_finite() {
@@ -334,7 +346,8 @@ impl Arena {
             }
             for (k, info) in self.robot.joints.iter().enumerate() {
                 let q = a.joint_targets[k].clamp(info.lower as f32, info.upper as f32);
-                self.world.set_joint_target(side, k, q, info.kp as f32, info.kd as f32);
+                self.world
+                    .set_joint_target(side, k, q, info.kp as f32, info.kd as f32);
             }
         }
     }
@@ -346,7 +359,11 @@ impl Arena {
         let vx = rng.random_range(s.vx_mps[0]..=s.vx_mps[1]);
         let vy = rng.random_range(s.vy_mps[0]..=s.vy_mps[1]);
         let vz = rng.random_range(s.vz_mps[0]..=s.vz_mps[1]);
-        let y0 = if s.launch_y_m > 0.0 { rng.random_range(-s.launch_y_m..=s.launch_y_m) } else { 0.0 };
+        let y0 = if s.launch_y_m > 0.0 {
+            rng.random_range(-s.launch_y_m..=s.launch_y_m)
+        } else {
+            0.0
+        };
         let mut spin = [0.0; 3];
         if s.spin_radps > 0.0 {
             for w in &mut spin {
@@ -382,7 +399,9 @@ impl Arena {
         let dt = self.cfg.physics.dt_s;
         let t0 = self.t_s;
         let mut launched = false;
-        if let Some(server) = self.referee.poll_launch(t0, self.step_index, &mut self.output.events)
+        if let Some(server) = self
+            .referee
+            .poll_launch(t0, self.step_index, &mut self.output.events)
         {
             probe(true);
             self.launch_serve(server);
@@ -403,8 +422,15 @@ impl Arena {
         self.drive_carriages(dt);
         {
             let rb = &mut self.world.bodies[self.world.ball_body];
-            let chord = [(p1[0] - p0[0]) / dt, (p1[1] - p0[1]) / dt, (p1[2] - p0[2]) / dt];
-            rb.set_linvel(Vector::new(chord[0] as f32, chord[1] as f32, chord[2] as f32), false);
+            let chord = [
+                (p1[0] - p0[0]) / dt,
+                (p1[1] - p0[1]) / dt,
+                (p1[2] - p0[2]) / dt,
+            ];
+            rb.set_linvel(
+                Vector::new(chord[0] as f32, chord[1] as f32, chord[2] as f32),
+                false,
+            );
             let w = self.ball.w;
             rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), false);
         }
@@ -426,8 +452,14 @@ impl Arena {
                 if pair.total_impulse_magnitude() <= 0.0 {
                     continue;
                 }
-                let other = if pair.collider1 == ball_c { pair.collider2 } else { pair.collider1 };
-                let Some(co) = self.world.colliders.get(other) else { continue };
+                let other = if pair.collider1 == ball_c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let Some(co) = self.world.colliders.get(other) else {
+                    continue;
+                };
                 if let Some(slot) = Surface::from_code(co.user_data).and_then(surface_slot) {
                     touching[slot] = true;
                 }
@@ -488,7 +520,9 @@ impl Arena {
                     self.output.flags[p.index()].contact = true;
                 }
                 let n_before = self.output.events.len();
-                let out = self.referee.touch(touch, t, self.step_index, &mut self.output.events);
+                let out = self
+                    .referee
+                    .touch(touch, t, self.step_index, &mut self.output.events);
                 self.mark_valid_returns(n_before);
                 if out.is_some() {
                     ended = out;
@@ -501,13 +535,24 @@ impl Arena {
         // A humanoid touching the table.
         if ended.is_none() {
             let mut on_table = [false; 2];
-            for (c1, c2, hit) in self.world.narrow_phase.intersection_pairs_with(self.world.table_sensor) {
+            for (c1, c2, hit) in self
+                .world
+                .narrow_phase
+                .intersection_pairs_with(self.world.table_sensor)
+            {
                 if !hit {
                     continue;
                 }
-                let other = if c1 == self.world.table_sensor { c2 } else { c1 };
-                if let Some(Surface::Body(p)) =
-                    self.world.colliders.get(other).and_then(|c| Surface::from_code(c.user_data))
+                let other = if c1 == self.world.table_sensor {
+                    c2
+                } else {
+                    c1
+                };
+                if let Some(Surface::Body(p)) = self
+                    .world
+                    .colliders
+                    .get(other)
+                    .and_then(|c| Surface::from_code(c.user_data))
                 {
                     on_table[p.index()] = true;
                 }
@@ -537,10 +582,13 @@ impl Arena {
             }
         }
         if ended.is_none() {
-            ended = self.referee.poll_timeout(t, self.step_index, &mut self.output.events);
+            ended = self
+                .referee
+                .poll_timeout(t, self.step_index, &mut self.output.events);
         }
         let visible = !self.ball.parked && !launched;
-        self.mocap.capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
+        self.mocap
+            .capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
         if let Some(outcome) = ended {
             if self.output.rallies.len() < self.output.rallies.capacity() {
                 self.output.rallies.push(outcome);
@@ -567,16 +615,27 @@ impl Arena {
         let limits = [
             (rc.carriage_speed_mps_max, rc.carriage_accel_mps2_max),
             (rc.carriage_speed_mps_max, rc.carriage_accel_mps2_max),
-            (rc.carriage_yaw_rate_radps_max, rc.carriage_yaw_accel_radps2_max),
+            (
+                rc.carriage_yaw_rate_radps_max,
+                rc.carriage_yaw_accel_radps2_max,
+            ),
         ];
         for side in Side::BOTH {
             let i = side.index();
-            let Some((link_id, _)) = self.world.humanoids[i].carriage else { continue };
-            for k in 0..3 {
-                self.carriage_ref[i][k].advance(self.base_target[i][k], limits[k].0, limits[k].1, dt);
+            let Some((link_id, _)) = self.world.humanoids[i].carriage else {
+                continue;
+            };
+            for (k, &(v_max, a_max)) in limits.iter().enumerate() {
+                self.carriage_ref[i][k].advance(self.base_target[i][k], v_max, a_max, dt);
             }
             let refs = self.carriage_ref[i];
-            let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.world.humanoids[i].multibody) else { continue };
+            let Some(mb) = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(self.world.humanoids[i].multibody)
+            else {
+                continue;
+            };
             if let Some(link) = mb.link_mut(link_id) {
                 for (k, axis) in CARRIAGE_AXES.into_iter().enumerate() {
                     link.joint.data.set_motor(
@@ -594,7 +653,8 @@ impl Arena {
     fn enforce_velocity_limits(&mut self) {
         for side in Side::BOTH {
             for (k, info) in self.robot.joints.iter().enumerate() {
-                self.world.clamp_joint_velocity(side, k, info.velocity as f32);
+                self.world
+                    .clamp_joint_velocity(side, k, info.velocity as f32);
             }
         }
     }
@@ -665,7 +725,10 @@ impl Arena {
             o.gravity_base =
                 (base.position().rotation.inverse() * Vector::new(0.0, 0.0, -1.0)).to_array();
             if let Some((link_id, dof)) = h.carriage {
-                let c = mb.link(link_id).map(|l| l.joint().coords()).unwrap_or_default();
+                let c = mb
+                    .link(link_id)
+                    .map(|l| l.joint().coords())
+                    .unwrap_or_default();
                 o.carriage = [c[0], c[1], c[5]];
                 let v = |k: usize| gv.get(dof + k).copied().unwrap_or(0.0);
                 o.carriage_vel = [v(0), v(1), v(2)];

@@ -21,7 +21,11 @@ fn scale(a: V3, s: f64) -> V3 {
 /// Cross product.
 #[inline]
 pub fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 /// Euclidean norm.
 #[inline]
@@ -43,7 +47,11 @@ pub struct FlightModel {
 impl FlightModel {
     /// The model an arena config describes.
     pub fn from_config(ball: &BallConfig, gravity_mps2: f64) -> Self {
-        Self { gravity_mps2, drag_per_m: ball.drag_per_m, magnus: ball.magnus }
+        Self {
+            gravity_mps2,
+            drag_per_m: ball.drag_per_m,
+            magnus: ball.magnus,
+        }
     }
 
     /// Acceleration at velocity `v` with spin `w`.
@@ -68,8 +76,14 @@ impl FlightModel {
         let a3 = self.accel(v3, w);
         let v4 = add(v, scale(a3, dt));
         let a4 = self.accel(v4, w);
-        let dp = scale(add(add(v, scale(v2, 2.0)), add(scale(v3, 2.0), v4)), dt / 6.0);
-        let dv = scale(add(add(a1, scale(a2, 2.0)), add(scale(a3, 2.0), a4)), dt / 6.0);
+        let dp = scale(
+            add(add(v, scale(v2, 2.0)), add(scale(v3, 2.0), v4)),
+            dt / 6.0,
+        );
+        let dv = scale(
+            add(add(a1, scale(a2, 2.0)), add(scale(a3, 2.0), a4)),
+            dt / 6.0,
+        );
         (add(p, dp), add(v, dv))
     }
 }
@@ -116,10 +130,18 @@ impl BounceModel {
         // delta u = j_t (1/m + r^2/I) = j_t * 2.5 / m.
         let jt_roll = slip / 2.5;
         let jt = (self.friction * jn).min(jt_roll);
-        let (dir_x, dir_y) = if slip > 1e-12 { (u[0] / slip, u[1] / slip) } else { (0.0, 0.0) };
+        let (dir_x, dir_y) = if slip > 1e-12 {
+            (u[0] / slip, u[1] / slip)
+        } else {
+            (0.0, 0.0)
+        };
         let jx = -jt * dir_x;
         let jy = -jt * dir_y;
-        let v_out = [v[0] + jx, v[1] + jy, -self.restitution * vz_in + (v[2] - vz_in)];
+        let v_out = [
+            v[0] + jx,
+            v[1] + jy,
+            -self.restitution * vz_in + (v[2] - vz_in),
+        ];
         // Angular impulse: r_c x J with r_c = (0, 0, -r), divided by I/m = 2/3 r^2.
         let dw = scale(cross([0.0, 0.0, -r], [jx, jy, 0.0]), 1.5 / (r * r));
         (v_out, add(w, dw))
@@ -132,7 +154,11 @@ mod tests {
 
     #[test]
     fn rk4_matches_a_parabola_without_drag() {
-        let m = FlightModel { gravity_mps2: 9.81, drag_per_m: 0.0, magnus: 0.0 };
+        let m = FlightModel {
+            gravity_mps2: 9.81,
+            drag_per_m: 0.0,
+            magnus: 0.0,
+        };
         let (mut p, mut v) = ([0.0, 0.0, 1.0], [3.0, 0.0, 2.0]);
         for _ in 0..250 {
             (p, v) = m.rk4(p, v, [0.0; 3], 0.002);
@@ -145,7 +171,11 @@ mod tests {
 
     #[test]
     fn spinless_bounce_keeps_vertical_restitution_and_loses_horizontal_speed() {
-        let b = BounceModel { restitution: 0.9, friction: 0.2, radius_m: 0.02 };
+        let b = BounceModel {
+            restitution: 0.9,
+            friction: 0.2,
+            radius_m: 0.02,
+        };
         let (v, w) = b.apply([-5.0, 0.0, -2.6], [0.0; 3]);
         assert!((v[2] - 2.34).abs() < 1e-12);
         let retention = v[0] / -5.0;
@@ -156,7 +186,11 @@ mod tests {
 
     #[test]
     fn rolling_ball_keeps_its_speed() {
-        let b = BounceModel { restitution: 0.9, friction: 0.5, radius_m: 0.02 };
+        let b = BounceModel {
+            restitution: 0.9,
+            friction: 0.5,
+            radius_m: 0.02,
+        };
         // Rolling along +x: contact point at rest, v = w x (r z) -> w_y = v / r.
         let (v, _) = b.apply([2.0, 0.0, -1.0], [0.0, 100.0, 0.0]);
         assert!((v[0] - 2.0).abs() < 1e-9);

@@ -35,7 +35,11 @@ impl ArenaBatch {
             .build()
             .map_err(|e| ArenaError::Config(format!("thread pool: {e}")))?;
         let results = arenas.iter().map(|_| Ok(())).collect();
-        Ok(Self { arenas, results, pool })
+        Ok(Self {
+            arenas,
+            results,
+            pool,
+        })
     }
 
     /// Threads in the pool.
@@ -48,11 +52,13 @@ impl ArenaBatch {
         let arenas = &mut self.arenas;
         let results = &mut self.results;
         self.pool.install(|| {
-            arenas.par_iter_mut().zip(actions.par_iter()).zip(results.par_iter_mut()).for_each(
-                |((arena, act), res)| {
+            arenas
+                .par_iter_mut()
+                .zip(actions.par_iter())
+                .zip(results.par_iter_mut())
+                .for_each(|((arena, act), res)| {
                     *res = arena.step(act).map(|_| ());
-                },
-            );
+                });
         });
     }
 
@@ -66,12 +72,14 @@ impl ArenaBatch {
         let arenas = &mut self.arenas;
         let results = &mut self.results;
         self.pool.install(|| {
-            arenas.par_iter_mut().zip(controllers.par_iter_mut()).zip(results.par_iter_mut()).for_each(
-                |((arena, c), res)| {
+            arenas
+                .par_iter_mut()
+                .zip(controllers.par_iter_mut())
+                .zip(results.par_iter_mut())
+                .for_each(|((arena, c), res)| {
                     let a = act(c, arena);
                     *res = arena.step(&a).map(|_| ());
-                },
-            );
+                });
         });
     }
 }

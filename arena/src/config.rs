@@ -11,7 +11,7 @@ use crate::error::ArenaError;
 
 /// Everything that decides what an arena simulates. Two arenas with equal configs and seeds
 /// produce bit-identical event streams (same build, same machine).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArenaConfig {
     /// Time stepping of physics and control.
@@ -28,20 +28,6 @@ pub struct ArenaConfig {
     pub rules: MatchRules,
     /// Which humanoid and how its base moves.
     pub robot: RobotConfig,
-}
-
-impl Default for ArenaConfig {
-    fn default() -> Self {
-        Self {
-            physics: PhysicsConfig::default(),
-            table: TableConfig::default(),
-            ball: BallConfig::default(),
-            serve: ServeConfig::default(),
-            mocap: MocapConfig::default(),
-            rules: MatchRules::default(),
-            robot: RobotConfig::default(),
-        }
-    }
 }
 
 /// Physics and control rates.
@@ -63,7 +49,12 @@ pub struct PhysicsConfig {
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
-        Self { dt_s: 0.002, substeps: 10, solver_iterations: 1, gravity_mps2: 9.81 }
+        Self {
+            dt_s: 0.002,
+            substeps: 10,
+            solver_iterations: 1,
+            gravity_mps2: 9.81,
+        }
     }
 }
 
@@ -236,7 +227,11 @@ pub struct MocapConfig {
 
 impl Default for MocapConfig {
     fn default() -> Self {
-        Self { rate_hz: 360.0, delay_s: [0.004, 0.010], noise_sigma_m: 0.002 }
+        Self {
+            rate_hz: 360.0,
+            delay_s: [0.004, 0.010],
+            noise_sigma_m: 0.002,
+        }
     }
 }
 
@@ -278,7 +273,10 @@ pub struct MatchRules {
 impl Default for MatchRules {
     fn default() -> Self {
         Self {
-            format: MatchFormat::Games { best_of: 1, points: 11 },
+            format: MatchFormat::Games {
+                best_of: 1,
+                points: 11,
+            },
             serves_per_turn: 2,
             rally_timeout_s: 20.0,
             max_consecutive_lets: 10,
@@ -360,28 +358,36 @@ impl ArenaConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ArenaError::Config(format!("{name} must be finite and > 0, got {v}")))
+                Err(ArenaError::Config(format!(
+                    "{name} must be finite and > 0, got {v}"
+                )))
             }
         }
         fn nonneg(name: &str, v: f64) -> Result<(), ArenaError> {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(ArenaError::Config(format!("{name} must be finite and >= 0, got {v}")))
+                Err(ArenaError::Config(format!(
+                    "{name} must be finite and >= 0, got {v}"
+                )))
             }
         }
         fn unit(name: &str, v: f64) -> Result<(), ArenaError> {
             if v.is_finite() && (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(ArenaError::Config(format!("{name} must be in [0, 1], got {v}")))
+                Err(ArenaError::Config(format!(
+                    "{name} must be in [0, 1], got {v}"
+                )))
             }
         }
         fn range(name: &str, r: Range) -> Result<(), ArenaError> {
             if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
                 Ok(())
             } else {
-                Err(ArenaError::Config(format!("{name} must be a finite [lo, hi] range, got {r:?}")))
+                Err(ArenaError::Config(format!(
+                    "{name} must be a finite [lo, hi] range, got {r:?}"
+                )))
             }
         }
         let p = &self.physics;
@@ -393,10 +399,14 @@ impl ArenaConfig {
             )));
         }
         if p.substeps == 0 || p.substeps > 1000 {
-            return Err(ArenaError::Config("physics.substeps must be in 1..=1000".into()));
+            return Err(ArenaError::Config(
+                "physics.substeps must be in 1..=1000".into(),
+            ));
         }
         if p.solver_iterations == 0 || p.solver_iterations > 64 {
-            return Err(ArenaError::Config("physics.solver_iterations must be in 1..=64".into()));
+            return Err(ArenaError::Config(
+                "physics.solver_iterations must be in 1..=64".into(),
+            ));
         }
         nonneg("physics.gravity_mps2", p.gravity_mps2)?;
         let t = &self.table;
@@ -422,7 +432,9 @@ impl ArenaConfig {
         range("serve.vy_mps", s.vy_mps)?;
         range("serve.vz_mps", s.vz_mps)?;
         if s.vx_mps[0] <= 0.0 {
-            return Err(ArenaError::Config("serve.vx_mps must be > 0 (toward the receiver)".into()));
+            return Err(ArenaError::Config(
+                "serve.vx_mps must be > 0 (toward the receiver)".into(),
+            ));
         }
         nonneg("serve.launch_behind_end_m", s.launch_behind_end_m)?;
         pos("serve.launch_height_m", s.launch_height_m)?;
@@ -457,12 +469,16 @@ impl ArenaConfig {
             }
             MatchFormat::FirstTo { points } => {
                 if points == 0 {
-                    return Err(ArenaError::Config("rules.format: points must be > 0".into()));
+                    return Err(ArenaError::Config(
+                        "rules.format: points must be > 0".into(),
+                    ));
                 }
             }
         }
         if r.serves_per_turn == 0 {
-            return Err(ArenaError::Config("rules.serves_per_turn must be > 0".into()));
+            return Err(ArenaError::Config(
+                "rules.serves_per_turn must be > 0".into(),
+            ));
         }
         pos("rules.rally_timeout_s", r.rally_timeout_s)?;
         pos("rules.rolling_as_bounce_s", r.rolling_as_bounce_s)?;
@@ -476,8 +492,14 @@ impl ArenaConfig {
         range("robot.carriage_yaw_rad", rb.carriage_yaw_rad)?;
         pos("robot.carriage_speed_mps_max", rb.carriage_speed_mps_max)?;
         pos("robot.carriage_accel_mps2_max", rb.carriage_accel_mps2_max)?;
-        pos("robot.carriage_yaw_rate_radps_max", rb.carriage_yaw_rate_radps_max)?;
-        pos("robot.carriage_yaw_accel_radps2_max", rb.carriage_yaw_accel_radps2_max)?;
+        pos(
+            "robot.carriage_yaw_rate_radps_max",
+            rb.carriage_yaw_rate_radps_max,
+        )?;
+        pos(
+            "robot.carriage_yaw_accel_radps2_max",
+            rb.carriage_yaw_accel_radps2_max,
+        )?;
         Ok(())
     }
 

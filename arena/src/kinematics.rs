@@ -49,16 +49,27 @@ impl PaddleChain {
         let mut elems = Vec::new();
         let mut link = robot.spec.paddle_link.clone();
         while link != robot.spec.base_link {
-            let Some(j) = robot.urdf.joints.iter().find(|j| j.child.link == link) else { break };
+            let Some(j) = robot.urdf.joints.iter().find(|j| j.child.link == link) else {
+                break;
+            };
             let origin = rpy_iso(j.origin.xyz.0, j.origin.rpy.0);
             let joint = robot.joints.iter().position(|ji| ji.name == j.name);
-            let axis = joint.map(|_| Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]).normalize());
-            elems.push(ChainJoint { origin, axis, joint });
+            let axis = joint
+                .map(|_| Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]).normalize());
+            elems.push(ChainJoint {
+                origin,
+                axis,
+                joint,
+            });
             link = j.parent.link.clone();
         }
         elems.reverse();
         let joints = elems.iter().filter_map(|e| e.joint).collect();
-        Self { elems, joints, base_height_m }
+        Self {
+            elems,
+            joints,
+            base_height_m,
+        }
     }
 
     /// Paddle pose for joint angles `q` (robot order) and carriage `(x, y, yaw)`.
@@ -74,7 +85,10 @@ impl PaddleChain {
                 t *= UnitQuaternion::from_axis_angle(&axis, q[j]);
             }
         }
-        PaddlePose { pos: t.translation.vector, normal: t.rotation * Vector3::x() }
+        PaddlePose {
+            pos: t.translation.vector,
+            normal: t.rotation * Vector3::x(),
+        }
     }
 
     /// Damped least squares for the paddle centre (and, with `normal_weight` > 0, its normal):
@@ -104,7 +118,8 @@ impl PaddleChain {
             let dp = target - p.pos;
             e.fixed_rows_mut::<3>(0).copy_from(&dp);
             if let Some(nt) = normal {
-                e.fixed_rows_mut::<3>(3).copy_from(&((nt - p.normal) * normal_weight));
+                e.fixed_rows_mut::<3>(3)
+                    .copy_from(&((nt - p.normal) * normal_weight));
             }
             err = dp.norm();
             if e.norm() < 1e-4 {

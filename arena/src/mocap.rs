@@ -54,7 +54,10 @@ impl Mocap {
             delay_s,
             sigma_m: cfg.noise_sigma_m,
             next_capture: 0,
-            pending: [MocapSample { t_s: 0.0, pos: [0.0; 3] }; PENDING_MAX],
+            pending: [MocapSample {
+                t_s: 0.0,
+                pos: [0.0; 3],
+            }; PENDING_MAX],
             pending_head: 0,
             pending_len: 0,
         }
@@ -85,7 +88,11 @@ impl Mocap {
             if !visible || tc < t0 - 1e-12 {
                 continue;
             }
-            let a = if t1 > t0 { ((tc - t0) / (t1 - t0)).clamp(0.0, 1.0) } else { 1.0 };
+            let a = if t1 > t0 {
+                ((tc - t0) / (t1 - t0)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
             let mut pos = [0.0f32; 3];
             for k in 0..3 {
                 let n: f64 = StandardNormal.sample(rng);
@@ -125,7 +132,11 @@ mod tests {
 
     #[test]
     fn samples_arrive_at_rate_after_delay_without_noise() {
-        let cfg = MocapConfig { rate_hz: 360.0, delay_s: [0.006, 0.006], noise_sigma_m: 0.0 };
+        let cfg = MocapConfig {
+            rate_hz: 360.0,
+            delay_s: [0.006, 0.006],
+            noise_sigma_m: 0.0,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut m = Mocap::new(&cfg, &mut rng);
         let mut out = Vec::with_capacity(SAMPLES_PER_CONTROL_STEP_MAX);
@@ -139,7 +150,10 @@ mod tests {
         let expected = (0.094f64 * 360.0).floor() as usize + 1;
         assert_eq!(out.len(), expected);
         for s in &out {
-            assert!((s.pos[0] as f64 - s.t_s).abs() < 1e-6, "linear interpolation");
+            assert!(
+                (s.pos[0] as f64 - s.t_s).abs() < 1e-6,
+                "linear interpolation"
+            );
         }
     }
 }

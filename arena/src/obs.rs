@@ -20,7 +20,10 @@ pub struct Action {
 impl Action {
     /// Holds `stance` with the carriage at its anchor.
     pub fn hold(stance: &[f32]) -> Self {
-        Self { joint_targets: stance.to_vec(), base_target: [0.0; 3] }
+        Self {
+            joint_targets: stance.to_vec(),
+            base_target: [0.0; 3],
+        }
     }
 }
 
@@ -110,7 +113,10 @@ impl Observation {
         put(&self.paddle_ang_vel);
         put(&self.ball.pos);
         put(&[self.ball.age_s, f32::from(u8::from(self.ball.visible))]);
-        put(&[f32::from(u8::from(self.serving)), f32::from(u8::from(self.in_play))]);
+        put(&[
+            f32::from(u8::from(self.serving)),
+            f32::from(u8::from(self.in_play)),
+        ]);
     }
 }
 

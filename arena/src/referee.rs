@@ -251,7 +251,9 @@ impl Referee {
         Self {
             rules,
             serve_interval_s,
-            phase: Phase::Waiting { launch_at_s: first_launch_s },
+            phase: Phase::Waiting {
+                launch_at_s: first_launch_s,
+            },
             score: Score::default(),
             game_first_server: first_server,
             server: first_server,
@@ -309,10 +311,15 @@ impl Referee {
                 self.net_since_hit = false;
                 self.stats = empty_stats(self.server);
                 self.stats.serve_index = self.serve_index;
-                push(events, t, step, EventKind::Serve {
-                    server: self.server,
-                    serve_index: self.serve_index,
-                });
+                push(
+                    events,
+                    t,
+                    step,
+                    EventKind::Serve {
+                        server: self.server,
+                        serve_index: self.serve_index,
+                    },
+                );
                 self.serve_index += 1;
                 Some(self.server)
             }
@@ -382,7 +389,13 @@ impl Referee {
                     }
                 } else {
                     // Bounced once already and nobody hit it: the striker failed.
-                    Some(self.point(self.striker.other(), PointReason::DoubleBounce, t, step, events))
+                    Some(self.point(
+                        self.striker.other(),
+                        PointReason::DoubleBounce,
+                        t,
+                        step,
+                        events,
+                    ))
                 }
             }
             Touch::Floor => {
@@ -392,8 +405,11 @@ impl Referee {
                 } else if self.bounced {
                     Some(self.point(self.striker.other(), PointReason::Missed, t, step, events))
                 } else {
-                    let reason =
-                        if self.net_since_hit { PointReason::IntoNet } else { PointReason::Out };
+                    let reason = if self.net_since_hit {
+                        PointReason::IntoNet
+                    } else {
+                        PointReason::Out
+                    };
                     Some(self.point(self.striker, reason, t, step, events))
                 }
             }
@@ -439,12 +455,20 @@ impl Referee {
         self.phase = if self.score.winner.is_some() {
             Phase::Over
         } else {
-            Phase::Waiting { launch_at_s: t + self.serve_interval_s }
+            Phase::Waiting {
+                launch_at_s: t + self.serve_interval_s,
+            }
         };
         out
     }
 
-    fn let_(&mut self, reason: LetReason, t: f64, step: u64, events: &mut Vec<Event>) -> RallyOutcome {
+    fn let_(
+        &mut self,
+        reason: LetReason,
+        t: f64,
+        step: u64,
+        events: &mut Vec<Event>,
+    ) -> RallyOutcome {
         self.consecutive_lets += 1;
         if self.consecutive_lets > self.rules.max_consecutive_lets {
             return self.point(self.server.other(), PointReason::LetCap, t, step, events);
@@ -481,7 +505,15 @@ impl Referee {
         };
         if game_over {
             self.score.games[w] += 1;
-            push(events, t, step, EventKind::GameWon { winner, games: self.score.games });
+            push(
+                events,
+                t,
+                step,
+                EventKind::GameWon {
+                    winner,
+                    games: self.score.games,
+                },
+            );
             self.score.points = [0, 0];
             self.game_first_server = self.game_first_server.other();
         }
@@ -508,7 +540,11 @@ impl Referee {
         } else {
             played / self.rules.serves_per_turn
         };
-        if turns % 2 == 0 { self.game_first_server } else { self.game_first_server.other() }
+        if turns % 2 == 0 {
+            self.game_first_server
+        } else {
+            self.game_first_server.other()
+        }
     }
 }
 
@@ -516,7 +552,9 @@ fn empty_stats(server: Side) -> RallyOutcome {
     RallyOutcome {
         serve_index: 0,
         server,
-        result: RallyResult::Let { reason: LetReason::Timeout },
+        result: RallyResult::Let {
+            reason: LetReason::Timeout,
+        },
         contacts: [0, 0],
         valid_returns: [0, 0],
         receiver_contact: false,
@@ -553,7 +591,9 @@ mod tests {
         r.poll_launch(t0, 0, &mut ev).expect("launch");
         let mut last = None;
         for (i, &touch) in touches.iter().enumerate() {
-            last = r.touch(touch, t0 + 0.1 * (i + 1) as f64, 0, &mut ev).map(|o| o.result);
+            last = r
+                .touch(touch, t0 + 0.1 * (i + 1) as f64, 0, &mut ev)
+                .map(|o| o.result);
         }
         last
     }
@@ -565,21 +605,63 @@ mod tests {
     #[test]
     fn rules_from_event_sequences() {
         let cases: Vec<(Vec<Touch>, Option<RallyResult>)> = vec![
-            (vec![Table(A), Paddle(A), Table(B), Table(B)], point(A, PointReason::DoubleBounce)),
-            (vec![Table(A), Table(A)], point(B, PointReason::DoubleBounce)),
+            (
+                vec![Table(A), Paddle(A), Table(B), Table(B)],
+                point(A, PointReason::DoubleBounce),
+            ),
+            (
+                vec![Table(A), Table(A)],
+                point(B, PointReason::DoubleBounce),
+            ),
             (vec![Table(A), Paddle(A), Floor], point(B, PointReason::Out)),
-            (vec![Table(A), Paddle(A), Net, Floor], point(B, PointReason::IntoNet)),
-            (vec![Table(A), Paddle(A), Net, Table(B), Floor], point(A, PointReason::Missed)),
-            (vec![Table(A), Paddle(A), Table(A)], point(B, PointReason::OwnHalf)),
-            (vec![Table(A), Paddle(A), Paddle(A)], point(B, PointReason::DoubleHit)),
+            (
+                vec![Table(A), Paddle(A), Net, Floor],
+                point(B, PointReason::IntoNet),
+            ),
+            (
+                vec![Table(A), Paddle(A), Net, Table(B), Floor],
+                point(A, PointReason::Missed),
+            ),
+            (
+                vec![Table(A), Paddle(A), Table(A)],
+                point(B, PointReason::OwnHalf),
+            ),
+            (
+                vec![Table(A), Paddle(A), Paddle(A)],
+                point(B, PointReason::DoubleHit),
+            ),
             (vec![Paddle(A)], point(B, PointReason::Volley)),
-            (vec![Table(A), Paddle(A), Paddle(B)], point(A, PointReason::Volley)),
+            (
+                vec![Table(A), Paddle(A), Paddle(B)],
+                point(A, PointReason::Volley),
+            ),
             (vec![Table(A), Body(A)], point(B, PointReason::BodyHit)),
-            (vec![Table(A), HumanoidOnTable(B)], point(A, PointReason::TableTouch)),
-            (vec![Table(B)], Some(RallyResult::Let { reason: LetReason::ServeMissed })),
-            (vec![Floor], Some(RallyResult::Let { reason: LetReason::ServeMissed })),
-            (vec![Net, Table(A)], Some(RallyResult::Let { reason: LetReason::ServeNet })),
-            (vec![Table(A), Paddle(A), Table(B), Paddle(B), Table(A), Floor], point(B, PointReason::Missed)),
+            (
+                vec![Table(A), HumanoidOnTable(B)],
+                point(A, PointReason::TableTouch),
+            ),
+            (
+                vec![Table(B)],
+                Some(RallyResult::Let {
+                    reason: LetReason::ServeMissed,
+                }),
+            ),
+            (
+                vec![Floor],
+                Some(RallyResult::Let {
+                    reason: LetReason::ServeMissed,
+                }),
+            ),
+            (
+                vec![Net, Table(A)],
+                Some(RallyResult::Let {
+                    reason: LetReason::ServeNet,
+                }),
+            ),
+            (
+                vec![Table(A), Paddle(A), Table(B), Paddle(B), Table(A), Floor],
+                point(B, PointReason::Missed),
+            ),
             (vec![Table(A), Paddle(A), Table(B)], None),
         ];
         for (touches, expected) in cases {
@@ -595,7 +677,10 @@ mod tests {
         r.poll_launch(0.0, 0, &mut ev);
         r.observe_receiver_distance(0.3);
         r.observe_receiver_distance(0.1);
-        for (i, t) in [Table(A), Paddle(A), Table(B), Paddle(B), Table(A)].into_iter().enumerate() {
+        for (i, t) in [Table(A), Paddle(A), Table(B), Paddle(B), Table(A)]
+            .into_iter()
+            .enumerate()
+        {
             assert!(r.touch(t, i as f64, 0, &mut ev).is_none());
         }
         let out = r.touch(Table(A), 9.0, 0, &mut ev).unwrap();
@@ -603,12 +688,19 @@ mod tests {
         assert_eq!(out.contacts, [1, 1]);
         assert!(out.receiver_contact && out.receiver_valid_return);
         assert_eq!(out.receiver_min_dist_m, 0.0);
-        assert!(ev.iter().any(|e| e.kind == EventKind::ValidReturn { player: A }));
+        assert!(
+            ev.iter()
+                .any(|e| e.kind == EventKind::ValidReturn { player: A })
+        );
     }
 
     #[test]
     fn timeout_is_a_let_and_the_cap_awards_a_point() {
-        let rules = MatchRules { max_consecutive_lets: 2, rally_timeout_s: 1.0, ..MatchRules::default() };
+        let rules = MatchRules {
+            max_consecutive_lets: 2,
+            rally_timeout_s: 1.0,
+            ..MatchRules::default()
+        };
         let mut r = Referee::new(rules, A, 0.0, 0.5);
         let mut ev = Vec::with_capacity(64);
         let mut t = 0.0;
@@ -620,9 +712,25 @@ mod tests {
             }
             t += 0.01;
         }
-        assert_eq!(results[0], RallyResult::Let { reason: LetReason::Timeout });
-        assert_eq!(results[1], RallyResult::Let { reason: LetReason::Timeout });
-        assert_eq!(results[2], RallyResult::Point { winner: B, reason: PointReason::LetCap });
+        assert_eq!(
+            results[0],
+            RallyResult::Let {
+                reason: LetReason::Timeout
+            }
+        );
+        assert_eq!(
+            results[1],
+            RallyResult::Let {
+                reason: LetReason::Timeout
+            }
+        );
+        assert_eq!(
+            results[2],
+            RallyResult::Point {
+                winner: B,
+                reason: PointReason::LetCap
+            }
+        );
     }
 
     #[test]
@@ -631,7 +739,10 @@ mod tests {
         let mut ev = Vec::with_capacity(256);
         let mut servers = vec![];
         // A wins 10 points, B wins 10 points alternately; then B, A, A (deuce play), then A wins.
-        let winners: Vec<Side> = (0..20).map(|i| if i % 2 == 0 { A } else { B }).chain([B, A, A, A]).collect();
+        let winners: Vec<Side> = (0..20)
+            .map(|i| if i % 2 == 0 { A } else { B })
+            .chain([B, A, A, A])
+            .collect();
         for w in winners {
             if r.is_over() {
                 break;
@@ -656,7 +767,10 @@ mod tests {
 
     #[test]
     fn first_to_n_never_draws() {
-        let rules = MatchRules { format: MatchFormat::FirstTo { points: 3 }, ..MatchRules::default() };
+        let rules = MatchRules {
+            format: MatchFormat::FirstTo { points: 3 },
+            ..MatchRules::default()
+        };
         let mut r = Referee::new(rules, A, 0.0, 0.0);
         let mut ev = Vec::with_capacity(64);
         for w in [A, B, A, B, B] {

@@ -148,9 +148,14 @@ impl RobotModel {
         let urdf = urdf_rs::read_from_string(urdf_text)
             .map_err(|e| ArenaError::Robot(format!("URDF: {e}")))?;
         let link_names: Vec<&str> = urdf.links.iter().map(|l| l.name.as_str()).collect();
-        for (what, link) in [("base_link", &spec.base_link), ("paddle_link", &spec.paddle_link)] {
+        for (what, link) in [
+            ("base_link", &spec.base_link),
+            ("paddle_link", &spec.paddle_link),
+        ] {
             if !link_names.contains(&link.as_str()) {
-                return Err(ArenaError::Robot(format!("{what} '{link}' is not a URDF link")));
+                return Err(ArenaError::Robot(format!(
+                    "{what} '{link}' is not a URDF link"
+                )));
             }
         }
         if urdf.joints.iter().any(|j| j.child.link == spec.base_link) {
@@ -183,7 +188,10 @@ impl RobotModel {
             }
             let (lower, upper) = (j.limit.lower, j.limit.upper);
             if !(lower.is_finite() && upper.is_finite() && lower < upper) {
-                return Err(ArenaError::Robot(format!("joint '{}' has no valid limits", j.name)));
+                return Err(ArenaError::Robot(format!(
+                    "joint '{}' has no valid limits",
+                    j.name
+                )));
             }
             if !(j.limit.effort > 0.0 && j.limit.velocity > 0.0) {
                 return Err(ArenaError::Robot(format!(
@@ -191,9 +199,13 @@ impl RobotModel {
                     j.name
                 )));
             }
-            let gain = spec.gains.iter().find(|g| j.name.contains(&g.pattern)).ok_or_else(|| {
-                ArenaError::Robot(format!("no gain rule matches joint '{}'", j.name))
-            })?;
+            let gain = spec
+                .gains
+                .iter()
+                .find(|g| j.name.contains(&g.pattern))
+                .ok_or_else(|| {
+                    ArenaError::Robot(format!("no gain rule matches joint '{}'", j.name))
+                })?;
             let stance = spec.stance.get(&j.name).copied().unwrap_or(0.0);
             if stance < lower || stance > upper {
                 return Err(ArenaError::Robot(format!(
@@ -215,7 +227,9 @@ impl RobotModel {
         }
         for name in spec.stance.keys() {
             if !joints.iter().any(|j| &j.name == name) {
-                return Err(ArenaError::Robot(format!("stance names unknown joint '{name}'")));
+                return Err(ArenaError::Robot(format!(
+                    "stance names unknown joint '{name}'"
+                )));
             }
         }
         let index = |group: &[String], what: &str| -> Result<Vec<usize>, ArenaError> {
@@ -233,7 +247,9 @@ impl RobotModel {
         let left_arm = index(&spec.left_arm, "left_arm")?;
         let waist = index(&spec.waist, "waist")?;
         if right_arm.is_empty() {
-            return Err(ArenaError::Robot("right_arm must name the paddle arm's joints".into()));
+            return Err(ArenaError::Robot(
+                "right_arm must name the paddle arm's joints".into(),
+            ));
         }
         Ok(Self {
             spec,
@@ -273,10 +289,23 @@ mod tests {
         let spec = G1_SPEC;
         for (s, u) in [
             (spec, "<robot name=\"x\"><link name=\"a\"/>"),
-            (spec.replace("paddle_link = \"paddle\"", "paddle_link = \"nope\"").as_str(), G1_URDF),
-            (spec.replace("right_elbow_joint = 1.3", "right_elbow_joint = 9.0").as_str(), G1_URDF),
+            (
+                spec.replace("paddle_link = \"paddle\"", "paddle_link = \"nope\"")
+                    .as_str(),
+                G1_URDF,
+            ),
+            (
+                spec.replace("right_elbow_joint = 1.3", "right_elbow_joint = 9.0")
+                    .as_str(),
+                G1_URDF,
+            ),
             ("name = 1", G1_URDF),
-            (spec, G1_URDF.replace("type=\"revolute\"", "type=\"prismatic\"").as_str()),
+            (
+                spec,
+                G1_URDF
+                    .replace("type=\"revolute\"", "type=\"prismatic\"")
+                    .as_str(),
+            ),
         ] {
             assert!(matches!(
                 RobotModel::from_parts(s, u, Path::new(".")),

@@ -25,7 +25,9 @@ pub struct Idle {
 impl Idle {
     /// For a robot.
     pub fn new(robot: &RobotModel) -> Self {
-        Self { action: Action::hold(&robot.stance()) }
+        Self {
+            action: Action::hold(&robot.stance()),
+        }
     }
 }
 
@@ -92,9 +94,22 @@ impl Controller for Tracker {
         for (q, &p) in self.q.iter_mut().zip(&obs.joint_pos) {
             *q = p as f64;
         }
-        let base = [obs.carriage[0] as f64, obs.carriage[1] as f64, obs.carriage[2] as f64];
+        let base = [
+            obs.carriage[0] as f64,
+            obs.carriage[1] as f64,
+            obs.carriage[2] as f64,
+        ];
         let normal = Vector3::new(1.0, 0.0, 0.25).normalize();
-        self.chain.solve(&mut self.q, base, target, Some(normal), 0.3, &self.lower, &self.upper, 6);
+        self.chain.solve(
+            &mut self.q,
+            base,
+            target,
+            Some(normal),
+            0.3,
+            &self.lower,
+            &self.upper,
+            6,
+        );
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
         }
@@ -111,6 +126,8 @@ pub fn by_name(
     match name {
         "idle" => Ok(Box::new(Idle::new(robot))),
         "tracker" => Ok(Box::new(Tracker::new(robot, cfg))),
-        other => Err(format!("unknown scripted player '{other}' (expected idle or tracker)")),
+        other => Err(format!(
+            "unknown scripted player '{other}' (expected idle or tracker)"
+        )),
     }
 }

@@ -14,7 +14,9 @@ use crate::error::ArenaError;
 use crate::robot::RobotModel;
 
 /// A player's side of the table: A plays at x < 0 facing +x, B at x > 0 facing -x.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Side {
     /// x < 0.
     A,
@@ -250,13 +252,14 @@ impl World {
         let mut multibody_joints = MultibodyJointSet::new();
         let mut impulse_joints = ImpulseJointSet::new();
 
-        let (hl, hw, h) = (t.half_length_m() as f32, t.half_width_m() as f32, t.height_m as f32);
+        let (hl, hw, h) = (
+            t.half_length_m() as f32,
+            t.half_width_m() as f32,
+            t.height_m as f32,
+        );
         let slab = 0.015_f32;
-        let table_body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
-            0.0,
-            0.0,
-            h - slab,
-        )));
+        let table_body =
+            bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h - slab)));
         colliders.insert_with_parent(
             ColliderBuilder::cuboid(hl, hw, slab)
                 .restitution(t.bounce_restitution as f32)
@@ -279,8 +282,11 @@ impl World {
         );
         let net_half_len = (t.half_width_m() + t.net_overhang_m) as f32;
         let net_half_h = t.net_height_m as f32 / 2.0;
-        let net_body =
-            bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h + net_half_h)));
+        let net_body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
+            0.0,
+            0.0,
+            h + net_half_h,
+        )));
         colliders.insert_with_parent(
             ColliderBuilder::cuboid(0.002, net_half_len, net_half_h)
                 .restitution(t.net_restitution as f32)
@@ -293,7 +299,11 @@ impl World {
             &mut bodies,
         );
         let floating = cfg.robot.base_mode == BaseMode::Floating;
-        let floor_filter = if floating { G_BALL | G_BODY_A | G_BODY_B } else { G_BALL };
+        let floor_filter = if floating {
+            G_BALL | G_BODY_A | G_BODY_B
+        } else {
+            G_BALL
+        };
         let floor_body =
             bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
         colliders.insert_with_parent(
@@ -351,8 +361,9 @@ impl World {
                 &mut multibody_joints,
             )?);
         }
-        let humanoids: [Humanoid; 2] =
-            humanoids.try_into().unwrap_or_else(|_| unreachable!("two sides"));
+        let humanoids: [Humanoid; 2] = humanoids
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("two sides"));
 
         Ok(World {
             gravity: Vector::new(0.0, 0.0, -cfg.physics.gravity_mps2 as f32),
@@ -410,8 +421,10 @@ impl World {
     pub fn set_joint_target(&mut self, side: Side, k: usize, q: f32, kp: f32, kd: f32) {
         match self.humanoids[side.index()].joints[k] {
             JointRef::Multibody { mb, link, .. } => {
-                if let Some(l) =
-                    self.multibody_joints.get_multibody_mut(mb).and_then(|m| m.link_mut(link))
+                if let Some(l) = self
+                    .multibody_joints
+                    .get_multibody_mut(mb)
+                    .and_then(|m| m.link_mut(link))
                 {
                     l.joint.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
                 }
@@ -428,17 +441,29 @@ impl World {
     pub fn joint_state(&self, side: Side, k: usize) -> (f32, f32) {
         match self.humanoids[side.index()].joints[k] {
             JointRef::Multibody { mb, link, dof } => {
-                let Some(m) = self.multibody_joints.get_multibody(mb) else { return (0.0, 0.0) };
+                let Some(m) = self.multibody_joints.get_multibody(mb) else {
+                    return (0.0, 0.0);
+                };
                 let q = m.link(link).map(|l| l.joint().coords()[3]).unwrap_or(0.0);
                 let qd = m.generalized_velocity().get(dof).copied().unwrap_or(0.0);
                 (q, qd)
             }
-            JointRef::Impulse { body1, body2, frame1, frame2, .. } => {
+            JointRef::Impulse {
+                body1,
+                body2,
+                frame1,
+                frame2,
+                ..
+            } => {
                 let (b1, b2) = (&self.bodies[body1], &self.bodies[body2]);
                 let f1 = *b1.position() * frame1;
                 let f2 = *b2.position() * frame2;
                 let rel = f1.rotation.inverse() * f2.rotation;
-                let (x, w) = if rel.w < 0.0 { (-rel.x, -rel.w) } else { (rel.x, rel.w) };
+                let (x, w) = if rel.w < 0.0 {
+                    (-rel.x, -rel.w)
+                } else {
+                    (rel.x, rel.w)
+                };
                 let axis = f1.rotation * Vector::X;
                 (2.0 * x.atan2(w), (b2.angvel() - b1.angvel()).dot(axis))
             }
@@ -455,7 +480,13 @@ impl World {
                     }
                 }
             }
-            JointRef::Impulse { body1, body2, frame1, limb, .. } => {
+            JointRef::Impulse {
+                body1,
+                body2,
+                frame1,
+                limb,
+                ..
+            } => {
                 let (_, qd) = self.joint_state(side, k);
                 let excess = qd - qd.clamp(-v_max, v_max);
                 if excess == 0.0 {
@@ -496,10 +527,20 @@ fn insert_humanoid(
     let rc = &cfg.robot;
     let floating = rc.base_mode == BaseMode::Floating;
     let x_anchor = -(cfg.table.half_length_m() + rc.anchor_behind_end_m) as f32 * side.sign();
-    let yaw = if side == Side::A { 0.0 } else { std::f32::consts::PI };
-    let frame = Pose::from_parts(Vector::new(x_anchor, 0.0, 0.0), Rotation::from_rotation_z(yaw));
-    let height =
-        if floating { robot.spec.standing_height_m } else { robot.spec.carriage_height_m } as f32;
+    let yaw = if side == Side::A {
+        0.0
+    } else {
+        std::f32::consts::PI
+    };
+    let frame = Pose::from_parts(
+        Vector::new(x_anchor, 0.0, 0.0),
+        Rotation::from_rotation_z(yaw),
+    );
+    let height = if floating {
+        robot.spec.standing_height_m
+    } else {
+        robot.spec.carriage_height_m
+    } as f32;
     let base_pose = frame * Pose::from_translation(Vector::new(0.0, 0.0, height));
 
     let options = UrdfLoaderOptions {
@@ -541,7 +582,14 @@ fn insert_humanoid(
             let mut data = j.joint;
             data.contacts_enabled = false;
             let h = impulse_joints.insert(b1, b2, data, true);
-            impulse.push((name.clone(), h, b1, b2, data.local_frame1, data.local_frame2));
+            impulse.push((
+                name.clone(),
+                h,
+                b1,
+                b2,
+                data.local_frame1,
+                data.local_frame2,
+            ));
         } else {
             multibody_joints
                 .insert(b1, b2, j.joint, true)
@@ -558,7 +606,10 @@ fn insert_humanoid(
     };
     let base_body = body_of(&robot.spec.base_link)?;
     let paddle_body = body_of(&robot.spec.paddle_link)?;
-    let paddle_index = link_names.iter().position(|n| n == &robot.spec.paddle_link).unwrap_or(0);
+    let paddle_index = link_names
+        .iter()
+        .position(|n| n == &robot.spec.paddle_link)
+        .unwrap_or(0);
     let paddle_collider = link_colliders[paddle_index]
         .first()
         .copied()
@@ -568,7 +619,11 @@ fn insert_humanoid(
         Side::A => (G_BODY_A, Surface::Paddle(Side::A), Surface::Body(Side::A)),
         Side::B => (G_BODY_B, Surface::Paddle(Side::B), Surface::Body(Side::B)),
     };
-    let body_filter = if floating { G_BALL | G_SENSOR | G_FLOOR } else { G_BALL | G_SENSOR };
+    let body_filter = if floating {
+        G_BALL | G_SENSOR | G_FLOOR
+    } else {
+        G_BALL | G_SENSOR
+    };
     for (i, cs) in link_colliders.iter().enumerate() {
         for &c in cs {
             let co = &mut colliders[c];
@@ -591,16 +646,24 @@ fn insert_humanoid(
     let mut carriage = None;
     if !floating {
         let anchor = bodies.insert(
-            RigidBodyBuilder::fixed().pose(frame * Pose::from_translation(Vector::new(
-                0.0, 0.0, height,
-            ))),
+            RigidBodyBuilder::fixed()
+                .pose(frame * Pose::from_translation(Vector::new(0.0, 0.0, height))),
         );
         let mut joint = GenericJointBuilder::new(
             JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
         )
-        .limits(JointAxis::LinX, [rc.carriage_x_m[0] as f32, rc.carriage_x_m[1] as f32])
-        .limits(JointAxis::LinY, [rc.carriage_y_m[0] as f32, rc.carriage_y_m[1] as f32])
-        .limits(JointAxis::AngZ, [rc.carriage_yaw_rad[0] as f32, rc.carriage_yaw_rad[1] as f32])
+        .limits(
+            JointAxis::LinX,
+            [rc.carriage_x_m[0] as f32, rc.carriage_x_m[1] as f32],
+        )
+        .limits(
+            JointAxis::LinY,
+            [rc.carriage_y_m[0] as f32, rc.carriage_y_m[1] as f32],
+        )
+        .limits(
+            JointAxis::AngZ,
+            [rc.carriage_yaw_rad[0] as f32, rc.carriage_yaw_rad[1] as f32],
+        )
         .build();
         for axis in CARRIAGE_AXES {
             joint.set_motor_model(axis, MotorModel::ForceBased);
@@ -609,7 +672,9 @@ fn insert_humanoid(
         }
         multibody_joints
             .insert(anchor, base_body, joint, true)
-            .ok_or_else(|| ArenaError::Robot("cannot attach the base link to its carriage".into()))?;
+            .ok_or_else(|| {
+                ArenaError::Robot("cannot attach the base link to its carriage".into())
+            })?;
     }
     let link_id = *multibody_joints
         .rigid_body_link(base_body)
@@ -627,7 +692,7 @@ fn insert_humanoid(
     for j in &robot.joints {
         let child = body_of(&j.child_link)?;
         if let Some(&(_, handle, body1, body2, frame1, frame2)) =
-            impulse.iter().find(|(n, ..)| n == &j.name).map(|x| x)
+            impulse.iter().find(|(n, ..)| n == &j.name)
         {
             let limb = multibody_joints.rigid_body_link(body2).map(|l| l.multibody);
             if let Some(limb) = limb {
@@ -638,29 +703,53 @@ fn insert_humanoid(
             if let Some(joint) = impulse_joints.get_mut(handle, false) {
                 configure_motor(&mut joint.data, j);
             }
-            joints.push(JointRef::Impulse { handle, body1, body2, frame1, frame2, limb });
+            joints.push(JointRef::Impulse {
+                handle,
+                body1,
+                body2,
+                frame1,
+                frame2,
+                limb,
+            });
             continue;
         }
-        let l = *multibody_joints
-            .rigid_body_link(child)
-            .ok_or_else(|| ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name)))?;
+        let l = *multibody_joints.rigid_body_link(child).ok_or_else(|| {
+            ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name))
+        })?;
         let mb = multibody_joints
             .get_multibody_mut(l.multibody)
             .ok_or_else(|| ArenaError::Robot("multibody vanished".into()))?;
-        let link = mb.link_mut(l.id).ok_or_else(|| ArenaError::Robot("bad link".into()))?;
+        let link = mb
+            .link_mut(l.id)
+            .ok_or_else(|| ArenaError::Robot("bad link".into()))?;
         if link.joint().ndofs() != 1 {
-            return Err(ArenaError::Robot(format!("joint '{}' is not a 1-DoF joint", j.name)));
+            return Err(ArenaError::Robot(format!(
+                "joint '{}' is not a 1-DoF joint",
+                j.name
+            )));
         }
         let dof = link.assembly_id();
         configure_motor(&mut link.joint.data, j);
-        joints.push(JointRef::Multibody { mb: l.multibody, link: l.id, dof });
+        joints.push(JointRef::Multibody {
+            mb: l.multibody,
+            link: l.id,
+            dof,
+        });
         if !multibodies.contains(&l.multibody) {
             multibodies.push(l.multibody);
         }
     }
     // Links that are no multibody's (a chain split at every joint) are placed in joint order.
     for (k, j) in robot.joints.iter().enumerate() {
-        if let JointRef::Impulse { body1, body2, frame1, frame2, limb: None, .. } = joints[k] {
+        if let JointRef::Impulse {
+            body1,
+            body2,
+            frame1,
+            frame2,
+            limb: None,
+            ..
+        } = joints[k]
+        {
             let parent = *bodies[body1].position();
             let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
             bodies[body2].set_position(parent * frame1 * rot * frame2.inverse(), false);
@@ -670,7 +759,15 @@ fn insert_humanoid(
     // each split-off limb placed from its parent through its impulse joint at the stance angle.
     for &mbi in &multibodies {
         for (k, j) in robot.joints.iter().enumerate() {
-            if let JointRef::Impulse { body1, body2, frame1, frame2, limb, .. } = joints[k] {
+            if let JointRef::Impulse {
+                body1,
+                body2,
+                frame1,
+                frame2,
+                limb,
+                ..
+            } = joints[k]
+            {
                 if limb == Some(mbi) {
                     let parent = *bodies[body1].position();
                     let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
@@ -679,7 +776,9 @@ fn insert_humanoid(
                 }
             }
         }
-        let Some(mb) = multibody_joints.get_multibody_mut(mbi) else { continue };
+        let Some(mb) = multibody_joints.get_multibody_mut(mbi) else {
+            continue;
+        };
         mb.set_self_contacts_enabled(false);
         let mut disp = vec![0.0; mb.ndofs()];
         for (k, j) in robot.joints.iter().enumerate() {
@@ -712,7 +811,13 @@ fn insert_humanoid(
 
 fn configure_motor(data: &mut GenericJoint, j: &crate::robot::JointInfo) {
     data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
-    data.set_motor(JointAxis::AngX, j.stance as f32, 0.0, j.kp as f32, j.kd as f32);
+    data.set_motor(
+        JointAxis::AngX,
+        j.stance as f32,
+        0.0,
+        j.kp as f32,
+        j.kd as f32,
+    );
     data.set_motor_max_force(JointAxis::AngX, j.effort as f32);
 }
 

@@ -97,7 +97,8 @@ enum Cmd {
 fn load_config(cli: &Cli) -> Result<ArenaConfig> {
     let mut cfg = match &cli.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             ArenaConfig::from_toml(&text)?
         }
         None => ArenaConfig::default(),
@@ -113,7 +114,12 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
     match &cli.cmd {
-        Cmd::Play { a, b, seed, max_sim_s } => {
+        Cmd::Play {
+            a,
+            b,
+            seed,
+            max_sim_s,
+        } => {
             println!(
                 "{} config {} robot {}: {a} (A) vs {b} (B), seed {seed}",
                 arena::ARENA_VERSION,
@@ -122,7 +128,11 @@ fn main() -> Result<()> {
             );
             let mut out = std::io::stdout();
             let r = tools::play::play(&cfg, *seed, a, b, *max_sim_s, Some(&mut out))?;
-            let lets = r.rallies.iter().filter(|o| matches!(o.result, arena::RallyResult::Let { .. })).count();
+            let lets = r
+                .rallies
+                .iter()
+                .filter(|o| matches!(o.result, arena::RallyResult::Let { .. }))
+                .count();
             println!(
                 "final score: A {} - {} B (games {}-{}), {} rallies ({} lets), {:.1} s simulated{}",
                 r.score.total_points[0],
@@ -138,15 +148,33 @@ fn main() -> Result<()> {
                 }
             );
         }
-        Cmd::Export { out, a, b, seed, rally } => {
+        Cmd::Export {
+            out,
+            a,
+            b,
+            seed,
+            rally,
+        } => {
             let n = tools::export::export(&cfg, *seed, a, b, *rally, out)?;
             println!("wrote {n} rows to {}", out.display());
         }
-        Cmd::Render { out, a, b, seed, rally, fps } => {
+        Cmd::Render {
+            out,
+            a,
+            b,
+            seed,
+            rally,
+            fps,
+        } => {
             let n = tools::render::render(&cfg, *seed, a, b, *rally, *fps, out)?;
             println!("wrote {n} frames to {}", out.display());
         }
-        Cmd::Bench { arenas_per_thread, threads, quick, json } => {
+        Cmd::Bench {
+            arenas_per_thread,
+            threads,
+            quick,
+            json,
+        } => {
             if *arenas_per_thread == 0 {
                 bail!("--arenas-per-thread must be at least 1");
             }

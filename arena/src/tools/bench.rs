@@ -63,7 +63,11 @@ pub fn run(
     quick: bool,
     progress: bool,
 ) -> Result<Report, ArenaError> {
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     let n = threads * arenas_per_thread;
     let (reps, rep_s) = if quick { (3, 2.0) } else { (5, 6.0) };
     let seeds: Vec<u64> = (0..n as u64).collect();
@@ -71,8 +75,9 @@ pub fn run(
     let substeps = cfg.physics.substeps as f64;
 
     let mut batch = ArenaBatch::new(cfg, &seeds, threads)?;
-    let mut players: Vec<[Tracker; 2]> =
-        (0..n).map(|_| [Tracker::new(&robot, cfg), Tracker::new(&robot, cfg)]).collect();
+    let mut players: Vec<[Tracker; 2]> = (0..n)
+        .map(|_| [Tracker::new(&robot, cfg), Tracker::new(&robot, cfg)])
+        .collect();
     let mut arena_rates = Vec::new();
     for rep in 0..reps {
         let start = Instant::now();
@@ -94,7 +99,12 @@ pub fn run(
         let secs = start.elapsed().as_secs_f64();
         let rate = control_steps as f64 * substeps / secs;
         if progress {
-            eprintln!("arena rep {}/{reps}: {:.0} physics steps/s, {:.0} agent steps/s", rep + 1, rate, 2.0 * rate / substeps);
+            eprintln!(
+                "arena rep {}/{reps}: {:.0} physics steps/s, {:.0} agent steps/s",
+                rep + 1,
+                rate,
+                2.0 * rate / substeps
+            );
         }
         arena_rates.push(rate);
     }
@@ -104,7 +114,9 @@ pub fn run(
         .num_threads(threads)
         .build()
         .map_err(|e| ArenaError::Config(format!("thread pool: {e}")))?;
-    let mut worlds = (0..n).map(|_| World::build(cfg, &robot)).collect::<Result<Vec<_>, _>>()?;
+    let mut worlds = (0..n)
+        .map(|_| World::build(cfg, &robot))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut bare_rates = Vec::new();
     for rep in 0..reps {
         let start = Instant::now();
@@ -144,8 +156,14 @@ pub fn run(
     if progress {
         eprintln!(
             "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3}",
-            report.robot, report.config_hash, threads, n, report.agent_steps_per_s,
-            arena_physics, bare, report.overhead_ratio
+            report.robot,
+            report.config_hash,
+            threads,
+            n,
+            report.agent_steps_per_s,
+            arena_physics,
+            bare,
+            report.overhead_ratio
         );
     }
     Ok(report)

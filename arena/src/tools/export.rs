@@ -1,10 +1,171 @@
-//! `arena export`: one rally as CSV or JSON lines.
+//! `arena export`: one rally as CSV or JSON lines, one row per control step: time, the ball's
+//! true position, velocity and spin, every link's pose of both humanoids, and the events.
+
+use std::io::Write;
 use std::path::Path;
 
+use serde::Serialize;
+
+use crate::arena::Arena;
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
+use crate::scripted;
+use crate::tools::play::describe;
+use crate::world::Side;
 
-/// Writes rally `rally` of a match; returns rows written.
-pub fn export(_cfg: &ArenaConfig, _seed: u64, _a: &str, _b: &str, _rally: u32, _out: &Path) -> Result<usize, ArenaError> {
-    Err(ArenaError::Config("export is not built yet".into()))
+/// One recorded control step.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// Time (s since reset).
+    pub t_s: f64,
+    /// Ball position (world, m).
+    pub ball_pos: [f64; 3],
+    /// Ball velocity (m/s).
+    pub ball_vel: [f64; 3],
+    /// Ball spin (rad/s).
+    pub ball_spin: [f64; 3],
+    /// Per side, per link: position (world, m) and quaternion (x, y, z, w).
+    pub links: [Vec<([f32; 3], [f32; 4])>; 2],
+    /// Events of this step, described.
+    pub events: Vec<String>,
+}
+
+/// A recorded rally.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// Link names, in `Row::links` order.
+    pub link_names: Vec<String>,
+    /// For each link, the index of its parent link (None for the base).
+    pub parents: Vec<Option<usize>>,
+    /// The rows.
+    pub rows: Vec<Row>,
+    /// Arena version and config hash, for the header.
+    pub provenance: String,
+}
+
+/// Most simulated seconds searched for the requested rally.
+pub const SEARCH_SIM_S_MAX: f64 = 3_600.0;
+
+/// Plays a match and records rally `rally` (0 = the first launched serve).
+pub fn record(
+    cfg: &ArenaConfig,
+    seed: u64,
+    a: &str,
+    b: &str,
+    rally: u32,
+) -> Result<Recording, ArenaError> {
+    let mut arena = Arena::new(cfg.clone(), seed)?;
+    let robot = arena.robot().clone();
+    let mut pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
+    let mut pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
+    let link_names: Vec<String> = arena.link_poses(Side::A).map(|(n, _)| n.to_string()).collect();
+    let parents = link_names
+        .iter()
+        .map(|n| {
+            robot
+                .urdf
+                .joints
+                .iter()
+                .find(|j| &j.child.link == n)
+                .and_then(|j| link_names.iter().position(|m| *m == j.parent.link))
+        })
+        .collect();
+    let mut rows = Vec::new();
+    let mut recording = false;
+    while arena.time_s() < SEARCH_SIM_S_MAX && !arena.output().done {
+        let o = arena.output();
+        let actions = [pa.act(&o.obs[0]), pb.act(&o.obs[1])];
+        let out = arena.step(&actions)?;
+        if !recording {
+            recording = out.events.iter().any(|e| {
+                matches!(e.kind, crate::EventKind::Serve { serve_index, .. } if serve_index == rally)
+            });
+        }
+        if recording {
+            let ended = !out.rallies.is_empty();
+            let events = out.events.iter().map(|e| format!("{:.3}s {}", e.t_s, describe(&e.kind))).collect();
+            let (p, v, w, _) = arena.ball_truth();
+            let pose = |s: Side| -> Vec<([f32; 3], [f32; 4])> {
+                arena
+                    .link_poses(s)
+                    .map(|(_, q)| (q.translation.to_array(), q.rotation.to_array()))
+                    .collect()
+            };
+            rows.push(Row {
+                t_s: arena.time_s(),
+                ball_pos: p,
+                ball_vel: v,
+                ball_spin: w,
+                links: [pose(Side::A), pose(Side::B)],
+                events,
+            });
+            if ended {
+                break;
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(ArenaError::Config(format!("the match never reached rally {rally}")));
+    }
+    Ok(Recording {
+        link_names,
+        parents,
+        rows,
+        provenance: format!("{} config {} seed {seed}", crate::ARENA_VERSION, cfg.hash()),
+    })
+}
+
+/// Writes rally `rally` to `out` (`.csv`, or JSON lines for any other extension); returns rows.
+pub fn export(
+    cfg: &ArenaConfig,
+    seed: u64,
+    a: &str,
+    b: &str,
+    rally: u32,
+    out: &Path,
+) -> Result<usize, ArenaError> {
+    let rec = record(cfg, seed, a, b, rally)?;
+    let io = |e: std::io::Error| ArenaError::Config(format!("{}: {e}", out.display()));
+    let mut f = std::io::BufWriter::new(std::fs::File::create(out).map_err(io)?);
+    let csv = out.extension().is_some_and(|e| e == "csv");
+    if csv {
+        write!(f, "# {}\nt_s,ball_x,ball_y,ball_z,ball_vx,ball_vy,ball_vz,ball_wx,ball_wy,ball_wz", rec.provenance).map_err(io)?;
+        for side in ["A", "B"] {
+            for n in &rec.link_names {
+                for c in ["x", "y", "z", "qx", "qy", "qz", "qw"] {
+                    write!(f, ",{side}.{n}.{c}").map_err(io)?;
+                }
+            }
+        }
+        writeln!(f, ",events").map_err(io)?;
+        for r in &rec.rows {
+            write!(f, "{:.4}", r.t_s).map_err(io)?;
+            for v in r.ball_pos.iter().chain(&r.ball_vel).chain(&r.ball_spin) {
+                write!(f, ",{v:.6}").map_err(io)?;
+            }
+            for side in &r.links {
+                for (p, q) in side {
+                    for v in p.iter().chain(q) {
+                        write!(f, ",{v:.5}").map_err(io)?;
+                    }
+                }
+            }
+            writeln!(f, ",\"{}\"", r.events.join("; ")).map_err(io)?;
+        }
+    } else {
+        for r in &rec.rows {
+            let line = serde_json::json!({
+                "t_s": r.t_s,
+                "ball": {"pos": r.ball_pos, "vel": r.ball_vel, "spin": r.ball_spin},
+                "links": {
+                    "A": rec.link_names.iter().zip(&r.links[0]).map(|(n, (p, q))| (n.clone(), serde_json::json!({"pos": p, "quat": q}))).collect::<serde_json::Map<_, _>>(),
+                    "B": rec.link_names.iter().zip(&r.links[1]).map(|(n, (p, q))| (n.clone(), serde_json::json!({"pos": p, "quat": q}))).collect::<serde_json::Map<_, _>>(),
+                },
+                "events": r.events,
+            });
+            writeln!(f, "{line}").map_err(io)?;
+        }
+    }
+    f.flush().map_err(io)?;
+    Ok(rec.rows.len())
 }

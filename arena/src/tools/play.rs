@@ -69,9 +69,16 @@ fn name(s: Side) -> &'static str {
 /// One line for an event.
 pub fn describe(k: &EventKind) -> String {
     match *k {
-        EventKind::Serve { server, serve_index } => format!("serve #{serve_index} from {}", name(server)),
+        EventKind::Serve {
+            server,
+            serve_index,
+        } => format!("serve #{serve_index} from {}", name(server)),
         EventKind::Contact { player, legal } => {
-            format!("contact {}{}", name(player), if legal { "" } else { " (illegal)" })
+            format!(
+                "contact {}{}",
+                name(player),
+                if legal { "" } else { " (illegal)" }
+            )
         }
         EventKind::Bounce { side } => format!("bounce on {}'s half", name(side)),
         EventKind::Net => "net".into(),

@@ -6,11 +6,23 @@ use crate::{hold, quiet_arena, until_in_play};
 
 /// Independent reference: RK4 of a = g - kd|v|v + km (w x v) at a fine step.
 fn reference(p: [f64; 3], v: [f64; 3], w: [f64; 3], t: f64, h: f64, cfg: &ArenaConfig) -> [f64; 3] {
-    let (kd, km, g) = (cfg.ball.drag_per_m, cfg.ball.magnus, cfg.physics.gravity_mps2);
+    let (kd, km, g) = (
+        cfg.ball.drag_per_m,
+        cfg.ball.magnus,
+        cfg.physics.gravity_mps2,
+    );
     let acc = |v: [f64; 3]| {
         let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        let c = [w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]];
-        [-kd * s * v[0] + km * c[0], -kd * s * v[1] + km * c[1], -g - kd * s * v[2] + km * c[2]]
+        let c = [
+            w[1] * v[2] - w[2] * v[1],
+            w[2] * v[0] - w[0] * v[2],
+            w[0] * v[1] - w[1] * v[0],
+        ];
+        [
+            -kd * s * v[0] + km * c[0],
+            -kd * s * v[1] + km * c[1],
+            -g - kd * s * v[2] + km * c[2],
+        ]
     };
     let (mut p, mut v) = (p, v);
     let n = (t / h).round() as usize;
@@ -38,12 +50,17 @@ fn flight_error(p: [f64; 3], v: [f64; 3], w: [f64; 3], duration_s: f64) -> f64 {
     let t0 = arena.time_s();
     while arena.time_s() - t0 < duration_s - 1e-9 {
         let out = arena.step(&a).unwrap();
-        assert!(out.events.is_empty(), "free flight touched something: {:?}", out.events);
+        assert!(
+            out.events.is_empty(),
+            "free flight touched something: {:?}",
+            out.events
+        );
     }
     let cfg = arena.config().clone();
     let expect = reference(p, v, w, arena.time_s() - t0, 1e-4, &cfg);
     let (got, _, _, _) = arena.ball_truth();
-    ((got[0] - expect[0]).powi(2) + (got[1] - expect[1]).powi(2) + (got[2] - expect[2]).powi(2)).sqrt()
+    ((got[0] - expect[0]).powi(2) + (got[1] - expect[1]).powi(2) + (got[2] - expect[2]).powi(2))
+        .sqrt()
 }
 
 #[test]
@@ -72,7 +89,11 @@ fn drop_rebounds_to_the_model_height() {
     let mut apex: f64 = 0.0;
     for _ in 0..100 {
         let out = arena.step(&a).unwrap();
-        if out.events.iter().any(|e| matches!(e.kind, arena::EventKind::Bounce { .. })) {
+        if out
+            .events
+            .iter()
+            .any(|e| matches!(e.kind, arena::EventKind::Bounce { .. }))
+        {
             if bounced {
                 break;
             }
@@ -89,20 +110,28 @@ fn drop_rebounds_to_the_model_height() {
     }
     assert!(bounced);
     // The model: fall from h with drag, v_z+ = -C_v v_z-, rise with drag (fine Euler steps).
-    let (kd, g, cv) = (cfg.ball.drag_per_m, cfg.physics.gravity_mps2, cfg.table.bounce_restitution);
+    let (kd, g, cv) = (
+        cfg.ball.drag_per_m,
+        cfg.physics.gravity_mps2,
+        cfg.table.bounce_restitution,
+    );
     let (mut z, mut vz, dt) = (h, 0.0f64, 1e-5);
     while z > 0.0 {
         vz += (-g + kd * vz * vz) * dt;
         z += vz * dt;
     }
-    vz = -cv * vz;
+    vz *= -cv;
     z = 0.0;
     while vz > 0.0 {
         vz += (-g - kd * vz * vz) * dt;
         z += vz * dt;
     }
     let rel = (apex - z).abs() / z;
-    assert!(rel < 0.05, "rebound {apex:.4} m vs model {z:.4} m ({:.1} %)", rel * 100.0);
+    assert!(
+        rel < 0.05,
+        "rebound {apex:.4} m vs model {z:.4} m ({:.1} %)",
+        rel * 100.0
+    );
 }
 
 #[test]
@@ -160,7 +189,11 @@ fn default_serves_land_on_the_receivers_half() {
     assert_eq!(total, 2 * per_arena);
     let rate = good as f64 / total as f64;
     println!("{good} of {total} default serves landed on the receiver's half clear of the net");
-    assert!(rate >= 0.99, "only {:.1} % landed on the receiver's half", rate * 100.0);
+    assert!(
+        rate >= 0.99,
+        "only {:.1} % landed on the receiver's half",
+        rate * 100.0
+    );
 }
 
 #[test]
@@ -181,7 +214,8 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
                 let info = &robot.joints[j];
                 let mid = q[j] as f64;
                 let span = 0.6 * (info.upper - info.lower).min(2.0);
-                q[j] = (mid + rng.random_range(-0.5..0.5) * span).clamp(info.lower, info.upper) as f32;
+                q[j] =
+                    (mid + rng.random_range(-0.5..0.5) * span).clamp(info.lower, info.upper) as f32;
             }
             q
         };
@@ -221,13 +255,23 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
         for _ in 0..3 {
             let out = arena.step(&a).unwrap();
             hit |= out.events.iter().any(|e| {
-                matches!(e.kind, EventKind::Contact { player: Side::B, .. } | EventKind::BodyHit { player: Side::B })
+                matches!(
+                    e.kind,
+                    EventKind::Contact {
+                        player: Side::B,
+                        ..
+                    } | EventKind::BodyHit { player: Side::B }
+                )
             });
             if hit || !out.rallies.is_empty() {
                 break;
             }
         }
-        assert!(hit, "trial {trial}: a 30 m/s ball passed a blade moving {:.1} m/s", vel.length());
+        assert!(
+            hit,
+            "trial {trial}: a 30 m/s ball passed a blade moving {:.1} m/s",
+            vel.length()
+        );
     }
     let max = speeds.iter().cloned().fold(0.0f32, f32::max);
     println!("30 trials, blade speeds up to {max:.1} m/s at aim time: every ball collided");

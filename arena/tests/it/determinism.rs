@@ -21,9 +21,20 @@ fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {
 
 fn state_bits(arena: &Arena) -> Vec<u32> {
     let (p, v, w, _) = arena.ball_truth();
-    let mut bits: Vec<u32> = p.iter().chain(&v).chain(&w).map(|x| (*x as f32).to_bits()).collect();
+    let mut bits: Vec<u32> = p
+        .iter()
+        .chain(&v)
+        .chain(&w)
+        .map(|x| (*x as f32).to_bits())
+        .collect();
     for o in &arena.output().obs {
-        bits.extend(o.joint_pos.iter().chain(&o.joint_vel).chain(&o.paddle_pos).map(|x| x.to_bits()));
+        bits.extend(
+            o.joint_pos
+                .iter()
+                .chain(&o.joint_vel)
+                .chain(&o.paddle_pos)
+                .map(|x| x.to_bits()),
+        );
     }
     bits
 }
@@ -47,8 +58,10 @@ fn batch_results_do_not_depend_on_threads() {
     for threads in [1, 2] {
         let mut batch = ArenaBatch::new(&cfg, &seeds, threads).unwrap();
         let robot = batch.arenas[0].robot().clone();
-        let mut players: Vec<[Tracker; 2]> =
-            seeds.iter().map(|_| [Tracker::new(&robot, &cfg), Tracker::new(&robot, &cfg)]).collect();
+        let mut players: Vec<[Tracker; 2]> = seeds
+            .iter()
+            .map(|_| [Tracker::new(&robot, &cfg), Tracker::new(&robot, &cfg)])
+            .collect();
         let mut events = vec![vec![]; seeds.len()];
         for _ in 0..100 {
             batch.step_with(&mut players, |p, a| {
@@ -87,16 +100,35 @@ fn bad_actions_are_errors_and_change_nothing() {
         a2.step(&good).unwrap();
     }
     let before = state_bits(&a1);
-    assert!(matches!(a1.step(&nan), Err(ArenaError::ActionNotFinite { player: 1, .. })));
-    assert!(matches!(a1.step(&inf), Err(ArenaError::ActionNotFinite { player: 0, .. })));
-    assert!(matches!(a1.step(&far), Err(ArenaError::ActionOutOfRange { player: 0, .. })));
-    assert!(matches!(a1.step(&base_far), Err(ArenaError::ActionOutOfRange { player: 1, .. })));
-    assert!(matches!(a1.step(&short), Err(ArenaError::ActionShape { player: 0, .. })));
+    assert!(matches!(
+        a1.step(&nan),
+        Err(ArenaError::ActionNotFinite { player: 1, .. })
+    ));
+    assert!(matches!(
+        a1.step(&inf),
+        Err(ArenaError::ActionNotFinite { player: 0, .. })
+    ));
+    assert!(matches!(
+        a1.step(&far),
+        Err(ArenaError::ActionOutOfRange { player: 0, .. })
+    ));
+    assert!(matches!(
+        a1.step(&base_far),
+        Err(ArenaError::ActionOutOfRange { player: 1, .. })
+    ));
+    assert!(matches!(
+        a1.step(&short),
+        Err(ArenaError::ActionShape { player: 0, .. })
+    ));
     assert_eq!(state_bits(&a1), before);
     for _ in 0..30 {
         a1.step(&good).unwrap();
         a2.step(&good).unwrap();
     }
-    assert_eq!(state_bits(&a1), state_bits(&a2), "rejected actions left no trace");
+    assert_eq!(
+        state_bits(&a1),
+        state_bits(&a2),
+        "rejected actions left no trace"
+    );
     let _: Action = good[0].clone();
 }

@@ -53,7 +53,15 @@ fn floating_humanoid_stays_upright_for_a_second() {
         arena.step(&a).unwrap();
     }
     for o in &arena.output().obs {
-        assert!(o.gravity_base[2] < -0.95, "tilted: gravity in base frame {:?}", o.gravity_base);
-        assert!(o.base_pos[2] > 0.85 * h0, "fell: pelvis at {} m (start {h0} m)", o.base_pos[2]);
+        assert!(
+            o.gravity_base[2] < -0.95,
+            "tilted: gravity in base frame {:?}",
+            o.gravity_base
+        );
+        assert!(
+            o.base_pos[2] > 0.85 * h0,
+            "fell: pelvis at {} m (start {h0} m)",
+            o.base_pos[2]
+        );
     }
 }

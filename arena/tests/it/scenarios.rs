@@ -31,7 +31,9 @@ fn aim_at_paddle(arena: &mut Arena, side: Side, speed_out: f64) {
     let speed_in = speed_out / arena.config().ball.paddle_restitution;
     let lead = 0.004; // seconds before impact
     let r = arena.config().ball.radius_m + 0.008;
-    let p: Vec<f64> = (0..3).map(|i| [c.x, c.y, c.z][i] as f64 + n[i] * (r + speed_in * lead)).collect();
+    let p: Vec<f64> = (0..3)
+        .map(|i| [c.x, c.y, c.z][i] as f64 + n[i] * (r + speed_in * lead))
+        .collect();
     let v: Vec<f64> = (0..3).map(|i| -n[i] * speed_in).collect();
     arena.set_ball_state([p[0], p[1], p[2]], [v[0], v[1], v[2]], [0.0; 3]);
 }
@@ -49,7 +51,16 @@ fn in_play() -> (Arena, [Action; 2]) {
     let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower).collect();
     let upper: Vec<f64> = robot.joints.iter().map(|j| j.upper).collect();
     let normal = Vector3::new(1.0, 0.0, 0.5).normalize();
-    chain.solve(&mut q, [0.0; 3], start.pos, Some(normal), 1.0, &lower, &upper, 60);
+    chain.solve(
+        &mut q,
+        [0.0; 3],
+        start.pos,
+        Some(normal),
+        1.0,
+        &lower,
+        &upper,
+        60,
+    );
     let mut a = hold(&arena);
     a[1].joint_targets = q.iter().map(|&x| x as f32).collect();
     while !arena.referee().in_play() {
@@ -73,7 +84,12 @@ fn run_with(arena: &mut Arena, a: &[Action; 2], max_steps: usize) -> Vec<EventKi
 }
 
 /// Steps until `pred` holds for an event (at most `max_steps`); returns the events seen.
-fn step_until(arena: &mut Arena, a: &[Action; 2], max_steps: usize, pred: impl Fn(&EventKind) -> bool) -> Vec<EventKind> {
+fn step_until(
+    arena: &mut Arena,
+    a: &[Action; 2],
+    max_steps: usize,
+    pred: impl Fn(&EventKind) -> bool,
+) -> Vec<EventKind> {
     let mut kinds = vec![];
     for _ in 0..max_steps {
         let out = arena.step(a).unwrap();
@@ -90,7 +106,10 @@ fn legal_bounce_on_b(arena: &mut Arena, a: &[Action; 2]) {
     let top = arena.config().table.height_m + arena.config().ball.radius_m;
     arena.set_ball_state([0.9, -0.3, top + 0.05], [0.0, 0.0, -1.0], [0.0; 3]);
     let kinds = step_until(arena, a, 10, |k| *k == EventKind::Bounce { side: Side::B });
-    assert!(kinds.contains(&EventKind::Bounce { side: Side::B }), "{kinds:?}");
+    assert!(
+        kinds.contains(&EventKind::Bounce { side: Side::B }),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -99,7 +118,11 @@ fn double_bounce() {
     let top = arena.config().table.height_m + arena.config().ball.radius_m;
     arena.set_ball_state([0.6, 0.0, top + 0.2], [-0.5, 0.0, 0.0], [0.0; 3]);
     let kinds = run_with(&mut arena, &a, 100);
-    assert_eq!(point_of(&kinds), Some((Side::A, PointReason::DoubleBounce)), "{kinds:?}");
+    assert_eq!(
+        point_of(&kinds),
+        Some((Side::A, PointReason::DoubleBounce)),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -108,9 +131,19 @@ fn valid_return() {
     legal_bounce_on_b(&mut arena, &a);
     aim_at_paddle(&mut arena, Side::B, 4.5);
     let kinds = run_with(&mut arena, &a, 200);
-    assert!(kinds.contains(&EventKind::Contact { player: Side::B, legal: true }), "{kinds:?}");
-    let ret = kinds.iter().position(|k| *k == EventKind::ValidReturn { player: Side::B });
-    let bounce_a = kinds.iter().position(|k| *k == EventKind::Bounce { side: Side::A });
+    assert!(
+        kinds.contains(&EventKind::Contact {
+            player: Side::B,
+            legal: true
+        }),
+        "{kinds:?}"
+    );
+    let ret = kinds
+        .iter()
+        .position(|k| *k == EventKind::ValidReturn { player: Side::B });
+    let bounce_a = kinds
+        .iter()
+        .position(|k| *k == EventKind::Bounce { side: Side::A });
     assert!(ret.is_some() && ret == bounce_a.map(|i| i + 1), "{kinds:?}");
     // A (idle) does not return it: B wins the point.
     assert_eq!(point_of(&kinds).map(|p| p.0), Some(Side::B), "{kinds:?}");
@@ -122,9 +155,24 @@ fn out() {
     legal_bounce_on_b(&mut arena, &a);
     aim_at_paddle(&mut arena, Side::B, 12.0);
     let kinds = run_with(&mut arena, &a, 200);
-    assert!(kinds.contains(&EventKind::Contact { player: Side::B, legal: true }), "{kinds:?}");
-    assert!(!kinds.iter().any(|k| matches!(k, EventKind::ValidReturn { .. })), "{kinds:?}");
-    assert_eq!(point_of(&kinds), Some((Side::A, PointReason::Out)), "{kinds:?}");
+    assert!(
+        kinds.contains(&EventKind::Contact {
+            player: Side::B,
+            legal: true
+        }),
+        "{kinds:?}"
+    );
+    assert!(
+        !kinds
+            .iter()
+            .any(|k| matches!(k, EventKind::ValidReturn { .. })),
+        "{kinds:?}"
+    );
+    assert_eq!(
+        point_of(&kinds),
+        Some((Side::A, PointReason::Out)),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -132,10 +180,16 @@ fn double_hit() {
     let (mut arena, a) = in_play();
     legal_bounce_on_b(&mut arena, &a);
     aim_at_paddle(&mut arena, Side::B, 3.0);
-    let mut kinds = step_until(&mut arena, &a, 5, |k| matches!(k, EventKind::Contact { .. }));
+    let mut kinds = step_until(&mut arena, &a, 5, |k| {
+        matches!(k, EventKind::Contact { .. })
+    });
     aim_at_paddle(&mut arena, Side::B, 3.0);
     kinds.extend(run_with(&mut arena, &a, 50));
-    assert_eq!(point_of(&kinds), Some((Side::A, PointReason::DoubleHit)), "{kinds:?}");
+    assert_eq!(
+        point_of(&kinds),
+        Some((Side::A, PointReason::DoubleHit)),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -143,7 +197,11 @@ fn volley() {
     let (mut arena, a) = in_play();
     aim_at_paddle(&mut arena, Side::B, 3.0);
     let kinds = run_with(&mut arena, &a, 50);
-    assert_eq!(point_of(&kinds), Some((Side::A, PointReason::Volley)), "{kinds:?}");
+    assert_eq!(
+        point_of(&kinds),
+        Some((Side::A, PointReason::Volley)),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -151,15 +209,28 @@ fn net_then_over_is_a_valid_return() {
     let (mut arena, a) = in_play();
     legal_bounce_on_b(&mut arena, &a);
     aim_at_paddle(&mut arena, Side::B, 4.5);
-    let mut kinds =
-        step_until(&mut arena, &a, 5, |k| *k == EventKind::Contact { player: Side::B, legal: true });
+    let mut kinds = step_until(&mut arena, &a, 5, |k| {
+        *k == EventKind::Contact {
+            player: Side::B,
+            legal: true,
+        }
+    });
     // Clip the net's top edge on the way to A's half.
     let cfg = arena.config().clone();
     let net_top = cfg.table.height_m + cfg.table.net_height_m;
-    arena.set_ball_state([0.03, 0.0, net_top + cfg.ball.radius_m - 0.006], [-3.0, 0.0, 0.5], [0.0; 3]);
+    arena.set_ball_state(
+        [0.03, 0.0, net_top + cfg.ball.radius_m - 0.006],
+        [-3.0, 0.0, 0.5],
+        [0.0; 3],
+    );
     kinds.extend(run_with(&mut arena, &a, 200));
-    let net = kinds.iter().position(|k| *k == EventKind::Net).expect("net touched");
-    let ret = kinds.iter().position(|k| *k == EventKind::ValidReturn { player: Side::B });
+    let net = kinds
+        .iter()
+        .position(|k| *k == EventKind::Net)
+        .expect("net touched");
+    let ret = kinds
+        .iter()
+        .position(|k| *k == EventKind::ValidReturn { player: Side::B });
     assert!(ret.is_some_and(|r| r > net), "{kinds:?}");
 }
 
@@ -188,8 +259,15 @@ fn humanoid_touching_the_table_is_a_fault() {
             break;
         }
     }
-    assert!(kinds.contains(&EventKind::TableTouch { player: Side::B }), "{kinds:?}");
-    assert_eq!(point_of(&kinds), Some((Side::A, PointReason::TableTouch)), "{kinds:?}");
+    assert!(
+        kinds.contains(&EventKind::TableTouch { player: Side::B }),
+        "{kinds:?}"
+    );
+    assert_eq!(
+        point_of(&kinds),
+        Some((Side::A, PointReason::TableTouch)),
+        "{kinds:?}"
+    );
 }
 
 #[test]
@@ -204,10 +282,20 @@ fn a_short_launch_is_a_let_and_is_re_served() {
     for _ in 0..100 {
         kinds.extend(arena.step(&a).unwrap().events.iter().map(|e| e.kind));
     }
-    assert!(kinds.contains(&EventKind::Let { reason: LetReason::ServeMissed }), "{kinds:?}");
-    let serves = kinds.iter().filter(|k| matches!(k, EventKind::Serve { .. })).count();
+    assert!(
+        kinds.contains(&EventKind::Let {
+            reason: LetReason::ServeMissed
+        }),
+        "{kinds:?}"
+    );
+    let serves = kinds
+        .iter()
+        .filter(|k| matches!(k, EventKind::Serve { .. }))
+        .count();
     assert!(serves >= 2, "re-served");
-    assert_eq!(arena.output().score.total_points, [0, 0], "a let scores nothing");
+    assert_eq!(
+        arena.output().score.total_points,
+        [0, 0],
+        "a let scores nothing"
+    );
 }
-
-
