@@ -58,7 +58,10 @@ pub fn record(
     let robot = arena.robot().clone();
     let mut pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
     let mut pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
-    let link_names: Vec<String> = arena.link_poses(Side::A).map(|(n, _)| n.to_string()).collect();
+    let link_names: Vec<String> = arena
+        .link_poses(Side::A)
+        .map(|(n, _)| n.to_string())
+        .collect();
     let parents = link_names
         .iter()
         .map(|n| {
@@ -83,7 +86,11 @@ pub fn record(
         }
         if recording {
             let ended = !out.rallies.is_empty();
-            let events = out.events.iter().map(|e| format!("{:.3}s {}", e.t_s, describe(&e.kind))).collect();
+            let events = out
+                .events
+                .iter()
+                .map(|e| format!("{:.3}s {}", e.t_s, describe(&e.kind)))
+                .collect();
             let (p, v, w, _) = arena.ball_truth();
             let pose = |s: Side| -> Vec<([f32; 3], [f32; 4])> {
                 arena
@@ -105,7 +112,9 @@ pub fn record(
         }
     }
     if rows.is_empty() {
-        return Err(ArenaError::Config(format!("the match never reached rally {rally}")));
+        return Err(ArenaError::Config(format!(
+            "the match never reached rally {rally}"
+        )));
     }
     Ok(Recording {
         link_names,
@@ -129,7 +138,12 @@ pub fn export(
     let mut f = std::io::BufWriter::new(std::fs::File::create(out).map_err(io)?);
     let csv = out.extension().is_some_and(|e| e == "csv");
     if csv {
-        write!(f, "# {}\nt_s,ball_x,ball_y,ball_z,ball_vx,ball_vy,ball_vz,ball_wx,ball_wy,ball_wz", rec.provenance).map_err(io)?;
+        write!(
+            f,
+            "# {}\nt_s,ball_x,ball_y,ball_z,ball_vx,ball_vy,ball_vz,ball_wx,ball_wy,ball_wz",
+            rec.provenance
+        )
+        .map_err(io)?;
         for side in ["A", "B"] {
             for n in &rec.link_names {
                 for c in ["x", "y", "z", "qx", "qy", "qz", "qw"] {

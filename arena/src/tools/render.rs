@@ -47,9 +47,23 @@ pub fn frame(rec: &Recording, cfg: &ArenaConfig, k: usize) -> RgbImage {
     let mut img = RgbImage::from_pixel(FRAME_W_PX, FRAME_H_PX, Rgb([250, 250, 245]));
     let half = FRAME_W_PX as f32 / 2.0;
     // Panel transforms: top view (x right, y up), side view (x right, z up).
-    let top = |p: [f32; 3]| (half / 2.0 + p[0] * SCALE_PX_PER_M, FRAME_H_PX as f32 / 2.0 - p[1] * SCALE_PX_PER_M);
-    let side = |p: [f32; 3]| (half + half / 2.0 + p[0] * SCALE_PX_PER_M, FRAME_H_PX as f32 - 20.0 - p[2] * SCALE_PX_PER_M);
-    let (hl, hw, h) = (cfg.table.half_length_m() as f32, cfg.table.half_width_m() as f32, cfg.table.height_m as f32);
+    let top = |p: [f32; 3]| {
+        (
+            half / 2.0 + p[0] * SCALE_PX_PER_M,
+            FRAME_H_PX as f32 / 2.0 - p[1] * SCALE_PX_PER_M,
+        )
+    };
+    let side = |p: [f32; 3]| {
+        (
+            half + half / 2.0 + p[0] * SCALE_PX_PER_M,
+            FRAME_H_PX as f32 - 20.0 - p[2] * SCALE_PX_PER_M,
+        )
+    };
+    let (hl, hw, h) = (
+        cfg.table.half_length_m() as f32,
+        cfg.table.half_width_m() as f32,
+        cfg.table.height_m as f32,
+    );
     let green = Rgb([30, 110, 60]);
     let corners = [[-hl, -hw, h], [hl, -hw, h], [hl, hw, h], [-hl, hw, h]];
     for i in 0..4 {
@@ -57,11 +71,31 @@ pub fn frame(rec: &Recording, cfg: &ArenaConfig, k: usize) -> RgbImage {
     }
     let net_h = h + cfg.table.net_height_m as f32;
     let net_y = hw + cfg.table.net_overhang_m as f32;
-    line(&mut img, top([0.0, -net_y, h]), top([0.0, net_y, h]), Rgb([60, 60, 60]));
+    line(
+        &mut img,
+        top([0.0, -net_y, h]),
+        top([0.0, net_y, h]),
+        Rgb([60, 60, 60]),
+    );
     line(&mut img, side([-hl, 0.0, h]), side([hl, 0.0, h]), green);
-    line(&mut img, side([0.0, 0.0, h]), side([0.0, 0.0, net_h]), Rgb([60, 60, 60]));
-    line(&mut img, side([-3.5, 0.0, 0.0]), side([3.5, 0.0, 0.0]), Rgb([150, 150, 150]));
-    line(&mut img, (half, 0.0), (half, FRAME_H_PX as f32), Rgb([200, 200, 200]));
+    line(
+        &mut img,
+        side([0.0, 0.0, h]),
+        side([0.0, 0.0, net_h]),
+        Rgb([60, 60, 60]),
+    );
+    line(
+        &mut img,
+        side([-3.5, 0.0, 0.0]),
+        side([3.5, 0.0, 0.0]),
+        Rgb([150, 150, 150]),
+    );
+    line(
+        &mut img,
+        (half, 0.0),
+        (half, FRAME_H_PX as f32),
+        Rgb([200, 200, 200]),
+    );
     let row = &rec.rows[k];
     for (s, colour) in [(0, Rgb([40, 70, 200])), (1, Rgb([200, 60, 40]))] {
         let links = &row.links[s];
@@ -79,7 +113,10 @@ pub fn frame(rec: &Recording, cfg: &ArenaConfig, k: usize) -> RgbImage {
     }
     let orange = Rgb([240, 140, 0]);
     for w in rec.rows[..=k].windows(2) {
-        let (a, b) = (w[0].ball_pos.map(|x| x as f32), w[1].ball_pos.map(|x| x as f32));
+        let (a, b) = (
+            w[0].ball_pos.map(|x| x as f32),
+            w[1].ball_pos.map(|x| x as f32),
+        );
         if (a[2] - b[2]).abs() < 1.0 {
             line(&mut img, top(a), top(b), orange);
             line(&mut img, side(a), side(b), orange);
@@ -118,11 +155,13 @@ pub fn render(
     if out.extension().is_some_and(|e| e == "gif") {
         let file = std::fs::File::create(out).map_err(|e| io(e.to_string()))?;
         let mut enc = image::codecs::gif::GifEncoder::new(std::io::BufWriter::new(file));
-        enc.set_repeat(image::codecs::gif::Repeat::Infinite).map_err(|e| io(e.to_string()))?;
+        enc.set_repeat(image::codecs::gif::Repeat::Infinite)
+            .map_err(|e| io(e.to_string()))?;
         let delay = image::Delay::from_numer_denom_ms((1000.0 / fps) as u32, 1);
         for &k in &picks {
             let rgba = image::DynamicImage::ImageRgb8(frame(&rec, cfg, k)).to_rgba8();
-            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay)).map_err(|e| io(e.to_string()))?;
+            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay))
+                .map_err(|e| io(e.to_string()))?;
         }
     } else {
         std::fs::create_dir_all(out).map_err(|e| io(e.to_string()))?;

@@ -202,7 +202,7 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let mut speeds = vec![];
-    for trial in 0..30 {
+    for trial in 0..40 {
         let mut cfg = ArenaConfig::default();
         cfg.serve.first_delay_s = 0.6;
         let mut arena = Arena::new(cfg, 2 + 2 * trial).unwrap();
@@ -213,7 +213,7 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
             for &j in &robot.right_arm {
                 let info = &robot.joints[j];
                 let mid = q[j] as f64;
-                let span = 0.6 * (info.upper - info.lower).min(2.0);
+                let span = 0.8 * (info.upper - info.lower).min(3.0);
                 q[j] =
                     (mid + rng.random_range(-0.5..0.5) * span).clamp(info.lower, info.upper) as f32;
             }
@@ -223,10 +223,11 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
         while !arena.referee().in_play() {
             arena.step(&a).unwrap();
         }
-        // Swing to another pose; aim once the blade is moving.
+        // Swing to another pose; aim once the blade is moving (20-80 ms into the swing).
         a[1].joint_targets = pose(&mut rng);
-        arena.step(&a).unwrap();
-        arena.step(&a).unwrap();
+        for _ in 0..rng.random_range(1..=4) {
+            arena.step(&a).unwrap();
+        }
         let h = &arena.world.humanoids[1];
         let body = &arena.world.bodies[h.paddle_body];
         let (c, vel, rot) = (body.translation(), body.linvel(), body.rotation());
@@ -274,5 +275,5 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
         );
     }
     let max = speeds.iter().cloned().fold(0.0f32, f32::max);
-    println!("30 trials, blade speeds up to {max:.1} m/s at aim time: every ball collided");
+    println!("40 trials, blade speeds up to {max:.1} m/s at aim time: every ball collided");
 }
