@@ -7,13 +7,15 @@ use nalgebra::Vector3;
 
 use crate::config::ArenaConfig;
 use crate::kinematics::PaddleChain;
+use crate::mocap::MocapSample;
 use crate::obs::{Action, Observation};
 use crate::robot::RobotModel;
 
-/// A controller that maps an observation to an action.
+/// A controller that maps an observation (and the motion-capture samples delivered with it) to
+/// an action.
 pub trait Controller: Send {
-    /// The action for this observation.
-    fn act(&mut self, obs: &Observation) -> Action;
+    /// The action for this observation; `mocap` holds every sample delivered since the last step.
+    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action;
 }
 
 /// Holds the stance, carriage at its anchor.
@@ -32,7 +34,7 @@ impl Idle {
 }
 
 impl Controller for Idle {
-    fn act(&mut self, _obs: &Observation) -> Action {
+    fn act(&mut self, _obs: &Observation, _mocap: &[MocapSample]) -> Action {
         self.action.clone()
     }
 }
@@ -78,7 +80,7 @@ impl Tracker {
 }
 
 impl Controller for Tracker {
-    fn act(&mut self, obs: &Observation) -> Action {
+    fn act(&mut self, obs: &Observation, _mocap: &[MocapSample]) -> Action {
         let mut action = Action::hold(&self.stance);
         if !obs.ball.visible {
             return action;

@@ -1,6 +1,27 @@
-//! Players: map observations to actions.
+//! Players map observations to actions; the arena knows none of them.
 //!
-//! Empty for now. It will hold HITTER's model-based planner (ball estimation, flight and bounce
-//! prediction to a hitting plane, racket velocity from restitution), the scripted striker that
-//! executes it, and neural policies that learn residuals on top of it. The arena's reference
-//! controllers (`arena::scripted`: idle, tracker) are the only players today.
+//! HITTER's hierarchical player, high level first:
+//! - [`estimate`]: ball state from noisy, delayed motion capture (HITTER's quadratic fit, and a
+//!   drag- and bounce-aware EKF as the default);
+//! - [`predict`]: flight plus bounce to the virtual hitting plane;
+//! - [`plan`]: landing target, outgoing velocity, racket normal and velocity from restitution;
+//! - [`striker`]: the scripted striker executing the plan through IK and reference swings
+//!   ([`swing`]), the league's first real player and its rating anchor;
+//! - [`calibrate`]: fits the planner's constants from recorded arena trajectories;
+//! - [`kinds`]: the player factory (`idle`, `tracker`, `planner[:noise]`);
+//! - [`bench`]: the `planner-bench` measurements.
+
+pub mod bench;
+pub mod calibrate;
+pub mod error;
+pub mod estimate;
+pub mod kinds;
+pub mod model;
+pub mod plan;
+pub mod predict;
+pub mod striker;
+pub mod swing;
+
+pub use error::PlayerError;
+pub use kinds::PlayerSpec;
+pub use striker::{PlannerConfig, Striker};

@@ -1,0 +1,476 @@
+//! `planner-bench`: the planner's accuracy and the striker's skill against the arena's physics.
+//!
+//! Both players are planners, so every serve has a planner receiving it; the serve machine's
+//! launches follow the arena's default distribution, with motion-capture noise and delay on.
+//! Ground truth for a serve's crossing of the receiver's hitting plane is the arena's true ball
+//! state (position, velocity, spin) at the last control step before the crossing, integrated with
+//! the arena's own flight and bounce models at 0.1 ms.
+
+use std::time::Instant;
+
+use arena::ball::{BounceModel, FlightModel, V3};
+use arena::batch::ArenaBatch;
+use arena::config::ArenaConfig;
+use arena::scripted::Controller;
+use arena::{Arena, EventKind, RallyResult, Side};
+use serde::Serialize;
+
+use crate::estimate::{BallEstimate, EstimatorKind};
+use crate::model::{BallModel, TableGeometry};
+use crate::plan::plan_strike;
+use crate::predict::predict_hit;
+use crate::striker::{PlannerConfig, Striker};
+
+/// Horizons before impact at which prediction error is reported (s).
+pub const HORIZONS_S: [f64; 6] = [0.6, 0.5, 0.4, 0.3, 0.2, 0.1];
+
+/// Statistics of one quantity.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Stats {
+    /// Values.
+    pub n: usize,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+fn stats(mut v: Vec<f64>) -> Stats {
+    if v.is_empty() {
+        return Stats::default();
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    Stats { n: v.len(), median: q(0.5), p95: q(0.95), mean: v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// Prediction accuracy at one horizon.
+#[derive(Debug, Clone, Serialize)]
+pub struct HorizonRow {
+    /// Seconds before the true crossing.
+    pub horizon_s: f64,
+    /// Serves with a true crossing.
+    pub serves_with_crossing: usize,
+    /// Of those, serves with a prediction at this horizon.
+    pub with_estimate: usize,
+    /// with_estimate / serves_with_crossing.
+    pub estimate_fraction: f64,
+    /// Hit-position error (m) over the serves with an estimate.
+    pub pos_err_m: Stats,
+    /// Strike-time error (s).
+    pub time_err_s: Stats,
+}
+
+/// One estimator's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimatorResult {
+    /// Which estimator.
+    pub estimator: EstimatorKind,
+    /// Serves launched.
+    pub serves: usize,
+    /// Lets among them.
+    pub lets: usize,
+    /// Prediction accuracy per horizon.
+    pub horizons: Vec<HorizonRow>,
+    /// Receiver's paddle touched the serve / serves.
+    pub contact_rate: f64,
+    /// Ball surface came within 0.05 m of the receiver's blade.
+    pub hit_rate_at_0_05: f64,
+    /// Within 0.12 m.
+    pub hit_rate_at_0_12: f64,
+    /// Valid return of the serve / serves.
+    pub valid_return_rate: f64,
+    /// Rally lengths (valid returns per rally, both players) over all point rallies.
+    pub rally_len_mean: f64,
+    /// Longest rally.
+    pub rally_len_max: u32,
+    /// Rallies behind the rally statistics.
+    pub rallies: usize,
+    /// Full re-plan cost (predict + plan) from recorded fresh estimates (us).
+    pub plan_us: Stats,
+    /// p99 of the same (us).
+    pub plan_us_p99: f64,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Robot.
+    pub robot: String,
+    /// Serves per estimator.
+    pub serves: usize,
+    /// Per estimator.
+    pub results: Vec<EstimatorResult>,
+    /// Arena config hash.
+    pub config_hash: String,
+}
+
+#[derive(Debug, Clone, Default)]
+struct ServeLog {
+    receiver: Option<Side>,
+    /// (t_now, prediction (t_hit, pos) if any), receiver's own frame.
+    preds: Vec<(f64, Option<(f64, V3)>)>,
+    /// Latest truth state before the crossing: (t, p, v, w) own frame.
+    truth: Option<(f64, V3, V3, V3)>,
+    crossed: bool,
+}
+
+struct Recorder {
+    current: ServeLog,
+    done: Vec<ServeLog>,
+    estimates: Vec<BallEstimate>,
+    outcomes: Vec<arena::RallyOutcome>,
+}
+
+fn own(arena: &Arena, side: Side, p: V3) -> V3 {
+    let f = arena.world.humanoids[side.index()].frame;
+    let q = f.inverse_transform_point(rapier3d_vec(p));
+    [q.x as f64, q.y as f64, q.z as f64]
+}
+fn own_vec(arena: &Arena, side: Side, v: V3) -> V3 {
+    let f = arena.world.humanoids[side.index()].frame;
+    let q = f.rotation.inverse() * rapier3d_vec(v);
+    [q.x as f64, q.y as f64, q.z as f64]
+}
+fn rapier3d_vec(p: V3) -> arena::rapier3d::math::Vector {
+    arena::rapier3d::math::Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
+}
+
+impl Recorder {
+    fn observe(&mut self, arena: &Arena, strikers: &[Striker; 2], plane_x: f64) {
+        let out = arena.output();
+        for e in &out.events {
+            if let EventKind::Serve { server, .. } = e.kind {
+                if self.current.receiver.is_some() {
+                    self.done.push(std::mem::take(&mut self.current));
+                }
+                self.current.receiver = Some(server.other());
+            }
+            if let EventKind::Contact { player, .. } = e.kind {
+                if Some(player) == self.current.receiver {
+                    self.current.crossed = true; // truth stops at the receiver's contact
+                }
+            }
+        }
+        self.outcomes.extend_from_slice(&out.rallies);
+        let Some(recv) = self.current.receiver else { return };
+        let (p, v, w, parked) = arena.ball_truth();
+        if !parked && !self.current.crossed {
+            let (po, vo, wo) = (own(arena, recv, p), own_vec(arena, recv, v), own_vec(arena, recv, w));
+            if po[0] > plane_x && vo[0] < 0.0 {
+                self.current.truth = Some((arena.time_s(), po, vo, wo));
+            } else if po[0] <= plane_x {
+                self.current.crossed = true;
+            }
+        }
+        let s = &strikers[recv.index()];
+        let pred = s.last_prediction().map(|h| (h.t_hit_s, h.pos));
+        self.current.preds.push((arena.time_s(), pred));
+        if let Some(e) = s.estimate() {
+            if self.estimates.len() < ESTIMATES_TIMED_MAX {
+                self.estimates.push(e);
+            }
+        }
+        if !out.rallies.is_empty() && self.current.receiver.is_some() {
+            self.done.push(std::mem::take(&mut self.current));
+        }
+    }
+}
+
+/// Recorded estimates timed for the planning cost.
+pub const ESTIMATES_TIMED_MAX: usize = 5_000;
+
+/// The true crossing of `x = plane` from a true own-frame state, with the arena's models.
+fn truth_crossing(
+    state: (f64, V3, V3, V3),
+    flight: &FlightModel,
+    bounce: &BounceModel,
+    table: &TableGeometry,
+    r: f64,
+    plane: f64,
+) -> Option<(f64, V3)> {
+    let (mut t, mut p, mut v, mut w) = state;
+    let dt = 1e-4;
+    let surface = table.height_m + r;
+    for _ in 0..20_000 {
+        let (p1, v1) = flight.rk4(p, v, w, dt);
+        if p1[0] <= plane {
+            let a = (p[0] - plane) / (p[0] - p1[0]);
+            return Some((t + a * dt, [0, 1, 2].map(|k| p[k] + a * (p1[k] - p[k]))));
+        }
+        if p1[2] < surface && v1[2] < 0.0 && table.over_table(p1[0], p1[1]) {
+            let (vb, wb) = bounce.apply(v1, w);
+            p = [p1[0], p1[1], 2.0 * surface - p1[2]];
+            v = vb;
+            w = wb;
+        } else {
+            p = p1;
+            v = v1;
+        }
+        if p[2] < 0.0 {
+            return None;
+        }
+        t += dt;
+    }
+    None
+}
+
+/// Runs the benchmark for one estimator.
+pub fn run_one(
+    cfg: &ArenaConfig,
+    planner: &PlannerConfig,
+    serves: usize,
+    threads: usize,
+    progress: bool,
+) -> Result<EstimatorResult, String> {
+    let arenas = (threads * 4).max(1);
+    let seeds: Vec<u64> = (0..arenas as u64).map(|i| 10_000 + i).collect();
+    let mut batch = ArenaBatch::new(cfg, &seeds, threads).map_err(|e| e.to_string())?;
+    let robot = batch.arenas[0].robot().clone();
+    let mut strikers: Vec<[Striker; 2]> = (0..arenas)
+        .map(|i| {
+            [
+                Striker::new(planner.clone(), &robot, cfg, 2 * i as u64),
+                Striker::new(planner.clone(), &robot, cfg, 2 * i as u64 + 1),
+            ]
+        })
+        .collect();
+    let plane_x = strikers[0][0].plane_x_m();
+    let mut recs: Vec<Recorder> = (0..arenas)
+        .map(|_| Recorder { current: ServeLog::default(), done: vec![], estimates: vec![], outcomes: vec![] })
+        .collect();
+    let per_arena = serves.div_ceil(arenas);
+    let started = Instant::now();
+    let mut last_report = Instant::now();
+    loop {
+        let finished = recs.iter().filter(|r| r.outcomes.len() >= per_arena).count();
+        if finished == arenas {
+            break;
+        }
+        batch.step_with(&mut strikers, |s, arena| {
+            let o = arena.output();
+            [s[0].act(&o.obs[0], &o.mocap[0]), s[1].act(&o.obs[1], &o.mocap[1])]
+        });
+        for (i, r) in batch.results.iter_mut().enumerate() {
+            if r.is_err() {
+                batch.arenas[i].reset(20_000 + i as u64 + recs[i].outcomes.len() as u64 * 1000)
+                    .map_err(|e| e.to_string())?;
+                *r = Ok(());
+            }
+        }
+        for i in 0..arenas {
+            if recs[i].outcomes.len() < per_arena {
+                recs[i].observe(&batch.arenas[i], &strikers[i], plane_x);
+            }
+        }
+        if progress && last_report.elapsed().as_secs_f64() > 5.0 {
+            let done: usize = recs.iter().map(|r| r.outcomes.len().min(per_arena)).sum();
+            eprintln!(
+                "  {:?}: {done}/{} rallies, {:.0} s",
+                planner.estimator.kind,
+                per_arena * arenas,
+                started.elapsed().as_secs_f64()
+            );
+            last_report = Instant::now();
+        }
+    }
+
+    // Prediction accuracy.
+    let truth_flight = FlightModel::from_config(&cfg.ball, cfg.physics.gravity_mps2);
+    let truth_bounce = BounceModel::table(&cfg.table, &cfg.ball);
+    let table = TableGeometry::from_arena(cfg);
+    let mut per_h: Vec<(usize, usize, Vec<f64>, Vec<f64>)> = HORIZONS_S.iter().map(|_| (0, 0, vec![], vec![])).collect();
+    for rec in &recs {
+        for log in &rec.done {
+            let Some(state) = log.truth else { continue };
+            let Some((t_true, p_true)) =
+                truth_crossing(state, &truth_flight, &truth_bounce, &table, cfg.ball.radius_m, plane_x)
+            else {
+                continue;
+            };
+            for (h, acc) in HORIZONS_S.iter().zip(per_h.iter_mut()) {
+                acc.0 += 1;
+                let best = log
+                    .preds
+                    .iter()
+                    .min_by(|a, b| ((t_true - a.0) - h).abs().total_cmp(&((t_true - b.0) - h).abs()));
+                if let Some((t_now, Some((t_hit, p)))) = best {
+                    if ((t_true - t_now) - h).abs() <= 0.0101 {
+                        acc.1 += 1;
+                        let d = ((p[0] - p_true[0]).powi(2) + (p[1] - p_true[1]).powi(2) + (p[2] - p_true[2]).powi(2)).sqrt();
+                        acc.2.push(d);
+                        acc.3.push((t_hit - t_true).abs());
+                    }
+                }
+            }
+        }
+    }
+    let horizons = HORIZONS_S
+        .iter()
+        .zip(per_h)
+        .map(|(&h, (n, k, d, t))| HorizonRow {
+            horizon_s: h,
+            serves_with_crossing: n,
+            with_estimate: k,
+            estimate_fraction: if n > 0 { k as f64 / n as f64 } else { 0.0 },
+            pos_err_m: stats(d),
+            time_err_s: stats(t),
+        })
+        .collect();
+
+    // The striker against the serve machine, and rallies.
+    let outcomes: Vec<arena::RallyOutcome> =
+        recs.iter().flat_map(|r| r.outcomes.iter().take(per_arena).copied()).collect();
+    let n = outcomes.len().max(1) as f64;
+    let rate = |f: &dyn Fn(&arena::RallyOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count() as f64 / n;
+    let lets = outcomes.iter().filter(|o| matches!(o.result, RallyResult::Let { .. })).count();
+    let points: Vec<u32> = outcomes
+        .iter()
+        .filter(|o| matches!(o.result, RallyResult::Point { .. }))
+        .map(|o| o.valid_returns[0] + o.valid_returns[1])
+        .collect();
+
+    // Planning cost from recorded estimates.
+    let model = BallModel::new(&planner.model);
+    let mut times = vec![];
+    for e in recs.iter().flat_map(|r| r.estimates.iter()).take(ESTIMATES_TIMED_MAX) {
+        let t0 = Instant::now();
+        if let Ok(hit) = predict_hit(e, &model, &table, plane_x) {
+            std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006, 0.0));
+        }
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+    let mut sorted = times.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let p99 = sorted.get(((sorted.len().max(1) - 1) as f64 * 0.99) as usize).copied().unwrap_or(0.0);
+
+    Ok(EstimatorResult {
+        estimator: planner.estimator.kind,
+        serves: outcomes.len(),
+        lets,
+        horizons,
+        contact_rate: rate(&|o| o.receiver_contact),
+        hit_rate_at_0_05: rate(&|o| o.receiver_min_dist_m <= 0.05),
+        hit_rate_at_0_12: rate(&|o| o.receiver_min_dist_m <= 0.12),
+        valid_return_rate: rate(&|o| o.receiver_valid_return),
+        rally_len_mean: if points.is_empty() { 0.0 } else { points.iter().sum::<u32>() as f64 / points.len() as f64 },
+        rally_len_max: points.iter().copied().max().unwrap_or(0),
+        rallies: points.len(),
+        plan_us: stats(times),
+        plan_us_p99: p99,
+    })
+}
+
+/// Runs both estimators.
+pub fn run(cfg: &ArenaConfig, serves: usize, threads: usize, progress: bool) -> Result<Report, String> {
+    let mut results = vec![];
+    for kind in [EstimatorKind::Ekf, EstimatorKind::QuadFit] {
+        let mut p = PlannerConfig::default();
+        p.estimator.kind = kind;
+        results.push(run_one(cfg, &p, serves, threads, progress)?);
+    }
+    Ok(Report { robot: cfg.robot.name.clone(), serves, results, config_hash: cfg.hash() })
+}
+
+/// The Markdown tables of a report.
+pub fn markdown(r: &Report) -> String {
+    let mut s = format!("robot {} (arena config {}), {} serves per estimator\n\n", r.robot, r.config_hash, r.serves);
+    for e in &r.results {
+        s += &format!("### estimator {:?}\n\n| horizon (s) | with estimate | pos err median (cm) | p95 (cm) | time err median (ms) | p95 (ms) |\n|---|---|---|---|---|---|\n", e.estimator);
+        for h in &e.horizons {
+            s += &format!(
+                "| {:.1} | {}/{} ({:.1} %) | {:.2} | {:.2} | {:.1} | {:.1} |\n",
+                h.horizon_s,
+                h.with_estimate,
+                h.serves_with_crossing,
+                100.0 * h.estimate_fraction,
+                100.0 * h.pos_err_m.median,
+                100.0 * h.pos_err_m.p95,
+                1000.0 * h.time_err_s.median,
+                1000.0 * h.time_err_s.p95
+            );
+        }
+        s += &format!(
+            "\nserves {} (lets {}): contact {:.1} %, hit@0.05 {:.1} %, hit@0.12 {:.1} %, valid return {:.1} %; rallies {} (mean {:.2}, longest {} returns); re-plan {:.1} us median, {:.1} us p99\n\n",
+            e.serves, e.lets, 100.0 * e.contact_rate, 100.0 * e.hit_rate_at_0_05, 100.0 * e.hit_rate_at_0_12,
+            100.0 * e.valid_return_rate, e.rallies, e.rally_len_mean, e.rally_len_max, e.plan_us.median, e.plan_us_p99
+        );
+    }
+    s
+}
+
+/// The JSON summary (the default estimator's figures, and the others' beside them).
+pub fn summary(r: &Report) -> serde_json::Value {
+    let d = &r.results[0];
+    let at = |e: &EstimatorResult, h: f64| e.horizons.iter().find(|x| (x.horizon_s - h).abs() < 1e-9).cloned();
+    let h5 = at(d, 0.5);
+    let h3 = at(d, 0.3);
+    serde_json::json!({
+        "robot": r.robot,
+        "serves": r.serves,
+        "estimator": d.estimator,
+        "pred_err_m_median_at_0_5s": h5.as_ref().map(|h| h.pos_err_m.median),
+        "pred_err_m_p95_at_0_5s": h5.as_ref().map(|h| h.pos_err_m.p95),
+        "estimate_fraction_at_0_5s": h5.as_ref().map(|h| h.estimate_fraction),
+        "timing_err_s_p95_at_0_3s": h3.as_ref().map(|h| h.time_err_s.p95),
+        "contact_rate": d.contact_rate,
+        "hit_rate_at_0_05": d.hit_rate_at_0_05,
+        "hit_rate_at_0_12": d.hit_rate_at_0_12,
+        "valid_return_rate": d.valid_return_rate,
+        "rally_len_mean": d.rally_len_mean,
+        "rally_len_max": d.rally_len_max,
+        "plan_us_median": d.plan_us.median,
+        "plan_us_p99": d.plan_us_p99,
+        "config_hash": r.config_hash,
+        "all": r.results,
+    })
+}
+
+/// Draws median and p95 hit-position error against horizon, one colour per estimator
+/// (EKF blue, QuadFit red; solid median, dotted p95); y axis 0-20 cm with 5 cm grid lines,
+/// x axis 0.6 s (left) to 0.1 s (right) before impact.
+pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
+    use image::{Rgb, RgbImage};
+    let (w, h) = (640u32, 400u32);
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    let (x0, x1, y0, y1) = (60.0f64, 620.0f64, 370.0f64, 20.0f64);
+    let xm = |hz: f64| x0 + (0.6 - hz) / 0.5 * (x1 - x0);
+    let ym = |m: f64| y0 - (m / 0.20).min(1.0) * (y0 - y1);
+    let line = |img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: Rgb<u8>, dotted: bool| {
+        let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
+        for i in 0..=n {
+            if dotted && (i / 4) % 2 == 1 {
+                continue;
+            }
+            let t = i as f64 / n as f64;
+            let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            for d in 0..2 {
+                let (px, py) = (x as u32 + d, y as u32);
+                if px < w && py < h {
+                    img.put_pixel(px, py, c);
+                }
+            }
+        }
+    };
+    let grey = Rgb([200, 200, 200]);
+    for k in 0..=4 {
+        let y = ym(0.05 * k as f64);
+        line(&mut img, (x0, y), (x1, y), grey, false);
+    }
+    for hz in HORIZONS_S {
+        line(&mut img, (xm(hz), y0), (xm(hz), y1), grey, false);
+    }
+    line(&mut img, (x0, y0), (x1, y0), Rgb([0, 0, 0]), false);
+    line(&mut img, (x0, y0), (x0, y1), Rgb([0, 0, 0]), false);
+    let colours = [Rgb([30, 80, 220]), Rgb([220, 50, 40])];
+    for (e, c) in r.results.iter().zip(colours) {
+        for pair in e.horizons.windows(2) {
+            let (a, b) = (&pair[0], &pair[1]);
+            line(&mut img, (xm(a.horizon_s), ym(a.pos_err_m.median)), (xm(b.horizon_s), ym(b.pos_err_m.median)), c, false);
+            line(&mut img, (xm(a.horizon_s), ym(a.pos_err_m.p95)), (xm(b.horizon_s), ym(b.pos_err_m.p95)), c, true);
+        }
+    }
+    img.save(path).map_err(|e| format!("{}: {e}", path.display()))
+}

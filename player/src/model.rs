@@ -1,0 +1,131 @@
+//! The planner's own physical model of the ball and the table, in the player's own frame (x toward
+//! the opponent, z up, origin at the carriage anchor on the floor).
+//!
+//! It reuses the arena's structural models ([`FlightModel`], [`BounceModel`]) with constants of its
+//! own: defaults are the published values (PHYSICS.md), and `planner calibrate` fits them from
+//! recorded trajectories. The planner never reads the arena's ground truth.
+
+use arena::ball::{BounceModel, FlightModel, V3};
+use arena::config::ArenaConfig;
+use serde::{Deserialize, Serialize};
+
+/// Physical constants the planner believes in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BallModelConfig {
+    /// Gravity (m/s^2).
+    pub gravity_mps2: f64,
+    /// Quadratic drag (1/m; HITTER's flight model, PHYSICS.md: ~0.131).
+    pub drag_per_m: f64,
+    /// Magnus coefficient (0: HITTER neglects it).
+    pub magnus: f64,
+    /// Table bounce vertical restitution (PHYSICS.md: 0.86-0.93; TTRL's predictor 0.9).
+    pub bounce_restitution: f64,
+    /// Table bounce friction (sets the horizontal retention, PHYSICS.md ~0.7-0.85).
+    pub bounce_friction: f64,
+    /// Paddle restitution along the face normal (PHYSICS.md: MPI CRR 0.78).
+    pub paddle_restitution: f64,
+    /// Ball radius (m).
+    pub ball_radius_m: f64,
+}
+
+impl Default for BallModelConfig {
+    fn default() -> Self {
+        Self {
+            gravity_mps2: 9.81,
+            drag_per_m: 0.131,
+            magnus: 0.0,
+            bounce_restitution: 0.9,
+            bounce_friction: 0.2,
+            paddle_restitution: 0.78,
+            ball_radius_m: 0.02,
+        }
+    }
+}
+
+/// The table in the player's own frame. Geometry is public (ITTF rules and where the player
+/// stands), not ball state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TableGeometry {
+    /// x of the player's own end line.
+    pub near_end_x_m: f64,
+    /// Table length (ITTF 2.74 m).
+    pub length_m: f64,
+    /// Table width (ITTF 1.525 m).
+    pub width_m: f64,
+    /// Playing surface height (ITTF 0.76 m).
+    pub height_m: f64,
+    /// Net height (ITTF 15.25 cm).
+    pub net_height_m: f64,
+}
+
+impl Default for TableGeometry {
+    fn default() -> Self {
+        Self::from_arena(&ArenaConfig::default())
+    }
+}
+
+impl TableGeometry {
+    /// The geometry a player of an arena config sees from its own side.
+    pub fn from_arena(cfg: &ArenaConfig) -> Self {
+        Self {
+            near_end_x_m: cfg.robot.anchor_behind_end_m,
+            length_m: cfg.table.length_m,
+            width_m: cfg.table.width_m,
+            height_m: cfg.table.height_m,
+            net_height_m: cfg.table.net_height_m,
+        }
+    }
+    /// x of the net.
+    pub fn net_x_m(&self) -> f64 {
+        self.near_end_x_m + self.length_m / 2.0
+    }
+    /// x of the opponent's end line.
+    pub fn far_end_x_m(&self) -> f64 {
+        self.near_end_x_m + self.length_m
+    }
+    /// Whether (x, y) lies over the table.
+    pub fn over_table(&self, x: f64, y: f64) -> bool {
+        x >= self.near_end_x_m && x <= self.far_end_x_m() && y.abs() <= self.width_m / 2.0
+    }
+}
+
+/// The flight and bounce models built from a config.
+#[derive(Debug, Clone, Copy)]
+pub struct BallModel {
+    /// Flight.
+    pub flight: FlightModel,
+    /// Table bounce.
+    pub bounce: BounceModel,
+    /// Paddle restitution.
+    pub paddle_restitution: f64,
+    /// Ball radius.
+    pub radius_m: f64,
+}
+
+impl BallModel {
+    /// From the planner's constants.
+    pub fn new(c: &BallModelConfig) -> Self {
+        Self {
+            flight: FlightModel {
+                gravity_mps2: c.gravity_mps2,
+                drag_per_m: c.drag_per_m,
+                magnus: c.magnus,
+            },
+            bounce: BounceModel {
+                restitution: c.bounce_restitution,
+                friction: c.bounce_friction,
+                radius_m: c.ball_radius_m,
+            },
+            paddle_restitution: c.paddle_restitution,
+            radius_m: c.ball_radius_m,
+        }
+    }
+
+    /// One flight step (no spin: the planner does not observe it).
+    #[inline]
+    pub fn step(&self, p: V3, v: V3, dt: f64) -> (V3, V3) {
+        self.flight.rk4(p, v, [0.0; 3], dt)
+    }
+}

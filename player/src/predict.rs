@@ -1,0 +1,120 @@
+//! Hybrid prediction: flight plus table bounce until the ball reaches the virtual hitting plane
+//! `x = x_h` (own frame), or the reason it never will.
+
+use arena::ball::V3;
+use serde::Serialize;
+
+use crate::estimate::BallEstimate;
+use crate::model::{BallModel, TableGeometry};
+
+/// Integration step of the predictor (s).
+pub const PREDICT_DT_S: f64 = 0.001;
+/// Longest prediction horizon (s).
+pub const HORIZON_S_MAX: f64 = 2.5;
+
+/// Where and when the ball crosses the hitting plane.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HitPrediction {
+    /// Absolute time of the crossing (s, the arena clock).
+    pub t_hit_s: f64,
+    /// Ball centre at the crossing (m).
+    pub pos: V3,
+    /// Ball velocity there (m/s).
+    pub vel: V3,
+    /// Bounces on the player's own half before the crossing.
+    pub own_bounces: u32,
+}
+
+/// Why there is nothing to hit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum NoHit {
+    /// The estimate is not usable (non-finite).
+    Invalid,
+    /// The ball moves away from the player.
+    MovingAway,
+    /// It ends in the net.
+    Net,
+    /// It leaves the table without a legal bounce on the player's half (out, or long).
+    Out,
+    /// It would reach the plane before bouncing on the player's half (a volley).
+    BeforeBounce,
+    /// It bounces twice on the player's half first.
+    DoubleBounce,
+    /// It does not reach the plane within the horizon.
+    NeverReaches,
+}
+
+/// Predicts the crossing of `x = plane_x_m`, moving toward the player (decreasing x).
+pub fn predict_hit(
+    est: &BallEstimate,
+    model: &BallModel,
+    table: &TableGeometry,
+    plane_x_m: f64,
+) -> Result<HitPrediction, NoHit> {
+    if !(est.pos.iter().chain(&est.vel).all(|x| x.is_finite()) && plane_x_m.is_finite()) {
+        return Err(NoHit::Invalid);
+    }
+    if est.vel[0] >= -0.05 {
+        return Err(NoHit::MovingAway);
+    }
+    let r = model.radius_m;
+    let surface = table.height_m + r;
+    let net_top = table.height_m + table.net_height_m + r;
+    let net_x = table.net_x_m();
+    let (mut p, mut v) = (est.pos, est.vel);
+    let mut t = est.t_s;
+    let mut own = 0u32;
+    let steps = (HORIZON_S_MAX / PREDICT_DT_S) as usize;
+    for _ in 0..steps {
+        let (p1, v1) = model.step(p, v, PREDICT_DT_S);
+        // The net: crossing its plane below its top.
+        if (p[0] - net_x) * (p1[0] - net_x) <= 0.0 && p[0] != p1[0] {
+            let a = (p[0] - net_x) / (p[0] - p1[0]);
+            let z = p[2] + a * (p1[2] - p[2]);
+            let y = p[1] + a * (p1[1] - p[1]);
+            if z < net_top && y.abs() < table.width_m / 2.0 + 0.1525 + r {
+                return Err(NoHit::Net);
+            }
+        }
+        // The plane.
+        if p[0] > plane_x_m && p1[0] <= plane_x_m {
+            let a = (p[0] - plane_x_m) / (p[0] - p1[0]);
+            if own == 0 {
+                return Err(NoHit::BeforeBounce);
+            }
+            let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
+            return Ok(HitPrediction {
+                t_hit_s: t + a * PREDICT_DT_S,
+                pos: lerp(p, p1),
+                vel: lerp(v, v1),
+                own_bounces: own,
+            });
+        }
+        // The table surface.
+        if p1[2] < surface && v1[2] < 0.0 {
+            if table.over_table(p1[0], p1[1]) && p[2] >= surface - 0.005 {
+                if p1[0] < net_x {
+                    own += 1;
+                    if own > 1 {
+                        return Err(NoHit::DoubleBounce);
+                    }
+                }
+                let (vb, _) = model.bounce.apply(v1, [0.0; 3]);
+                p = [p1[0], p1[1], 2.0 * surface - p1[2]];
+                v = vb;
+                t += PREDICT_DT_S;
+                continue;
+            }
+            if p1[2] < table.height_m - 0.02 && own == 0 {
+                return Err(NoHit::Out);
+            }
+        }
+        if p1[2] < 0.0 {
+            return Err(NoHit::Out);
+        }
+        p = p1;
+        v = v1;
+        t += PREDICT_DT_S;
+    }
+    Err(NoHit::NeverReaches)
+}

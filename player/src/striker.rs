@@ -1,0 +1,262 @@
+//! The scripted striker: HITTER's planner executed through joint and carriage targets only.
+//!
+//! Every control step: feed the motion-capture samples to the estimator, predict the crossing of
+//! the hitting plane, plan the strike, then move the carriage so the blade is within reach and
+//! solve damped-least-squares IK (carriage, waist, arm and wrist chain) for the blade position
+//! and normal along a straight approach timed so the blade moves at the planned velocity at the
+//! strike time, blended with a reference swing (joint offsets that vanish at contact).
+
+use arena::config::ArenaConfig;
+use arena::kinematics::PaddleChain;
+use arena::mocap::MocapSample;
+use arena::obs::{Action, Observation};
+use arena::robot::RobotModel;
+use arena::scripted::Controller;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::estimate::{self, BallEstimator, EstimatorConfig};
+use crate::model::{BallModel, BallModelConfig, TableGeometry};
+use crate::plan::{PlanConfig, StrikePlan, plan_strike};
+use crate::predict::{HitPrediction, predict_hit};
+use crate::swing::Swing;
+
+/// Everything the planner player is configured by.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// The planner's physical constants (calibrated by `planner calibrate`).
+    pub model: BallModelConfig,
+    /// Estimator.
+    pub estimator: EstimatorConfig,
+    /// Strike planning.
+    pub plan: PlanConfig,
+    /// Skill noise: 0 is the default-strength anchor; 1 adds 3 cm of hit-position, 10 ms of
+    /// timing and 10 % of racket-speed error (Gaussian, drawn once per incoming ball).
+    pub skill_noise: f64,
+    /// How far ahead of the plan the joint targets run, compensating the PD servo's lag (s).
+    pub servo_lead_s: f64,
+    /// Longest approach along the racket velocity before the strike (s).
+    pub approach_s: f64,
+    /// Longest approach distance (m): slower approaches for fast swings stay within reach.
+    pub approach_m_max: f64,
+    /// Follow-through after the strike (s).
+    pub follow_s: f64,
+    /// Weight of the reference swing's joint offsets.
+    pub swing_blend: f64,
+    /// IK iterations per control step (warm-started).
+    pub ik_iterations: usize,
+    /// IK weight of the blade normal against its position.
+    pub ik_normal_weight: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            model: BallModelConfig::default(),
+            estimator: EstimatorConfig::default(),
+            plan: PlanConfig::default(),
+            skill_noise: 0.0,
+            servo_lead_s: 0.03,
+            approach_s: 0.15,
+            approach_m_max: 0.3,
+            follow_s: 0.1,
+            swing_blend: 0.5,
+            ik_iterations: 8,
+            ik_normal_weight: 0.4,
+        }
+    }
+}
+
+/// The planner-driven striker (player kind `planner`).
+pub struct Striker {
+    cfg: PlannerConfig,
+    model: BallModel,
+    table: TableGeometry,
+    estimator: Box<dyn BallEstimator>,
+    chain: PaddleChain,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    stance: Vec<f32>,
+    q: Vec<f64>,
+    carriage_x: [f64; 2],
+    carriage_y: [f64; 2],
+    /// Blade position relative to the carriage in the stance (own frame).
+    rest_offset: Vector3<f64>,
+    half_thickness_m: f64,
+    swings: [(Swing, Vec<Option<usize>>); 2],
+    offsets: Vec<f64>,
+    rng: ChaCha8Rng,
+    /// Skill-noise draw for the current incoming ball: (dx, dy, dz, dt, speed factor).
+    noise: Option<[f64; 5]>,
+    plan: Option<StrikePlan>,
+    last_hit: Option<HitPrediction>,
+}
+
+impl std::fmt::Debug for Striker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Striker").field("plan", &self.plan).finish()
+    }
+}
+
+impl Striker {
+    /// A striker for a robot in an arena config; `seed` drives its skill noise.
+    pub fn new(cfg: PlannerConfig, robot: &RobotModel, arena: &ArenaConfig, seed: u64) -> Self {
+        let model = BallModel::new(&cfg.model);
+        let table = TableGeometry::from_arena(arena);
+        let estimator = estimate::build(&cfg.estimator, model, table.clone());
+        let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+        let stance = robot.stance();
+        let q: Vec<f64> = stance.iter().map(|&x| x as f64).collect();
+        let rest = chain.forward(&q, [0.0; 3]);
+        let map = |s: Swing| {
+            let idx = s.joints.iter().map(|n| robot.joints.iter().position(|j| &j.name == n)).collect();
+            (s, idx)
+        };
+        Self {
+            model,
+            table,
+            estimator,
+            lower: robot.joints.iter().map(|j| j.lower).collect(),
+            upper: robot.joints.iter().map(|j| j.upper).collect(),
+            chain,
+            stance,
+            q,
+            carriage_x: arena.robot.carriage_x_m,
+            carriage_y: arena.robot.carriage_y_m,
+            rest_offset: rest.pos,
+            half_thickness_m: robot.spec.paddle_half_thickness_m,
+            swings: [map(Swing::forehand()), map(Swing::backhand())],
+            offsets: vec![0.0; 8],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            noise: None,
+            plan: None,
+            last_hit: None,
+            cfg,
+        }
+    }
+
+    /// The current plan, if any.
+    pub fn plan(&self) -> Option<&StrikePlan> {
+        self.plan.as_ref()
+    }
+    /// The latest hit prediction, if any.
+    pub fn last_prediction(&self) -> Option<&HitPrediction> {
+        self.last_hit.as_ref()
+    }
+    /// The estimator's current estimate.
+    pub fn estimate(&self) -> Option<estimate::BallEstimate> {
+        self.estimator.estimate()
+    }
+    /// The hitting plane's x (own frame).
+    pub fn plane_x_m(&self) -> f64 {
+        self.table.near_end_x_m - self.cfg.plan.plane_behind_end_m
+    }
+
+    fn replan(&mut self, base_y: f64) {
+        let Some(est) = self.estimator.estimate() else {
+            self.last_hit = None;
+            return;
+        };
+        match predict_hit(&est, &self.model, &self.table, self.plane_x_m()) {
+            Ok(mut hit) => {
+                if self.cfg.skill_noise > 0.0 {
+                    let s = self.cfg.skill_noise;
+                    let noise = *self.noise.get_or_insert_with(|| {
+                        let mut n = || -> f64 { StandardNormal.sample(&mut self.rng) };
+                        [0.03 * s * n(), 0.03 * s * n(), 0.03 * s * n(), 0.01 * s * n(), 0.1 * s * n()]
+                    });
+                    for k in 0..3 {
+                        hit.pos[k] += noise[k];
+                    }
+                    hit.t_hit_s += noise[3];
+                }
+                self.last_hit = Some(hit);
+                if let Some(mut plan) =
+                    plan_strike(&hit, &self.model, &self.table, &self.cfg.plan, self.half_thickness_m, base_y)
+                {
+                    if let Some(n) = self.noise {
+                        plan.paddle_vel = plan.paddle_vel.map(|v| v * (1.0 + n[4]));
+                    }
+                    self.plan = Some(plan);
+                }
+            }
+            Err(_) => {
+                self.last_hit = None;
+                // Keep an existing plan through its follow-through; drop it afterwards.
+            }
+        }
+    }
+}
+
+impl Controller for Striker {
+    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+        let mut action = Action::hold(&self.stance);
+        if !obs.in_play {
+            self.estimator.reset();
+            self.plan = None;
+            self.noise = None;
+            self.last_hit = None;
+            for (q, &s) in self.q.iter_mut().zip(&self.stance) {
+                *q = s as f64;
+            }
+            return action;
+        }
+        for s in mocap {
+            self.estimator.push(s.t_s, s.pos);
+        }
+        let base_now = [obs.carriage[0] as f64, obs.carriage[1] as f64, obs.carriage[2] as f64];
+        self.replan(base_now[1]);
+        let t = obs.t_s;
+        let Some(plan) = self.plan else {
+            return action;
+        };
+        let tau = plan.t_strike_s - t;
+        if tau < -self.cfg.follow_s {
+            self.plan = None;
+            self.noise = None;
+            return action;
+        }
+        let p_hit = Vector3::from(plan.paddle_pos);
+        let v_r = Vector3::from(plan.paddle_vel);
+        let normal = Vector3::from(plan.paddle_normal);
+        // Carriage: put the rest blade position behind the strike point.
+        let bx = (p_hit.x - self.rest_offset.x).clamp(self.carriage_x[0], self.carriage_x[1]);
+        let by = (p_hit.y - self.rest_offset.y).clamp(self.carriage_y[0], self.carriage_y[1]);
+        action.base_target = [bx as f32, by as f32, 0.0];
+        // Blade path: straight along the racket velocity through the strike point.
+        let speed = v_r.norm().max(1e-6);
+        let approach = self.cfg.approach_s.min(self.cfg.approach_m_max / speed);
+        let lead_tau = tau - self.cfg.servo_lead_s;
+        let s = lead_tau.clamp(-self.cfg.follow_s, approach);
+        let target = p_hit - v_r * s;
+        self.chain.solve(
+            &mut self.q,
+            base_now,
+            target,
+            Some(normal),
+            self.cfg.ik_normal_weight,
+            &self.lower,
+            &self.upper,
+            self.cfg.ik_iterations,
+        );
+        for &j in &self.chain.joints {
+            action.joint_targets[j] = self.q[j] as f32;
+        }
+        // Reference swing offsets, timed on the same clock.
+        let (swing, idx) = &self.swings[usize::from(!plan.forehand)];
+        let phase = swing.contact_phase - lead_tau / swing.duration_s;
+        self.offsets.resize(swing.joints.len(), 0.0);
+        swing.offsets_at(phase, &mut self.offsets);
+        for (o, j) in self.offsets.iter().zip(idx) {
+            if let Some(j) = *j {
+                let q = action.joint_targets[j] as f64 + self.cfg.swing_blend * o;
+                action.joint_targets[j] = q.clamp(self.lower[j], self.upper[j]) as f32;
+            }
+        }
+        action
+    }
+}
