@@ -169,7 +169,11 @@ impl Arena {
             table_contact_s: 0.0,
             on_table: [false; 2],
             last_sample: [None; 2],
-            output: StepOutput::with_capacity(n),
+            output: {
+                let mut o = StepOutput::with_capacity(n);
+                o.truth.reserve_exact(cfg.physics.substeps as usize);
+                o
+            },
             config_hash,
             cfg,
         };
@@ -320,6 +324,7 @@ impl Arena {
         probe(false);
         self.output.events.clear();
         self.output.rallies.clear();
+        self.output.truth.clear();
         for m in &mut self.output.mocap {
             m.clear();
         }
@@ -589,6 +594,7 @@ impl Arena {
         let visible = !self.ball.parked && !launched;
         self.mocap
             .capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
+        self.record_truth();
         if let Some(outcome) = ended {
             if self.output.rallies.len() < self.output.rallies.capacity() {
                 self.output.rallies.push(outcome);
@@ -597,6 +603,29 @@ impl Arena {
             self.park_ball();
             probe(false);
         }
+    }
+
+    fn record_truth(&mut self) {
+        if self.output.truth.len() == self.output.truth.capacity() {
+            return;
+        }
+        let mut paddle = [[[0.0f32; 3]; 3]; 2];
+        for side in Side::BOTH {
+            let b = &self.world.bodies[self.world.humanoids[side.index()].paddle_body];
+            let pose = b.position();
+            paddle[side.index()] = [
+                pose.translation.to_array(),
+                (pose.rotation * Vector::X).to_array(),
+                b.linvel().to_array(),
+            ];
+        }
+        self.output.truth.push(crate::obs::TruthSample {
+            step: self.step_index,
+            t_s: self.t_s,
+            ball: [self.ball.p, self.ball.v, self.ball.w],
+            parked: self.ball.parked,
+            paddle,
+        });
     }
 
     fn mark_valid_returns(&mut self, from: usize) {

@@ -133,6 +133,22 @@ pub struct StepFlags {
     pub min_paddle_ball_dist_m: f32,
 }
 
+/// Ground truth at one physics step, for tools, calibration and benchmarks. Players never see
+/// it: a controller receives only its observation and motion-capture samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TruthSample {
+    /// Physics step index (matches `Event::step`).
+    pub step: u64,
+    /// Time at the end of the step (s).
+    pub t_s: f64,
+    /// Ball position, velocity and spin (world frame) at the end of the step.
+    pub ball: [[f64; 3]; 3],
+    /// The ball is parked (not in play).
+    pub parked: bool,
+    /// Per player: blade centre, blade normal and blade velocity (world frame).
+    pub paddle: [[[f32; 3]; 3]; 2],
+}
+
 /// What one control step produced. Buffers are reused between steps.
 #[derive(Debug, Clone, Default)]
 pub struct StepOutput {
@@ -146,6 +162,8 @@ pub struct StepOutput {
     pub flags: [StepFlags; 2],
     /// Rallies that ended during this step.
     pub rallies: Vec<RallyOutcome>,
+    /// Ground truth after every physics step of this control step (not for players).
+    pub truth: Vec<TruthSample>,
     /// The score after this step.
     pub score: Score,
     /// The match is over.
@@ -167,6 +185,7 @@ impl StepOutput {
             events: Vec::with_capacity(EVENTS_PER_STEP_MAX),
             flags: [StepFlags::default(); 2],
             rallies: Vec::with_capacity(RALLIES_PER_STEP_MAX),
+            truth: Vec::new(),
             score: Score::default(),
             done: false,
         }

@@ -335,9 +335,13 @@ pub fn run_one(
     // Planning cost from recorded estimates.
     let model = BallModel::new(&planner.model);
     let mut times = vec![];
+    // Only estimates that lead to a hit prediction: a full re-plan (prediction and strike plan).
     for e in recs.iter().flat_map(|r| r.estimates.iter()).take(ESTIMATES_TIMED_MAX) {
+        if predict_hit(e, &model, &table, plane_x, true).is_err() {
+            continue;
+        }
         let t0 = Instant::now();
-        if let Ok(hit) = predict_hit(e, &model, &table, plane_x) {
+        if let Ok(hit) = predict_hit(e, &model, &table, plane_x, true) {
             std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006, 0.0));
         }
         times.push(t0.elapsed().as_secs_f64() * 1e6);

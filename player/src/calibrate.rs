@@ -1,1 +1,264 @@
-//! calibration
+//! Calibration: fits the planner's constants from recorded arena trajectories by least squares,
+//! as HITTER fitted its constants from motion-capture data.
+//!
+//! - drag from serve flights before their first bounce (spinless), by 1-D least squares on the
+//!   position residuals of the planner's flight model;
+//! - table restitution and friction from the velocities just before and after each bounce;
+//! - Magnus from flights after a bounce, with the spin the (fitted) bounce model predicts;
+//! - paddle restitution and tangential retention from the relative velocities before and after
+//!   each paddle contact (closed-form least squares).
+
+use arena::ball::{BounceModel, FlightModel, V3};
+use arena::config::ArenaConfig;
+use arena::obs::TruthSample;
+use arena::scripted::Controller;
+use arena::{Arena, EventKind};
+use serde::Serialize;
+
+use crate::model::BallModelConfig;
+use crate::striker::{PlannerConfig, Striker};
+
+/// What started a free flight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Origin {
+    /// The serve machine's launch (spinless under the default serve distribution).
+    Serve,
+    /// A table bounce, with the velocity and spin just before it.
+    Bounce(V3, V3),
+    /// Anything else (a paddle or the net: spin the planner cannot know).
+    Other,
+}
+
+/// Recorded trajectories.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// Free flights (ground-truth samples at every physics step) and what started each.
+    pub flights: Vec<(Vec<TruthSample>, Origin)>,
+    /// Bounces: (velocity, spin) before and velocity after.
+    pub bounces: Vec<(V3, V3, V3)>,
+    /// Paddle contacts: ball velocity before and after, blade normal and velocity.
+    pub contacts: Vec<(V3, V3, V3, V3)>,
+}
+
+/// Plays planner-vs-planner matches for `sim_s` simulated seconds and records the truth.
+pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, String> {
+    let mut arena = Arena::new(cfg.clone(), seed).map_err(|e| e.to_string())?;
+    let robot = arena.robot().clone();
+    let pc = PlannerConfig::default();
+    let mut players = [Striker::new(pc.clone(), &robot, cfg, seed), Striker::new(pc, &robot, cfg, seed + 1)];
+    let mut rec = Recording::default();
+    let mut prev: Option<TruthSample> = None;
+    let mut flight: Vec<TruthSample> = Vec::new();
+    let mut origin = Origin::Other;
+    let mut done_s = 0.0;
+    while done_s + arena.time_s() < sim_s {
+        let o = arena.output();
+        let a = [players[0].act(&o.obs[0], &o.mocap[0]), players[1].act(&o.obs[1], &o.mocap[1])];
+        let out = match arena.step(&a) {
+            Ok(out) => out,
+            Err(_) => {
+                // The match is over: start the next one.
+                done_s += arena.time_s();
+                arena.reset(seed + 1 + done_s as u64).map_err(|e| e.to_string())?;
+                continue;
+            }
+        };
+        for s in &out.truth {
+            let touched: Vec<&EventKind> =
+                out.events.iter().filter(|e| e.step == s.step).map(|e| &e.kind).collect();
+            let broke = s.parked
+                || touched.iter().any(|k| {
+                    matches!(
+                        k,
+                        EventKind::Bounce { .. }
+                            | EventKind::Contact { .. }
+                            | EventKind::Net
+                            | EventKind::Floor
+                            | EventKind::BodyHit { .. }
+                            | EventKind::Serve { .. }
+                    )
+                });
+            if broke {
+                if flight.len() >= MIN_FLIGHT_SAMPLES {
+                    rec.flights.push((std::mem::take(&mut flight), origin));
+                }
+                flight.clear();
+                origin = if touched.iter().any(|k| matches!(k, EventKind::Serve { .. })) {
+                    Origin::Serve
+                } else {
+                    Origin::Other
+                };
+                if let Some(p) = prev.filter(|p| !p.parked && !s.parked) {
+                    for k in &touched {
+                        match k {
+                            EventKind::Bounce { .. } => {
+                                rec.bounces.push((p.ball[1], p.ball[2], s.ball[1]));
+                                origin = Origin::Bounce(p.ball[1], p.ball[2]);
+                            }
+                            EventKind::Contact { player, .. } => {
+                                let pd = p.paddle[player.index()];
+                                let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
+                                rec.contacts.push((p.ball[1], s.ball[1], f(pd[1]), f(pd[2])));
+                            }
+                            _ => {}
+                        }
+                    }
+                }
+                if !s.parked && touched.iter().any(|k| matches!(k, EventKind::Bounce { .. })) {
+                    flight.push(*s); // the flight after a bounce starts at the bounce
+                }
+            } else if !s.parked {
+                flight.push(*s);
+            }
+            prev = Some(*s);
+        }
+    }
+    Ok(rec)
+}
+
+/// Shortest free flight used for fitting (physics steps).
+pub const MIN_FLIGHT_SAMPLES: usize = 40;
+
+fn golden(lo: f64, hi: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let (mut a, mut b) = (lo, hi);
+    let g = 0.618_033_988_75;
+    let mut c = b - g * (b - a);
+    let mut d = a + g * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..60 {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d);
+        }
+    }
+    0.5 * (a + b)
+}
+
+fn flight_residual(samples: &[TruthSample], flight: &FlightModel, spin: V3) -> f64 {
+    let (mut p, mut v) = (samples[0].ball[0], samples[0].ball[1]);
+    let mut err = 0.0;
+    for w in samples.windows(2) {
+        let dt = w[1].t_s - w[0].t_s;
+        (p, v) = flight.rk4(p, v, spin, dt);
+        let q = w[1].ball[0];
+        err += (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+    }
+    err
+}
+
+/// Fitted constants and their fit quality.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    /// The fitted model (fields not fitted keep the starting values).
+    pub model: BallModelConfig,
+    /// Flights, bounces and contacts used.
+    pub flights: usize,
+    /// Bounces used.
+    pub bounces: usize,
+    /// Paddle contacts used.
+    pub contacts: usize,
+    /// RMS position residual of the fitted flight model over the spinless flights (m).
+    pub flight_rms_m: f64,
+}
+
+/// Fits the constants, starting from `start` (brackets are +-60 % around it).
+pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
+    let mut m = start.clone();
+    let g = m.gravity_mps2;
+    let spinless: Vec<&[TruthSample]> = rec
+        .flights
+        .iter()
+        .filter(|(_, o)| *o == Origin::Serve)
+        .map(|(f, _)| f.as_slice())
+        .collect();
+    let n_pts: usize = spinless.iter().map(|f| f.len() - 1).sum();
+    let fl = |kd: f64, km: f64| FlightModel { gravity_mps2: g, drag_per_m: kd, magnus: km };
+    if !spinless.is_empty() {
+        m.drag_per_m = golden(0.4 * start.drag_per_m, 1.6 * start.drag_per_m + 1e-3, |kd| {
+            spinless.iter().map(|f| flight_residual(f, &fl(kd, 0.0), [0.0; 3])).sum()
+        });
+    }
+    let flight_rms_m = if n_pts > 0 {
+        (spinless.iter().map(|f| flight_residual(f, &fl(m.drag_per_m, 0.0), [0.0; 3])).sum::<f64>()
+            / n_pts as f64)
+            .sqrt()
+    } else {
+        0.0
+    };
+    if !rec.bounces.is_empty() {
+        let err = |cv: f64, mu: f64| -> f64 {
+            let b = BounceModel { restitution: cv, friction: mu, radius_m: m.ball_radius_m };
+            rec.bounces
+                .iter()
+                .map(|(v0, w0, v1)| {
+                    let (v, _) = b.apply(*v0, *w0);
+                    (v[0] - v1[0]).powi(2) + (v[1] - v1[1]).powi(2) + (v[2] - v1[2]).powi(2)
+                })
+                .sum()
+        };
+        for _ in 0..3 {
+            let mu = m.bounce_friction;
+            m.bounce_restitution = golden(0.4 * start.bounce_restitution, 1.0, |cv| err(cv, mu));
+            let cv = m.bounce_restitution;
+            m.bounce_friction = golden(0.0, 1.6 * start.bounce_friction + 0.05, |mu| err(cv, mu));
+        }
+    }
+    // Magnus from flights after a bounce, spin from the fitted bounce model.
+    let bounce = BounceModel {
+        restitution: m.bounce_restitution,
+        friction: m.bounce_friction,
+        radius_m: m.ball_radius_m,
+    };
+    let spun: Vec<(&[TruthSample], V3)> = rec
+        .flights
+        .iter()
+        .filter_map(|(f, o)| match *o {
+            Origin::Bounce(v0, w0) => Some((f.as_slice(), bounce.apply(v0, w0).1)),
+            _ => None,
+        })
+        .collect();
+    if !spun.is_empty() {
+        let kd = m.drag_per_m;
+        m.magnus = golden(0.0, 1.6 * start.magnus + 0.002, |km| {
+            spun.iter().map(|(f, w)| flight_residual(f, &fl(kd, km), *w)).sum()
+        });
+    }
+    // Paddle: relative normal velocity reversed and scaled by e, tangential scaled by k.
+    if !rec.contacts.is_empty() {
+        let (mut nn, mut nd, mut tn, mut td) = (0.0, 0.0, 0.0, 0.0);
+        for (vi, vo, n, vr) in &rec.contacts {
+            let ri = [vi[0] - vr[0], vi[1] - vr[1], vi[2] - vr[2]];
+            let ro = [vo[0] - vr[0], vo[1] - vr[1], vo[2] - vr[2]];
+            let d = |a: V3| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
+            let (rin, ron) = (d(ri), d(ro));
+            nn += -ron * rin;
+            nd += rin * rin;
+            let rit = [ri[0] - rin * n[0], ri[1] - rin * n[1], ri[2] - rin * n[2]];
+            let rot = [ro[0] - ron * n[0], ro[1] - ron * n[1], ro[2] - ron * n[2]];
+            tn += rit[0] * rot[0] + rit[1] * rot[1] + rit[2] * rot[2];
+            td += rit[0] * rit[0] + rit[1] * rit[1] + rit[2] * rit[2];
+        }
+        if nd > 0.0 {
+            m.paddle_restitution = (nn / nd).clamp(0.0, 1.0);
+        }
+        if td > 0.0 {
+            m.paddle_tangential_retention = (tn / td).clamp(0.0, 1.0);
+        }
+    }
+    Calibration {
+        model: m,
+        flights: rec.flights.len(),
+        bounces: rec.bounces.len(),
+        contacts: rec.contacts.len(),
+        flight_rms_m,
+    }
+}

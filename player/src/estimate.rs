@@ -24,6 +24,12 @@ pub struct BallEstimate {
     pub vel: V3,
     /// Acceleration (m/s^2): fitted (QuadFit) or from the model (Ekf).
     pub acc: V3,
+    /// Spin (rad/s) as the planner's bounce model predicts it after the last table bounce seen
+    /// (motion capture does not observe spin; zero before any bounce).
+    pub spin: V3,
+    /// Whether a table bounce was seen since the estimator was reset or the arc restarted
+    /// after a hit.
+    pub bounced: bool,
 }
 
 /// Something that turns samples into a ball state.
@@ -91,6 +97,10 @@ fn finite(p: [f32; 3], t: f64) -> bool {
 /// HITTER's least-squares quadratic fit.
 #[derive(Debug, Clone)]
 pub struct QuadFit {
+    model: BallModel,
+    surface_z_m: f64,
+    spin: V3,
+    bounced: bool,
     window: usize,
     min_samples: usize,
     gate_m: f64,
@@ -101,9 +111,14 @@ pub struct QuadFit {
 }
 
 impl QuadFit {
-    /// From settings (window clamped to [`WINDOW_MAX`]).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    /// From settings (window clamped to [`WINDOW_MAX`]) and the planner's model (used only to
+    /// tell a bounce from a hit and to carry the bounce's spin).
+    pub fn new(cfg: &EstimatorConfig, model: BallModel, table: &TableGeometry) -> Self {
         Self {
+            model,
+            surface_z_m: table.height_m + model.radius_m,
+            spin: [0.0; 3],
+            bounced: false,
             window: cfg.window.clamp(3, WINDOW_MAX),
             min_samples: cfg.min_samples.max(3),
             gate_m: cfg.break_gate_m,
@@ -149,6 +164,8 @@ impl BallEstimator for QuadFit {
     fn reset(&mut self) {
         self.len = 0;
         self.head = 0;
+        self.spin = [0.0; 3];
+        self.bounced = false;
     }
 
     fn push(&mut self, t_s: f64, pos: [f32; 3]) {
@@ -165,7 +182,18 @@ impl BallEstimator for QuadFit {
             let d = ((pred[0] - p[0]).powi(2) + (pred[1] - p[1]).powi(2) + (pred[2] - p[2]).powi(2))
                 .sqrt();
             if d > self.gate_m {
-                self.reset(); // a bounce or a hit: start a new arc
+                // A bounce (descending at table height) or a hit: start a new arc.
+                let v = [c[0][1], c[1][1], c[2][1]];
+                let at_table = (p[2] - self.surface_z_m).abs() < 0.05 && v[2] < 0.0;
+                let (spin, bounced) = if at_table {
+                    (self.model.bounce.apply(v, self.spin).1, true)
+                } else {
+                    ([0.0; 3], false)
+                };
+                self.len = 0;
+                self.head = 0;
+                self.spin = spin;
+                self.bounced = bounced;
             }
         }
         if self.len == self.window {
@@ -185,6 +213,8 @@ impl BallEstimator for QuadFit {
             pos: [c[0][0], c[1][0], c[2][0]],
             vel: [c[0][1], c[1][1], c[2][1]],
             acc: [2.0 * c[0][2], 2.0 * c[1][2], 2.0 * c[2][2]],
+            spin: self.spin,
+            bounced: self.bounced,
         })
     }
 }
@@ -204,6 +234,8 @@ pub struct Ekf {
     cov: Matrix6<f64>,
     t: f64,
     live: bool,
+    spin: V3,
+    bounced: bool,
     init: [(f64, V3); 3],
     init_len: usize,
 }
@@ -225,25 +257,29 @@ impl Ekf {
             cov: Matrix6::identity(),
             t: 0.0,
             live: false,
+            spin: [0.0; 3],
+            bounced: false,
             init: [(0.0, [0.0; 3]); 3],
             init_len: 0,
         }
     }
 
-    /// Propagates a state over `dt` with the hybrid model; returns the state and whether it
-    /// bounced on the table.
-    fn propagate(&self, x: &Vector6<f64>, dt: f64) -> (Vector6<f64>, bool) {
+    /// Propagates a state over `dt` with the hybrid model; returns the state, whether it
+    /// bounced on the table, and the spin after.
+    fn propagate(&self, x: &Vector6<f64>, dt: f64) -> (Vector6<f64>, bool, V3) {
         let mut p = [x[0], x[1], x[2]];
         let mut v = [x[3], x[4], x[5]];
+        let mut w = self.spin;
         let n = (dt / EKF_DT_S_MAX).ceil().max(1.0) as usize;
         let h = dt / n as f64;
         let mut bounced = false;
         let floor_z = self.table.height_m + self.model.radius_m;
         for _ in 0..n {
-            let (p1, v1) = self.model.step(p, v, h);
+            let (p1, v1) = self.model.step_spin(p, v, w, h);
             if p1[2] < floor_z && v1[2] < 0.0 && self.table.over_table(p1[0], p1[1]) && p[2] >= floor_z {
-                let (vb, _) = self.model.bounce.apply(v1, [0.0; 3]);
+                let (vb, wb) = self.model.bounce.apply(v1, w);
                 v = vb;
+                w = wb;
                 p = [p1[0], p1[1], 2.0 * floor_z - p1[2]];
                 bounced = true;
             } else {
@@ -251,7 +287,7 @@ impl Ekf {
                 v = v1;
             }
         }
-        (Vector6::new(p[0], p[1], p[2], v[0], v[1], v[2]), bounced)
+        (Vector6::new(p[0], p[1], p[2], v[0], v[1], v[2]), bounced, w)
     }
 
     fn start(&mut self) {
@@ -284,6 +320,8 @@ impl BallEstimator for Ekf {
     fn reset(&mut self) {
         self.live = false;
         self.init_len = 0;
+        self.spin = [0.0; 3];
+        self.bounced = false;
     }
 
     fn push(&mut self, t_s: f64, pos: [f32; 3]) {
@@ -311,13 +349,13 @@ impl BallEstimator for Ekf {
             return;
         }
         // Predict, with a finite-difference Jacobian of the hybrid flow.
-        let (xp, bounced) = self.propagate(&self.x, dt);
+        let (xp, bounced, spin_after) = self.propagate(&self.x, dt);
         let mut f = Matrix6::<f64>::zeros();
         for j in 0..6 {
             let eps = if j < 3 { 1e-5 } else { 1e-4 };
             let mut xj = self.x;
             xj[j] += eps;
-            let (xpj, _) = self.propagate(&xj, dt);
+            let (xpj, _, _) = self.propagate(&xj, dt);
             f.set_column(j, &((xpj - xp) / eps));
         }
         let q = self.q_accel;
@@ -332,10 +370,24 @@ impl BallEstimator for Ekf {
         // Gate: a sample far off the prediction means a hit (or a missed bounce): restart.
         let innov = Vector3::new(z[0] - xp[0], z[1] - xp[1], z[2] - xp[2]);
         if innov.norm() > self.gate_m + 3.0 * cov_p[(0, 0)].max(cov_p[(2, 2)]).sqrt() {
+            // A hit, or a bounce the model placed wrongly: restart the arc, keeping what a bounce
+            // at table height implies.
+            let v = [self.x[3], self.x[4], self.x[5]];
+            let at_table = (z[2] - self.table.height_m - self.model.radius_m).abs() < 0.05
+                && v[2] < 0.0;
+            let (spin, bounced) = if at_table {
+                (self.model.bounce.apply(v, self.spin).1, true)
+            } else {
+                ([0.0; 3], false)
+            };
             self.reset();
+            self.spin = spin;
+            self.bounced = bounced;
             self.push(t_s, pos);
             return;
         }
+        self.spin = spin_after;
+        self.bounced |= bounced;
         let h = Matrix3x6::<f64>::new(
             1.0, 0.0, 0.0, 0.0, 0.0, 0.0, //
             0.0, 1.0, 0.0, 0.0, 0.0, 0.0, //
@@ -358,7 +410,9 @@ impl BallEstimator for Ekf {
             t_s: self.t,
             pos: [self.x[0], self.x[1], self.x[2]],
             vel: v,
-            acc: self.model.flight.accel(v, [0.0; 3]),
+            acc: self.model.flight.accel(v, self.spin),
+            spin: self.spin,
+            bounced: self.bounced,
         })
     }
 }
@@ -366,7 +420,7 @@ impl BallEstimator for Ekf {
 /// Builds the configured estimator.
 pub fn build(cfg: &EstimatorConfig, model: BallModel, table: TableGeometry) -> Box<dyn BallEstimator> {
     match cfg.kind {
-        EstimatorKind::QuadFit => Box::new(QuadFit::new(cfg)),
+        EstimatorKind::QuadFit => Box::new(QuadFit::new(cfg, model, &table)),
         EstimatorKind::Ekf => Box::new(Ekf::new(cfg, model, table)),
     }
 }
@@ -377,7 +431,11 @@ mod tests {
 
     #[test]
     fn quadfit_recovers_an_exact_parabola() {
-        let mut q = QuadFit::new(&EstimatorConfig::default());
+        let mut q = QuadFit::new(
+            &EstimatorConfig::default(),
+            BallModel::new(&Default::default()),
+            &TableGeometry::default(),
+        );
         let (p0, v0, a) = ([0.3, -0.2, 1.0], [-5.0, 0.4, 2.0], [0.5, 0.0, -9.81]);
         let at = |t: f64| [0, 1, 2].map(|k| p0[k] + v0[k] * t + 0.5 * a[k] * t * t);
         let mut t_last = 0.0;

@@ -17,14 +17,22 @@ pub struct BallModelConfig {
     pub gravity_mps2: f64,
     /// Quadratic drag (1/m; HITTER's flight model, PHYSICS.md: ~0.131).
     pub drag_per_m: f64,
-    /// Magnus coefficient (0: HITTER neglects it).
+    /// Magnus coefficient (HITTER neglects it; the default is PHYSICS.md's C_L-based 0.0056,
+    /// applied to the spin the planner's own bounce model predicts, since spin is unobserved).
     pub magnus: f64,
     /// Table bounce vertical restitution (PHYSICS.md: 0.86-0.93; TTRL's predictor 0.9).
     pub bounce_restitution: f64,
     /// Table bounce friction (sets the horizontal retention, PHYSICS.md ~0.7-0.85).
     pub bounce_friction: f64,
-    /// Paddle restitution along the face normal (PHYSICS.md: MPI CRR 0.78).
+    /// Paddle restitution along the face normal (PHYSICS.md: MPI CRR 0.78; the default 0.73 is
+    /// what `planner calibrate --sim-s 200` fits from arena contacts, where the blade's
+    /// friction also takes normal energy).
     pub paddle_restitution: f64,
+    /// Share of the ball's tangential velocity relative to the blade that survives the contact.
+    /// 1 is HITTER's frictionless model; grippy rubber brings a thin-shell ball to rolling, which
+    /// keeps 1 - 1/(1 + m r^2/I) = 0.6 of it (I = 2/3 m r^2); the default 0.68 is what
+    /// `planner calibrate --sim-s 200` fits from arena contacts (incoming spin shifts it).
+    pub paddle_tangential_retention: f64,
     /// Ball radius (m).
     pub ball_radius_m: f64,
 }
@@ -34,10 +42,11 @@ impl Default for BallModelConfig {
         Self {
             gravity_mps2: 9.81,
             drag_per_m: 0.131,
-            magnus: 0.0,
+            magnus: 0.0056,
             bounce_restitution: 0.9,
             bounce_friction: 0.2,
-            paddle_restitution: 0.78,
+            paddle_restitution: 0.73,
+            paddle_tangential_retention: 0.68,
             ball_radius_m: 0.02,
         }
     }
@@ -100,6 +109,8 @@ pub struct BallModel {
     pub bounce: BounceModel,
     /// Paddle restitution.
     pub paddle_restitution: f64,
+    /// Tangential retention at the paddle.
+    pub paddle_tangential: f64,
     /// Ball radius.
     pub radius_m: f64,
 }
@@ -119,13 +130,20 @@ impl BallModel {
                 radius_m: c.ball_radius_m,
             },
             paddle_restitution: c.paddle_restitution,
+            paddle_tangential: c.paddle_tangential_retention,
             radius_m: c.ball_radius_m,
         }
     }
 
-    /// One flight step (no spin: the planner does not observe it).
+    /// One flight step without spin.
     #[inline]
     pub fn step(&self, p: V3, v: V3, dt: f64) -> (V3, V3) {
         self.flight.rk4(p, v, [0.0; 3], dt)
+    }
+
+    /// One flight step with spin `w` (constant in flight).
+    #[inline]
+    pub fn step_spin(&self, p: V3, v: V3, w: V3, dt: f64) -> (V3, V3) {
+        self.flight.rk4(p, v, w, dt)
     }
 }

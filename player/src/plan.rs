@@ -1,12 +1,14 @@
 //! The striking plan: from a predicted hit, the outgoing velocity that lands on a target of the
 //! opponent's half clearing the net, then the racket normal and velocity from the restitution model
-//! (PHYSICS.md): `n = (v_out - v_in)/|v_out - v_in|`, `v_r.n = (v_out.n + e v_in.n)/(1 + e)`.
+//! (PHYSICS.md): `n = (v_out - v_in)/|v_out - v_in|`, `v_r.n = (v_out.n + e v_in.n)/(1 + e)`,
+//! generalised to a tangential retention `k` (1 = HITTER's frictionless blade): with the racket
+//! moving along its normal, `n = (v_out - k v_in)/|v_out - k v_in|`.
 
 use arena::ball::V3;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{BallModel, TableGeometry};
-use crate::predict::{HitPrediction, PREDICT_DT_S};
+use crate::predict::HitPrediction;
 
 /// Planning settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,59 +74,48 @@ fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-/// Ball position after flying `t` seconds from `(p, v)` (no bounce).
-fn fly(model: &BallModel, p: V3, v: V3, t: f64) -> V3 {
-    let n = (t / PREDICT_DT_S).ceil().max(1.0) as usize;
+/// Integration step of the shot solver (s): RK4 at 5 ms is within 0.1 mm over a 1 s flight.
+pub const SHOT_DT_S: f64 = 0.005;
+
+/// Flies `t` seconds from `(p, v)` (no bounce, no spin); returns the end position and the height
+/// where the path crosses `x = net_x` (if it does).
+fn fly(model: &BallModel, p: V3, v: V3, t: f64, net_x: f64) -> (V3, Option<f64>) {
+    let n = (t / SHOT_DT_S).ceil().max(1.0) as usize;
     let h = t / n as f64;
     let (mut p, mut v) = (p, v);
+    let mut z_net = None;
     for _ in 0..n {
-        (p, v) = model.step(p, v, h);
-    }
-    p
-}
-
-/// Height of the trajectory when it crosses `x` (None if it never does within `t_max`).
-fn height_at_x(model: &BallModel, p: V3, v: V3, x: f64, t_max: f64) -> Option<f64> {
-    let (mut p, mut v) = (p, v);
-    let mut t = 0.0;
-    while t < t_max {
-        let (p1, v1) = model.step(p, v, PREDICT_DT_S);
-        if (p[0] - x) * (p1[0] - x) <= 0.0 && p1[0] != p[0] {
-            let a = (x - p[0]) / (p1[0] - p[0]);
-            return Some(p[2] + a * (p1[2] - p[2]));
+        let (p1, v1) = model.step(p, v, h);
+        if z_net.is_none() && (p[0] - net_x) * (p1[0] - net_x) <= 0.0 && p1[0] != p[0] {
+            let a = (net_x - p[0]) / (p1[0] - p[0]);
+            z_net = Some(p[2] + a * (p1[2] - p[2]));
         }
         (p, v) = (p1, v1);
-        t += PREDICT_DT_S;
+    }
+    (p, z_net)
+}
+
+/// Solves the velocity from `p` that reaches `target` after `t` seconds under the drag model:
+/// Newton with the drag-free Jacobian `t I` (exact without drag, within ~15 % with it, so each
+/// iteration shrinks the error about tenfold). Returns the velocity and the net-crossing height.
+pub fn solve_shot(model: &BallModel, p: V3, target: V3, t: f64, net_x: f64) -> Option<(V3, Option<f64>)> {
+    let g = model.flight.gravity_mps2;
+    let mut v = [(target[0] - p[0]) / t, (target[1] - p[1]) / t, (target[2] - p[2]) / t + 0.5 * g * t];
+    for _ in 0..SHOT_ITERATIONS_MAX {
+        let (end, z_net) = fly(model, p, v, t, net_x);
+        let e = sub(end, target);
+        if dot(e, e).sqrt() < 1e-4 {
+            return Some((v, z_net));
+        }
+        for k in 0..3 {
+            v[k] -= e[k] / t;
+        }
     }
     None
 }
 
-/// Solves the velocity from `p` that reaches `target` after `t` seconds (Newton, drag model).
-pub fn solve_shot(model: &BallModel, p: V3, target: V3, t: f64) -> Option<V3> {
-    let g = model.flight.gravity_mps2;
-    let mut v = [(target[0] - p[0]) / t, (target[1] - p[1]) / t, (target[2] - p[2]) / t + 0.5 * g * t];
-    for _ in 0..8 {
-        let e = sub(fly(model, p, v, t), target);
-        if dot(e, e).sqrt() < 1e-4 {
-            return Some(v);
-        }
-        let mut jac = nalgebra::Matrix3::<f64>::zeros();
-        for j in 0..3 {
-            let mut vj = v;
-            vj[j] += 1e-4;
-            let ej = sub(fly(model, p, vj, t), target);
-            for i in 0..3 {
-                jac[(i, j)] = (ej[i] - e[i]) / 1e-4;
-            }
-        }
-        let dv = jac.lu().solve(&nalgebra::Vector3::new(-e[0], -e[1], -e[2]))?;
-        for k in 0..3 {
-            v[k] += dv[k];
-        }
-    }
-    let e = sub(fly(model, p, v, t), target);
-    (dot(e, e).sqrt() < 1e-3).then_some(v)
-}
+/// Most Newton iterations of the shot solver.
+pub const SHOT_ITERATIONS_MAX: usize = 12;
 
 /// The plan for a predicted hit, or None if no return within the limits exists.
 pub fn plan_strike(
@@ -144,10 +135,10 @@ pub fn plan_strike(
     let e = model.paddle_restitution;
     let mut t = cfg.flight_time_s[0];
     while t <= cfg.flight_time_s[1] + 1e-9 {
-        if let Some(v_out) = solve_shot(model, hit.pos, target, t) {
-            let clears = height_at_x(model, hit.pos, v_out, table.net_x_m(), t)
-                .is_some_and(|z| z >= net_top + cfg.net_margin_m);
-            let d = sub(v_out, hit.vel);
+        if let Some((v_out, z_net)) = solve_shot(model, hit.pos, target, t, table.net_x_m()) {
+            let clears = z_net.is_some_and(|z| z >= net_top + cfg.net_margin_m);
+            let k = model.paddle_tangential;
+            let d = [0, 1, 2].map(|i| v_out[i] - k * hit.vel[i]);
             let dn = dot(d, d).sqrt();
             if clears && dn > 1e-6 {
                 let n = [d[0] / dn, d[1] / dn, d[2] / dn];
@@ -173,12 +164,14 @@ pub fn plan_strike(
     None
 }
 
-/// The outgoing velocity the restitution model gives for racket velocity `v_r` along normal `n`
-/// against incoming `v_in` (frictionless: tangential relative velocity kept).
-pub fn rebound(v_in: V3, n: V3, v_r: V3, e: f64) -> V3 {
+/// The outgoing velocity the contact model gives for racket velocity `v_r`, normal `n`, incoming
+/// `v_in`: relative normal velocity reversed and scaled by `e`, relative tangential velocity
+/// scaled by `k`.
+pub fn rebound(v_in: V3, n: V3, v_r: V3, e: f64, k: f64) -> V3 {
     let rel = sub(v_in, v_r);
     let rn = dot(rel, n);
-    [0, 1, 2].map(|k| v_in[k] - (1.0 + e) * rn * n[k])
+    let rel_t = [0, 1, 2].map(|i| rel[i] - rn * n[i]);
+    [0, 1, 2].map(|i| v_r[i] - e * rn * n[i] + k * rel_t[i])
 }
 
 #[cfg(test)]
@@ -197,12 +190,27 @@ mod tests {
             own_bounces: 1,
         };
         let plan = plan_strike(&hit, &model, &table, &PlanConfig::default(), 0.006, 0.0).unwrap();
-        let out = rebound(hit.vel, plan.paddle_normal, plan.paddle_vel, model.paddle_restitution);
+        let out = rebound(
+            hit.vel,
+            plan.paddle_normal,
+            plan.paddle_vel,
+            model.paddle_restitution,
+            model.paddle_tangential,
+        );
         for k in 0..3 {
             assert!((out[k] - plan.ball_vel_out[k]).abs() < 1e-9, "{out:?} vs {:?}", plan.ball_vel_out);
         }
         // And that velocity lands on the target, clearing the net.
-        let land = fly(&model, hit.pos, plan.ball_vel_out, 0.35);
-        assert!(land[0] > table.net_x_m(), "crosses the net");
+        let mut t = 0.3;
+        while t < 1.05 {
+            let (land, z_net) = fly(&model, hit.pos, plan.ball_vel_out, t, table.net_x_m());
+            if (land[0] - plan.target[0]).abs() < 1e-3 {
+                assert!((land[2] - plan.target[2]).abs() < 1e-3, "lands on target");
+                assert!(z_net.unwrap() > table.height_m + table.net_height_m, "clears the net");
+                return;
+            }
+            t += 0.05;
+        }
+        panic!("never lands on the target");
     }
 }

@@ -8,7 +8,7 @@ use crate::estimate::BallEstimate;
 use crate::model::{BallModel, TableGeometry};
 
 /// Integration step of the predictor (s).
-pub const PREDICT_DT_S: f64 = 0.001;
+pub const PREDICT_DT_S: f64 = 0.002;
 /// Longest prediction horizon (s).
 pub const HORIZON_S_MAX: f64 = 2.5;
 
@@ -44,12 +44,15 @@ pub enum NoHit {
     NeverReaches,
 }
 
-/// Predicts the crossing of `x = plane_x_m`, moving toward the player (decreasing x).
+/// Predicts the crossing of `x = plane_x_m`, moving toward the player (decreasing x). With
+/// `require_bounce` (a legal strike) a crossing before a bounce on the player's half is
+/// [`NoHit::BeforeBounce`]; without it any crossing counts (calibration, volleys).
 pub fn predict_hit(
     est: &BallEstimate,
     model: &BallModel,
     table: &TableGeometry,
     plane_x_m: f64,
+    require_bounce: bool,
 ) -> Result<HitPrediction, NoHit> {
     if !(est.pos.iter().chain(&est.vel).all(|x| x.is_finite()) && plane_x_m.is_finite()) {
         return Err(NoHit::Invalid);
@@ -61,12 +64,13 @@ pub fn predict_hit(
     let surface = table.height_m + r;
     let net_top = table.height_m + table.net_height_m + r;
     let net_x = table.net_x_m();
-    let (mut p, mut v) = (est.pos, est.vel);
+    let (mut p, mut v, mut w) = (est.pos, est.vel, est.spin);
     let mut t = est.t_s;
-    let mut own = 0u32;
+    // A bounce already seen on the player's half counts.
+    let mut own = u32::from(est.bounced && est.pos[0] < net_x);
     let steps = (HORIZON_S_MAX / PREDICT_DT_S) as usize;
     for _ in 0..steps {
-        let (p1, v1) = model.step(p, v, PREDICT_DT_S);
+        let (p1, v1) = model.step_spin(p, v, w, PREDICT_DT_S);
         // The net: crossing its plane below its top.
         if (p[0] - net_x) * (p1[0] - net_x) <= 0.0 && p[0] != p1[0] {
             let a = (p[0] - net_x) / (p[0] - p1[0]);
@@ -79,7 +83,7 @@ pub fn predict_hit(
         // The plane.
         if p[0] > plane_x_m && p1[0] <= plane_x_m {
             let a = (p[0] - plane_x_m) / (p[0] - p1[0]);
-            if own == 0 {
+            if own == 0 && require_bounce {
                 return Err(NoHit::BeforeBounce);
             }
             let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
@@ -99,9 +103,10 @@ pub fn predict_hit(
                         return Err(NoHit::DoubleBounce);
                     }
                 }
-                let (vb, _) = model.bounce.apply(v1, [0.0; 3]);
+                let (vb, wb) = model.bounce.apply(v1, w);
                 p = [p1[0], p1[1], 2.0 * surface - p1[2]];
                 v = vb;
+                w = wb;
                 t += PREDICT_DT_S;
                 continue;
             }

@@ -39,9 +39,10 @@ pub struct PlannerConfig {
     pub skill_noise: f64,
     /// How far ahead of the plan the joint targets run, compensating the PD servo's lag (s).
     pub servo_lead_s: f64,
-    /// Longest approach along the racket velocity before the strike (s).
+    /// Longest approach before the strike (s): the blade accelerates uniformly from rest to the
+    /// planned racket velocity over it.
     pub approach_s: f64,
-    /// Longest approach distance (m): slower approaches for fast swings stay within reach.
+    /// Longest approach distance (m): fast swings get shorter approaches so they stay in reach.
     pub approach_m_max: f64,
     /// Follow-through after the strike (s).
     pub follow_s: f64,
@@ -60,13 +61,13 @@ impl Default for PlannerConfig {
             estimator: EstimatorConfig::default(),
             plan: PlanConfig::default(),
             skill_noise: 0.0,
-            servo_lead_s: 0.03,
-            approach_s: 0.15,
-            approach_m_max: 0.3,
+            servo_lead_s: 0.02,
+            approach_s: 0.2,
+            approach_m_max: 0.35,
             follow_s: 0.1,
-            swing_blend: 0.5,
+            swing_blend: 0.3,
             ik_iterations: 8,
-            ik_normal_weight: 0.4,
+            ik_normal_weight: 1.0,
         }
     }
 }
@@ -161,7 +162,7 @@ impl Striker {
             self.last_hit = None;
             return;
         };
-        match predict_hit(&est, &self.model, &self.table, self.plane_x_m()) {
+        match predict_hit(&est, &self.model, &self.table, self.plane_x_m(), true) {
             Ok(mut hit) => {
                 if self.cfg.skill_noise > 0.0 {
                     let s = self.cfg.skill_noise;
@@ -227,12 +228,19 @@ impl Controller for Striker {
         let bx = (p_hit.x - self.rest_offset.x).clamp(self.carriage_x[0], self.carriage_x[1]);
         let by = (p_hit.y - self.rest_offset.y).clamp(self.carriage_y[0], self.carriage_y[1]);
         action.base_target = [bx as f32, by as f32, 0.0];
-        // Blade path: straight along the racket velocity through the strike point.
+        // Blade path: along the racket velocity through the strike point, accelerating uniformly
+        // from rest over the approach (so the servo can follow) and decelerating after it.
         let speed = v_r.norm().max(1e-6);
-        let approach = self.cfg.approach_s.min(self.cfg.approach_m_max / speed);
+        let approach = self.cfg.approach_s.min(2.0 * self.cfg.approach_m_max / speed);
         let lead_tau = tau - self.cfg.servo_lead_s;
-        let s = lead_tau.clamp(-self.cfg.follow_s, approach);
-        let target = p_hit - v_r * s;
+        let target = if lead_tau >= approach {
+            p_hit - v_r * (approach / 2.0)
+        } else if lead_tau >= 0.0 {
+            p_hit - v_r * lead_tau + v_r * (lead_tau * lead_tau / (2.0 * approach))
+        } else {
+            let u = (-lead_tau).min(self.cfg.follow_s);
+            p_hit + v_r * u - v_r * (u * u / (2.0 * self.cfg.follow_s))
+        };
         self.chain.solve(
             &mut self.q,
             base_now,

@@ -1,0 +1,67 @@
+//! `planner`: tools for the model-based planner (calibration of its physical constants).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use arena::config::ArenaConfig;
+use clap::{Parser, Subcommand};
+use player::calibrate;
+use player::striker::PlannerConfig;
+
+/// Tools for HITTER's model-based planner.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Record planner-vs-planner play in the arena and fit the planner's drag, table-bounce,
+    /// Magnus and paddle constants by least squares; write a planner config TOML.
+    Calibrate {
+        /// Output planner config (TOML).
+        #[arg(long, default_value = "out/planner.toml")]
+        out: PathBuf,
+        /// Simulated seconds of play to record.
+        #[arg(long, default_value_t = 120.0)]
+        sim_s: f64,
+        /// Robot (g1, k1).
+        #[arg(long, default_value = "g1")]
+        robot: String,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().cmd {
+        Cmd::Calibrate { out, sim_s, robot, seed } => {
+            let mut cfg = ArenaConfig::default();
+            cfg.robot.name = robot;
+            cfg.validate()?;
+            eprintln!("recording {sim_s} s of planner-vs-planner play ...");
+            let rec = calibrate::record(&cfg, seed, sim_s).map_err(anyhow::Error::msg)?;
+            let mut planner = PlannerConfig::default();
+            let cal = calibrate::fit(&rec, &planner.model);
+            println!(
+                "{} flights, {} bounces, {} paddle contacts; flight RMS residual {:.2} mm",
+                cal.flights,
+                cal.bounces,
+                cal.contacts,
+                cal.flight_rms_m * 1000.0
+            );
+            println!("{}", toml::to_string(&cal.model)?);
+            planner.model = cal.model;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            std::fs::write(&out, toml::to_string(&planner)?)
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(())
+}
