@@ -28,11 +28,11 @@ pub mod tools;
 pub mod world;
 
 pub use arena::{ARENA_VERSION, Arena};
-/// The physics engine, re-exported so callers use the same version's math types.
-pub use rapier3d;
 pub use batch::ArenaBatch;
 pub use config::ArenaConfig;
 pub use error::ArenaError;
 pub use obs::{Action, Observation, StepOutput};
+/// The physics engine, re-exported so callers use the same version's math types.
+pub use rapier3d;
 pub use referee::{Event, EventKind, RallyOutcome, RallyResult, Score};
 pub use world::Side;

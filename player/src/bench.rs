@@ -43,7 +43,12 @@ fn stats(mut v: Vec<f64>) -> Stats {
     }
     v.sort_by(|a, b| a.total_cmp(b));
     let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    Stats { n: v.len(), median: q(0.5), p95: q(0.95), mean: v.iter().sum::<f64>() / v.len() as f64 }
+    Stats {
+        n: v.len(),
+        median: q(0.5),
+        p95: q(0.95),
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+    }
 }
 
 /// Prediction accuracy at one horizon.
@@ -155,10 +160,16 @@ impl Recorder {
             }
         }
         self.outcomes.extend_from_slice(&out.rallies);
-        let Some(recv) = self.current.receiver else { return };
+        let Some(recv) = self.current.receiver else {
+            return;
+        };
         let (p, v, w, parked) = arena.ball_truth();
         if !parked && !self.current.crossed {
-            let (po, vo, wo) = (own(arena, recv, p), own_vec(arena, recv, v), own_vec(arena, recv, w));
+            let (po, vo, wo) = (
+                own(arena, recv, p),
+                own_vec(arena, recv, v),
+                own_vec(arena, recv, w),
+            );
             if po[0] > plane_x && vo[0] < 0.0 {
                 self.current.truth = Some((arena.time_s(), po, vo, wo));
             } else if po[0] <= plane_x {
@@ -239,23 +250,35 @@ pub fn run_one(
         .collect();
     let plane_x = strikers[0][0].plane_x_m();
     let mut recs: Vec<Recorder> = (0..arenas)
-        .map(|_| Recorder { current: ServeLog::default(), done: vec![], estimates: vec![], outcomes: vec![] })
+        .map(|_| Recorder {
+            current: ServeLog::default(),
+            done: vec![],
+            estimates: vec![],
+            outcomes: vec![],
+        })
         .collect();
     let per_arena = serves.div_ceil(arenas);
     let started = Instant::now();
     let mut last_report = Instant::now();
     loop {
-        let finished = recs.iter().filter(|r| r.outcomes.len() >= per_arena).count();
+        let finished = recs
+            .iter()
+            .filter(|r| r.outcomes.len() >= per_arena)
+            .count();
         if finished == arenas {
             break;
         }
         batch.step_with(&mut strikers, |s, arena| {
             let o = arena.output();
-            [s[0].act(&o.obs[0], &o.mocap[0]), s[1].act(&o.obs[1], &o.mocap[1])]
+            [
+                s[0].act(&o.obs[0], &o.mocap[0]),
+                s[1].act(&o.obs[1], &o.mocap[1]),
+            ]
         });
         for (i, r) in batch.results.iter_mut().enumerate() {
             if r.is_err() {
-                batch.arenas[i].reset(20_000 + i as u64 + recs[i].outcomes.len() as u64 * 1000)
+                batch.arenas[i]
+                    .reset(20_000 + i as u64 + recs[i].outcomes.len() as u64 * 1000)
                     .map_err(|e| e.to_string())?;
                 *r = Ok(());
             }
@@ -281,25 +304,35 @@ pub fn run_one(
     let truth_flight = FlightModel::from_config(&cfg.ball, cfg.physics.gravity_mps2);
     let truth_bounce = BounceModel::table(&cfg.table, &cfg.ball);
     let table = TableGeometry::from_arena(cfg);
-    let mut per_h: Vec<(usize, usize, Vec<f64>, Vec<f64>)> = HORIZONS_S.iter().map(|_| (0, 0, vec![], vec![])).collect();
+    let mut per_h: Vec<(usize, usize, Vec<f64>, Vec<f64>)> =
+        HORIZONS_S.iter().map(|_| (0, 0, vec![], vec![])).collect();
     for rec in &recs {
         for log in &rec.done {
             let Some(state) = log.truth else { continue };
-            let Some((t_true, p_true)) =
-                truth_crossing(state, &truth_flight, &truth_bounce, &table, cfg.ball.radius_m, plane_x)
-            else {
+            let Some((t_true, p_true)) = truth_crossing(
+                state,
+                &truth_flight,
+                &truth_bounce,
+                &table,
+                cfg.ball.radius_m,
+                plane_x,
+            ) else {
                 continue;
             };
             for (h, acc) in HORIZONS_S.iter().zip(per_h.iter_mut()) {
                 acc.0 += 1;
-                let best = log
-                    .preds
-                    .iter()
-                    .min_by(|a, b| ((t_true - a.0) - h).abs().total_cmp(&((t_true - b.0) - h).abs()));
+                let best = log.preds.iter().min_by(|a, b| {
+                    ((t_true - a.0) - h)
+                        .abs()
+                        .total_cmp(&((t_true - b.0) - h).abs())
+                });
                 if let Some((t_now, Some((t_hit, p)))) = best {
                     if ((t_true - t_now) - h).abs() <= 0.0101 {
                         acc.1 += 1;
-                        let d = ((p[0] - p_true[0]).powi(2) + (p[1] - p_true[1]).powi(2) + (p[2] - p_true[2]).powi(2)).sqrt();
+                        let d = ((p[0] - p_true[0]).powi(2)
+                            + (p[1] - p_true[1]).powi(2)
+                            + (p[2] - p_true[2]).powi(2))
+                        .sqrt();
                         acc.2.push(d);
                         acc.3.push((t_hit - t_true).abs());
                     }
@@ -321,11 +354,18 @@ pub fn run_one(
         .collect();
 
     // The striker against the serve machine, and rallies.
-    let outcomes: Vec<arena::RallyOutcome> =
-        recs.iter().flat_map(|r| r.outcomes.iter().take(per_arena).copied()).collect();
+    let outcomes: Vec<arena::RallyOutcome> = recs
+        .iter()
+        .flat_map(|r| r.outcomes.iter().take(per_arena).copied())
+        .collect();
     let n = outcomes.len().max(1) as f64;
-    let rate = |f: &dyn Fn(&arena::RallyOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count() as f64 / n;
-    let lets = outcomes.iter().filter(|o| matches!(o.result, RallyResult::Let { .. })).count();
+    let rate = |f: &dyn Fn(&arena::RallyOutcome) -> bool| {
+        outcomes.iter().filter(|o| f(o)).count() as f64 / n
+    };
+    let lets = outcomes
+        .iter()
+        .filter(|o| matches!(o.result, RallyResult::Let { .. }))
+        .count();
     let points: Vec<u32> = outcomes
         .iter()
         .filter(|o| matches!(o.result, RallyResult::Point { .. }))
@@ -336,7 +376,11 @@ pub fn run_one(
     let model = BallModel::new(&planner.model);
     let mut times = vec![];
     // Only estimates that lead to a hit prediction: a full re-plan (prediction and strike plan).
-    for e in recs.iter().flat_map(|r| r.estimates.iter()).take(ESTIMATES_TIMED_MAX) {
+    for e in recs
+        .iter()
+        .flat_map(|r| r.estimates.iter())
+        .take(ESTIMATES_TIMED_MAX)
+    {
         if predict_hit(e, &model, &table, plane_x, true).is_err() {
             continue;
         }
@@ -348,7 +392,10 @@ pub fn run_one(
     }
     let mut sorted = times.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
-    let p99 = sorted.get(((sorted.len().max(1) - 1) as f64 * 0.99) as usize).copied().unwrap_or(0.0);
+    let p99 = sorted
+        .get(((sorted.len().max(1) - 1) as f64 * 0.99) as usize)
+        .copied()
+        .unwrap_or(0.0);
 
     Ok(EstimatorResult {
         estimator: planner.estimator.kind,
@@ -359,7 +406,11 @@ pub fn run_one(
         hit_rate_at_0_05: rate(&|o| o.receiver_min_dist_m <= 0.05),
         hit_rate_at_0_12: rate(&|o| o.receiver_min_dist_m <= 0.12),
         valid_return_rate: rate(&|o| o.receiver_valid_return),
-        rally_len_mean: if points.is_empty() { 0.0 } else { points.iter().sum::<u32>() as f64 / points.len() as f64 },
+        rally_len_mean: if points.is_empty() {
+            0.0
+        } else {
+            points.iter().sum::<u32>() as f64 / points.len() as f64
+        },
         rally_len_max: points.iter().copied().max().unwrap_or(0),
         rallies: points.len(),
         plan_us: stats(times),
@@ -368,21 +419,37 @@ pub fn run_one(
 }
 
 /// Runs both estimators.
-pub fn run(cfg: &ArenaConfig, serves: usize, threads: usize, progress: bool) -> Result<Report, String> {
+pub fn run(
+    cfg: &ArenaConfig,
+    serves: usize,
+    threads: usize,
+    progress: bool,
+) -> Result<Report, String> {
     let mut results = vec![];
     for kind in [EstimatorKind::Ekf, EstimatorKind::QuadFit] {
         let mut p = PlannerConfig::default();
         p.estimator.kind = kind;
         results.push(run_one(cfg, &p, serves, threads, progress)?);
     }
-    Ok(Report { robot: cfg.robot.name.clone(), serves, results, config_hash: cfg.hash() })
+    Ok(Report {
+        robot: cfg.robot.name.clone(),
+        serves,
+        results,
+        config_hash: cfg.hash(),
+    })
 }
 
 /// The Markdown tables of a report.
 pub fn markdown(r: &Report) -> String {
-    let mut s = format!("robot {} (arena config {}), {} serves per estimator\n\n", r.robot, r.config_hash, r.serves);
+    let mut s = format!(
+        "robot {} (arena config {}), {} serves per estimator\n\n",
+        r.robot, r.config_hash, r.serves
+    );
     for e in &r.results {
-        s += &format!("### estimator {:?}\n\n| horizon (s) | with estimate | pos err median (cm) | p95 (cm) | time err median (ms) | p95 (ms) |\n|---|---|---|---|---|---|\n", e.estimator);
+        s += &format!(
+            "### estimator {:?}\n\n| horizon (s) | with estimate | pos err median (cm) | p95 (cm) | time err median (ms) | p95 (ms) |\n|---|---|---|---|---|---|\n",
+            e.estimator
+        );
         for h in &e.horizons {
             s += &format!(
                 "| {:.1} | {}/{} ({:.1} %) | {:.2} | {:.2} | {:.1} | {:.1} |\n",
@@ -398,8 +465,17 @@ pub fn markdown(r: &Report) -> String {
         }
         s += &format!(
             "\nserves {} (lets {}): contact {:.1} %, hit@0.05 {:.1} %, hit@0.12 {:.1} %, valid return {:.1} %; rallies {} (mean {:.2}, longest {} returns); re-plan {:.1} us median, {:.1} us p99\n\n",
-            e.serves, e.lets, 100.0 * e.contact_rate, 100.0 * e.hit_rate_at_0_05, 100.0 * e.hit_rate_at_0_12,
-            100.0 * e.valid_return_rate, e.rallies, e.rally_len_mean, e.rally_len_max, e.plan_us.median, e.plan_us_p99
+            e.serves,
+            e.lets,
+            100.0 * e.contact_rate,
+            100.0 * e.hit_rate_at_0_05,
+            100.0 * e.hit_rate_at_0_12,
+            100.0 * e.valid_return_rate,
+            e.rallies,
+            e.rally_len_mean,
+            e.rally_len_max,
+            e.plan_us.median,
+            e.plan_us_p99
         );
     }
     s
@@ -408,7 +484,12 @@ pub fn markdown(r: &Report) -> String {
 /// The JSON summary (the default estimator's figures, and the others' beside them).
 pub fn summary(r: &Report) -> serde_json::Value {
     let d = &r.results[0];
-    let at = |e: &EstimatorResult, h: f64| e.horizons.iter().find(|x| (x.horizon_s - h).abs() < 1e-9).cloned();
+    let at = |e: &EstimatorResult, h: f64| {
+        e.horizons
+            .iter()
+            .find(|x| (x.horizon_s - h).abs() < 1e-9)
+            .cloned()
+    };
     let h5 = at(d, 0.5);
     let h3 = at(d, 0.3);
     serde_json::json!({
@@ -472,9 +553,22 @@ pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
     for (e, c) in r.results.iter().zip(colours) {
         for pair in e.horizons.windows(2) {
             let (a, b) = (&pair[0], &pair[1]);
-            line(&mut img, (xm(a.horizon_s), ym(a.pos_err_m.median)), (xm(b.horizon_s), ym(b.pos_err_m.median)), c, false);
-            line(&mut img, (xm(a.horizon_s), ym(a.pos_err_m.p95)), (xm(b.horizon_s), ym(b.pos_err_m.p95)), c, true);
+            line(
+                &mut img,
+                (xm(a.horizon_s), ym(a.pos_err_m.median)),
+                (xm(b.horizon_s), ym(b.pos_err_m.median)),
+                c,
+                false,
+            );
+            line(
+                &mut img,
+                (xm(a.horizon_s), ym(a.pos_err_m.p95)),
+                (xm(b.horizon_s), ym(b.pos_err_m.p95)),
+                c,
+                true,
+            );
         }
     }
-    img.save(path).map_err(|e| format!("{}: {e}", path.display()))
+    img.save(path)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }

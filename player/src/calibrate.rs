@@ -45,7 +45,10 @@ pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, Str
     let mut arena = Arena::new(cfg.clone(), seed).map_err(|e| e.to_string())?;
     let robot = arena.robot().clone();
     let pc = PlannerConfig::default();
-    let mut players = [Striker::new(pc.clone(), &robot, cfg, seed), Striker::new(pc, &robot, cfg, seed + 1)];
+    let mut players = [
+        Striker::new(pc.clone(), &robot, cfg, seed),
+        Striker::new(pc, &robot, cfg, seed + 1),
+    ];
     let mut rec = Recording::default();
     let mut prev: Option<TruthSample> = None;
     let mut flight: Vec<TruthSample> = Vec::new();
@@ -53,19 +56,28 @@ pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, Str
     let mut done_s = 0.0;
     while done_s + arena.time_s() < sim_s {
         let o = arena.output();
-        let a = [players[0].act(&o.obs[0], &o.mocap[0]), players[1].act(&o.obs[1], &o.mocap[1])];
+        let a = [
+            players[0].act(&o.obs[0], &o.mocap[0]),
+            players[1].act(&o.obs[1], &o.mocap[1]),
+        ];
         let out = match arena.step(&a) {
             Ok(out) => out,
             Err(_) => {
                 // The match is over: start the next one.
                 done_s += arena.time_s();
-                arena.reset(seed + 1 + done_s as u64).map_err(|e| e.to_string())?;
+                arena
+                    .reset(seed + 1 + done_s as u64)
+                    .map_err(|e| e.to_string())?;
                 continue;
             }
         };
         for s in &out.truth {
-            let touched: Vec<&EventKind> =
-                out.events.iter().filter(|e| e.step == s.step).map(|e| &e.kind).collect();
+            let touched: Vec<&EventKind> = out
+                .events
+                .iter()
+                .filter(|e| e.step == s.step)
+                .map(|e| &e.kind)
+                .collect();
             let broke = s.parked
                 || touched.iter().any(|k| {
                     matches!(
@@ -98,13 +110,18 @@ pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, Str
                             EventKind::Contact { player, .. } => {
                                 let pd = p.paddle[player.index()];
                                 let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
-                                rec.contacts.push((p.ball[1], s.ball[1], f(pd[1]), f(pd[2])));
+                                rec.contacts
+                                    .push((p.ball[1], s.ball[1], f(pd[1]), f(pd[2])));
                             }
                             _ => {}
                         }
                     }
                 }
-                if !s.parked && touched.iter().any(|k| matches!(k, EventKind::Bounce { .. })) {
+                if !s.parked
+                    && touched
+                        .iter()
+                        .any(|k| matches!(k, EventKind::Bounce { .. }))
+                {
                     flight.push(*s); // the flight after a bounce starts at the bounce
                 }
             } else if !s.parked {
@@ -181,14 +198,28 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
         .map(|(f, _)| f.as_slice())
         .collect();
     let n_pts: usize = spinless.iter().map(|f| f.len() - 1).sum();
-    let fl = |kd: f64, km: f64| FlightModel { gravity_mps2: g, drag_per_m: kd, magnus: km };
+    let fl = |kd: f64, km: f64| FlightModel {
+        gravity_mps2: g,
+        drag_per_m: kd,
+        magnus: km,
+    };
     if !spinless.is_empty() {
-        m.drag_per_m = golden(0.4 * start.drag_per_m, 1.6 * start.drag_per_m + 1e-3, |kd| {
-            spinless.iter().map(|f| flight_residual(f, &fl(kd, 0.0), [0.0; 3])).sum()
-        });
+        m.drag_per_m = golden(
+            0.4 * start.drag_per_m,
+            1.6 * start.drag_per_m + 1e-3,
+            |kd| {
+                spinless
+                    .iter()
+                    .map(|f| flight_residual(f, &fl(kd, 0.0), [0.0; 3]))
+                    .sum()
+            },
+        );
     }
     let flight_rms_m = if n_pts > 0 {
-        (spinless.iter().map(|f| flight_residual(f, &fl(m.drag_per_m, 0.0), [0.0; 3])).sum::<f64>()
+        (spinless
+            .iter()
+            .map(|f| flight_residual(f, &fl(m.drag_per_m, 0.0), [0.0; 3]))
+            .sum::<f64>()
             / n_pts as f64)
             .sqrt()
     } else {
@@ -196,7 +227,11 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
     };
     if !rec.bounces.is_empty() {
         let err = |cv: f64, mu: f64| -> f64 {
-            let b = BounceModel { restitution: cv, friction: mu, radius_m: m.ball_radius_m };
+            let b = BounceModel {
+                restitution: cv,
+                friction: mu,
+                radius_m: m.ball_radius_m,
+            };
             rec.bounces
                 .iter()
                 .map(|(v0, w0, v1)| {
@@ -229,7 +264,9 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
     if !spun.is_empty() {
         let kd = m.drag_per_m;
         m.magnus = golden(0.0, 1.6 * start.magnus + 0.002, |km| {
-            spun.iter().map(|(f, w)| flight_residual(f, &fl(kd, km), *w)).sum()
+            spun.iter()
+                .map(|(f, w)| flight_residual(f, &fl(kd, km), *w))
+                .sum()
         });
     }
     // Paddle: relative normal velocity reversed and scaled by e, tangential scaled by k.

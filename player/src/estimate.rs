@@ -152,7 +152,11 @@ impl QuadFit {
             }
         }
         let chol = ata.cholesky()?;
-        let c = [chol.solve(&atb[0]), chol.solve(&atb[1]), chol.solve(&atb[2])];
+        let c = [
+            chol.solve(&atb[0]),
+            chol.solve(&atb[1]),
+            chol.solve(&atb[2]),
+        ];
         if c.iter().any(|v| !v.iter().all(|x| x.is_finite())) {
             return None;
         }
@@ -179,8 +183,9 @@ impl BallEstimator for QuadFit {
         if let Some((t_last, c)) = self.fit() {
             let tau = t_s - t_last;
             let pred: Vec3d = [0, 1, 2].map(|k| c[k][0] + c[k][1] * tau + c[k][2] * tau * tau);
-            let d = ((pred[0] - p[0]).powi(2) + (pred[1] - p[1]).powi(2) + (pred[2] - p[2]).powi(2))
-                .sqrt();
+            let d =
+                ((pred[0] - p[0]).powi(2) + (pred[1] - p[1]).powi(2) + (pred[2] - p[2]).powi(2))
+                    .sqrt();
             if d > self.gate_m {
                 // A bounce (descending at table height) or a hit: start a new arc.
                 let v = [c[0][1], c[1][1], c[2][1]];
@@ -276,7 +281,11 @@ impl Ekf {
         let floor_z = self.table.height_m + self.model.radius_m;
         for _ in 0..n {
             let (p1, v1) = self.model.step_spin(p, v, w, h);
-            if p1[2] < floor_z && v1[2] < 0.0 && self.table.over_table(p1[0], p1[1]) && p[2] >= floor_z {
+            if p1[2] < floor_z
+                && v1[2] < 0.0
+                && self.table.over_table(p1[0], p1[1])
+                && p[2] >= floor_z
+            {
                 let (vb, wb) = self.model.bounce.apply(v1, w);
                 v = vb;
                 w = wb;
@@ -294,15 +303,25 @@ impl Ekf {
         // Line fit through the buffered samples for the initial velocity.
         let n = self.init_len as f64;
         let tm = self.init[..self.init_len].iter().map(|s| s.0).sum::<f64>() / n;
-        let den: f64 = self.init[..self.init_len].iter().map(|s| (s.0 - tm).powi(2)).sum();
+        let den: f64 = self.init[..self.init_len]
+            .iter()
+            .map(|s| (s.0 - tm).powi(2))
+            .sum();
         if den <= 1e-12 {
             return;
         }
         let (t_last, p_last) = self.init[self.init_len - 1];
         let mut v = [0.0; 3];
         for (k, vk) in v.iter_mut().enumerate() {
-            let pm = self.init[..self.init_len].iter().map(|s| s.1[k]).sum::<f64>() / n;
-            *vk = self.init[..self.init_len].iter().map(|s| (s.0 - tm) * (s.1[k] - pm)).sum::<f64>()
+            let pm = self.init[..self.init_len]
+                .iter()
+                .map(|s| s.1[k])
+                .sum::<f64>()
+                / n;
+            *vk = self.init[..self.init_len]
+                .iter()
+                .map(|s| (s.0 - tm) * (s.1[k] - pm))
+                .sum::<f64>()
                 / den;
         }
         let span = self.init[self.init_len - 1].0 - self.init[0].0;
@@ -373,8 +392,8 @@ impl BallEstimator for Ekf {
             // A hit, or a bounce the model placed wrongly: restart the arc, keeping what a bounce
             // at table height implies.
             let v = [self.x[3], self.x[4], self.x[5]];
-            let at_table = (z[2] - self.table.height_m - self.model.radius_m).abs() < 0.05
-                && v[2] < 0.0;
+            let at_table =
+                (z[2] - self.table.height_m - self.model.radius_m).abs() < 0.05 && v[2] < 0.0;
             let (spin, bounced) = if at_table {
                 (self.model.bounce.apply(v, self.spin).1, true)
             } else {
@@ -418,7 +437,11 @@ impl BallEstimator for Ekf {
 }
 
 /// Builds the configured estimator.
-pub fn build(cfg: &EstimatorConfig, model: BallModel, table: TableGeometry) -> Box<dyn BallEstimator> {
+pub fn build(
+    cfg: &EstimatorConfig,
+    model: BallModel,
+    table: TableGeometry,
+) -> Box<dyn BallEstimator> {
     match cfg.kind {
         EstimatorKind::QuadFit => Box::new(QuadFit::new(cfg, model, &table)),
         EstimatorKind::Ekf => Box::new(Ekf::new(cfg, model, table)),
@@ -449,7 +472,11 @@ mod tests {
         let p = at(t_last);
         for k in 0..3 {
             assert!((e.pos[k] - p[k]).abs() < 1e-5, "pos");
-            assert!((e.vel[k] - (v0[k] + a[k] * t_last)).abs() < 2e-3, "vel {k}: {}", e.vel[k]);
+            assert!(
+                (e.vel[k] - (v0[k] + a[k] * t_last)).abs() < 2e-3,
+                "vel {k}: {}",
+                e.vel[k]
+            );
             assert!((e.acc[k] - a[k]).abs() < 0.2, "acc {k}: {}", e.acc[k]);
         }
     }
@@ -460,7 +487,10 @@ mod tests {
         let model = BallModel::new(&Default::default());
         let table = TableGeometry::default();
         for mut e in [build(&cfg, model, table.clone()), {
-            let c = EstimatorConfig { kind: EstimatorKind::QuadFit, ..cfg.clone() };
+            let c = EstimatorConfig {
+                kind: EstimatorKind::QuadFit,
+                ..cfg.clone()
+            };
             build(&c, model, table.clone())
         }] {
             assert!(e.estimate().is_none(), "no samples");

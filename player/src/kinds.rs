@@ -18,7 +18,7 @@ pub enum PlayerSpec {
     /// Follows the ball with its paddle.
     Tracker,
     /// HITTER's planner with the scripted striker.
-    Planner(PlannerConfig),
+    Planner(Box<PlannerConfig>),
 }
 
 impl PlayerSpec {
@@ -28,7 +28,7 @@ impl PlayerSpec {
             None => match s {
                 "idle" => Ok(Self::Idle),
                 "tracker" => Ok(Self::Tracker),
-                "planner" => Ok(Self::Planner(PlannerConfig::default())),
+                "planner" => Ok(Self::Planner(Box::default())),
                 other => Err(PlayerError::UnknownKind(other.into())),
             },
             Some(("planner", noise)) => {
@@ -36,9 +36,14 @@ impl PlayerSpec {
                     PlayerError::Config(format!("planner skill noise '{noise}' is not a number"))
                 })?;
                 if !(n.is_finite() && n >= 0.0) {
-                    return Err(PlayerError::Config(format!("skill noise must be >= 0, got {n}")));
+                    return Err(PlayerError::Config(format!(
+                        "skill noise must be >= 0, got {n}"
+                    )));
                 }
-                Ok(Self::Planner(PlannerConfig { skill_noise: n, ..PlannerConfig::default() }))
+                Ok(Self::Planner(Box::new(PlannerConfig {
+                    skill_noise: n,
+                    ..PlannerConfig::default()
+                })))
             }
             Some((kind, _)) => Err(PlayerError::UnknownKind(kind.into())),
         }
@@ -59,7 +64,22 @@ impl PlayerSpec {
         match self {
             Self::Idle => Box::new(Idle::new(robot)),
             Self::Tracker => Box::new(Tracker::new(robot, arena)),
-            Self::Planner(c) => Box::new(Striker::new(c.clone(), robot, arena, seed)),
+            Self::Planner(c) => Box::new(Striker::new((**c).clone(), robot, arena, seed)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse_and_name_themselves() {
+        for s in ["idle", "tracker", "planner", "planner:0.5"] {
+            assert_eq!(PlayerSpec::parse(s).unwrap().name(), s);
+        }
+        for bad in ["", "robot", "planner:x", "planner:-1", "planner:nan", "idle:1"] {
+            assert!(PlayerSpec::parse(bad).is_err(), "{bad}");
         }
     }
 }

@@ -74,8 +74,9 @@ fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-/// Integration step of the shot solver (s): RK4 at 5 ms is within 0.1 mm over a 1 s flight.
-pub const SHOT_DT_S: f64 = 0.005;
+/// Integration step of the shot solver (s): RK4 at 10 ms is within 0.1 mm of a 1 ms step over a
+/// 1 s flight (drag is smooth).
+pub const SHOT_DT_S: f64 = 0.01;
 
 /// Flies `t` seconds from `(p, v)` (no bounce, no spin); returns the end position and the height
 /// where the path crosses `x = net_x` (if it does).
@@ -98,9 +99,20 @@ fn fly(model: &BallModel, p: V3, v: V3, t: f64, net_x: f64) -> (V3, Option<f64>)
 /// Solves the velocity from `p` that reaches `target` after `t` seconds under the drag model:
 /// Newton with the drag-free Jacobian `t I` (exact without drag, within ~15 % with it, so each
 /// iteration shrinks the error about tenfold). Returns the velocity and the net-crossing height.
-pub fn solve_shot(model: &BallModel, p: V3, target: V3, t: f64, net_x: f64) -> Option<(V3, Option<f64>)> {
+pub fn solve_shot(
+    model: &BallModel,
+    p: V3,
+    target: V3,
+    t: f64,
+    net_x: f64,
+    guess: Option<V3>,
+) -> Option<(V3, Option<f64>)> {
     let g = model.flight.gravity_mps2;
-    let mut v = [(target[0] - p[0]) / t, (target[1] - p[1]) / t, (target[2] - p[2]) / t + 0.5 * g * t];
+    let mut v = guess.unwrap_or([
+        (target[0] - p[0]) / t,
+        (target[1] - p[1]) / t,
+        (target[2] - p[2]) / t + 0.5 * g * t,
+    ]);
     for _ in 0..SHOT_ITERATIONS_MAX {
         let (end, z_net) = fly(model, p, v, t, net_x);
         let e = sub(end, target);
@@ -134,8 +146,20 @@ pub fn plan_strike(
     let net_top = table.height_m + table.net_height_m + model.radius_m;
     let e = model.paddle_restitution;
     let mut t = cfg.flight_time_s[0];
+    let mut guess: Option<V3> = None;
     while t <= cfg.flight_time_s[1] + 1e-9 {
-        if let Some((v_out, z_net)) = solve_shot(model, hit.pos, target, t, table.net_x_m()) {
+        let solved = solve_shot(model, hit.pos, target, t, table.net_x_m(), guess);
+        // Warm start the next flight time: the drag-free change of velocity with flight time.
+        guess = solved.map(|(v, _)| {
+            let dt = cfg.flight_time_step_s;
+            let g = model.flight.gravity_mps2;
+            [
+                v[0] * t / (t + dt),
+                v[1] * t / (t + dt),
+                v[2] + 0.5 * g * dt,
+            ]
+        });
+        if let Some((v_out, z_net)) = solved {
             let clears = z_net.is_some_and(|z| z >= net_top + cfg.net_margin_m);
             let k = model.paddle_tangential;
             let d = [0, 1, 2].map(|i| v_out[i] - k * hit.vel[i]);
@@ -198,7 +222,11 @@ mod tests {
             model.paddle_tangential,
         );
         for k in 0..3 {
-            assert!((out[k] - plan.ball_vel_out[k]).abs() < 1e-9, "{out:?} vs {:?}", plan.ball_vel_out);
+            assert!(
+                (out[k] - plan.ball_vel_out[k]).abs() < 1e-9,
+                "{out:?} vs {:?}",
+                plan.ball_vel_out
+            );
         }
         // And that velocity lands on the target, clearing the net.
         let mut t = 0.3;
@@ -206,7 +234,10 @@ mod tests {
             let (land, z_net) = fly(&model, hit.pos, plan.ball_vel_out, t, table.net_x_m());
             if (land[0] - plan.target[0]).abs() < 1e-3 {
                 assert!((land[2] - plan.target[2]).abs() < 1e-3, "lands on target");
-                assert!(z_net.unwrap() > table.height_m + table.net_height_m, "clears the net");
+                assert!(
+                    z_net.unwrap() > table.height_m + table.net_height_m,
+                    "clears the net"
+                );
                 return;
             }
             t += 0.05;

@@ -61,7 +61,7 @@ impl Default for PlannerConfig {
             estimator: EstimatorConfig::default(),
             plan: PlanConfig::default(),
             skill_noise: 0.0,
-            servo_lead_s: 0.02,
+            servo_lead_s: 0.0,
             approach_s: 0.2,
             approach_m_max: 0.35,
             follow_s: 0.1,
@@ -114,7 +114,11 @@ impl Striker {
         let q: Vec<f64> = stance.iter().map(|&x| x as f64).collect();
         let rest = chain.forward(&q, [0.0; 3]);
         let map = |s: Swing| {
-            let idx = s.joints.iter().map(|n| robot.joints.iter().position(|j| &j.name == n)).collect();
+            let idx = s
+                .joints
+                .iter()
+                .map(|n| robot.joints.iter().position(|j| &j.name == n))
+                .collect();
             (s, idx)
         };
         Self {
@@ -168,17 +172,28 @@ impl Striker {
                     let s = self.cfg.skill_noise;
                     let noise = *self.noise.get_or_insert_with(|| {
                         let mut n = || -> f64 { StandardNormal.sample(&mut self.rng) };
-                        [0.03 * s * n(), 0.03 * s * n(), 0.03 * s * n(), 0.01 * s * n(), 0.1 * s * n()]
+                        [
+                            0.03 * s * n(),
+                            0.03 * s * n(),
+                            0.03 * s * n(),
+                            0.01 * s * n(),
+                            0.1 * s * n(),
+                        ]
                     });
-                    for k in 0..3 {
-                        hit.pos[k] += noise[k];
+                    for (x, n) in hit.pos.iter_mut().zip(noise) {
+                        *x += n;
                     }
                     hit.t_hit_s += noise[3];
                 }
                 self.last_hit = Some(hit);
-                if let Some(mut plan) =
-                    plan_strike(&hit, &self.model, &self.table, &self.cfg.plan, self.half_thickness_m, base_y)
-                {
+                if let Some(mut plan) = plan_strike(
+                    &hit,
+                    &self.model,
+                    &self.table,
+                    &self.cfg.plan,
+                    self.half_thickness_m,
+                    base_y,
+                ) {
                     if let Some(n) = self.noise {
                         plan.paddle_vel = plan.paddle_vel.map(|v| v * (1.0 + n[4]));
                     }
@@ -209,7 +224,11 @@ impl Controller for Striker {
         for s in mocap {
             self.estimator.push(s.t_s, s.pos);
         }
-        let base_now = [obs.carriage[0] as f64, obs.carriage[1] as f64, obs.carriage[2] as f64];
+        let base_now = [
+            obs.carriage[0] as f64,
+            obs.carriage[1] as f64,
+            obs.carriage[2] as f64,
+        ];
         self.replan(base_now[1]);
         let t = obs.t_s;
         let Some(plan) = self.plan else {
@@ -231,7 +250,10 @@ impl Controller for Striker {
         // Blade path: along the racket velocity through the strike point, accelerating uniformly
         // from rest over the approach (so the servo can follow) and decelerating after it.
         let speed = v_r.norm().max(1e-6);
-        let approach = self.cfg.approach_s.min(2.0 * self.cfg.approach_m_max / speed);
+        let approach = self
+            .cfg
+            .approach_s
+            .min(2.0 * self.cfg.approach_m_max / speed);
         let lead_tau = tau - self.cfg.servo_lead_s;
         let target = if lead_tau >= approach {
             p_hit - v_r * (approach / 2.0)

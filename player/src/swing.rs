@@ -41,16 +41,30 @@ impl Swing {
             && s.phase[0] == 0.0
             && *s.phase.last().unwrap_or(&0.0) == 1.0;
         if !ok_phase {
-            return Err(PlayerError::Config(format!("swing {}: phase must rise from 0 to 1", s.name)));
+            return Err(PlayerError::Config(format!(
+                "swing {}: phase must rise from 0 to 1",
+                s.name
+            )));
         }
-        if s.offsets_rad.len() != s.phase.len() || s.offsets_rad.iter().any(|r| r.len() != s.joints.len()) {
-            return Err(PlayerError::Config(format!("swing {}: offsets must be phase x joints", s.name)));
+        if s.offsets_rad.len() != s.phase.len()
+            || s.offsets_rad.iter().any(|r| r.len() != s.joints.len())
+        {
+            return Err(PlayerError::Config(format!(
+                "swing {}: offsets must be phase x joints",
+                s.name
+            )));
         }
         if !(s.duration_s > 0.0 && (0.0..=1.0).contains(&s.contact_phase)) {
-            return Err(PlayerError::Config(format!("swing {}: bad duration or contact phase", s.name)));
+            return Err(PlayerError::Config(format!(
+                "swing {}: bad duration or contact phase",
+                s.name
+            )));
         }
         if s.offsets_rad.iter().flatten().any(|x| !x.is_finite()) {
-            return Err(PlayerError::Config(format!("swing {}: non-finite offset", s.name)));
+            return Err(PlayerError::Config(format!(
+                "swing {}: non-finite offset",
+                s.name
+            )));
         }
         Ok(s)
     }
@@ -67,7 +81,11 @@ impl Swing {
     /// Offsets at normalised time `s` (clamped to [0, 1]), one per joint of `joints`.
     pub fn offsets_at(&self, s: f64, out: &mut [f64]) {
         let s = s.clamp(0.0, 1.0);
-        let i = self.phase.windows(2).position(|w| s <= w[1]).unwrap_or(self.phase.len() - 2);
+        let i = self
+            .phase
+            .windows(2)
+            .position(|w| s <= w[1])
+            .unwrap_or(self.phase.len() - 2);
         let a = (s - self.phase[i]) / (self.phase[i + 1] - self.phase[i]);
         for (j, o) in out.iter_mut().enumerate().take(self.joints.len()) {
             *o = self.offsets_rad[i][j] * (1.0 - a) + self.offsets_rad[i + 1][j] * a;

@@ -85,7 +85,10 @@ pub fn run(
         while start.elapsed().as_secs_f64() < rep_s {
             batch.step_with(&mut players, |p, arena| {
                 let o = arena.output();
-                [p[0].act(&o.obs[0], &o.mocap[0]), p[1].act(&o.obs[1], &o.mocap[1])]
+                [
+                    p[0].act(&o.obs[0], &o.mocap[0]),
+                    p[1].act(&o.obs[1], &o.mocap[1]),
+                ]
             });
             for (i, r) in batch.results.iter_mut().enumerate() {
                 if r.is_err() {

@@ -77,7 +77,10 @@ pub fn record(
     let mut recording = false;
     while arena.time_s() < SEARCH_SIM_S_MAX && !arena.output().done {
         let o = arena.output();
-        let actions = [pa.act(&o.obs[0], &o.mocap[0]), pb.act(&o.obs[1], &o.mocap[1])];
+        let actions = [
+            pa.act(&o.obs[0], &o.mocap[0]),
+            pb.act(&o.obs[1], &o.mocap[1]),
+        ];
         let out = arena.step(&actions)?;
         if !recording {
             recording = out.events.iter().any(|e| {

@@ -44,7 +44,10 @@ pub fn play(
     };
     while !arena.output().done && arena.time_s() < max_sim_s {
         let o = arena.output();
-        let actions = [pa.act(&o.obs[0], &o.mocap[0]), pb.act(&o.obs[1], &o.mocap[1])];
+        let actions = [
+            pa.act(&o.obs[0], &o.mocap[0]),
+            pb.act(&o.obs[1], &o.mocap[1]),
+        ];
         let out = arena.step(&actions)?;
         for e in &out.events {
             if let Some(w) = log.as_mut() {

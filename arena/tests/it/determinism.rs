@@ -13,7 +13,10 @@ fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {
     let mut events = vec![];
     for _ in 0..control_steps {
         let o = arena.output();
-        let a = [p[0].act(&o.obs[0], &o.mocap[0]), p[1].act(&o.obs[1], &o.mocap[1])];
+        let a = [
+            p[0].act(&o.obs[0], &o.mocap[0]),
+            p[1].act(&o.obs[1], &o.mocap[1]),
+        ];
         events.extend_from_slice(&arena.step(&a).unwrap().events);
     }
     (events, state_bits(&arena))
@@ -66,7 +69,10 @@ fn batch_results_do_not_depend_on_threads() {
         for _ in 0..100 {
             batch.step_with(&mut players, |p, a| {
                 let o = a.output();
-                [p[0].act(&o.obs[0], &o.mocap[0]), p[1].act(&o.obs[1], &o.mocap[1])]
+                [
+                    p[0].act(&o.obs[0], &o.mocap[0]),
+                    p[1].act(&o.obs[1], &o.mocap[1]),
+                ]
             });
             for (i, a) in batch.arenas.iter().enumerate() {
                 events[i].extend_from_slice(&a.output().events);

@@ -44,7 +44,10 @@ fn main() -> Result<()> {
         cli.threads
     };
     let serves = if cli.quick { 60 } else { cli.serves };
-    eprintln!("planner-bench: robot {}, {serves} serves per estimator, {threads} threads", cfg.robot.name);
+    eprintln!(
+        "planner-bench: robot {}, {serves} serves per estimator, {threads} threads",
+        cfg.robot.name
+    );
     let report = bench::run(&cfg, serves, threads, true).map_err(|e| anyhow!(e))?;
     print!("{}", bench::markdown(&report));
     if let Some(dir) = cli.plot.parent() {

@@ -38,7 +38,12 @@ enum Cmd {
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
-        Cmd::Calibrate { out, sim_s, robot, seed } => {
+        Cmd::Calibrate {
+            out,
+            sim_s,
+            robot,
+            seed,
+        } => {
             let mut cfg = ArenaConfig::default();
             cfg.robot.name = robot;
             cfg.validate()?;
