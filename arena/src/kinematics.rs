@@ -92,9 +92,9 @@ impl PaddleChain {
     }
 
     /// Damped least squares for the paddle centre (and, with `normal_weight` > 0, its normal):
-    /// updates `q` in place for the chain joints, respecting `lower`/`upper`. Returns the final
-    /// position error (m). Allocates its small matrices; called at the control rate, not per
-    /// physics step.
+    /// updates `q` in place for the chain joints, respecting `lower`/`upper`, with the carriage
+    /// fixed at `base`. Returns the final position error (m). Allocates its small matrices; called
+    /// at the control rate, not per physics step.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &self,
@@ -107,13 +107,70 @@ impl PaddleChain {
         upper: &[f64],
         iterations: usize,
     ) -> f64 {
-        let n = self.joints.len();
+        let mut b = base;
+        self.solve_inner(
+            q,
+            &mut b,
+            None,
+            target,
+            normal,
+            normal_weight,
+            lower,
+            upper,
+            iterations,
+        )
+    }
+
+    /// [`PaddleChain::solve`] over the whole chain from the carriage: the carriage `(x, y, yaw)`
+    /// is solved too, within `[base_lo, base_hi]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_with_base(
+        &self,
+        q: &mut [f64],
+        base: &mut [f64; 3],
+        base_lo: [f64; 3],
+        base_hi: [f64; 3],
+        target: Vector3<f64>,
+        normal: Option<Vector3<f64>>,
+        normal_weight: f64,
+        lower: &[f64],
+        upper: &[f64],
+        iterations: usize,
+    ) -> f64 {
+        self.solve_inner(
+            q,
+            base,
+            Some((base_lo, base_hi)),
+            target,
+            normal,
+            normal_weight,
+            lower,
+            upper,
+            iterations,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_inner(
+        &self,
+        q: &mut [f64],
+        base: &mut [f64; 3],
+        base_limits: Option<([f64; 3], [f64; 3])>,
+        target: Vector3<f64>,
+        normal: Option<Vector3<f64>>,
+        normal_weight: f64,
+        lower: &[f64],
+        upper: &[f64],
+        iterations: usize,
+    ) -> f64 {
+        let n_joints = self.joints.len();
+        let n = n_joints + if base_limits.is_some() { 3 } else { 0 };
         let rows = if normal.is_some() { 6 } else { 3 };
         let damping = 0.05;
         let eps = 1e-5;
         let mut err = f64::INFINITY;
         for _ in 0..iterations {
-            let p = self.forward(q, base);
+            let p = self.forward(q, *base);
             let mut e = DVector::zeros(rows);
             let dp = target - p.pos;
             e.fixed_rows_mut::<3>(0).copy_from(&dp);
@@ -126,11 +183,19 @@ impl PaddleChain {
                 break;
             }
             let mut jac = DMatrix::zeros(rows, n);
-            for (c, &j) in self.joints.iter().enumerate() {
-                let saved = q[j];
-                q[j] = saved + eps;
-                let p2 = self.forward(q, base);
-                q[j] = saved;
+            for c in 0..n {
+                let p2 = if c < n_joints {
+                    let j = self.joints[c];
+                    let saved = q[j];
+                    q[j] = saved + eps;
+                    let p2 = self.forward(q, *base);
+                    q[j] = saved;
+                    p2
+                } else {
+                    let mut b2 = *base;
+                    b2[c - n_joints] += eps;
+                    self.forward(q, b2)
+                };
                 let dpos = (p2.pos - p.pos) / eps;
                 jac.fixed_view_mut::<3, 1>(0, c).copy_from(&dpos);
                 if rows == 6 {
@@ -144,6 +209,11 @@ impl PaddleChain {
             let dq = &jt * chol.solve(&e);
             for (c, &j) in self.joints.iter().enumerate() {
                 q[j] = (q[j] + dq[c].clamp(-0.3, 0.3)).clamp(lower[j], upper[j]);
+            }
+            if let Some((lo, hi)) = base_limits {
+                for k in 0..3 {
+                    base[k] = (base[k] + dq[n_joints + k].clamp(-0.2, 0.2)).clamp(lo[k], hi[k]);
+                }
             }
         }
         err

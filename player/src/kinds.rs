@@ -78,7 +78,14 @@ mod tests {
         for s in ["idle", "tracker", "planner", "planner:0.5"] {
             assert_eq!(PlayerSpec::parse(s).unwrap().name(), s);
         }
-        for bad in ["", "robot", "planner:x", "planner:-1", "planner:nan", "idle:1"] {
+        for bad in [
+            "",
+            "robot",
+            "planner:x",
+            "planner:-1",
+            "planner:nan",
+            "idle:1",
+        ] {
             assert!(PlayerSpec::parse(bad).is_err(), "{bad}");
         }
     }

@@ -65,6 +65,9 @@ pub struct StrikePlan {
     pub forehand: bool,
     /// Landing target.
     pub target: V3,
+    /// Carriage target `(x, y, yaw)` that puts the blade at the strike pose, once the striker's
+    /// whole-chain IK has solved it (None straight out of [`plan_strike`]).
+    pub base_target: Option<[f64; 3]>,
 }
 
 fn dot(a: V3, b: V3) -> f64 {
@@ -179,6 +182,7 @@ pub fn plan_strike(
                         paddle_vel: n.map(|x| x * vrn),
                         forehand: hit.pos[1] <= base_y_m + 0.05,
                         target,
+                        base_target: None,
                     });
                 }
             }

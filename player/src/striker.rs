@@ -52,6 +52,12 @@ pub struct PlannerConfig {
     pub ik_iterations: usize,
     /// IK weight of the blade normal against its position.
     pub ik_normal_weight: f64,
+    /// Solve the carriage target by IK over the whole chain (warm-started) instead of the reach
+    /// heuristic. Off by default: measured over 200 serves (planner-bench, g1), 36 % valid
+    /// returns against the heuristic's 46 %, since minimal-norm steps leave the arm extended.
+    pub whole_chain_ik: bool,
+    /// Largest carriage yaw the whole-chain IK may use (rad, within the arena's carriage range).
+    pub carriage_yaw_rad_max: f64,
 }
 
 impl Default for PlannerConfig {
@@ -68,6 +74,8 @@ impl Default for PlannerConfig {
             swing_blend: 0.3,
             ik_iterations: 8,
             ik_normal_weight: 1.0,
+            whole_chain_ik: false,
+            carriage_yaw_rad_max: 0.0,
         }
     }
 }
@@ -85,6 +93,8 @@ pub struct Striker {
     q: Vec<f64>,
     carriage_x: [f64; 2],
     carriage_y: [f64; 2],
+    /// The whole-chain IK solution at the strike pose (joints), warm-started.
+    q_strike: Vec<f64>,
     /// Blade position relative to the carriage in the stance (own frame).
     rest_offset: Vector3<f64>,
     half_thickness_m: f64,
@@ -129,6 +139,7 @@ impl Striker {
             upper: robot.joints.iter().map(|j| j.upper).collect(),
             chain,
             stance,
+            q_strike: q.clone(),
             q,
             carriage_x: arena.robot.carriage_x_m,
             carriage_y: arena.robot.carriage_y_m,
@@ -219,6 +230,7 @@ impl Controller for Striker {
             for (q, &s) in self.q.iter_mut().zip(&self.stance) {
                 *q = s as f64;
             }
+            self.q_strike.clone_from(&self.q);
             return action;
         }
         for s in mocap {
@@ -243,10 +255,33 @@ impl Controller for Striker {
         let p_hit = Vector3::from(plan.paddle_pos);
         let v_r = Vector3::from(plan.paddle_vel);
         let normal = Vector3::from(plan.paddle_normal);
-        // Carriage: put the rest blade position behind the strike point.
-        let bx = (p_hit.x - self.rest_offset.x).clamp(self.carriage_x[0], self.carriage_x[1]);
-        let by = (p_hit.y - self.rest_offset.y).clamp(self.carriage_y[0], self.carriage_y[1]);
-        action.base_target = [bx as f32, by as f32, 0.0];
+        // Carriage: the rest blade position behind the strike point (the reach heuristic), or,
+        // with `whole_chain_ik`, IK over the whole chain (carriage, waist, arm, wrist) at the
+        // strike pose started from it.
+        let mut base = [
+            (p_hit.x - self.rest_offset.x).clamp(self.carriage_x[0], self.carriage_x[1]),
+            (p_hit.y - self.rest_offset.y).clamp(self.carriage_y[0], self.carriage_y[1]),
+            0.0,
+        ];
+        if self.cfg.whole_chain_ik {
+            let yaw = self.cfg.carriage_yaw_rad_max.max(0.0);
+            self.chain.solve_with_base(
+                &mut self.q_strike,
+                &mut base,
+                [self.carriage_x[0], self.carriage_y[0], -yaw],
+                [self.carriage_x[1], self.carriage_y[1], yaw],
+                p_hit,
+                Some(normal),
+                self.cfg.ik_normal_weight,
+                &self.lower,
+                &self.upper,
+                self.cfg.ik_iterations,
+            );
+        }
+        if let Some(p) = self.plan.as_mut() {
+            p.base_target = Some(base);
+        }
+        action.base_target = [base[0] as f32, base[1] as f32, base[2] as f32];
         // Blade path: along the racket velocity through the strike point, accelerating uniformly
         // from rest over the approach (so the servo can follow) and decelerating after it.
         let speed = v_r.norm().max(1e-6);
