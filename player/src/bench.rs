@@ -519,8 +519,9 @@ pub fn summary(r: &Report) -> serde_json::Value {
 pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
     use image::{Rgb, RgbImage};
     let (w, h) = (640u32, 400u32);
+    // Below the x axis: tick labels; left of the y axis: centimetres.
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let (x0, x1, y0, y1) = (60.0f64, 620.0f64, 370.0f64, 20.0f64);
+    let (x0, x1, y0, y1) = (60.0f64, 600.0f64, 370.0f64, 20.0f64);
     let xm = |hz: f64| x0 + (0.6 - hz) / 0.5 * (x1 - x0);
     let ym = |m: f64| y0 - (m / 0.20).min(1.0) * (y0 - y1);
     let line = |img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: Rgb<u8>, dotted: bool| {
@@ -540,12 +541,21 @@ pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
         }
     };
     let grey = Rgb([200, 200, 200]);
+    let black = Rgb([0, 0, 0]);
     for k in 0..=4 {
         let y = ym(0.05 * k as f64);
         line(&mut img, (x0, y), (x1, y), grey, false);
+        text(&mut img, &format!("{}", 5 * k), 30, y as u32 - 7, black);
     }
     for hz in HORIZONS_S {
         line(&mut img, (xm(hz), y0), (xm(hz), y1), grey, false);
+        text(
+            &mut img,
+            &format!("{hz:.1}"),
+            xm(hz) as u32 - 10,
+            378,
+            black,
+        );
     }
     line(&mut img, (x0, y0), (x1, y0), Rgb([0, 0, 0]), false);
     line(&mut img, (x0, y0), (x0, y1), Rgb([0, 0, 0]), false);
@@ -571,4 +581,44 @@ pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
     }
     img.save(path)
         .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// 3x5 glyphs for digits and '.', each row 3 bits (MSB left).
+const GLYPHS: [(char, [u8; 5]); 11] = [
+    ('0', [7, 5, 5, 5, 7]),
+    ('1', [2, 6, 2, 2, 7]),
+    ('2', [7, 1, 7, 4, 7]),
+    ('3', [7, 1, 7, 1, 7]),
+    ('4', [5, 5, 7, 1, 1]),
+    ('5', [7, 4, 7, 1, 7]),
+    ('6', [7, 4, 7, 5, 7]),
+    ('7', [7, 1, 1, 1, 1]),
+    ('8', [7, 5, 7, 5, 7]),
+    ('9', [7, 5, 7, 1, 7]),
+    ('.', [0, 0, 0, 0, 2]),
+];
+
+/// Draws digits at 3x scale (tick labels: cm on the y axis, seconds before impact on x).
+fn text(img: &mut image::RgbImage, s: &str, x: u32, y: u32, c: image::Rgb<u8>) {
+    const SCALE: u32 = 3;
+    for (i, ch) in s.chars().enumerate() {
+        let Some((_, rows)) = GLYPHS.iter().find(|(g, _)| *g == ch) else {
+            continue;
+        };
+        for (r, bits) in rows.iter().enumerate() {
+            for col in 0..3u32 {
+                if bits & (4 >> col) != 0 {
+                    for dx in 0..SCALE {
+                        for dy in 0..SCALE {
+                            let px = x + i as u32 * 4 * SCALE + col * SCALE + dx;
+                            let py = y + r as u32 * SCALE + dy;
+                            if px < img.width() && py < img.height() {
+                                img.put_pixel(px, py, c);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

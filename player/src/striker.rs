@@ -50,7 +50,9 @@ pub struct PlannerConfig {
     pub swing_blend: f64,
     /// IK iterations per control step (warm-started).
     pub ik_iterations: usize,
-    /// IK weight of the blade normal against its position.
+    /// IK weight of the blade normal against its position, for chains of 6 or more joints; a
+    /// shorter chain cannot place and orient the blade at once (k1's 4-joint arm), so the weight
+    /// shrinks to `ik_normal_weight * (joints - 3) / 3 / 4`, favouring the position.
     pub ik_normal_weight: f64,
     /// Solve the carriage target by IK over the whole chain (warm-started) instead of the reach
     /// heuristic. Off by default: measured over 200 serves (planner-bench, g1), 36 % valid
@@ -98,6 +100,8 @@ pub struct Striker {
     /// Blade position relative to the carriage in the stance (own frame).
     rest_offset: Vector3<f64>,
     half_thickness_m: f64,
+    /// The normal weight this robot's chain gets (see `PlannerConfig::ik_normal_weight`).
+    normal_weight: f64,
     swings: [(Swing, Vec<Option<usize>>); 2],
     offsets: Vec<f64>,
     rng: ChaCha8Rng,
@@ -120,6 +124,12 @@ impl Striker {
         let table = TableGeometry::from_arena(arena);
         let estimator = estimate::build(&cfg.estimator, model, table.clone());
         let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+        let n_chain = chain.joints.len() as f64;
+        let normal_weight = if n_chain >= 6.0 {
+            cfg.ik_normal_weight
+        } else {
+            cfg.ik_normal_weight * ((n_chain - 3.0).max(0.0) / 3.0) / 4.0
+        };
         let stance = robot.stance();
         let q: Vec<f64> = stance.iter().map(|&x| x as f64).collect();
         let rest = chain.forward(&q, [0.0; 3]);
@@ -145,6 +155,7 @@ impl Striker {
             carriage_y: arena.robot.carriage_y_m,
             rest_offset: rest.pos,
             half_thickness_m: robot.spec.paddle_half_thickness_m,
+            normal_weight,
             swings: [map(Swing::forehand()), map(Swing::backhand())],
             offsets: vec![0.0; 8],
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -272,7 +283,7 @@ impl Controller for Striker {
                 [self.carriage_x[1], self.carriage_y[1], yaw],
                 p_hit,
                 Some(normal),
-                self.cfg.ik_normal_weight,
+                self.normal_weight,
                 &self.lower,
                 &self.upper,
                 self.cfg.ik_iterations,
@@ -303,7 +314,7 @@ impl Controller for Striker {
             base_now,
             target,
             Some(normal),
-            self.cfg.ik_normal_weight,
+            self.normal_weight,
             &self.lower,
             &self.upper,
             self.cfg.ik_iterations,
