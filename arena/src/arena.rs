@@ -140,7 +140,11 @@ impl Arena {
         let mocap = Mocap::new(&cfg.mocap, &mut delay_rng);
         let referee = Referee::new(
             cfg.rules.clone(),
-            if seed % 2 == 0 { Side::A } else { Side::B },
+            if seed.is_multiple_of(2) {
+                Side::A
+            } else {
+                Side::B
+            },
             cfg.serve.first_delay_s,
             cfg.serve.interval_s,
         );

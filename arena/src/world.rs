@@ -474,10 +474,10 @@ impl World {
     pub fn clamp_joint_velocity(&mut self, side: Side, k: usize, v_max: f32) {
         match self.humanoids[side.index()].joints[k] {
             JointRef::Multibody { mb, dof, .. } => {
-                if let Some(m) = self.multibody_joints.get_multibody_mut(mb) {
-                    if let Some(v) = m.generalized_velocity_mut().get_mut(dof) {
-                        *v = v.clamp(-v_max, v_max);
-                    }
+                if let Some(m) = self.multibody_joints.get_multibody_mut(mb)
+                    && let Some(v) = m.generalized_velocity_mut().get_mut(dof)
+                {
+                    *v = v.clamp(-v_max, v_max);
                 }
             }
             JointRef::Impulse {
@@ -680,11 +680,11 @@ fn insert_humanoid(
         .rigid_body_link(base_body)
         .ok_or_else(|| ArenaError::Robot("the base link is not in a multibody".into()))?;
     let mb_index = link_id.multibody;
-    if let Some(mb) = multibody_joints.get_multibody_mut(mb_index) {
-        if !floating {
-            let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
-            carriage = Some((link_id.id, dof));
-        }
+    if let Some(mb) = multibody_joints.get_multibody_mut(mb_index)
+        && !floating
+    {
+        let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
+        carriage = Some((link_id.id, dof));
     }
     // Resolve every actuated joint and configure its motor (force-based PD, effort-capped).
     let mut joints = Vec::with_capacity(robot.joints.len());
@@ -695,10 +695,10 @@ fn insert_humanoid(
             impulse.iter().find(|(n, ..)| n == &j.name)
         {
             let limb = multibody_joints.rigid_body_link(body2).map(|l| l.multibody);
-            if let Some(limb) = limb {
-                if !multibodies.contains(&limb) {
-                    multibodies.push(limb);
-                }
+            if let Some(limb) = limb
+                && !multibodies.contains(&limb)
+            {
+                multibodies.push(limb);
             }
             if let Some(joint) = impulse_joints.get_mut(handle, false) {
                 configure_motor(&mut joint.data, j);
@@ -767,13 +767,12 @@ fn insert_humanoid(
                 limb,
                 ..
             } = joints[k]
+                && limb == Some(mbi)
             {
-                if limb == Some(mbi) {
-                    let parent = *bodies[body1].position();
-                    let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
-                    let pose = parent * frame1 * rot * frame2.inverse();
-                    bodies[body2].set_position(pose, false);
-                }
+                let parent = *bodies[body1].position();
+                let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
+                let pose = parent * frame1 * rot * frame2.inverse();
+                bodies[body2].set_position(pose, false);
             }
         }
         let Some(mb) = multibody_joints.get_multibody_mut(mbi) else {
@@ -782,10 +781,10 @@ fn insert_humanoid(
         mb.set_self_contacts_enabled(false);
         let mut disp = vec![0.0; mb.ndofs()];
         for (k, j) in robot.joints.iter().enumerate() {
-            if let JointRef::Multibody { mb: m, dof, .. } = joints[k] {
-                if m == mbi {
-                    disp[dof] = j.stance as f32;
-                }
+            if let JointRef::Multibody { mb: m, dof, .. } = joints[k]
+                && m == mbi
+            {
+                disp[dof] = j.stance as f32;
             }
         }
         mb.apply_displacements(&disp);

@@ -153,10 +153,10 @@ impl Recorder {
                 }
                 self.current.receiver = Some(server.other());
             }
-            if let EventKind::Contact { player, .. } = e.kind {
-                if Some(player) == self.current.receiver {
-                    self.current.crossed = true; // truth stops at the receiver's contact
-                }
+            if let EventKind::Contact { player, .. } = e.kind
+                && Some(player) == self.current.receiver
+            {
+                self.current.crossed = true; // truth stops at the receiver's contact
             }
         }
         self.outcomes.extend_from_slice(&out.rallies);
@@ -179,10 +179,10 @@ impl Recorder {
         let s = &strikers[recv.index()];
         let pred = s.last_prediction().map(|h| (h.t_hit_s, h.pos));
         self.current.preds.push((arena.time_s(), pred));
-        if let Some(e) = s.estimate() {
-            if self.estimates.len() < ESTIMATES_TIMED_MAX {
-                self.estimates.push(e);
-            }
+        if let Some(e) = s.estimate()
+            && self.estimates.len() < ESTIMATES_TIMED_MAX
+        {
+            self.estimates.push(e);
         }
         if !out.rallies.is_empty() && self.current.receiver.is_some() {
             self.done.push(std::mem::take(&mut self.current));
@@ -326,16 +326,16 @@ pub fn run_one(
                         .abs()
                         .total_cmp(&((t_true - b.0) - h).abs())
                 });
-                if let Some((t_now, Some((t_hit, p)))) = best {
-                    if ((t_true - t_now) - h).abs() <= 0.0101 {
-                        acc.1 += 1;
-                        let d = ((p[0] - p_true[0]).powi(2)
-                            + (p[1] - p_true[1]).powi(2)
-                            + (p[2] - p_true[2]).powi(2))
-                        .sqrt();
-                        acc.2.push(d);
-                        acc.3.push((t_hit - t_true).abs());
-                    }
+                if let Some((t_now, Some((t_hit, p)))) = best
+                    && ((t_true - t_now) - h).abs() <= 0.0101
+                {
+                    acc.1 += 1;
+                    let d = ((p[0] - p_true[0]).powi(2)
+                        + (p[1] - p_true[1]).powi(2)
+                        + (p[2] - p_true[2]).powi(2))
+                    .sqrt();
+                    acc.2.push(d);
+                    acc.3.push((t_hit - t_true).abs());
                 }
             }
         }

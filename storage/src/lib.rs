@@ -1,3 +1,444 @@
-//! The league's storage: sqlx on SQLite (schema, migrations, every SQL statement).
+//! The league's storage: sqlx on SQLite (the embedded default), its schema
+//! (`storage/migrations/`, applied at open) and every SQL statement the league runs.
 //!
-//! Empty for now; nothing here pretends to store anything yet.
+//! SQLite runs in WAL mode with foreign keys on and a busy timeout. Writes that belong together
+//! run in one transaction; a result is reported as stored only after its transaction commits.
+//! Checkpoints are content-addressed by SHA-256 and verified on every read.
+//!
+//! Today: players and versions, checkpoints, matches with leases and idempotent results. The
+//! coordinator (scheduling, ratings) that drives it is the next step.
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use sha2::{Digest, Sha256};
+use sqlx::Row;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
+use thiserror::Error;
+
+/// How long a writer waits for the database lock before failing (SQLite busy timeout).
+pub const BUSY_TIMEOUT_MS: u64 = 5_000;
+/// Connections in the pool.
+pub const POOL_CONNECTIONS_MAX: u32 = 8;
+/// Largest checkpoint stored (bytes).
+pub const CHECKPOINT_BYTES_MAX: usize = 256 * 1024 * 1024;
+
+/// Storage errors, each mappable to a gRPC status at the edge.
+#[derive(Debug, Error)]
+pub enum StoreError {
+    /// The thing asked for does not exist.
+    #[error("{0} not found")]
+    NotFound(String),
+    /// It already exists.
+    #[error("{0} already exists")]
+    AlreadyExists(String),
+    /// The request does not fit the stored state (a stale or foreign lease, a finished match).
+    #[error("{0}")]
+    FailedPrecondition(String),
+    /// The input is malformed.
+    #[error("{0}")]
+    InvalidArgument(String),
+    /// Stored bytes do not match their hash.
+    #[error("checkpoint {0} is corrupt: its bytes do not match its hash")]
+    Corrupt(String),
+    /// The database itself failed.
+    #[error("database error: {0}")]
+    Database(#[from] sqlx::Error),
+    /// A migration failed.
+    #[error("migration error: {0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+}
+
+/// A new player and its first version.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewPlayer {
+    /// Id.
+    pub player_id: String,
+    /// Unique name.
+    pub name: String,
+    /// Role: main, exploiter, anchor or frozen.
+    pub role: String,
+    /// The player kind and parameters as JSON.
+    pub kind_json: String,
+    /// The first version's checkpoint, for neural players.
+    pub checkpoint_sha256: Option<String>,
+}
+
+/// A stored player.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlayerRow {
+    /// Id.
+    pub player_id: String,
+    /// Name.
+    pub name: String,
+    /// Role.
+    pub role: String,
+    /// Kind JSON.
+    pub kind_json: String,
+    /// Current version.
+    pub current_version: u32,
+    /// Retired (no new matches; history kept).
+    pub retired: bool,
+    /// Creation time.
+    pub created_ms: i64,
+}
+
+/// A match to schedule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewMatch {
+    /// Id.
+    pub match_id: String,
+    /// Side A (player, version).
+    pub a: (String, u32),
+    /// Side B.
+    pub b: (String, u32),
+    /// Arena seed.
+    pub seed: u64,
+    /// Arena version.
+    pub arena_version: String,
+    /// Arena config hash.
+    pub config_hash: String,
+    /// Arena config TOML.
+    pub config_toml: String,
+    /// Code revision of the coordinator that scheduled it.
+    pub code_revision: String,
+}
+
+/// A reported result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchResult {
+    /// Points of A and B.
+    pub score: [u32; 2],
+    /// 0 = A, 1 = B.
+    pub winner: u8,
+    /// Events summary as JSON.
+    pub events_json: String,
+    /// Hash of the event stream.
+    pub events_sha256: String,
+    /// Simulated duration (s).
+    pub sim_duration_s: f64,
+}
+
+/// What a report did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReportOutcome {
+    /// Stored now.
+    Accepted,
+    /// The same match and lease reported before: nothing changed.
+    Duplicate,
+}
+
+/// The store.
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: SqlitePool,
+}
+
+/// SHA-256 of bytes, lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+impl Store {
+    /// Opens (creating if needed) the SQLite file at `path` and applies the migrations.
+    pub async fn open(path: &Path) -> Result<Self, StoreError> {
+        let url = format!("sqlite://{}", path.display());
+        let opts = SqliteConnectOptions::from_str(&url)?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(POOL_CONNECTIONS_MAX)
+            .connect_with(opts)
+            .await?;
+        sqlx::migrate!("./migrations").run(&pool).await?;
+        Ok(Self { pool })
+    }
+
+    /// Adds a player with its first version (and, for neural players, a checkpoint already
+    /// stored), in one transaction.
+    pub async fn add_player(&self, p: &NewPlayer, now_ms: i64) -> Result<(), StoreError> {
+        if !["main", "exploiter", "anchor", "frozen"].contains(&p.role.as_str()) {
+            return Err(StoreError::InvalidArgument(format!(
+                "unknown role '{}'",
+                p.role
+            )));
+        }
+        let mut tx = self.pool.begin().await?;
+        let inserted = sqlx::query(
+            "INSERT INTO players (player_id, name, role, kind_json, created_ms) \
+             VALUES (?1, ?2, ?3, ?4, ?5) ON CONFLICT DO NOTHING",
+        )
+        .bind(&p.player_id)
+        .bind(&p.name)
+        .bind(&p.role)
+        .bind(&p.kind_json)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?;
+        if inserted.rows_affected() == 0 {
+            return Err(StoreError::AlreadyExists(format!("player '{}'", p.name)));
+        }
+        if let Some(sha) = &p.checkpoint_sha256 {
+            let known = sqlx::query("SELECT 1 FROM checkpoints WHERE sha256 = ?1")
+                .bind(sha)
+                .fetch_optional(&mut *tx)
+                .await?;
+            if known.is_none() {
+                return Err(StoreError::NotFound(format!("checkpoint {sha}")));
+            }
+        }
+        sqlx::query(
+            "INSERT INTO versions (player_id, version, checkpoint, created_ms) VALUES (?1, 1, ?2, ?3)",
+        )
+        .bind(&p.player_id)
+        .bind(&p.checkpoint_sha256)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Every player, by creation time.
+    pub async fn list_players(&self) -> Result<Vec<PlayerRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT player_id, name, role, kind_json, current_version, retired, created_ms \
+             FROM players ORDER BY created_ms, player_id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok(PlayerRow {
+                    player_id: r.try_get(0)?,
+                    name: r.try_get(1)?,
+                    role: r.try_get(2)?,
+                    kind_json: r.try_get(3)?,
+                    current_version: r.try_get::<i64, _>(4)? as u32,
+                    retired: r.try_get::<i64, _>(5)? != 0,
+                    created_ms: r.try_get(6)?,
+                })
+            })
+            .collect()
+    }
+
+    /// Retires a player: no new matches, history kept.
+    pub async fn retire_player(&self, player_id: &str) -> Result<(), StoreError> {
+        let r = sqlx::query("UPDATE players SET retired = 1 WHERE player_id = ?1")
+            .bind(player_id)
+            .execute(&self.pool)
+            .await?;
+        if r.rows_affected() == 0 {
+            return Err(StoreError::NotFound(format!("player '{player_id}'")));
+        }
+        Ok(())
+    }
+
+    /// Stores checkpoint bytes under their SHA-256 (idempotent); returns the hash.
+    pub async fn put_checkpoint(&self, bytes: &[u8], now_ms: i64) -> Result<String, StoreError> {
+        if bytes.len() > CHECKPOINT_BYTES_MAX {
+            return Err(StoreError::InvalidArgument(format!(
+                "checkpoint of {} bytes exceeds {CHECKPOINT_BYTES_MAX}",
+                bytes.len()
+            )));
+        }
+        let sha = sha256_hex(bytes);
+        sqlx::query(
+            "INSERT INTO checkpoints (sha256, bytes, created_ms) VALUES (?1, ?2, ?3) \
+             ON CONFLICT (sha256) DO NOTHING",
+        )
+        .bind(&sha)
+        .bind(bytes)
+        .bind(now_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(sha)
+    }
+
+    /// Reads a checkpoint, verifying its hash.
+    pub async fn get_checkpoint(&self, sha256: &str) -> Result<Vec<u8>, StoreError> {
+        let row = sqlx::query("SELECT bytes FROM checkpoints WHERE sha256 = ?1")
+            .bind(sha256)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("checkpoint {sha256}")))?;
+        let bytes: Vec<u8> = row.try_get(0)?;
+        if sha256_hex(&bytes) != sha256 {
+            return Err(StoreError::Corrupt(sha256.to_string()));
+        }
+        Ok(bytes)
+    }
+
+    /// Queues a match.
+    pub async fn insert_match(&self, m: &NewMatch, now_ms: i64) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
+             arena_version, config_hash, config_toml, code_revision, status, created_ms) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11)",
+        )
+        .bind(&m.match_id)
+        .bind(&m.a.0)
+        .bind(m.a.1 as i64)
+        .bind(&m.b.0)
+        .bind(m.b.1 as i64)
+        .bind(m.seed as i64)
+        .bind(&m.arena_version)
+        .bind(&m.config_hash)
+        .bind(&m.config_toml)
+        .bind(&m.code_revision)
+        .bind(now_ms)
+        .execute(&self.pool)
+        .await
+        .map_err(|e| match &e {
+            sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
+                StoreError::NotFound("a player version of this match".into())
+            }
+            sqlx::Error::Database(d) if d.is_unique_violation() => {
+                StoreError::AlreadyExists(format!("match {}", m.match_id))
+            }
+            _ => StoreError::Database(e),
+        })?;
+        Ok(())
+    }
+
+    /// Leases up to `max` pending matches (oldest first) to a worker until `expires_ms`;
+    /// returns their ids. `lease_id` names this lease.
+    pub async fn lease_matches(
+        &self,
+        worker_id: &str,
+        lease_id: &str,
+        max: u32,
+        expires_ms: i64,
+    ) -> Result<Vec<String>, StoreError> {
+        let mut tx = self.pool.begin().await?;
+        let ids: Vec<String> = sqlx::query_scalar(
+            "SELECT match_id FROM matches WHERE status = 'pending' ORDER BY created_ms, match_id LIMIT ?1",
+        )
+        .bind(max as i64)
+        .fetch_all(&mut *tx)
+        .await?;
+        for id in &ids {
+            sqlx::query(
+                "UPDATE matches SET status = 'leased', lease_id = ?1, lease_worker = ?2, \
+                 lease_expires_ms = ?3, attempts = attempts + 1 WHERE match_id = ?4",
+            )
+            .bind(lease_id)
+            .bind(worker_id)
+            .bind(expires_ms)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(ids)
+    }
+
+    /// Registers (or refreshes) a worker.
+    pub async fn upsert_worker(
+        &self,
+        worker_id: &str,
+        hostname: &str,
+        cores: u32,
+        arena_version: &str,
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO workers (worker_id, hostname, cores, arena_version, last_seen_ms) \
+             VALUES (?1, ?2, ?3, ?4, ?5) ON CONFLICT (worker_id) DO UPDATE SET \
+             last_seen_ms = excluded.last_seen_ms, gone = 0",
+        )
+        .bind(worker_id)
+        .bind(hostname)
+        .bind(cores as i64)
+        .bind(arena_version)
+        .bind(now_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Stores a result for a leased match, once: the same match and lease again is a duplicate
+    /// (nothing changes); any other lease, or a match not leased, is refused. The caller may
+    /// acknowledge only after this returns (the transaction has committed).
+    pub async fn report_result(
+        &self,
+        match_id: &str,
+        lease_id: &str,
+        r: &MatchResult,
+        now_ms: i64,
+    ) -> Result<ReportOutcome, StoreError> {
+        if r.winner > 1 || r.score[usize::from(r.winner)] <= r.score[1 - usize::from(r.winner)] {
+            return Err(StoreError::InvalidArgument(format!(
+                "winner {} does not match score {:?}",
+                r.winner, r.score
+            )));
+        }
+        let mut tx = self.pool.begin().await?;
+        let row = sqlx::query(
+            "SELECT status, lease_id, result_lease_id FROM matches WHERE match_id = ?1",
+        )
+        .bind(match_id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
+        let status: String = row.try_get(0)?;
+        let lease: Option<String> = row.try_get(1)?;
+        let result_lease: Option<String> = row.try_get(2)?;
+        match status.as_str() {
+            "done" if result_lease.as_deref() == Some(lease_id) => {
+                return Ok(ReportOutcome::Duplicate);
+            }
+            "leased" if lease.as_deref() == Some(lease_id) => {}
+            _ => {
+                return Err(StoreError::FailedPrecondition(format!(
+                    "lease {lease_id} does not hold match {match_id} (status {status})"
+                )));
+            }
+        }
+        sqlx::query(
+            "UPDATE matches SET status = 'done', score_a = ?1, score_b = ?2, winner = ?3, \
+             events_json = ?4, events_sha256 = ?5, sim_duration_s = ?6, result_lease_id = ?7, \
+             finished_ms = ?8 WHERE match_id = ?9",
+        )
+        .bind(r.score[0] as i64)
+        .bind(r.score[1] as i64)
+        .bind(r.winner as i64)
+        .bind(&r.events_json)
+        .bind(&r.events_sha256)
+        .bind(r.sim_duration_s)
+        .bind(lease_id)
+        .bind(now_ms)
+        .bind(match_id)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(ReportOutcome::Accepted)
+    }
+
+    /// A match's status and result (status, score if done).
+    pub async fn match_status(
+        &self,
+        match_id: &str,
+    ) -> Result<(String, Option<[u32; 2]>), StoreError> {
+        let row = sqlx::query("SELECT status, score_a, score_b FROM matches WHERE match_id = ?1")
+            .bind(match_id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
+        let status: String = row.try_get(0)?;
+        let a: Option<i64> = row.try_get(1)?;
+        let b: Option<i64> = row.try_get(2)?;
+        Ok((status, a.zip(b).map(|(a, b)| [a as u32, b as u32])))
+    }
+
+    /// Closes the pool (all writes are durable once their transactions committed).
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+}

@@ -171,10 +171,11 @@ fn default_serves_land_on_the_receivers_half() {
                         }
                     }
                     EventKind::Bounce { side } => {
-                        if let Some((receiver, net)) = first[i].take() {
-                            if side == receiver && !net {
-                                good += 1;
-                            }
+                        if let Some((receiver, net)) = first[i].take()
+                            && side == receiver
+                            && !net
+                        {
+                            good += 1;
                         }
                     }
                     EventKind::Floor | EventKind::Let { .. } => {

@@ -111,15 +111,16 @@ fn crossing(
         let out = arena.step(&actions).unwrap().clone();
         for s in &out.truth {
             let q = to_own(s.ball[0]);
-            if let Some((pq, pt)) = prev {
-                if pq[0] > plane && q[0] <= plane {
-                    let a = (pq[0] - plane) / (pq[0] - q[0]);
-                    return (
-                        [0, 1, 2].map(|k| pq[k] + a * (q[k] - pq[k])),
-                        pt + a * (s.t_s - pt),
-                        pred,
-                    );
-                }
+            if let Some((pq, pt)) = prev
+                && pq[0] > plane
+                && q[0] <= plane
+            {
+                let a = (pq[0] - plane) / (pq[0] - q[0]);
+                return (
+                    [0, 1, 2].map(|k| pq[k] + a * (q[k] - pq[k])),
+                    pt + a * (s.t_s - pt),
+                    pred,
+                );
             }
             prev = Some((q, s.t_s));
         }

@@ -1,0 +1,179 @@
+//! The store on real SQLite files in temporary folders.
+
+use storage::{MatchResult, NewMatch, NewPlayer, ReportOutcome, Store, StoreError};
+
+fn player(id: &str) -> NewPlayer {
+    NewPlayer {
+        player_id: id.into(),
+        name: format!("{id}-name"),
+        role: "main".into(),
+        kind_json: r#"{"kind":"planner"}"#.into(),
+        checkpoint_sha256: None,
+    }
+}
+
+fn new_match(id: &str) -> NewMatch {
+    NewMatch {
+        match_id: id.into(),
+        a: ("p1".into(), 1),
+        b: ("p2".into(), 1),
+        seed: 7,
+        arena_version: "arena-test".into(),
+        config_hash: "abc".into(),
+        config_toml: String::new(),
+        code_revision: "rev".into(),
+    }
+}
+
+fn result() -> MatchResult {
+    MatchResult {
+        score: [11, 6],
+        winner: 0,
+        events_json: "{}".into(),
+        events_sha256: "e".repeat(64),
+        sim_duration_s: 40.0,
+    }
+}
+
+async fn fresh() -> (tempfile::TempDir, Store) {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    store.add_player(&player("p1"), 1).await.unwrap();
+    store.add_player(&player("p2"), 2).await.unwrap();
+    store
+        .upsert_worker("w1", "host", 2, "arena-test", 3)
+        .await
+        .unwrap();
+    (dir, store)
+}
+
+#[tokio::test]
+async fn results_survive_reopening_the_file() {
+    let (dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    assert_eq!(
+        store.lease_matches("w1", "l1", 4, 1_000).await.unwrap(),
+        ["m1"]
+    );
+    assert_eq!(
+        store
+            .report_result("m1", "l1", &result(), 20)
+            .await
+            .unwrap(),
+        ReportOutcome::Accepted
+    );
+    store.close().await;
+    let again = Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    assert_eq!(
+        again.match_status("m1").await.unwrap(),
+        ("done".into(), Some([11, 6]))
+    );
+    assert_eq!(again.list_players().await.unwrap().len(), 2);
+}
+
+#[tokio::test]
+async fn duplicate_reports_change_nothing_and_stale_leases_are_refused() {
+    let (_dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    assert!(matches!(
+        store.report_result("m1", "other", &result(), 20).await,
+        Err(StoreError::FailedPrecondition(_))
+    ));
+    assert_eq!(
+        store
+            .report_result("m1", "l1", &result(), 20)
+            .await
+            .unwrap(),
+        ReportOutcome::Accepted
+    );
+    let mut changed = result();
+    changed.score = [3, 11];
+    changed.winner = 1;
+    assert_eq!(
+        store.report_result("m1", "l1", &changed, 30).await.unwrap(),
+        ReportOutcome::Duplicate
+    );
+    assert_eq!(
+        store.match_status("m1").await.unwrap().1,
+        Some([11, 6]),
+        "first answer kept"
+    );
+    assert!(matches!(
+        store.report_result("m1", "l2", &result(), 40).await,
+        Err(StoreError::FailedPrecondition(_))
+    ));
+}
+
+#[tokio::test]
+async fn bad_input_is_refused_and_leaves_the_store_intact() {
+    let (_dir, store) = fresh().await;
+    assert!(matches!(
+        store.add_player(&player("p1"), 5).await,
+        Err(StoreError::AlreadyExists(_))
+    ));
+    let mut bad = player("p3");
+    bad.role = "boss".into();
+    assert!(matches!(
+        store.add_player(&bad, 5).await,
+        Err(StoreError::InvalidArgument(_))
+    ));
+    let mut orphan = new_match("m2");
+    orphan.b = ("nobody".into(), 1);
+    assert!(matches!(
+        store.insert_match(&orphan, 5).await,
+        Err(StoreError::NotFound(_))
+    ));
+    store.insert_match(&new_match("m3"), 5).await.unwrap();
+    assert!(matches!(
+        store.insert_match(&new_match("m3"), 6).await,
+        Err(StoreError::AlreadyExists(_))
+    ));
+    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    let mut wrong = result();
+    wrong.winner = 1; // B did not win 11-6
+    assert!(matches!(
+        store.report_result("m3", "l1", &wrong, 7).await,
+        Err(StoreError::InvalidArgument(_))
+    ));
+    assert_eq!(store.match_status("m3").await.unwrap().0, "leased");
+    assert_eq!(store.list_players().await.unwrap().len(), 2);
+}
+
+#[tokio::test]
+async fn checkpoints_are_verified_on_read() {
+    let (dir, store) = fresh().await;
+    let sha = store.put_checkpoint(b"weights", 1).await.unwrap();
+    assert_eq!(sha, storage::sha256_hex(b"weights"));
+    assert_eq!(store.get_checkpoint(&sha).await.unwrap(), b"weights");
+    assert!(matches!(
+        store.get_checkpoint(&"0".repeat(64)).await,
+        Err(StoreError::NotFound(_))
+    ));
+    let mut neural = player("p9");
+    neural.checkpoint_sha256 = Some(sha.clone());
+    store.add_player(&neural, 2).await.unwrap();
+    store.close().await;
+    // Corrupt the stored bytes behind the store's back: reading must refuse them.
+    let path = dir.path().join("league.sqlite");
+    {
+        use sqlx::Connection;
+        let mut c = sqlx::SqliteConnection::connect(&format!("sqlite://{}", path.display()))
+            .await
+            .unwrap();
+        sqlx::query("UPDATE checkpoints SET bytes = x'00'")
+            .execute(&mut c)
+            .await
+            .unwrap();
+        c.close().await.unwrap();
+    }
+    let again = Store::open(&path).await.unwrap();
+    assert!(matches!(
+        again.get_checkpoint(&sha).await,
+        Err(StoreError::Corrupt(_))
+    ));
+}
