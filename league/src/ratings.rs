@@ -1,0 +1,252 @@
+//! Ratings: online Elo with a fixed anchor, and a Bradley-Terry maximum-likelihood fit over the
+//! whole match log with a weak prior and bootstrap 95 % intervals.
+//!
+//! Both are on the Elo scale: `P(i beats j) = 1 / (1 + 10^((r_j - r_i) / 400))`.
+
+use std::collections::BTreeMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Elo settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EloConfig {
+    /// Update step (FIDE uses 10-40; 16 keeps the online estimate steady over many matches).
+    pub k: f64,
+    /// The anchor's fixed rating (the default-strength planner at 1000).
+    pub anchor_rating: f64,
+    /// Rating of a player's first game.
+    pub initial: f64,
+}
+
+impl Default for EloConfig {
+    fn default() -> Self {
+        Self {
+            k: 16.0,
+            anchor_rating: 1000.0,
+            initial: 1000.0,
+        }
+    }
+}
+
+/// Win probability of rating `a` against `b` on the Elo scale.
+pub fn p_win(a: f64, b: f64) -> f64 {
+    1.0 / (1.0 + 10f64.powf((b - a) / 400.0))
+}
+
+/// Online Elo over players identified by `K`; the anchor never moves.
+#[derive(Debug, Clone)]
+pub struct Elo<K: Ord + Clone> {
+    cfg: EloConfig,
+    anchor: Option<K>,
+    ratings: BTreeMap<K, f64>,
+}
+
+impl<K: Ord + Clone> Elo<K> {
+    /// Empty ratings with an optional anchor.
+    pub fn new(cfg: EloConfig, anchor: Option<K>) -> Self {
+        let mut ratings = BTreeMap::new();
+        if let Some(a) = &anchor {
+            ratings.insert(a.clone(), cfg.anchor_rating);
+        }
+        Self {
+            cfg,
+            anchor,
+            ratings,
+        }
+    }
+
+    /// A player's rating (the initial rating if unseen).
+    pub fn rating(&self, k: &K) -> f64 {
+        self.ratings.get(k).copied().unwrap_or(self.cfg.initial)
+    }
+
+    /// Applies one result: `winner` beat `loser`. Exactly once per accepted result.
+    pub fn update(&mut self, winner: &K, loser: &K) {
+        let (rw, rl) = (self.rating(winner), self.rating(loser));
+        let delta = self.cfg.k * (1.0 - p_win(rw, rl));
+        if self.anchor.as_ref() != Some(winner) {
+            self.ratings.insert(winner.clone(), rw + delta);
+        }
+        if self.anchor.as_ref() != Some(loser) {
+            self.ratings.insert(loser.clone(), rl - delta);
+        }
+    }
+
+    /// Every rating.
+    pub fn all(&self) -> &BTreeMap<K, f64> {
+        &self.ratings
+    }
+}
+
+/// One game for the Bradley-Terry fit: indices of winner and loser.
+pub type Game = (usize, usize);
+
+/// Bradley-Terry settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BtConfig {
+    /// Weak prior: each player is credited this many virtual wins and losses against a virtual
+    /// opponent of the anchor's strength, so a player who never wins still gets a finite rating.
+    pub prior_games: f64,
+    /// MM iterations (Hunter 2004).
+    pub iterations: usize,
+    /// Bootstrap resamples for the intervals.
+    pub bootstrap: usize,
+    /// Seed of the resampling.
+    pub seed: u64,
+}
+
+impl Default for BtConfig {
+    fn default() -> Self {
+        Self {
+            prior_games: 1.0,
+            iterations: 200,
+            bootstrap: 200,
+            seed: 1,
+        }
+    }
+}
+
+/// A Bradley-Terry fit with 95 % intervals (Elo scale).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BtFit {
+    /// Ratings, one per player.
+    pub rating: Vec<f64>,
+    /// Lower end of the bootstrap 95 % interval.
+    pub lo95: Vec<f64>,
+    /// Upper end.
+    pub hi95: Vec<f64>,
+}
+
+/// Maximum-likelihood strengths by Hunter's MM algorithm, with the prior as games against a
+/// virtual player of strength 1; returned on the Elo scale with `anchor` (if any) at
+/// `anchor_rating`, else with the mean at `anchor_rating`.
+pub fn bt_mle(
+    n: usize,
+    games: &[Game],
+    cfg: &BtConfig,
+    anchor: Option<usize>,
+    anchor_rating: f64,
+) -> Vec<f64> {
+    let mut wins = vec![cfg.prior_games; n];
+    let mut pairs: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    for &(w, l) in games {
+        if w < n && l < n && w != l {
+            wins[w] += 1.0;
+            *pairs.entry((w.min(l), w.max(l))).or_default() += 1.0;
+        }
+    }
+    let mut gamma = vec![1.0f64; n];
+    for _ in 0..cfg.iterations {
+        let mut denom = vec![0.0; n];
+        for (&(i, j), &c) in &pairs {
+            let s = c / (gamma[i] + gamma[j]);
+            denom[i] += s;
+            denom[j] += s;
+        }
+        // The prior: one virtual win and one loss (times prior_games) against strength 1.
+        for i in 0..n {
+            denom[i] += 2.0 * cfg.prior_games / (gamma[i] + 1.0);
+            gamma[i] = wins[i] / denom[i];
+        }
+    }
+    let elo: Vec<f64> = gamma.iter().map(|g| 400.0 * g.log10()).collect();
+    let shift = match anchor {
+        Some(a) if a < n => anchor_rating - elo[a],
+        _ => anchor_rating - elo.iter().sum::<f64>() / n.max(1) as f64,
+    };
+    elo.iter().map(|r| r + shift).collect()
+}
+
+/// The fit and its bootstrap intervals (games resampled with replacement).
+pub fn bt_fit(
+    n: usize,
+    games: &[Game],
+    cfg: &BtConfig,
+    anchor: Option<usize>,
+    anchor_rating: f64,
+) -> BtFit {
+    let rating = bt_mle(n, games, cfg, anchor, anchor_rating);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(cfg.bootstrap); n];
+    let mut resampled = Vec::with_capacity(games.len());
+    for _ in 0..cfg.bootstrap {
+        resampled.clear();
+        for _ in 0..games.len() {
+            resampled.push(games[rng.random_range(0..games.len())]);
+        }
+        let r = bt_mle(n, &resampled, cfg, anchor, anchor_rating);
+        for (s, v) in samples.iter_mut().zip(r) {
+            s.push(v);
+        }
+    }
+    let q = |v: &mut Vec<f64>, f: f64| {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[((v.len() - 1) as f64 * f).round() as usize]
+    };
+    let mut lo95 = Vec::with_capacity(n);
+    let mut hi95 = Vec::with_capacity(n);
+    for s in &mut samples {
+        lo95.push(q(s, 0.025));
+        hi95.push(q(s, 0.975));
+    }
+    BtFit { rating, lo95, hi95 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn elo_moves_both_players_by_the_same_amount_and_never_the_anchor() {
+        let mut e = Elo::new(EloConfig::default(), Some("anchor"));
+        e.update(&"a", &"b");
+        // Equal ratings: the winner gains k/2.
+        assert!((e.rating(&"a") - 1008.0).abs() < 1e-9);
+        assert!((e.rating(&"b") - 992.0).abs() < 1e-9);
+        e.update(&"a", &"anchor");
+        e.update(&"anchor", &"b");
+        assert_eq!(e.rating(&"anchor"), 1000.0);
+    }
+
+    #[test]
+    fn bradley_terry_recovers_known_strengths() {
+        // Three players 0, 200 and 400 Elo apart: simulate many games, fit, compare.
+        let truth = [1000.0, 1200.0, 1400.0];
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut games = vec![];
+        for _ in 0..6000 {
+            let i = rng.random_range(0..3);
+            let j = (i + rng.random_range(1..3)) % 3;
+            if rng.random::<f64>() < p_win(truth[i], truth[j]) {
+                games.push((i, j));
+            } else {
+                games.push((j, i));
+            }
+        }
+        let cfg = BtConfig {
+            bootstrap: 50,
+            ..BtConfig::default()
+        };
+        let fit = bt_fit(3, &games, &cfg, Some(0), 1000.0);
+        for (k, &t) in truth.iter().enumerate() {
+            assert!(
+                (fit.rating[k] - t).abs() < 25.0,
+                "{k}: {} vs {t}",
+                fit.rating[k]
+            );
+            assert!(fit.lo95[k] <= fit.rating[k] && fit.rating[k] <= fit.hi95[k]);
+        }
+        assert!(fit.lo95[2] > fit.hi95[1], "400 vs 200 is resolved");
+    }
+
+    #[test]
+    fn a_player_who_never_wins_gets_a_finite_rating() {
+        let games: Vec<Game> = (0..50).map(|_| (0, 1)).collect();
+        let r = bt_mle(2, &games, &BtConfig::default(), Some(0), 1000.0);
+        assert!(r[1].is_finite() && r[1] < 700.0, "{r:?}");
+    }
+}
