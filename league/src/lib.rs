@@ -7,3 +7,4 @@
 
 pub mod matchmaking;
 pub mod ratings;
+pub mod service;

@@ -1,0 +1,190 @@
+//! The coordinator as a real server on 127.0.0.1:0 with a real SQLite file.
+
+use league::service::{self, Tokens};
+use proto::v1::league_service_client::LeagueServiceClient;
+use proto::v1::{self, player_kind::Kind};
+use tokio::sync::oneshot;
+use tonic::Request;
+use tonic::metadata::MetadataValue;
+
+fn tokens() -> Tokens {
+    Tokens {
+        worker: "w-token".into(),
+        learner: "l-token".into(),
+        admin: "a-token".into(),
+    }
+}
+
+async fn start() -> (
+    tempfile::TempDir,
+    String,
+    oneshot::Sender<()>,
+    tokio::task::JoinHandle<()>,
+) {
+    let dir = tempfile::tempdir().unwrap();
+    let store = storage::Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}", listener.local_addr().unwrap());
+    let (tx, rx) = oneshot::channel::<()>();
+    let h = tokio::spawn(async move {
+        service::run(listener, store, tokens(), "arena-test".into(), async {
+            let _ = rx.await;
+        })
+        .await
+        .unwrap();
+    });
+    (dir, url, tx, h)
+}
+
+fn with_token<T>(msg: T, token: Option<&str>) -> Request<T> {
+    let mut r = Request::new(msg);
+    if let Some(t) = token {
+        r.metadata_mut().insert(
+            "authorization",
+            MetadataValue::try_from(format!("Bearer {t}")).unwrap(),
+        );
+    }
+    r
+}
+
+fn planner(name: &str) -> v1::AddPlayerRequest {
+    v1::AddPlayerRequest {
+        name: name.into(),
+        role: "anchor".into(),
+        kind: Some(v1::PlayerKind {
+            kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: 0.0 })),
+        }),
+    }
+}
+
+#[tokio::test]
+async fn health_reflection_tokens_and_players() {
+    let (_dir, url, stop, handle) = start().await;
+    let channel = tonic::transport::Endpoint::from_shared(url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+
+    // Health reports SERVING for the league service.
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel.clone());
+    let h = health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "tt.league.v1.LeagueService".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        h.status(),
+        tonic_health::pb::health_check_response::ServingStatus::Serving
+    );
+
+    // Reflection lists the services.
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+    let mut refl = ServerReflectionClient::new(channel.clone());
+    let req = tonic_reflection::pb::v1::ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut stream = refl
+        .server_reflection_info(tokio_stream::iter([req]))
+        .await
+        .unwrap()
+        .into_inner();
+    let resp = stream.message().await.unwrap().unwrap();
+    let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
+        panic!("no list")
+    };
+    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    for s in [
+        "tt.league.v1.LeagueService",
+        "tt.league.v1.WorkerService",
+        "tt.league.v1.LearnerService",
+        "grpc.health.v1.Health",
+    ] {
+        assert!(names.iter().any(|n| n == s), "{s} not in {names:?}");
+    }
+
+    // Writes need the admin token: none and wrong are UNAUTHENTICATED, wrong role PERMISSION_DENIED.
+    let mut c = LeagueServiceClient::new(channel);
+    let mut codes = vec![];
+    for t in [None, Some("nope"), Some("w-token")] {
+        codes.push(
+            c.add_player(with_token(planner("anchor"), t))
+                .await
+                .unwrap_err()
+                .code(),
+        );
+    }
+    assert_eq!(
+        codes,
+        [
+            tonic::Code::Unauthenticated,
+            tonic::Code::Unauthenticated,
+            tonic::Code::PermissionDenied
+        ]
+    );
+    let p = c
+        .add_player(with_token(planner("anchor"), Some("a-token")))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(p.name, "anchor");
+    assert_eq!(p.current_version, 1);
+    // Bad input: a duplicate, a missing kind, a negative skill noise. Nothing stored changes.
+    let dup = c
+        .add_player(with_token(planner("anchor"), Some("a-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(dup.code(), tonic::Code::AlreadyExists);
+    let mut no_kind = planner("x");
+    no_kind.kind = None;
+    assert_eq!(
+        c.add_player(with_token(no_kind, Some("a-token")))
+            .await
+            .unwrap_err()
+            .code(),
+        tonic::Code::InvalidArgument
+    );
+    let mut neg = planner("y");
+    neg.kind = Some(v1::PlayerKind {
+        kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: -1.0 })),
+    });
+    assert_eq!(
+        c.add_player(with_token(neg, Some("a-token")))
+            .await
+            .unwrap_err()
+            .code(),
+        tonic::Code::InvalidArgument
+    );
+    let listed = c
+        .list_players(v1::ListPlayersRequest {
+            include_retired: true,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(listed.players.len(), 1);
+    assert_eq!(listed.players[0].kind, p.kind);
+    // Unknown match: NOT_FOUND; unbuilt calls say so.
+    let m = c
+        .get_match(v1::GetMatchRequest {
+            match_id: "nope".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(m.code(), tonic::Code::NotFound);
+    let r = c
+        .get_ratings(v1::GetRatingsRequest::default())
+        .await
+        .unwrap_err();
+    assert_eq!(r.code(), tonic::Code::Unimplemented);
+
+    stop.send(()).unwrap();
+    handle.await.unwrap();
+}
