@@ -8,3 +8,4 @@
 pub mod matchmaking;
 pub mod ratings;
 pub mod service;
+pub mod workers;

@@ -91,7 +91,8 @@ impl Tokens {
     }
 }
 
-fn now_ms() -> i64 {
+/// Wall-clock time in Unix milliseconds.
+pub fn now_ms() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_millis() as i64)
@@ -320,6 +321,12 @@ pub async fn run(
     arena_version: String,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let workers = crate::workers::WorkerApi::new(
+        store.clone(),
+        Arc::new(tokens.clone()),
+        arena_version.clone(),
+        crate::workers::LeaseConfig::default(),
+    );
     let api = LeagueApi::new(store, tokens, arena_version);
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter
@@ -332,11 +339,15 @@ pub async fn run(
     let league = LeagueServiceServer::new(api)
         .max_decoding_message_size(MESSAGE_BYTES_MAX)
         .max_encoding_message_size(MESSAGE_BYTES_MAX);
+    let workers = proto::v1::worker_service_server::WorkerServiceServer::new(workers)
+        .max_decoding_message_size(MESSAGE_BYTES_MAX)
+        .max_encoding_message_size(MESSAGE_BYTES_MAX);
     tracing::info!(addr = %listener.local_addr()?, "league serving");
     tonic::transport::Server::builder()
         .add_service(health)
         .add_service(reflection)
         .add_service(league)
+        .add_service(workers)
         .serve_with_incoming_shutdown(
             tokio_stream::wrappers::TcpListenerStream::new(listener),
             shutdown,

@@ -188,3 +188,187 @@ async fn health_reflection_tokens_and_players() {
     stop.send(()).unwrap();
     handle.await.unwrap();
 }
+
+#[tokio::test]
+async fn workers_register_lease_and_report_once() {
+    use proto::v1::worker_service_client::WorkerServiceClient;
+    let (dir, url, stop, handle) = start().await;
+    let channel = tonic::transport::Endpoint::from_shared(url)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut league = LeagueServiceClient::new(channel.clone());
+    let a = league
+        .add_player(with_token(planner("a"), Some("a-token")))
+        .await
+        .unwrap()
+        .into_inner();
+    let b = league
+        .add_player(with_token(planner("b"), Some("a-token")))
+        .await
+        .unwrap()
+        .into_inner();
+    // Schedule one match straight into the store (the scheduler is not built yet).
+    let store = storage::Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    store
+        .insert_match(
+            &storage::NewMatch {
+                match_id: "m1".into(),
+                a: (a.player_id.clone(), 1),
+                b: (b.player_id.clone(), 1),
+                seed: 9,
+                arena_version: "arena-test".into(),
+                config_hash: "h".into(),
+                config_toml: String::new(),
+                code_revision: "r".into(),
+            },
+            1,
+        )
+        .await
+        .unwrap();
+
+    let mut w = WorkerServiceClient::new(channel);
+    let reg = |v: &str| v1::RegisterRequest {
+        hostname: "host".into(),
+        cores: 2,
+        arena_version: v.into(),
+    };
+    let wrong = w
+        .register(with_token(reg("arena-other"), Some("w-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(wrong.code(), tonic::Code::FailedPrecondition);
+    let denied = w
+        .register(with_token(reg("arena-test"), Some("a-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(denied.code(), tonic::Code::PermissionDenied);
+    let id = w
+        .register(with_token(reg("arena-test"), Some("w-token")))
+        .await
+        .unwrap()
+        .into_inner()
+        .worker_id;
+
+    let lease = w
+        .lease_matches(with_token(
+            v1::LeaseRequest {
+                worker_id: id.clone(),
+                max_matches: 4,
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(lease.matches.len(), 1);
+    let spec = &lease.matches[0];
+    assert_eq!(spec.seed, 9);
+    assert_eq!(
+        spec.sides[0].kind, a.kind,
+        "the worker learns each side's kind"
+    );
+    let hb = w
+        .heartbeat(with_token(
+            v1::HeartbeatRequest {
+                worker_id: id.clone(),
+                lease_ids: vec![spec.lease_id.clone()],
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(hb.extended_lease_ids, std::slice::from_ref(&spec.lease_id));
+
+    let report = |lease: &str, score: [u32; 2], winner: u32| v1::ReportResultRequest {
+        worker_id: id.clone(),
+        match_id: "m1".into(),
+        lease_id: lease.into(),
+        score: score.to_vec(),
+        winner,
+        events: None,
+        sim_duration_s: 30.0,
+        arena_version: "arena-test".into(),
+        config_hash: "h".into(),
+    };
+    let first = w
+        .report_result(with_token(
+            report(&spec.lease_id, [11, 4], 0),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(first.accepted && !first.duplicate);
+    let again = w
+        .report_result(with_token(
+            report(&spec.lease_id, [2, 11], 1),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(
+        again.accepted && again.duplicate,
+        "the same match and lease returns the first answer"
+    );
+    let stale = w
+        .report_result(with_token(report("l-foreign", [11, 4], 0), Some("w-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(stale.code(), tonic::Code::FailedPrecondition);
+    let bad = w
+        .report_result(with_token(
+            report(&spec.lease_id, [11, 4], 1),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(
+        bad.code(),
+        tonic::Code::InvalidArgument,
+        "a winner that contradicts the score"
+    );
+    assert_eq!(
+        store.match_status("m1").await.unwrap(),
+        ("done".into(), Some([11, 4]))
+    );
+
+    // Checkpoints stream back verified; an unknown hash is NOT_FOUND.
+    let sha = store
+        .put_checkpoint(&vec![7u8; 3 * 1024 * 1024 + 5], 2)
+        .await
+        .unwrap();
+    let mut s = w
+        .fetch_checkpoint(with_token(
+            v1::FetchCheckpointRequest {
+                checkpoint_sha256: sha.clone(),
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    let mut got = vec![];
+    while let Some(c) = s.message().await.unwrap() {
+        got.extend_from_slice(&c.data);
+    }
+    assert_eq!(storage::sha256_hex(&got), sha);
+    let missing = w
+        .fetch_checkpoint(with_token(
+            v1::FetchCheckpointRequest {
+                checkpoint_sha256: "0".repeat(64),
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(missing.code(), tonic::Code::NotFound);
+
+    stop.send(()).unwrap();
+    handle.await.unwrap();
+}

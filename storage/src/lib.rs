@@ -437,6 +437,97 @@ impl Store {
         Ok((status, a.zip(b).map(|(a, b)| [a as u32, b as u32])))
     }
 
+    /// A queued match's spec.
+    pub async fn match_spec(&self, match_id: &str) -> Result<NewMatch, StoreError> {
+        let r = sqlx::query(
+            "SELECT match_id, player_a, version_a, player_b, version_b, seed, arena_version, \
+             config_hash, config_toml, code_revision FROM matches WHERE match_id = ?1",
+        )
+        .bind(match_id)
+        .fetch_optional(&self.pool)
+        .await?
+        .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
+        Ok(NewMatch {
+            match_id: r.try_get(0)?,
+            a: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
+            b: (r.try_get(3)?, r.try_get::<i64, _>(4)? as u32),
+            seed: r.try_get::<i64, _>(5)? as u64,
+            arena_version: r.try_get(6)?,
+            config_hash: r.try_get(7)?,
+            config_toml: r.try_get(8)?,
+            code_revision: r.try_get(9)?,
+        })
+    }
+
+    /// Extends the worker's live leases among `lease_ids` to `expires_ms` and marks the worker
+    /// seen; returns the leases extended (the others are gone).
+    pub async fn heartbeat(
+        &self,
+        worker_id: &str,
+        lease_ids: &[String],
+        expires_ms: i64,
+        now_ms: i64,
+    ) -> Result<Vec<String>, StoreError> {
+        let mut tx = self.pool.begin().await?;
+        let seen =
+            sqlx::query("UPDATE workers SET last_seen_ms = ?1, gone = 0 WHERE worker_id = ?2")
+                .bind(now_ms)
+                .bind(worker_id)
+                .execute(&mut *tx)
+                .await?;
+        if seen.rows_affected() == 0 {
+            return Err(StoreError::NotFound(format!("worker {worker_id}")));
+        }
+        let mut extended = Vec::new();
+        for id in lease_ids {
+            let r = sqlx::query(
+                "UPDATE matches SET lease_expires_ms = ?1 \
+                 WHERE lease_id = ?2 AND lease_worker = ?3 AND status = 'leased'",
+            )
+            .bind(expires_ms)
+            .bind(id)
+            .bind(worker_id)
+            .execute(&mut *tx)
+            .await?;
+            if r.rows_affected() > 0 {
+                extended.push(id.clone());
+            }
+        }
+        tx.commit().await?;
+        Ok(extended)
+    }
+
+    /// Puts matches whose lease expired before `now_ms` back in the queue (attempts kept); a
+    /// match leased `attempts_max` times is marked failed with the reason. Returns
+    /// (requeued, failed).
+    pub async fn expire_leases(
+        &self,
+        now_ms: i64,
+        attempts_max: u32,
+    ) -> Result<(u64, u64), StoreError> {
+        let mut tx = self.pool.begin().await?;
+        let failed = sqlx::query(
+            "UPDATE matches SET status = 'failed', lease_id = NULL, lease_worker = NULL, \
+             failure = 'lease expired ' || attempts || ' times' \
+             WHERE status = 'leased' AND lease_expires_ms < ?1 AND attempts >= ?2",
+        )
+        .bind(now_ms)
+        .bind(attempts_max as i64)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        let requeued = sqlx::query(
+            "UPDATE matches SET status = 'pending', lease_id = NULL, lease_worker = NULL, \
+             lease_expires_ms = NULL WHERE status = 'leased' AND lease_expires_ms < ?1",
+        )
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        tx.commit().await?;
+        Ok((requeued, failed))
+    }
+
     /// Closes the pool (all writes are durable once their transactions committed).
     pub async fn close(&self) {
         self.pool.close().await;

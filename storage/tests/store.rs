@@ -177,3 +177,34 @@ async fn checkpoints_are_verified_on_read() {
         Err(StoreError::Corrupt(_))
     ));
 }
+
+#[tokio::test]
+async fn expired_leases_are_requeued_then_failed() {
+    let (_dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    store.lease_matches("w1", "l1", 1, 100).await.unwrap();
+    // A heartbeat before expiry extends it; one for a foreign lease extends nothing.
+    assert_eq!(
+        store
+            .heartbeat("w1", &["l1".into(), "zz".into()], 200, 50)
+            .await
+            .unwrap(),
+        ["l1"]
+    );
+    assert_eq!(store.expire_leases(150, 2).await.unwrap(), (0, 0));
+    assert_eq!(store.expire_leases(250, 2).await.unwrap(), (1, 0));
+    assert_eq!(store.match_status("m1").await.unwrap().0, "pending");
+    // The stale lease can no longer report.
+    assert!(matches!(
+        store.report_result("m1", "l1", &result(), 260).await,
+        Err(StoreError::FailedPrecondition(_))
+    ));
+    store.lease_matches("w1", "l2", 1, 300).await.unwrap();
+    assert_eq!(store.expire_leases(400, 2).await.unwrap(), (0, 1));
+    assert_eq!(store.match_status("m1").await.unwrap().0, "failed");
+    assert_eq!(store.match_spec("m1").await.unwrap().seed, 7);
+    assert!(matches!(
+        store.heartbeat("ghost", &[], 1, 1).await,
+        Err(StoreError::NotFound(_))
+    ));
+}
