@@ -1,10 +1,13 @@
 //! League workers: processes on any machine that lease matches, play them on the arena and
 //! report results.
 //!
-//! Built so far: [`play_match`], which turns a leased match spec into a result through the one
-//! player factory (`player::PlayerSpec`), with the event stream's hash so the league can replay
-//! and check it. The leasing loop (register, heartbeat, reconnect with backoff, graceful stop)
-//! comes next.
+//! - [`play_match`] turns a leased match spec into a result through the one player factory
+//!   (`player::PlayerSpec`), with the event stream's hash so the league can replay and check it.
+//! - [`client`] is the leasing loop: register, lease as many matches as slots, play them in
+//!   parallel, heartbeat, report, reconnect with backoff, stop cleanly. Trajectory upload and the
+//!   checkpoint cache come with neural players.
+
+pub mod client;
 
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::PlayerSpec;

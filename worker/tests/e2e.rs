@@ -1,0 +1,99 @@
+//! A coordinator on 127.0.0.1:0 with a real SQLite file, and a worker as an OS process.
+
+use std::time::Duration;
+
+use arena::ArenaConfig;
+use arena::config::MatchFormat;
+use league::service::{self, Tokens};
+use storage::{NewMatch, NewPlayer, Store};
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_worker_process_plays_and_reports_queued_matches() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = Store::open(&db).await.unwrap();
+    for (id, kind) in [
+        ("planner", r#"{"kind":"planner","skill_noise":0.0}"#),
+        ("idle", r#"{"kind":"idle"}"#),
+    ] {
+        let p = NewPlayer {
+            player_id: id.into(),
+            name: id.into(),
+            role: "main".into(),
+            kind_json: kind.into(),
+            checkpoint_sha256: None,
+        };
+        store.add_player(&p, 1).await.unwrap();
+    }
+    let mut cfg = ArenaConfig::default();
+    cfg.rules.format = MatchFormat::FirstTo { points: 3 };
+    for (i, (a, b)) in [("planner", "idle"), ("idle", "planner")]
+        .into_iter()
+        .enumerate()
+    {
+        let m = NewMatch {
+            match_id: format!("m{i}"),
+            a: (a.into(), 1),
+            b: (b.into(), 1),
+            seed: 100 + i as u64,
+            arena_version: arena::ARENA_VERSION.into(),
+            config_hash: cfg.hash(),
+            config_toml: toml::to_string(&cfg).unwrap(),
+            code_revision: "test".into(),
+        };
+        store.insert_match(&m, 2 + i as i64).await.unwrap();
+    }
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}", listener.local_addr().unwrap());
+    let tokens = Tokens {
+        worker: "w".into(),
+        learner: "l".into(),
+        admin: "a".into(),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let server_store = store.clone();
+    let server = tokio::spawn(async move {
+        service::run(
+            listener,
+            server_store,
+            tokens,
+            arena::ARENA_VERSION.into(),
+            async {
+                let _ = stop_rx.await;
+            },
+        )
+        .await
+        .unwrap();
+    });
+
+    let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_worker"))
+        .args([
+            "--coordinator",
+            &url,
+            "--token",
+            "w",
+            "--slots",
+            "2",
+            "--max-matches",
+            "2",
+        ])
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    let status = tokio::time::timeout(Duration::from_secs(240), child.wait())
+        .await
+        .expect("worker finished")
+        .unwrap();
+    assert!(status.success());
+    for (id, planner_side) in [("m0", 0), ("m1", 1)] {
+        let (status, score) = store.match_status(id).await.unwrap();
+        assert_eq!(status, "done", "{id}");
+        let score = score.unwrap();
+        assert_eq!(
+            score[planner_side], 3,
+            "the planner beats idle in {id}: {score:?}"
+        );
+    }
+    stop_tx.send(()).unwrap();
+    server.await.unwrap();
+}
