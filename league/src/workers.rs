@@ -211,10 +211,44 @@ impl WorkerService for WorkerApi {
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s,
         };
+        // Elo changes once, in the result's own transaction; anchors (role "anchor") stay fixed.
+        let spec = self
+            .store
+            .match_spec(&r.match_id)
+            .await
+            .map_err(status_of)?;
+        let players = self.store.list_players().await.map_err(status_of)?;
+        let anchor = |id: &str| {
+            players
+                .iter()
+                .any(|p| p.player_id == id && p.role == "anchor")
+        };
+        let fixed = [anchor(&spec.a.0), anchor(&spec.b.0)];
+        let elo = crate::ratings::EloConfig::default();
+        let k = elo.k;
+        let rate = move |cur: [f64; 2], w: u8| {
+            let (w, l) = (usize::from(w), 1 - usize::from(w));
+            let delta = k * (1.0 - crate::ratings::p_win(cur[w], cur[l]));
+            let mut new = cur;
+            if !fixed[w] {
+                new[w] += delta;
+            }
+            if !fixed[l] {
+                new[l] -= delta;
+            }
+            new
+        };
         // Acknowledged only after the store's transaction has committed.
         let outcome = self
             .store
-            .report_result(&r.match_id, &r.lease_id, &result, now_ms())
+            .report_result_rated(
+                &r.match_id,
+                &r.lease_id,
+                &result,
+                now_ms(),
+                elo.initial,
+                rate,
+            )
             .await
             .map_err(status_of)?;
         Ok(Response::new(v1::ReportResultResponse {

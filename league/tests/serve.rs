@@ -337,6 +337,15 @@ async fn workers_register_lease_and_report_once() {
         store.match_status("m1").await.unwrap(),
         ("done".into(), Some([11, 4]))
     );
+    // Both players are anchors here: their ratings stay at 1000, and the game is counted once.
+    assert_eq!(
+        store.rating(&a.player_id, 1).await.unwrap(),
+        Some((1000.0, [1, 1, 0]))
+    );
+    assert_eq!(
+        store.rating(&b.player_id, 1).await.unwrap(),
+        Some((1000.0, [1, 0, 1]))
+    );
 
     // Checkpoints stream back verified; an unknown hash is NOT_FOUND.
     let sha = store

@@ -129,6 +129,9 @@ pub enum ReportOutcome {
     Duplicate,
 }
 
+/// The rating update a report applies: current ratings of A and B and the winner, to new ratings.
+type RateFn<'a> = Box<dyn FnOnce([f64; 2], u8) -> [f64; 2] + Send + 'a>;
+
 /// The store.
 #[derive(Debug, Clone)]
 pub struct Store {
@@ -373,6 +376,18 @@ impl Store {
         r: &MatchResult,
         now_ms: i64,
     ) -> Result<ReportOutcome, StoreError> {
+        self.report_result_in(match_id, lease_id, r, now_ms, None)
+            .await
+    }
+
+    async fn report_result_in(
+        &self,
+        match_id: &str,
+        lease_id: &str,
+        r: &MatchResult,
+        now_ms: i64,
+        rating: Option<(f64, RateFn<'_>)>,
+    ) -> Result<ReportOutcome, StoreError> {
         if r.winner > 1 || r.score[usize::from(r.winner)] <= r.score[1 - usize::from(r.winner)] {
             return Err(StoreError::InvalidArgument(format!(
                 "winner {} does not match score {:?}",
@@ -417,8 +432,131 @@ impl Store {
         .bind(match_id)
         .execute(&mut *tx)
         .await?;
+        if let Some((initial, rate)) = rating {
+            let sides = sqlx::query(
+                "SELECT player_a, version_a, player_b, version_b FROM matches WHERE match_id = ?1",
+            )
+            .bind(match_id)
+            .fetch_one(&mut *tx)
+            .await?;
+            let ids: [(String, i64); 2] = [
+                (sides.try_get(0)?, sides.try_get(1)?),
+                (sides.try_get(2)?, sides.try_get(3)?),
+            ];
+            let mut current = [initial; 2];
+            for (k, (p, v)) in ids.iter().enumerate() {
+                sqlx::query(
+                    "INSERT INTO ratings (player_id, version, elo) VALUES (?1, ?2, ?3) ON CONFLICT DO NOTHING",
+                )
+                .bind(p)
+                .bind(v)
+                .bind(initial)
+                .execute(&mut *tx)
+                .await?;
+                current[k] = sqlx::query_scalar(
+                    "SELECT elo FROM ratings WHERE player_id = ?1 AND version = ?2",
+                )
+                .bind(p)
+                .bind(v)
+                .fetch_one(&mut *tx)
+                .await?;
+            }
+            let new = rate(current, r.winner);
+            for (k, (p, v)) in ids.iter().enumerate() {
+                let won = i64::from(usize::from(r.winner) == k);
+                sqlx::query(
+                    "UPDATE ratings SET elo = ?1, games = games + 1, wins = wins + ?2, losses = losses + 1 - ?2 \
+                     WHERE player_id = ?3 AND version = ?4",
+                )
+                .bind(new[k])
+                .bind(won)
+                .bind(p)
+                .bind(v)
+                .execute(&mut *tx)
+                .await?;
+                sqlx::query(
+                    "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) VALUES (?1, ?2, ?3, ?4, ?5)",
+                )
+                .bind(p)
+                .bind(v)
+                .bind(match_id)
+                .bind(new[k])
+                .bind(now_ms)
+                .execute(&mut *tx)
+                .await?;
+            }
+        }
         tx.commit().await?;
         Ok(ReportOutcome::Accepted)
+    }
+
+    /// [`Store::report_result`] that also updates both sides' ratings in the same transaction:
+    /// `rate` gets the current ratings of A and B (`initial` for a first game) and the winner,
+    /// and returns their new ratings; each changes exactly once per accepted result, and the
+    /// new values join the rating history.
+    pub async fn report_result_rated(
+        &self,
+        match_id: &str,
+        lease_id: &str,
+        r: &MatchResult,
+        now_ms: i64,
+        initial: f64,
+        rate: impl FnOnce([f64; 2], u8) -> [f64; 2] + Send,
+    ) -> Result<ReportOutcome, StoreError> {
+        let outcome = self
+            .report_result_in(
+                match_id,
+                lease_id,
+                r,
+                now_ms,
+                Some((initial, Box::new(rate))),
+            )
+            .await?;
+        Ok(outcome)
+    }
+
+    /// A player version's Elo rating and record (games, wins, losses), if rated.
+    pub async fn rating(
+        &self,
+        player_id: &str,
+        version: u32,
+    ) -> Result<Option<(f64, [u32; 3])>, StoreError> {
+        let row = sqlx::query(
+            "SELECT elo, games, wins, losses FROM ratings WHERE player_id = ?1 AND version = ?2",
+        )
+        .bind(player_id)
+        .bind(version as i64)
+        .fetch_optional(&self.pool)
+        .await?;
+        row.map(|r| {
+            Ok((
+                r.try_get(0)?,
+                [
+                    r.try_get::<i64, _>(1)? as u32,
+                    r.try_get::<i64, _>(2)? as u32,
+                    r.try_get::<i64, _>(3)? as u32,
+                ],
+            ))
+        })
+        .transpose()
+    }
+
+    /// Rows of the rating history of a player version, oldest first: (match id, Elo after it).
+    pub async fn rating_history(
+        &self,
+        player_id: &str,
+        version: u32,
+    ) -> Result<Vec<(String, f64)>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT match_id, elo FROM rating_history WHERE player_id = ?1 AND version = ?2 ORDER BY id",
+        )
+        .bind(player_id)
+        .bind(version as i64)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .collect()
     }
 
     /// A match's status and result (status, score if done).

@@ -208,3 +208,40 @@ async fn expired_leases_are_requeued_then_failed() {
         Err(StoreError::NotFound(_))
     ));
 }
+
+#[tokio::test]
+async fn ratings_change_once_per_accepted_result_and_keep_history() {
+    let (dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    let elo = |r: [f64; 2], w: u8| {
+        let d = if w == 0 { 8.0 } else { -8.0 };
+        [r[0] + d, r[1] - d]
+    };
+    let out = store
+        .report_result_rated("m1", "l1", &result(), 20, 1000.0, elo)
+        .await
+        .unwrap();
+    assert_eq!(out, ReportOutcome::Accepted);
+    let again = store
+        .report_result_rated("m1", "l1", &result(), 30, 1000.0, elo)
+        .await
+        .unwrap();
+    assert_eq!(again, ReportOutcome::Duplicate);
+    assert_eq!(
+        store.rating("p1", 1).await.unwrap(),
+        Some((1008.0, [1, 1, 0]))
+    );
+    assert_eq!(
+        store.rating("p2", 1).await.unwrap(),
+        Some((992.0, [1, 0, 1]))
+    );
+    store.close().await;
+    let reopened = Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    assert_eq!(
+        reopened.rating_history("p1", 1).await.unwrap(),
+        [("m1".to_string(), 1008.0)]
+    );
+}

@@ -94,6 +94,11 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
             "the planner beats idle in {id}: {score:?}"
         );
     }
+    // Elo moved once per match: the planner won both.
+    let (elo, record) = store.rating("planner", 1).await.unwrap().unwrap();
+    assert_eq!(record, [2, 2, 0]);
+    assert!(elo > 1000.0, "planner Elo {elo}");
+    assert_eq!(store.rating_history("idle", 1).await.unwrap().len(), 2);
     stop_tx.send(()).unwrap();
     server.await.unwrap();
 }
