@@ -18,6 +18,11 @@ use tonic::{Request, Response, Status};
 /// checkpoints travel in chunks.
 pub const MESSAGE_BYTES_MAX: usize = 4 * 1024 * 1024;
 
+/// GetRatings page size when the request names none.
+pub const RATINGS_PAGE_DEFAULT: u32 = 100;
+/// Largest GetRatings page.
+pub const RATINGS_PAGE_MAX: u32 = 1000;
+
 /// The league's own error at the edge.
 pub fn status_of(e: StoreError) -> Status {
     match e {
@@ -202,9 +207,78 @@ impl LeagueService for LeagueApi {
 
     async fn get_ratings(
         &self,
-        _req: Request<v1::GetRatingsRequest>,
+        req: Request<v1::GetRatingsRequest>,
     ) -> Result<Response<v1::GetRatingsResponse>, Status> {
-        Err(not_built("GetRatings"))
+        let r = req.into_inner();
+        let page = match r.page_size {
+            0 => RATINGS_PAGE_DEFAULT,
+            n => n.min(RATINGS_PAGE_MAX),
+        } as usize;
+        let start: usize = if r.page_token.is_empty() {
+            0
+        } else {
+            r.page_token
+                .parse()
+                .map_err(|_| Status::invalid_argument("malformed page_token"))?
+        };
+        let rows = self.store.list_ratings().await.map_err(status_of)?;
+        // Bradley-Terry over the whole log, computed on request for now (a background fit that
+        // GetRatings serves from is the next step).
+        let log = self.store.results_log().await.map_err(status_of)?;
+        let index = |id: &(String, u32)| {
+            rows.iter()
+                .position(|x| (&x.player_id, x.version) == (&id.0, id.1))
+        };
+        let games: Vec<crate::ratings::Game> = log
+            .iter()
+            .filter_map(|(a, b, w)| {
+                let (ia, ib) = (index(a)?, index(b)?);
+                Some(if *w == 0 { (ia, ib) } else { (ib, ia) })
+            })
+            .collect();
+        let players = self.store.list_players().await.map_err(status_of)?;
+        let anchor = rows.iter().position(|x| {
+            players
+                .iter()
+                .any(|p| p.player_id == x.player_id && p.role == "anchor")
+        });
+        let fit = crate::ratings::bt_fit(
+            rows.len(),
+            &games,
+            &crate::ratings::BtConfig::default(),
+            anchor,
+            1000.0,
+        );
+        let ratings: Vec<v1::Rating> = rows
+            .iter()
+            .enumerate()
+            .skip(start)
+            .take(page)
+            .map(|(i, x)| v1::Rating {
+                player_id: x.player_id.clone(),
+                version: x.version,
+                name: x.name.clone(),
+                elo: x.elo,
+                bt: fit.rating[i],
+                bt_lo95: fit.lo95[i],
+                bt_hi95: fit.hi95[i],
+                games: x.record[0],
+                wins: x.record[1],
+                losses: x.record[2],
+                points_won: 0,
+                points_lost: 0,
+            })
+            .collect();
+        let next = start + ratings.len();
+        Ok(Response::new(v1::GetRatingsResponse {
+            ratings,
+            next_page_token: if next < rows.len() {
+                next.to_string()
+            } else {
+                String::new()
+            },
+            bt_computed_ms: now_ms(),
+        }))
     }
 
     async fn get_match(

@@ -180,10 +180,25 @@ async fn health_reflection_tokens_and_players() {
         .unwrap_err();
     assert_eq!(m.code(), tonic::Code::NotFound);
     let r = c
-        .get_ratings(v1::GetRatingsRequest::default())
+        .list_matches(v1::ListMatchesRequest::default())
         .await
         .unwrap_err();
     assert_eq!(r.code(), tonic::Code::Unimplemented);
+    let bad = c
+        .get_ratings(v1::GetRatingsRequest {
+            page_size: 0,
+            page_token: "x".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(bad.code(), tonic::Code::InvalidArgument);
+    // Nothing rated yet: an empty first page.
+    let empty = c
+        .get_ratings(v1::GetRatingsRequest::default())
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(empty.ratings.is_empty() && empty.next_page_token.is_empty());
 
     stop.send(()).unwrap();
     handle.await.unwrap();

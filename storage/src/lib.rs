@@ -120,6 +120,21 @@ pub struct MatchResult {
     pub sim_duration_s: f64,
 }
 
+/// A rated player version.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RatingRow {
+    /// Player id.
+    pub player_id: String,
+    /// Version.
+    pub version: u32,
+    /// Player name.
+    pub name: String,
+    /// Online Elo.
+    pub elo: f64,
+    /// Games, wins, losses.
+    pub record: [u32; 3],
+}
+
 /// What a report did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReportOutcome {
@@ -556,6 +571,52 @@ impl Store {
         .await?;
         rows.into_iter()
             .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .collect()
+    }
+
+    /// Every rated player version: (player id, version, name, Elo, [games, wins, losses]),
+    /// best Elo first.
+    pub async fn list_ratings(&self) -> Result<Vec<RatingRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT r.player_id, r.version, p.name, r.elo, r.games, r.wins, r.losses \
+             FROM ratings r JOIN players p ON p.player_id = r.player_id \
+             ORDER BY r.elo DESC, r.player_id, r.version",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok(RatingRow {
+                    player_id: r.try_get(0)?,
+                    version: r.try_get::<i64, _>(1)? as u32,
+                    name: r.try_get(2)?,
+                    elo: r.try_get(3)?,
+                    record: [
+                        r.try_get::<i64, _>(4)? as u32,
+                        r.try_get::<i64, _>(5)? as u32,
+                        r.try_get::<i64, _>(6)? as u32,
+                    ],
+                })
+            })
+            .collect()
+    }
+
+    /// The finished-match log for rating fits: ((player A, version), (player B, version), winner).
+    pub async fn results_log(&self) -> Result<Vec<((String, u32), (String, u32), u8)>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT player_a, version_a, player_b, version_b, winner FROM matches \
+             WHERE status = 'done' ORDER BY finished_ms, match_id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok((
+                    (r.try_get(0)?, r.try_get::<i64, _>(1)? as u32),
+                    (r.try_get(2)?, r.try_get::<i64, _>(3)? as u32),
+                    r.try_get::<i64, _>(4)? as u8,
+                ))
+            })
             .collect()
     }
 

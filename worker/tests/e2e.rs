@@ -99,6 +99,20 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     assert_eq!(record, [2, 2, 0]);
     assert!(elo > 1000.0, "planner Elo {elo}");
     assert_eq!(store.rating_history("idle", 1).await.unwrap().len(), 2);
+    // GetRatings ranks the planner above idle, by Elo and by Bradley-Terry.
+    let mut client = proto::v1::league_service_client::LeagueServiceClient::connect(url.clone())
+        .await
+        .unwrap();
+    let ratings = client
+        .get_ratings(proto::v1::GetRatingsRequest::default())
+        .await
+        .unwrap()
+        .into_inner()
+        .ratings;
+    assert_eq!(ratings.len(), 2);
+    assert_eq!(ratings[0].player_id, "planner");
+    assert!(ratings[0].bt > ratings[1].bt, "{ratings:?}");
+    assert!(ratings[0].bt_lo95 <= ratings[0].bt && ratings[0].bt <= ratings[0].bt_hi95);
     stop_tx.send(()).unwrap();
     server.await.unwrap();
 }
