@@ -23,8 +23,17 @@ use crate::robot::RobotModel;
 use crate::world::{BALL_PARK, CARRIAGE_AXES, CARRIAGE_KD, CARRIAGE_KP, Side, Surface, World};
 
 /// The arena's version, recorded with every match: matches from different versions are never
-/// compared or replayed against each other.
+/// compared or replayed against each other. A build with `enhanced-determinism` (cross-platform
+/// bit-identical physics) says so in its version, so the league never mixes the two.
+#[cfg(not(feature = "enhanced-determinism"))]
 pub const ARENA_VERSION: &str = concat!("arena-", env!("CARGO_PKG_VERSION"), "+physics.1");
+/// The arena's version (see the build without `enhanced-determinism`).
+#[cfg(feature = "enhanced-determinism")]
+pub const ARENA_VERSION: &str = concat!(
+    "arena-",
+    env!("CARGO_PKG_VERSION"),
+    "+physics.1+enhanced-determinism"
+);
 
 /// Tolerance on joint targets beyond the URDF limits (rad): rounding slack only.
 pub const JOINT_TARGET_SLACK_RAD: f32 = 1e-3;
