@@ -18,7 +18,7 @@ use crate::config::{ArenaConfig, BaseMode};
 use crate::error::ArenaError;
 use crate::mocap::Mocap;
 use crate::obs::{Action, BallObs, StepFlags, StepOutput};
-use crate::referee::{Event, Referee, Touch};
+use crate::referee::{Referee, Touch};
 use crate::robot::RobotModel;
 use crate::world::{BALL_PARK, CARRIAGE_AXES, CARRIAGE_KD, CARRIAGE_KP, Side, Surface, World};
 
@@ -463,7 +463,6 @@ impl Arena {
 
         // Contacts with a non-zero impulse this step.
         let mut touching = [false; SLOTS];
-        let mut table_side = Side::A;
         {
             let ball_c = self.world.ball_collider;
             for pair in self.world.narrow_phase.contact_pairs_with(ball_c) {
@@ -493,7 +492,6 @@ impl Arena {
                 self.ball.v = [lv.x as f64, lv.y as f64, lv.z as f64];
                 self.ball.w = [av.x as f64, av.y as f64, av.z as f64];
                 if touching[0] && !self.in_contact[0] {
-                    table_side = Side::of_x(p_after[0]);
                     let (v, w) = self.bounce.apply(v0, self.ball.w);
                     self.ball.v = v;
                     self.ball.w = w;
@@ -503,9 +501,8 @@ impl Arena {
             }
             self.ball.p = p_after;
         }
-        if touching[0] && self.in_contact[0] {
-            table_side = Side::of_x(p_after[0]);
-        }
+        // The half of a bounce is the side of the contact point.
+        let table_side = Side::of_x(p_after[0]);
 
         // Contact starts become touches, in a fixed order.
         let in_play = self.referee.in_play() && !launched;
@@ -805,10 +802,5 @@ impl Arena {
             .iter()
             .zip(&h.link_bodies)
             .map(|(n, b)| (n.as_str(), *self.world.bodies[*b].position()))
-    }
-
-    /// The events since the last step, as a convenience.
-    pub fn events(&self) -> &[Event] {
-        &self.output.events
     }
 }

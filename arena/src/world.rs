@@ -403,17 +403,6 @@ impl World {
             &(),
         );
     }
-
-    /// The multibody of a humanoid.
-    pub fn multibody(&self, side: Side) -> &Multibody {
-        &self.multibody_joints[self.humanoids[side.index()].multibody]
-    }
-
-    /// The multibody of a humanoid, mutably.
-    pub fn multibody_mut(&mut self, side: Side) -> Option<&mut Multibody> {
-        let index = self.humanoids[side.index()].multibody;
-        self.multibody_joints.get_multibody_mut(index)
-    }
 }
 
 impl World {
@@ -739,41 +728,32 @@ fn insert_humanoid(
             multibodies.push(l.multibody);
         }
     }
-    // Links that are no multibody's (a chain split at every joint) are placed in joint order.
-    for (k, j) in robot.joints.iter().enumerate() {
+    // Places the child of impulse joint `k` from its parent at the stance angle.
+    let place = |bodies: &mut RigidBodySet, k: usize, limb_of: Option<MultibodyIndex>| {
         if let JointRef::Impulse {
             body1,
             body2,
             frame1,
             frame2,
-            limb: None,
+            limb,
             ..
         } = joints[k]
+            && limb == limb_of
         {
             let parent = *bodies[body1].position();
-            let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
+            let rot = Pose::from_rotation(Rotation::from_rotation_x(robot.joints[k].stance as f32));
             bodies[body2].set_position(parent * frame1 * rot * frame2.inverse(), false);
         }
+    };
+    // Links that are no multibody's (a chain split at every joint) are placed in joint order.
+    for k in 0..joints.len() {
+        place(bodies, k, None);
     }
     // Apply the stance pose (insertion leaves every coordinate at 0), base multibody first, then
     // each split-off limb placed from its parent through its impulse joint at the stance angle.
     for &mbi in &multibodies {
-        for (k, j) in robot.joints.iter().enumerate() {
-            if let JointRef::Impulse {
-                body1,
-                body2,
-                frame1,
-                frame2,
-                limb,
-                ..
-            } = joints[k]
-                && limb == Some(mbi)
-            {
-                let parent = *bodies[body1].position();
-                let rot = Pose::from_rotation(Rotation::from_rotation_x(j.stance as f32));
-                let pose = parent * frame1 * rot * frame2.inverse();
-                bodies[body2].set_position(pose, false);
-            }
+        for k in 0..joints.len() {
+            place(bodies, k, Some(mbi));
         }
         let Some(mb) = multibody_joints.get_multibody_mut(mbi) else {
             continue;

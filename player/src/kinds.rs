@@ -35,18 +35,23 @@ impl PlayerSpec {
                 let n: f64 = noise.parse().map_err(|_| {
                     PlayerError::Config(format!("planner skill noise '{noise}' is not a number"))
                 })?;
-                if !(n.is_finite() && n >= 0.0) {
-                    return Err(PlayerError::Config(format!(
-                        "skill noise must be >= 0, got {n}"
-                    )));
-                }
-                Ok(Self::Planner(Box::new(PlannerConfig {
-                    skill_noise: n,
-                    ..PlannerConfig::default()
-                })))
+                Self::planner(n)
             }
             Some((kind, _)) => Err(PlayerError::UnknownKind(kind.into())),
         }
+    }
+
+    /// The planner with skill noise `noise` (>= 0; 0 is the rating anchor).
+    pub fn planner(noise: f64) -> Result<Self, PlayerError> {
+        if !(noise.is_finite() && noise >= 0.0) {
+            return Err(PlayerError::Config(format!(
+                "skill noise must be >= 0, got {noise}"
+            )));
+        }
+        Ok(Self::Planner(Box::new(PlannerConfig {
+            skill_noise: noise,
+            ..PlannerConfig::default()
+        })))
     }
 
     /// Short name for tables and logs.

@@ -54,8 +54,9 @@ pub fn player_spec(kind: Option<&v1::PlayerKind>) -> Result<PlayerSpec, PlayErro
     match kind.and_then(|k| k.kind.as_ref()) {
         Some(Kind::Idle(_)) => Ok(PlayerSpec::Idle),
         Some(Kind::Tracker(_)) => Ok(PlayerSpec::Tracker),
-        Some(Kind::Planner(p)) => PlayerSpec::parse(&format!("planner:{}", p.skill_noise))
-            .map_err(|e| PlayError::Spec(e.to_string())),
+        Some(Kind::Planner(p)) => {
+            PlayerSpec::planner(p.skill_noise).map_err(|e| PlayError::Spec(e.to_string()))
+        }
         Some(Kind::Policy(_)) => Err(PlayError::Spec("policy players are not built yet".into())),
         None => Err(PlayError::Spec("a side has no player kind".into())),
     }
