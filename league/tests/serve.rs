@@ -239,6 +239,7 @@ async fn workers_register_lease_and_report_once() {
                 config_hash: "h".into(),
                 config_toml: String::new(),
                 code_revision: "r".into(),
+                trajectories: vec![],
             },
             1,
         )

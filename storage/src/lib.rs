@@ -103,6 +103,8 @@ pub struct NewMatch {
     pub config_toml: String,
     /// Code revision of the coordinator that scheduled it.
     pub code_revision: String,
+    /// Player ids whose trajectories the worker streams (training matches).
+    pub trajectories: Vec<String>,
 }
 
 /// A reported result.
@@ -133,6 +135,126 @@ pub struct RatingRow {
     pub elo: f64,
     /// Games, wins, losses.
     pub record: [u32; 3],
+    /// Points won and lost.
+    pub points: [u32; 2],
+}
+
+/// A version of a player.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VersionRow {
+    /// Player id.
+    pub player_id: String,
+    /// Version (from 1).
+    pub version: u32,
+    /// Checkpoint of neural players.
+    pub checkpoint_sha256: Option<String>,
+    /// Creation time.
+    pub created_ms: i64,
+}
+
+/// A match as stored, with its result once done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchRow {
+    /// The spec it was scheduled with.
+    pub spec: NewMatch,
+    /// pending, leased, done or failed.
+    pub status: String,
+    /// Points of A and B, once done.
+    pub score: Option<[u32; 2]>,
+    /// 0 = A, 1 = B, once done.
+    pub winner: Option<u8>,
+    /// Events summary JSON, once done.
+    pub events_json: Option<String>,
+    /// Event stream hash, once done.
+    pub events_sha256: Option<String>,
+    /// Simulated duration (s), once done.
+    pub sim_duration_s: Option<f64>,
+    /// The worker that holds or held the lease.
+    pub worker_id: Option<String>,
+    /// Times leased.
+    pub attempts: u32,
+    /// Why it failed.
+    pub failure: Option<String>,
+    /// Queued at.
+    pub created_ms: i64,
+    /// Finished at.
+    pub finished_ms: Option<i64>,
+    /// Position for paging ([`Store::list_matches`]).
+    pub cursor: i64,
+}
+
+/// Counts for the league status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StatusCounts {
+    /// Workers not marked gone.
+    pub workers_alive: u64,
+    /// Workers marked gone.
+    pub workers_gone: u64,
+    /// Cores of the live workers.
+    pub cores_alive: u64,
+    /// Matches waiting for a lease.
+    pub pending: u64,
+    /// Matches leased.
+    pub leased: u64,
+    /// Leases that expired, ever.
+    pub leases_expired: u64,
+    /// Matches done, ever.
+    pub done: u64,
+    /// Matches done since the time asked about.
+    pub done_since: u64,
+    /// Matches failed.
+    pub failed: u64,
+}
+
+const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, version_b, seed, \
+    arena_version, config_hash, config_toml, code_revision, trajectories, status, score_a, \
+    score_b, winner, events_json, events_sha256, sim_duration_s, lease_worker, attempts, failure, \
+    created_ms, finished_ms, rowid FROM matches";
+
+fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
+    let a: Option<i64> = r.try_get(12)?;
+    let b: Option<i64> = r.try_get(13)?;
+    Ok(MatchRow {
+        spec: NewMatch {
+            match_id: r.try_get(0)?,
+            a: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
+            b: (r.try_get(3)?, r.try_get::<i64, _>(4)? as u32),
+            seed: r.try_get::<i64, _>(5)? as u64,
+            arena_version: r.try_get(6)?,
+            config_hash: r.try_get(7)?,
+            config_toml: r.try_get(8)?,
+            code_revision: r.try_get(9)?,
+            trajectories: serde_json::from_str(&r.try_get::<String, _>(10)?).unwrap_or_default(),
+        },
+        status: r.try_get(11)?,
+        score: a.zip(b).map(|(a, b)| [a as u32, b as u32]),
+        winner: r.try_get::<Option<i64>, _>(14)?.map(|w| w as u8),
+        events_json: r.try_get(15)?,
+        events_sha256: r.try_get(16)?,
+        sim_duration_s: r.try_get(17)?,
+        worker_id: r.try_get(18)?,
+        attempts: r.try_get::<i64, _>(19)? as u32,
+        failure: r.try_get(20)?,
+        created_ms: r.try_get(21)?,
+        finished_ms: r.try_get(22)?,
+        cursor: r.try_get(23)?,
+    })
+}
+
+async fn bump(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    name: &str,
+    by: i64,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO counters (name, value) VALUES (?1, ?2) \
+         ON CONFLICT (name) DO UPDATE SET value = value + excluded.value",
+    )
+    .bind(name)
+    .bind(by)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
 }
 
 /// What a report did.
@@ -295,34 +417,7 @@ impl Store {
 
     /// Queues a match.
     pub async fn insert_match(&self, m: &NewMatch, now_ms: i64) -> Result<(), StoreError> {
-        sqlx::query(
-            "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
-             arena_version, config_hash, config_toml, code_revision, status, created_ms) \
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11)",
-        )
-        .bind(&m.match_id)
-        .bind(&m.a.0)
-        .bind(m.a.1 as i64)
-        .bind(&m.b.0)
-        .bind(m.b.1 as i64)
-        .bind(m.seed as i64)
-        .bind(&m.arena_version)
-        .bind(&m.config_hash)
-        .bind(&m.config_toml)
-        .bind(&m.code_revision)
-        .bind(now_ms)
-        .execute(&self.pool)
-        .await
-        .map_err(|e| match &e {
-            sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
-                StoreError::NotFound("a player version of this match".into())
-            }
-            sqlx::Error::Database(d) if d.is_unique_violation() => {
-                StoreError::AlreadyExists(format!("match {}", m.match_id))
-            }
-            _ => StoreError::Database(e),
-        })?;
-        Ok(())
+        self.insert_matches(std::slice::from_ref(m), now_ms).await
     }
 
     /// Leases up to `max` pending matches (oldest first) to a worker until `expires_ms`;
@@ -480,13 +575,16 @@ impl Store {
             for (k, (p, v)) in ids.iter().enumerate() {
                 let won = i64::from(usize::from(r.winner) == k);
                 sqlx::query(
-                    "UPDATE ratings SET elo = ?1, games = games + 1, wins = wins + ?2, losses = losses + 1 - ?2 \
-                     WHERE player_id = ?3 AND version = ?4",
+                    "UPDATE ratings SET elo = ?1, games = games + 1, wins = wins + ?2, \
+                     losses = losses + 1 - ?2, points_won = points_won + ?5, \
+                     points_lost = points_lost + ?6 WHERE player_id = ?3 AND version = ?4",
                 )
                 .bind(new[k])
                 .bind(won)
                 .bind(p)
                 .bind(v)
+                .bind(r.score[k] as i64)
+                .bind(r.score[1 - k] as i64)
                 .execute(&mut *tx)
                 .await?;
                 sqlx::query(
@@ -578,8 +676,8 @@ impl Store {
     /// best Elo first.
     pub async fn list_ratings(&self) -> Result<Vec<RatingRow>, StoreError> {
         let rows = sqlx::query(
-            "SELECT r.player_id, r.version, p.name, r.elo, r.games, r.wins, r.losses \
-             FROM ratings r JOIN players p ON p.player_id = r.player_id \
+            "SELECT r.player_id, r.version, p.name, r.elo, r.games, r.wins, r.losses, \
+             r.points_won, r.points_lost FROM ratings r JOIN players p ON p.player_id = r.player_id \
              ORDER BY r.elo DESC, r.player_id, r.version",
         )
         .fetch_all(&self.pool)
@@ -595,6 +693,10 @@ impl Store {
                         r.try_get::<i64, _>(4)? as u32,
                         r.try_get::<i64, _>(5)? as u32,
                         r.try_get::<i64, _>(6)? as u32,
+                    ],
+                    points: [
+                        r.try_get::<i64, _>(7)? as u32,
+                        r.try_get::<i64, _>(8)? as u32,
                     ],
                 })
             })
@@ -625,37 +727,13 @@ impl Store {
         &self,
         match_id: &str,
     ) -> Result<(String, Option<[u32; 2]>), StoreError> {
-        let row = sqlx::query("SELECT status, score_a, score_b FROM matches WHERE match_id = ?1")
-            .bind(match_id)
-            .fetch_optional(&self.pool)
-            .await?
-            .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
-        let status: String = row.try_get(0)?;
-        let a: Option<i64> = row.try_get(1)?;
-        let b: Option<i64> = row.try_get(2)?;
-        Ok((status, a.zip(b).map(|(a, b)| [a as u32, b as u32])))
+        let m = self.get_match(match_id).await?;
+        Ok((m.status, m.score))
     }
 
     /// A queued match's spec.
     pub async fn match_spec(&self, match_id: &str) -> Result<NewMatch, StoreError> {
-        let r = sqlx::query(
-            "SELECT match_id, player_a, version_a, player_b, version_b, seed, arena_version, \
-             config_hash, config_toml, code_revision FROM matches WHERE match_id = ?1",
-        )
-        .bind(match_id)
-        .fetch_optional(&self.pool)
-        .await?
-        .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
-        Ok(NewMatch {
-            match_id: r.try_get(0)?,
-            a: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
-            b: (r.try_get(3)?, r.try_get::<i64, _>(4)? as u32),
-            seed: r.try_get::<i64, _>(5)? as u64,
-            arena_version: r.try_get(6)?,
-            config_hash: r.try_get(7)?,
-            config_toml: r.try_get(8)?,
-            code_revision: r.try_get(9)?,
-        })
+        Ok(self.get_match(match_id).await?.spec)
     }
 
     /// Extends the worker's live leases among `lease_ids` to `expires_ms` and marks the worker
@@ -723,8 +801,199 @@ impl Store {
         .execute(&mut *tx)
         .await?
         .rows_affected();
+        if requeued + failed > 0 {
+            bump(&mut tx, "leases_expired", (requeued + failed) as i64).await?;
+        }
         tx.commit().await?;
         Ok((requeued, failed))
+    }
+
+    /// Queues many matches in one transaction (all or none).
+    pub async fn insert_matches(&self, ms: &[NewMatch], now_ms: i64) -> Result<(), StoreError> {
+        let mut tx = self.pool.begin().await?;
+        for m in ms {
+            sqlx::query(
+                "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
+                 arena_version, config_hash, config_toml, code_revision, status, created_ms, \
+                 trajectories) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11, ?12)",
+            )
+            .bind(&m.match_id)
+            .bind(&m.a.0)
+            .bind(m.a.1 as i64)
+            .bind(&m.b.0)
+            .bind(m.b.1 as i64)
+            .bind(m.seed as i64)
+            .bind(&m.arena_version)
+            .bind(&m.config_hash)
+            .bind(&m.config_toml)
+            .bind(&m.code_revision)
+            .bind(now_ms)
+            .bind(serde_json::to_string(&m.trajectories).unwrap_or_else(|_| "[]".into()))
+            .execute(&mut *tx)
+            .await
+            .map_err(|e| match &e {
+                sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
+                    StoreError::NotFound("a player version of this match".into())
+                }
+                sqlx::Error::Database(d) if d.is_unique_violation() => {
+                    StoreError::AlreadyExists(format!("match {}", m.match_id))
+                }
+                _ => StoreError::Database(e),
+            })?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Every version of every player, by player then version.
+    pub async fn list_versions(&self) -> Result<Vec<VersionRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT player_id, version, checkpoint, created_ms FROM versions \
+             ORDER BY player_id, version",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok(VersionRow {
+                    player_id: r.try_get(0)?,
+                    version: r.try_get::<i64, _>(1)? as u32,
+                    checkpoint_sha256: r.try_get(2)?,
+                    created_ms: r.try_get(3)?,
+                })
+            })
+            .collect()
+    }
+
+    /// Makes a stored checkpoint the player's next version (its current one from now on); the
+    /// earlier versions stay. Returns the new version number.
+    pub async fn publish_version(
+        &self,
+        player_id: &str,
+        checkpoint_sha256: &str,
+        now_ms: i64,
+    ) -> Result<u32, StoreError> {
+        let mut tx = self.pool.begin().await?;
+        let known = sqlx::query("SELECT 1 FROM checkpoints WHERE sha256 = ?1")
+            .bind(checkpoint_sha256)
+            .fetch_optional(&mut *tx)
+            .await?;
+        if known.is_none() {
+            return Err(StoreError::NotFound(format!(
+                "checkpoint {checkpoint_sha256}"
+            )));
+        }
+        let current: Option<i64> = sqlx::query_scalar(
+            "SELECT current_version FROM players WHERE player_id = ?1 AND retired = 0",
+        )
+        .bind(player_id)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(current) = current else {
+            return Err(StoreError::NotFound(format!("active player '{player_id}'")));
+        };
+        let next = current + 1;
+        sqlx::query(
+            "INSERT INTO versions (player_id, version, checkpoint, created_ms) VALUES (?1, ?2, ?3, ?4)",
+        )
+        .bind(player_id)
+        .bind(next)
+        .bind(checkpoint_sha256)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query("UPDATE players SET current_version = ?1 WHERE player_id = ?2")
+            .bind(next)
+            .bind(player_id)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(next as u32)
+    }
+
+    /// A match as stored.
+    pub async fn get_match(&self, match_id: &str) -> Result<MatchRow, StoreError> {
+        let sql = format!("{MATCH_COLUMNS} WHERE match_id = ?1");
+        let r = sqlx::query(&sql)
+            .bind(match_id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
+        match_row(&r)
+    }
+
+    /// Matches newest first, optionally only those `player_id` played, after the cursor `before`
+    /// (a value of [`MatchRow::cursor`]); at most `limit`.
+    pub async fn list_matches(
+        &self,
+        player_id: Option<&str>,
+        before: Option<i64>,
+        limit: u32,
+    ) -> Result<Vec<MatchRow>, StoreError> {
+        let sql = format!(
+            "{MATCH_COLUMNS} WHERE (?1 IS NULL OR player_a = ?1 OR player_b = ?1) \
+             AND (?2 IS NULL OR rowid < ?2) ORDER BY rowid DESC LIMIT ?3"
+        );
+        let rows = sqlx::query(&sql)
+            .bind(player_id)
+            .bind(before)
+            .bind(limit as i64)
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(match_row).collect()
+    }
+
+    /// Marks workers not seen since `seen_before_ms` gone; returns how many changed.
+    pub async fn mark_gone_workers(&self, seen_before_ms: i64) -> Result<u64, StoreError> {
+        let r = sqlx::query("UPDATE workers SET gone = 1 WHERE gone = 0 AND last_seen_ms < ?1")
+            .bind(seen_before_ms)
+            .execute(&self.pool)
+            .await?;
+        Ok(r.rows_affected())
+    }
+
+    /// Counts for the league status and the scheduler.
+    pub async fn status(&self, since_ms: i64) -> Result<StatusCounts, StoreError> {
+        let r = sqlx::query(
+            "SELECT \
+             (SELECT COUNT(*) FROM workers WHERE gone = 0), \
+             (SELECT COUNT(*) FROM workers WHERE gone = 1), \
+             (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'pending'), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'leased'), \
+             (SELECT COALESCE(MAX(value), 0) FROM counters WHERE name = 'leases_expired'), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'done'), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'done' AND finished_ms >= ?1), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'failed')",
+        )
+        .bind(since_ms)
+        .fetch_one(&self.pool)
+        .await?;
+        let u = |i: usize| -> Result<u64, StoreError> { Ok(r.try_get::<i64, _>(i)? as u64) };
+        Ok(StatusCounts {
+            workers_alive: u(0)?,
+            workers_gone: u(1)?,
+            cores_alive: u(2)?,
+            pending: u(3)?,
+            leased: u(4)?,
+            leases_expired: u(5)?,
+            done: u(6)?,
+            done_since: u(7)?,
+            failed: u(8)?,
+        })
+    }
+
+    /// Pending and leased matches whose trajectories go to `player_id`.
+    pub async fn training_in_flight(&self, player_id: &str) -> Result<u64, StoreError> {
+        let n: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM matches WHERE status IN ('pending', 'leased') \
+             AND trajectories != '[]' AND EXISTS \
+             (SELECT 1 FROM json_each(matches.trajectories) WHERE value = ?1)",
+        )
+        .bind(player_id)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(n as u64)
     }
 
     /// Closes the pool (all writes are durable once their transactions committed).

@@ -22,6 +22,7 @@ fn new_match(id: &str) -> NewMatch {
         config_hash: "abc".into(),
         config_toml: String::new(),
         code_revision: "rev".into(),
+        trajectories: vec![],
     }
 }
 
@@ -244,4 +245,141 @@ async fn ratings_change_once_per_accepted_result_and_keep_history() {
         reopened.rating_history("p1", 1).await.unwrap(),
         [("m1".to_string(), 1008.0)]
     );
+}
+
+#[tokio::test]
+async fn matches_are_listed_newest_first_with_results_and_points() {
+    let (_dir, store) = fresh().await;
+    let mut ms: Vec<NewMatch> = (0..5).map(|i| new_match(&format!("m{i}"))).collect();
+    ms[4].a = ("p2".into(), 1);
+    ms[4].b = ("p1".into(), 1);
+    ms[3].trajectories = vec!["p1".into()];
+    store.insert_matches(&ms, 10).await.unwrap();
+    // One bad match refuses the whole batch.
+    let mut bad = new_match("m9");
+    bad.a = ("nobody".into(), 1);
+    assert!(
+        store
+            .insert_matches(&[new_match("m8"), bad], 11)
+            .await
+            .is_err()
+    );
+    assert!(matches!(
+        store.get_match("m8").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert_eq!(store.training_in_flight("p1").await.unwrap(), 1);
+    assert_eq!(store.training_in_flight("p2").await.unwrap(), 0);
+    let leased = store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    assert_eq!(leased, ["m0"]);
+    store
+        .report_result_rated("m0", "l1", &result(), 20, 1000.0, |r, _| r)
+        .await
+        .unwrap();
+    let row = store.get_match("m0").await.unwrap();
+    assert_eq!(row.status, "done");
+    assert_eq!(row.score, Some([11, 6]));
+    assert_eq!(row.winner, Some(0));
+    assert_eq!(row.worker_id.as_deref(), Some("w1"));
+    assert_eq!(row.attempts, 1);
+    assert_eq!(row.finished_ms, Some(20));
+    let ratings = store.list_ratings().await.unwrap();
+    let p2 = ratings.iter().find(|r| r.player_id == "p2").unwrap();
+    assert_eq!(p2.points, [6, 11]);
+    // Paging: newest first, two at a time, then the player filter.
+    let page1 = store.list_matches(None, None, 2).await.unwrap();
+    let ids: Vec<_> = page1.iter().map(|m| m.spec.match_id.as_str()).collect();
+    assert_eq!(ids, ["m4", "m3"]);
+    let page2 = store
+        .list_matches(None, Some(page1[1].cursor), 10)
+        .await
+        .unwrap();
+    assert_eq!(page2.len(), 3);
+    assert_eq!(page2[0].spec.match_id, "m2");
+    let mut ghost = player("p3");
+    ghost.name = "ghost".into();
+    store.add_player(&ghost, 30).await.unwrap();
+    assert!(
+        store
+            .list_matches(Some("p3"), None, 10)
+            .await
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(
+        store
+            .list_matches(Some("p1"), None, 10)
+            .await
+            .unwrap()
+            .len(),
+        5
+    );
+}
+
+#[tokio::test]
+async fn status_counts_workers_queue_and_expired_leases() {
+    let (_dir, store) = fresh().await;
+    store
+        .upsert_worker("w2", "host2", 4, "arena-test", 500)
+        .await
+        .unwrap();
+    store
+        .insert_matches(&[new_match("a"), new_match("b")], 10)
+        .await
+        .unwrap();
+    store.lease_matches("w1", "l1", 1, 100).await.unwrap();
+    let s = store.status(0).await.unwrap();
+    assert_eq!(
+        (s.workers_alive, s.cores_alive, s.pending, s.leased),
+        (2, 6, 1, 1)
+    );
+    store.expire_leases(200, 3).await.unwrap();
+    // w1 was last seen at 3: silent since before 400, so gone.
+    assert_eq!(store.mark_gone_workers(400).await.unwrap(), 1);
+    let s = store.status(0).await.unwrap();
+    assert_eq!(
+        (
+            s.workers_alive,
+            s.workers_gone,
+            s.cores_alive,
+            s.pending,
+            s.leases_expired
+        ),
+        (1, 1, 4, 2, 1)
+    );
+    // A heartbeat brings a gone worker back.
+    store.heartbeat("w1", &[], 1_000, 600).await.unwrap();
+    assert_eq!(store.status(0).await.unwrap().workers_alive, 2);
+}
+
+#[tokio::test]
+async fn published_versions_become_current_and_keep_the_old_ones() {
+    let (_dir, store) = fresh().await;
+    let sha = store.put_checkpoint(b"v2 weights", 5).await.unwrap();
+    assert_eq!(store.publish_version("p1", &sha, 6).await.unwrap(), 2);
+    assert!(matches!(
+        store.publish_version("p1", &"1".repeat(64), 7).await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(matches!(
+        store.publish_version("nobody", &sha, 7).await,
+        Err(StoreError::NotFound(_))
+    ));
+    let p1 = store
+        .list_players()
+        .await
+        .unwrap()
+        .into_iter()
+        .find(|p| p.player_id == "p1")
+        .unwrap();
+    assert_eq!(p1.current_version, 2);
+    let versions: Vec<_> = store
+        .list_versions()
+        .await
+        .unwrap()
+        .into_iter()
+        .filter(|v| v.player_id == "p1")
+        .map(|v| (v.version, v.checkpoint_sha256))
+        .collect();
+    assert_eq!(versions, [(1, None), (2, Some(sha))]);
 }
