@@ -503,6 +503,11 @@ impl ArenaConfig {
         Ok(())
     }
 
+    /// This config as TOML (every field written, so it reads back equal).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serialises")
+    }
+
     /// SHA-256 of the canonical JSON of this config, hex, first 16 characters. Recorded with every
     /// match so results from different configs are never mixed.
     pub fn hash(&self) -> String {

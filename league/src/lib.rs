@@ -1,11 +1,21 @@
-//! The league coordinator (tonic gRPC): workers, leases, matchmaking, ratings, checkpoints.
+//! The league coordinator (tonic gRPC): workers, leases, matchmaking, ratings, checkpoints and
+//! the routing of trajectories to learners.
 //!
-//! Built so far, as pure logic: [`ratings`] (online Elo with a fixed anchor; Bradley-Terry
-//! maximum likelihood with a weak prior and bootstrap 95 % intervals) and [`matchmaking`]
-//! (prioritized fictitious self-play). The gRPC services, scheduling with leases and the
-//! `league` command come next. Its own code never imports the arena or the players.
+//! - [`service::run`] serves `LeagueService` ([`service`]), `WorkerService` ([`workers`]) and
+//!   `LearnerService` ([`learners`]) with gRPC health and reflection on one port, and runs the
+//!   [`scheduler`] and the background Bradley-Terry fit beside them, over one [`core::League`].
+//! - [`ratings`]: online Elo with a fixed anchor; Bradley-Terry maximum likelihood with a weak
+//!   prior and bootstrap 95 % intervals. [`matchmaking`]: prioritized fictitious self-play.
+//! - [`config`]: the documented TOML configuration.
+//!
+//! Its own code never imports the arena or the players: the arena it schedules for arrives as
+//! opaque values ([`core::ArenaSpec`]) from the command line that composes the crates.
 
+pub mod config;
+pub mod core;
+pub mod learners;
 pub mod matchmaking;
 pub mod ratings;
+pub mod scheduler;
 pub mod service;
 pub mod workers;

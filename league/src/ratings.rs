@@ -88,7 +88,7 @@ pub struct BtConfig {
     /// Weak prior: each player is credited this many virtual wins and losses against a virtual
     /// opponent of the anchor's strength, so a player who never wins still gets a finite rating.
     pub prior_games: f64,
-    /// MM iterations (Hunter 2004).
+    /// Most MM iterations (Hunter 2004); it stops earlier once converged ([`BT_TOLERANCE`]).
     pub iterations: usize,
     /// Bootstrap resamples for the intervals.
     pub bootstrap: usize,
@@ -100,7 +100,7 @@ impl Default for BtConfig {
     fn default() -> Self {
         Self {
             prior_games: 1.0,
-            iterations: 200,
+            iterations: 1_000,
             bootstrap: 200,
             seed: 1,
         }
@@ -118,17 +118,36 @@ pub struct BtFit {
     pub hi95: Vec<f64>,
 }
 
-/// Maximum-likelihood strengths by Hunter's MM algorithm, with the prior as games against a
-/// virtual player of strength 1; returned on the Elo scale with `anchor` (if any) at
-/// `anchor_rating`, else with the mean at `anchor_rating`.
-pub fn bt_mle(
-    n: usize,
-    games: &[Game],
-    cfg: &BtConfig,
-    anchor: Option<usize>,
-    anchor_rating: f64,
-) -> Vec<f64> {
-    let mut wins = vec![cfg.prior_games; n];
+/// Relative change of every strength below which the MM iteration has converged.
+pub const BT_TOLERANCE: f64 = 1e-7;
+
+/// Hunter's MM iteration from `gamma`: `wins[i]` (prior included), `pairs` (i, j, games).
+fn mm(wins: &[f64], pairs: &[(usize, usize, f64)], prior: f64, iterations: usize, gamma: &mut [f64]) {
+    let n = wins.len();
+    let mut denom = vec![0.0; n];
+    for _ in 0..iterations {
+        denom.iter_mut().for_each(|d| *d = 0.0);
+        for &(i, j, c) in pairs {
+            let s = c / (gamma[i] + gamma[j]);
+            denom[i] += s;
+            denom[j] += s;
+        }
+        // The prior: virtual wins and losses (prior_games of each) against strength 1.
+        let mut change = 0.0f64;
+        for i in 0..n {
+            denom[i] += 2.0 * prior / (gamma[i] + 1.0);
+            let g = wins[i] / denom[i];
+            change = change.max((g / gamma[i] - 1.0).abs());
+            gamma[i] = g;
+        }
+        if change < BT_TOLERANCE {
+            break;
+        }
+    }
+}
+
+fn tally(n: usize, games: &[Game], prior: f64) -> (Vec<f64>, Vec<(usize, usize, f64)>) {
+    let mut wins = vec![prior; n];
     let mut pairs: BTreeMap<(usize, usize), f64> = BTreeMap::new();
     for &(w, l) in games {
         if w < n && l < n && w != l {
@@ -136,20 +155,11 @@ pub fn bt_mle(
             *pairs.entry((w.min(l), w.max(l))).or_default() += 1.0;
         }
     }
-    let mut gamma = vec![1.0f64; n];
-    for _ in 0..cfg.iterations {
-        let mut denom = vec![0.0; n];
-        for (&(i, j), &c) in &pairs {
-            let s = c / (gamma[i] + gamma[j]);
-            denom[i] += s;
-            denom[j] += s;
-        }
-        // The prior: one virtual win and one loss (times prior_games) against strength 1.
-        for i in 0..n {
-            denom[i] += 2.0 * cfg.prior_games / (gamma[i] + 1.0);
-            gamma[i] = wins[i] / denom[i];
-        }
-    }
+    (wins, pairs.into_iter().map(|((i, j), c)| (i, j, c)).collect())
+}
+
+fn to_elo(gamma: &[f64], anchor: Option<usize>, anchor_rating: f64) -> Vec<f64> {
+    let n = gamma.len();
     let elo: Vec<f64> = gamma.iter().map(|g| 400.0 * g.log10()).collect();
     let shift = match anchor {
         Some(a) if a < n => anchor_rating - elo[a],
@@ -158,7 +168,24 @@ pub fn bt_mle(
     elo.iter().map(|r| r + shift).collect()
 }
 
-/// The fit and its bootstrap intervals (games resampled with replacement).
+/// Maximum-likelihood strengths by Hunter's MM algorithm (2004), with the prior as games
+/// against a virtual player of strength 1; returned on the Elo scale with `anchor` (if any) at
+/// `anchor_rating`, else with the mean at `anchor_rating`.
+pub fn bt_mle(
+    n: usize,
+    games: &[Game],
+    cfg: &BtConfig,
+    anchor: Option<usize>,
+    anchor_rating: f64,
+) -> Vec<f64> {
+    let (wins, pairs) = tally(n, games, cfg.prior_games);
+    let mut gamma = vec![1.0f64; n];
+    mm(&wins, &pairs, cfg.prior_games, cfg.iterations, &mut gamma);
+    to_elo(&gamma, anchor, anchor_rating)
+}
+
+/// The fit and its bootstrap intervals (games resampled with replacement; each resample's
+/// iteration starts from the full fit, so it converges in a few steps).
 pub fn bt_fit(
     n: usize,
     games: &[Game],
@@ -166,7 +193,10 @@ pub fn bt_fit(
     anchor: Option<usize>,
     anchor_rating: f64,
 ) -> BtFit {
-    let rating = bt_mle(n, games, cfg, anchor, anchor_rating);
+    let (wins, pairs) = tally(n, games, cfg.prior_games);
+    let mut mle = vec![1.0f64; n];
+    mm(&wins, &pairs, cfg.prior_games, cfg.iterations, &mut mle);
+    let rating = to_elo(&mle, anchor, anchor_rating);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(cfg.bootstrap); n];
     let mut resampled = Vec::with_capacity(games.len());
@@ -175,8 +205,10 @@ pub fn bt_fit(
         for _ in 0..games.len() {
             resampled.push(games[rng.random_range(0..games.len())]);
         }
-        let r = bt_mle(n, &resampled, cfg, anchor, anchor_rating);
-        for (s, v) in samples.iter_mut().zip(r) {
+        let (w, p) = tally(n, &resampled, cfg.prior_games);
+        let mut gamma = mle.clone();
+        mm(&w, &p, cfg.prior_games, cfg.iterations, &mut gamma);
+        for (s, v) in samples.iter_mut().zip(to_elo(&gamma, anchor, anchor_rating)) {
             s.push(v);
         }
     }

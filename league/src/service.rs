@@ -1,6 +1,6 @@
-//! The coordinator's gRPC edge: `LeagueService` (players and status so far), bearer-token roles,
-//! typed errors mapped to canonical status codes, gRPC health and server reflection on the same
-//! port.
+//! The coordinator's gRPC edge: `LeagueService` (players, ratings, matches, status, events),
+//! bearer-token roles, typed errors mapped to canonical status codes, and [`run`], which serves
+//! every service with gRPC health and server reflection on one port.
 
 use std::future::Future;
 use std::pin::Pin;
@@ -9,14 +9,18 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use proto::v1::league_service_server::{LeagueService, LeagueServiceServer};
 use proto::v1::{self, player_kind::Kind};
-use storage::{NewPlayer, PlayerRow, Store, StoreError};
+use storage::{MatchRow, NewPlayer, PlayerRow, RatingRow, StoreError};
 use tokio::net::TcpListener;
-use tokio_stream::Stream;
+use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status};
 
-/// Largest gRPC message the services accept or send (bytes): player and match metadata only;
-/// checkpoints travel in chunks.
-pub const MESSAGE_BYTES_MAX: usize = 4 * 1024 * 1024;
+use crate::core::League;
+
+/// Largest AddPlayer message (bytes): it may carry a checkpoint.
+pub const ADD_PLAYER_BYTES_MAX: usize = 64 * 1024 * 1024;
+
+/// ListMatches page size when the request names none, and the largest page.
+pub const MATCHES_PAGE: [u32; 2] = [50, 500];
 
 /// GetRatings page size when the request names none.
 pub const RATINGS_PAGE_DEFAULT: u32 = 100;
@@ -161,30 +165,98 @@ fn player_msg(p: &PlayerRow) -> v1::Player {
     }
 }
 
+/// The protobuf of a stored match; `players` gives the sides' kinds.
+pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::Match {
+    let side = |(p, v): &(String, u32)| v1::MatchSide {
+        player_id: p.clone(),
+        version: *v,
+        kind: players
+            .iter()
+            .find(|x| &x.player_id == p)
+            .and_then(|x| kind_from_json(&x.kind_json)),
+    };
+    let ev: serde_json::Value = m
+        .events_json
+        .as_deref()
+        .and_then(|j| serde_json::from_str(j).ok())
+        .unwrap_or_default();
+    let u32s = |k: &str| -> Vec<u32> {
+        ev.get(k)
+            .and_then(|x| x.as_array())
+            .map(|a| a.iter().filter_map(|x| x.as_u64()).map(|x| x as u32).collect())
+            .unwrap_or_default()
+    };
+    let events = m.events_sha256.as_ref().map(|sha| v1::EventsSummary {
+        rallies: ev.get("rallies").and_then(|x| x.as_u64()).unwrap_or(0) as u32,
+        lets: ev.get("lets").and_then(|x| x.as_u64()).unwrap_or(0) as u32,
+        contacts: u32s("contacts"),
+        valid_returns: u32s("valid_returns"),
+        events_sha256: sha.clone(),
+    });
+    v1::Match {
+        match_id: m.spec.match_id.clone(),
+        sides: vec![side(&m.spec.a), side(&m.spec.b)],
+        seed: m.spec.seed,
+        arena_version: m.spec.arena_version.clone(),
+        config_hash: m.spec.config_hash.clone(),
+        status: m.status.clone(),
+        score: m.score.map(|s| s.to_vec()).unwrap_or_default(),
+        winner: m.winner.unwrap_or(0) as u32,
+        events,
+        sim_duration_s: m.sim_duration_s.unwrap_or(0.0),
+        worker_id: m.worker_id.clone().unwrap_or_default(),
+        attempts: m.attempts,
+        failure: m.failure.clone().unwrap_or_default(),
+        created_ms: m.created_ms,
+        finished_ms: m.finished_ms.unwrap_or(0),
+        trajectory_player_ids: m.spec.trajectories.clone(),
+        code_revision: m.spec.code_revision.clone(),
+    }
+}
+
+/// The protobuf of a rating row with its Bradley-Terry fit (zeros until one covers it).
+pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
+    let (bt, lo, hi) = bt.unwrap_or((0.0, 0.0, 0.0));
+    v1::Rating {
+        player_id: x.player_id.clone(),
+        version: x.version,
+        name: x.name.clone(),
+        elo: x.elo,
+        bt,
+        bt_lo95: lo,
+        bt_hi95: hi,
+        games: x.record[0],
+        wins: x.record[1],
+        losses: x.record[2],
+        points_won: x.points[0],
+        points_lost: x.points[1],
+    }
+}
+
+fn page_start(token: &str) -> Result<Option<i64>, Status> {
+    if token.is_empty() {
+        return Ok(None);
+    }
+    token
+        .parse()
+        .map(Some)
+        .map_err(|_| Status::invalid_argument("malformed page_token"))
+}
+
 /// The LeagueService implementation.
 #[derive(Debug, Clone)]
 pub struct LeagueApi {
-    store: Store,
-    tokens: Arc<Tokens>,
-    arena_version: String,
+    league: Arc<League>,
 }
 
 impl LeagueApi {
-    /// Over a store, with tokens, for an arena version.
-    pub fn new(store: Store, tokens: Tokens, arena_version: String) -> Self {
-        Self {
-            store,
-            tokens: Arc::new(tokens),
-            arena_version,
-        }
+    /// Over the league's state.
+    pub fn new(league: Arc<League>) -> Self {
+        Self { league }
     }
 }
 
 type EventStream = Pin<Box<dyn Stream<Item = Result<v1::LeagueEvent, Status>> + Send>>;
-
-fn not_built(what: &str) -> Status {
-    Status::unimplemented(format!("{what} is not built yet"))
-}
 
 #[tonic::async_trait]
 impl LeagueService for LeagueApi {
@@ -193,15 +265,28 @@ impl LeagueService for LeagueApi {
         req: Request<v1::ListPlayersRequest>,
     ) -> Result<Response<v1::ListPlayersResponse>, Status> {
         let include_retired = req.get_ref().include_retired;
-        let players = self.store.list_players().await.map_err(status_of)?;
-        let players = players
+        let store = &self.league.store;
+        let players = store.list_players().await.map_err(status_of)?;
+        let shown: Vec<&PlayerRow> = players
             .iter()
             .filter(|p| include_retired || !p.retired)
-            .map(player_msg)
+            .collect();
+        let versions = store
+            .list_versions()
+            .await
+            .map_err(status_of)?
+            .into_iter()
+            .filter(|v| shown.iter().any(|p| p.player_id == v.player_id))
+            .map(|v| v1::PlayerVersion {
+                player_id: v.player_id,
+                version: v.version,
+                checkpoint_sha256: v.checkpoint_sha256.unwrap_or_default(),
+                created_ms: v.created_ms,
+            })
             .collect();
         Ok(Response::new(v1::ListPlayersResponse {
-            players,
-            versions: vec![],
+            players: shown.into_iter().map(player_msg).collect(),
+            versions,
         }))
     }
 
@@ -214,70 +299,38 @@ impl LeagueService for LeagueApi {
             0 => RATINGS_PAGE_DEFAULT,
             n => n.min(RATINGS_PAGE_MAX),
         } as usize;
-        let start: usize = if r.page_token.is_empty() {
-            0
-        } else {
-            r.page_token
-                .parse()
-                .map_err(|_| Status::invalid_argument("malformed page_token"))?
-        };
-        let rows = self.store.list_ratings().await.map_err(status_of)?;
-        // Bradley-Terry over the whole log, computed on request for now (a background fit that
-        // GetRatings serves from is the next step).
-        let log = self.store.results_log().await.map_err(status_of)?;
-        let index = |id: &(String, u32)| {
-            rows.iter()
-                .position(|x| (&x.player_id, x.version) == (&id.0, id.1))
-        };
-        let games: Vec<crate::ratings::Game> = log
+        let start = page_start(&r.page_token)?.unwrap_or(0).max(0) as usize;
+        let rows = self.league.store.list_ratings().await.map_err(status_of)?;
+        // Bradley-Terry comes from the background fit; it never runs on this path.
+        let bt = self
+            .league
+            .bt
+            .read()
+            .map_err(|_| Status::internal("ratings cache poisoned"))?;
+        let mut all: Vec<v1::Rating> = rows
             .iter()
-            .filter_map(|(a, b, w)| {
-                let (ia, ib) = (index(a)?, index(b)?);
-                Some(if *w == 0 { (ia, ib) } else { (ib, ia) })
+            .map(|x| {
+                let fit = bt.ratings.get(&(x.player_id.clone(), x.version)).copied();
+                rating_msg(x, fit)
             })
             .collect();
-        let players = self.store.list_players().await.map_err(status_of)?;
-        let anchor = rows.iter().position(|x| {
-            players
-                .iter()
-                .any(|p| p.player_id == x.player_id && p.role == "anchor")
-        });
-        let fit = crate::ratings::bt_fit(
-            rows.len(),
-            &games,
-            &crate::ratings::BtConfig::default(),
-            anchor,
-            1000.0,
-        );
-        let ratings: Vec<v1::Rating> = rows
-            .iter()
-            .enumerate()
-            .skip(start)
-            .take(page)
-            .map(|(i, x)| v1::Rating {
-                player_id: x.player_id.clone(),
-                version: x.version,
-                name: x.name.clone(),
-                elo: x.elo,
-                bt: fit.rating[i],
-                bt_lo95: fit.lo95[i],
-                bt_hi95: fit.hi95[i],
-                games: x.record[0],
-                wins: x.record[1],
-                losses: x.record[2],
-                points_won: 0,
-                points_lost: 0,
-            })
-            .collect();
+        // Best first: by the Bradley-Terry fit over the whole log where it covers everyone,
+        // else by Elo (a version newer than the last fit).
+        if rows.iter().all(|x| bt.ratings.contains_key(&(x.player_id.clone(), x.version))) {
+            all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
+        }
+        let total = all.len();
+        let ratings: Vec<v1::Rating> = all.into_iter().skip(start).take(page).collect();
         let next = start + ratings.len();
         Ok(Response::new(v1::GetRatingsResponse {
             ratings,
-            next_page_token: if next < rows.len() {
+            next_page_token: if next < total {
                 next.to_string()
             } else {
                 String::new()
             },
-            bt_computed_ms: now_ms(),
+            bt_computed_ms: bt.computed_ms,
+            bt_matches: bt.matches,
         }))
     }
 
@@ -289,27 +342,43 @@ impl LeagueService for LeagueApi {
         if id.is_empty() {
             return Err(Status::invalid_argument("match_id is required"));
         }
-        let (status, score) = self.store.match_status(id).await.map_err(status_of)?;
-        Ok(Response::new(v1::Match {
-            match_id: id.clone(),
-            status,
-            score: score.map(|s| s.to_vec()).unwrap_or_default(),
-            ..Default::default()
-        }))
+        let m = self.league.store.get_match(id).await.map_err(status_of)?;
+        let players = self.league.store.list_players().await.map_err(status_of)?;
+        Ok(Response::new(match_msg(&m, &players)))
     }
 
     async fn list_matches(
         &self,
-        _req: Request<v1::ListMatchesRequest>,
+        req: Request<v1::ListMatchesRequest>,
     ) -> Result<Response<v1::ListMatchesResponse>, Status> {
-        Err(not_built("ListMatches"))
+        let r = req.into_inner();
+        let page = match r.page_size {
+            0 => MATCHES_PAGE[0],
+            n => n.min(MATCHES_PAGE[1]),
+        };
+        let before = page_start(&r.page_token)?;
+        let player = (!r.player_id.is_empty()).then_some(r.player_id.as_str());
+        let store = &self.league.store;
+        let rows = store
+            .list_matches(player, before, page)
+            .await
+            .map_err(status_of)?;
+        let players = store.list_players().await.map_err(status_of)?;
+        let next_page_token = match rows.last() {
+            Some(m) if rows.len() == page as usize => m.cursor.to_string(),
+            _ => String::new(),
+        };
+        Ok(Response::new(v1::ListMatchesResponse {
+            matches: rows.iter().map(|m| match_msg(m, &players)).collect(),
+            next_page_token,
+        }))
     }
 
     async fn add_player(
         &self,
         req: Request<v1::AddPlayerRequest>,
     ) -> Result<Response<v1::Player>, Status> {
-        self.tokens.check(&req, Role::Admin)?;
+        self.league.tokens.check(&req, Role::Admin)?;
         let r = req.into_inner();
         if r.name.trim().is_empty() || r.name.len() > 128 {
             return Err(Status::invalid_argument("name must be 1-128 characters"));
@@ -322,6 +391,27 @@ impl LeagueService for LeagueApi {
             Some(Kind::Policy(p)) => Some(p.checkpoint_sha256.clone()),
             _ => None,
         };
+        let store = &self.league.store;
+        let now = now_ms();
+        match (&checkpoint_sha256, r.checkpoint.is_empty()) {
+            (Some(sha), false) => {
+                if &storage::sha256_hex(&r.checkpoint) != sha {
+                    return Err(Status::invalid_argument(
+                        "the checkpoint's bytes do not match checkpoint_sha256",
+                    ));
+                }
+                store
+                    .put_checkpoint(&r.checkpoint, now)
+                    .await
+                    .map_err(status_of)?;
+            }
+            (None, false) => {
+                return Err(Status::invalid_argument(
+                    "checkpoint bytes only go with a policy kind",
+                ));
+            }
+            _ => {}
+        }
         let role = if r.role.is_empty() {
             "main".to_string()
         } else {
@@ -333,7 +423,6 @@ impl LeagueService for LeagueApi {
                 .get(..12)
                 .unwrap_or("")
         );
-        let now = now_ms();
         let new = NewPlayer {
             player_id: player_id.clone(),
             name: r.name,
@@ -341,9 +430,9 @@ impl LeagueService for LeagueApi {
             kind_json,
             checkpoint_sha256,
         };
-        self.store.add_player(&new, now).await.map_err(status_of)?;
+        store.add_player(&new, now).await.map_err(status_of)?;
         tracing::info!(%player_id, name = %new.name, "player added");
-        let players = self.store.list_players().await.map_err(status_of)?;
+        let players = store.list_players().await.map_err(status_of)?;
         let p = players
             .iter()
             .find(|p| p.player_id == player_id)
@@ -355,10 +444,12 @@ impl LeagueService for LeagueApi {
         &self,
         req: Request<v1::RetirePlayerRequest>,
     ) -> Result<Response<v1::Player>, Status> {
-        self.tokens.check(&req, Role::Admin)?;
+        self.league.tokens.check(&req, Role::Admin)?;
         let id = req.into_inner().player_id;
-        self.store.retire_player(&id).await.map_err(status_of)?;
-        let players = self.store.list_players().await.map_err(status_of)?;
+        let store = &self.league.store;
+        store.retire_player(&id).await.map_err(status_of)?;
+        tracing::info!(player_id = %id, "player retired");
+        let players = store.list_players().await.map_err(status_of)?;
         let p = players
             .iter()
             .find(|p| p.player_id == id)
@@ -370,9 +461,24 @@ impl LeagueService for LeagueApi {
         &self,
         _req: Request<v1::GetStatusRequest>,
     ) -> Result<Response<v1::LeagueStatus>, Status> {
+        let st = self
+            .league
+            .store
+            .status(now_ms() - 60_000)
+            .await
+            .map_err(status_of)?;
         Ok(Response::new(v1::LeagueStatus {
-            arena_version: self.arena_version.clone(),
-            ..Default::default()
+            workers_alive: st.workers_alive as u32,
+            workers_gone: st.workers_gone as u32,
+            queue_depth: st.pending as u32,
+            leases_active: st.leased as u32,
+            leases_expired: st.leases_expired,
+            matches_per_minute: st.done_since as f64,
+            matches_done: st.done,
+            arena_version: self.league.arena.version.clone(),
+            matches_failed: st.failed,
+            cores_alive: st.cores_alive as u32,
+            config_hash: self.league.arena.config_hash.clone(),
         }))
     }
 
@@ -382,26 +488,31 @@ impl LeagueService for LeagueApi {
         &self,
         _req: Request<v1::WatchEventsRequest>,
     ) -> Result<Response<Self::WatchEventsStream>, Status> {
-        Err(not_built("WatchEvents"))
+        let rx = self.league.events.subscribe();
+        let stream = tokio_stream::wrappers::BroadcastStream::new(rx).filter_map(|e| match e {
+            Ok(ev) => Some(Ok(ev)),
+            // A watcher too slow for the buffer misses events; it is told how many.
+            Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
+                tracing::warn!(missed = n, "a league event watcher lagged");
+                None
+            }
+        });
+        Ok(Response::new(Box::pin(stream)))
     }
 }
 
-/// Serves the league on `listener` until `shutdown` resolves: LeagueService, gRPC health
-/// (reporting SERVING) and server reflection (v1), all on one port.
+/// Serves the league on `listener` until `shutdown` resolves: LeagueService, WorkerService and
+/// LearnerService with their message limits, gRPC health (reporting SERVING) and server
+/// reflection (v1), all on one port; and, beside them, the scheduler and the background
+/// Bradley-Terry fit.
 pub async fn run(
     listener: TcpListener,
-    store: Store,
-    tokens: Tokens,
-    arena_version: String,
+    league: Arc<League>,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-    let workers = crate::workers::WorkerApi::new(
-        store.clone(),
-        Arc::new(tokens.clone()),
-        arena_version.clone(),
-        crate::workers::LeaseConfig::default(),
-    );
-    let api = LeagueApi::new(store, tokens, arena_version);
+    use proto::v1::learner_service_server::LearnerServiceServer;
+    use proto::v1::worker_service_server::WorkerServiceServer;
+    let limit = league.cfg.limits.message_bytes_max;
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter
         .set_serving::<LeagueServiceServer<LeagueApi>>()
@@ -410,22 +521,41 @@ pub async fn run(
         .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
-    let league = LeagueServiceServer::new(api)
-        .max_decoding_message_size(MESSAGE_BYTES_MAX)
-        .max_encoding_message_size(MESSAGE_BYTES_MAX);
-    let workers = proto::v1::worker_service_server::WorkerServiceServer::new(workers)
-        .max_decoding_message_size(MESSAGE_BYTES_MAX)
-        .max_encoding_message_size(MESSAGE_BYTES_MAX);
-    tracing::info!(addr = %listener.local_addr()?, "league serving");
-    tonic::transport::Server::builder()
+    let users = LeagueServiceServer::new(LeagueApi::new(Arc::clone(&league)))
+        .max_decoding_message_size(ADD_PLAYER_BYTES_MAX.max(limit))
+        .max_encoding_message_size(limit);
+    let workers = WorkerServiceServer::new(crate::workers::WorkerApi::new(Arc::clone(&league)))
+        .max_decoding_message_size(limit)
+        .max_encoding_message_size(limit);
+    let learners = LearnerServiceServer::new(crate::learners::LearnerApi::new(Arc::clone(&league)))
+        .max_decoding_message_size(limit)
+        .max_encoding_message_size(limit);
+    // A first fit, so GetRatings serves Bradley-Terry for a league restarted on its file.
+    if let Err(e) = league.refit_bt().await {
+        tracing::warn!(error = %e, "initial Bradley-Terry fit failed");
+    }
+    let scheduler = tokio::spawn(crate::scheduler::run(Arc::clone(&league)));
+    let fitter = tokio::spawn(Arc::clone(&league).bt_loop());
+    tracing::info!(
+        addr = %listener.local_addr()?,
+        arena_version = %league.arena.version,
+        config_hash = %league.arena.config_hash,
+        "league serving"
+    );
+    let served = tonic::transport::Server::builder()
         .add_service(health)
         .add_service(reflection)
-        .add_service(league)
+        .add_service(users)
         .add_service(workers)
+        .add_service(learners)
         .serve_with_incoming_shutdown(
             tokio_stream::wrappers::TcpListenerStream::new(listener),
             shutdown,
         )
-        .await?;
+        .await;
+    scheduler.abort();
+    fitter.abort();
+    league.store.close().await;
+    served?;
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `WorkerService`: registration (arena version checked), heartbeats that extend leases, match
-//! leases, idempotent results and checkpoint download. Trajectory upload comes with the learner.
+//! leases, idempotent results, trajectory upload (bounded, checked, routed to the player's
+//! learner) and checkpoint download.
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -7,35 +8,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use proto::v1::worker_service_server::WorkerService;
 use proto::v1::{self};
-use storage::{MatchResult, ReportOutcome, Store};
+use storage::{MatchResult, ReportOutcome};
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status, Streaming};
 
-use crate::service::{Role, Tokens, now_ms, status_of};
-
-/// Lease timing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LeaseConfig {
-    /// How long a lease lives without a heartbeat (ms).
-    pub lease_duration_ms: u32,
-    /// How often workers should heartbeat (ms): a third of the lease, so two can be lost.
-    pub heartbeat_interval_ms: u32,
-    /// Leases per match before it is marked failed.
-    pub attempts_max: u32,
-    /// Most matches one lease call hands out.
-    pub matches_per_lease_max: u32,
-}
-
-impl Default for LeaseConfig {
-    fn default() -> Self {
-        Self {
-            lease_duration_ms: 30_000,
-            heartbeat_interval_ms: 10_000,
-            attempts_max: 3,
-            matches_per_lease_max: 64,
-        }
-    }
-}
+use crate::core::League;
+use crate::service::{Role, now_ms, status_of};
 
 /// Checkpoint bytes per streamed chunk.
 pub const CHECKPOINT_CHUNK_BYTES: usize = 1024 * 1024;
@@ -43,26 +21,39 @@ pub const CHECKPOINT_CHUNK_BYTES: usize = 1024 * 1024;
 /// The WorkerService implementation.
 #[derive(Debug, Clone)]
 pub struct WorkerApi {
-    store: Store,
-    tokens: Arc<Tokens>,
-    arena_version: String,
-    leases: LeaseConfig,
+    league: Arc<League>,
     counter: Arc<AtomicU64>,
 }
 
 impl WorkerApi {
-    /// Over a store.
-    pub fn new(
-        store: Store,
-        tokens: Arc<Tokens>,
-        arena_version: String,
-        leases: LeaseConfig,
-    ) -> Self {
+    /// Tells watchers a match finished and both sides' ratings changed.
+    async fn announce(&self, match_id: &str) {
+        use v1::league_event::Event;
+        let store = &self.league.store;
+        let Ok(m) = store.get_match(match_id).await else {
+            return;
+        };
+        let players = store.list_players().await.unwrap_or_default();
+        self.league
+            .emit(Event::MatchFinished(crate::service::match_msg(&m, &players)));
+        let Ok(rows) = store.list_ratings().await else {
+            return;
+        };
+        for side in [&m.spec.a, &m.spec.b] {
+            if let Some(row) = rows
+                .iter()
+                .find(|x| (&x.player_id, x.version) == (&side.0, side.1))
+            {
+                self.league
+                    .emit(Event::RatingChanged(crate::service::rating_msg(row, None)));
+            }
+        }
+    }
+
+    /// Over the league's state.
+    pub fn new(league: Arc<League>) -> Self {
         Self {
-            store,
-            tokens,
-            arena_version,
-            leases,
+            league,
             counter: Arc::new(AtomicU64::new(0)),
         }
     }
@@ -71,6 +62,61 @@ impl WorkerApi {
         let n = self.counter.fetch_add(1, Ordering::Relaxed);
         let h = storage::sha256_hex(format!("{salt}/{}/{n}", now_ms()).as_bytes());
         format!("{prefix}-{}", &h[..16])
+    }
+
+    /// Checks one uploaded chunk against the limits and its match.
+    fn check_chunk(
+        &self,
+        c: &v1::TrajectoryChunk,
+        spec: &storage::NewMatch,
+    ) -> Result<u64, Status> {
+        let limits = &self.league.cfg.limits;
+        let steps = c.log_probs.len();
+        if steps == 0 || steps > limits.trajectory_chunk_steps_max as usize {
+            return Err(Status::invalid_argument(format!(
+                "a chunk holds 1 to {} steps, this one {steps}",
+                limits.trajectory_chunk_steps_max
+            )));
+        }
+        let consistent = c.obs_dim > 0
+            && c.act_dim > 0
+            && c.observations.len() == steps * c.obs_dim as usize
+            && c.actions.len() == steps * c.act_dim as usize
+            && c.rewards.len() == steps
+            && c.dones.len() == steps
+            && c.values.len() == steps;
+        if !consistent {
+            return Err(Status::invalid_argument(
+                "chunk arrays disagree with its steps, obs_dim and act_dim",
+            ));
+        }
+        let finite = c
+            .observations
+            .iter()
+            .chain(&c.actions)
+            .chain(&c.log_probs)
+            .chain(&c.rewards)
+            .chain(&c.values)
+            .all(|x| x.is_finite());
+        if !finite {
+            return Err(Status::invalid_argument("chunk holds NaN or infinite values"));
+        }
+        if !spec.trajectories.contains(&c.player_id) {
+            return Err(Status::failed_precondition(format!(
+                "match {} does not stream {}'s trajectories",
+                spec.match_id, c.player_id
+            )));
+        }
+        let version_ok = [&spec.a, &spec.b]
+            .iter()
+            .any(|(p, v)| p == &c.player_id && *v == c.version);
+        if !version_ok {
+            return Err(Status::invalid_argument(format!(
+                "{} did not play match {} at version {}",
+                c.player_id, spec.match_id, c.version
+            )));
+        }
+        Ok(steps as u64)
     }
 }
 
@@ -82,12 +128,12 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<v1::RegisterRequest>,
     ) -> Result<Response<v1::RegisterResponse>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
+        self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
-        if r.arena_version != self.arena_version {
+        if r.arena_version != self.league.arena.version {
             return Err(Status::failed_precondition(format!(
                 "worker runs arena '{}', the league runs '{}'",
-                r.arena_version, self.arena_version
+                r.arena_version, self.league.arena.version
             )));
         }
         if r.cores == 0 || r.hostname.is_empty() {
@@ -96,15 +142,16 @@ impl WorkerService for WorkerApi {
             ));
         }
         let worker_id = self.fresh_id("w", &r.hostname);
-        self.store
+        self.league
+            .store
             .upsert_worker(&worker_id, &r.hostname, r.cores, &r.arena_version, now_ms())
             .await
             .map_err(status_of)?;
         tracing::info!(%worker_id, hostname = %r.hostname, cores = r.cores, "worker registered");
         Ok(Response::new(v1::RegisterResponse {
             worker_id,
-            heartbeat_interval_ms: self.leases.heartbeat_interval_ms,
-            lease_duration_ms: self.leases.lease_duration_ms,
+            heartbeat_interval_ms: self.league.cfg.leases.heartbeat_interval_ms,
+            lease_duration_ms: self.league.cfg.leases.lease_duration_ms,
         }))
     }
 
@@ -112,15 +159,16 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<v1::HeartbeatRequest>,
     ) -> Result<Response<v1::HeartbeatResponse>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
+        self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
         let now = now_ms();
         let extended = self
+            .league
             .store
             .heartbeat(
                 &r.worker_id,
                 &r.lease_ids,
-                now + self.leases.lease_duration_ms as i64,
+                now + self.league.cfg.leases.lease_duration_ms as i64,
                 now,
             )
             .await
@@ -134,19 +182,15 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<v1::LeaseRequest>,
     ) -> Result<Response<v1::LeaseResponse>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
+        self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
+        let leases = &self.league.cfg.leases;
         let now = now_ms();
-        // Expired leases go back to the queue before new ones are handed out.
-        self.store
-            .expire_leases(now, self.leases.attempts_max)
-            .await
-            .map_err(status_of)?;
         let lease_id = self.fresh_id("l", &r.worker_id);
-        let expires = now + self.leases.lease_duration_ms as i64;
-        let n = r.max_matches.clamp(1, self.leases.matches_per_lease_max);
-        let ids = self
-            .store
+        let expires = now + leases.lease_duration_ms as i64;
+        let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
+        let store = &self.league.store;
+        let ids = store
             .lease_matches(&r.worker_id, &lease_id, n, expires)
             .await
             .map_err(status_of)?;
@@ -154,30 +198,20 @@ impl WorkerService for WorkerApi {
         let players = if ids.is_empty() {
             vec![]
         } else {
-            self.store.list_players().await.map_err(status_of)?
-        };
-        let kind_of = |id: &str| {
-            players
-                .iter()
-                .find(|p| p.player_id == id)
-                .and_then(|p| crate::service::kind_from_json(&p.kind_json))
+            store.list_players().await.map_err(status_of)?
         };
         for id in ids {
-            let m = self.store.match_spec(&id).await.map_err(status_of)?;
-            let side = |(p, v): (String, u32)| v1::MatchSide {
-                kind: kind_of(&p),
-                player_id: p,
-                version: v,
-            };
+            let m = store.get_match(&id).await.map_err(status_of)?;
+            let msg = crate::service::match_msg(&m, &players);
             matches.push(v1::MatchSpec {
-                match_id: m.match_id,
+                match_id: m.spec.match_id,
                 lease_id: lease_id.clone(),
                 lease_expires_ms: expires,
-                sides: vec![side(m.a), side(m.b)],
-                seed: m.seed,
-                arena_config_toml: m.config_toml,
-                config_hash: m.config_hash,
-                trajectory_player_ids: vec![],
+                sides: msg.sides,
+                seed: m.spec.seed,
+                arena_config_toml: m.spec.config_toml,
+                config_hash: m.spec.config_hash,
+                trajectory_player_ids: m.spec.trajectories,
             });
         }
         Ok(Response::new(v1::LeaseResponse { matches }))
@@ -187,17 +221,20 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<v1::ReportResultRequest>,
     ) -> Result<Response<v1::ReportResultResponse>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
+        self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
         if r.score.len() != 2 || r.winner > 1 {
             return Err(Status::invalid_argument(
                 "score needs two entries and winner 0 or 1",
             ));
         }
-        if r.arena_version != self.arena_version {
+        if r.arena_version != self.league.arena.version {
             return Err(Status::failed_precondition(
                 "result from another arena version",
             ));
+        }
+        if !(r.sim_duration_s.is_finite() && r.sim_duration_s >= 0.0) {
+            return Err(Status::invalid_argument("sim_duration_s must be >= 0"));
         }
         let ev = r.events.unwrap_or_default();
         let result = MatchResult {
@@ -211,46 +248,39 @@ impl WorkerService for WorkerApi {
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s,
         };
-        // Elo changes once, in the result's own transaction; anchors (role "anchor") stay fixed.
-        let spec = self
-            .store
-            .match_spec(&r.match_id)
-            .await
-            .map_err(status_of)?;
-        let players = self.store.list_players().await.map_err(status_of)?;
-        let anchor = |id: &str| {
-            players
-                .iter()
-                .any(|p| p.player_id == id && p.role == "anchor")
-        };
-        let fixed = [anchor(&spec.a.0), anchor(&spec.b.0)];
-        let elo = crate::ratings::EloConfig::default();
-        let k = elo.k;
-        let rate = move |cur: [f64; 2], w: u8| {
+        // Elo changes once, in the result's own transaction; anchors stay fixed.
+        let k = self.league.cfg.ratings.elo_k;
+        let rate = move |cur: [f64; 2], anchor: [bool; 2], w: u8| {
             let (w, l) = (usize::from(w), 1 - usize::from(w));
             let delta = k * (1.0 - crate::ratings::p_win(cur[w], cur[l]));
             let mut new = cur;
-            if !fixed[w] {
+            if !anchor[w] {
                 new[w] += delta;
             }
-            if !fixed[l] {
+            if !anchor[l] {
                 new[l] -= delta;
             }
             new
         };
+        let store = &self.league.store;
         // Acknowledged only after the store's transaction has committed.
-        let outcome = self
-            .store
+        let outcome = store
             .report_result_rated(
                 &r.match_id,
                 &r.lease_id,
                 &result,
                 now_ms(),
-                elo.initial,
+                self.league.cfg.ratings.elo_initial,
                 rate,
             )
             .await
             .map_err(status_of)?;
+        if outcome == ReportOutcome::Accepted {
+            self.league.results_arrived.notify_one();
+            if self.league.events.receiver_count() > 0 {
+                self.announce(&r.match_id).await;
+            }
+        }
         Ok(Response::new(v1::ReportResultResponse {
             accepted: true,
             duplicate: outcome == ReportOutcome::Duplicate,
@@ -261,8 +291,36 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<Streaming<v1::TrajectoryChunk>>,
     ) -> Result<Response<v1::UploadTrajectoriesResponse>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
-        Err(Status::unimplemented("UploadTrajectories is not built yet"))
+        self.league.tokens.check(&req, Role::Worker)?;
+        let mut stream = req.into_inner();
+        let max_chunks = self.league.cfg.limits.upload_chunks_max;
+        let (mut chunks, mut steps) = (0u32, 0u64);
+        let mut spec: Option<storage::NewMatch> = None;
+        while let Some(c) = stream.message().await? {
+            chunks += 1;
+            if chunks > max_chunks {
+                return Err(Status::resource_exhausted(format!(
+                    "an upload holds at most {max_chunks} chunks"
+                )));
+            }
+            if spec.as_ref().is_none_or(|s| s.match_id != c.match_id) {
+                spec = Some(
+                    self.league
+                        .store
+                        .match_spec(&c.match_id)
+                        .await
+                        .map_err(status_of)?,
+                );
+            }
+            let Some(s) = spec.as_ref() else {
+                continue;
+            };
+            steps += self.check_chunk(&c, s)?;
+            self.league.learners.deliver(c)?;
+        }
+        Ok(Response::new(v1::UploadTrajectoriesResponse {
+            steps_accepted: steps,
+        }))
     }
 
     type FetchCheckpointStream = ChunkStream;
@@ -271,9 +329,9 @@ impl WorkerService for WorkerApi {
         &self,
         req: Request<v1::FetchCheckpointRequest>,
     ) -> Result<Response<Self::FetchCheckpointStream>, Status> {
-        self.tokens.check(&req, Role::Worker)?;
+        self.league.tokens.check(&req, Role::Worker)?;
         let sha = req.into_inner().checkpoint_sha256;
-        let bytes = self.store.get_checkpoint(&sha).await.map_err(status_of)?;
+        let bytes = self.league.store.get_checkpoint(&sha).await.map_err(status_of)?;
         let total = bytes.len() as u64;
         let chunks: Vec<Result<v1::CheckpointChunk, Status>> = bytes
             .chunks(CHECKPOINT_CHUNK_BYTES)

@@ -1,17 +1,32 @@
 //! The coordinator as a real server on 127.0.0.1:0 with a real SQLite file.
 
-use league::service::{self, Tokens};
+use league::config::LeagueConfig;
+use league::core::{ArenaSpec, League};
+use league::service;
 use proto::v1::league_service_client::LeagueServiceClient;
 use proto::v1::{self, player_kind::Kind};
 use tokio::sync::oneshot;
 use tonic::Request;
 use tonic::metadata::MetadataValue;
 
-fn tokens() -> Tokens {
-    Tokens {
-        worker: "w-token".into(),
-        learner: "l-token".into(),
-        admin: "a-token".into(),
+/// A league config with the test tokens; the scheduler off, so each test queues its own matches.
+fn config(db: &std::path::Path) -> LeagueConfig {
+    let mut cfg = LeagueConfig {
+        db: db.to_path_buf(),
+        ..LeagueConfig::default()
+    };
+    cfg.tokens.worker = "w-token".into();
+    cfg.tokens.learner = "l-token".into();
+    cfg.tokens.admin = "a-token".into();
+    cfg.scheduler.enabled = false;
+    cfg
+}
+
+fn arena() -> ArenaSpec {
+    ArenaSpec {
+        version: "arena-test".into(),
+        config_toml: String::new(),
+        config_hash: "h".into(),
     }
 }
 
@@ -22,14 +37,14 @@ async fn start() -> (
     tokio::task::JoinHandle<()>,
 ) {
     let dir = tempfile::tempdir().unwrap();
-    let store = storage::Store::open(&dir.path().join("league.sqlite"))
-        .await
-        .unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = storage::Store::open(&db).await.unwrap();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
     let (tx, rx) = oneshot::channel::<()>();
+    let league = League::new(store, config(&db), arena());
     let h = tokio::spawn(async move {
-        service::run(listener, store, tokens(), "arena-test".into(), async {
+        service::run(listener, league, async {
             let _ = rx.await;
         })
         .await
@@ -56,6 +71,7 @@ fn planner(name: &str) -> v1::AddPlayerRequest {
         kind: Some(v1::PlayerKind {
             kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: 0.0 })),
         }),
+        checkpoint: vec![],
     }
 }
 
@@ -171,7 +187,7 @@ async fn health_reflection_tokens_and_players() {
         .into_inner();
     assert_eq!(listed.players.len(), 1);
     assert_eq!(listed.players[0].kind, p.kind);
-    // Unknown match: NOT_FOUND; unbuilt calls say so.
+    // Unknown match: NOT_FOUND; a malformed page token: INVALID_ARGUMENT.
     let m = c
         .get_match(v1::GetMatchRequest {
             match_id: "nope".into(),
@@ -179,11 +195,20 @@ async fn health_reflection_tokens_and_players() {
         .await
         .unwrap_err();
     assert_eq!(m.code(), tonic::Code::NotFound);
-    let r = c
+    let none = c
         .list_matches(v1::ListMatchesRequest::default())
         .await
+        .unwrap()
+        .into_inner();
+    assert!(none.matches.is_empty() && none.next_page_token.is_empty());
+    let r = c
+        .list_matches(v1::ListMatchesRequest {
+            page_token: "later".into(),
+            ..Default::default()
+        })
+        .await
         .unwrap_err();
-    assert_eq!(r.code(), tonic::Code::Unimplemented);
+    assert_eq!(r.code(), tonic::Code::InvalidArgument);
     let bad = c
         .get_ratings(v1::GetRatingsRequest {
             page_size: 0,
@@ -224,7 +249,7 @@ async fn workers_register_lease_and_report_once() {
         .await
         .unwrap()
         .into_inner();
-    // Schedule one match straight into the store (the scheduler is not built yet).
+    // Queue one match straight into the store (the scheduler is off in these tests).
     let store = storage::Store::open(&dir.path().join("league.sqlite"))
         .await
         .unwrap();

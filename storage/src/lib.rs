@@ -266,8 +266,9 @@ pub enum ReportOutcome {
     Duplicate,
 }
 
-/// The rating update a report applies: current ratings of A and B and the winner, to new ratings.
-type RateFn<'a> = Box<dyn FnOnce([f64; 2], u8) -> [f64; 2] + Send + 'a>;
+/// The rating update a report applies: current ratings of A and B, whether each side is an
+/// anchor (role `anchor`), and the winner, to new ratings.
+type RateFn<'a> = Box<dyn FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send + 'a>;
 
 /// The store.
 #[derive(Debug, Clone)]
@@ -544,7 +545,10 @@ impl Store {
         .await?;
         if let Some((initial, rate)) = rating {
             let sides = sqlx::query(
-                "SELECT player_a, version_a, player_b, version_b FROM matches WHERE match_id = ?1",
+                "SELECT m.player_a, m.version_a, m.player_b, m.version_b, \
+                 pa.role = 'anchor', pb.role = 'anchor' FROM matches m \
+                 JOIN players pa ON pa.player_id = m.player_a \
+                 JOIN players pb ON pb.player_id = m.player_b WHERE m.match_id = ?1",
             )
             .bind(match_id)
             .fetch_one(&mut *tx)
@@ -553,6 +557,12 @@ impl Store {
                 (sides.try_get(0)?, sides.try_get(1)?),
                 (sides.try_get(2)?, sides.try_get(3)?),
             ];
+            let anchors = [sides.try_get::<bool, _>(4)?, sides.try_get::<bool, _>(5)?];
+            if ids[0] == ids[1] {
+                // A version against itself: nothing to learn about its rating.
+                tx.commit().await?;
+                return Ok(ReportOutcome::Accepted);
+            }
             let mut current = [initial; 2];
             for (k, (p, v)) in ids.iter().enumerate() {
                 sqlx::query(
@@ -571,7 +581,7 @@ impl Store {
                 .fetch_one(&mut *tx)
                 .await?;
             }
-            let new = rate(current, r.winner);
+            let new = rate(current, anchors, r.winner);
             for (k, (p, v)) in ids.iter().enumerate() {
                 let won = i64::from(usize::from(r.winner) == k);
                 sqlx::query(
@@ -604,9 +614,10 @@ impl Store {
     }
 
     /// [`Store::report_result`] that also updates both sides' ratings in the same transaction:
-    /// `rate` gets the current ratings of A and B (`initial` for a first game) and the winner,
-    /// and returns their new ratings; each changes exactly once per accepted result, and the
-    /// new values join the rating history.
+    /// `rate` gets the current ratings of A and B (`initial` for a first game), which sides are
+    /// anchors, and the winner, and returns their new ratings; each changes exactly once per
+    /// accepted result, and the new values join the rating history. A match of a version
+    /// against itself changes no rating.
     pub async fn report_result_rated(
         &self,
         match_id: &str,
@@ -614,7 +625,7 @@ impl Store {
         r: &MatchResult,
         now_ms: i64,
         initial: f64,
-        rate: impl FnOnce([f64; 2], u8) -> [f64; 2] + Send,
+        rate: impl FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send,
     ) -> Result<ReportOutcome, StoreError> {
         let outcome = self
             .report_result_in(

@@ -215,7 +215,7 @@ async fn ratings_change_once_per_accepted_result_and_keep_history() {
     let (dir, store) = fresh().await;
     store.insert_match(&new_match("m1"), 10).await.unwrap();
     store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
-    let elo = |r: [f64; 2], w: u8| {
+    let elo = |r: [f64; 2], _anchors: [bool; 2], w: u8| {
         let d = if w == 0 { 8.0 } else { -8.0 };
         [r[0] + d, r[1] - d]
     };
@@ -273,7 +273,7 @@ async fn matches_are_listed_newest_first_with_results_and_points() {
     let leased = store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
     assert_eq!(leased, ["m0"]);
     store
-        .report_result_rated("m0", "l1", &result(), 20, 1000.0, |r, _| r)
+        .report_result_rated("m0", "l1", &result(), 20, 1000.0, |r, _, _| r)
         .await
         .unwrap();
     let row = store.get_match("m0").await.unwrap();

@@ -8,7 +8,7 @@ use tonic::metadata::MetadataValue;
 use tonic::transport::{Channel, Endpoint};
 use tonic::{Request, Status};
 
-use crate::play_match;
+use crate::play_match_recorded;
 
 /// Worker settings.
 #[derive(Debug, Clone)]
@@ -25,6 +25,80 @@ pub struct WorkerConfig {
     pub poll_ms: u64,
     /// Stop after this many matches (0 = never).
     pub max_matches: u64,
+}
+
+/// The worker's command line (the `worker` binary and `league worker`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct WorkerArgs {
+    /// Coordinator URL.
+    #[arg(
+        long,
+        env = "LEAGUE_COORDINATOR",
+        default_value = "http://127.0.0.1:50051"
+    )]
+    pub coordinator: String,
+    /// Worker bearer token.
+    #[arg(long, env = "LEAGUE_WORKER_TOKEN")]
+    pub token: String,
+    /// Matches at once (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub slots: u32,
+    /// Stop after this many matches (0 = run until stopped).
+    #[arg(long, default_value_t = 0)]
+    pub max_matches: u64,
+    /// Name reported to the coordinator (default: $HOSTNAME).
+    #[arg(long)]
+    pub name: Option<String>,
+}
+
+impl WorkerArgs {
+    /// The settings these arguments give.
+    pub fn config(&self) -> WorkerConfig {
+        let slots = if self.slots == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get() as u32)
+        } else {
+            self.slots
+        };
+        WorkerConfig {
+            coordinator: self.coordinator.clone(),
+            token: self.token.clone(),
+            slots,
+            hostname: self
+                .name
+                .clone()
+                .or_else(|| std::env::var("HOSTNAME").ok())
+                .unwrap_or_else(|| "worker".into()),
+            poll_ms: 200,
+            max_matches: self.max_matches,
+        }
+    }
+}
+
+/// Runs a worker until Ctrl-C or SIGTERM (then it stops leasing and finishes the matches in
+/// hand) or until `max_matches` are reported; returns the matches reported.
+pub async fn run_until_signal(args: &WorkerArgs) -> Result<u64, Status> {
+    let (tx, rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        let term = async {
+            #[cfg(unix)]
+            {
+                if let Ok(mut s) =
+                    tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                {
+                    s.recv().await;
+                    return;
+                }
+            }
+            std::future::pending::<()>().await
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {},
+            _ = term => {},
+        }
+        tracing::info!("stop requested: finishing the matches in hand");
+        let _ = tx.send(true);
+    });
+    run(args.config(), rx).await
 }
 
 /// Reconnect backoff bounds (ms).
@@ -55,16 +129,49 @@ async fn connect(url: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Option
     }
 }
 
-/// Runs until `stop` turns true (then finishes the matches in hand) or `max_matches` are done.
-/// Returns the matches reported.
+/// Attempts at reporting one result while the coordinator is unreachable (the lease survives a
+/// coordinator restart, so a late report is still accepted).
+pub const REPORT_ATTEMPTS_MAX: u32 = 6;
+
+fn transient(s: &Status) -> bool {
+    matches!(
+        s.code(),
+        tonic::Code::Unavailable | tonic::Code::Unknown | tonic::Code::Cancelled
+    )
+}
+
+/// Runs until `stop` turns true (then finishes the matches in hand) or `max_matches` are done,
+/// reconnecting and registering again with backoff whenever the coordinator goes away. Returns
+/// the matches reported.
 pub async fn run(
     cfg: WorkerConfig,
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<u64, Status> {
-    let Some(channel) = connect(&cfg.coordinator, &stop).await else {
-        return Ok(0);
-    };
-    let mut client = WorkerServiceClient::new(channel);
+    let mut done = 0u64;
+    loop {
+        let Some(channel) = connect(&cfg.coordinator, &stop).await else {
+            break;
+        };
+        match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {
+            Ok(()) => break,
+            Err(e) if transient(&e) => {
+                tracing::warn!(error = %e, "lost the coordinator; reconnecting");
+                tokio::time::sleep(Duration::from_millis(BACKOFF_MS[0])).await;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    tracing::info!(matches = done, "worker stopping");
+    Ok(done)
+}
+
+/// One registration's lifetime: lease, play, heartbeat, upload, report.
+async fn session(
+    cfg: &WorkerConfig,
+    stop: &tokio::sync::watch::Receiver<bool>,
+    mut client: WorkerServiceClient<Channel>,
+    done: &mut u64,
+) -> Result<(), Status> {
     let reg = client
         .register(authed(
             v1::RegisterRequest {
@@ -76,13 +183,12 @@ pub async fn run(
         )?)
         .await?
         .into_inner();
-    tracing::info!(worker_id = %reg.worker_id, "registered");
-    let mut done = 0u64;
-    while !*stop.borrow() && (cfg.max_matches == 0 || done < cfg.max_matches) {
+    tracing::info!(worker_id = %reg.worker_id, slots = cfg.slots, "registered");
+    while !*stop.borrow() && (cfg.max_matches == 0 || *done < cfg.max_matches) {
         let want = if cfg.max_matches == 0 {
             cfg.slots
         } else {
-            cfg.slots.min((cfg.max_matches - done) as u32)
+            cfg.slots.min((cfg.max_matches - *done) as u32)
         };
         let lease = client
             .lease_matches(authed(
@@ -102,7 +208,7 @@ pub async fn run(
         let tasks: Vec<_> = lease
             .matches
             .into_iter()
-            .map(|spec| tokio::task::spawn_blocking(move || (play_match(&spec), spec)))
+            .map(|spec| tokio::task::spawn_blocking(move || (play_match_recorded(&spec), spec)))
             .collect();
         // Heartbeat while the matches run.
         let mut hb_client = client.clone();
@@ -126,30 +232,33 @@ pub async fn run(
                 }
             })
         };
+        let mut lost: Option<Status> = None;
         for t in tasks {
             let (outcome, spec) = t
                 .await
                 .map_err(|e| Status::internal(format!("match task: {e}")))?;
             match outcome {
-                Ok(o) => {
-                    let r = client
-                        .report_result(authed(
-                            v1::ReportResultRequest {
-                                worker_id: reg.worker_id.clone(),
-                                match_id: spec.match_id.clone(),
-                                lease_id: spec.lease_id.clone(),
-                                score: o.score.to_vec(),
-                                winner: o.winner,
-                                events: Some(o.events),
-                                sim_duration_s: o.sim_duration_s,
-                                arena_version: o.arena_version,
-                                config_hash: o.config_hash,
-                            },
-                            &cfg.token,
-                        )?)
-                        .await;
-                    match r {
-                        Ok(_) => done += 1,
+                Ok((o, chunks)) => {
+                    if !chunks.is_empty() {
+                        upload(&mut client, &cfg.token, &spec.match_id, chunks).await;
+                    }
+                    let req = v1::ReportResultRequest {
+                        worker_id: reg.worker_id.clone(),
+                        match_id: spec.match_id.clone(),
+                        lease_id: spec.lease_id.clone(),
+                        score: o.score.to_vec(),
+                        winner: o.winner,
+                        events: Some(o.events),
+                        sim_duration_s: o.sim_duration_s,
+                        arena_version: o.arena_version,
+                        config_hash: o.config_hash,
+                    };
+                    match report(&mut client, &cfg.token, req).await {
+                        Ok(()) => {
+                            *done += 1;
+                            tracing::info!(match_id = %spec.match_id, score = ?o.score, "reported");
+                        }
+                        Err(e) if transient(&e) => lost = Some(e),
                         Err(e) => {
                             tracing::warn!(match_id = %spec.match_id, error = %e, "report refused")
                         }
@@ -163,7 +272,55 @@ pub async fn run(
         }
         let _ = hb_stop_tx.send(());
         let _ = hb.await;
+        if let Some(e) = lost {
+            return Err(e);
+        }
     }
-    tracing::info!(matches = done, "worker stopping");
-    Ok(done)
+    Ok(())
+}
+
+/// Reports a result, retrying with backoff while the coordinator is unreachable.
+async fn report(
+    client: &mut WorkerServiceClient<Channel>,
+    token: &str,
+    req: v1::ReportResultRequest,
+) -> Result<(), Status> {
+    let mut wait = BACKOFF_MS[0];
+    let mut attempt = 1;
+    loop {
+        match client.report_result(authed(req.clone(), token)?).await {
+            Ok(_) => return Ok(()),
+            Err(e) if transient(&e) && attempt < REPORT_ATTEMPTS_MAX => {
+                tracing::warn!(match_id = %req.match_id, error = %e, wait_ms = wait, "report failed; retrying");
+                tokio::time::sleep(Duration::from_millis(wait)).await;
+                wait = (wait * 2).min(BACKOFF_MS[1]);
+                attempt += 1;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Streams a match's trajectory chunks; a refusal (no learner, or one that is behind) drops
+/// them: the match's result is reported either way.
+async fn upload(
+    client: &mut WorkerServiceClient<Channel>,
+    token: &str,
+    match_id: &str,
+    chunks: Vec<v1::TrajectoryChunk>,
+) {
+    let n = chunks.len();
+    let req = match authed(tokio_stream::iter(chunks), token) {
+        Ok(r) => r,
+        Err(e) => {
+            tracing::warn!(error = %e, "trajectory upload not sent");
+            return;
+        }
+    };
+    match client.upload_trajectories(req).await {
+        Ok(r) => {
+            tracing::debug!(%match_id, chunks = n, steps = r.into_inner().steps_accepted, "trajectories uploaded")
+        }
+        Err(e) => tracing::warn!(%match_id, error = %e, "trajectories dropped"),
+    }
 }

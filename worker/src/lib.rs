@@ -62,8 +62,91 @@ pub fn player_spec(kind: Option<&v1::PlayerKind>) -> Result<PlayerSpec, PlayErro
     }
 }
 
+/// Steps per uploaded trajectory chunk: about 1 MB of observations for a 29-joint humanoid, well
+/// under the league's 4 MiB message limit.
+pub const TRAJECTORY_CHUNK_STEPS: usize = 2_048;
+
+/// One side's trajectory as it is recorded, cut into chunks of [`TRAJECTORY_CHUNK_STEPS`].
+///
+/// Scripted players are deterministic, so their log-probabilities and values are 0; the reward
+/// is the sparse point signal (+1 when the side wins a point, -1 when it loses one, on the step
+/// the point ends; `done` marks that step). Shaped rewards are the learner's to compute.
+#[derive(Debug)]
+struct Recorder {
+    side: usize,
+    player_id: String,
+    version: u32,
+    obs_dim: usize,
+    act_dim: usize,
+    chunk: v1::TrajectoryChunk,
+    chunks: Vec<v1::TrajectoryChunk>,
+    scratch: Vec<f32>,
+}
+
+impl Recorder {
+    fn new(match_id: &str, side: usize, s: &v1::MatchSide, n_joints: usize) -> Self {
+        let obs_dim = arena::Observation::flat_len(n_joints);
+        let act_dim = n_joints + 3;
+        Self {
+            side,
+            player_id: s.player_id.clone(),
+            version: s.version,
+            obs_dim,
+            act_dim,
+            chunk: v1::TrajectoryChunk {
+                match_id: match_id.to_string(),
+                player_id: s.player_id.clone(),
+                version: s.version,
+                obs_dim: obs_dim as u32,
+                act_dim: act_dim as u32,
+                ..Default::default()
+            },
+            chunks: vec![],
+            scratch: vec![0.0; obs_dim],
+        }
+    }
+
+    fn record(&mut self, obs: &arena::Observation, act: &arena::Action, reward: f32, done: bool) {
+        obs.write_flat(&mut self.scratch);
+        let c = &mut self.chunk;
+        c.observations.extend_from_slice(&self.scratch);
+        c.actions.extend_from_slice(&act.joint_targets);
+        c.actions.extend_from_slice(&act.base_target);
+        c.log_probs.push(0.0);
+        c.rewards.push(reward);
+        c.dones.push(done);
+        c.values.push(0.0);
+        if c.log_probs.len() >= TRAJECTORY_CHUNK_STEPS {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        if self.chunk.log_probs.is_empty() {
+            return;
+        }
+        let next = v1::TrajectoryChunk {
+            match_id: self.chunk.match_id.clone(),
+            player_id: self.player_id.clone(),
+            version: self.version,
+            obs_dim: self.obs_dim as u32,
+            act_dim: self.act_dim as u32,
+            ..Default::default()
+        };
+        self.chunks.push(std::mem::replace(&mut self.chunk, next));
+    }
+}
+
 /// Plays a leased match to its end.
 pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
+    play_match_recorded(spec).map(|(o, _)| o)
+}
+
+/// Plays a leased match to its end, recording the trajectories of the sides whose players
+/// `spec.trajectory_player_ids` names.
+pub fn play_match_recorded(
+    spec: &v1::MatchSpec,
+) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
     let cfg = if spec.arena_config_toml.trim().is_empty() {
         ArenaConfig::default()
     } else {
@@ -92,6 +175,13 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
             spec.seed.wrapping_mul(2) + 1,
         ),
     ];
+    let mut recorders: Vec<Recorder> = spec
+        .sides
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| spec.trajectory_player_ids.contains(&s.player_id))
+        .map(|(i, s)| Recorder::new(&spec.match_id, i, s, robot.num_joints()))
+        .collect();
     let mut hasher = Sha256::new();
     let (mut rallies, mut lets) = (0u32, 0u32);
     let (mut contacts, mut valid) = ([0u32; 2], [0u32; 2]);
@@ -104,6 +194,11 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
             players[0].act(&o.obs[0], &o.mocap[0]),
             players[1].act(&o.obs[1], &o.mocap[1]),
         ];
+        let obs = if recorders.is_empty() {
+            None
+        } else {
+            Some([o.obs[0].clone(), o.obs[1].clone()])
+        };
         let out = arena.step(&a)?;
         for e in &out.events {
             hasher.update(serde_json::to_string(e).unwrap_or_default().as_bytes());
@@ -113,12 +208,29 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
                 _ => {}
             }
         }
+        let mut point: Option<usize> = None;
         for r in &out.rallies {
             rallies += 1;
-            if matches!(r.result, RallyResult::Let { .. }) {
-                lets += 1;
+            match r.result {
+                RallyResult::Let { .. } => lets += 1,
+                RallyResult::Point { winner, .. } => point = Some(winner.index()),
             }
         }
+        if let Some(obs) = obs {
+            for rec in &mut recorders {
+                let (reward, done) = match point {
+                    Some(w) if w == rec.side => (1.0, true),
+                    Some(_) => (-1.0, true),
+                    None => (0.0, false),
+                };
+                rec.record(&obs[rec.side], &a[rec.side], reward, done);
+            }
+        }
+    }
+    let mut chunks = Vec::new();
+    for mut rec in recorders {
+        rec.flush();
+        chunks.append(&mut rec.chunks);
     }
     let score = arena.output().score;
     let winner = match score.winner {
@@ -126,7 +238,7 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
         Some(arena::Side::B) => 1,
         None => return Err(PlayError::Spec("the match ended without a winner".into())),
     };
-    Ok(MatchOutcome {
+    let outcome = MatchOutcome {
         score: score.total_points,
         winner,
         events: v1::EventsSummary {
@@ -143,7 +255,8 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
         sim_duration_s: arena.time_s(),
         arena_version: arena::ARENA_VERSION.into(),
         config_hash: cfg.hash(),
-    })
+    };
+    Ok((outcome, chunks))
 }
 
 #[cfg(test)]
@@ -195,6 +308,32 @@ mod tests {
         assert_eq!(first.score[0], 5);
         let again = play_match(&s).unwrap();
         assert_eq!(first, again, "same spec, same events hash");
+    }
+
+    #[test]
+    fn trajectories_are_recorded_for_the_sides_asked_for() {
+        let mut s = spec(
+            Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+            Kind::Idle(v1::Empty {}),
+            6,
+        );
+        let (plain, none) = play_match_recorded(&s).unwrap();
+        assert!(none.is_empty());
+        s.trajectory_player_ids = vec!["b".into()];
+        let (outcome, chunks) = play_match_recorded(&s).unwrap();
+        assert_eq!(outcome, plain, "recording changes nothing in the match");
+        assert!(chunks.iter().all(|c| c.player_id == "b" && c.version == 1));
+        let steps: usize = chunks.iter().map(|c| c.log_probs.len()).sum();
+        let c = &chunks[0];
+        assert_eq!(c.observations.len(), c.log_probs.len() * c.obs_dim as usize);
+        assert_eq!(c.actions.len(), c.log_probs.len() * c.act_dim as usize);
+        // One done per point, and B (idle) loses every point it does not win.
+        let dones: usize = chunks.iter().flat_map(|c| &c.dones).filter(|d| **d).count();
+        let reward: f32 = chunks.iter().flat_map(|c| &c.rewards).sum();
+        let [a, b] = outcome.score;
+        assert_eq!(dones as u32, a + b);
+        assert_eq!(reward, b as f32 - a as f32);
+        assert!(steps > dones);
     }
 
     #[test]

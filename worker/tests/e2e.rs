@@ -4,7 +4,9 @@ use std::time::Duration;
 
 use arena::ArenaConfig;
 use arena::config::MatchFormat;
-use league::service::{self, Tokens};
+use league::config::LeagueConfig;
+use league::core::{ArenaSpec, League};
+use league::service;
 use storage::{NewMatch, NewPlayer, Store};
 
 #[tokio::test(flavor = "multi_thread")]
@@ -46,23 +48,23 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     }
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
-    let tokens = Tokens {
-        worker: "w".into(),
-        learner: "l".into(),
-        admin: "a".into(),
+    let mut lc = LeagueConfig::default();
+    lc.tokens.worker = "w".into();
+    lc.tokens.learner = "l".into();
+    lc.tokens.admin = "a".into();
+    // The test queues its own two matches.
+    lc.scheduler.enabled = false;
+    let spec = ArenaSpec {
+        version: arena::ARENA_VERSION.into(),
+        config_toml: toml::to_string(&cfg).unwrap(),
+        config_hash: cfg.hash(),
     };
+    let league = League::new(store.clone(), lc, spec);
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server_store = store.clone();
     let server = tokio::spawn(async move {
-        service::run(
-            listener,
-            server_store,
-            tokens,
-            arena::ARENA_VERSION.into(),
-            async {
-                let _ = stop_rx.await;
-            },
-        )
+        service::run(listener, league, async {
+            let _ = stop_rx.await;
+        })
         .await
         .unwrap();
     });
@@ -104,12 +106,20 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     let mut client = proto::v1::league_service_client::LeagueServiceClient::connect(url.clone())
         .await
         .unwrap();
-    let ratings = client
-        .get_ratings(proto::v1::GetRatingsRequest::default())
-        .await
-        .unwrap()
-        .into_inner()
-        .ratings;
+    // The Bradley-Terry fit runs in the background: wait until it covers both matches.
+    let mut ratings = vec![];
+    for _ in 0..100 {
+        let r = client
+            .get_ratings(proto::v1::GetRatingsRequest::default())
+            .await
+            .unwrap()
+            .into_inner();
+        ratings = r.ratings;
+        if r.bt_matches == 2 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     assert_eq!(ratings.len(), 2);
     assert_eq!(ratings[0].player_id, "planner");
     assert!(ratings[0].bt > ratings[1].bt, "{ratings:?}");

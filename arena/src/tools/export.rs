@@ -54,10 +54,22 @@ pub fn record(
     b: &str,
     rally: u32,
 ) -> Result<Recording, ArenaError> {
+    let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
+    let pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
+    let pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
+    record_with(cfg, seed, pa, pb, rally)
+}
+
+/// Plays a match between two given controllers and records rally `rally`.
+pub fn record_with(
+    cfg: &ArenaConfig,
+    seed: u64,
+    mut pa: Box<dyn scripted::Controller>,
+    mut pb: Box<dyn scripted::Controller>,
+    rally: u32,
+) -> Result<Recording, ArenaError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
-    let mut pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
-    let mut pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
     let link_names: Vec<String> = arena
         .link_poses(Side::A)
         .map(|(n, _)| n.to_string())
@@ -136,7 +148,11 @@ pub fn export(
     rally: u32,
     out: &Path,
 ) -> Result<usize, ArenaError> {
-    let rec = record(cfg, seed, a, b, rally)?;
+    write(&record(cfg, seed, a, b, rally)?, out)
+}
+
+/// Writes a recording to `out` (`.csv`, or JSON lines for any other extension); returns rows.
+pub fn write(rec: &Recording, out: &Path) -> Result<usize, ArenaError> {
     let io = |e: std::io::Error| ArenaError::Config(format!("{}: {e}", out.display()));
     let mut f = std::io::BufWriter::new(std::fs::File::create(out).map_err(io)?);
     let csv = out.extension().is_some_and(|e| e == "csv");

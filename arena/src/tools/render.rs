@@ -141,7 +141,19 @@ pub fn render(
     if !(fps.is_finite() && fps > 0.0) {
         return Err(ArenaError::Config(format!("fps must be > 0, got {fps}")));
     }
-    let rec = record(cfg, seed, a, b, rally)?;
+    render_recording(&record(cfg, seed, a, b, rally)?, cfg, fps, out)
+}
+
+/// Renders a recording to `out`: a `.gif`, or a folder of `frame_NNNN.png`. Returns frames.
+pub fn render_recording(
+    rec: &Recording,
+    cfg: &ArenaConfig,
+    fps: f64,
+    out: &Path,
+) -> Result<usize, ArenaError> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(ArenaError::Config(format!("fps must be > 0, got {fps}")));
+    }
     let t0 = rec.rows[0].t_s;
     let mut picks = Vec::new();
     let mut next_t = t0;
@@ -159,14 +171,14 @@ pub fn render(
             .map_err(|e| io(e.to_string()))?;
         let delay = image::Delay::from_numer_denom_ms((1000.0 / fps) as u32, 1);
         for &k in &picks {
-            let rgba = image::DynamicImage::ImageRgb8(frame(&rec, cfg, k)).to_rgba8();
+            let rgba = image::DynamicImage::ImageRgb8(frame(rec, cfg, k)).to_rgba8();
             enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay))
                 .map_err(|e| io(e.to_string()))?;
         }
     } else {
         std::fs::create_dir_all(out).map_err(|e| io(e.to_string()))?;
         for (i, &k) in picks.iter().enumerate() {
-            frame(&rec, cfg, k)
+            frame(rec, cfg, k)
                 .save(out.join(format!("frame_{i:04}.png")))
                 .map_err(|e| io(e.to_string()))?;
         }

@@ -3,72 +3,28 @@
 
 use anyhow::Result;
 use clap::Parser;
-use worker::client::{self, WorkerConfig};
+use worker::client::{WorkerArgs, run_until_signal};
 
-/// A league worker.
+/// A league worker: leases matches from a coordinator, plays them on the arena on all cores and
+/// reports the results. Logs go to stderr (RUST_LOG sets the level).
 #[derive(Parser, Debug)]
 #[command(version, about)]
 struct Cli {
-    /// Coordinator URL.
-    #[arg(
-        long,
-        env = "LEAGUE_COORDINATOR",
-        default_value = "http://127.0.0.1:50051"
-    )]
-    coordinator: String,
-    /// Worker bearer token.
-    #[arg(long, env = "LEAGUE_WORKER_TOKEN")]
-    token: String,
-    /// Matches at once (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    slots: u32,
-    /// Stop after this many matches (0 = run until stopped).
-    #[arg(long, default_value_t = 0)]
-    max_matches: u64,
+    #[command(flatten)]
+    args: WorkerArgs,
 }
 
 #[tokio::main]
 async fn main() -> Result<()> {
     tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .init();
     let cli = Cli::parse();
-    let slots = if cli.slots == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get() as u32)
-    } else {
-        cli.slots
-    };
-    let (tx, rx) = tokio::sync::watch::channel(false);
-    tokio::spawn(async move {
-        let term = async {
-            #[cfg(unix)]
-            {
-                if let Ok(mut s) =
-                    tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-                {
-                    s.recv().await;
-                    return;
-                }
-            }
-            std::future::pending::<()>().await
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {},
-            _ = term => {},
-        }
-        let _ = tx.send(true);
-    });
-    let cfg = WorkerConfig {
-        coordinator: cli.coordinator,
-        token: cli.token,
-        slots,
-        hostname: std::env::var("HOSTNAME").unwrap_or_else(|_| "worker".into()),
-        poll_ms: 500,
-        max_matches: cli.max_matches,
-    };
-    let n = client::run(cfg, rx)
+    let n = run_until_signal(&cli.args)
         .await
         .map_err(|s| anyhow::anyhow!("{}: {}", s.code(), s.message()))?;
     println!("reported {n} matches");

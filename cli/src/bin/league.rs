@@ -1,0 +1,124 @@
+//! `league`: the self-play league for humanoid table tennis — the coordinator, its clients,
+//! a one-machine demo, match replay and the benchmark.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use league_cli::query::Target;
+
+/// The self-play league for humanoid table tennis.
+///
+/// `league demo` runs a whole league on this machine. `league serve` runs the coordinator;
+/// `worker --coordinator URL` (or `league worker`) adds a machine; `league ratings`,
+/// `players`, `matches` and `status` query a running league over gRPC. Logs go to stderr;
+/// RUST_LOG sets the level.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run the coordinator on an embedded SQLite file (gRPC, health and reflection on one port).
+    Serve(league_cli::serve::ServeArgs),
+    /// Run a worker: lease matches from a coordinator, play them on all cores, report results.
+    Worker(worker::client::WorkerArgs),
+    /// A whole league on this machine: coordinator, two workers, four scripted players.
+    Demo(league_cli::demo::DemoArgs),
+    /// The leaderboard: Elo, Bradley-Terry with 95 % intervals, record and points.
+    Ratings(Target),
+    /// Players and their versions.
+    Players {
+        #[command(flatten)]
+        target: Target,
+        /// Include retired players.
+        #[arg(long)]
+        all: bool,
+    },
+    /// Recent matches, newest first.
+    Matches {
+        #[command(flatten)]
+        target: Target,
+        /// Only this player's matches.
+        #[arg(long)]
+        player: Option<String>,
+        /// How many.
+        #[arg(long, default_value_t = 20)]
+        limit: u32,
+    },
+    /// Workers, queue, leases and match rate.
+    Status(Target),
+    /// Add a scripted player (admin token).
+    AddPlayer {
+        #[command(flatten)]
+        target: Target,
+        /// Admin bearer token.
+        #[arg(long, env = "LEAGUE_ADMIN_TOKEN", hide_env_values = true)]
+        token: String,
+        /// Unique name.
+        #[arg(long)]
+        name: String,
+        /// idle, tracker, planner, planner:NOISE or policy:SHA256 (a stored checkpoint).
+        #[arg(long)]
+        kind: String,
+        /// main, exploiter, anchor or frozen.
+        #[arg(long, default_value = "main")]
+        role: String,
+    },
+    /// Retire a player: no new matches, history kept (admin token).
+    Retire {
+        #[command(flatten)]
+        target: Target,
+        /// Admin bearer token.
+        #[arg(long, env = "LEAGUE_ADMIN_TOKEN", hide_env_values = true)]
+        token: String,
+        /// The player's id.
+        player_id: String,
+    },
+    /// Re-simulate a stored match and check its events hash; optionally export or render a rally.
+    Replay(league_cli::replay::ReplayArgs),
+    /// Measure results per second, GetRatings latency and matches per hour.
+    Bench(league_cli::bench::BenchArgs),
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let json_logs = matches!(&cli.cmd, Cmd::Serve(a) if a.log_json);
+    let quiet = matches!(&cli.cmd, Cmd::Demo(_) | Cmd::Bench(_));
+    league_cli::init_logging(json_logs, if quiet { "warn" } else { "info" });
+    match cli.cmd {
+        Cmd::Serve(a) => league_cli::serve::serve(&a).await,
+        Cmd::Worker(a) => {
+            let n = worker::client::run_until_signal(&a)
+                .await
+                .map_err(|s| anyhow::anyhow!("{}: {}", s.code(), s.message()))?;
+            println!("reported {n} matches");
+            Ok(())
+        }
+        Cmd::Demo(a) => league_cli::demo::run(&a).await,
+        Cmd::Ratings(t) => league_cli::query::ratings(&t).await,
+        Cmd::Players { target, all } => league_cli::query::players(&target, all).await,
+        Cmd::Matches {
+            target,
+            player,
+            limit,
+        } => league_cli::query::matches(&target, player, limit).await,
+        Cmd::Status(t) => league_cli::query::status(&t).await,
+        Cmd::AddPlayer {
+            target,
+            token,
+            name,
+            kind,
+            role,
+        } => league_cli::query::add_player(&target, &token, &name, &kind, &role).await,
+        Cmd::Retire {
+            target,
+            token,
+            player_id,
+        } => league_cli::query::retire(&target, &token, &player_id).await,
+        Cmd::Replay(a) => league_cli::replay::run(&a).await,
+        Cmd::Bench(a) => league_cli::bench::run(&a).await,
+    }
+}

@@ -1,0 +1,70 @@
+//! The `league` command line: the thin layer that composes the coordinator (`league`), the arena,
+//! the players and the workers. The coordinator's own crate never imports the arena or the
+//! players; the commands that need them (serve's arena spec, demo, replay, bench) live here.
+//!
+//! - [`serve`]: the coordinator, configured from TOML, environment and flags.
+//! - [`query`]: gRPC clients printing tables or JSON (`players`, `ratings`, `matches`,
+//!   `status`, `add-player`, `retire`).
+//! - [`replay`]: re-simulates a stored match and checks its events hash.
+//! - [`demo`]: a coordinator, two worker processes and four scripted players on one machine.
+//! - [`bench`]: results per second, GetRatings latency, matches per hour.
+
+pub mod bench;
+pub mod demo;
+pub mod query;
+pub mod replay;
+pub mod serve;
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use arena::ArenaConfig;
+use league::core::ArenaSpec;
+
+/// The arena spec of a config file (or the arena's defaults): version, TOML and hash.
+pub fn arena_spec(path: Option<&Path>) -> Result<ArenaSpec> {
+    let cfg = match path {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            ArenaConfig::from_toml(&text).with_context(|| format!("arena config {}", p.display()))?
+        }
+        None => ArenaConfig::default(),
+    };
+    Ok(spec_of(&cfg))
+}
+
+/// The arena spec of a config.
+pub fn spec_of(cfg: &ArenaConfig) -> ArenaSpec {
+    ArenaSpec {
+        version: arena::ARENA_VERSION.to_string(),
+        config_toml: cfg.to_toml(),
+        config_hash: cfg.hash(),
+    }
+}
+
+/// Logging to stderr with tracing: `RUST_LOG` picks the level (default `default`), JSON lines
+/// when asked.
+pub fn init_logging(json: bool, default: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| default.to_string().into());
+    use std::io::IsTerminal;
+    let builder = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_env_filter(filter);
+    if json {
+        builder.json().init();
+    } else {
+        builder.init();
+    }
+}
+
+/// A fresh random token (hex), for demos and benchmarks.
+pub fn random_token() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let salt = format!("{nanos}/{}/{:p}", std::process::id(), &nanos);
+    storage::sha256_hex(salt.as_bytes())[..32].to_string()
+}

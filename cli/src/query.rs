@@ -1,0 +1,340 @@
+//! gRPC clients for people: `league players`, `ratings`, `matches`, `status`, `add-player` and
+//! `retire`. Each prints a table, or with `--json` one JSON object as its last line.
+
+use anyhow::{Context, Result};
+use proto::v1::{self, league_service_client::LeagueServiceClient, player_kind::Kind};
+use serde_json::json;
+use tonic::transport::Channel;
+
+/// Where the coordinator is.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Target {
+    /// Coordinator URL.
+    #[arg(
+        long,
+        env = "LEAGUE_COORDINATOR",
+        default_value = "http://127.0.0.1:50051"
+    )]
+    pub coordinator: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A LeagueService client.
+pub async fn connect(url: &str) -> Result<LeagueServiceClient<Channel>> {
+    let ch = tonic::transport::Endpoint::from_shared(url.to_string())
+        .with_context(|| format!("coordinator URL {url}"))?
+        .connect()
+        .await
+        .with_context(|| format!("connecting to {url}"))?;
+    Ok(LeagueServiceClient::new(ch).max_decoding_message_size(64 * 1024 * 1024))
+}
+
+fn status_err(s: tonic::Status) -> anyhow::Error {
+    anyhow::anyhow!("{}: {}", s.code(), s.message())
+}
+
+/// `planner:0.5`-style text of a player kind.
+pub fn kind_text(k: Option<&v1::PlayerKind>) -> String {
+    match k.and_then(|k| k.kind.as_ref()) {
+        Some(Kind::Idle(_)) => "idle".into(),
+        Some(Kind::Tracker(_)) => "tracker".into(),
+        Some(Kind::Planner(p)) if p.skill_noise == 0.0 => "planner".into(),
+        Some(Kind::Planner(p)) => format!("planner:{}", p.skill_noise),
+        Some(Kind::Policy(p)) => format!("policy:{}", &p.checkpoint_sha256[..12.min(p.checkpoint_sha256.len())]),
+        None => "?".into(),
+    }
+}
+
+/// The player kind of `idle`, `tracker`, `planner[:NOISE]` or `policy:SHA256`.
+pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
+    let kind = match s.split_once(':') {
+        None if s == "idle" => Kind::Idle(v1::Empty {}),
+        None if s == "tracker" => Kind::Tracker(v1::Empty {}),
+        None if s == "planner" => Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+        Some(("planner", n)) => Kind::Planner(v1::PlannerParams {
+            skill_noise: n.parse().with_context(|| format!("skill noise '{n}'"))?,
+        }),
+        Some(("policy", sha)) => Kind::Policy(v1::PolicyParams {
+            checkpoint_sha256: sha.to_string(),
+        }),
+        _ => anyhow::bail!("unknown player kind '{s}' (idle, tracker, planner[:NOISE], policy:SHA256)"),
+    };
+    Ok(v1::PlayerKind { kind: Some(kind) })
+}
+
+/// Every rating, across pages.
+pub async fn all_ratings(
+    c: &mut LeagueServiceClient<Channel>,
+) -> Result<(Vec<v1::Rating>, i64, u64)> {
+    let (mut out, mut token) = (Vec::new(), String::new());
+    loop {
+        let r = c
+            .get_ratings(v1::GetRatingsRequest {
+                page_size: 1000,
+                page_token: token,
+            })
+            .await
+            .map_err(status_err)?
+            .into_inner();
+        out.extend(r.ratings);
+        if r.next_page_token.is_empty() {
+            return Ok((out, r.bt_computed_ms, r.bt_matches));
+        }
+        token = r.next_page_token;
+    }
+}
+
+/// The leaderboard as a table.
+pub fn ratings_table(rs: &[v1::Rating]) -> String {
+    let mut s = format!(
+        "{:>4}  {:<16} {:>3}  {:>7}  {:>7}  {:>17}  {:>5}  {:>9}  {:>11}\n",
+        "rank", "player", "ver", "elo", "bt", "bt 95% interval", "games", "won-lost", "points"
+    );
+    for (i, r) in rs.iter().enumerate() {
+        s += &format!(
+            "{:>4}  {:<16} {:>3}  {:>7.1}  {:>7.1}  [{:>7.1}, {:>7.1}]  {:>5}  {:>4}-{:<4}  {:>5}-{:<5}\n",
+            i + 1,
+            r.name,
+            r.version,
+            r.elo,
+            r.bt,
+            r.bt_lo95,
+            r.bt_hi95,
+            r.games,
+            r.wins,
+            r.losses,
+            r.points_won,
+            r.points_lost
+        );
+    }
+    s
+}
+
+fn rating_json(r: &v1::Rating) -> serde_json::Value {
+    json!({
+        "player_id": r.player_id, "name": r.name, "version": r.version, "elo": r.elo,
+        "bt": r.bt, "bt_ci95": [r.bt_lo95, r.bt_hi95], "games": r.games, "wins": r.wins,
+        "losses": r.losses, "points_won": r.points_won, "points_lost": r.points_lost,
+    })
+}
+
+/// `league ratings`.
+pub async fn ratings(t: &Target) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let (rs, at, n) = all_ratings(&mut c).await?;
+    if t.json {
+        let v: Vec<_> = rs.iter().map(rating_json).collect();
+        println!("{}", json!({"ratings": v, "bt_computed_ms": at, "bt_matches": n}));
+    } else {
+        print!("{}", ratings_table(&rs));
+        println!("(Bradley-Terry over {n} matches)");
+    }
+    Ok(())
+}
+
+/// `league players`.
+pub async fn players(t: &Target, include_retired: bool) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let r = c
+        .list_players(v1::ListPlayersRequest { include_retired })
+        .await
+        .map_err(status_err)?
+        .into_inner();
+    if t.json {
+        let ps: Vec<_> = r
+            .players
+            .iter()
+            .map(|p| {
+                json!({"player_id": p.player_id, "name": p.name, "role": p.role,
+                       "kind": kind_text(p.kind.as_ref()), "current_version": p.current_version,
+                       "retired": p.retired})
+            })
+            .collect();
+        let vs: Vec<_> = r
+            .versions
+            .iter()
+            .map(|v| json!({"player_id": v.player_id, "version": v.version, "checkpoint_sha256": v.checkpoint_sha256}))
+            .collect();
+        println!("{}", json!({"players": ps, "versions": vs}));
+    } else {
+        println!(
+            "{:<16} {:<16} {:<10} {:<14} {:>7}  retired",
+            "player_id", "name", "role", "kind", "version"
+        );
+        for p in &r.players {
+            println!(
+                "{:<16} {:<16} {:<10} {:<14} {:>7}  {}",
+                p.player_id,
+                p.name,
+                p.role,
+                kind_text(p.kind.as_ref()),
+                p.current_version,
+                if p.retired { "yes" } else { "no" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `league matches`.
+pub async fn matches(t: &Target, player: Option<String>, limit: u32) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let (mut out, mut token) = (Vec::new(), String::new());
+    while (out.len() as u32) < limit {
+        let r = c
+            .list_matches(v1::ListMatchesRequest {
+                player_id: player.clone().unwrap_or_default(),
+                page_size: (limit - out.len() as u32).min(500),
+                page_token: token,
+            })
+            .await
+            .map_err(status_err)?
+            .into_inner();
+        out.extend(r.matches);
+        if r.next_page_token.is_empty() {
+            break;
+        }
+        token = r.next_page_token;
+    }
+    if t.json {
+        let ms: Vec<_> = out
+            .iter()
+            .map(|m| {
+                json!({"match_id": m.match_id, "status": m.status,
+                       "sides": m.sides.iter().map(|s| json!({"player_id": s.player_id, "version": s.version})).collect::<Vec<_>>(),
+                       "score": m.score, "seed": m.seed, "worker_id": m.worker_id,
+                       "attempts": m.attempts, "failure": m.failure,
+                       "events_sha256": m.events.as_ref().map(|e| e.events_sha256.clone()),
+                       "sim_duration_s": m.sim_duration_s})
+            })
+            .collect();
+        println!("{}", json!({"matches": ms}));
+    } else {
+        println!(
+            "{:<20} {:<8} {:<28} {:>7}  {:>6}  worker",
+            "match_id", "status", "players (A vs B)", "score", "sim s"
+        );
+        for m in &out {
+            let names: Vec<String> = m
+                .sides
+                .iter()
+                .map(|s| format!("{}/{}", kind_text(s.kind.as_ref()), s.version))
+                .collect();
+            let score = match m.score.as_slice() {
+                [a, b] => format!("{a}-{b}"),
+                _ => "-".into(),
+            };
+            println!(
+                "{:<20} {:<8} {:<28} {:>7}  {:>6.1}  {}",
+                m.match_id,
+                m.status,
+                names.join(" vs "),
+                score,
+                m.sim_duration_s,
+                m.worker_id
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `league status`.
+pub async fn status(t: &Target) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let s = c
+        .get_status(v1::GetStatusRequest {})
+        .await
+        .map_err(status_err)?
+        .into_inner();
+    if t.json {
+        println!(
+            "{}",
+            json!({"workers_alive": s.workers_alive, "workers_gone": s.workers_gone,
+                   "cores_alive": s.cores_alive, "queue_depth": s.queue_depth,
+                   "leases_active": s.leases_active, "leases_expired": s.leases_expired,
+                   "matches_per_minute": s.matches_per_minute, "matches_done": s.matches_done,
+                   "matches_failed": s.matches_failed, "arena_version": s.arena_version,
+                   "config_hash": s.config_hash})
+        );
+    } else {
+        println!("{}", status_line(&s));
+    }
+    Ok(())
+}
+
+/// One line of league status.
+pub fn status_line(s: &v1::LeagueStatus) -> String {
+    format!(
+        "workers {} alive ({} cores), {} gone | queue {} | leases {} active, {} expired | matches {} done, {} failed, {:.0}/min | {} {}",
+        s.workers_alive,
+        s.cores_alive,
+        s.workers_gone,
+        s.queue_depth,
+        s.leases_active,
+        s.leases_expired,
+        s.matches_done,
+        s.matches_failed,
+        s.matches_per_minute,
+        s.arena_version,
+        s.config_hash
+    )
+}
+
+/// An admin request.
+pub fn admin<T>(msg: T, token: &str) -> Result<tonic::Request<T>> {
+    let mut r = tonic::Request::new(msg);
+    r.metadata_mut().insert(
+        "authorization",
+        format!("Bearer {token}")
+            .parse()
+            .context("token is not a valid header value")?,
+    );
+    Ok(r)
+}
+
+/// `league add-player`.
+pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &str) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let p = c
+        .add_player(admin(
+            v1::AddPlayerRequest {
+                name: name.into(),
+                role: role.into(),
+                kind: Some(parse_kind(kind)?),
+                checkpoint: vec![],
+            },
+            token,
+        )?)
+        .await
+        .map_err(status_err)?
+        .into_inner();
+    if t.json {
+        println!("{}", json!({"player_id": p.player_id, "name": p.name, "role": p.role}));
+    } else {
+        println!("added {} ({}) as {}", p.name, p.player_id, p.role);
+    }
+    Ok(())
+}
+
+/// `league retire`.
+pub async fn retire(t: &Target, token: &str, player_id: &str) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let p = c
+        .retire_player(admin(
+            v1::RetirePlayerRequest {
+                player_id: player_id.into(),
+            },
+            token,
+        )?)
+        .await
+        .map_err(status_err)?
+        .into_inner();
+    if t.json {
+        println!("{}", json!({"player_id": p.player_id, "retired": p.retired}));
+    } else {
+        println!("retired {} ({})", p.name, p.player_id);
+    }
+    Ok(())
+}

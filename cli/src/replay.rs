@@ -1,0 +1,152 @@
+//! `league replay MATCH_ID`: re-simulates a stored match from its spec and seed and checks that
+//! the event stream's hash equals the stored one. Optionally writes one rally as CSV/JSONL or
+//! renders it, through the arena's tools.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use proto::v1;
+use serde_json::json;
+
+/// `league replay` arguments.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// The match to replay.
+    pub match_id: String,
+    /// The league's SQLite file.
+    #[arg(long, env = "LEAGUE_DB", default_value = "league.sqlite")]
+    pub db: PathBuf,
+    /// Also write rally `--rally` of the match (ball, every link, events) to this .csv or .jsonl.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    /// Also render rally `--rally` to this .gif (or a folder of PNG frames).
+    #[arg(long)]
+    pub render: Option<PathBuf>,
+    /// The rally to export or render (0 = the first serve).
+    #[arg(long, default_value_t = 0)]
+    pub rally: u32,
+    /// Print one JSON object as the last line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What a replay found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replayed {
+    /// The hash stored with the result.
+    pub stored_sha256: String,
+    /// The hash of the re-simulated event stream.
+    pub replayed_sha256: String,
+    /// Scores stored and replayed.
+    pub stored_score: [u32; 2],
+    /// Replayed score.
+    pub replayed_score: [u32; 2],
+}
+
+impl Replayed {
+    /// Whether the replay reproduced the stored match.
+    pub fn matches(&self) -> bool {
+        self.stored_sha256 == self.replayed_sha256 && self.stored_score == self.replayed_score
+    }
+}
+
+/// The worker's match spec of a stored match.
+pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, storage::MatchRow)> {
+    if !db.exists() {
+        bail!("no league database at {}", db.display());
+    }
+    let store = storage::Store::open(db).await?;
+    let m = store
+        .get_match(match_id)
+        .await
+        .with_context(|| format!("match {match_id}"))?;
+    let players = store.list_players().await?;
+    store.close().await;
+    let msg = league::service::match_msg(&m, &players);
+    let spec = v1::MatchSpec {
+        match_id: m.spec.match_id.clone(),
+        sides: msg.sides,
+        seed: m.spec.seed,
+        arena_config_toml: m.spec.config_toml.clone(),
+        config_hash: m.spec.config_hash.clone(),
+        ..Default::default()
+    };
+    Ok((spec, m))
+}
+
+/// Replays a stored match.
+pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
+    let (spec, m) = stored_spec(db, match_id).await?;
+    if m.status != "done" {
+        bail!("match {match_id} is {}, not done: nothing to compare", m.status);
+    }
+    if m.spec.arena_version != arena::ARENA_VERSION {
+        bail!(
+            "match {match_id} was played on {}, this build is {}",
+            m.spec.arena_version,
+            arena::ARENA_VERSION
+        );
+    }
+    let out = tokio::task::spawn_blocking(move || worker::play_match(&spec))
+        .await
+        .context("replay task")??;
+    Ok(Replayed {
+        stored_sha256: m.events_sha256.unwrap_or_default(),
+        replayed_sha256: out.events.events_sha256,
+        stored_score: m.score.unwrap_or_default(),
+        replayed_score: out.score,
+    })
+}
+
+/// `league replay`.
+pub async fn run(a: &ReplayArgs) -> Result<()> {
+    let r = replay_match(&a.db, &a.match_id).await?;
+    if a.export.is_some() || a.render.is_some() {
+        let (spec, _) = stored_spec(&a.db, &a.match_id).await?;
+        write_rally(&spec, a)?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            json!({"match_id": a.match_id, "reproduced": r.matches(),
+                   "stored_sha256": r.stored_sha256, "replayed_sha256": r.replayed_sha256,
+                   "stored_score": r.stored_score, "replayed_score": r.replayed_score})
+        );
+    } else {
+        println!(
+            "match {}: stored {:?} {}, replayed {:?} {}",
+            a.match_id, r.stored_score, r.stored_sha256, r.replayed_score, r.replayed_sha256
+        );
+    }
+    if !r.matches() {
+        bail!("the replay of {} does not reproduce the stored events", a.match_id);
+    }
+    if !a.json {
+        println!("reproduced: the events hash matches");
+    }
+    Ok(())
+}
+
+fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
+    let cfg = if spec.arena_config_toml.trim().is_empty() {
+        arena::ArenaConfig::default()
+    } else {
+        arena::ArenaConfig::from_toml(&spec.arena_config_toml)?
+    };
+    let robot = arena::Arena::new(cfg.clone(), spec.seed)?.robot().clone();
+    let build = |i: usize| -> Result<Box<dyn arena::scripted::Controller>> {
+        let kind = spec.sides.get(i).and_then(|s| s.kind.as_ref());
+        let p = worker::player_spec(kind)?;
+        Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64))
+    };
+    let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, a.rally)?;
+    if let Some(out) = &a.export {
+        let rows = arena::tools::export::write(&rec, out)?;
+        println!("wrote {rows} rows of rally {} to {}", a.rally, out.display());
+    }
+    if let Some(out) = &a.render {
+        let frames = arena::tools::render::render_recording(&rec, &cfg, 25.0, out)?;
+        println!("rendered {frames} frames of rally {} to {}", a.rally, out.display());
+    }
+    Ok(())
+}

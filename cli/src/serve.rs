@@ -1,0 +1,117 @@
+//! `league serve`: the coordinator. Settings come from the TOML file (`--config`), then the
+//! environment, then flags, each overriding the one before.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use league::config::LeagueConfig;
+use league::core::League;
+
+/// `league serve` arguments.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ServeArgs {
+    /// League config (TOML, every field documented in deploy/league.toml).
+    #[arg(long, env = "LEAGUE_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// SQLite database file (created if missing; migrations applied at start).
+    #[arg(long, env = "LEAGUE_DB")]
+    pub db: Option<PathBuf>,
+    /// Address to listen on (gRPC services, health and reflection).
+    #[arg(long, env = "LEAGUE_LISTEN")]
+    pub listen: Option<String>,
+    /// Bearer token for workers.
+    #[arg(long, env = "LEAGUE_WORKER_TOKEN", hide_env_values = true)]
+    pub worker_token: Option<String>,
+    /// Bearer token for learners.
+    #[arg(long, env = "LEAGUE_LEARNER_TOKEN", hide_env_values = true)]
+    pub learner_token: Option<String>,
+    /// Bearer token for administrators (league writes).
+    #[arg(long, env = "LEAGUE_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
+    /// Arena config every match is played under (TOML; default: the arena's defaults).
+    #[arg(long, env = "LEAGUE_ARENA_CONFIG")]
+    pub arena_config: Option<PathBuf>,
+    /// Log JSON lines.
+    #[arg(long)]
+    pub log_json: bool,
+}
+
+impl ServeArgs {
+    /// The configuration: file, then these overrides; validated.
+    pub fn league_config(&self) -> Result<LeagueConfig> {
+        let mut cfg = match &self.config {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                LeagueConfig::parse_toml(&text)
+                    .map_err(anyhow::Error::msg)
+                    .with_context(|| format!("league config {}", p.display()))?
+            }
+            None => LeagueConfig::default(),
+        };
+        if let Some(db) = &self.db {
+            cfg.db = db.clone();
+        }
+        if let Some(l) = &self.listen {
+            cfg.listen = l.clone();
+        }
+        for (slot, v) in [
+            (&mut cfg.tokens.worker, &self.worker_token),
+            (&mut cfg.tokens.learner, &self.learner_token),
+            (&mut cfg.tokens.admin, &self.admin_token),
+        ] {
+            if let Some(v) = v {
+                *slot = v.clone();
+            }
+        }
+        cfg.log_json |= self.log_json;
+        cfg.validate().map_err(anyhow::Error::msg)?;
+        Ok(cfg)
+    }
+}
+
+/// Serves until Ctrl-C or SIGTERM.
+pub async fn serve(args: &ServeArgs) -> Result<()> {
+    let cfg = args.league_config()?;
+    let arena = crate::arena_spec(args.arena_config.as_deref())?;
+    let listener = tokio::net::TcpListener::bind(&cfg.listen)
+        .await
+        .with_context(|| format!("binding {}", cfg.listen))?;
+    serve_on(listener, cfg, arena, shutdown_signal()).await
+}
+
+/// Serves a configuration on a bound listener until `shutdown` resolves.
+pub async fn serve_on(
+    listener: tokio::net::TcpListener,
+    cfg: LeagueConfig,
+    arena: league::core::ArenaSpec,
+    shutdown: impl std::future::Future<Output = ()> + Send,
+) -> Result<()> {
+    let store = storage::Store::open(&cfg.db)
+        .await
+        .with_context(|| format!("opening {}", cfg.db.display()))?;
+    tracing::info!(db = %cfg.db.display(), "store open");
+    let league: Arc<League> = League::new(store, cfg, arena);
+    league::service::run(listener, league, shutdown)
+        .await
+        .map_err(|e| anyhow::anyhow!(e))
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let term = async {
+        #[cfg(unix)]
+        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        {
+            s.recv().await;
+            return;
+        }
+        std::future::pending::<()>().await
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {},
+        _ = term => {},
+    }
+    tracing::info!("shutting down");
+}

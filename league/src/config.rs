@@ -1,0 +1,304 @@
+//! The coordinator's configuration: one TOML file with every field documented (see
+//! `deploy/league.toml`), overridable by environment variables and flags in the `league` command.
+//! Every field has a default, so an empty file is a valid configuration.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::matchmaking::{RoleConfig, Weighting};
+
+/// Everything `league serve` needs besides the arena it schedules for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LeagueConfig {
+    /// Address the gRPC services, health and reflection listen on.
+    pub listen: String,
+    /// SQLite database file (created if missing; migrations applied at start).
+    pub db: PathBuf,
+    /// Bearer tokens per role. Prefer the environment (`LEAGUE_*_TOKEN`) to a file.
+    pub tokens: TokenConfig,
+    /// Leases and heartbeats.
+    pub leases: LeaseConfig,
+    /// The match queue and matchmaking.
+    pub scheduler: SchedulerConfig,
+    /// Elo and Bradley-Terry.
+    pub ratings: RatingsConfig,
+    /// Message and upload limits.
+    pub limits: LimitsConfig,
+    /// Log as JSON lines instead of text.
+    pub log_json: bool,
+}
+
+impl Default for LeagueConfig {
+    fn default() -> Self {
+        Self {
+            listen: "127.0.0.1:50051".into(),
+            db: PathBuf::from("league.sqlite"),
+            tokens: TokenConfig::default(),
+            leases: LeaseConfig::default(),
+            scheduler: SchedulerConfig::default(),
+            ratings: RatingsConfig::default(),
+            limits: LimitsConfig::default(),
+            log_json: false,
+        }
+    }
+}
+
+impl LeagueConfig {
+    /// Parses and validates TOML (unknown fields are errors, missing ones take their defaults).
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let cfg = Self::parse_toml(text)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Parses TOML without validating, for callers that override fields (tokens from the
+    /// environment) and validate afterwards.
+    pub fn parse_toml(text: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Checks ranges and that the three tokens are set and differ.
+    pub fn validate(&self) -> Result<(), String> {
+        let t = &self.tokens;
+        if t.worker.is_empty() || t.learner.is_empty() || t.admin.is_empty() {
+            return Err("tokens.worker, tokens.learner and tokens.admin must be set".into());
+        }
+        if t.worker == t.admin || t.learner == t.admin || t.worker == t.learner {
+            return Err("the worker, learner and admin tokens must differ".into());
+        }
+        let l = &self.leases;
+        if l.lease_duration_ms == 0 || l.heartbeat_interval_ms == 0 || l.attempts_max == 0 {
+            return Err("leases: durations and attempts_max must be > 0".into());
+        }
+        if l.heartbeat_interval_ms >= l.lease_duration_ms {
+            return Err("leases.heartbeat_interval_ms must be below lease_duration_ms".into());
+        }
+        let s = &self.scheduler;
+        if s.queue_per_core == 0 || s.tick_ms == 0 {
+            return Err("scheduler.queue_per_core and tick_ms must be > 0".into());
+        }
+        for (name, share) in [
+            ("main", s.main_self_play_share),
+            ("exploiter", s.exploiter_self_play_share),
+        ] {
+            if !(0.0..=1.0).contains(&share) {
+                return Err(format!("scheduler.{name}_self_play_share must be in [0, 1]"));
+            }
+        }
+        if !(self.ratings.elo_k > 0.0 && self.ratings.elo_k.is_finite()) {
+            return Err("ratings.elo_k must be > 0".into());
+        }
+        if self.limits.message_bytes_max < 64 * 1024 {
+            return Err("limits.message_bytes_max must be at least 64 KiB".into());
+        }
+        Ok(())
+    }
+}
+
+/// Bearer tokens per role.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TokenConfig {
+    /// Workers (WorkerService).
+    pub worker: String,
+    /// Learners (LearnerService).
+    pub learner: String,
+    /// Administrators (LeagueService writes).
+    pub admin: String,
+}
+
+/// Lease timing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LeaseConfig {
+    /// How long a lease lives without a heartbeat (ms). An 11-point match of two planners takes
+    /// a few seconds of wall time per core, so 30 s leaves room for slow machines.
+    pub lease_duration_ms: u32,
+    /// How often workers heartbeat (ms): a third of the lease, so two heartbeats can be lost.
+    pub heartbeat_interval_ms: u32,
+    /// Leases per match before it is marked failed.
+    pub attempts_max: u32,
+    /// Most matches one lease call hands out.
+    pub matches_per_lease_max: u32,
+    /// A worker silent this long (ms) is marked gone: three lost heartbeats.
+    pub worker_silent_ms: u32,
+}
+
+impl Default for LeaseConfig {
+    fn default() -> Self {
+        Self {
+            lease_duration_ms: 30_000,
+            heartbeat_interval_ms: 10_000,
+            attempts_max: 3,
+            matches_per_lease_max: 64,
+            worker_silent_ms: 30_000,
+        }
+    }
+}
+
+/// The match queue and matchmaking.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SchedulerConfig {
+    /// Schedule matches at all (off: only matches queued by other means are played; leases
+    /// still expire and silent workers are still marked gone).
+    pub enabled: bool,
+    /// Pending matches kept per live worker core: enough that a worker never waits on the
+    /// coordinator, few enough that matchmaking follows the ratings closely.
+    pub queue_per_core: u32,
+    /// How often the scheduler expires leases, marks silent workers and refills the queue (ms).
+    pub tick_ms: u32,
+    /// Seed of matchmaking and match seeds (a league started twice with one seed schedules the
+    /// same matches for the same ratings).
+    pub seed: u64,
+    /// PFSP weighting of main players (AlphaStar: "hard", `(1-p)^2`).
+    pub main_weighting: WeightingName,
+    /// Share of a learning main player's matches played latest-vs-latest (AlphaStar: 35 %).
+    pub main_self_play_share: f64,
+    /// PFSP weighting of exploiters (AlphaStar: "variance", `p(1-p)`).
+    pub exploiter_weighting: WeightingName,
+    /// Share of an exploiter's self-play (AlphaStar: none).
+    pub exploiter_self_play_share: f64,
+    /// Learners keep up while their trajectory queue is at most this full (fraction); above it no
+    /// new training matches are scheduled for them.
+    pub learner_backlog_max: f64,
+}
+
+impl Default for SchedulerConfig {
+    fn default() -> Self {
+        let (main, exploiter) = (RoleConfig::main(), RoleConfig::exploiter());
+        Self {
+            enabled: true,
+            queue_per_core: 2,
+            tick_ms: 250,
+            seed: 1,
+            main_weighting: main.weighting.into(),
+            main_self_play_share: main.self_play_share,
+            exploiter_weighting: exploiter.weighting.into(),
+            exploiter_self_play_share: exploiter.self_play_share,
+            learner_backlog_max: 0.5,
+        }
+    }
+}
+
+impl SchedulerConfig {
+    /// Matchmaking settings of a role ("exploiter", or anything else as main).
+    pub fn role(&self, role: &str) -> RoleConfig {
+        if role == "exploiter" {
+            RoleConfig {
+                weighting: self.exploiter_weighting.into(),
+                self_play_share: self.exploiter_self_play_share,
+            }
+        } else {
+            RoleConfig {
+                weighting: self.main_weighting.into(),
+                self_play_share: self.main_self_play_share,
+            }
+        }
+    }
+}
+
+/// A PFSP weighting by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightingName {
+    /// `(1-p)^2`.
+    Hard,
+    /// `p(1-p)`.
+    Variance,
+}
+
+impl From<Weighting> for WeightingName {
+    fn from(w: Weighting) -> Self {
+        match w {
+            Weighting::Hard => Self::Hard,
+            Weighting::Variance => Self::Variance,
+        }
+    }
+}
+
+impl From<WeightingName> for Weighting {
+    fn from(w: WeightingName) -> Self {
+        match w {
+            WeightingName::Hard => Self::Hard,
+            WeightingName::Variance => Self::Variance,
+        }
+    }
+}
+
+/// Ratings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RatingsConfig {
+    /// Elo K factor (FIDE's 16 for established players; chess engines' rating lists use the
+    /// same scale).
+    pub elo_k: f64,
+    /// Elo of a version's first game, and the anchor's fixed rating.
+    pub elo_initial: f64,
+    /// Bradley-Terry prior: virtual games per player against an anchor-strength opponent.
+    pub bt_prior_games: f64,
+    /// Bootstrap resamples for the Bradley-Terry 95 % intervals.
+    pub bt_bootstrap: usize,
+    /// Least time between two background Bradley-Terry fits (ms).
+    pub bt_interval_ms: u32,
+}
+
+impl Default for RatingsConfig {
+    fn default() -> Self {
+        let elo = crate::ratings::EloConfig::default();
+        let bt = crate::ratings::BtConfig::default();
+        Self {
+            elo_k: elo.k,
+            elo_initial: elo.initial,
+            bt_prior_games: bt.prior_games,
+            bt_bootstrap: bt.bootstrap,
+            bt_interval_ms: 1_000,
+        }
+    }
+}
+
+/// Message and upload limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LimitsConfig {
+    /// Largest gRPC message any service decodes or encodes (bytes). Checkpoints travel in
+    /// chunks of [`crate::workers::CHECKPOINT_CHUNK_BYTES`], so 4 MiB (gRPC's usual default) fits.
+    pub message_bytes_max: usize,
+    /// Steps in one trajectory chunk.
+    pub trajectory_chunk_steps_max: u32,
+    /// Chunks in one UploadTrajectories stream.
+    pub upload_chunks_max: u32,
+    /// Trajectory chunks queued per learner before uploads are refused (RESOURCE_EXHAUSTED).
+    pub learner_queue_chunks: usize,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Self {
+            message_bytes_max: 4 * 1024 * 1024,
+            trajectory_chunk_steps_max: 4_096,
+            upload_chunks_max: 1_024,
+            learner_queue_chunks: 256,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_documented_example_parses_and_bad_values_are_refused() {
+        let text = include_str!("../../deploy/league.toml");
+        let cfg = LeagueConfig::from_toml(text).expect("deploy/league.toml parses");
+        assert_eq!(cfg.leases, LeaseConfig::default());
+        assert!(LeagueConfig::from_toml("bogus = 1").is_err());
+        let same = "[tokens]\nworker = \"x\"\nlearner = \"x\"\nadmin = \"y\"";
+        assert!(LeagueConfig::from_toml(same).unwrap_err().contains("differ"));
+        let slow = "[tokens]\nworker = \"w\"\nlearner = \"l\"\nadmin = \"a\"\n\
+                    [leases]\nheartbeat_interval_ms = 40000";
+        assert!(LeagueConfig::from_toml(slow).is_err());
+    }
+}

@@ -1,0 +1,160 @@
+//! The coordinator's shared state: the store, the configuration, the arena it schedules for, the
+//! event bus, the background Bradley-Terry fit and the learners attached to players. Every gRPC
+//! service and the scheduler hold one [`League`].
+
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+
+use proto::v1;
+use storage::Store;
+use tokio::sync::{Notify, broadcast};
+
+use crate::config::LeagueConfig;
+use crate::learners::Learners;
+use crate::ratings::{BtConfig, Game, bt_fit};
+use crate::service::{Tokens, now_ms};
+
+/// League events buffered per watcher before the slowest one starts missing events.
+pub const EVENT_BUFFER: usize = 1_024;
+
+/// The arena every match is scheduled for, as opaque values: the coordinator never reads the
+/// config, it hands it to workers and checks versions and hashes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ArenaSpec {
+    /// Arena version string; workers of another version are refused.
+    pub version: String,
+    /// The arena config as TOML (empty: the arena's defaults).
+    pub config_toml: String,
+    /// The config's hash, as the arena computes it.
+    pub config_hash: String,
+}
+
+/// A Bradley-Terry fit as GetRatings serves it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BtCache {
+    /// (player, version) -> (rating, lo95, hi95).
+    pub ratings: HashMap<(String, u32), (f64, f64, f64)>,
+    /// When it was computed (Unix ms; 0 = never).
+    pub computed_ms: i64,
+    /// Matches in the fit.
+    pub matches: u64,
+}
+
+/// The shared state.
+#[derive(Debug)]
+pub struct League {
+    /// Storage.
+    pub store: Store,
+    /// Configuration.
+    pub cfg: LeagueConfig,
+    /// Bearer tokens.
+    pub tokens: Tokens,
+    /// The arena.
+    pub arena: ArenaSpec,
+    /// Code revision recorded with each scheduled match.
+    pub code_revision: String,
+    /// League events (match finished, rating changed, version published).
+    pub events: broadcast::Sender<v1::LeagueEvent>,
+    /// The latest Bradley-Terry fit.
+    pub bt: RwLock<BtCache>,
+    /// Wakes the background fit when results arrive.
+    pub results_arrived: Notify,
+    /// Learners attached to players, and their trajectory queues.
+    pub learners: Arc<Learners>,
+}
+
+impl League {
+    /// New shared state.
+    pub fn new(store: Store, cfg: LeagueConfig, arena: ArenaSpec) -> Arc<Self> {
+        let tokens = Tokens {
+            worker: cfg.tokens.worker.clone(),
+            learner: cfg.tokens.learner.clone(),
+            admin: cfg.tokens.admin.clone(),
+        };
+        let learners = Arc::new(Learners::new(cfg.limits.learner_queue_chunks));
+        Arc::new(Self {
+            store,
+            tokens,
+            arena,
+            code_revision: concat!("tt-league ", env!("CARGO_PKG_VERSION")).into(),
+            events: broadcast::channel(EVENT_BUFFER).0,
+            bt: RwLock::new(BtCache::default()),
+            results_arrived: Notify::new(),
+            learners,
+            cfg,
+        })
+    }
+
+    /// Publishes an event to the watchers (none listening is fine).
+    pub fn emit(&self, event: v1::league_event::Event) {
+        let _ = self.events.send(v1::LeagueEvent {
+            time_ms: now_ms(),
+            event: Some(event),
+        });
+    }
+
+    /// Refits Bradley-Terry over the whole log now (blocking the calling thread for the fit).
+    pub async fn refit_bt(&self) -> Result<(), storage::StoreError> {
+        let rows = self.store.list_ratings().await?;
+        let log = self.store.results_log().await?;
+        let players = self.store.list_players().await?;
+        let keys: Vec<(String, u32)> = rows
+            .iter()
+            .map(|r| (r.player_id.clone(), r.version))
+            .collect();
+        let index: HashMap<&(String, u32), usize> =
+            keys.iter().enumerate().map(|(i, k)| (k, i)).collect();
+        let games: Vec<Game> = log
+            .iter()
+            .filter(|(a, b, _)| a != b)
+            .filter_map(|(a, b, w)| {
+                let (ia, ib) = (*index.get(a)?, *index.get(b)?);
+                Some(if *w == 0 { (ia, ib) } else { (ib, ia) })
+            })
+            .collect();
+        let anchor = players
+            .iter()
+            .find(|p| p.role == "anchor")
+            .and_then(|p| index.get(&(p.player_id.clone(), p.current_version)).copied());
+        let r = &self.cfg.ratings;
+        let cfg = BtConfig {
+            prior_games: r.bt_prior_games,
+            bootstrap: r.bt_bootstrap,
+            ..BtConfig::default()
+        };
+        let initial = r.elo_initial;
+        let n = keys.len();
+        let matches = games.len() as u64;
+        let fit = tokio::task::spawn_blocking(move || bt_fit(n, &games, &cfg, anchor, initial))
+            .await
+            .map_err(|e| storage::StoreError::InvalidArgument(format!("fit task: {e}")))?;
+        let ratings = keys
+            .into_iter()
+            .enumerate()
+            .map(|(i, k)| (k, (fit.rating[i], fit.lo95[i], fit.hi95[i])))
+            .collect();
+        let cache = BtCache {
+            ratings,
+            computed_ms: now_ms(),
+            matches,
+        };
+        if let Ok(mut bt) = self.bt.write() {
+            *bt = cache;
+        }
+        Ok(())
+    }
+
+    /// The background fit: after results arrive, at most once per `bt_interval_ms`.
+    pub async fn bt_loop(self: Arc<Self>) {
+        let every = std::time::Duration::from_millis(self.cfg.ratings.bt_interval_ms as u64);
+        loop {
+            self.results_arrived.notified().await;
+            let started = std::time::Instant::now();
+            if let Err(e) = self.refit_bt().await {
+                tracing::warn!(error = %e, "Bradley-Terry fit failed");
+            }
+            tracing::debug!(ms = started.elapsed().as_millis() as u64, "Bradley-Terry refit");
+            tokio::time::sleep(every.saturating_sub(started.elapsed())).await;
+        }
+    }
+}

@@ -1,0 +1,175 @@
+//! The scheduler: every `scheduler.tick_ms` it puts expired leases back in the queue, marks
+//! silent workers gone, and refills the queue of pending matches to `queue_per_core` per live
+//! worker core, choosing each match by prioritized fictitious self-play from the current Elo.
+//!
+//! Who plays: a focal player is drawn uniformly from the active players; its opponent is drawn
+//! by PFSP ([`crate::matchmaking::pick`]) over every other rated entity of the league (active
+//! players' current versions and the frozen earlier versions of players that publish new ones).
+//! Latest-vs-latest self-play is only scheduled for a player whose learner is attached (scripted
+//! players gain nothing from meeting themselves), and such matches are not rated. A match streams
+//! its focal player's trajectories only while that player's learner keeps up. Seats are drawn
+//! at random, and the arena derives the first server from the seed, so neither seat nor serve
+//! order carries a bias.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use storage::{NewMatch, StoreError};
+
+use crate::core::League;
+use crate::matchmaking::{Pick, pick};
+use crate::service::now_ms;
+
+/// Most matches queued in one tick.
+pub const MATCHES_PER_TICK_MAX: u64 = 512;
+
+/// A player version the scheduler can seat.
+#[derive(Debug, Clone, PartialEq)]
+struct Entity {
+    player_id: String,
+    version: u32,
+    role: String,
+    current: bool,
+    elo: f64,
+}
+
+/// Runs ticks until the process stops.
+pub async fn run(league: Arc<League>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(league.cfg.scheduler.seed);
+    let every = Duration::from_millis(league.cfg.scheduler.tick_ms as u64);
+    let mut ticker = tokio::time::interval(every);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        ticker.tick().await;
+        if let Err(e) = tick(&league, &mut rng).await {
+            tracing::warn!(error = %e, "scheduler tick failed");
+        }
+    }
+}
+
+/// One scheduling step; returns the matches queued.
+pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreError> {
+    let now = now_ms();
+    let (requeued, failed) = league
+        .store
+        .expire_leases(now, league.cfg.leases.attempts_max)
+        .await?;
+    if requeued + failed > 0 {
+        tracing::info!(requeued, failed, "leases expired");
+    }
+    let gone = league
+        .store
+        .mark_gone_workers(now - league.cfg.leases.worker_silent_ms as i64)
+        .await?;
+    if gone > 0 {
+        tracing::info!(workers = gone, "silent workers marked gone");
+    }
+    if !league.cfg.scheduler.enabled {
+        return Ok(0);
+    }
+    let st = league.store.status(now).await?;
+    let target = st.cores_alive * league.cfg.scheduler.queue_per_core as u64;
+    if st.pending >= target {
+        return Ok(0);
+    }
+    let want = (target - st.pending).min(MATCHES_PER_TICK_MAX);
+    let matches = plan(league, rng, want as usize).await?;
+    if matches.is_empty() {
+        return Ok(0);
+    }
+    league.store.insert_matches(&matches, now).await?;
+    tracing::debug!(queued = matches.len(), "matches queued");
+    Ok(matches.len() as u64)
+}
+
+async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
+    let players = league.store.list_players().await?;
+    let versions = league.store.list_versions().await?;
+    let elo: HashMap<(String, u32), f64> = league
+        .store
+        .list_ratings()
+        .await?
+        .into_iter()
+        .map(|r| ((r.player_id, r.version), r.elo))
+        .collect();
+    let active: HashMap<&str, (&str, u32)> = players
+        .iter()
+        .filter(|p| !p.retired)
+        .map(|p| (p.player_id.as_str(), (p.role.as_str(), p.current_version)))
+        .collect();
+    Ok(versions
+        .into_iter()
+        .filter_map(|v| {
+            let (role, current) = *active.get(v.player_id.as_str())?;
+            let key = (v.player_id.clone(), v.version);
+            Some(Entity {
+                elo: elo
+                    .get(&key)
+                    .copied()
+                    .unwrap_or(league.cfg.ratings.elo_initial),
+                role: role.to_string(),
+                current: v.version == current,
+                player_id: v.player_id,
+                version: v.version,
+            })
+        })
+        .collect())
+}
+
+/// Chooses `n` matches.
+async fn plan(league: &League, rng: &mut ChaCha8Rng, n: usize) -> Result<Vec<NewMatch>, StoreError> {
+    let all = entities(league).await?;
+    let focal: Vec<&Entity> = all.iter().filter(|e| e.current && e.role != "frozen").collect();
+    if focal.is_empty() || all.len() < 2 {
+        return Ok(vec![]);
+    }
+    let sched = &league.cfg.scheduler;
+    let mut out = Vec::with_capacity(n);
+    let mut training_budget: HashMap<&str, bool> = HashMap::new();
+    for _ in 0..n {
+        let me = focal[rng.random_range(0..focal.len())];
+        let learning = *training_budget
+            .entry(me.player_id.as_str())
+            .or_insert_with(|| {
+                league
+                    .learners
+                    .keeping_up(&me.player_id, sched.learner_backlog_max)
+            });
+        let pool: Vec<&Entity> = all.iter().filter(|e| *e != me).collect();
+        let ratings: Vec<f64> = pool.iter().map(|e| e.elo).collect();
+        let mut role = sched.role(&me.role);
+        if !learning {
+            role.self_play_share = 0.0;
+        }
+        let other = match pick(me.elo, &ratings, &role, rng) {
+            Pick::SelfPlay => me,
+            Pick::Opponent(i) => pool[i],
+        };
+        let (a, b) = if rng.random::<bool>() {
+            (me, other)
+        } else {
+            (other, me)
+        };
+        let seed: u64 = rng.random::<u64>() >> 1;
+        let id: u64 = rng.random();
+        out.push(NewMatch {
+            match_id: format!("m-{id:016x}"),
+            a: (a.player_id.clone(), a.version),
+            b: (b.player_id.clone(), b.version),
+            seed,
+            arena_version: league.arena.version.clone(),
+            config_hash: league.arena.config_hash.clone(),
+            config_toml: league.arena.config_toml.clone(),
+            code_revision: league.code_revision.clone(),
+            trajectories: if learning {
+                vec![me.player_id.clone()]
+            } else {
+                vec![]
+            },
+        });
+    }
+    Ok(out)
+}
