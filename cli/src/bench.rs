@@ -1,4 +1,25 @@
-//! `league bench` (written below).
+//! `league bench`: the coordinator's throughput and latency, and the workers' match rate.
+//!
+//! 1. Seeds a league file with `--players` players and `--matches-stored` finished matches.
+//! 2. Starts a coordinator on it with `league serve`'s storage settings (the scheduler off, so
+//!    only the benchmark's matches are queued), queues matches, and has `--reporters`
+//!    concurrent simulated workers lease them and report results over loopback: real
+//!    ReportResult calls on real leases, each acknowledged after its transaction commits.
+//! 3. Times GetRatings (first page of 100) with everything stored.
+//! 4. Starts a fresh league of two default-strength planners and measures the matches per hour
+//!    of one worker process using every core, then of two worker processes sharing the cores.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use league::config::LeagueConfig;
+use proto::v1::{self, worker_service_client::WorkerServiceClient};
+use rand::{Rng, SeedableRng};
+use serde_json::json;
+use storage::{MatchResult, NewMatch, NewPlayer, Store};
+
+use crate::query::{admin, connect};
 
 /// `league bench` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -9,9 +30,381 @@ pub struct BenchArgs {
     /// Print one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
+    /// Players stored.
+    #[arg(long, default_value_t = 1_000)]
+    pub players: usize,
+    /// Finished matches stored.
+    #[arg(long, default_value_t = 100_000)]
+    pub matches_stored: usize,
+    /// Concurrent simulated workers reporting results.
+    #[arg(long, default_value_t = 32)]
+    pub reporters: usize,
+}
+
+struct Durations {
+    results: usize,
+    ratings_calls: usize,
+    worker_window: Duration,
+}
+
+impl Durations {
+    fn of(quick: bool) -> Self {
+        if quick {
+            Self {
+                results: 3_000,
+                ratings_calls: 200,
+                worker_window: Duration::from_secs(15),
+            }
+        } else {
+            Self {
+                results: 20_000,
+                ratings_calls: 1_000,
+                worker_window: Duration::from_secs(120),
+            }
+        }
+    }
+}
+
+fn progress(msg: &str) {
+    eprintln!("[bench] {msg}");
+}
+
+fn bench_config(db: &Path, scheduler: bool) -> LeagueConfig {
+    let mut cfg = LeagueConfig {
+        db: db.to_path_buf(),
+        ..LeagueConfig::default()
+    };
+    cfg.tokens.worker = "bench-worker".into();
+    cfg.tokens.learner = "bench-learner".into();
+    cfg.tokens.admin = "bench-admin".into();
+    cfg.scheduler.enabled = scheduler;
+    cfg
+}
+
+fn new_match(id: String, a: &str, b: &str, seed: u64, spec: &league::core::ArenaSpec) -> NewMatch {
+    NewMatch {
+        match_id: id,
+        a: (a.to_string(), 1),
+        b: (b.to_string(), 1),
+        seed,
+        arena_version: spec.version.clone(),
+        config_hash: spec.config_hash.clone(),
+        config_toml: String::new(),
+        code_revision: "bench".into(),
+        trajectories: vec![],
+    }
+}
+
+async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Result<Vec<String>> {
+    let store = Store::open(db).await?;
+    let ids: Vec<String> = (0..a.players).map(|i| format!("p-{i:05}")).collect();
+    for (i, id) in ids.iter().enumerate() {
+        let p = NewPlayer {
+            player_id: id.clone(),
+            name: format!("bench-{i:05}"),
+            role: if i == 0 { "anchor" } else { "main" }.into(),
+            kind_json: r#"{"kind":"planner","skill_noise":0.0}"#.into(),
+            checkpoint_sha256: None,
+        };
+        store.add_player(&p, i as i64).await?;
+    }
+    // Results follow hidden strengths 0-600 Elo apart, so the fits have something to find.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let strength: Vec<f64> = (0..a.players)
+        .map(|_| rng.random_range(0.0..600.0))
+        .collect();
+    let mut batch = Vec::with_capacity(10_000);
+    for k in 0..a.matches_stored {
+        let i = rng.random_range(0..a.players);
+        let j = (i + rng.random_range(1..a.players)) % a.players;
+        let a_wins = rng.random::<f64>() < league::ratings::p_win(strength[i], strength[j]);
+        let result = MatchResult {
+            score: if a_wins { [11, 7] } else { [7, 11] },
+            winner: u8::from(!a_wins),
+            events_json: "{}".into(),
+            events_sha256: format!("{k:064x}"),
+            sim_duration_s: 60.0,
+        };
+        batch.push((
+            new_match(format!("s-{k:07}"), &ids[i], &ids[j], k as u64, spec),
+            result,
+        ));
+        if batch.len() == 10_000 || k + 1 == a.matches_stored {
+            store.import_results(&batch, k as i64).await?;
+            batch.clear();
+        }
+    }
+    store.close().await;
+    Ok(ids)
+}
+
+fn authed<T>(msg: T) -> Result<tonic::Request<T>> {
+    admin(msg, "bench-worker")
+}
+
+/// One simulated worker: register, lease, report until the queue is empty; returns reports.
+async fn reporter(channel: tonic::transport::Channel, n: usize) -> Result<usize> {
+    let mut c = WorkerServiceClient::new(channel);
+    let reg = c
+        .register(authed(v1::RegisterRequest {
+            hostname: format!("bench-{n}"),
+            cores: 1,
+            arena_version: arena::ARENA_VERSION.into(),
+        })?)
+        .await?
+        .into_inner();
+    let mut done = 0;
+    loop {
+        let lease = c
+            .lease_matches(authed(v1::LeaseRequest {
+                worker_id: reg.worker_id.clone(),
+                max_matches: 16,
+            })?)
+            .await?
+            .into_inner();
+        if lease.matches.is_empty() {
+            return Ok(done);
+        }
+        for m in lease.matches {
+            c.report_result(authed(v1::ReportResultRequest {
+                worker_id: reg.worker_id.clone(),
+                match_id: m.match_id,
+                lease_id: m.lease_id,
+                score: vec![11, 5],
+                winner: 0,
+                events: Some(v1::EventsSummary {
+                    rallies: 16,
+                    events_sha256: "0".repeat(64),
+                    ..Default::default()
+                }),
+                sim_duration_s: 50.0,
+                arena_version: arena::ARENA_VERSION.into(),
+                config_hash: m.config_hash,
+            })?)
+            .await?;
+            done += 1;
+        }
+    }
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+async fn start(
+    cfg: LeagueConfig,
+    spec: league::core::ArenaSpec,
+) -> Result<(
+    String,
+    tokio::sync::oneshot::Sender<()>,
+    tokio::task::JoinHandle<Result<()>>,
+)> {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let url = format!("http://{}", listener.local_addr()?);
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    let h = tokio::spawn(crate::serve::serve_on(listener, cfg, spec, async {
+        let _ = rx.await;
+    }));
+    // Ready once the league answers (the store is open and the first fit done).
+    for _ in 0..1_200 {
+        if let Ok(mut c) = connect(&url).await
+            && c.get_status(v1::GetStatusRequest {}).await.is_ok()
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    Ok((url, tx, h))
+}
+
+/// Matches per hour of `processes` worker processes with `slots` each over `window`.
+async fn worker_rate(
+    dir: &Path,
+    tag: &str,
+    processes: u32,
+    slots: u32,
+    window: Duration,
+) -> Result<(f64, u64)> {
+    let db = dir.join(format!("rate-{tag}.sqlite"));
+    let spec = crate::arena_spec(None)?;
+    let (url, stop, server) = start(bench_config(&db, true), spec).await?;
+    let mut c = connect(&url).await?;
+    for (name, role) in [("planner", "anchor"), ("planner-b", "main")] {
+        c.add_player(admin(
+            v1::AddPlayerRequest {
+                name: name.into(),
+                role: role.into(),
+                kind: Some(crate::query::parse_kind("planner")?),
+                checkpoint: vec![],
+            },
+            "bench-admin",
+        )?)
+        .await?;
+    }
+    let exe = std::env::current_exe()?;
+    let started = Instant::now();
+    let mut children = Vec::new();
+    for i in 0..processes {
+        children.push(
+            tokio::process::Command::new(&exe)
+                .args(["worker", "--coordinator", &url, "--token", "bench-worker"])
+                .args([
+                    "--slots",
+                    &slots.to_string(),
+                    "--name",
+                    &format!("bench-{i}"),
+                ])
+                .env("RUST_LOG", "warn")
+                .stdout(std::process::Stdio::null())
+                .kill_on_drop(true)
+                .spawn()
+                .context("starting a worker process")?,
+        );
+    }
+    tokio::time::sleep(window).await;
+    let done = c
+        .get_status(v1::GetStatusRequest {})
+        .await?
+        .into_inner()
+        .matches_done;
+    let elapsed = started.elapsed().as_secs_f64();
+    for ch in &mut children {
+        let _ = ch.kill().await;
+    }
+    let _ = stop.send(());
+    server.await??;
+    Ok((done as f64 / elapsed * 3600.0, done))
 }
 
 /// Runs the benchmark.
-pub async fn run(_a: &BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("written next")
+pub async fn run(a: &BenchArgs) -> Result<()> {
+    let d = Durations::of(a.quick);
+    let dir = tempfile::tempdir()?;
+    let db = dir.path().join("bench.sqlite");
+    let spec = crate::arena_spec(None)?;
+    let t = Instant::now();
+    progress(&format!(
+        "seeding {} players and {} finished matches",
+        a.players, a.matches_stored
+    ));
+    let ids = seed(&db, a, &spec).await?;
+    let seed_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (url, stop, server) = start(bench_config(&db, false), spec.clone()).await?;
+    let start_s = t.elapsed().as_secs_f64();
+    progress(&format!(
+        "coordinator up in {start_s:.2} s; reporting {} results from {} workers",
+        d.results, a.reporters
+    ));
+    let mut c0 = connect(&url).await?;
+    // A league that has been running: the background Bradley-Terry fit over the stored log has
+    // landed (afterwards it refits at most a fifth of one core).
+    let t = Instant::now();
+    loop {
+        let r = c0
+            .get_ratings(v1::GetRatingsRequest::default())
+            .await?
+            .into_inner();
+        if r.bt_matches as usize >= a.matches_stored || t.elapsed().as_secs() > 120 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let fit_wait_s = t.elapsed().as_secs_f64();
+    progress(&format!(
+        "Bradley-Terry fit over the stored log landed after {fit_wait_s:.1} s"
+    ));
+    // Queue the matches to report.
+    let queue = Store::open(&db).await?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let ms: Vec<NewMatch> = (0..d.results)
+        .map(|k| {
+            let i = rng.random_range(0..ids.len());
+            let j = (i + rng.random_range(1..ids.len())) % ids.len();
+            new_match(format!("q-{k:07}"), &ids[i], &ids[j], k as u64, &spec)
+        })
+        .collect();
+    queue.insert_matches(&ms, 0).await?;
+    queue.close().await;
+    let channel = tonic::transport::Endpoint::from_shared(url.clone())?
+        .connect()
+        .await?;
+    let t = Instant::now();
+    let tasks: Vec<_> = (0..a.reporters)
+        .map(|n| tokio::spawn(reporter(channel.clone(), n)))
+        .collect();
+    let mut reported = 0;
+    for task in tasks {
+        reported += task.await??;
+    }
+    let results_s = t.elapsed().as_secs_f64();
+    let results_per_s = reported as f64 / results_s;
+    progress(&format!(
+        "{reported} results in {results_s:.2} s: {results_per_s:.0}/s"
+    ));
+    let mut c = connect(&url).await?;
+    let mut lat = Vec::with_capacity(d.ratings_calls);
+    for _ in 0..d.ratings_calls {
+        let t = Instant::now();
+        let r = c.get_ratings(v1::GetRatingsRequest::default()).await?;
+        lat.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(r);
+    }
+    lat.sort_by(|x, y| x.total_cmp(y));
+    let (p50, p99) = (quantile(&lat, 0.5), quantile(&lat, 0.99));
+    progress(&format!("GetRatings median {p50:.2} ms, p99 {p99:.2} ms"));
+    let _ = stop.send(());
+    server.await??;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
+    progress(&format!(
+        "planner vs planner: one worker process x {cores} slots for {} s",
+        d.worker_window.as_secs()
+    ));
+    let (one, one_n) = worker_rate(dir.path(), "one", 1, cores, d.worker_window).await?;
+    let half = (cores / 2).max(1);
+    progress(&format!(
+        "planner vs planner: two worker processes x {half} slots for {} s",
+        d.worker_window.as_secs()
+    ));
+    let (two, two_n) = worker_rate(dir.path(), "two", 2, half, d.worker_window).await?;
+    let stored = a.matches_stored + reported;
+    println!("league bench ({})", if a.quick { "quick" } else { "full" });
+    println!(
+        "  stored: {} players, {stored} matches (seeded in {seed_s:.1} s)",
+        a.players
+    );
+    println!(
+        "  coordinator start: {start_s:.2} s; first Bradley-Terry fit over the stored log served after {fit_wait_s:.1} s"
+    );
+    println!(
+        "  results accepted/s: {results_per_s:.0}  ({reported} ReportResult calls from {} concurrent workers, each acknowledged after commit)",
+        a.reporters
+    );
+    println!(
+        "  GetRatings latency: median {p50:.2} ms, p99 {p99:.2} ms ({} calls, page of 100)",
+        d.ratings_calls
+    );
+    println!(
+        "  planner vs planner, one worker process ({cores} slots): {one:.0} matches/hour ({one_n} in the window)"
+    );
+    println!(
+        "  two worker processes sharing the cores ({half} slots each): {two:.0} matches/hour ({two_n}); ratio {:.2}",
+        two / one.max(1e-9)
+    );
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "quick": a.quick, "players": a.players, "matches_stored": stored,
+                "results_per_s": results_per_s, "results_reported": reported,
+                "reporters": a.reporters, "ratings_ms_p50": p50, "ratings_ms_p99": p99,
+                "ratings_calls": d.ratings_calls, "startup_s": start_s, "bt_fit_wait_s": fit_wait_s,
+                "matches_per_hour_one_worker": one, "one_worker_slots": cores,
+                "matches_per_hour_two_workers": two, "two_worker_slots_each": half,
+                "scaling_two_workers": two / one.max(1e-9),
+                "worker_window_s": d.worker_window.as_secs(),
+            })
+        );
+    }
+    Ok(())
 }

@@ -86,7 +86,9 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         .await
         .map_err(|s| anyhow::anyhow!("adding {name}: {}", s.message()))?;
     }
-    println!("players: idle, tracker, planner (the anchor, Elo 1000), planner-noisy (skill noise 1)");
+    println!(
+        "players: idle, tracker, planner (the anchor, Elo 1000), planner-noisy (skill noise 1)"
+    );
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
     let slots = if a.slots == 0 {
         (cores / a.workers.max(1)).max(1)
@@ -126,7 +128,11 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         };
         if let Ok(s) = c.get_status(v1::GetStatusRequest {}).await {
             let s = s.into_inner();
-            println!("\n[{:>5.0} s] {}", started.elapsed().as_secs_f64(), status_line(&s));
+            println!(
+                "\n[{:>5.0} s] {}",
+                started.elapsed().as_secs_f64(),
+                status_line(&s)
+            );
             if let Ok((rs, _, _)) = all_ratings(&mut c).await {
                 print!("{}", ratings_table(&rs));
                 last = rs;

@@ -27,7 +27,8 @@ pub fn arena_spec(path: Option<&Path>) -> Result<ArenaSpec> {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            ArenaConfig::from_toml(&text).with_context(|| format!("arena config {}", p.display()))?
+            ArenaConfig::from_toml(&text)
+                .with_context(|| format!("arena config {}", p.display()))?
         }
         None => ArenaConfig::default(),
     };

@@ -42,7 +42,10 @@ pub fn kind_text(k: Option<&v1::PlayerKind>) -> String {
         Some(Kind::Tracker(_)) => "tracker".into(),
         Some(Kind::Planner(p)) if p.skill_noise == 0.0 => "planner".into(),
         Some(Kind::Planner(p)) => format!("planner:{}", p.skill_noise),
-        Some(Kind::Policy(p)) => format!("policy:{}", &p.checkpoint_sha256[..12.min(p.checkpoint_sha256.len())]),
+        Some(Kind::Policy(p)) => format!(
+            "policy:{}",
+            &p.checkpoint_sha256[..12.min(p.checkpoint_sha256.len())]
+        ),
         None => "?".into(),
     }
 }
@@ -59,7 +62,9 @@ pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
         Some(("policy", sha)) => Kind::Policy(v1::PolicyParams {
             checkpoint_sha256: sha.to_string(),
         }),
-        _ => anyhow::bail!("unknown player kind '{s}' (idle, tracker, planner[:NOISE], policy:SHA256)"),
+        _ => anyhow::bail!(
+            "unknown player kind '{s}' (idle, tracker, planner[:NOISE], policy:SHA256)"
+        ),
     };
     Ok(v1::PlayerKind { kind: Some(kind) })
 }
@@ -126,7 +131,10 @@ pub async fn ratings(t: &Target) -> Result<()> {
     let (rs, at, n) = all_ratings(&mut c).await?;
     if t.json {
         let v: Vec<_> = rs.iter().map(rating_json).collect();
-        println!("{}", json!({"ratings": v, "bt_computed_ms": at, "bt_matches": n}));
+        println!(
+            "{}",
+            json!({"ratings": v, "bt_computed_ms": at, "bt_matches": n})
+        );
     } else {
         print!("{}", ratings_table(&rs));
         println!("(Bradley-Terry over {n} matches)");
@@ -311,7 +319,10 @@ pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &
         .map_err(status_err)?
         .into_inner();
     if t.json {
-        println!("{}", json!({"player_id": p.player_id, "name": p.name, "role": p.role}));
+        println!(
+            "{}",
+            json!({"player_id": p.player_id, "name": p.name, "role": p.role})
+        );
     } else {
         println!("added {} ({}) as {}", p.name, p.player_id, p.role);
     }
@@ -332,7 +343,10 @@ pub async fn retire(t: &Target, token: &str, player_id: &str) -> Result<()> {
         .map_err(status_err)?
         .into_inner();
     if t.json {
-        println!("{}", json!({"player_id": p.player_id, "retired": p.retired}));
+        println!(
+            "{}",
+            json!({"player_id": p.player_id, "retired": p.retired})
+        );
     } else {
         println!("retired {} ({})", p.name, p.player_id);
     }

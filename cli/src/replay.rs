@@ -78,7 +78,10 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
 pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
     let (spec, m) = stored_spec(db, match_id).await?;
     if m.status != "done" {
-        bail!("match {match_id} is {}, not done: nothing to compare", m.status);
+        bail!(
+            "match {match_id} is {}, not done: nothing to compare",
+            m.status
+        );
     }
     if m.spec.arena_version != arena::ARENA_VERSION {
         bail!(
@@ -119,7 +122,10 @@ pub async fn run(a: &ReplayArgs) -> Result<()> {
         );
     }
     if !r.matches() {
-        bail!("the replay of {} does not reproduce the stored events", a.match_id);
+        bail!(
+            "the replay of {} does not reproduce the stored events",
+            a.match_id
+        );
     }
     if !a.json {
         println!("reproduced: the events hash matches");
@@ -142,11 +148,19 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
     let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, a.rally)?;
     if let Some(out) = &a.export {
         let rows = arena::tools::export::write(&rec, out)?;
-        println!("wrote {rows} rows of rally {} to {}", a.rally, out.display());
+        println!(
+            "wrote {rows} rows of rally {} to {}",
+            a.rally,
+            out.display()
+        );
     }
     if let Some(out) = &a.render {
         let frames = arena::tools::render::render_recording(&rec, &cfg, 25.0, out)?;
-        println!("rendered {frames} frames of rally {} to {}", a.rally, out.display());
+        println!(
+            "rendered {frames} frames of rally {} to {}",
+            a.rally,
+            out.display()
+        );
     }
     Ok(())
 }

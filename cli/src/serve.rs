@@ -78,6 +78,8 @@ pub async fn serve(args: &ServeArgs) -> Result<()> {
     let listener = tokio::net::TcpListener::bind(&cfg.listen)
         .await
         .with_context(|| format!("binding {}", cfg.listen))?;
+    // One line on stdout for scripts (the port, when --listen asked for port 0).
+    println!("league listening on {}", listener.local_addr()?);
     serve_on(listener, cfg, arena, shutdown_signal()).await
 }
 

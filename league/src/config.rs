@@ -84,7 +84,9 @@ impl LeagueConfig {
             ("exploiter", s.exploiter_self_play_share),
         ] {
             if !(0.0..=1.0).contains(&share) {
-                return Err(format!("scheduler.{name}_self_play_share must be in [0, 1]"));
+                return Err(format!(
+                    "scheduler.{name}_self_play_share must be in [0, 1]"
+                ));
             }
         }
         if !(self.ratings.elo_k > 0.0 && self.ratings.elo_k.is_finite()) {
@@ -296,7 +298,11 @@ mod tests {
         assert_eq!(cfg.leases, LeaseConfig::default());
         assert!(LeagueConfig::from_toml("bogus = 1").is_err());
         let same = "[tokens]\nworker = \"x\"\nlearner = \"x\"\nadmin = \"y\"";
-        assert!(LeagueConfig::from_toml(same).unwrap_err().contains("differ"));
+        assert!(
+            LeagueConfig::from_toml(same)
+                .unwrap_err()
+                .contains("differ")
+        );
         let slow = "[tokens]\nworker = \"w\"\nlearner = \"l\"\nadmin = \"a\"\n\
                     [leases]\nheartbeat_interval_ms = 40000";
         assert!(LeagueConfig::from_toml(slow).is_err());

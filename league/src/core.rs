@@ -61,6 +61,8 @@ pub struct League {
     pub results_arrived: Notify,
     /// Learners attached to players, and their trajectory queues.
     pub learners: Arc<Learners>,
+    /// Turns true when the server shuts down, ending the long-lived streams.
+    pub closing: tokio::sync::watch::Sender<bool>,
 }
 
 impl League {
@@ -81,8 +83,16 @@ impl League {
             bt: RwLock::new(BtCache::default()),
             results_arrived: Notify::new(),
             learners,
+            closing: tokio::sync::watch::channel(false).0,
             cfg,
         })
+    }
+
+    /// Ends the long-lived streams (event watchers, trajectory subscriptions) so a graceful
+    /// shutdown does not wait on them.
+    pub fn close_streams(&self) {
+        let _ = self.closing.send(true);
+        self.learners.detach_all();
     }
 
     /// Publishes an event to the watchers (none listening is fine).
@@ -112,10 +122,11 @@ impl League {
                 Some(if *w == 0 { (ia, ib) } else { (ib, ia) })
             })
             .collect();
-        let anchor = players
-            .iter()
-            .find(|p| p.role == "anchor")
-            .and_then(|p| index.get(&(p.player_id.clone(), p.current_version)).copied());
+        let anchor = players.iter().find(|p| p.role == "anchor").and_then(|p| {
+            index
+                .get(&(p.player_id.clone(), p.current_version))
+                .copied()
+        });
         let r = &self.cfg.ratings;
         let cfg = BtConfig {
             prior_games: r.bt_prior_games,
@@ -144,7 +155,8 @@ impl League {
         Ok(())
     }
 
-    /// The background fit: after results arrive, at most once per `bt_interval_ms`.
+    /// The background fit: after results arrive, at most once per `bt_interval_ms` and never
+    /// more than a fifth of one core.
     pub async fn bt_loop(self: Arc<Self>) {
         let every = std::time::Duration::from_millis(self.cfg.ratings.bt_interval_ms as u64);
         loop {
@@ -153,8 +165,16 @@ impl League {
             if let Err(e) = self.refit_bt().await {
                 tracing::warn!(error = %e, "Bradley-Terry fit failed");
             }
-            tracing::debug!(ms = started.elapsed().as_millis() as u64, "Bradley-Terry refit");
-            tokio::time::sleep(every.saturating_sub(started.elapsed())).await;
+            let matches = self.bt.read().map(|b| b.matches).unwrap_or(0);
+            tracing::info!(
+                matches,
+                ms = started.elapsed().as_millis() as u64,
+                "Bradley-Terry refit"
+            );
+            // At least bt_interval_ms between fits, and at least four fits' time, so the fit
+            // takes at most a fifth of one core however large the log grows.
+            let pause = every.max(started.elapsed() * 4);
+            tokio::time::sleep(pause.saturating_sub(started.elapsed())).await;
         }
     }
 }

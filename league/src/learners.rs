@@ -86,6 +86,11 @@ impl Learners {
         Ok(learner_id)
     }
 
+    /// Detaches every learner; their subscriptions end once drained.
+    pub fn detach_all(&self) {
+        self.lock().clear();
+    }
+
     /// The player a learner trains.
     pub fn player_of(&self, learner_id: &str) -> Option<String> {
         self.lock()

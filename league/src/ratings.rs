@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 /// Elo settings.
@@ -88,7 +88,8 @@ pub struct BtConfig {
     /// Weak prior: each player is credited this many virtual wins and losses against a virtual
     /// opponent of the anchor's strength, so a player who never wins still gets a finite rating.
     pub prior_games: f64,
-    /// Most MM iterations (Hunter 2004); it stops earlier once converged ([`BT_TOLERANCE`]).
+    /// Most MM iterations (Hunter 2004) per fit; each stops earlier once converged
+    /// ([`BT_TOLERANCE`], [`BT_BOOTSTRAP_TOLERANCE`]).
     pub iterations: usize,
     /// Bootstrap resamples for the intervals.
     pub bootstrap: usize,
@@ -118,11 +119,23 @@ pub struct BtFit {
     pub hi95: Vec<f64>,
 }
 
-/// Relative change of every strength below which the MM iteration has converged.
-pub const BT_TOLERANCE: f64 = 1e-7;
+/// Relative change of every strength below which the MM iteration of the fit has converged.
+pub const BT_TOLERANCE: f64 = 1e-9;
+/// The same for each bootstrap resample, which starts from the fit and only needs to move by
+/// the resample's difference (1e-6 is under 0.001 Elo per step).
+pub const BT_BOOTSTRAP_TOLERANCE: f64 = 1e-6;
+/// Most MM iterations of one bootstrap resample.
+pub const BT_BOOTSTRAP_ITERATIONS: usize = 100;
 
 /// Hunter's MM iteration from `gamma`: `wins[i]` (prior included), `pairs` (i, j, games).
-fn mm(wins: &[f64], pairs: &[(usize, usize, f64)], prior: f64, iterations: usize, gamma: &mut [f64]) {
+fn mm(
+    wins: &[f64],
+    pairs: &[(usize, usize, f64)],
+    prior: f64,
+    iterations: usize,
+    tolerance: f64,
+    gamma: &mut [f64],
+) {
     let n = wins.len();
     let mut denom = vec![0.0; n];
     for _ in 0..iterations {
@@ -140,22 +153,50 @@ fn mm(wins: &[f64], pairs: &[(usize, usize, f64)], prior: f64, iterations: usize
             change = change.max((g / gamma[i] - 1.0).abs());
             gamma[i] = g;
         }
-        if change < BT_TOLERANCE {
+        if change < tolerance {
             break;
         }
     }
 }
 
-fn tally(n: usize, games: &[Game], prior: f64) -> (Vec<f64>, Vec<(usize, usize, f64)>) {
-    let mut wins = vec![prior; n];
-    let mut pairs: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+/// Games as counts: directed (winner, loser, wins) and, for each, its undirected pair's index.
+struct Tally {
+    directed: Vec<(usize, usize, f64, usize)>,
+    pairs: Vec<(usize, usize, f64)>,
+}
+
+fn tally(n: usize, games: &[Game]) -> Tally {
+    let mut directed: BTreeMap<(usize, usize), f64> = BTreeMap::new();
     for &(w, l) in games {
         if w < n && l < n && w != l {
-            wins[w] += 1.0;
-            *pairs.entry((w.min(l), w.max(l))).or_default() += 1.0;
+            *directed.entry((w, l)).or_default() += 1.0;
         }
     }
-    (wins, pairs.into_iter().map(|((i, j), c)| (i, j, c)).collect())
+    let mut index: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    let mut pairs = Vec::new();
+    let directed = directed
+        .into_iter()
+        .map(|((w, l), c)| {
+            let key = (w.min(l), w.max(l));
+            let k = *index.entry(key).or_insert_with(|| {
+                pairs.push((key.0, key.1, 0.0));
+                pairs.len() - 1
+            });
+            pairs[k].2 += c;
+            (w, l, c, k)
+        })
+        .collect();
+    Tally { directed, pairs }
+}
+
+impl Tally {
+    fn wins(&self, n: usize, prior: f64, counts: impl Iterator<Item = f64>) -> Vec<f64> {
+        let mut wins = vec![prior; n];
+        for (&(w, _, _, _), c) in self.directed.iter().zip(counts) {
+            wins[w] += c;
+        }
+        wins
+    }
 }
 
 fn to_elo(gamma: &[f64], anchor: Option<usize>, anchor_rating: f64) -> Vec<f64> {
@@ -178,14 +219,24 @@ pub fn bt_mle(
     anchor: Option<usize>,
     anchor_rating: f64,
 ) -> Vec<f64> {
-    let (wins, pairs) = tally(n, games, cfg.prior_games);
+    let t = tally(n, games);
+    let wins = t.wins(n, cfg.prior_games, t.directed.iter().map(|d| d.2));
     let mut gamma = vec![1.0f64; n];
-    mm(&wins, &pairs, cfg.prior_games, cfg.iterations, &mut gamma);
+    mm(
+        &wins,
+        &t.pairs,
+        cfg.prior_games,
+        cfg.iterations,
+        BT_TOLERANCE,
+        &mut gamma,
+    );
     to_elo(&gamma, anchor, anchor_rating)
 }
 
-/// The fit and its bootstrap intervals (games resampled with replacement; each resample's
-/// iteration starts from the full fit, so it converges in a few steps).
+/// The fit and its bootstrap 95 % intervals. Resampling the games with replacement is done as
+/// the Poisson bootstrap (Hanley & MacGibbon 2006): each (winner, loser) count `c` is redrawn as
+/// Poisson(c), which matches resampling for large logs and costs one draw per pair instead of one
+/// per game. Each resample's iteration starts from the fit, so it converges in a few steps.
 pub fn bt_fit(
     n: usize,
     games: &[Game],
@@ -193,22 +244,47 @@ pub fn bt_fit(
     anchor: Option<usize>,
     anchor_rating: f64,
 ) -> BtFit {
-    let (wins, pairs) = tally(n, games, cfg.prior_games);
+    use rand_distr::{Distribution, Poisson};
+    let t = tally(n, games);
+    let wins = t.wins(n, cfg.prior_games, t.directed.iter().map(|d| d.2));
     let mut mle = vec![1.0f64; n];
-    mm(&wins, &pairs, cfg.prior_games, cfg.iterations, &mut mle);
+    mm(
+        &wins,
+        &t.pairs,
+        cfg.prior_games,
+        cfg.iterations,
+        BT_TOLERANCE,
+        &mut mle,
+    );
     let rating = to_elo(&mle, anchor, anchor_rating);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let dists: Vec<Option<Poisson<f64>>> =
+        t.directed.iter().map(|d| Poisson::new(d.2).ok()).collect();
     let mut samples: Vec<Vec<f64>> = vec![Vec::with_capacity(cfg.bootstrap); n];
-    let mut resampled = Vec::with_capacity(games.len());
+    let mut counts = vec![0.0; t.directed.len()];
+    let mut pairs = t.pairs.clone();
     for _ in 0..cfg.bootstrap {
-        resampled.clear();
-        for _ in 0..games.len() {
-            resampled.push(games[rng.random_range(0..games.len())]);
+        for (c, d) in counts.iter_mut().zip(&dists) {
+            *c = d.as_ref().map_or(0.0, |d| d.sample(&mut rng));
         }
-        let (w, p) = tally(n, &resampled, cfg.prior_games);
+        pairs.iter_mut().for_each(|p| p.2 = 0.0);
+        for (d, c) in t.directed.iter().zip(&counts) {
+            pairs[d.3].2 += c;
+        }
+        let w = t.wins(n, cfg.prior_games, counts.iter().copied());
         let mut gamma = mle.clone();
-        mm(&w, &p, cfg.prior_games, cfg.iterations, &mut gamma);
-        for (s, v) in samples.iter_mut().zip(to_elo(&gamma, anchor, anchor_rating)) {
+        mm(
+            &w,
+            &pairs,
+            cfg.prior_games,
+            BT_BOOTSTRAP_ITERATIONS.min(cfg.iterations),
+            BT_BOOTSTRAP_TOLERANCE,
+            &mut gamma,
+        );
+        for (s, v) in samples
+            .iter_mut()
+            .zip(to_elo(&gamma, anchor, anchor_rating))
+        {
             s.push(v);
         }
     }
@@ -221,9 +297,11 @@ pub fn bt_fit(
     };
     let mut lo95 = Vec::with_capacity(n);
     let mut hi95 = Vec::with_capacity(n);
-    for s in &mut samples {
-        lo95.push(q(s, 0.025));
-        hi95.push(q(s, 0.975));
+    // Each resample's iteration stops within its tolerance of its optimum, so a resample equal
+    // to the data can land a hair beside the fit: the interval is widened to hold the fit itself.
+    for (s, r) in samples.iter_mut().zip(&rating) {
+        lo95.push(q(s, 0.025).min(*r));
+        hi95.push(q(s, 0.975).max(*r));
     }
     BtFit { rating, lo95, hi95 }
 }
@@ -231,6 +309,7 @@ pub fn bt_fit(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::Rng;
 
     #[test]
     fn elo_moves_both_players_by_the_same_amount_and_never_the_anchor() {

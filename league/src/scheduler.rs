@@ -120,9 +120,16 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
 }
 
 /// Chooses `n` matches.
-async fn plan(league: &League, rng: &mut ChaCha8Rng, n: usize) -> Result<Vec<NewMatch>, StoreError> {
+async fn plan(
+    league: &League,
+    rng: &mut ChaCha8Rng,
+    n: usize,
+) -> Result<Vec<NewMatch>, StoreError> {
     let all = entities(league).await?;
-    let focal: Vec<&Entity> = all.iter().filter(|e| e.current && e.role != "frozen").collect();
+    let focal: Vec<&Entity> = all
+        .iter()
+        .filter(|e| e.current && e.role != "frozen")
+        .collect();
     if focal.is_empty() || all.len() < 2 {
         return Ok(vec![]);
     }

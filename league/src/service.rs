@@ -44,6 +44,10 @@ pub fn status_of(e: StoreError) -> Status {
             tracing::error!(error = %e, "migration error");
             Status::internal("an internal database error")
         }
+        StoreError::Batch(e) => {
+            tracing::error!(error = %e, "result batch failed");
+            Status::unavailable("the result could not be stored; report it again")
+        }
     }
 }
 
@@ -183,7 +187,12 @@ pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::Match {
     let u32s = |k: &str| -> Vec<u32> {
         ev.get(k)
             .and_then(|x| x.as_array())
-            .map(|a| a.iter().filter_map(|x| x.as_u64()).map(|x| x as u32).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|x| x.as_u64())
+                    .map(|x| x as u32)
+                    .collect()
+            })
             .unwrap_or_default()
     };
     let events = m.events_sha256.as_ref().map(|sha| v1::EventsSummary {
@@ -316,7 +325,10 @@ impl LeagueService for LeagueApi {
             .collect();
         // Best first: by the Bradley-Terry fit over the whole log where it covers everyone,
         // else by Elo (a version newer than the last fit).
-        if rows.iter().all(|x| bt.ratings.contains_key(&(x.player_id.clone(), x.version))) {
+        if rows
+            .iter()
+            .all(|x| bt.ratings.contains_key(&(x.player_id.clone(), x.version)))
+        {
             all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
         }
         let total = all.len();
@@ -488,16 +500,33 @@ impl LeagueService for LeagueApi {
         &self,
         _req: Request<v1::WatchEventsRequest>,
     ) -> Result<Response<Self::WatchEventsStream>, Status> {
-        let rx = self.league.events.subscribe();
-        let stream = tokio_stream::wrappers::BroadcastStream::new(rx).filter_map(|e| match e {
-            Ok(ev) => Some(Ok(ev)),
-            // A watcher too slow for the buffer misses events; it is told how many.
-            Err(tokio_stream::wrappers::errors::BroadcastStreamRecvError::Lagged(n)) => {
-                tracing::warn!(missed = n, "a league event watcher lagged");
-                None
+        let mut bus = self.league.events.subscribe();
+        let mut closing = self.league.closing.subscribe();
+        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        // Forward until the watcher leaves or the server shuts down.
+        tokio::spawn(async move {
+            loop {
+                let ev = tokio::select! {
+                    _ = closing.wait_for(|c| *c) => break,
+                    ev = bus.recv() => ev,
+                };
+                match ev {
+                    Ok(ev) => {
+                        if tx.send(Ok(ev)).await.is_err() {
+                            break;
+                        }
+                    }
+                    // A watcher too slow for the buffer misses events.
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
+                        tracing::warn!(missed = n, "a league event watcher lagged");
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+                }
             }
         });
-        Ok(Response::new(Box::pin(stream)))
+        Ok(Response::new(Box::pin(
+            tokio_stream::wrappers::ReceiverStream::new(rx),
+        )))
     }
 }
 
@@ -530,10 +559,9 @@ pub async fn run(
     let learners = LearnerServiceServer::new(crate::learners::LearnerApi::new(Arc::clone(&league)))
         .max_decoding_message_size(limit)
         .max_encoding_message_size(limit);
-    // A first fit, so GetRatings serves Bradley-Terry for a league restarted on its file.
-    if let Err(e) = league.refit_bt().await {
-        tracing::warn!(error = %e, "initial Bradley-Terry fit failed");
-    }
+    // A first fit in the background, so GetRatings serves Bradley-Terry for a league restarted
+    // on its file (until it lands, GetRatings orders by Elo and bt_computed_ms is 0).
+    league.results_arrived.notify_one();
     let scheduler = tokio::spawn(crate::scheduler::run(Arc::clone(&league)));
     let fitter = tokio::spawn(Arc::clone(&league).bt_loop());
     tracing::info!(
@@ -542,6 +570,11 @@ pub async fn run(
         config_hash = %league.arena.config_hash,
         "league serving"
     );
+    let closer = Arc::clone(&league);
+    let shutdown = async move {
+        shutdown.await;
+        closer.close_streams();
+    };
     let served = tonic::transport::Server::builder()
         .add_service(health)
         .add_service(reflection)
@@ -549,7 +582,15 @@ pub async fn run(
         .add_service(workers)
         .add_service(learners)
         .serve_with_incoming_shutdown(
-            tokio_stream::wrappers::TcpListenerStream::new(listener),
+            // Small replies must not wait for the client's delayed ACK (Nagle): no delay.
+            tokio_stream::wrappers::TcpListenerStream::new(listener).map(|s| {
+                if let Ok(s) = &s
+                    && let Err(e) = s.set_nodelay(true)
+                {
+                    tracing::warn!(error = %e, "TCP_NODELAY not set");
+                }
+                s
+            }),
             shutdown,
         )
         .await;

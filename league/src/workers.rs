@@ -35,7 +35,9 @@ impl WorkerApi {
         };
         let players = store.list_players().await.unwrap_or_default();
         self.league
-            .emit(Event::MatchFinished(crate::service::match_msg(&m, &players)));
+            .emit(Event::MatchFinished(crate::service::match_msg(
+                &m, &players,
+            )));
         let Ok(rows) = store.list_ratings().await else {
             return;
         };
@@ -99,7 +101,9 @@ impl WorkerApi {
             .chain(&c.values)
             .all(|x| x.is_finite());
         if !finite {
-            return Err(Status::invalid_argument("chunk holds NaN or infinite values"));
+            return Err(Status::invalid_argument(
+                "chunk holds NaN or infinite values",
+            ));
         }
         if !spec.trajectories.contains(&c.player_id) {
             return Err(Status::failed_precondition(format!(
@@ -190,18 +194,21 @@ impl WorkerService for WorkerApi {
         let expires = now + leases.lease_duration_ms as i64;
         let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
         let store = &self.league.store;
-        let ids = store
-            .lease_matches(&r.worker_id, &lease_id, n, expires)
+        let rows = store
+            .lease(&r.worker_id, &lease_id, n, expires)
             .await
             .map_err(status_of)?;
-        let mut matches = Vec::with_capacity(ids.len());
-        let players = if ids.is_empty() {
+        let ids: Vec<&str> = rows
+            .iter()
+            .flat_map(|m| [m.spec.a.0.as_str(), m.spec.b.0.as_str()])
+            .collect();
+        let players = if rows.is_empty() {
             vec![]
         } else {
-            store.list_players().await.map_err(status_of)?
+            store.players_by_id(&ids).await.map_err(status_of)?
         };
-        for id in ids {
-            let m = store.get_match(&id).await.map_err(status_of)?;
+        let mut matches = Vec::with_capacity(rows.len());
+        for m in rows {
             let msg = crate::service::match_msg(&m, &players);
             matches.push(v1::MatchSpec {
                 match_id: m.spec.match_id,
@@ -331,7 +338,12 @@ impl WorkerService for WorkerApi {
     ) -> Result<Response<Self::FetchCheckpointStream>, Status> {
         self.league.tokens.check(&req, Role::Worker)?;
         let sha = req.into_inner().checkpoint_sha256;
-        let bytes = self.league.store.get_checkpoint(&sha).await.map_err(status_of)?;
+        let bytes = self
+            .league
+            .store
+            .get_checkpoint(&sha)
+            .await
+            .map_err(status_of)?;
         let total = bytes.len() as u64;
         let chunks: Vec<Result<v1::CheckpointChunk, Status>> = bytes
             .chunks(CHECKPOINT_CHUNK_BYTES)

@@ -17,9 +17,13 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
 
+pub mod reports;
+
+use reports::{Report, ReportQueue};
+
 /// How long a writer waits for the database lock before failing (SQLite busy timeout).
 pub const BUSY_TIMEOUT_MS: u64 = 5_000;
-/// Connections in the pool.
+/// Reader connections in the pool (writes use one more, their own).
 pub const POOL_CONNECTIONS_MAX: u32 = 8;
 /// Largest checkpoint stored (bytes).
 pub const CHECKPOINT_BYTES_MAX: usize = 256 * 1024 * 1024;
@@ -48,6 +52,9 @@ pub enum StoreError {
     /// A migration failed.
     #[error("migration error: {0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
+    /// The batch a result was stored with failed (nothing of it was stored).
+    #[error("result batch failed: {0}")]
+    Batch(String),
 }
 
 /// A new player and its first version.
@@ -211,6 +218,18 @@ const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, ver
     score_b, winner, events_json, events_sha256, sim_duration_s, lease_worker, attempts, failure, \
     created_ms, finished_ms, rowid FROM matches";
 
+fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
+    Ok(PlayerRow {
+        player_id: r.try_get(0)?,
+        name: r.try_get(1)?,
+        role: r.try_get(2)?,
+        kind_json: r.try_get(3)?,
+        current_version: r.try_get::<i64, _>(4)? as u32,
+        retired: r.try_get::<i64, _>(5)? != 0,
+        created_ms: r.try_get(6)?,
+    })
+}
+
 fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
     let a: Option<i64> = r.try_get(12)?;
     let b: Option<i64> = r.try_get(13)?;
@@ -266,14 +285,15 @@ pub enum ReportOutcome {
     Duplicate,
 }
 
-/// The rating update a report applies: current ratings of A and B, whether each side is an
-/// anchor (role `anchor`), and the winner, to new ratings.
-type RateFn<'a> = Box<dyn FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send + 'a>;
-
-/// The store.
+/// The store: readers share a pool; every write goes through one writer connection, so writers
+/// queue in the process instead of contending for SQLite's lock, and each write transaction
+/// starts `IMMEDIATE` (a second process writing the same file waits for the busy timeout
+/// instead of failing on a lock upgrade).
 #[derive(Debug, Clone)]
 pub struct Store {
     pool: SqlitePool,
+    writer: SqlitePool,
+    reports: ReportQueue,
 }
 
 /// SHA-256 of bytes, lowercase hex.
@@ -293,12 +313,25 @@ impl Store {
             .journal_mode(SqliteJournalMode::Wal)
             .foreign_keys(true)
             .busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS));
+        let writer = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(opts.clone())
+            .await?;
+        sqlx::migrate!("./migrations").run(&writer).await?;
         let pool = SqlitePoolOptions::new()
             .max_connections(POOL_CONNECTIONS_MAX)
             .connect_with(opts)
             .await?;
-        sqlx::migrate!("./migrations").run(&pool).await?;
-        Ok(Self { pool })
+        let reports = ReportQueue::start(writer.clone());
+        Ok(Self {
+            pool,
+            writer,
+            reports,
+        })
+    }
+
+    async fn write_tx(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, sqlx::Error> {
+        self.writer.begin_with("BEGIN IMMEDIATE").await
     }
 
     /// Adds a player with its first version (and, for neural players, a checkpoint already
@@ -310,7 +343,7 @@ impl Store {
                 p.role
             )));
         }
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write_tx().await?;
         let inserted = sqlx::query(
             "INSERT INTO players (player_id, name, role, kind_json, created_ms) \
              VALUES (?1, ?2, ?3, ?4, ?5) ON CONFLICT DO NOTHING",
@@ -354,26 +387,14 @@ impl Store {
         )
         .fetch_all(&self.pool)
         .await?;
-        rows.into_iter()
-            .map(|r| {
-                Ok(PlayerRow {
-                    player_id: r.try_get(0)?,
-                    name: r.try_get(1)?,
-                    role: r.try_get(2)?,
-                    kind_json: r.try_get(3)?,
-                    current_version: r.try_get::<i64, _>(4)? as u32,
-                    retired: r.try_get::<i64, _>(5)? != 0,
-                    created_ms: r.try_get(6)?,
-                })
-            })
-            .collect()
+        rows.iter().map(player_row).collect()
     }
 
     /// Retires a player: no new matches, history kept.
     pub async fn retire_player(&self, player_id: &str) -> Result<(), StoreError> {
         let r = sqlx::query("UPDATE players SET retired = 1 WHERE player_id = ?1")
             .bind(player_id)
-            .execute(&self.pool)
+            .execute(&self.writer)
             .await?;
         if r.rows_affected() == 0 {
             return Err(StoreError::NotFound(format!("player '{player_id}'")));
@@ -397,7 +418,7 @@ impl Store {
         .bind(&sha)
         .bind(bytes)
         .bind(now_ms)
-        .execute(&self.pool)
+        .execute(&self.writer)
         .await?;
         Ok(sha)
     }
@@ -430,27 +451,49 @@ impl Store {
         max: u32,
         expires_ms: i64,
     ) -> Result<Vec<String>, StoreError> {
-        let mut tx = self.pool.begin().await?;
-        let ids: Vec<String> = sqlx::query_scalar(
-            "SELECT match_id FROM matches WHERE status = 'pending' ORDER BY created_ms, match_id LIMIT ?1",
+        let rows = self.lease(worker_id, lease_id, max, expires_ms).await?;
+        Ok(rows.into_iter().map(|m| m.spec.match_id).collect())
+    }
+
+    /// [`Store::lease_matches`], returning the leased matches as stored.
+    pub async fn lease(
+        &self,
+        worker_id: &str,
+        lease_id: &str,
+        max: u32,
+        expires_ms: i64,
+    ) -> Result<Vec<MatchRow>, StoreError> {
+        let mut tx = self.write_tx().await?;
+        sqlx::query(
+            "UPDATE matches SET status = 'leased', lease_id = ?1, lease_worker = ?2, \
+             lease_expires_ms = ?3, attempts = attempts + 1 WHERE match_id IN \
+             (SELECT match_id FROM matches WHERE status = 'pending' \
+              ORDER BY created_ms, match_id LIMIT ?4)",
         )
+        .bind(lease_id)
+        .bind(worker_id)
+        .bind(expires_ms)
         .bind(max as i64)
-        .fetch_all(&mut *tx)
+        .execute(&mut *tx)
         .await?;
-        for id in &ids {
-            sqlx::query(
-                "UPDATE matches SET status = 'leased', lease_id = ?1, lease_worker = ?2, \
-                 lease_expires_ms = ?3, attempts = attempts + 1 WHERE match_id = ?4",
-            )
-            .bind(lease_id)
-            .bind(worker_id)
-            .bind(expires_ms)
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
-        }
+        let sql = format!(
+            "{MATCH_COLUMNS} WHERE lease_id = ?1 AND status = 'leased' ORDER BY created_ms, match_id"
+        );
+        let rows = sqlx::query(&sql).bind(lease_id).fetch_all(&mut *tx).await?;
         tx.commit().await?;
-        Ok(ids)
+        rows.iter().map(match_row).collect()
+    }
+
+    /// The players with these ids (unknown ids are skipped).
+    pub async fn players_by_id(&self, ids: &[&str]) -> Result<Vec<PlayerRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT player_id, name, role, kind_json, current_version, retired, created_ms \
+             FROM players WHERE player_id IN (SELECT value FROM json_each(?1))",
+        )
+        .bind(serde_json::json!(ids).to_string())
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(player_row).collect()
     }
 
     /// Registers (or refreshes) a worker.
@@ -472,14 +515,15 @@ impl Store {
         .bind(cores as i64)
         .bind(arena_version)
         .bind(now_ms)
-        .execute(&self.pool)
+        .execute(&self.writer)
         .await?;
         Ok(())
     }
 
     /// Stores a result for a leased match, once: the same match and lease again is a duplicate
-    /// (nothing changes); any other lease, or a match not leased, is refused. The caller may
-    /// acknowledge only after this returns (the transaction has committed).
+    /// (nothing changes); any other lease, or a match not leased, is refused. Returns after the
+    /// result's transaction has committed (see [`reports`] for the group commit), so the caller
+    /// may acknowledge it.
     pub async fn report_result(
         &self,
         match_id: &str,
@@ -487,130 +531,15 @@ impl Store {
         r: &MatchResult,
         now_ms: i64,
     ) -> Result<ReportOutcome, StoreError> {
-        self.report_result_in(match_id, lease_id, r, now_ms, None)
+        self.reports
+            .submit(Report {
+                match_id: match_id.into(),
+                lease_id: lease_id.into(),
+                result: r.clone(),
+                now_ms,
+                rating: None,
+            })
             .await
-    }
-
-    async fn report_result_in(
-        &self,
-        match_id: &str,
-        lease_id: &str,
-        r: &MatchResult,
-        now_ms: i64,
-        rating: Option<(f64, RateFn<'_>)>,
-    ) -> Result<ReportOutcome, StoreError> {
-        if r.winner > 1 || r.score[usize::from(r.winner)] <= r.score[1 - usize::from(r.winner)] {
-            return Err(StoreError::InvalidArgument(format!(
-                "winner {} does not match score {:?}",
-                r.winner, r.score
-            )));
-        }
-        let mut tx = self.pool.begin().await?;
-        let row = sqlx::query(
-            "SELECT status, lease_id, result_lease_id FROM matches WHERE match_id = ?1",
-        )
-        .bind(match_id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| StoreError::NotFound(format!("match {match_id}")))?;
-        let status: String = row.try_get(0)?;
-        let lease: Option<String> = row.try_get(1)?;
-        let result_lease: Option<String> = row.try_get(2)?;
-        match status.as_str() {
-            "done" if result_lease.as_deref() == Some(lease_id) => {
-                return Ok(ReportOutcome::Duplicate);
-            }
-            "leased" if lease.as_deref() == Some(lease_id) => {}
-            _ => {
-                return Err(StoreError::FailedPrecondition(format!(
-                    "lease {lease_id} does not hold match {match_id} (status {status})"
-                )));
-            }
-        }
-        sqlx::query(
-            "UPDATE matches SET status = 'done', score_a = ?1, score_b = ?2, winner = ?3, \
-             events_json = ?4, events_sha256 = ?5, sim_duration_s = ?6, result_lease_id = ?7, \
-             finished_ms = ?8 WHERE match_id = ?9",
-        )
-        .bind(r.score[0] as i64)
-        .bind(r.score[1] as i64)
-        .bind(r.winner as i64)
-        .bind(&r.events_json)
-        .bind(&r.events_sha256)
-        .bind(r.sim_duration_s)
-        .bind(lease_id)
-        .bind(now_ms)
-        .bind(match_id)
-        .execute(&mut *tx)
-        .await?;
-        if let Some((initial, rate)) = rating {
-            let sides = sqlx::query(
-                "SELECT m.player_a, m.version_a, m.player_b, m.version_b, \
-                 pa.role = 'anchor', pb.role = 'anchor' FROM matches m \
-                 JOIN players pa ON pa.player_id = m.player_a \
-                 JOIN players pb ON pb.player_id = m.player_b WHERE m.match_id = ?1",
-            )
-            .bind(match_id)
-            .fetch_one(&mut *tx)
-            .await?;
-            let ids: [(String, i64); 2] = [
-                (sides.try_get(0)?, sides.try_get(1)?),
-                (sides.try_get(2)?, sides.try_get(3)?),
-            ];
-            let anchors = [sides.try_get::<bool, _>(4)?, sides.try_get::<bool, _>(5)?];
-            if ids[0] == ids[1] {
-                // A version against itself: nothing to learn about its rating.
-                tx.commit().await?;
-                return Ok(ReportOutcome::Accepted);
-            }
-            let mut current = [initial; 2];
-            for (k, (p, v)) in ids.iter().enumerate() {
-                sqlx::query(
-                    "INSERT INTO ratings (player_id, version, elo) VALUES (?1, ?2, ?3) ON CONFLICT DO NOTHING",
-                )
-                .bind(p)
-                .bind(v)
-                .bind(initial)
-                .execute(&mut *tx)
-                .await?;
-                current[k] = sqlx::query_scalar(
-                    "SELECT elo FROM ratings WHERE player_id = ?1 AND version = ?2",
-                )
-                .bind(p)
-                .bind(v)
-                .fetch_one(&mut *tx)
-                .await?;
-            }
-            let new = rate(current, anchors, r.winner);
-            for (k, (p, v)) in ids.iter().enumerate() {
-                let won = i64::from(usize::from(r.winner) == k);
-                sqlx::query(
-                    "UPDATE ratings SET elo = ?1, games = games + 1, wins = wins + ?2, \
-                     losses = losses + 1 - ?2, points_won = points_won + ?5, \
-                     points_lost = points_lost + ?6 WHERE player_id = ?3 AND version = ?4",
-                )
-                .bind(new[k])
-                .bind(won)
-                .bind(p)
-                .bind(v)
-                .bind(r.score[k] as i64)
-                .bind(r.score[1 - k] as i64)
-                .execute(&mut *tx)
-                .await?;
-                sqlx::query(
-                    "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) VALUES (?1, ?2, ?3, ?4, ?5)",
-                )
-                .bind(p)
-                .bind(v)
-                .bind(match_id)
-                .bind(new[k])
-                .bind(now_ms)
-                .execute(&mut *tx)
-                .await?;
-            }
-        }
-        tx.commit().await?;
-        Ok(ReportOutcome::Accepted)
     }
 
     /// [`Store::report_result`] that also updates both sides' ratings in the same transaction:
@@ -625,18 +554,17 @@ impl Store {
         r: &MatchResult,
         now_ms: i64,
         initial: f64,
-        rate: impl FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send,
+        rate: impl FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send + 'static,
     ) -> Result<ReportOutcome, StoreError> {
-        let outcome = self
-            .report_result_in(
-                match_id,
-                lease_id,
-                r,
+        self.reports
+            .submit(Report {
+                match_id: match_id.into(),
+                lease_id: lease_id.into(),
+                result: r.clone(),
                 now_ms,
-                Some((initial, Box::new(rate))),
-            )
-            .await?;
-        Ok(outcome)
+                rating: Some((initial, Box::new(rate))),
+            })
+            .await
     }
 
     /// A player version's Elo rating and record (games, wins, losses), if rated.
@@ -756,7 +684,7 @@ impl Store {
         expires_ms: i64,
         now_ms: i64,
     ) -> Result<Vec<String>, StoreError> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write_tx().await?;
         let seen =
             sqlx::query("UPDATE workers SET last_seen_ms = ?1, gone = 0 WHERE worker_id = ?2")
                 .bind(now_ms)
@@ -793,7 +721,7 @@ impl Store {
         now_ms: i64,
         attempts_max: u32,
     ) -> Result<(u64, u64), StoreError> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write_tx().await?;
         let failed = sqlx::query(
             "UPDATE matches SET status = 'failed', lease_id = NULL, lease_worker = NULL, \
              failure = 'lease expired ' || attempts || ' times' \
@@ -821,7 +749,7 @@ impl Store {
 
     /// Queues many matches in one transaction (all or none).
     pub async fn insert_matches(&self, ms: &[NewMatch], now_ms: i64) -> Result<(), StoreError> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write_tx().await?;
         for m in ms {
             sqlx::query(
                 "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
@@ -856,6 +784,75 @@ impl Store {
         Ok(())
     }
 
+    /// Imports finished matches with their results in one transaction (all or none), counting
+    /// each in both sides' records and points; Elo is left to the online updates. For seeding
+    /// a league from another league's log, and for benchmarks. Rows travel as one JSON array
+    /// per statement, so a large import costs a few statements, not a few per match.
+    pub async fn import_results(
+        &self,
+        done: &[(NewMatch, MatchResult)],
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
+        let rows: Vec<serde_json::Value> = done
+            .iter()
+            .map(|(m, r)| {
+                serde_json::json!({
+                    "id": m.match_id, "pa": m.a.0, "va": m.a.1, "pb": m.b.0, "vb": m.b.1,
+                    "seed": m.seed as i64, "av": m.arena_version, "ch": m.config_hash,
+                    "ct": m.config_toml, "cr": m.code_revision,
+                    "tr": serde_json::to_string(&m.trajectories).unwrap_or_else(|_| "[]".into()),
+                    "sa": r.score[0], "sb": r.score[1], "w": r.winner, "ev": r.events_json,
+                    "es": r.events_sha256, "d": r.sim_duration_s,
+                })
+            })
+            .collect();
+        let rows = serde_json::Value::Array(rows).to_string();
+        let mut tx = self.write_tx().await?;
+        sqlx::query(
+            "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
+             arena_version, config_hash, config_toml, code_revision, status, created_ms, \
+             trajectories, score_a, score_b, winner, events_json, events_sha256, sim_duration_s, \
+             finished_ms, attempts) \
+             SELECT value ->> 'id', value ->> 'pa', value ->> 'va', value ->> 'pb', value ->> 'vb', \
+             value ->> 'seed', value ->> 'av', value ->> 'ch', value ->> 'ct', value ->> 'cr', \
+             'done', ?2, value ->> 'tr', value ->> 'sa', value ->> 'sb', value ->> 'w', \
+             value ->> 'ev', value ->> 'es', value ->> 'd', ?2, 1 FROM json_each(?1)",
+        )
+        .bind(&rows)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await
+        .map_err(|e| match &e {
+            sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
+                StoreError::NotFound("a player version of an imported match".into())
+            }
+            sqlx::Error::Database(d) if d.is_unique_violation() => {
+                StoreError::AlreadyExists("an imported match id".into())
+            }
+            _ => StoreError::Database(e),
+        })?;
+        sqlx::query(
+            "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
+             points_lost) \
+             SELECT p, v, 1000.0, COUNT(*), SUM(won), SUM(1 - won), SUM(pw), SUM(pl) FROM ( \
+               SELECT value ->> 'pa' AS p, value ->> 'va' AS v, (value ->> 'w') = 0 AS won, \
+                      value ->> 'sa' AS pw, value ->> 'sb' AS pl FROM json_each(?1) \
+               UNION ALL \
+               SELECT value ->> 'pb', value ->> 'vb', (value ->> 'w') = 1, value ->> 'sb', \
+                      value ->> 'sa' FROM json_each(?1)) \
+             WHERE true GROUP BY p, v \
+             ON CONFLICT (player_id, version) DO UPDATE SET games = games + excluded.games, \
+             wins = wins + excluded.wins, losses = losses + excluded.losses, \
+             points_won = points_won + excluded.points_won, \
+             points_lost = points_lost + excluded.points_lost",
+        )
+        .bind(&rows)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
     /// Every version of every player, by player then version.
     pub async fn list_versions(&self) -> Result<Vec<VersionRow>, StoreError> {
         let rows = sqlx::query(
@@ -884,7 +881,7 @@ impl Store {
         checkpoint_sha256: &str,
         now_ms: i64,
     ) -> Result<u32, StoreError> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write_tx().await?;
         let known = sqlx::query("SELECT 1 FROM checkpoints WHERE sha256 = ?1")
             .bind(checkpoint_sha256)
             .fetch_optional(&mut *tx)
@@ -958,7 +955,7 @@ impl Store {
     pub async fn mark_gone_workers(&self, seen_before_ms: i64) -> Result<u64, StoreError> {
         let r = sqlx::query("UPDATE workers SET gone = 1 WHERE gone = 0 AND last_seen_ms < ?1")
             .bind(seen_before_ms)
-            .execute(&self.pool)
+            .execute(&self.writer)
             .await?;
         Ok(r.rows_affected())
     }
@@ -1010,5 +1007,6 @@ impl Store {
     /// Closes the pool (all writes are durable once their transactions committed).
     pub async fn close(&self) {
         self.pool.close().await;
+        self.writer.close().await;
     }
 }

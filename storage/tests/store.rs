@@ -383,3 +383,75 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
         .collect();
     assert_eq!(versions, [(1, None), (2, Some(sha))]);
 }
+
+#[tokio::test]
+async fn imported_results_count_in_records_and_the_log() {
+    let (_dir, store) = fresh().await;
+    let mut second = new_match("i2");
+    second.a = ("p2".into(), 1);
+    second.b = ("p1".into(), 1);
+    store
+        .import_results(&[(new_match("i1"), result()), (second, result())], 50)
+        .await
+        .unwrap();
+    let rows = store.list_ratings().await.unwrap();
+    let p1 = rows.iter().find(|r| r.player_id == "p1").unwrap();
+    assert_eq!((p1.record, p1.points), ([2, 1, 1], [17, 17]));
+    assert_eq!(store.results_log().await.unwrap().len(), 2);
+    assert_eq!(store.get_match("i2").await.unwrap().status, "done");
+    assert_eq!(store.status(0).await.unwrap().done, 2);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_reports_are_stored_once_each_in_order() {
+    let (_dir, store) = fresh().await;
+    let ms: Vec<NewMatch> = (0..60).map(|i| new_match(&format!("c{i}"))).collect();
+    store.insert_matches(&ms, 10).await.unwrap();
+    store.lease_matches("w1", "l1", 60, 1_000).await.unwrap();
+    // Zero-sum updates that depend on the current ratings: applied in any batched order, the
+    // sum stays 2000 only if every update saw the one before it.
+    let rate = |r: [f64; 2], _: [bool; 2], w: u8| {
+        let d = 0.01 * (r[1 - usize::from(w)] - r[usize::from(w)]) + 8.0;
+        let mut n = r;
+        n[usize::from(w)] += d;
+        n[1 - usize::from(w)] -= d;
+        n
+    };
+    let mut tasks = Vec::new();
+    for i in 0..60 {
+        let s = store.clone();
+        tasks.push(tokio::spawn(async move {
+            let id = format!("c{}", i % 60);
+            s.report_result_rated(&id, "l1", &result(), 20 + i, 1000.0, rate)
+                .await
+        }));
+    }
+    // Duplicates and a foreign lease, racing the first reports.
+    for i in 0..10 {
+        let s = store.clone();
+        tasks.push(tokio::spawn(async move {
+            s.report_result_rated(&format!("c{i}"), "l1", &result(), 90, 1000.0, rate)
+                .await
+        }));
+    }
+    let foreign = store.report_result("c59", "l9", &result(), 95).await;
+    assert!(matches!(foreign, Err(StoreError::FailedPrecondition(_))));
+    let mut outcomes = Vec::new();
+    for t in tasks {
+        outcomes.push(t.await.unwrap().unwrap());
+    }
+    let accepted = outcomes
+        .iter()
+        .filter(|o| **o == ReportOutcome::Accepted)
+        .count();
+    assert_eq!(accepted, 60, "each match accepted exactly once");
+    let (e1, r1) = store.rating("p1", 1).await.unwrap().unwrap();
+    let (e2, r2) = store.rating("p2", 1).await.unwrap().unwrap();
+    assert_eq!((r1, r2), ([60, 60, 0], [60, 0, 60]));
+    assert!((e1 + e2 - 2000.0).abs() < 1e-6, "{e1} + {e2}");
+    let history = store.rating_history("p1", 1).await.unwrap();
+    assert_eq!(history.len(), 60);
+    // History is in the order the updates were applied: p1 only ever wins, so it only rises.
+    assert!(history.windows(2).all(|w| w[1].1 > w[0].1));
+    assert_eq!(history.last().unwrap().1, e1);
+}

@@ -1,0 +1,291 @@
+//! Results with group commit. Reports queue to one task that takes up to
+//! [`REPORT_BATCH_MAX`] of them at a time and stores them in one write transaction of a few
+//! statements (the rows travel as JSON arrays), then answers each caller after the commit. A
+//! result is therefore acknowledged only once it is durable, and a busy league pays one commit
+//! per batch instead of one per result.
+//!
+//! Within a batch, reports are judged in arrival order exactly as if they came one by one: the
+//! first report of a leased match with its lease is accepted, the same match and lease again is
+//! a duplicate, anything else is refused; Elo updates apply in order, so a player in two
+//! results of one batch sees both.
+
+use std::collections::HashMap;
+
+use serde_json::json;
+use sqlx::Row;
+use sqlx::sqlite::SqlitePool;
+use tokio::sync::{mpsc, oneshot};
+
+use crate::{MatchResult, ReportOutcome, StoreError};
+
+/// Most results stored in one transaction.
+pub const REPORT_BATCH_MAX: usize = 512;
+/// Reports waiting for the writer before submitters wait for room.
+pub const REPORT_QUEUE_MAX: usize = 4_096;
+
+/// The rating update of one result: current ratings of A and B, which sides are anchors, and
+/// the winner, to new ratings.
+pub type RateFn = Box<dyn FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send>;
+
+/// One result to store.
+pub struct Report {
+    /// The match.
+    pub match_id: String,
+    /// The lease it was played under.
+    pub lease_id: String,
+    /// The result.
+    pub result: MatchResult,
+    /// Report time.
+    pub now_ms: i64,
+    /// Rating of a first game, and the update (none: the result changes no rating).
+    pub rating: Option<(f64, RateFn)>,
+}
+
+impl std::fmt::Debug for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Report")
+            .field("match_id", &self.match_id)
+            .field("lease_id", &self.lease_id)
+            .finish_non_exhaustive()
+    }
+}
+
+type Job = (Report, oneshot::Sender<Result<ReportOutcome, StoreError>>);
+
+/// The queue's sending end.
+#[derive(Debug, Clone)]
+pub(crate) struct ReportQueue {
+    tx: mpsc::Sender<Job>,
+}
+
+impl ReportQueue {
+    /// Starts the writer task over the writer pool.
+    pub(crate) fn start(writer: SqlitePool) -> Self {
+        let (tx, mut rx) = mpsc::channel::<Job>(REPORT_QUEUE_MAX);
+        tokio::spawn(async move {
+            let mut jobs = Vec::with_capacity(REPORT_BATCH_MAX);
+            while rx.recv_many(&mut jobs, REPORT_BATCH_MAX).await > 0 {
+                let (reports, replies): (Vec<Report>, Vec<_>) = jobs.drain(..).unzip();
+                match store_batch(&writer, reports).await {
+                    Ok(outcomes) => {
+                        for (reply, o) in replies.into_iter().zip(outcomes) {
+                            let _ = reply.send(o);
+                        }
+                    }
+                    Err(e) => {
+                        let msg = e.to_string();
+                        tracing::error!(error = %msg, "a result batch failed; nothing of it was stored");
+                        for reply in replies {
+                            let _ = reply.send(Err(StoreError::Batch(msg.clone())));
+                        }
+                    }
+                }
+            }
+        });
+        Self { tx }
+    }
+
+    /// Queues a report and waits until its batch has committed.
+    pub(crate) async fn submit(&self, r: Report) -> Result<ReportOutcome, StoreError> {
+        let (tx, rx) = oneshot::channel();
+        self.tx
+            .send((r, tx))
+            .await
+            .map_err(|_| StoreError::Batch("the result writer has stopped".into()))?;
+        rx.await
+            .map_err(|_| StoreError::Batch("the result writer has stopped".into()))?
+    }
+}
+
+struct MatchState {
+    status: String,
+    lease: Option<String>,
+    result_lease: Option<String>,
+    sides: [(String, i64); 2],
+    anchors: [bool; 2],
+}
+
+#[derive(Default)]
+struct RatingDelta {
+    elo: f64,
+    games: i64,
+    wins: i64,
+    points_won: i64,
+    points_lost: i64,
+}
+
+async fn store_batch(
+    writer: &SqlitePool,
+    reports: Vec<Report>,
+) -> Result<Vec<Result<ReportOutcome, StoreError>>, StoreError> {
+    let mut tx = writer.begin_with("BEGIN IMMEDIATE").await?;
+    let ids: Vec<&str> = reports.iter().map(|r| r.match_id.as_str()).collect();
+    let rows = sqlx::query(
+        "SELECT m.match_id, m.status, m.lease_id, m.result_lease_id, m.player_a, m.version_a, \
+         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor' FROM matches m \
+         JOIN players pa ON pa.player_id = m.player_a \
+         JOIN players pb ON pb.player_id = m.player_b \
+         WHERE m.match_id IN (SELECT value FROM json_each(?1))",
+    )
+    .bind(json!(ids).to_string())
+    .fetch_all(&mut *tx)
+    .await?;
+    let mut state: HashMap<String, MatchState> = HashMap::with_capacity(rows.len());
+    for r in rows {
+        state.insert(
+            r.try_get(0)?,
+            MatchState {
+                status: r.try_get(1)?,
+                lease: r.try_get(2)?,
+                result_lease: r.try_get(3)?,
+                sides: [
+                    (r.try_get(4)?, r.try_get(5)?),
+                    (r.try_get(6)?, r.try_get(7)?),
+                ],
+                anchors: [r.try_get(8)?, r.try_get(9)?],
+            },
+        );
+    }
+    // Judge each report in order.
+    let mut outcomes = Vec::with_capacity(reports.len());
+    let mut accepted: Vec<Report> = Vec::new();
+    for rep in reports {
+        let r = &rep.result;
+        let w = usize::from(r.winner);
+        if r.winner > 1 || r.score[w] <= r.score[1 - w] {
+            outcomes.push(Err(StoreError::InvalidArgument(format!(
+                "winner {} does not match score {:?}",
+                r.winner, r.score
+            ))));
+            continue;
+        }
+        let Some(m) = state.get_mut(&rep.match_id) else {
+            outcomes.push(Err(StoreError::NotFound(format!("match {}", rep.match_id))));
+            continue;
+        };
+        let outcome = match m.status.as_str() {
+            "done" if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
+                Ok(ReportOutcome::Duplicate)
+            }
+            "leased" if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
+                m.status = "done".into();
+                m.result_lease = Some(rep.lease_id.clone());
+                Ok(ReportOutcome::Accepted)
+            }
+            _ => Err(StoreError::FailedPrecondition(format!(
+                "lease {} does not hold match {} (status {})",
+                rep.lease_id, rep.match_id, m.status
+            ))),
+        };
+        if matches!(outcome, Ok(ReportOutcome::Accepted)) {
+            accepted.push(rep);
+        }
+        outcomes.push(outcome);
+    }
+    if accepted.is_empty() {
+        tx.commit().await?;
+        return Ok(outcomes);
+    }
+    // Current ratings of everyone rated in this batch.
+    let keys: Vec<serde_json::Value> = accepted
+        .iter()
+        .filter(|r| r.rating.is_some())
+        .flat_map(|r| state[&r.match_id].sides.clone())
+        .map(|(p, v)| json!({"p": p, "v": v}))
+        .collect();
+    let mut ratings: HashMap<(String, i64), RatingDelta> = HashMap::new();
+    let mut known: HashMap<(String, i64), f64> = HashMap::new();
+    if !keys.is_empty() {
+        let rows = sqlx::query(
+            "SELECT r.player_id, r.version, r.elo FROM ratings r JOIN json_each(?1) j \
+             ON r.player_id = j.value ->> 'p' AND r.version = j.value ->> 'v'",
+        )
+        .bind(serde_json::Value::Array(keys).to_string())
+        .fetch_all(&mut *tx)
+        .await?;
+        for r in rows {
+            known.insert((r.try_get(0)?, r.try_get(1)?), r.try_get(2)?);
+        }
+    }
+    let mut finished = Vec::with_capacity(accepted.len());
+    let mut history = Vec::new();
+    for rep in accepted {
+        let m = &state[&rep.match_id];
+        let r = &rep.result;
+        finished.push(json!({
+            "id": rep.match_id, "sa": r.score[0], "sb": r.score[1], "w": r.winner,
+            "ev": r.events_json, "es": r.events_sha256, "d": r.sim_duration_s,
+            "l": rep.lease_id, "t": rep.now_ms,
+        }));
+        let Some((initial, rate)) = rep.rating else {
+            continue;
+        };
+        if m.sides[0] == m.sides[1] {
+            // A version against itself: nothing to learn about its rating.
+            continue;
+        }
+        let cur = [0, 1].map(|k| {
+            ratings
+                .get(&m.sides[k])
+                .filter(|d| d.games > 0)
+                .map(|d| d.elo)
+                .or_else(|| known.get(&m.sides[k]).copied())
+                .unwrap_or(initial)
+        });
+        let new = rate(cur, m.anchors, r.winner);
+        for k in 0..2 {
+            let d = ratings.entry(m.sides[k].clone()).or_default();
+            d.elo = new[k];
+            d.games += 1;
+            d.wins += i64::from(usize::from(r.winner) == k);
+            d.points_won += i64::from(r.score[k]);
+            d.points_lost += i64::from(r.score[1 - k]);
+            history.push(json!({
+                "p": m.sides[k].0, "v": m.sides[k].1, "m": rep.match_id, "e": new[k],
+                "t": rep.now_ms,
+            }));
+        }
+    }
+    sqlx::query(
+        "UPDATE matches SET status = 'done', score_a = j.value ->> 'sa', \
+         score_b = j.value ->> 'sb', winner = j.value ->> 'w', events_json = j.value ->> 'ev', \
+         events_sha256 = j.value ->> 'es', sim_duration_s = j.value ->> 'd', \
+         result_lease_id = j.value ->> 'l', finished_ms = j.value ->> 't' \
+         FROM json_each(?1) AS j WHERE matches.match_id = j.value ->> 'id'",
+    )
+    .bind(serde_json::Value::Array(finished).to_string())
+    .execute(&mut *tx)
+    .await?;
+    if !ratings.is_empty() {
+        let rows: Vec<serde_json::Value> = ratings
+            .iter()
+            .map(|((p, v), d)| {
+                json!({"p": p, "v": v, "e": d.elo, "g": d.games, "w": d.wins,
+                       "pw": d.points_won, "pl": d.points_lost})
+            })
+            .collect();
+        sqlx::query(
+            "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
+             points_lost) SELECT value ->> 'p', value ->> 'v', value ->> 'e', value ->> 'g', \
+             value ->> 'w', (value ->> 'g') - (value ->> 'w'), value ->> 'pw', value ->> 'pl' \
+             FROM json_each(?1) WHERE true \
+             ON CONFLICT (player_id, version) DO UPDATE SET elo = excluded.elo, \
+             games = games + excluded.games, wins = wins + excluded.wins, \
+             losses = losses + excluded.losses, points_won = points_won + excluded.points_won, \
+             points_lost = points_lost + excluded.points_lost",
+        )
+        .bind(serde_json::Value::Array(rows).to_string())
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query(
+            "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) \
+             SELECT value ->> 'p', value ->> 'v', value ->> 'm', value ->> 'e', value ->> 't' \
+             FROM json_each(?1) ORDER BY key",
+        )
+        .bind(serde_json::Value::Array(history).to_string())
+        .execute(&mut *tx)
+        .await?;
+    }
+    tx.commit().await?;
+    Ok(outcomes)
+}
