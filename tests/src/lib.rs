@@ -1,3 +1,3 @@
-//! Cross-crate integration tests (coordinator, workers and storage end to end).
-//!
-//! Empty for now: the arena's own black-box tests live in `arena/tests/it`.
+//! Cross-crate integration tests: a coordinator (`league serve`) and workers (`league worker`)
+//! as OS processes on 127.0.0.1, on real SQLite files in temporary folders. The tests live in
+//! `tests/tests/`; this crate has no code of its own.

@@ -1,0 +1,257 @@
+//! Processes and clients for the cross-crate tests.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use arena::ArenaConfig;
+use arena::config::MatchFormat;
+use proto::v1::{self, league_service_client::LeagueServiceClient, player_kind::Kind};
+use tonic::transport::Channel;
+
+pub const WORKER: &str = "test-worker-token";
+pub const LEARNER: &str = "test-learner-token";
+pub const ADMIN: &str = "test-admin-token";
+
+/// The `league` binary of this build (built first if `cargo test` has not).
+pub fn league_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join(format!("league{}", std::env::consts::EXE_SUFFIX));
+    if !bin.exists() {
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "--release", "-p", "league-cli", "--bin", "league"])
+            .status()
+            .unwrap();
+        assert!(status.success(), "building the league binary");
+    }
+    bin
+}
+
+/// Short matches for tests: first to `points`.
+pub fn arena_config(points: u32) -> ArenaConfig {
+    let mut cfg = ArenaConfig::default();
+    cfg.rules.format = MatchFormat::FirstTo { points };
+    cfg
+}
+
+/// A coordinator process.
+pub struct Coordinator {
+    pub child: Child,
+    pub url: String,
+    pub db: PathBuf,
+}
+
+impl Coordinator {
+    /// Starts `league serve` on `db` with `extra` appended to the league TOML (leases,
+    /// scheduler) and matches of `arena`.
+    pub fn start(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
+        let arena_path = dir.join("arena.toml");
+        std::fs::write(&arena_path, arena.to_toml()).unwrap();
+        let cfg_path = dir.join("league.toml");
+        std::fs::write(
+            &cfg_path,
+            format!(
+                "[tokens]\nworker = \"{WORKER}\"\nlearner = \"{LEARNER}\"\nadmin = \"{ADMIN}\"\n{extra}"
+            ),
+        )
+        .unwrap();
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(dir.join("coordinator.log"))
+            .unwrap();
+        let mut child = Command::new(league_bin())
+            .arg("serve")
+            .arg("--config")
+            .arg(&cfg_path)
+            .arg("--arena-config")
+            .arg(&arena_path)
+            .arg("--db")
+            .arg(db)
+            .args(["--listen", "127.0.0.1:0"])
+            .env_remove("LEAGUE_WORKER_TOKEN")
+            .env_remove("LEAGUE_ADMIN_TOKEN")
+            .env_remove("LEAGUE_LEARNER_TOKEN")
+            .stdout(Stdio::piped())
+            .stderr(log)
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let addr = line
+            .trim()
+            .strip_prefix("league listening on ")
+            .unwrap_or_else(|| panic!("unexpected first line {line:?}; see coordinator.log"));
+        Self {
+            child,
+            url: format!("http://{addr}"),
+            db: db.to_path_buf(),
+        }
+    }
+
+    /// SIGKILL.
+    pub fn kill(&mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+    /// SIGTERM, and wait for a clean exit.
+    pub fn stop(&mut self) {
+        terminate(self.child.id());
+        let status = self.child.wait().unwrap();
+        assert!(status.success(), "coordinator exit {status:?}");
+    }
+}
+
+impl Drop for Coordinator {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A worker process.
+pub struct Worker {
+    pub child: Child,
+}
+
+impl Worker {
+    pub fn start(url: &str, name: &str, slots: u32, extra: &[&str], log: &Path) -> Self {
+        let log = std::fs::File::create(log).unwrap();
+        let child = Command::new(league_bin())
+            .args([
+                "worker",
+                "--coordinator",
+                url,
+                "--token",
+                WORKER,
+                "--name",
+                name,
+            ])
+            .args(["--slots", &slots.to_string()])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap();
+        Self { child }
+    }
+
+    pub fn kill(&mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+    pub fn stop(&mut self) -> std::process::ExitStatus {
+        terminate(self.child.id());
+        self.child.wait().unwrap()
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[allow(unsafe_code)]
+pub fn terminate(pid: u32) {
+    // SAFETY: kill(2) takes plain integers and touches no memory of this process.
+    unsafe {
+        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+    }
+}
+
+pub async fn client(url: &str) -> LeagueServiceClient<Channel> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        match LeagueServiceClient::connect(url.to_string()).await {
+            Ok(c) => return c,
+            Err(e) if Instant::now() > deadline => panic!("connecting to {url}: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(100)).await,
+        }
+    }
+}
+
+pub fn authed<T>(msg: T, token: &str) -> tonic::Request<T> {
+    let mut r = tonic::Request::new(msg);
+    r.metadata_mut()
+        .insert("authorization", format!("Bearer {token}").parse().unwrap());
+    r
+}
+
+pub fn planner(noise: f64) -> v1::PlayerKind {
+    v1::PlayerKind {
+        kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: noise })),
+    }
+}
+
+pub fn idle() -> v1::PlayerKind {
+    v1::PlayerKind {
+        kind: Some(Kind::Idle(v1::Empty {})),
+    }
+}
+
+pub fn tracker() -> v1::PlayerKind {
+    v1::PlayerKind {
+        kind: Some(Kind::Tracker(v1::Empty {})),
+    }
+}
+
+pub async fn add(
+    c: &mut LeagueServiceClient<Channel>,
+    name: &str,
+    role: &str,
+    kind: v1::PlayerKind,
+) -> v1::Player {
+    c.add_player(authed(
+        v1::AddPlayerRequest {
+            name: name.into(),
+            role: role.into(),
+            kind: Some(kind),
+            checkpoint: vec![],
+        },
+        ADMIN,
+    ))
+    .await
+    .unwrap()
+    .into_inner()
+}
+
+/// Polls `f` every 100 ms until it returns Some, or panics after `limit`.
+pub async fn wait_for<T, F, Fut>(limit: Duration, what: &str, mut f: F) -> T
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Option<T>>,
+{
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(v) = f().await {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// A match queued straight into the store (tests whose scheduler is off).
+pub fn queued(id: &str, a: &str, b: &str, seed: u64, arena: &ArenaConfig) -> storage::NewMatch {
+    storage::NewMatch {
+        match_id: id.into(),
+        a: (a.into(), 1),
+        b: (b.into(), 1),
+        seed,
+        arena_version: arena::ARENA_VERSION.into(),
+        config_hash: arena.hash(),
+        config_toml: arena.to_toml(),
+        code_revision: "test".into(),
+        trajectories: vec![],
+    }
+}

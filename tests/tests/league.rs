@@ -1,0 +1,307 @@
+//! The league end to end: `league serve` and `league worker` as OS processes on 127.0.0.1 with
+//! real SQLite files.
+
+mod common;
+
+use std::time::Duration;
+
+use common::*;
+use proto::v1;
+
+const MINUTES: Duration = Duration::from_secs(240);
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let arena = arena_config(3);
+    let mut coord = Coordinator::start(dir.path(), &db, &arena, "");
+    let mut c = client(&coord.url).await;
+    let planner = add(&mut c, "planner", "anchor", planner(0.0)).await;
+    let idle = add(&mut c, "idle", "main", idle()).await;
+    add(&mut c, "tracker", "main", tracker()).await;
+    let mut workers: Vec<Worker> = (0..2)
+        .map(|i| {
+            let log = dir.path().join(format!("worker-{i}.log"));
+            Worker::start(&coord.url, &format!("w{i}"), 1, &[], &log)
+        })
+        .collect();
+    wait_for(MINUTES, "20 matches", || {
+        let mut c = c.clone();
+        async move {
+            let s = c
+                .get_status(v1::GetStatusRequest {})
+                .await
+                .ok()?
+                .into_inner();
+            (s.matches_done >= 20).then_some(())
+        }
+    })
+    .await;
+    let status = c
+        .get_status(v1::GetStatusRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(status.workers_alive, 2, "{status:?}");
+    assert_eq!(status.matches_failed, 0);
+    // Both workers played.
+    let listed = c
+        .list_matches(v1::ListMatchesRequest {
+            page_size: 500,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let done: Vec<&v1::Match> = listed
+        .matches
+        .iter()
+        .filter(|m| m.status == "done")
+        .collect();
+    let by_worker: std::collections::BTreeSet<&str> =
+        done.iter().map(|m| m.worker_id.as_str()).collect();
+    assert_eq!(by_worker.len(), 2, "{by_worker:?}");
+    // Workers stop cleanly on SIGTERM, finishing what they hold.
+    for w in &mut workers {
+        assert!(w.stop().success());
+    }
+    // The leaderboard (Bradley-Terry once the background fit covers the log).
+    let ratings = wait_for(Duration::from_secs(30), "a Bradley-Terry fit", || {
+        let mut c = c.clone();
+        async move {
+            let r = c
+                .get_ratings(v1::GetRatingsRequest::default())
+                .await
+                .ok()?
+                .into_inner();
+            (r.bt_matches >= 20).then_some(r.ratings)
+        }
+    })
+    .await;
+    let pos = |id: &str| ratings.iter().position(|r| r.player_id == id).unwrap();
+    assert!(
+        pos(&planner.player_id) < pos(&idle.player_id),
+        "{ratings:?}"
+    );
+    let p = &ratings[pos(&planner.player_id)];
+    let i = &ratings[pos(&idle.player_id)];
+    assert_eq!(p.elo, 1000.0, "the anchor's Elo is fixed");
+    assert!(p.bt > i.bt && p.elo > i.elo, "{p:?} {i:?}");
+    assert!(p.points_won > 0 && i.games > 0);
+    // Replay a finished match: the events hash matches the stored one.
+    let m = done
+        .iter()
+        .find(|m| m.sides.iter().any(|s| s.player_id == planner.player_id))
+        .unwrap();
+    coord.stop();
+    let out = std::process::Command::new(league_bin())
+        .args(["replay", &m.match_id, "--json", "--db"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    assert_eq!(last["reproduced"], true, "{last}");
+    assert_eq!(
+        last["stored_sha256"],
+        m.events.as_ref().unwrap().events_sha256.as_str()
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let arena = arena_config(5);
+    let leases = "[leases]\nlease_duration_ms = 2000\nheartbeat_interval_ms = 500\n\
+                  worker_silent_ms = 2000\n[scheduler]\nenabled = false\n";
+    let coord = Coordinator::start(dir.path(), &db, &arena, leases);
+    let mut c = client(&coord.url).await;
+    let a = add(&mut c, "planner-a", "main", planner(0.0)).await;
+    let b = add(&mut c, "planner-b", "main", planner(0.5)).await;
+    let store = storage::Store::open(&db).await.unwrap();
+    store
+        .insert_match(&queued("m1", &a.player_id, &b.player_id, 11, &arena), 1)
+        .await
+        .unwrap();
+    let mut first = Worker::start(&coord.url, "doomed", 1, &[], &dir.path().join("w1.log"));
+    let doomed = wait_for(MINUTES, "the first lease", || {
+        let mut c = c.clone();
+        async move {
+            let m = c
+                .get_match(v1::GetMatchRequest {
+                    match_id: "m1".into(),
+                })
+                .await
+                .ok()?
+                .into_inner();
+            (m.status == "leased").then_some(m.worker_id)
+        }
+    })
+    .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    first.kill();
+    let mut second = Worker::start(&coord.url, "rescuer", 1, &[], &dir.path().join("w2.log"));
+    let m = wait_for(MINUTES, "the replayed match", || {
+        let mut c = c.clone();
+        async move {
+            let m = c
+                .get_match(v1::GetMatchRequest {
+                    match_id: "m1".into(),
+                })
+                .await
+                .ok()?
+                .into_inner();
+            (m.status == "done").then_some(m)
+        }
+    })
+    .await;
+    assert_eq!(m.attempts, 2, "leased twice: {m:?}");
+    assert_ne!(m.worker_id, doomed, "finished by the other worker");
+    let status = c
+        .get_status(v1::GetStatusRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(
+        status.leases_expired >= 1 && status.workers_gone >= 1,
+        "{status:?}"
+    );
+    // Exactly one result: each side has one game and one history entry for it.
+    for p in [&a, &b] {
+        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
+        assert_eq!(record[0], 1, "{} games", p.name);
+        assert_eq!(
+            store.rating_history(&p.player_id, 1).await.unwrap().len(),
+            1
+        );
+    }
+    assert!(second.stop().success());
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_acknowledged_result_survives_killing_the_coordinator() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let arena = arena_config(3);
+    let off = "[scheduler]\nenabled = false\n";
+    let mut coord = Coordinator::start(dir.path(), &db, &arena, off);
+    let mut c = client(&coord.url).await;
+    let a = add(&mut c, "planner", "anchor", planner(0.0)).await;
+    let b = add(&mut c, "idle", "main", idle()).await;
+    {
+        let store = storage::Store::open(&db).await.unwrap();
+        store
+            .insert_match(&queued("m1", &a.player_id, &b.player_id, 5, &arena), 1)
+            .await
+            .unwrap();
+        store.close().await;
+    }
+    // The worker exits once its one report is acknowledged; then the coordinator dies hard.
+    let mut w = Worker::start(
+        &coord.url,
+        "one-shot",
+        1,
+        &["--max-matches", "1"],
+        &dir.path().join("w.log"),
+    );
+    let status = tokio::task::spawn_blocking(move || w.child.wait().unwrap())
+        .await
+        .unwrap();
+    assert!(status.success());
+    coord.kill();
+    let coord = Coordinator::start(dir.path(), &db, &arena, off);
+    let mut c = client(&coord.url).await;
+    let m = c
+        .get_match(v1::GetMatchRequest {
+            match_id: "m1".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(m.status, "done");
+    assert_eq!(m.score[0], 3, "the planner won: {m:?}");
+    let r = c
+        .get_ratings(v1::GetRatingsRequest::default())
+        .await
+        .unwrap()
+        .into_inner()
+        .ratings;
+    let idle = r.iter().find(|x| x.player_id == b.player_id).unwrap();
+    assert_eq!((idle.games, idle.losses), (1, 1));
+    assert!(idle.elo < 1000.0);
+    let store = storage::Store::open(&db).await.unwrap();
+    let history = store.rating_history(&b.player_id, 1).await.unwrap();
+    assert_eq!(history, [("m1".to_string(), idle.elo)]);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn bad_tokens_and_foreign_workers_are_refused_over_the_wire() {
+    use proto::v1::worker_service_client::WorkerServiceClient;
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let coord = Coordinator::start(dir.path(), &db, &arena_config(3), "");
+    let ch = tonic::transport::Endpoint::from_shared(coord.url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut w = WorkerServiceClient::new(ch.clone());
+    let reg = |v: &str| v1::RegisterRequest {
+        hostname: "h".into(),
+        cores: 1,
+        arena_version: v.into(),
+    };
+    let none = w.register(reg(arena::ARENA_VERSION)).await.unwrap_err();
+    assert_eq!(none.code(), tonic::Code::Unauthenticated);
+    let wrong = w
+        .register(authed(reg(arena::ARENA_VERSION), "nope"))
+        .await
+        .unwrap_err();
+    assert_eq!(wrong.code(), tonic::Code::Unauthenticated);
+    for token in [ADMIN, LEARNER] {
+        let role = w
+            .register(authed(reg(arena::ARENA_VERSION), token))
+            .await
+            .unwrap_err();
+        assert_eq!(role.code(), tonic::Code::PermissionDenied);
+    }
+    let other = w
+        .register(authed(reg("arena-9.9.9"), WORKER))
+        .await
+        .unwrap_err();
+    assert_eq!(other.code(), tonic::Code::FailedPrecondition);
+    assert!(other.message().contains("arena"));
+    // A checkpoint whose bytes do not match its hash is refused, and nothing is added.
+    let mut c = client(&coord.url).await;
+    let bytes = b"weights".to_vec();
+    let e = c
+        .add_player(authed(
+            v1::AddPlayerRequest {
+                name: "neural".into(),
+                role: "main".into(),
+                kind: Some(v1::PlayerKind {
+                    kind: Some(v1::player_kind::Kind::Policy(v1::PolicyParams {
+                        checkpoint_sha256: storage::sha256_hex(b"other bytes"),
+                    })),
+                }),
+                checkpoint: bytes,
+            },
+            ADMIN,
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    let players = c
+        .list_players(v1::ListPlayersRequest::default())
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(players.players.is_empty());
+}
