@@ -326,12 +326,20 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         .collect();
     queue.insert_matches(&ms, 0).await?;
     queue.close().await;
-    let channel = tonic::transport::Endpoint::from_shared(url.clone())?
-        .connect()
-        .await?;
+    // One connection per simulated worker, as separate worker processes would have.
+    let mut channels = Vec::with_capacity(a.reporters);
+    for _ in 0..a.reporters {
+        channels.push(
+            tonic::transport::Endpoint::from_shared(url.clone())?
+                .connect()
+                .await?,
+        );
+    }
     let t = Instant::now();
-    let tasks: Vec<_> = (0..a.reporters)
-        .map(|n| tokio::spawn(reporter(channel.clone(), n)))
+    let tasks: Vec<_> = channels
+        .into_iter()
+        .enumerate()
+        .map(|(n, ch)| tokio::spawn(reporter(ch, n)))
         .collect();
     let mut reported = 0;
     for task in tasks {

@@ -233,15 +233,15 @@ async fn store_batch(
                 .unwrap_or(initial)
         });
         let new = rate(cur, m.anchors, r.winner);
-        for k in 0..2 {
+        for (k, elo) in new.into_iter().enumerate() {
             let d = ratings.entry(m.sides[k].clone()).or_default();
-            d.elo = new[k];
+            d.elo = elo;
             d.games += 1;
             d.wins += i64::from(usize::from(r.winner) == k);
             d.points_won += i64::from(r.score[k]);
             d.points_lost += i64::from(r.score[1 - k]);
             history.push(json!({
-                "p": m.sides[k].0, "v": m.sides[k].1, "m": rep.match_id, "e": new[k],
+                "p": m.sides[k].0, "v": m.sides[k].1, "m": rep.match_id, "e": elo,
                 "t": rep.now_ms,
             }));
         }
