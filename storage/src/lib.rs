@@ -1,12 +1,15 @@
 //! The league's storage: sqlx on SQLite (the embedded default), its schema
 //! (`storage/migrations/`, applied at open) and every SQL statement the league runs.
 //!
-//! SQLite runs in WAL mode with foreign keys on and a busy timeout. Writes that belong together
-//! run in one transaction; a result is reported as stored only after its transaction commits.
-//! Checkpoints are content-addressed by SHA-256 and verified on every read.
+//! SQLite runs in WAL mode with foreign keys on and a busy timeout. Reads share a pool; writes go
+//! through one writer connection, each write transaction `BEGIN IMMEDIATE`. Writes that belong
+//! together run in one transaction; results are group-committed ([`reports`]) and reported as
+//! stored only after their transaction commits. Checkpoints are content-addressed by SHA-256 and
+//! verified on every read.
 //!
-//! Today: players and versions, checkpoints, matches with leases and idempotent results. The
-//! coordinator (scheduling, ratings) that drives it is the next step.
+//! Tables: players and their versions, checkpoints, workers, matches (spec, status, lease,
+//! attempts, result, events summary, arena version and config hash, code revision), ratings
+//! (Elo, record, points) and rating history, counters.
 
 use std::path::Path;
 use std::str::FromStr;

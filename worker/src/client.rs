@@ -25,6 +25,8 @@ pub struct WorkerConfig {
     pub poll_ms: u64,
     /// Stop after this many matches (0 = never).
     pub max_matches: u64,
+    /// Checkpoint cache folder.
+    pub cache_dir: std::path::PathBuf,
 }
 
 /// The worker's command line (the `worker` binary and `league worker`).
@@ -49,6 +51,9 @@ pub struct WorkerArgs {
     /// Name reported to the coordinator (default: $HOSTNAME).
     #[arg(long)]
     pub name: Option<String>,
+    /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
+    #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
+    pub cache_dir: Option<std::path::PathBuf>,
 }
 
 impl WorkerArgs {
@@ -70,6 +75,10 @@ impl WorkerArgs {
                 .unwrap_or_else(|| "worker".into()),
             poll_ms: 200,
             max_matches: self.max_matches,
+            cache_dir: self
+                .cache_dir
+                .clone()
+                .unwrap_or_else(crate::checkpoints::CheckpointCache::default_dir),
         }
     }
 }
@@ -205,6 +214,18 @@ async fn session(
             continue;
         }
         let lease_ids: Vec<String> = lease.matches.iter().map(|m| m.lease_id.clone()).collect();
+        // Neural players' checkpoints, fetched once per hash into the cache.
+        let cache = crate::checkpoints::CheckpointCache::new(&cfg.cache_dir);
+        for side in lease.matches.iter().flat_map(|m| &m.sides) {
+            if let Some(v1::player_kind::Kind::Policy(p)) =
+                side.kind.as_ref().and_then(|k| k.kind.as_ref())
+                && let Err(e) = cache
+                    .fetch(&mut client, &cfg.token, &p.checkpoint_sha256)
+                    .await
+            {
+                tracing::warn!(sha = %p.checkpoint_sha256, error = %e, "checkpoint fetch failed");
+            }
+        }
         let tasks: Vec<_> = lease
             .matches
             .into_iter()

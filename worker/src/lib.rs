@@ -3,10 +3,12 @@
 //!
 //! - [`play_match`] turns a leased match spec into a result through the one player factory
 //!   (`player::PlayerSpec`), with the event stream's hash so the league can replay and check it.
+//! - [`checkpoints`]: checkpoints cached by content hash, verified on every read.
+//! - [`play_match_recorded`] also records the trajectories of the sides the spec asks for.
 //! - [`client`] is the leasing loop: register, lease as many matches as slots, play them in
-//!   parallel, heartbeat, report, reconnect with backoff, stop cleanly. Trajectory upload and the
-//!   checkpoint cache come with neural players.
+//!   parallel, heartbeat, upload trajectories, report, reconnect with backoff, stop cleanly.
 
+pub mod checkpoints;
 pub mod client;
 
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
