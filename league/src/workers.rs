@@ -195,7 +195,8 @@ impl WorkerService for WorkerApi {
         let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
         let store = &self.league.store;
         let rows = store
-            .lease(&r.worker_id, &lease_id, n, expires)
+            // Leasing is a sign of life, as a heartbeat is.
+            .lease_seen(&r.worker_id, &lease_id, n, expires, Some(now))
             .await
             .map_err(status_of)?;
         let ids: Vec<&str> = rows

@@ -458,7 +458,8 @@ impl Store {
         Ok(rows.into_iter().map(|m| m.spec.match_id).collect())
     }
 
-    /// [`Store::lease_matches`], returning the leased matches as stored.
+    /// [`Store::lease_matches`], returning the leased matches as stored. An unregistered worker
+    /// is NOT_FOUND.
     pub async fn lease(
         &self,
         worker_id: &str,
@@ -466,7 +467,33 @@ impl Store {
         max: u32,
         expires_ms: i64,
     ) -> Result<Vec<MatchRow>, StoreError> {
+        self.lease_seen(worker_id, lease_id, max, expires_ms, None)
+            .await
+    }
+
+    /// [`Store::lease`], also marking the worker seen at `seen_ms`.
+    pub async fn lease_seen(
+        &self,
+        worker_id: &str,
+        lease_id: &str,
+        max: u32,
+        expires_ms: i64,
+        seen_ms: Option<i64>,
+    ) -> Result<Vec<MatchRow>, StoreError> {
         let mut tx = self.write_tx().await?;
+        let seen = sqlx::query(
+            "UPDATE workers SET last_seen_ms = COALESCE(?1, last_seen_ms), gone = 0 \
+             WHERE worker_id = ?2",
+        )
+        .bind(seen_ms)
+        .bind(worker_id)
+        .execute(&mut *tx)
+        .await?;
+        if seen.rows_affected() == 0 {
+            return Err(StoreError::NotFound(format!(
+                "worker {worker_id} (register first)"
+            )));
+        }
         sqlx::query(
             "UPDATE matches SET status = 'leased', lease_id = ?1, lease_worker = ?2, \
              lease_expires_ms = ?3, attempts = attempts + 1 WHERE match_id IN \

@@ -455,3 +455,35 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
     assert!(history.windows(2).all(|w| w[1].1 > w[0].1));
     assert_eq!(history.last().unwrap().1, e1);
 }
+
+#[tokio::test]
+async fn leasing_marks_the_worker_seen_and_needs_registration() {
+    let (_dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    assert_eq!(store.mark_gone_workers(100).await.unwrap(), 1);
+    assert!(matches!(
+        store.lease_seen("ghost", "l0", 1, 1_000, Some(150)).await,
+        Err(StoreError::NotFound(_))
+    ));
+    // An idle lease (nothing queued would do too) brings the worker back.
+    let rows = store
+        .lease_seen("w1", "l1", 1, 1_000, Some(200))
+        .await
+        .unwrap();
+    assert_eq!(rows.len(), 1);
+    let s = store.status(0).await.unwrap();
+    assert_eq!((s.workers_alive, s.workers_gone), (1, 0));
+    assert_eq!(
+        store.mark_gone_workers(150).await.unwrap(),
+        0,
+        "seen at 200"
+    );
+    assert_eq!(
+        store
+            .lease_seen("w1", "l2", 1, 1_000, Some(300))
+            .await
+            .unwrap()
+            .len(),
+        0
+    );
+}

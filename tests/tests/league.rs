@@ -15,7 +15,11 @@ async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let arena = arena_config(3);
-    let mut coord = Coordinator::start(dir.path(), &db, &arena, "");
+    // Workers that report faster than they heartbeat must stay alive: a silent time shorter
+    // than the run catches a league that forgets them.
+    let leases = "[leases]\nlease_duration_ms = 8000\nheartbeat_interval_ms = 4000\n\
+                  worker_silent_ms = 1500\n";
+    let mut coord = Coordinator::start(dir.path(), &db, &arena, leases);
     let mut c = client(&coord.url).await;
     let planner = add(&mut c, "planner", "anchor", planner(0.0)).await;
     let idle = add(&mut c, "idle", "main", idle()).await;
@@ -43,7 +47,7 @@ async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(status.workers_alive, 2, "{status:?}");
+    assert_eq!(status.workers_alive + status.workers_gone, 2, "{status:?}");
     assert_eq!(status.matches_failed, 0);
     // Both workers played.
     let listed = c

@@ -149,6 +149,12 @@ fn transient(s: &Status) -> bool {
     )
 }
 
+/// Errors after which the worker registers again: the coordinator lost track of it (a new
+/// database) or is away.
+fn reregister(s: &Status) -> bool {
+    transient(s) || s.code() == tonic::Code::NotFound
+}
+
 /// Runs until `stop` turns true (then finishes the matches in hand) or `max_matches` are done,
 /// reconnecting and registering again with backoff whenever the coordinator goes away. Returns
 /// the matches reported.
@@ -163,7 +169,7 @@ pub async fn run(
         };
         match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {
             Ok(()) => break,
-            Err(e) if transient(&e) => {
+            Err(e) if reregister(&e) => {
                 tracing::warn!(error = %e, "lost the coordinator; reconnecting");
                 tokio::time::sleep(Duration::from_millis(BACKOFF_MS[0])).await;
             }
