@@ -119,8 +119,8 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
         .collect())
 }
 
-/// Chooses `n` matches.
-async fn plan(
+/// Chooses `n` matches (without queueing them).
+pub async fn plan(
     league: &League,
     rng: &mut ChaCha8Rng,
     n: usize,
