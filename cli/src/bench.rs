@@ -70,13 +70,12 @@ fn progress(msg: &str) {
 }
 
 fn bench_config(db: &Path, scheduler: bool) -> LeagueConfig {
-    let mut cfg = LeagueConfig {
-        db: db.to_path_buf(),
-        ..LeagueConfig::default()
-    };
-    cfg.tokens.worker = "bench-worker".into();
-    cfg.tokens.learner = "bench-learner".into();
-    cfg.tokens.admin = "bench-admin".into();
+    let mut cfg = LeagueConfig::with_tokens(
+        db.to_path_buf(),
+        "bench-worker",
+        "bench-learner",
+        "bench-admin",
+    );
     cfg.scheduler.enabled = scheduler;
     cfg
 }

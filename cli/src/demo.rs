@@ -52,13 +52,12 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let stamp = league::service::now_ms();
     let db = a.out.join(format!("league-{stamp}.sqlite"));
-    let mut cfg = LeagueConfig {
-        db: db.clone(),
-        ..LeagueConfig::default()
-    };
-    cfg.tokens.worker = crate::random_token();
-    cfg.tokens.learner = crate::random_token();
-    cfg.tokens.admin = crate::random_token();
+    let (w, l, ad) = (
+        crate::random_token(),
+        crate::random_token(),
+        crate::random_token(),
+    );
+    let cfg = LeagueConfig::with_tokens(&db, &w, &l, &ad);
     cfg.validate().map_err(anyhow::Error::msg)?;
     let arena = crate::arena_spec(a.arena_config.as_deref())?;
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;

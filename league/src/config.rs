@@ -46,6 +46,19 @@ impl Default for LeagueConfig {
 }
 
 impl LeagueConfig {
+    /// The defaults on `db` with these worker, learner and admin tokens.
+    pub fn with_tokens(db: impl Into<PathBuf>, worker: &str, learner: &str, admin: &str) -> Self {
+        Self {
+            db: db.into(),
+            tokens: TokenConfig {
+                worker: worker.into(),
+                learner: learner.into(),
+                admin: admin.into(),
+            },
+            ..Self::default()
+        }
+    }
+
     /// Parses and validates TOML (unknown fields are errors, missing ones take their defaults).
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let cfg = Self::parse_toml(text)?;

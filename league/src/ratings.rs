@@ -219,6 +219,12 @@ pub fn bt_mle(
     anchor: Option<usize>,
     anchor_rating: f64,
 ) -> Vec<f64> {
+    let (_, gamma) = mle(n, games, cfg);
+    to_elo(&gamma, anchor, anchor_rating)
+}
+
+/// The tally of the games and the fitted strengths.
+fn mle(n: usize, games: &[Game], cfg: &BtConfig) -> (Tally, Vec<f64>) {
     let t = tally(n, games);
     let wins = t.wins(n, cfg.prior_games, t.directed.iter().map(|d| d.2));
     let mut gamma = vec![1.0f64; n];
@@ -230,7 +236,7 @@ pub fn bt_mle(
         BT_TOLERANCE,
         &mut gamma,
     );
-    to_elo(&gamma, anchor, anchor_rating)
+    (t, gamma)
 }
 
 /// The fit and its bootstrap 95 % intervals. Resampling the games with replacement is done as
@@ -245,17 +251,7 @@ pub fn bt_fit(
     anchor_rating: f64,
 ) -> BtFit {
     use rand_distr::{Distribution, Poisson};
-    let t = tally(n, games);
-    let wins = t.wins(n, cfg.prior_games, t.directed.iter().map(|d| d.2));
-    let mut mle = vec![1.0f64; n];
-    mm(
-        &wins,
-        &t.pairs,
-        cfg.prior_games,
-        cfg.iterations,
-        BT_TOLERANCE,
-        &mut mle,
-    );
+    let (t, mle) = mle(n, games, cfg);
     let rating = to_elo(&mle, anchor, anchor_rating);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let dists: Vec<Option<Poisson<f64>>> =

@@ -37,13 +37,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let store = storage::Store::open(&db).await.unwrap();
-    let mut cfg = LeagueConfig {
-        db,
-        ..LeagueConfig::default()
-    };
-    cfg.tokens.worker = "w".into();
-    cfg.tokens.learner = "l".into();
-    cfg.tokens.admin = "a".into();
+    let mut cfg = LeagueConfig::with_tokens(db, "w", "l", "a");
     cfg.scheduler.enabled = false;
     cfg.limits.learner_queue_chunks = 4;
     let arena = ArenaSpec {

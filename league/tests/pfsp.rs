@@ -58,10 +58,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             .unwrap();
     }
     let elo = [1100.0, 900.0, 1300.0, 1000.0];
-    let mut cfg = LeagueConfig::default();
-    cfg.tokens.worker = "w".into();
-    cfg.tokens.learner = "l".into();
-    cfg.tokens.admin = "a".into();
+    let cfg = LeagueConfig::with_tokens(dir.path().join("league.sqlite"), "w", "l", "a");
     let arena = ArenaSpec {
         version: "v".into(),
         config_toml: String::new(),
@@ -96,14 +93,14 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
         f(i, j) / total
     };
     let n: usize = counts.iter().flatten().sum();
-    let mut chi2 = 0.0;
-    for i in 0..4 {
-        for j in (i + 1)..4 {
+    let chi2: f64 = (0..4)
+        .flat_map(|i| ((i + 1)..4).map(move |j| (i, j)))
+        .map(|(i, j)| {
             let observed = (counts[i][j] + counts[j][i]) as f64;
             let expected = n as f64 * (w(i, j) + w(j, i)) / 4.0;
-            chi2 += (observed - expected).powi(2) / expected;
-        }
-    }
+            (observed - expected).powi(2) / expected
+        })
+        .sum();
     // 6 pairs, 5 degrees of freedom: the 99.9th percentile of chi-square is 20.52.
     assert!(chi2 < 20.52, "chi2 {chi2}, counts {counts:?}");
     // Seats: each player sits on side A about half of the time it plays.

@@ -11,13 +11,7 @@ use tonic::metadata::MetadataValue;
 
 /// A league config with the test tokens; the scheduler off, so each test queues its own matches.
 fn config(db: &std::path::Path) -> LeagueConfig {
-    let mut cfg = LeagueConfig {
-        db: db.to_path_buf(),
-        ..LeagueConfig::default()
-    };
-    cfg.tokens.worker = "w-token".into();
-    cfg.tokens.learner = "l-token".into();
-    cfg.tokens.admin = "a-token".into();
+    let mut cfg = LeagueConfig::with_tokens(db.to_path_buf(), "w-token", "l-token", "a-token");
     cfg.scheduler.enabled = false;
     cfg
 }

@@ -135,37 +135,11 @@ async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
         .await
         .unwrap();
     let mut first = Worker::start(&coord.url, "doomed", 1, &[], &dir.path().join("w1.log"));
-    let doomed = wait_for(MINUTES, "the first lease", || {
-        let mut c = c.clone();
-        async move {
-            let m = c
-                .get_match(v1::GetMatchRequest {
-                    match_id: "m1".into(),
-                })
-                .await
-                .ok()?
-                .into_inner();
-            (m.status == "leased").then_some(m.worker_id)
-        }
-    })
-    .await;
+    let doomed = match_when(&c, "m1", "leased", MINUTES).await.worker_id;
     tokio::time::sleep(Duration::from_millis(300)).await;
     first.kill();
     let mut second = Worker::start(&coord.url, "rescuer", 1, &[], &dir.path().join("w2.log"));
-    let m = wait_for(MINUTES, "the replayed match", || {
-        let mut c = c.clone();
-        async move {
-            let m = c
-                .get_match(v1::GetMatchRequest {
-                    match_id: "m1".into(),
-                })
-                .await
-                .ok()?
-                .into_inner();
-            (m.status == "done").then_some(m)
-        }
-    })
-    .await;
+    let m = match_when(&c, "m1", "done", MINUTES).await;
     assert_eq!(m.attempts, 2, "leased twice: {m:?}");
     assert_ne!(m.worker_id, doomed, "finished by the other worker");
     let status = c

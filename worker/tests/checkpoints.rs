@@ -13,13 +13,7 @@ async fn checkpoints_are_fetched_once_verified_and_refetched_when_corrupt() {
     let store = Store::open(&db).await.unwrap();
     let bytes: Vec<u8> = (0..3_000_000u32).map(|i| (i % 251) as u8).collect();
     let sha = store.put_checkpoint(&bytes, 1).await.unwrap();
-    let mut cfg = LeagueConfig {
-        db,
-        ..LeagueConfig::default()
-    };
-    cfg.tokens.worker = "w".into();
-    cfg.tokens.learner = "l".into();
-    cfg.tokens.admin = "a".into();
+    let mut cfg = LeagueConfig::with_tokens(db, "w", "l", "a");
     cfg.scheduler.enabled = false;
     let spec = ArenaSpec {
         version: arena::ARENA_VERSION.into(),

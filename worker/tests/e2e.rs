@@ -48,10 +48,7 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     }
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
-    let mut lc = LeagueConfig::default();
-    lc.tokens.worker = "w".into();
-    lc.tokens.learner = "l".into();
-    lc.tokens.admin = "a".into();
+    let mut lc = LeagueConfig::with_tokens(&db, "w", "l", "a");
     // The test queues its own two matches.
     lc.scheduler.enabled = false;
     let spec = ArenaSpec {

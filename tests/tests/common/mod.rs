@@ -255,3 +255,25 @@ pub fn queued(id: &str, a: &str, b: &str, seed: u64, arena: &ArenaConfig) -> sto
         trajectories: vec![],
     }
 }
+
+/// Waits until match `id` has `status`, and returns it.
+pub async fn match_when(
+    c: &LeagueServiceClient<Channel>,
+    id: &str,
+    status: &str,
+    limit: Duration,
+) -> v1::Match {
+    wait_for(limit, &format!("match {id} {status}"), || {
+        let mut c = c.clone();
+        let id = id.to_string();
+        async move {
+            let m = c
+                .get_match(v1::GetMatchRequest { match_id: id })
+                .await
+                .ok()?
+                .into_inner();
+            (m.status == status).then_some(m)
+        }
+    })
+    .await
+}
