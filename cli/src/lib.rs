@@ -5,12 +5,14 @@
 //! - [`serve`]: the coordinator, configured from TOML, environment and flags.
 //! - [`query`]: gRPC clients printing tables or JSON (`players`, `ratings`, `matches`,
 //!   `status`, `add-player`, `retire`).
+//! - [`eval`]: frozen players against the serve machine under a named condition (local).
 //! - [`replay`]: re-simulates a stored match and checks its events hash.
 //! - [`demo`]: a coordinator, two worker processes and four scripted players on one machine.
 //! - [`bench`]: results per second, GetRatings latency, matches per hour.
 
 pub mod bench;
 pub mod demo;
+pub mod eval;
 pub mod query;
 pub mod replay;
 pub mod serve;

@@ -12,6 +12,7 @@ fn every_command_has_help() {
     let text = String::from_utf8_lossy(&out.stdout);
     for cmd in [
         "serve", "worker", "demo", "ratings", "players", "matches", "status", "replay", "bench",
+        "eval",
     ] {
         assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
         let sub = std::process::Command::new(exe)

@@ -7,6 +7,7 @@
 //! - [`ratings`]: online Elo with a fixed anchor; Bradley-Terry maximum likelihood with a weak
 //!   prior and bootstrap 95 % intervals. [`matchmaking`]: prioritized fictitious self-play.
 //! - [`config`]: the documented TOML configuration.
+//! - [`stats`]: Wilson intervals and the GSPRT on paired games, for evaluation and promotion.
 //!
 //! Its own code never imports the arena or the players: the arena it schedules for arrives as
 //! opaque values ([`core::ArenaSpec`]) from the command line that composes the crates.
@@ -18,4 +19,5 @@ pub mod matchmaking;
 pub mod ratings;
 pub mod scheduler;
 pub mod service;
+pub mod stats;
 pub mod workers;

@@ -80,13 +80,15 @@ enum Cmd {
     Replay(league_cli::replay::ReplayArgs),
     /// Measure results per second, GetRatings latency and matches per hour.
     Bench(league_cli::bench::BenchArgs),
+    /// Evaluate frozen players against the serve machine under one named condition (local).
+    Eval(league_cli::eval::EvalArgs),
 }
 
 #[tokio::main]
 async fn main() -> Result<()> {
     let cli = Cli::parse();
     let json_logs = matches!(&cli.cmd, Cmd::Serve(a) if a.log_json);
-    let quiet = matches!(&cli.cmd, Cmd::Demo(_) | Cmd::Bench(_));
+    let quiet = matches!(&cli.cmd, Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_));
     league_cli::init_logging(json_logs, if quiet { "warn" } else { "info" });
     match cli.cmd {
         Cmd::Serve(a) => league_cli::serve::serve(&a).await,
@@ -120,5 +122,6 @@ async fn main() -> Result<()> {
         } => league_cli::query::retire(&target, &token, &player_id).await,
         Cmd::Replay(a) => league_cli::replay::run(&a).await,
         Cmd::Bench(a) => league_cli::bench::run(&a).await,
+        Cmd::Eval(a) => tokio::task::spawn_blocking(move || league_cli::eval::run(&a)).await?,
     }
 }
