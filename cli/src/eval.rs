@@ -281,6 +281,20 @@ mod tests {
     }
 
     #[test]
+    fn the_planner_returns_more_than_the_tracker_which_returns_no_less_than_idle() {
+        let cfg = condition("original").unwrap();
+        let rate = |name: &str| {
+            let c = evaluate(&cfg, &PlayerSpec::parse(name).unwrap(), 40, 11).unwrap();
+            (c.valid, c.serves)
+        };
+        let (planner, tracker, idle) = (rate("planner"), rate("tracker"), rate("idle"));
+        // The same 40 balls for each.
+        assert_eq!((planner.1, tracker.1), (idle.1, idle.1));
+        assert!(planner.0 > tracker.0, "{planner:?} vs {tracker:?}");
+        assert!(tracker.0 >= idle.0, "{tracker:?} vs {idle:?}");
+    }
+
+    #[test]
     fn conditions_are_named() {
         assert!(condition("original").is_ok() && condition("faster").is_ok());
         let fast = condition("faster").unwrap();

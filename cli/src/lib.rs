@@ -6,6 +6,7 @@
 //! - [`query`]: gRPC clients printing tables or JSON (`players`, `ratings`, `matches`,
 //!   `status`, `add-player`, `retire`).
 //! - [`eval`]: frozen players against the serve machine under a named condition (local).
+//! - [`h2h`]: paired head-to-head matches with the GSPRT (local).
 //! - [`replay`]: re-simulates a stored match and checks its events hash.
 //! - [`demo`]: a coordinator, two worker processes and four scripted players on one machine.
 //! - [`bench`]: results per second, GetRatings latency, matches per hour.
@@ -13,6 +14,7 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod h2h;
 pub mod query;
 pub mod replay;
 pub mod serve;

@@ -87,32 +87,25 @@ fn mle_with_mean(p: &[f64; 5], s: f64) -> [f64; 5] {
     q.map(|x| x / total)
 }
 
+/// Counts of 0 are taken as this, as fishtest does, so a run of identical pair outcomes (every
+/// pair won) still gives a finite, growing LLR.
+pub const LLR_ZERO_COUNT: f64 = 1e-3;
+
 /// The GSPRT log-likelihood ratio of H1 (the first side is `elo1` stronger) against H0 (`elo0`)
-/// over paired games. 0 without data or when every pair scored the same.
+/// over paired games; 0 without data.
 pub fn llr(pairs: &Pentanomial, elo0: f64, elo1: f64) -> f64 {
-    let n: u64 = pairs.iter().sum();
-    if n == 0 {
+    if pairs.iter().sum::<u64>() == 0 {
         return 0.0;
     }
-    let p = pairs.map(|c| c as f64 / n as f64);
-    let observed: Vec<usize> = (0..5).filter(|&i| p[i] > 0.0).collect();
-    if observed.len() < 2 {
-        return 0.0;
-    }
+    let counts = pairs.map(|c| if c == 0 { LLR_ZERO_COUNT } else { c as f64 });
+    let n: f64 = counts.iter().sum();
+    let p = counts.map(|c| c / n);
     let (s0, s1) = (score_of_elo(elo0), score_of_elo(elo1));
-    // A hypothesis mean outside the observed outcomes' range is taken at its edge.
-    let (lo, hi) = (
-        PAIR_SCORE[*observed.first().unwrap_or(&0)],
-        PAIR_SCORE[*observed.last().unwrap_or(&4)],
-    );
-    let clamp = |s: f64| s.clamp(lo + 1e-9, hi - 1e-9);
-    let q0 = mle_with_mean(&p, clamp(s0));
-    let q1 = mle_with_mean(&p, clamp(s1));
-    n as f64
-        * observed
-            .iter()
-            .map(|&i| p[i] * (q1[i].ln() - q0[i].ln()))
-            .sum::<f64>()
+    let q0 = mle_with_mean(&p, s0);
+    let q1 = mle_with_mean(&p, s1);
+    n * (0..5)
+        .map(|i| p[i] * (q1[i].ln() - q0[i].ln()))
+        .sum::<f64>()
 }
 
 /// The SPRT's bounds for error rates `alpha` (false H1) and `beta` (false H0): accept H0 below
@@ -140,5 +133,50 @@ pub fn sprt_state(llr: f64, bounds: [f64; 2]) -> SprtState {
         SprtState::H1
     } else {
         SprtState::Continue
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Runs the SPRT on pairs drawn from a player `true_elo` stronger (no draws: each game won
+    /// with the Elo probability); returns the decision and the pairs it took.
+    fn run(true_elo: f64, elo0: f64, elo1: f64, seed: u64) -> (SprtState, u32) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let p = score_of_elo(true_elo);
+        let bounds = sprt_bounds(0.05, 0.05);
+        let mut pairs: Pentanomial = [0; 5];
+        for n in 1..=20_000 {
+            let won = usize::from(rng.random::<f64>() < p) + usize::from(rng.random::<f64>() < p);
+            pairs[2 * won] += 1;
+            let s = sprt_state(llr(&pairs, elo0, elo1), bounds);
+            if s != SprtState::Continue {
+                return (s, n);
+            }
+        }
+        (SprtState::Continue, 20_000)
+    }
+
+    #[test]
+    fn the_sprt_accepts_the_true_hypothesis_at_about_its_error_rates() {
+        // 40 independent runs each way: with alpha = beta = 0.05 a wrong decision is rare.
+        let h1 = (0..40)
+            .filter(|&s| run(60.0, 0.0, 30.0, s).0 == SprtState::H1)
+            .count();
+        let h0 = (0..40)
+            .filter(|&s| run(-30.0, 0.0, 30.0, 100 + s).0 == SprtState::H0)
+            .count();
+        assert!(h1 >= 36, "H1 accepted in {h1}/40 runs at +60 Elo");
+        assert!(h0 >= 36, "H0 accepted in {h0}/40 runs at -30 Elo");
+    }
+
+    #[test]
+    fn scores_and_elo_round_trip() {
+        for e in [-400.0, -50.0, 0.0, 30.0, 400.0] {
+            assert!((elo_of_score(score_of_elo(e)) - e).abs() < 1e-9);
+        }
+        assert_eq!(llr(&[0; 5], 0.0, 10.0), 0.0);
     }
 }

@@ -82,13 +82,18 @@ enum Cmd {
     Bench(league_cli::bench::BenchArgs),
     /// Evaluate frozen players against the serve machine under one named condition (local).
     Eval(league_cli::eval::EvalArgs),
+    /// Paired head-to-head matches between two players with a sequential probability ratio test.
+    H2h(league_cli::h2h::H2hArgs),
 }
 
 #[tokio::main]
 async fn main() -> Result<()> {
     let cli = Cli::parse();
     let json_logs = matches!(&cli.cmd, Cmd::Serve(a) if a.log_json);
-    let quiet = matches!(&cli.cmd, Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_));
+    let quiet = matches!(
+        &cli.cmd,
+        Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_) | Cmd::H2h(_)
+    );
     league_cli::init_logging(json_logs, if quiet { "warn" } else { "info" });
     match cli.cmd {
         Cmd::Serve(a) => league_cli::serve::serve(&a).await,
@@ -123,5 +128,6 @@ async fn main() -> Result<()> {
         Cmd::Replay(a) => league_cli::replay::run(&a).await,
         Cmd::Bench(a) => league_cli::bench::run(&a).await,
         Cmd::Eval(a) => tokio::task::spawn_blocking(move || league_cli::eval::run(&a)).await?,
+        Cmd::H2h(a) => tokio::task::spawn_blocking(move || league_cli::h2h::run(&a)).await?,
     }
 }

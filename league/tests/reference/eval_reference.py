@@ -2,8 +2,9 @@
 
 Wilson intervals: scipy.stats.binomtest(k, n).proportion_ci(0.95, method="wilson").
 GSPRT log-likelihood ratios on game pairs: the multinomial log-likelihood of the observed pair
-outcomes, maximised by scipy.optimize (SLSQP) under each hypothesis' mean-score constraint
-(score = 1 / (1 + 10^(-elo / 400))), H1 minus H0. Run: python3 eval_reference.py > values.json
+outcomes (counts of 0 taken as 1e-3, as fishtest does), maximised by scipy.optimize (SLSQP) under
+each hypothesis' mean-score constraint (score = 1 / (1 + 10^(-elo / 400))), H1 minus H0.
+Run: python3 eval_reference.py > values.json
 """
 import json
 import math
@@ -20,7 +21,7 @@ def wilson(k, n):
 
 
 def max_loglik(counts, s):
-    counts = np.asarray(counts, dtype=float)
+    counts = np.asarray([c if c > 0 else 1e-3 for c in counts], dtype=float)
     idx = counts > 0
     c, a = counts[idx], PAIR_SCORE[idx]
     k = len(c)
@@ -62,6 +63,8 @@ out = {
             ([60, 0, 100, 0, 40], 0.0, 20.0),
             ([5, 3, 20, 4, 8], -5.0, 15.0),
             ([120, 0, 260, 0, 180], 0.0, 30.0),
+            ([0, 0, 0, 0, 35], 0.0, 50.0),
+            ([12, 0, 3, 0, 0], 0.0, 50.0),
         ]
     ],
     "bounds": [math.log(0.05 / 0.95), math.log(0.95 / 0.05)],
