@@ -450,7 +450,8 @@ impl Referee {
         let mut out = self.stats;
         out.result = result;
         out.duration_s = t - self.rally_start_s;
-        let receiver = self.server.other();
+        // This rally's receiver: `self.server` may already name the next rally's server.
+        let receiver = out.server.other();
         out.receiver_valid_return = out.valid_returns[receiver.index()] > 0;
         self.phase = if self.score.winner.is_some() {
             Phase::Over
@@ -668,6 +669,32 @@ mod tests {
             let mut r = referee();
             assert_eq!(rally(&mut r, &touches), expected, "{touches:?}");
         }
+    }
+
+    #[test]
+    fn the_receivers_return_is_credited_when_service_changes_after_the_point() {
+        let mut r = referee();
+        let mut ev = Vec::with_capacity(64);
+        // Two rallies served by B: A returns, B lets it bounce twice. After the second point
+        // the service passes to A; that rally's outcome still belongs to receiver A.
+        for k in 0..2 {
+            let t0 = match r.phase {
+                Phase::Waiting { launch_at_s } => launch_at_s,
+                _ => 0.0,
+            };
+            r.poll_launch(t0, 0, &mut ev).expect("launch");
+            let mut out = None;
+            for (i, t) in [Table(A), Paddle(A), Table(B), Table(B)]
+                .into_iter()
+                .enumerate()
+            {
+                out = r.touch(t, t0 + 0.1 * (i + 1) as f64, 0, &mut ev);
+            }
+            let out = out.expect("a point");
+            assert_eq!(out.server, B, "rally {k}");
+            assert!(out.receiver_valid_return, "rally {k}: {out:?}");
+        }
+        assert_eq!(r.server, A, "service changed after two points");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use arena::config::{MatchFormat, ServeConfig};
 use arena::referee::PointReason;
-use arena::{Arena, ArenaConfig, RallyResult};
+use arena::{Arena, ArenaConfig, EventKind, RallyResult, Side};
 use league::stats::{Z95, wilson};
 use player::PlayerSpec;
 use serde_json::json;
@@ -78,8 +78,79 @@ pub struct Counts {
     pub hit_05: u64,
     /// Valid returns.
     pub valid: u64,
+    /// Returns that crossed the net plane above the net without touching it.
+    pub net_cleared: u64,
+    /// Returns whose first bounce was on the opponent's half.
+    pub landed: u64,
+    /// Sum of the landing distances from the target (the centre of the opponent's half), m.
+    pub landing_error_sum_m: f64,
     /// How the receiver lost the point when it did, by referee reason.
     pub failures: BTreeMap<String, u64>,
+}
+
+/// The receiver's return during one rally, from physics events and the ball's true path.
+#[derive(Debug, Default)]
+struct Return {
+    receiver: Option<Side>,
+    contact_step: Option<u64>,
+    net_touched: bool,
+    net_cleared: bool,
+    landing: Option<(Side, [f64; 2])>,
+    /// Where the ball went below the table top beyond the table, if it did: `true` when wide.
+    out_wide: Option<bool>,
+    last: Option<[f64; 3]>,
+}
+
+impl Return {
+    fn event(&mut self, e: &arena::Event) {
+        match e.kind {
+            EventKind::Serve { server, .. } => {
+                *self = Return {
+                    receiver: Some(server.other()),
+                    ..Return::default()
+                };
+            }
+            EventKind::Contact { player, .. }
+                if Some(player) == self.receiver && self.contact_step.is_none() =>
+            {
+                self.contact_step = Some(e.step);
+            }
+            EventKind::Net if self.contact_step.is_some() && !self.net_cleared => {
+                self.net_touched = true
+            }
+            _ => {}
+        }
+    }
+
+    fn sample(&mut self, cfg: &ArenaConfig, t: &arena::obs::TruthSample, bounce: Option<Side>) {
+        let Some(c) = self.contact_step else {
+            return;
+        };
+        if t.step <= c || t.parked {
+            return;
+        }
+        let p = t.ball[0];
+        let top = cfg.table.height_m;
+        if let Some(prev) = self.last {
+            // The net plane is x = 0.
+            if prev[0].signum() != p[0].signum() && !self.net_touched {
+                let f = prev[0] / (prev[0] - p[0]);
+                let z = prev[2] + f * (p[2] - prev[2]);
+                if z > top + cfg.table.net_height_m {
+                    self.net_cleared = true;
+                }
+            }
+        }
+        if let (Some(side), None) = (bounce, self.landing) {
+            self.landing = Some((side, [p[0], p[1]]));
+        }
+        let beyond =
+            p[0].abs() > cfg.table.half_length_m() || p[1].abs() > cfg.table.half_width_m();
+        if self.landing.is_none() && self.out_wide.is_none() && p[2] < top && beyond {
+            self.out_wide = Some(p[1].abs() > cfg.table.half_width_m());
+        }
+        self.last = Some(p);
+    }
 }
 
 /// Serves per evaluation arena (each its own seed, so arenas run in parallel).
@@ -93,6 +164,7 @@ fn run_arena(cfg: &ArenaConfig, spec: &PlayerSpec, seed: u64, serves: u32) -> Re
         spec.build(&robot, cfg, seed.wrapping_mul(2) + 1),
     ];
     let mut c = Counts::default();
+    let mut ret = Return::default();
     while c.serves + c.lets < u64::from(serves) {
         if arena.output().done || arena.time_s() > 3_600.0 {
             bail!("arena {seed} stopped before {serves} serves");
@@ -103,6 +175,23 @@ fn run_arena(cfg: &ArenaConfig, spec: &PlayerSpec, seed: u64, serves: u32) -> Re
             players[1].act(&o.obs[1], &o.mocap[1]),
         ];
         let out = arena.step(&a)?;
+        // Events and the ball's true path, interleaved by physics step.
+        let mut events = out.events.iter().peekable();
+        for t in &out.truth {
+            let mut bounce = None;
+            while let Some(e) = events.next_if(|e| e.step <= t.step) {
+                ret.event(e);
+                if let EventKind::Bounce { side } = e.kind
+                    && ret.contact_step.is_some_and(|s| e.step > s)
+                {
+                    bounce = Some(side);
+                }
+            }
+            ret.sample(cfg, t, bounce);
+        }
+        for e in events {
+            ret.event(e);
+        }
         for r in &out.rallies {
             if c.serves + c.lets >= u64::from(serves) {
                 break;
@@ -116,11 +205,25 @@ fn run_arena(cfg: &ArenaConfig, spec: &PlayerSpec, seed: u64, serves: u32) -> Re
             c.hit_12 += u64::from(r.receiver_min_dist_m <= 0.12);
             c.hit_05 += u64::from(r.receiver_min_dist_m <= 0.05);
             c.valid += u64::from(r.receiver_valid_return);
+            c.net_cleared += u64::from(ret.net_cleared);
+            if let Some((side, at)) = ret.landing
+                && side == r.server
+            {
+                c.landed += 1;
+                // The target: the centre of the server's half (A's half is x < 0).
+                let x = -f64::from(r.server.sign()) * cfg.table.half_length_m() / 2.0;
+                c.landing_error_sum_m += ((at[0] - x).powi(2) + at[1].powi(2)).sqrt();
+            }
             if let RallyResult::Point { winner, reason } = r.result
                 && winner == r.server
                 && !r.receiver_valid_return
             {
-                *c.failures.entry(failure_name(reason).into()).or_default() += 1;
+                let name = match (reason, ret.out_wide) {
+                    (PointReason::Out, Some(true)) => "wide",
+                    (PointReason::Out, _) => "long",
+                    (r, _) => failure_name(r),
+                };
+                *c.failures.entry(name.into()).or_default() += 1;
             }
         }
     }
@@ -132,7 +235,8 @@ fn failure_name(r: PointReason) -> &'static str {
         PointReason::Missed | PointReason::DoubleBounce => "missed",
         PointReason::IntoNet => "into_net",
         PointReason::Out => "out",
-        PointReason::OwnHalf => "own_half",
+        // Struck down into the striker's own half.
+        PointReason::OwnHalf => "downward",
         PointReason::DoubleHit => "double_hit",
         PointReason::BodyHit => "body_hit",
         PointReason::Volley => "volley",
@@ -175,6 +279,9 @@ pub fn evaluate(cfg: &ArenaConfig, spec: &PlayerSpec, serves: u32, seed: u64) ->
         total.hit_12 += c.hit_12;
         total.hit_05 += c.hit_05;
         total.valid += c.valid;
+        total.net_cleared += c.net_cleared;
+        total.landed += c.landed;
+        total.landing_error_sum_m += c.landing_error_sum_m;
         for (k, v) in c.failures {
             *total.failures.entry(k).or_default() += v;
         }
@@ -196,7 +303,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         "player,serves,lets,contact_rate,contact_lo,contact_hi,hit_rate_at_0_12,hit_rate_at_0_05,valid_return_rate,valid_return_lo,valid_return_hi\n",
     );
     println!(
-        "| player | serves | lets | contact | hit@0.12 m | hit@0.05 m | valid return (95 % CI) | failures |\n|---|---|---|---|---|---|---|---|"
+        "| player | serves | lets | contact | hit@0.12 m | hit@0.05 m | over the net | on the table | landing error | valid return (95 % CI) | failures |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for name in a
         .players
@@ -216,11 +323,18 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         let pct = |k: u64| 100.0 * k as f64 / n.max(1) as f64;
         let failures: Vec<String> = c.failures.iter().map(|(k, v)| format!("{k} {v}")).collect();
         println!(
-            "| {name} | {n} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % [{:.1}, {:.1}] | {} |",
+            "| {name} | {n} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {} | {:.1} % [{:.1}, {:.1}] | {} |",
             c.lets,
             pct(c.contact),
             pct(c.hit_12),
             pct(c.hit_05),
+            pct(c.net_cleared),
+            pct(c.landed),
+            if c.landed > 0 {
+                format!("{:.2} m", c.landing_error_sum_m / c.landed as f64)
+            } else {
+                "-".into()
+            },
             pct(c.valid),
             100.0 * v[0],
             100.0 * v[1],
@@ -244,6 +358,10 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             "hit_rate_at_0_12": c.hit_12 as f64 / n.max(1) as f64, "hit_at_0_12": rate(c.hit_12, n),
             "hit_rate_at_0_05": c.hit_05 as f64 / n.max(1) as f64, "hit_at_0_05": rate(c.hit_05, n),
             "valid_return_rate": c.valid as f64 / n.max(1) as f64, "valid_return_ci95": v,
+            "net_clearance_rate": c.net_cleared as f64 / n.max(1) as f64,
+            "net_clearance": rate(c.net_cleared, n),
+            "landing_rate": c.landed as f64 / n.max(1) as f64, "landing": rate(c.landed, n),
+            "landing_error_m": if c.landed > 0 { c.landing_error_sum_m / c.landed as f64 } else { f64::NAN },
             "failures": c.failures,
         }));
     }
