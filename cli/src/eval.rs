@@ -370,14 +370,85 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         "arena_version": arena::ARENA_VERSION, "config_hash": cfg.hash(), "results": results,
     });
     std::fs::write(a.out.join("eval.csv"), csv)?;
+    let bars: Vec<[[f64; 3]; 2]> = results
+        .iter()
+        .map(|r| {
+            let ci = |k: &str| {
+                [
+                    r[k]["rate"].as_f64().unwrap_or(0.0),
+                    r[k]["ci95"][0].as_f64().unwrap_or(0.0),
+                    r[k]["ci95"][1].as_f64().unwrap_or(0.0),
+                ]
+            };
+            let v = r["valid_return_ci95"].clone();
+            [
+                ci("contact"),
+                [
+                    r["valid_return_rate"].as_f64().unwrap_or(0.0),
+                    v[0].as_f64().unwrap_or(0.0),
+                    v[1].as_f64().unwrap_or(0.0),
+                ],
+            ]
+        })
+        .collect();
+    chart(&bars, &a.out.join("eval.png"))?;
     std::fs::write(
         a.out.join("eval.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
-    eprintln!("[eval] wrote {}/eval.csv and eval.json", a.out.display());
+    eprintln!(
+        "[eval] wrote {}/eval.csv, eval.json and eval.png",
+        a.out.display()
+    );
     if a.json {
         println!("{summary}");
     }
+    Ok(())
+}
+
+/// The bar chart: per player (in the order given, left to right) contact (blue) and valid return
+/// (red) with their 95 % intervals as whiskers; y from 0 to 100 % with a grid line every 25 %.
+pub fn chart(bars: &[[[f64; 3]; 2]], path: &std::path::Path) -> Result<()> {
+    use image::{Rgb, RgbImage};
+    let (w_group, h, left, bottom, top) = (140u32, 420u32, 60u32, 30u32, 20u32);
+    let width = left + w_group * bars.len().max(1) as u32 + 20;
+    let mut img = RgbImage::from_pixel(width, h, Rgb([255, 255, 255]));
+    let plot_h = (h - bottom - top) as f64;
+    let y_of = |v: f64| h - bottom - (v.clamp(0.0, 1.0) * plot_h).round() as u32;
+    for tick in 0..=4 {
+        let y = y_of(tick as f64 / 4.0);
+        for x in left..width - 10 {
+            img.put_pixel(x, y, Rgb([215, 215, 215]));
+        }
+        player::bench::text(
+            &mut img,
+            &format!("{}", tick * 25),
+            8,
+            y.saturating_sub(7),
+            Rgb([0, 0, 0]),
+        );
+    }
+    let colours = [Rgb([40, 90, 200]), Rgb([200, 40, 40])];
+    for (g, pair) in bars.iter().enumerate() {
+        for (k, [v, lo, hi]) in pair.iter().enumerate() {
+            let x0 = left + g as u32 * w_group + 20 + k as u32 * 50;
+            for x in x0..x0 + 40 {
+                for y in y_of(*v)..=y_of(0.0) {
+                    img.put_pixel(x, y, colours[k]);
+                }
+            }
+            let xc = x0 + 20;
+            for y in y_of(*hi)..=y_of(*lo) {
+                img.put_pixel(xc, y, Rgb([0, 0, 0]));
+            }
+            for x in xc - 8..=xc + 8 {
+                img.put_pixel(x, y_of(*hi), Rgb([0, 0, 0]));
+                img.put_pixel(x, y_of(*lo), Rgb([0, 0, 0]));
+            }
+        }
+    }
+    img.save(path)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

@@ -598,8 +598,8 @@ const GLYPHS: [(char, [u8; 5]); 11] = [
     ('.', [0, 0, 0, 0, 2]),
 ];
 
-/// Draws digits at 3x scale (tick labels: cm on the y axis, seconds before impact on x).
-fn text(img: &mut image::RgbImage, s: &str, x: u32, y: u32, c: image::Rgb<u8>) {
+/// Draws digits and '.' at 3x scale (tick labels in plots; other characters are skipped).
+pub fn text(img: &mut image::RgbImage, s: &str, x: u32, y: u32, c: image::Rgb<u8>) {
     const SCALE: u32 = 3;
     for (i, ch) in s.chars().enumerate() {
         let Some((_, rows)) = GLYPHS.iter().find(|(g, _)| *g == ch) else {
