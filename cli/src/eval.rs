@@ -299,6 +299,8 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     let cfg = condition(&a.condition)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut results = Vec::new();
+    // Per player: (contact, valid returns, serves), for the chart.
+    let mut bars = Vec::new();
     let mut csv = String::from(
         "player,serves,lets,contact_rate,contact_lo,contact_hi,hit_rate_at_0_12,hit_rate_at_0_05,valid_return_rate,valid_return_lo,valid_return_hi\n",
     );
@@ -352,6 +354,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             v[0],
             v[1]
         );
+        bars.push((c.contact, c.valid, n));
         results.push(json!({
             "player": name, "serves": n, "lets": c.lets,
             "contact_rate": c.contact as f64 / n.max(1) as f64, "contact": rate(c.contact, n),
@@ -370,27 +373,6 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         "arena_version": arena::ARENA_VERSION, "config_hash": cfg.hash(), "results": results,
     });
     std::fs::write(a.out.join("eval.csv"), csv)?;
-    let bars: Vec<[[f64; 3]; 2]> = results
-        .iter()
-        .map(|r| {
-            let ci = |k: &str| {
-                [
-                    r[k]["rate"].as_f64().unwrap_or(0.0),
-                    r[k]["ci95"][0].as_f64().unwrap_or(0.0),
-                    r[k]["ci95"][1].as_f64().unwrap_or(0.0),
-                ]
-            };
-            let v = r["valid_return_ci95"].clone();
-            [
-                ci("contact"),
-                [
-                    r["valid_return_rate"].as_f64().unwrap_or(0.0),
-                    v[0].as_f64().unwrap_or(0.0),
-                    v[1].as_f64().unwrap_or(0.0),
-                ],
-            ]
-        })
-        .collect();
     chart(&bars, &a.out.join("eval.png"))?;
     std::fs::write(
         a.out.join("eval.json"),
@@ -407,8 +389,9 @@ pub fn run(a: &EvalArgs) -> Result<()> {
 }
 
 /// The bar chart: per player (in the order given, left to right) contact (blue) and valid return
-/// (red) with their 95 % intervals as whiskers; y from 0 to 100 % with a grid line every 25 %.
-pub fn chart(bars: &[[[f64; 3]; 2]], path: &std::path::Path) -> Result<()> {
+/// (red), from `(contact, valid returns, serves)`, with their Wilson 95 % intervals as whiskers;
+/// y from 0 to 100 % with a grid line every 25 %.
+pub fn chart(bars: &[(u64, u64, u64)], path: &std::path::Path) -> Result<()> {
     use image::{Rgb, RgbImage};
     let (w_group, h, left, bottom, top) = (140u32, 420u32, 60u32, 30u32, 20u32);
     let width = left + w_group * bars.len().max(1) as u32 + 20;
@@ -429,8 +412,10 @@ pub fn chart(bars: &[[[f64; 3]; 2]], path: &std::path::Path) -> Result<()> {
         );
     }
     let colours = [Rgb([40, 90, 200]), Rgb([200, 40, 40])];
-    for (g, pair) in bars.iter().enumerate() {
-        for (k, [v, lo, hi]) in pair.iter().enumerate() {
+    for (g, &(contact, valid, n)) in bars.iter().enumerate() {
+        for (k, hits) in [contact, valid].into_iter().enumerate() {
+            let v = &(hits as f64 / n.max(1) as f64);
+            let [lo, hi] = &wilson(hits, n, Z95);
             let x0 = left + g as u32 * w_group + 20 + k as u32 * 50;
             for x in x0..x0 + 40 {
                 for y in y_of(*v)..=y_of(0.0) {

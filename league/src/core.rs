@@ -63,6 +63,8 @@ pub struct League {
     pub learners: Arc<Learners>,
     /// Turns true when the server shuts down, ending the long-lived streams.
     pub closing: tokio::sync::watch::Sender<bool>,
+    /// Feeds [`League::fresh_id`].
+    ids: std::sync::atomic::AtomicU64,
 }
 
 impl League {
@@ -84,8 +86,17 @@ impl League {
             results_arrived: Notify::new(),
             learners,
             closing: tokio::sync::watch::channel(false).0,
+            ids: std::sync::atomic::AtomicU64::new(0),
             cfg,
         })
+    }
+
+    /// A new id `PREFIX-<16 hex>` (workers, leases, learners), unique within this process and,
+    /// through the clock and `salt`, across restarts.
+    pub fn fresh_id(&self, prefix: &str, salt: &str) -> String {
+        let n = self.ids.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let h = storage::sha256_hex(format!("{salt}/{}/{n}", now_ms()).as_bytes());
+        format!("{prefix}-{}", &h[..16])
     }
 
     /// Ends the long-lived streams (event watchers, trajectory subscriptions) so a graceful

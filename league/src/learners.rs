@@ -33,7 +33,6 @@ struct Slot {
 pub struct Learners {
     queue_chunks: usize,
     slots: Mutex<HashMap<String, Slot>>,
-    counter: std::sync::atomic::AtomicU64,
 }
 
 impl std::fmt::Debug for Learners {
@@ -50,7 +49,6 @@ impl Learners {
         Self {
             queue_chunks: queue_chunks.max(1),
             slots: Mutex::new(HashMap::new()),
-            counter: std::sync::atomic::AtomicU64::new(0),
         }
     }
 
@@ -58,21 +56,15 @@ impl Learners {
         self.slots.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Attaches a learner to `player_id`; refused while another learner is subscribed.
-    pub fn attach(&self, player_id: &str) -> Result<String, Status> {
+    /// Attaches learner `learner_id` to `player_id`; refused while another learner is
+    /// subscribed.
+    pub fn attach(&self, player_id: &str, learner_id: String) -> Result<String, Status> {
         let mut slots = self.lock();
         if slots.get(player_id).is_some_and(|s| s.subscribed) {
             return Err(Status::failed_precondition(format!(
                 "a learner is already attached to {player_id}"
             )));
         }
-        let n = self
-            .counter
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let learner_id = format!(
-            "lr-{}",
-            &storage::sha256_hex(format!("{player_id}/{}/{n}", now_ms()).as_bytes())[..16]
-        );
         let (tx, rx) = mpsc::channel(self.queue_chunks);
         slots.insert(
             player_id.to_string(),
@@ -203,7 +195,9 @@ impl LearnerService for LearnerApi {
             .iter()
             .find(|p| p.player_id == player_id && !p.retired)
             .ok_or_else(|| Status::not_found(format!("active player '{player_id}' not found")))?;
-        let learner_id = self.learners.attach(&player_id)?;
+        let learner_id = self
+            .learners
+            .attach(&player_id, self.league.fresh_id("lr", &player_id))?;
         tracing::info!(%player_id, %learner_id, "learner attached");
         Ok(Response::new(v1::AttachResponse {
             learner_id,

@@ -13,9 +13,7 @@ use rand_chacha::ChaCha8Rng;
 pub struct EloConfig {
     /// Update step (FIDE uses 10-40; 16 keeps the online estimate steady over many matches).
     pub k: f64,
-    /// The anchor's fixed rating (the default-strength planner at 1000).
-    pub anchor_rating: f64,
-    /// Rating of a player's first game.
+    /// Rating of a player's first game, and the anchor's fixed rating.
     pub initial: f64,
 }
 
@@ -23,7 +21,6 @@ impl Default for EloConfig {
     fn default() -> Self {
         Self {
             k: 16.0,
-            anchor_rating: 1000.0,
             initial: 1000.0,
         }
     }
@@ -34,49 +31,19 @@ pub fn p_win(a: f64, b: f64) -> f64 {
     1.0 / (1.0 + 10f64.powf((b - a) / 400.0))
 }
 
-/// Online Elo over players identified by `K`; the anchor never moves.
-#[derive(Debug, Clone)]
-pub struct Elo<K: Ord + Clone> {
-    cfg: EloConfig,
-    anchor: Option<K>,
-    ratings: BTreeMap<K, f64>,
-}
-
-impl<K: Ord + Clone> Elo<K> {
-    /// Empty ratings with an optional anchor.
-    pub fn new(cfg: EloConfig, anchor: Option<K>) -> Self {
-        let mut ratings = BTreeMap::new();
-        if let Some(a) = &anchor {
-            ratings.insert(a.clone(), cfg.anchor_rating);
-        }
-        Self {
-            cfg,
-            anchor,
-            ratings,
-        }
+/// One result's Elo update: the ratings of A and B, which of them are anchors (they never
+/// move), the winner (0 = A), and the K factor, to the new ratings.
+pub fn elo_update(cur: [f64; 2], anchors: [bool; 2], winner: u8, k: f64) -> [f64; 2] {
+    let (w, l) = (usize::from(winner), 1 - usize::from(winner));
+    let delta = k * (1.0 - p_win(cur[w], cur[l]));
+    let mut new = cur;
+    if !anchors[w] {
+        new[w] += delta;
     }
-
-    /// A player's rating (the initial rating if unseen).
-    pub fn rating(&self, k: &K) -> f64 {
-        self.ratings.get(k).copied().unwrap_or(self.cfg.initial)
+    if !anchors[l] {
+        new[l] -= delta;
     }
-
-    /// Applies one result: `winner` beat `loser`. Exactly once per accepted result.
-    pub fn update(&mut self, winner: &K, loser: &K) {
-        let (rw, rl) = (self.rating(winner), self.rating(loser));
-        let delta = self.cfg.k * (1.0 - p_win(rw, rl));
-        if self.anchor.as_ref() != Some(winner) {
-            self.ratings.insert(winner.clone(), rw + delta);
-        }
-        if self.anchor.as_ref() != Some(loser) {
-            self.ratings.insert(loser.clone(), rl - delta);
-        }
-    }
-
-    /// Every rating.
-    pub fn all(&self) -> &BTreeMap<K, f64> {
-        &self.ratings
-    }
+    new
 }
 
 /// One game for the Bradley-Terry fit: indices of winner and loser.
@@ -309,14 +276,15 @@ mod tests {
 
     #[test]
     fn elo_moves_both_players_by_the_same_amount_and_never_the_anchor() {
-        let mut e = Elo::new(EloConfig::default(), Some("anchor"));
-        e.update(&"a", &"b");
+        let k = EloConfig::default().k;
+        let [a, b] = elo_update([1000.0, 1000.0], [false, false], 0, k);
         // Equal ratings: the winner gains k/2.
-        assert!((e.rating(&"a") - 1008.0).abs() < 1e-9);
-        assert!((e.rating(&"b") - 992.0).abs() < 1e-9);
-        e.update(&"a", &"anchor");
-        e.update(&"anchor", &"b");
-        assert_eq!(e.rating(&"anchor"), 1000.0);
+        assert!((a - 1008.0).abs() < 1e-9);
+        assert!((b - 992.0).abs() < 1e-9);
+        let [a2, anchor] = elo_update([a, 1000.0], [false, true], 0, k);
+        let [anchor2, _] = elo_update([anchor, b], [true, false], 0, k);
+        assert!(a2 > a);
+        assert_eq!(anchor2, 1000.0);
     }
 
     #[test]

@@ -70,12 +70,12 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
     if !league.cfg.scheduler.enabled {
         return Ok(0);
     }
-    let st = league.store.status(now).await?;
-    let target = st.cores_alive * league.cfg.scheduler.queue_per_core as u64;
-    if st.pending >= target {
+    let (cores, pending) = league.store.queue_state().await?;
+    let target = cores * league.cfg.scheduler.queue_per_core as u64;
+    if pending >= target {
         return Ok(0);
     }
-    let want = (target - st.pending).min(MATCHES_PER_TICK_MAX);
+    let want = (target - pending).min(MATCHES_PER_TICK_MAX);
     let matches = plan(league, rng, want as usize).await?;
     if matches.is_empty() {
         return Ok(0);

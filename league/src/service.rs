@@ -124,11 +124,7 @@ pub fn kind_to_json(kind: &v1::PlayerKind) -> Result<String, Status> {
             serde_json::json!({"kind": "planner", "skill_noise": p.skill_noise})
         }
         Some(Kind::Policy(p)) => {
-            let ok = p.checkpoint_sha256.len() == 64
-                && p.checkpoint_sha256
-                    .chars()
-                    .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase());
-            if !ok {
+            if !proto::is_sha256_hex(&p.checkpoint_sha256) {
                 return Err(Status::invalid_argument(
                     "checkpoint_sha256 must be 64 lowercase hex digits",
                 ));

@@ -4,7 +4,6 @@
 
 use std::pin::Pin;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use proto::v1::worker_service_server::WorkerService;
 use proto::v1::{self};
@@ -22,7 +21,6 @@ pub const CHECKPOINT_CHUNK_BYTES: usize = 1024 * 1024;
 #[derive(Debug, Clone)]
 pub struct WorkerApi {
     league: Arc<League>,
-    counter: Arc<AtomicU64>,
 }
 
 impl WorkerApi {
@@ -54,16 +52,7 @@ impl WorkerApi {
 
     /// Over the league's state.
     pub fn new(league: Arc<League>) -> Self {
-        Self {
-            league,
-            counter: Arc::new(AtomicU64::new(0)),
-        }
-    }
-
-    fn fresh_id(&self, prefix: &str, salt: &str) -> String {
-        let n = self.counter.fetch_add(1, Ordering::Relaxed);
-        let h = storage::sha256_hex(format!("{salt}/{}/{n}", now_ms()).as_bytes());
-        format!("{prefix}-{}", &h[..16])
+        Self { league }
     }
 
     /// Checks one uploaded chunk against the limits and its match.
@@ -145,7 +134,7 @@ impl WorkerService for WorkerApi {
                 "hostname and cores >= 1 are required",
             ));
         }
-        let worker_id = self.fresh_id("w", &r.hostname);
+        let worker_id = self.league.fresh_id("w", &r.hostname);
         self.league
             .store
             .upsert_worker(&worker_id, &r.hostname, r.cores, &r.arena_version, now_ms())
@@ -190,7 +179,7 @@ impl WorkerService for WorkerApi {
         let r = req.into_inner();
         let leases = &self.league.cfg.leases;
         let now = now_ms();
-        let lease_id = self.fresh_id("l", &r.worker_id);
+        let lease_id = self.league.fresh_id("l", &r.worker_id);
         let expires = now + leases.lease_duration_ms as i64;
         let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
         let store = &self.league.store;
@@ -258,18 +247,7 @@ impl WorkerService for WorkerApi {
         };
         // Elo changes once, in the result's own transaction; anchors stay fixed.
         let k = self.league.cfg.ratings.elo_k;
-        let rate = move |cur: [f64; 2], anchor: [bool; 2], w: u8| {
-            let (w, l) = (usize::from(w), 1 - usize::from(w));
-            let delta = k * (1.0 - crate::ratings::p_win(cur[w], cur[l]));
-            let mut new = cur;
-            if !anchor[w] {
-                new[w] += delta;
-            }
-            if !anchor[l] {
-                new[l] -= delta;
-            }
-            new
-        };
+        let rate = move |cur, anchors, w| crate::ratings::elo_update(cur, anchors, w, k);
         let store = &self.league.store;
         // Acknowledged only after the store's transaction has committed.
         let outcome = store

@@ -454,24 +454,14 @@ impl Store {
         max: u32,
         expires_ms: i64,
     ) -> Result<Vec<String>, StoreError> {
-        let rows = self.lease(worker_id, lease_id, max, expires_ms).await?;
+        let rows = self
+            .lease_seen(worker_id, lease_id, max, expires_ms, None)
+            .await?;
         Ok(rows.into_iter().map(|m| m.spec.match_id).collect())
     }
 
-    /// [`Store::lease_matches`], returning the leased matches as stored. An unregistered worker
-    /// is NOT_FOUND.
-    pub async fn lease(
-        &self,
-        worker_id: &str,
-        lease_id: &str,
-        max: u32,
-        expires_ms: i64,
-    ) -> Result<Vec<MatchRow>, StoreError> {
-        self.lease_seen(worker_id, lease_id, max, expires_ms, None)
-            .await
-    }
-
-    /// [`Store::lease`], also marking the worker seen at `seen_ms`.
+    /// [`Store::lease_matches`], returning the leased matches as stored and marking the worker
+    /// seen at `seen_ms` if given. An unregistered worker is NOT_FOUND.
     pub async fn lease_seen(
         &self,
         worker_id: &str,
@@ -1019,6 +1009,20 @@ impl Store {
             done_since: u(7)?,
             failed: u(8)?,
         })
+    }
+
+    /// What the scheduler needs each tick: the live workers' cores and the pending matches.
+    pub async fn queue_state(&self) -> Result<(u64, u64), StoreError> {
+        let r = sqlx::query(
+            "SELECT (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0), \
+             (SELECT COUNT(*) FROM matches WHERE status = 'pending')",
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        Ok((
+            r.try_get::<i64, _>(0)? as u64,
+            r.try_get::<i64, _>(1)? as u64,
+        ))
     }
 
     /// Pending and leased matches whose trajectories go to `player_id`.

@@ -13,17 +13,7 @@ use tonic::transport::Channel;
 pub const CHECKPOINT_BYTES_MAX: u64 = 256 * 1024 * 1024;
 
 fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-fn valid_hash(sha: &str) -> bool {
-    sha.len() == 64
-        && sha
-            .chars()
-            .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
+    crate::hex(&Sha256::digest(bytes))
 }
 
 /// Checkpoints in a folder, named by their SHA-256.
@@ -55,7 +45,7 @@ impl CheckpointCache {
 
     /// The cached bytes of `sha`, if present and intact (a file that fails its hash is removed).
     pub fn local(&self, sha: &str) -> Option<Vec<u8>> {
-        if !valid_hash(sha) {
+        if !proto::is_sha256_hex(sha) {
             return None;
         }
         let bytes = std::fs::read(self.path(sha)).ok()?;
@@ -76,7 +66,7 @@ impl CheckpointCache {
         token: &str,
         sha: &str,
     ) -> Result<Vec<u8>, Status> {
-        if !valid_hash(sha) {
+        if !proto::is_sha256_hex(sha) {
             return Err(Status::invalid_argument(format!(
                 "'{sha}' is not a SHA-256 in lowercase hex"
             )));
@@ -84,15 +74,12 @@ impl CheckpointCache {
         if let Some(b) = self.local(sha) {
             return Ok(b);
         }
-        let mut req = tonic::Request::new(v1::FetchCheckpointRequest {
-            checkpoint_sha256: sha.to_string(),
-        });
-        req.metadata_mut().insert(
-            "authorization",
-            format!("Bearer {token}")
-                .parse()
-                .map_err(|_| Status::invalid_argument("token is not a valid header value"))?,
-        );
+        let req = crate::client::authed(
+            v1::FetchCheckpointRequest {
+                checkpoint_sha256: sha.to_string(),
+            },
+            token,
+        )?;
         let mut stream = client.fetch_checkpoint(req).await?.into_inner();
         let mut bytes = Vec::new();
         let mut total = None;

@@ -115,7 +115,8 @@ pub async fn stop_signal() {
 /// Reconnect backoff bounds (ms).
 pub const BACKOFF_MS: [u64; 2] = [200, 5_000];
 
-fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
+/// A request carrying `authorization: Bearer <token>`.
+pub(crate) fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
     let mut r = Request::new(msg);
     let v = MetadataValue::try_from(format!("Bearer {token}"))
         .map_err(|_| Status::invalid_argument("token is not a valid header value"))?;

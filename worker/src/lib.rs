@@ -17,6 +17,11 @@ use proto::v1::{self, player_kind::Kind};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
+/// Lowercase hex of bytes (digests).
+pub(crate) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// Longest simulated match (s): a cap so a stuck match cannot hold a core forever.
 pub const MATCH_SIM_S_MAX: f64 = 3_600.0;
 
@@ -248,11 +253,7 @@ pub fn play_match_recorded(
             lets,
             contacts: contacts.to_vec(),
             valid_returns: valid.to_vec(),
-            events_sha256: hasher
-                .finalize()
-                .iter()
-                .map(|b| format!("{b:02x}"))
-                .collect(),
+            events_sha256: hex(&hasher.finalize()),
         },
         sim_duration_s: arena.time_s(),
         arena_version: arena::ARENA_VERSION.into(),
