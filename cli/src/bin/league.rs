@@ -89,7 +89,11 @@ enum Cmd {
 #[tokio::main]
 async fn main() -> Result<()> {
     let cli = Cli::parse();
-    let json_logs = matches!(&cli.cmd, Cmd::Serve(a) if a.log_json);
+    // `log_json` may come from the flag or the config file (read again, with errors, by serve).
+    let json_logs = match &cli.cmd {
+        Cmd::Serve(a) => a.log_json || a.league_config().is_ok_and(|c| c.log_json),
+        _ => false,
+    };
     let quiet = matches!(
         &cli.cmd,
         Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_) | Cmd::H2h(_)
