@@ -91,6 +91,7 @@ fn new_match(id: String, a: &str, b: &str, seed: u64, spec: &league::core::Arena
         config_toml: String::new(),
         code_revision: "bench".into(),
         trajectories: vec![],
+        ..Default::default()
     }
 }
 
@@ -123,6 +124,7 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
             events_json: "{}".into(),
             events_sha256: format!("{k:064x}"),
             sim_duration_s: 60.0,
+            eval_counts_json: None,
         };
         batch.push((
             new_match(format!("s-{k:07}"), &ids[i], &ids[j], k as u64, spec),
@@ -179,6 +181,7 @@ async fn reporter(channel: tonic::transport::Channel, n: usize) -> Result<usize>
                 sim_duration_s: 50.0,
                 arena_version: arena::ARENA_VERSION.into(),
                 config_hash: m.config_hash,
+                ..Default::default()
             })?)
             .await?;
             done += 1;

@@ -48,6 +48,22 @@ pub fn spec_of(cfg: &ArenaConfig) -> ArenaSpec {
     }
 }
 
+/// The evaluation conditions a league on `arena` offers, each derived from its config.
+pub fn conditions(arena: &ArenaSpec) -> Result<std::collections::BTreeMap<String, ArenaSpec>> {
+    let base = if arena.config_toml.trim().is_empty() {
+        ArenaConfig::default()
+    } else {
+        ArenaConfig::from_toml(&arena.config_toml)?
+    };
+    worker::eval::CONDITIONS
+        .iter()
+        .map(|name| {
+            let cfg = worker::eval::condition_of(&base, name)?;
+            Ok((name.to_string(), spec_of(&cfg)))
+        })
+        .collect()
+}
+
 /// Logging to stderr with tracing: `RUST_LOG` picks the level (default `default`), JSON lines
 /// when asked.
 pub fn init_logging(json: bool, default: &str) {

@@ -31,7 +31,8 @@ pub async fn connect(url: &str) -> Result<LeagueServiceClient<Channel>> {
     Ok(LeagueServiceClient::new(ch).max_decoding_message_size(64 * 1024 * 1024))
 }
 
-fn status_err(s: tonic::Status) -> anyhow::Error {
+/// A gRPC status as an error.
+pub fn status_err(s: tonic::Status) -> anyhow::Error {
     anyhow::anyhow!("{}: {}", s.code(), s.message())
 }
 
@@ -349,6 +350,122 @@ pub async fn retire(t: &Target, token: &str, player_id: &str) -> Result<()> {
         );
     } else {
         println!("retired {} ({})", p.name, p.player_id);
+    }
+    Ok(())
+}
+
+fn rate_of<'a>(e: &'a v1::Evaluation, metric: &str) -> Option<&'a v1::EvalRate> {
+    e.rates.iter().find(|r| r.metric == metric)
+}
+
+/// `league evaluations`: the evaluations stored per player version, newest first.
+pub async fn evaluations(t: &Target, player: Option<String>, version: u32) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let es = c
+        .list_evaluations(v1::ListEvaluationsRequest {
+            player_id: player.unwrap_or_default(),
+            version,
+        })
+        .await
+        .map_err(status_err)?
+        .into_inner()
+        .evaluations;
+    if t.json {
+        let rows: Vec<_> = es
+            .iter()
+            .map(|e| {
+                let rates: serde_json::Map<String, serde_json::Value> = e
+                    .rates
+                    .iter()
+                    .map(|r| {
+                        (
+                            r.metric.clone(),
+                            json!({"rate": r.rate, "ci95": [r.lo95, r.hi95]}),
+                        )
+                    })
+                    .collect();
+                json!({"evaluation_id": e.evaluation_id, "player_id": e.player_id,
+                       "version": e.version, "condition": e.condition, "serves": e.serves,
+                       "seed": e.seed, "status": e.status, "jobs_done": e.jobs_done,
+                       "jobs_total": e.jobs_total, "arena_version": e.arena_version,
+                       "config_hash": e.config_hash, "rates": rates,
+                       "landing_error_m": e.landing_error_m,
+                       "lets": e.counts.as_ref().map_or(0, |c| c.lets)})
+            })
+            .collect();
+        println!("{}", json!({ "evaluations": rows }));
+        return Ok(());
+    }
+    println!(
+        "{:<22} {:<18} {:>3}  {:<9} {:>6}  {:<8} {:>5}  {:>8}  valid return (95 % CI)",
+        "evaluation_id", "player", "ver", "condition", "serves", "status", "jobs", "contact"
+    );
+    for e in &es {
+        let pct = |m: &str| rate_of(e, m).map_or(0.0, |r| 100.0 * r.rate);
+        let v = rate_of(e, "valid_return");
+        println!(
+            "{:<22} {:<18} {:>3}  {:<9} {:>6}  {:<8} {:>2}/{:<2}  {:>6.1} %  {:.1} % [{:.1}, {:.1}]",
+            e.evaluation_id,
+            e.player_id,
+            e.version,
+            e.condition,
+            e.serves,
+            e.status,
+            e.jobs_done,
+            e.jobs_total,
+            pct("contact"),
+            pct("valid_return"),
+            v.map_or(0.0, |r| 100.0 * r.lo95),
+            v.map_or(100.0, |r| 100.0 * r.hi95),
+        );
+    }
+    Ok(())
+}
+
+/// `league promotions`: promotion tests of published versions, newest first.
+pub async fn promotions(t: &Target, player: Option<String>) -> Result<()> {
+    let mut c = connect(&t.coordinator).await?;
+    let ps = c
+        .list_promotions(v1::ListPromotionsRequest {
+            player_id: player.unwrap_or_default(),
+        })
+        .await
+        .map_err(status_err)?
+        .into_inner()
+        .promotions;
+    if t.json {
+        let rows: Vec<_> = ps
+            .iter()
+            .map(|p| {
+                json!({"promotion_id": p.promotion_id, "player_id": p.player_id,
+                       "candidate": p.candidate_version, "incumbent": p.incumbent_version,
+                       "status": p.status, "llr": p.llr, "bounds": [p.llr_lower, p.llr_upper],
+                       "elo0": p.elo0, "elo1": p.elo1, "pairs": p.pairs,
+                       "pairs_max": p.pairs_max, "pentanomial": p.pentanomial})
+            })
+            .collect();
+        println!("{}", json!({ "promotions": rows }));
+        return Ok(());
+    }
+    println!(
+        "{:<22} {:<18} {:>9}  {:<10} {:>7}  {:>15}  {:>9}  pentanomial",
+        "promotion_id", "player", "cand/inc", "status", "llr", "bounds", "pairs"
+    );
+    for p in &ps {
+        println!(
+            "{:<22} {:<18} {:>4}/{:<4}  {:<10} {:>7.2}  [{:>5.2}, {:>5.2}]  {:>4}/{:<4}  {:?}",
+            p.promotion_id,
+            p.player_id,
+            p.candidate_version,
+            p.incumbent_version,
+            p.status,
+            p.llr,
+            p.llr_lower,
+            p.llr_upper,
+            p.pairs,
+            p.pairs_max,
+            p.pentanomial
+        );
     }
     Ok(())
 }

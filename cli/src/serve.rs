@@ -94,7 +94,8 @@ pub async fn serve_on(
         .await
         .with_context(|| format!("opening {}", cfg.db.display()))?;
     tracing::info!(db = %cfg.db.display(), "store open");
-    let league: Arc<League> = League::new(store, cfg, arena);
+    let conditions = crate::conditions(&arena)?;
+    let league: Arc<League> = League::with_conditions(store, cfg, arena, conditions);
     league::service::run(listener, league, shutdown)
         .await
         .map_err(|e| anyhow::anyhow!(e))

@@ -26,6 +26,10 @@ pub struct LeagueConfig {
     pub ratings: RatingsConfig,
     /// Message and upload limits.
     pub limits: LimitsConfig,
+    /// Frozen-player evaluations on the workers.
+    pub evaluation: EvaluationConfig,
+    /// Promotion of published versions by sequential test.
+    pub promotion: PromotionConfig,
     /// Log as JSON lines instead of text.
     pub log_json: bool,
 }
@@ -40,6 +44,8 @@ impl Default for LeagueConfig {
             scheduler: SchedulerConfig::default(),
             ratings: RatingsConfig::default(),
             limits: LimitsConfig::default(),
+            evaluation: EvaluationConfig::default(),
+            promotion: PromotionConfig::default(),
             log_json: false,
         }
     }
@@ -104,6 +110,15 @@ impl LeagueConfig {
         }
         if !(self.ratings.elo_k > 0.0 && self.ratings.elo_k.is_finite()) {
             return Err("ratings.elo_k must be > 0".into());
+        }
+        let e = &self.evaluation;
+        if e.serves_default == 0 || e.serves_default > e.serves_max {
+            return Err("evaluation: 0 < serves_default <= serves_max".into());
+        }
+        let p = &self.promotion;
+        let rate_ok = |x: f64| x > 0.0 && x < 0.5;
+        if !(rate_ok(p.alpha) && rate_ok(p.beta) && p.elo1 > p.elo0 && p.pairs_max > 0) {
+            return Err("promotion: alpha and beta in (0, 0.5), elo1 > elo0, pairs_max > 0".into());
         }
         if self.limits.message_bytes_max < 64 * 1024 {
             return Err("limits.message_bytes_max must be at least 64 KiB".into());
@@ -296,6 +311,69 @@ impl Default for LimitsConfig {
             trajectory_chunk_steps_max: 4_096,
             upload_chunks_max: 1_024,
             learner_queue_chunks: 256,
+        }
+    }
+}
+
+/// Frozen-player evaluations (`Evaluate`): jobs of the serve machine on the workers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvaluationConfig {
+    /// Serves when a request gives none: 1,000, as the k1_tt report's frozen evaluations
+    /// (section 4.5) and `league eval` use.
+    pub serves_default: u32,
+    /// Most serves one evaluation may ask for.
+    pub serves_max: u32,
+    /// Seed of the serve stream when a request gives none (the same as `league eval`'s, so a
+    /// league evaluation and a local one of the same player agree).
+    pub seed_default: u64,
+}
+
+impl Default for EvaluationConfig {
+    fn default() -> Self {
+        Self {
+            serves_default: 1_000,
+            serves_max: 100_000,
+            seed_default: 20_261_215,
+        }
+    }
+}
+
+/// Promotion: a version a learner publishes replaces the version the league follows only when
+/// fishtest's GSPRT on paired matches (each seed twice, seats swapped) accepts H1. Off, a
+/// published version becomes current at once.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PromotionConfig {
+    /// Test before promoting.
+    pub enabled: bool,
+    /// H0: the candidate is at most this much stronger (Elo). 0, as fishtest's gainer tests.
+    pub elo0: f64,
+    /// H1: the candidate is at least this much stronger (Elo). Fishtest's [0, 2] is tuned to
+    /// tiny engine changes at tens of thousands of games; policy versions differ by far more,
+    /// and a league cannot spend that many games per version, so 30.
+    pub elo1: f64,
+    /// False-promotion rate (fishtest: 0.05).
+    pub alpha: f64,
+    /// False-rejection rate (fishtest: 0.05).
+    pub beta: f64,
+    /// Pairs after which an undecided test stops and the incumbent stays.
+    pub pairs_max: u32,
+    /// Pairs of a test queued or in play at once, per live worker core (keeps the rest of the
+    /// queue for the league's other matches).
+    pub pairs_in_flight_per_core: f64,
+}
+
+impl Default for PromotionConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            elo0: 0.0,
+            elo1: 30.0,
+            alpha: 0.05,
+            beta: 0.05,
+            pairs_max: 400,
+            pairs_in_flight_per_core: 0.5,
         }
     }
 }

@@ -2,7 +2,7 @@
 //! event bus, the background Bradley-Terry fit and the learners attached to players. Every gRPC
 //! service and the scheduler hold one [`League`].
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
 
 use proto::v1;
@@ -51,6 +51,8 @@ pub struct League {
     pub tokens: Tokens,
     /// The arena.
     pub arena: ArenaSpec,
+    /// Evaluation conditions by name, each an arena config derived from the league's.
+    pub conditions: BTreeMap<String, ArenaSpec>,
     /// Code revision recorded with each scheduled match.
     pub code_revision: String,
     /// League events (match finished, rating changed, version published).
@@ -68,8 +70,18 @@ pub struct League {
 }
 
 impl League {
-    /// New shared state.
+    /// New shared state, offering no evaluation conditions.
     pub fn new(store: Store, cfg: LeagueConfig, arena: ArenaSpec) -> Arc<Self> {
+        Self::with_conditions(store, cfg, arena, BTreeMap::new())
+    }
+
+    /// New shared state offering these evaluation conditions.
+    pub fn with_conditions(
+        store: Store,
+        cfg: LeagueConfig,
+        arena: ArenaSpec,
+        conditions: BTreeMap<String, ArenaSpec>,
+    ) -> Arc<Self> {
         let tokens = Tokens {
             worker: cfg.tokens.worker.clone(),
             learner: cfg.tokens.learner.clone(),
@@ -80,6 +92,7 @@ impl League {
             store,
             tokens,
             arena,
+            conditions,
             code_revision: concat!("tt-league ", env!("CARGO_PKG_VERSION")).into(),
             events: broadcast::channel(EVENT_BUFFER).0,
             bt: RwLock::new(BtCache::default()),

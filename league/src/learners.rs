@@ -252,10 +252,13 @@ impl LearnerService for LearnerApi {
             .put_checkpoint(&bytes, now)
             .await
             .map_err(status_of)?;
-        let version = self
+        let test = self.league.cfg.promotion.enabled.then(|| {
+            crate::promotion::test_of(&self.league, self.league.fresh_id("p", &player_id))
+        });
+        let (version, promotion) = self
             .league
             .store
-            .publish_version(&player_id, &sha, now)
+            .publish_version(&player_id, &sha, now, test.as_ref())
             .await
             .map_err(status_of)?;
         let v = v1::PlayerVersion {
@@ -264,7 +267,14 @@ impl LearnerService for LearnerApi {
             checkpoint_sha256: sha,
             created_ms: now,
         };
-        tracing::info!(player_id = %v.player_id, version, "version published");
+        match promotion {
+            Some(p) => {
+                tracing::info!(player_id = %v.player_id, version, promotion_id = %p, "version published; promotion test started")
+            }
+            None => {
+                tracing::info!(player_id = %v.player_id, version, "version published and current")
+            }
+        }
         self.league.emit(Event::VersionPublished(v.clone()));
         Ok(Response::new(v))
     }

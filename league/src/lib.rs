@@ -6,6 +6,8 @@
 //!   [`scheduler`] and the background Bradley-Terry fit beside them, over one [`core::League`].
 //! - [`ratings`]: online Elo with a fixed anchor; Bradley-Terry maximum likelihood with a weak
 //!   prior and bootstrap 95 % intervals. [`matchmaking`]: prioritized fictitious self-play.
+//! - [`evaluations`]: frozen-player evaluations run as jobs on the workers. [`promotion`]: a
+//!   published version replaces the followed one when a GSPRT on paired matches accepts it.
 //! - [`config`]: the documented TOML configuration.
 //! - [`stats`]: Wilson intervals and the GSPRT on paired games, for evaluation and promotion.
 //!
@@ -14,8 +16,10 @@
 
 pub mod config;
 pub mod core;
+pub mod evaluations;
 pub mod learners;
 pub mod matchmaking;
+pub mod promotion;
 pub mod ratings;
 pub mod scheduler;
 pub mod service;

@@ -1,5 +1,5 @@
 //! The scheduler: every `scheduler.tick_ms` it puts expired leases back in the queue, marks
-//! silent workers gone, and refills the queue of pending matches to `queue_per_core` per live
+//! silent workers gone, steps the promotion tests, and refills the queue of pending matches to `queue_per_core` per live
 //! worker core, choosing each match by prioritized fictitious self-play from the current Elo.
 //!
 //! Who plays: a focal player is drawn uniformly from the active players; its opponent is drawn
@@ -7,9 +7,10 @@
 //! players' current versions and the frozen earlier versions of players that publish new ones).
 //! Latest-vs-latest self-play is only scheduled for a player whose learner is attached (scripted
 //! players gain nothing from meeting themselves), and such matches are not rated. A match streams
-//! its focal player's trajectories only while that player's learner keeps up. Seats are drawn
-//! at random, and the arena derives the first server from the seed, so neither seat nor serve
-//! order carries a bias.
+//! its focal player's trajectories only while that player's learner keeps up; such a training
+//! match plays the learner's newest version, which may still be under a promotion test
+//! ([`crate::promotion`], whose pairs each tick queues first). Seats are drawn at random, and the
+//! arena derives the first server from the seed, so neither seat nor serve order carries a bias.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -17,7 +18,7 @@ use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use storage::{NewMatch, StoreError};
+use storage::{NewMatch, Purpose, StoreError};
 
 use crate::core::League;
 use crate::matchmaking::{Pick, pick};
@@ -32,7 +33,10 @@ struct Entity {
     player_id: String,
     version: u32,
     role: String,
+    /// The version the league follows for this player.
     current: bool,
+    /// The player's newest version (its learner's; differs from `current` during promotion).
+    latest: bool,
     elo: f64,
 }
 
@@ -71,18 +75,21 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
         return Ok(0);
     }
     let (cores, pending) = league.store.queue_state().await?;
+    // Promotion tests' pairs first: they decide which version the league follows.
+    let promotions = crate::promotion::step(league, rng, cores).await?;
+    let pending = pending + promotions;
     let target = cores * league.cfg.scheduler.queue_per_core as u64;
     if pending >= target {
-        return Ok(0);
+        return Ok(promotions);
     }
     let want = (target - pending).min(MATCHES_PER_TICK_MAX);
     let matches = plan(league, rng, want as usize).await?;
     if matches.is_empty() {
-        return Ok(0);
+        return Ok(promotions);
     }
     league.store.insert_matches(&matches, now).await?;
     tracing::debug!(queued = matches.len(), "matches queued");
-    Ok(matches.len() as u64)
+    Ok(promotions + matches.len() as u64)
 }
 
 async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
@@ -95,15 +102,18 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
         .into_iter()
         .map(|r| ((r.player_id, r.version), r.elo))
         .collect();
-    let active: HashMap<&str, (&str, u32)> = players
+    let active: HashMap<&str, (&str, u32, u32)> = players
         .iter()
         .filter(|p| !p.retired)
-        .map(|p| (p.player_id.as_str(), (p.role.as_str(), p.current_version)))
+        .map(|p| {
+            let ids = (p.role.as_str(), p.current_version, p.latest_version);
+            (p.player_id.as_str(), ids)
+        })
         .collect();
     Ok(versions
         .into_iter()
         .filter_map(|v| {
-            let (role, current) = *active.get(v.player_id.as_str())?;
+            let (role, current, latest) = *active.get(v.player_id.as_str())?;
             let key = (v.player_id.clone(), v.version);
             Some(Entity {
                 elo: elo
@@ -112,6 +122,7 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
                     .unwrap_or(league.cfg.ratings.elo_initial),
                 role: role.to_string(),
                 current: v.version == current,
+                latest: v.version == latest,
                 player_id: v.player_id,
                 version: v.version,
             })
@@ -137,7 +148,7 @@ pub async fn plan(
     let mut out = Vec::with_capacity(n);
     let mut training_budget: HashMap<&str, bool> = HashMap::new();
     for _ in 0..n {
-        let me = focal[rng.random_range(0..focal.len())];
+        let mut me = focal[rng.random_range(0..focal.len())];
         let learning = *training_budget
             .entry(me.player_id.as_str())
             .or_insert_with(|| {
@@ -145,6 +156,13 @@ pub async fn plan(
                     .learners
                     .keeping_up(&me.player_id, sched.learner_backlog_max)
             });
+        if learning {
+            // Training matches play the learner's newest version, promoted or not.
+            me = all
+                .iter()
+                .find(|e| e.player_id == me.player_id && e.latest)
+                .unwrap_or(me);
+        }
         let pool: Vec<&Entity> = all.iter().filter(|e| *e != me).collect();
         let ratings: Vec<f64> = pool.iter().map(|e| e.elo).collect();
         let mut role = sched.role(&me.role);
@@ -176,6 +194,7 @@ pub async fn plan(
             } else {
                 vec![]
             },
+            purpose: Purpose::Match,
         });
     }
     Ok(out)

@@ -162,6 +162,7 @@ fn player_msg(p: &PlayerRow) -> v1::Player {
         current_version: p.current_version,
         retired: p.retired,
         created_ms: p.created_ms,
+        latest_version: p.latest_version,
     }
 }
 
@@ -523,6 +524,66 @@ impl LeagueService for LeagueApi {
         Ok(Response::new(Box::pin(
             tokio_stream::wrappers::ReceiverStream::new(rx),
         )))
+    }
+
+    async fn evaluate(
+        &self,
+        req: Request<v1::EvaluateRequest>,
+    ) -> Result<Response<v1::Evaluation>, Status> {
+        self.league.tokens.check(&req, Role::Admin)?;
+        let e = crate::evaluations::start(&self.league, req.into_inner()).await?;
+        Ok(Response::new(e))
+    }
+
+    async fn get_evaluation(
+        &self,
+        req: Request<v1::GetEvaluationRequest>,
+    ) -> Result<Response<v1::Evaluation>, Status> {
+        let row = self
+            .league
+            .store
+            .get_evaluation(&req.into_inner().evaluation_id)
+            .await
+            .map_err(status_of)?;
+        Ok(Response::new(crate::evaluations::evaluation_msg(&row)))
+    }
+
+    async fn list_evaluations(
+        &self,
+        req: Request<v1::ListEvaluationsRequest>,
+    ) -> Result<Response<v1::ListEvaluationsResponse>, Status> {
+        let r = req.into_inner();
+        let rows = self
+            .league
+            .store
+            .list_evaluations(
+                Some(r.player_id.as_str()).filter(|p| !p.is_empty()),
+                Some(r.version).filter(|v| *v > 0),
+            )
+            .await
+            .map_err(status_of)?;
+        Ok(Response::new(v1::ListEvaluationsResponse {
+            evaluations: rows
+                .iter()
+                .map(crate::evaluations::evaluation_msg)
+                .collect(),
+        }))
+    }
+
+    async fn list_promotions(
+        &self,
+        req: Request<v1::ListPromotionsRequest>,
+    ) -> Result<Response<v1::ListPromotionsResponse>, Status> {
+        let r = req.into_inner();
+        let rows = self
+            .league
+            .store
+            .list_promotions(Some(r.player_id.as_str()).filter(|p| !p.is_empty()), None)
+            .await
+            .map_err(status_of)?;
+        Ok(Response::new(v1::ListPromotionsResponse {
+            promotions: rows.iter().map(crate::promotion::promotion_msg).collect(),
+        }))
     }
 }
 

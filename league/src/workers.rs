@@ -55,6 +55,64 @@ impl WorkerApi {
         Self { league }
     }
 
+    /// Stores an evaluation job's counts (once, as any result), and tells watchers when the
+    /// evaluation it belongs to is complete.
+    async fn report_eval(
+        &self,
+        r: &v1::ReportResultRequest,
+        c: &v1::EvalCounts,
+    ) -> Result<Response<v1::ReportResultResponse>, Status> {
+        if r.arena_version != self.league.arena.version {
+            return Err(Status::failed_precondition(
+                "result from another arena version",
+            ));
+        }
+        let store = &self.league.store;
+        let m = store.get_match(&r.match_id).await.map_err(status_of)?;
+        let storage::Purpose::Evaluation {
+            evaluation_id,
+            serves,
+        } = &m.spec.purpose
+        else {
+            return Err(Status::invalid_argument(format!(
+                "match {} is not an evaluation job",
+                r.match_id
+            )));
+        };
+        if r.config_hash != m.spec.config_hash {
+            return Err(Status::failed_precondition(
+                "counts from another arena config than the job's",
+            ));
+        }
+        crate::evaluations::check_counts(c, *serves)?;
+        let ev = r.events.clone().unwrap_or_default();
+        let result = MatchResult {
+            score: [0, 0],
+            winner: 0,
+            events_json: "{}".into(),
+            events_sha256: ev.events_sha256,
+            sim_duration_s: r.sim_duration_s.max(0.0),
+            eval_counts_json: Some(crate::evaluations::counts_to_json(c)),
+        };
+        let outcome = store
+            .report_result(&r.match_id, &r.lease_id, &result, now_ms())
+            .await
+            .map_err(status_of)?;
+        if outcome == ReportOutcome::Accepted
+            && let Ok(e) = store.get_evaluation(evaluation_id).await
+            && e.status() != "running"
+        {
+            let msg = crate::evaluations::evaluation_msg(&e);
+            tracing::info!(evaluation_id = %msg.evaluation_id, status = %msg.status, serves = msg.serves, "evaluation finished");
+            self.league
+                .emit(v1::league_event::Event::EvaluationFinished(msg));
+        }
+        Ok(Response::new(v1::ReportResultResponse {
+            accepted: true,
+            duplicate: outcome == ReportOutcome::Duplicate,
+        }))
+    }
+
     /// Checks one uploaded chunk against the limits and its match.
     fn check_chunk(
         &self,
@@ -199,6 +257,23 @@ impl WorkerService for WorkerApi {
         };
         let mut matches = Vec::with_capacity(rows.len());
         for m in rows {
+            let eval = match &m.spec.purpose {
+                storage::Purpose::Evaluation {
+                    evaluation_id,
+                    serves,
+                } => Some(v1::EvalJob {
+                    evaluation_id: evaluation_id.clone(),
+                    condition: self
+                        .league
+                        .conditions
+                        .iter()
+                        .find(|(_, c)| c.config_hash == m.spec.config_hash)
+                        .map(|(name, _)| name.clone())
+                        .unwrap_or_default(),
+                    serves: *serves,
+                }),
+                _ => None,
+            };
             let msg = crate::service::match_msg(&m, &players);
             matches.push(v1::MatchSpec {
                 match_id: m.spec.match_id,
@@ -209,6 +284,7 @@ impl WorkerService for WorkerApi {
                 arena_config_toml: m.spec.config_toml,
                 config_hash: m.spec.config_hash,
                 trajectory_player_ids: m.spec.trajectories,
+                eval,
             });
         }
         Ok(Response::new(v1::LeaseResponse { matches }))
@@ -220,6 +296,9 @@ impl WorkerService for WorkerApi {
     ) -> Result<Response<v1::ReportResultResponse>, Status> {
         self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
+        if let Some(c) = &r.eval_counts {
+            return self.report_eval(&r, c).await;
+        }
         if r.score.len() != 2 || r.winner > 1 {
             return Err(Status::invalid_argument(
                 "score needs two entries and winner 0 or 1",
@@ -244,6 +323,7 @@ impl WorkerService for WorkerApi {
             .to_string(),
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s,
+            eval_counts_json: None,
         };
         // Elo changes once, in the result's own transaction; anchors stay fixed.
         let k = self.league.cfg.ratings.elo_k;

@@ -40,6 +40,8 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     let mut cfg = LeagueConfig::with_tokens(db, "w", "l", "a");
     cfg.scheduler.enabled = false;
     cfg.limits.learner_queue_chunks = 4;
+    // Promotion off: a published version becomes current at once (tests/promotion covers on).
+    cfg.promotion.enabled = false;
     let arena = ArenaSpec {
         version: "arena-test".into(),
         config_toml: String::new(),
@@ -94,6 +96,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
                     config_toml: String::new(),
                     code_revision: "r".into(),
                     trajectories: traj,
+                    ..Default::default()
                 },
                 1,
             )

@@ -37,6 +37,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             config_toml: String::new(),
             code_revision: "r".into(),
             trajectories: vec![],
+            ..Default::default()
         };
         store.insert_match(&m, 2).await.unwrap();
         let lease = format!("l{k}");
@@ -50,6 +51,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             events_json: "{}".into(),
             events_sha256: "0".repeat(64),
             sim_duration_s: 1.0,
+            eval_counts_json: None,
         };
         let t = target[k];
         store

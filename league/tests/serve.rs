@@ -259,6 +259,7 @@ async fn workers_register_lease_and_report_once() {
                 config_toml: String::new(),
                 code_revision: "r".into(),
                 trajectories: vec![],
+                ..Default::default()
             },
             1,
         )
@@ -329,6 +330,7 @@ async fn workers_register_lease_and_report_once() {
         sim_duration_s: 30.0,
         arena_version: "arena-test".into(),
         config_hash: "h".into(),
+        eval_counts: None,
     };
     let first = w
         .report_result(with_token(

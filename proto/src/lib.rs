@@ -60,3 +60,8 @@ mod tests {
         );
     }
 }
+
+/// Serves per evaluation job. The league cuts an evaluation of `n` serves into
+/// `ceil(n / EVAL_SERVES_PER_JOB)` jobs, job `k` seeded `seed + k`, and `league eval` cuts a
+/// local evaluation the same way, so both give the same counts for the same seed.
+pub const EVAL_SERVES_PER_JOB: u32 = 50;

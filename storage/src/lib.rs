@@ -20,6 +20,7 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
 
+pub mod evals;
 pub mod reports;
 
 use reports::{Report, ReportQueue};
@@ -86,16 +87,42 @@ pub struct PlayerRow {
     pub role: String,
     /// Kind JSON.
     pub kind_json: String,
-    /// Current version.
+    /// The version the league follows.
     pub current_version: u32,
+    /// The newest version (above `current_version` while a promotion test runs, or after a
+    /// rejected one).
+    pub latest_version: u32,
     /// Retired (no new matches; history kept).
     pub retired: bool,
     /// Creation time.
     pub created_ms: i64,
 }
 
+/// What a queued match row is for.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum Purpose {
+    /// A league match: rated, and listed with the matches.
+    #[default]
+    Match,
+    /// A job of an evaluation: both sides are the evaluated version, which faces `serves`
+    /// serves; it reports counts instead of a score, is not rated and is not listed as a match.
+    Evaluation {
+        /// The evaluation.
+        evaluation_id: String,
+        /// Serves to play.
+        serves: u32,
+    },
+    /// One game of a promotion test's pair (both games of a pair share the seed); rated.
+    Promotion {
+        /// The test.
+        promotion_id: String,
+        /// The pair's index.
+        pair: u32,
+    },
+}
+
 /// A match to schedule.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct NewMatch {
     /// Id.
     pub match_id: String,
@@ -115,6 +142,8 @@ pub struct NewMatch {
     pub code_revision: String,
     /// Player ids whose trajectories the worker streams (training matches).
     pub trajectories: Vec<String>,
+    /// What it is for.
+    pub purpose: Purpose,
 }
 
 /// A reported result.
@@ -130,6 +159,9 @@ pub struct MatchResult {
     pub events_sha256: String,
     /// Simulated duration (s).
     pub sim_duration_s: f64,
+    /// An evaluation job's counts as JSON (required for evaluation jobs, refused otherwise);
+    /// score and winner are then not stored.
+    pub eval_counts_json: Option<String>,
 }
 
 /// A rated player version.
@@ -216,10 +248,15 @@ pub struct StatusCounts {
     pub failed: u64,
 }
 
+const PLAYER_COLUMNS: &str = "SELECT player_id, name, role, kind_json, current_version, retired, \
+    created_ms, (SELECT MAX(version) FROM versions v WHERE v.player_id = players.player_id) \
+    FROM players";
+
 const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, version_b, seed, \
     arena_version, config_hash, config_toml, code_revision, trajectories, status, score_a, \
     score_b, winner, events_json, events_sha256, sim_duration_s, lease_worker, attempts, failure, \
-    created_ms, finished_ms, rowid FROM matches";
+    created_ms, finished_ms, rowid, evaluation_id, eval_serves, promotion_id, promotion_pair \
+    FROM matches";
 
 fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
     Ok(PlayerRow {
@@ -230,6 +267,7 @@ fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
         current_version: r.try_get::<i64, _>(4)? as u32,
         retired: r.try_get::<i64, _>(5)? != 0,
         created_ms: r.try_get(6)?,
+        latest_version: r.try_get::<i64, _>(7)? as u32,
     })
 }
 
@@ -247,6 +285,20 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
             config_toml: r.try_get(8)?,
             code_revision: r.try_get(9)?,
             trajectories: serde_json::from_str(&r.try_get::<String, _>(10)?).unwrap_or_default(),
+            purpose: match (
+                r.try_get::<Option<String>, _>(24)?,
+                r.try_get::<Option<String>, _>(26)?,
+            ) {
+                (Some(evaluation_id), _) => Purpose::Evaluation {
+                    evaluation_id,
+                    serves: r.try_get::<Option<i64>, _>(25)?.unwrap_or(0) as u32,
+                },
+                (None, Some(promotion_id)) => Purpose::Promotion {
+                    promotion_id,
+                    pair: r.try_get::<Option<i64>, _>(27)?.unwrap_or(0) as u32,
+                },
+                (None, None) => Purpose::Match,
+            },
         },
         status: r.try_get(11)?,
         score: a.zip(b).map(|(a, b)| [a as u32, b as u32]),
@@ -384,12 +436,9 @@ impl Store {
 
     /// Every player, by creation time.
     pub async fn list_players(&self) -> Result<Vec<PlayerRow>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT player_id, name, role, kind_json, current_version, retired, created_ms \
-             FROM players ORDER BY created_ms, player_id",
-        )
-        .fetch_all(&self.pool)
-        .await?;
+        let rows = sqlx::query(&format!("{PLAYER_COLUMNS} ORDER BY created_ms, player_id"))
+            .fetch_all(&self.pool)
+            .await?;
         rows.iter().map(player_row).collect()
     }
 
@@ -506,10 +555,9 @@ impl Store {
 
     /// The players with these ids (unknown ids are skipped).
     pub async fn players_by_id(&self, ids: &[&str]) -> Result<Vec<PlayerRow>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT player_id, name, role, kind_json, current_version, retired, created_ms \
-             FROM players WHERE player_id IN (SELECT value FROM json_each(?1))",
-        )
+        let rows = sqlx::query(&format!(
+            "{PLAYER_COLUMNS} WHERE player_id IN (SELECT value FROM json_each(?1))"
+        ))
         .bind(serde_json::json!(ids).to_string())
         .fetch_all(&self.pool)
         .await?;
@@ -666,7 +714,7 @@ impl Store {
     pub async fn results_log(&self) -> Result<Vec<((String, u32), (String, u32), u8)>, StoreError> {
         let rows = sqlx::query(
             "SELECT player_a, version_a, player_b, version_b, winner FROM matches \
-             WHERE status = 'done' ORDER BY finished_ms, match_id",
+             WHERE status = 'done' AND evaluation_id IS NULL ORDER BY finished_ms, match_id",
         )
         .fetch_all(&self.pool)
         .await?;
@@ -770,36 +818,7 @@ impl Store {
     /// Queues many matches in one transaction (all or none).
     pub async fn insert_matches(&self, ms: &[NewMatch], now_ms: i64) -> Result<(), StoreError> {
         let mut tx = self.write_tx().await?;
-        for m in ms {
-            sqlx::query(
-                "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
-                 arena_version, config_hash, config_toml, code_revision, status, created_ms, \
-                 trajectories) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11, ?12)",
-            )
-            .bind(&m.match_id)
-            .bind(&m.a.0)
-            .bind(m.a.1 as i64)
-            .bind(&m.b.0)
-            .bind(m.b.1 as i64)
-            .bind(m.seed as i64)
-            .bind(&m.arena_version)
-            .bind(&m.config_hash)
-            .bind(&m.config_toml)
-            .bind(&m.code_revision)
-            .bind(now_ms)
-            .bind(serde_json::to_string(&m.trajectories).unwrap_or_else(|_| "[]".into()))
-            .execute(&mut *tx)
-            .await
-            .map_err(|e| match &e {
-                sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
-                    StoreError::NotFound("a player version of this match".into())
-                }
-                sqlx::Error::Database(d) if d.is_unique_violation() => {
-                    StoreError::AlreadyExists(format!("match {}", m.match_id))
-                }
-                _ => StoreError::Database(e),
-            })?;
-        }
+        insert_match_rows(&mut tx, ms, now_ms).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -893,14 +912,18 @@ impl Store {
             .collect()
     }
 
-    /// Makes a stored checkpoint the player's next version (its current one from now on); the
-    /// earlier versions stay. Returns the new version number.
+    /// Makes a stored checkpoint the player's next version (numbered after its newest); the
+    /// earlier versions stay. Without a test it becomes the current version at once; with one,
+    /// the current version stays and a promotion test of the new version against it starts
+    /// (superseding a test still running for that player, whose queued games are dropped).
+    /// Returns the new version number and the test's id.
     pub async fn publish_version(
         &self,
         player_id: &str,
         checkpoint_sha256: &str,
         now_ms: i64,
-    ) -> Result<u32, StoreError> {
+        test: Option<&evals::PromotionTest>,
+    ) -> Result<(u32, Option<String>), StoreError> {
         let mut tx = self.write_tx().await?;
         let known = sqlx::query("SELECT 1 FROM checkpoints WHERE sha256 = ?1")
             .bind(checkpoint_sha256)
@@ -920,7 +943,11 @@ impl Store {
         let Some(current) = current else {
             return Err(StoreError::NotFound(format!("active player '{player_id}'")));
         };
-        let next = current + 1;
+        let next: i64 =
+            sqlx::query_scalar("SELECT MAX(version) + 1 FROM versions WHERE player_id = ?1")
+                .bind(player_id)
+                .fetch_one(&mut *tx)
+                .await?;
         sqlx::query(
             "INSERT INTO versions (player_id, version, checkpoint, created_ms) VALUES (?1, ?2, ?3, ?4)",
         )
@@ -930,13 +957,23 @@ impl Store {
         .bind(now_ms)
         .execute(&mut *tx)
         .await?;
-        sqlx::query("UPDATE players SET current_version = ?1 WHERE player_id = ?2")
-            .bind(next)
-            .bind(player_id)
-            .execute(&mut *tx)
-            .await?;
+        let promotion = match test {
+            None => {
+                sqlx::query("UPDATE players SET current_version = ?1 WHERE player_id = ?2")
+                    .bind(next)
+                    .bind(player_id)
+                    .execute(&mut *tx)
+                    .await?;
+                None
+            }
+            Some(t) => {
+                evals::start_promotion(&mut tx, player_id, next as u32, current as u32, t, now_ms)
+                    .await?;
+                Some(t.promotion_id.clone())
+            }
+        };
         tx.commit().await?;
-        Ok(next as u32)
+        Ok((next as u32, promotion))
     }
 
     /// A match as stored.
@@ -960,7 +997,8 @@ impl Store {
     ) -> Result<Vec<MatchRow>, StoreError> {
         let sql = format!(
             "{MATCH_COLUMNS} WHERE (?1 IS NULL OR player_a = ?1 OR player_b = ?1) \
-             AND (?2 IS NULL OR rowid < ?2) ORDER BY rowid DESC LIMIT ?3"
+             AND (?2 IS NULL OR rowid < ?2) AND evaluation_id IS NULL \
+             ORDER BY rowid DESC LIMIT ?3"
         );
         let rows = sqlx::query(&sql)
             .bind(player_id)
@@ -1043,4 +1081,58 @@ impl Store {
         self.pool.close().await;
         self.writer.close().await;
     }
+}
+
+/// Inserts queued match rows inside a transaction.
+pub(crate) async fn insert_match_rows(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    ms: &[NewMatch],
+    now_ms: i64,
+) -> Result<(), StoreError> {
+    for m in ms {
+        let (evaluation, serves, promotion, pair) = match &m.purpose {
+            Purpose::Match => (None, None, None, None),
+            Purpose::Evaluation {
+                evaluation_id,
+                serves,
+            } => (Some(evaluation_id), Some(i64::from(*serves)), None, None),
+            Purpose::Promotion { promotion_id, pair } => {
+                (None, None, Some(promotion_id), Some(i64::from(*pair)))
+            }
+        };
+        sqlx::query(
+            "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
+             arena_version, config_hash, config_toml, code_revision, status, created_ms, \
+             trajectories, evaluation_id, eval_serves, promotion_id, promotion_pair) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11, ?12, ?13, ?14, ?15, ?16)",
+        )
+        .bind(&m.match_id)
+        .bind(&m.a.0)
+        .bind(m.a.1 as i64)
+        .bind(&m.b.0)
+        .bind(m.b.1 as i64)
+        .bind(m.seed as i64)
+        .bind(&m.arena_version)
+        .bind(&m.config_hash)
+        .bind(&m.config_toml)
+        .bind(&m.code_revision)
+        .bind(now_ms)
+        .bind(serde_json::to_string(&m.trajectories).unwrap_or_else(|_| "[]".into()))
+        .bind(evaluation)
+        .bind(serves)
+        .bind(promotion)
+        .bind(pair)
+        .execute(&mut **tx)
+        .await
+        .map_err(|e| match &e {
+            sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
+                StoreError::NotFound("a player version of this match".into())
+            }
+            sqlx::Error::Database(d) if d.is_unique_violation() => {
+                StoreError::AlreadyExists(format!("match {}", m.match_id))
+            }
+            _ => StoreError::Database(e),
+        })?;
+    }
+    Ok(())
 }

@@ -103,6 +103,8 @@ struct MatchState {
     result_lease: Option<String>,
     sides: [(String, i64); 2],
     anchors: [bool; 2],
+    /// An evaluation job: reports counts, changes no rating.
+    evaluation: bool,
 }
 
 #[derive(Default)]
@@ -122,7 +124,8 @@ async fn store_batch(
     let ids: Vec<&str> = reports.iter().map(|r| r.match_id.as_str()).collect();
     let rows = sqlx::query(
         "SELECT m.match_id, m.status, m.lease_id, m.result_lease_id, m.player_a, m.version_a, \
-         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor' FROM matches m \
+         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor', \
+         m.evaluation_id IS NOT NULL FROM matches m \
          JOIN players pa ON pa.player_id = m.player_a \
          JOIN players pb ON pb.player_id = m.player_b \
          WHERE m.match_id IN (SELECT value FROM json_each(?1))",
@@ -143,6 +146,7 @@ async fn store_batch(
                     (r.try_get(6)?, r.try_get(7)?),
                 ],
                 anchors: [r.try_get(8)?, r.try_get(9)?],
+                evaluation: r.try_get(10)?,
             },
         );
     }
@@ -151,18 +155,24 @@ async fn store_batch(
     let mut accepted: Vec<Report> = Vec::new();
     for rep in reports {
         let r = &rep.result;
-        let w = usize::from(r.winner);
-        if r.winner > 1 || r.score[w] <= r.score[1 - w] {
-            outcomes.push(Err(StoreError::InvalidArgument(format!(
-                "winner {} does not match score {:?}",
-                r.winner, r.score
-            ))));
-            continue;
-        }
         let Some(m) = state.get_mut(&rep.match_id) else {
             outcomes.push(Err(StoreError::NotFound(format!("match {}", rep.match_id))));
             continue;
         };
+        let w = usize::from(r.winner);
+        let refusal = match (m.evaluation, &r.eval_counts_json) {
+            (true, None) => Some("an evaluation job reports its counts".to_string()),
+            (false, Some(_)) => Some(format!("match {} is not an evaluation job", rep.match_id)),
+            (false, None) if r.winner > 1 || r.score[w] <= r.score[1 - w] => Some(format!(
+                "winner {} does not match score {:?}",
+                r.winner, r.score
+            )),
+            _ => None,
+        };
+        if let Some(why) = refusal {
+            outcomes.push(Err(StoreError::InvalidArgument(why)));
+            continue;
+        }
         let outcome = match m.status.as_str() {
             "done" if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
                 Ok(ReportOutcome::Duplicate)
@@ -212,6 +222,14 @@ async fn store_batch(
     for rep in accepted {
         let m = &state[&rep.match_id];
         let r = &rep.result;
+        if m.evaluation {
+            finished.push(json!({
+                "id": rep.match_id, "ev": r.events_json, "es": r.events_sha256,
+                "d": r.sim_duration_s, "l": rep.lease_id, "t": rep.now_ms,
+                "ec": r.eval_counts_json,
+            }));
+            continue;
+        }
         finished.push(json!({
             "id": rep.match_id, "sa": r.score[0], "sb": r.score[1], "w": r.winner,
             "ev": r.events_json, "es": r.events_sha256, "d": r.sim_duration_s,
@@ -250,7 +268,8 @@ async fn store_batch(
         "UPDATE matches SET status = 'done', score_a = j.value ->> 'sa', \
          score_b = j.value ->> 'sb', winner = j.value ->> 'w', events_json = j.value ->> 'ev', \
          events_sha256 = j.value ->> 'es', sim_duration_s = j.value ->> 'd', \
-         result_lease_id = j.value ->> 'l', finished_ms = j.value ->> 't' \
+         result_lease_id = j.value ->> 'l', finished_ms = j.value ->> 't', \
+         eval_counts = j.value ->> 'ec' \
          FROM json_each(?1) AS j WHERE matches.match_id = j.value ->> 'id'",
     )
     .bind(serde_json::Value::Array(finished).to_string())

@@ -23,6 +23,7 @@ fn new_match(id: &str) -> NewMatch {
         config_toml: String::new(),
         code_revision: "rev".into(),
         trajectories: vec![],
+        ..Default::default()
     }
 }
 
@@ -33,6 +34,7 @@ fn result() -> MatchResult {
         events_json: "{}".into(),
         events_sha256: "e".repeat(64),
         sim_duration_s: 40.0,
+        eval_counts_json: None,
     }
 }
 
@@ -356,13 +358,16 @@ async fn status_counts_workers_queue_and_expired_leases() {
 async fn published_versions_become_current_and_keep_the_old_ones() {
     let (_dir, store) = fresh().await;
     let sha = store.put_checkpoint(b"v2 weights", 5).await.unwrap();
-    assert_eq!(store.publish_version("p1", &sha, 6).await.unwrap(), 2);
+    assert_eq!(
+        store.publish_version("p1", &sha, 6, None).await.unwrap(),
+        (2, None)
+    );
     assert!(matches!(
-        store.publish_version("p1", &"1".repeat(64), 7).await,
+        store.publish_version("p1", &"1".repeat(64), 7, None).await,
         Err(StoreError::NotFound(_))
     ));
     assert!(matches!(
-        store.publish_version("nobody", &sha, 7).await,
+        store.publish_version("nobody", &sha, 7, None).await,
         Err(StoreError::NotFound(_))
     ));
     let p1 = store

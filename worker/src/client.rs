@@ -238,7 +238,7 @@ async fn session(
         let tasks: Vec<_> = lease
             .matches
             .into_iter()
-            .map(|spec| tokio::task::spawn_blocking(move || (play_match_recorded(&spec), spec)))
+            .map(|spec| tokio::task::spawn_blocking(move || (play(&spec), spec)))
             .collect();
         // Heartbeat while the matches run.
         let mut hb_client = client.clone();
@@ -268,25 +268,37 @@ async fn session(
                 .await
                 .map_err(|e| Status::internal(format!("match task: {e}")))?;
             match outcome {
-                Ok((o, chunks)) => {
-                    if !chunks.is_empty() {
-                        upload(&mut client, &cfg.token, &spec.match_id, chunks).await;
-                    }
-                    let req = v1::ReportResultRequest {
+                Ok(played) => {
+                    let mut req = v1::ReportResultRequest {
                         worker_id: reg.worker_id.clone(),
                         match_id: spec.match_id.clone(),
                         lease_id: spec.lease_id.clone(),
-                        score: o.score.to_vec(),
-                        winner: o.winner,
-                        events: Some(o.events),
-                        sim_duration_s: o.sim_duration_s,
-                        arena_version: o.arena_version,
-                        config_hash: o.config_hash,
+                        arena_version: arena::ARENA_VERSION.into(),
+                        config_hash: spec.config_hash.clone(),
+                        ..Default::default()
+                    };
+                    let what = match played {
+                        Played::Match(o, chunks) => {
+                            if !chunks.is_empty() {
+                                upload(&mut client, &cfg.token, &spec.match_id, chunks).await;
+                            }
+                            let what = format!("score {:?}", o.score);
+                            req.score = o.score.to_vec();
+                            req.winner = o.winner;
+                            req.events = Some(o.events);
+                            req.sim_duration_s = o.sim_duration_s;
+                            req.config_hash = o.config_hash;
+                            what
+                        }
+                        Played::Eval(c) => {
+                            req.eval_counts = Some(c.to_proto());
+                            format!("evaluation job: {} valid of {} serves", c.valid, c.serves)
+                        }
                     };
                     match report(&mut client, &cfg.token, req).await {
                         Ok(()) => {
                             *done += 1;
-                            tracing::info!(match_id = %spec.match_id, score = ?o.score, "reported");
+                            tracing::info!(match_id = %spec.match_id, result = %what, "reported");
                         }
                         Err(e) if transient(&e) => lost = Some(e),
                         Err(e) => {
@@ -307,6 +319,22 @@ async fn session(
         }
     }
     Ok(())
+}
+
+/// What a leased spec turned into.
+enum Played {
+    /// A match, with the trajectories it recorded.
+    Match(crate::MatchOutcome, Vec<v1::TrajectoryChunk>),
+    /// An evaluation job's counts.
+    Eval(crate::eval::Counts),
+}
+
+fn play(spec: &v1::MatchSpec) -> Result<Played, crate::PlayError> {
+    if spec.eval.is_some() {
+        crate::eval::play_job(spec).map(Played::Eval)
+    } else {
+        play_match_recorded(spec).map(|(o, chunks)| Played::Match(o, chunks))
+    }
 }
 
 /// Reports a result, retrying with backoff while the coordinator is unreachable.

@@ -3,6 +3,7 @@
 //!
 //! - [`play_match`] turns a leased match spec into a result through the one player factory
 //!   (`player::PlayerSpec`), with the event stream's hash so the league can replay and check it.
+//! - [`eval`]: evaluation jobs (a player against the serve machine under a named condition).
 //! - [`checkpoints`]: checkpoints cached by content hash, verified on every read.
 //! - [`play_match_recorded`] also records the trajectories of the sides the spec asks for.
 //! - [`client`] is the leasing loop: register, lease as many matches as slots, play them in
@@ -10,6 +11,7 @@
 
 pub mod checkpoints;
 pub mod client;
+pub mod eval;
 
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::PlayerSpec;
@@ -144,16 +146,8 @@ impl Recorder {
     }
 }
 
-/// Plays a leased match to its end.
-pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
-    play_match_recorded(spec).map(|(o, _)| o)
-}
-
-/// Plays a leased match to its end, recording the trajectories of the sides whose players
-/// `spec.trajectory_player_ids` names.
-pub fn play_match_recorded(
-    spec: &v1::MatchSpec,
-) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
+/// The arena config a leased spec carries, checked against its hash.
+pub fn config_of(spec: &v1::MatchSpec) -> Result<ArenaConfig, PlayError> {
     let cfg = if spec.arena_config_toml.trim().is_empty() {
         ArenaConfig::default()
     } else {
@@ -166,6 +160,20 @@ pub fn play_match_recorded(
             cfg.hash()
         )));
     }
+    Ok(cfg)
+}
+
+/// Plays a leased match to its end.
+pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
+    play_match_recorded(spec).map(|(o, _)| o)
+}
+
+/// Plays a leased match to its end, recording the trajectories of the sides whose players
+/// `spec.trajectory_player_ids` names.
+pub fn play_match_recorded(
+    spec: &v1::MatchSpec,
+) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
+    let cfg = config_of(spec)?;
     if spec.sides.len() != 2 {
         return Err(PlayError::Spec(format!(
             "{} sides, expected 2",

@@ -43,6 +43,7 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
             config_toml: toml::to_string(&cfg).unwrap(),
             code_revision: "test".into(),
             trajectories: vec![],
+            ..Default::default()
         };
         store.insert_match(&m, 2 + i as i64).await.unwrap();
     }

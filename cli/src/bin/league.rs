@@ -80,8 +80,28 @@ enum Cmd {
     Replay(league_cli::replay::ReplayArgs),
     /// Measure results per second, GetRatings latency and matches per hour.
     Bench(league_cli::bench::BenchArgs),
-    /// Evaluate frozen players against the serve machine under one named condition (local).
+    /// Evaluate frozen players against the serve machine under one named condition, locally or
+    /// (--coordinator) on the league's workers.
     Eval(league_cli::eval::EvalArgs),
+    /// Evaluations stored by the league, per player version, newest first.
+    Evaluations {
+        #[command(flatten)]
+        target: Target,
+        /// Only this player's (id).
+        #[arg(long)]
+        player: Option<String>,
+        /// Only this version (0: all).
+        #[arg(long, default_value_t = 0)]
+        version: u32,
+    },
+    /// Promotion tests of published versions (GSPRT on paired matches), newest first.
+    Promotions {
+        #[command(flatten)]
+        target: Target,
+        /// Only this player's (id).
+        #[arg(long)]
+        player: Option<String>,
+    },
     /// Paired head-to-head matches between two players with a sequential probability ratio test.
     H2h(league_cli::h2h::H2hArgs),
 }
@@ -131,6 +151,12 @@ async fn main() -> Result<()> {
         } => league_cli::query::retire(&target, &token, &player_id).await,
         Cmd::Replay(a) => league_cli::replay::run(&a).await,
         Cmd::Bench(a) => league_cli::bench::run(&a).await,
+        Cmd::Evaluations {
+            target,
+            player,
+            version,
+        } => league_cli::query::evaluations(&target, player, version).await,
+        Cmd::Promotions { target, player } => league_cli::query::promotions(&target, player).await,
         Cmd::Eval(a) => tokio::task::spawn_blocking(move || league_cli::eval::run(&a)).await?,
         Cmd::H2h(a) => tokio::task::spawn_blocking(move || league_cli::h2h::run(&a)).await?,
     }

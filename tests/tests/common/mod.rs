@@ -253,6 +253,7 @@ pub fn queued(id: &str, a: &str, b: &str, seed: u64, arena: &ArenaConfig) -> sto
         config_toml: arena.to_toml(),
         code_revision: "test".into(),
         trajectories: vec![],
+        ..Default::default()
     }
 }
 

@@ -1,0 +1,446 @@
+//! Evaluations and promotion tests.
+//!
+//! An evaluation's jobs are rows of `matches` ([`crate::Purpose::Evaluation`]), so they share the
+//! lease, retry and idempotent-report path of matches; the evaluation's counts are the sums of
+//! its finished jobs' counts and its status follows from theirs, so there is no second copy of
+//! either to fall out of step. A promotion test's games are matches too
+//! ([`crate::Purpose::Promotion`]), rated like any other; the test row keeps the decision.
+
+use sqlx::Row;
+
+use crate::{NewMatch, Store, StoreError, insert_match_rows};
+
+/// An evaluation to queue.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NewEvaluation {
+    /// Id.
+    pub evaluation_id: String,
+    /// The evaluated player version.
+    pub player: (String, u32),
+    /// The condition's name.
+    pub condition: String,
+    /// Serves over all jobs.
+    pub serves: u32,
+    /// Seed of the serve stream.
+    pub seed: u64,
+    /// Arena version.
+    pub arena_version: String,
+    /// Hash of the condition's arena config.
+    pub config_hash: String,
+}
+
+/// An evaluation as stored, with its jobs' progress.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvaluationRow {
+    /// What was asked.
+    pub eval: NewEvaluation,
+    /// Jobs queued.
+    pub jobs: u32,
+    /// Jobs done.
+    pub jobs_done: u32,
+    /// Jobs failed (after their lease attempts), and the first failure.
+    pub jobs_failed: u32,
+    /// Why a job failed.
+    pub failure: Option<String>,
+    /// Queued at.
+    pub created_ms: i64,
+    /// The last job's finish, once every job is done.
+    pub finished_ms: Option<i64>,
+    /// The counts each finished job reported (JSON objects, as reported).
+    pub job_counts: Vec<serde_json::Value>,
+}
+
+impl EvaluationRow {
+    /// "failed" once a job failed, "done" once every job is done, else "running".
+    pub fn status(&self) -> &'static str {
+        if self.jobs_failed > 0 {
+            "failed"
+        } else if self.jobs_done >= self.jobs {
+            "done"
+        } else {
+            "running"
+        }
+    }
+}
+
+/// The parameters of a promotion test (fishtest's GSPRT on paired games).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PromotionTest {
+    /// Id of the test.
+    pub promotion_id: String,
+    /// H0: the candidate is at most `elo0` stronger.
+    pub elo0: f64,
+    /// H1: the candidate is at least `elo1` stronger.
+    pub elo1: f64,
+    /// False-H1 rate.
+    pub alpha: f64,
+    /// False-H0 rate.
+    pub beta: f64,
+    /// Pairs after which the test stops undecided.
+    pub pairs_max: u32,
+}
+
+/// A promotion test as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PromotionRow {
+    /// Parameters.
+    pub test: PromotionTest,
+    /// The player.
+    pub player_id: String,
+    /// The published version under test.
+    pub candidate: u32,
+    /// The version the league followed when the test started.
+    pub incumbent: u32,
+    /// testing, promoted, rejected, undecided or superseded.
+    pub status: String,
+    /// Pairs queued so far.
+    pub pairs_queued: u32,
+    /// The latest log-likelihood ratio.
+    pub llr: f64,
+    /// Pairs counted in it.
+    pub pairs: u32,
+    /// Pairs by the candidate's pair score 0, 0.5, 1, 1.5, 2.
+    pub pentanomial: [u64; 5],
+    /// Started at.
+    pub created_ms: i64,
+    /// Decided at.
+    pub finished_ms: Option<i64>,
+}
+
+/// One finished game of a promotion test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PromotionGame {
+    /// Its pair.
+    pub pair: u32,
+    /// The candidate won it.
+    pub candidate_won: bool,
+}
+
+const EVALUATION_COLUMNS: &str = "SELECT e.evaluation_id, e.player_id, e.version, e.condition, \
+    e.serves, e.seed, e.arena_version, e.config_hash, e.jobs, e.created_ms, \
+    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done'), \
+    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed'), \
+    (SELECT MIN(failure) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed'), \
+    (SELECT MAX(finished_ms) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done'), \
+    (SELECT json_group_array(json(eval_counts)) FROM matches m \
+     WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done') \
+    FROM evaluations e";
+
+fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreError> {
+    let jobs = r.try_get::<i64, _>(8)? as u32;
+    let jobs_done = r.try_get::<i64, _>(10)? as u32;
+    let counts: String = r.try_get(14)?;
+    Ok(EvaluationRow {
+        eval: NewEvaluation {
+            evaluation_id: r.try_get(0)?,
+            player: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
+            condition: r.try_get(3)?,
+            serves: r.try_get::<i64, _>(4)? as u32,
+            seed: r.try_get::<i64, _>(5)? as u64,
+            arena_version: r.try_get(6)?,
+            config_hash: r.try_get(7)?,
+        },
+        jobs,
+        jobs_done,
+        jobs_failed: r.try_get::<i64, _>(11)? as u32,
+        failure: r.try_get(12)?,
+        created_ms: r.try_get(9)?,
+        finished_ms: if jobs_done >= jobs {
+            r.try_get(13)?
+        } else {
+            None
+        },
+        job_counts: serde_json::from_str(&counts).unwrap_or_default(),
+    })
+}
+
+const PROMOTION_COLUMNS: &str = "SELECT promotion_id, player_id, candidate, incumbent, status, \
+    elo0, elo1, alpha, beta, pairs_max, pairs_queued, llr, pairs, pentanomial, created_ms, \
+    finished_ms FROM promotions";
+
+fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError> {
+    let penta: String = r.try_get(13)?;
+    let penta: Vec<u64> = serde_json::from_str(&penta).unwrap_or_default();
+    let mut pentanomial = [0u64; 5];
+    for (k, v) in penta.into_iter().take(5).enumerate() {
+        pentanomial[k] = v;
+    }
+    Ok(PromotionRow {
+        test: PromotionTest {
+            promotion_id: r.try_get(0)?,
+            elo0: r.try_get(5)?,
+            elo1: r.try_get(6)?,
+            alpha: r.try_get(7)?,
+            beta: r.try_get(8)?,
+            pairs_max: r.try_get::<i64, _>(9)? as u32,
+        },
+        player_id: r.try_get(1)?,
+        candidate: r.try_get::<i64, _>(2)? as u32,
+        incumbent: r.try_get::<i64, _>(3)? as u32,
+        status: r.try_get(4)?,
+        pairs_queued: r.try_get::<i64, _>(10)? as u32,
+        llr: r.try_get(11)?,
+        pairs: r.try_get::<i64, _>(12)? as u32,
+        pentanomial,
+        created_ms: r.try_get(14)?,
+        finished_ms: r.try_get(15)?,
+    })
+}
+
+/// Drops the queued (not yet leased) games of a player's tests that are no longer testing.
+async fn drop_queued_games(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    player_id: &str,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "DELETE FROM matches WHERE status = 'pending' AND promotion_id IN \
+         (SELECT promotion_id FROM promotions WHERE player_id = ?1 AND status != 'testing')",
+    )
+    .bind(player_id)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+/// Starts a test of `candidate` against `incumbent`, superseding the player's running test.
+pub(crate) async fn start_promotion(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    player_id: &str,
+    candidate: u32,
+    incumbent: u32,
+    t: &PromotionTest,
+    now_ms: i64,
+) -> Result<(), StoreError> {
+    if !(t.alpha > 0.0 && t.alpha < 0.5 && t.beta > 0.0 && t.beta < 0.5 && t.elo1 > t.elo0) {
+        return Err(StoreError::InvalidArgument(format!(
+            "promotion test needs 0 < alpha, beta < 0.5 and elo1 > elo0, got {t:?}"
+        )));
+    }
+    sqlx::query(
+        "UPDATE promotions SET status = 'superseded', finished_ms = ?2 \
+         WHERE player_id = ?1 AND status = 'testing'",
+    )
+    .bind(player_id)
+    .bind(now_ms)
+    .execute(&mut **tx)
+    .await?;
+    drop_queued_games(tx, player_id).await?;
+    sqlx::query(
+        "INSERT INTO promotions (promotion_id, player_id, candidate, incumbent, status, elo0, \
+         elo1, alpha, beta, pairs_max, created_ms) \
+         VALUES (?1, ?2, ?3, ?4, 'testing', ?5, ?6, ?7, ?8, ?9, ?10)",
+    )
+    .bind(&t.promotion_id)
+    .bind(player_id)
+    .bind(i64::from(candidate))
+    .bind(i64::from(incumbent))
+    .bind(t.elo0)
+    .bind(t.elo1)
+    .bind(t.alpha)
+    .bind(t.beta)
+    .bind(i64::from(t.pairs_max))
+    .bind(now_ms)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+impl Store {
+    /// Queues an evaluation and its jobs in one transaction (all or none).
+    pub async fn insert_evaluation(
+        &self,
+        e: &NewEvaluation,
+        jobs: &[NewMatch],
+        now_ms: i64,
+    ) -> Result<(), StoreError> {
+        if jobs.is_empty() || e.serves == 0 {
+            return Err(StoreError::InvalidArgument(
+                "an evaluation needs at least one serve".into(),
+            ));
+        }
+        let mut tx = self.write_tx().await?;
+        sqlx::query(
+            "INSERT INTO evaluations (evaluation_id, player_id, version, condition, serves, seed, \
+             arena_version, config_hash, jobs, created_ms) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+        )
+        .bind(&e.evaluation_id)
+        .bind(&e.player.0)
+        .bind(i64::from(e.player.1))
+        .bind(&e.condition)
+        .bind(i64::from(e.serves))
+        .bind(e.seed as i64)
+        .bind(&e.arena_version)
+        .bind(&e.config_hash)
+        .bind(jobs.len() as i64)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await
+        .map_err(|err| match &err {
+            sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
+                StoreError::NotFound(format!("player version {} v{}", e.player.0, e.player.1))
+            }
+            sqlx::Error::Database(d) if d.is_unique_violation() => {
+                StoreError::AlreadyExists(format!("evaluation {}", e.evaluation_id))
+            }
+            _ => StoreError::Database(err),
+        })?;
+        insert_match_rows(&mut tx, jobs, now_ms).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// An evaluation with its jobs' progress and counts.
+    pub async fn get_evaluation(&self, evaluation_id: &str) -> Result<EvaluationRow, StoreError> {
+        let r = sqlx::query(&format!("{EVALUATION_COLUMNS} WHERE e.evaluation_id = ?1"))
+            .bind(evaluation_id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("evaluation {evaluation_id}")))?;
+        evaluation_row(&r)
+    }
+
+    /// Evaluations, newest first, optionally of one player and version.
+    pub async fn list_evaluations(
+        &self,
+        player_id: Option<&str>,
+        version: Option<u32>,
+    ) -> Result<Vec<EvaluationRow>, StoreError> {
+        let rows = sqlx::query(&format!(
+            "{EVALUATION_COLUMNS} WHERE (?1 IS NULL OR e.player_id = ?1) \
+             AND (?2 IS NULL OR e.version = ?2) ORDER BY e.created_ms DESC, e.evaluation_id"
+        ))
+        .bind(player_id)
+        .bind(version.map(i64::from))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(evaluation_row).collect()
+    }
+
+    /// Promotion tests, newest first, optionally of one player and in one status.
+    pub async fn list_promotions(
+        &self,
+        player_id: Option<&str>,
+        status: Option<&str>,
+    ) -> Result<Vec<PromotionRow>, StoreError> {
+        let rows = sqlx::query(&format!(
+            "{PROMOTION_COLUMNS} WHERE (?1 IS NULL OR player_id = ?1) \
+             AND (?2 IS NULL OR status = ?2) ORDER BY created_ms DESC, promotion_id"
+        ))
+        .bind(player_id)
+        .bind(status)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(promotion_row).collect()
+    }
+
+    /// A test's finished games, by pair, and how many of its games are queued or leased.
+    pub async fn promotion_games(
+        &self,
+        t: &PromotionRow,
+    ) -> Result<(Vec<PromotionGame>, u64), StoreError> {
+        let rows = sqlx::query(
+            "SELECT promotion_pair, version_a, version_b, winner, status FROM matches \
+             WHERE promotion_id = ?1 ORDER BY promotion_pair, match_id",
+        )
+        .bind(&t.test.promotion_id)
+        .fetch_all(&self.pool)
+        .await?;
+        let (mut games, mut in_flight) = (Vec::new(), 0);
+        for r in rows {
+            let status: String = r.try_get(4)?;
+            match status.as_str() {
+                "done" => {
+                    let winner: i64 = r.try_get(3)?;
+                    let won = r.try_get::<i64, _>(if winner == 0 { 1 } else { 2 })?;
+                    games.push(PromotionGame {
+                        pair: r.try_get::<i64, _>(0)? as u32,
+                        candidate_won: won == i64::from(t.candidate),
+                    });
+                }
+                "pending" | "leased" => in_flight += 1,
+                _ => {}
+            }
+        }
+        Ok((games, in_flight))
+    }
+
+    /// Queues a test's next games and records `pairs_queued`, if it is still testing (returns
+    /// false, queueing nothing, otherwise).
+    pub async fn queue_promotion_games(
+        &self,
+        promotion_id: &str,
+        games: &[NewMatch],
+        pairs_queued: u32,
+        now_ms: i64,
+    ) -> Result<bool, StoreError> {
+        let mut tx = self.write_tx().await?;
+        let r = sqlx::query(
+            "UPDATE promotions SET pairs_queued = ?2 WHERE promotion_id = ?1 AND status = 'testing'",
+        )
+        .bind(promotion_id)
+        .bind(i64::from(pairs_queued))
+        .execute(&mut *tx)
+        .await?;
+        if r.rows_affected() == 0 {
+            return Ok(false);
+        }
+        insert_match_rows(&mut tx, games, now_ms).await?;
+        tx.commit().await?;
+        Ok(true)
+    }
+
+    /// Records a running test's state and, with a decision (promoted, rejected, undecided),
+    /// ends it: a promoted candidate becomes the player's current version (unless a newer one
+    /// already is) and the test's queued games are dropped, in the same transaction. Returns
+    /// false when the test was no longer running (nothing changes).
+    pub async fn update_promotion(
+        &self,
+        t: &PromotionRow,
+        llr: f64,
+        pairs: u32,
+        pentanomial: [u64; 5],
+        decision: Option<&str>,
+        now_ms: i64,
+    ) -> Result<bool, StoreError> {
+        if let Some(d) = decision
+            && !["promoted", "rejected", "undecided"].contains(&d)
+        {
+            return Err(StoreError::InvalidArgument(format!(
+                "unknown promotion decision '{d}'"
+            )));
+        }
+        let mut tx = self.write_tx().await?;
+        let r = sqlx::query(
+            "UPDATE promotions SET llr = ?2, pairs = ?3, pentanomial = ?4, \
+             status = COALESCE(?5, status), finished_ms = CASE WHEN ?5 IS NULL THEN NULL ELSE ?6 END \
+             WHERE promotion_id = ?1 AND status = 'testing'",
+        )
+        .bind(&t.test.promotion_id)
+        .bind(llr)
+        .bind(i64::from(pairs))
+        .bind(serde_json::json!(pentanomial).to_string())
+        .bind(decision)
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?;
+        if r.rows_affected() == 0 {
+            return Ok(false);
+        }
+        if decision == Some("promoted") {
+            sqlx::query(
+                "UPDATE players SET current_version = ?2 \
+                 WHERE player_id = ?1 AND current_version < ?2",
+            )
+            .bind(&t.player_id)
+            .bind(i64::from(t.candidate))
+            .execute(&mut *tx)
+            .await?;
+        }
+        if decision.is_some() {
+            drop_queued_games(&mut tx, &t.player_id).await?;
+        }
+        tx.commit().await?;
+        Ok(true)
+    }
+}

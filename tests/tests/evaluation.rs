@@ -1,0 +1,105 @@
+//! Evaluation on the league's workers (`league eval --coordinator`) against the same evaluation
+//! run locally: the same seed gives every player the same balls, however the serves are cut
+//! into jobs and wherever they run, so the numbers must be identical.
+
+mod common;
+
+use std::process::Command;
+
+use arena::ArenaConfig;
+use common::*;
+use proto::v1;
+
+fn eval(args: &[&str], out: &std::path::Path) -> serde_json::Value {
+    let o = Command::new(league_bin())
+        .arg("eval")
+        .args(args)
+        .args([
+            "--condition",
+            "narrowed",
+            "--serves",
+            "60",
+            "--seed",
+            "5",
+            "--json",
+        ])
+        .arg("--out")
+        .arg(out)
+        .env("LEAGUE_ADMIN_TOKEN", ADMIN)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "league eval {args:?}: {}\n{stdout}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_evaluation_on_the_workers_equals_the_local_one_and_is_stored_per_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    // No league matches: the workers only play evaluation jobs.
+    let mut coord = Coordinator::start(
+        dir.path(),
+        &db,
+        &ArenaConfig::default(),
+        "[scheduler]\nenabled = false\n",
+    );
+    let mut c = client(&coord.url).await;
+    let planner = add(&mut c, "planner", "anchor", planner(0.0))
+        .await
+        .player_id;
+    add(&mut c, "idle", "main", idle()).await;
+    let mut worker = Worker::start(&coord.url, "w", 2, &[], &dir.path().join("worker.log"));
+    let remote = eval(
+        &["--coordinator", &coord.url, "--players", "planner,idle@1"],
+        &dir.path().join("remote"),
+    );
+    let local = eval(&["--players", "planner,idle"], &dir.path().join("local"));
+    assert_eq!(remote["where"], "league");
+    assert_eq!(local["where"], "local");
+    assert_eq!(remote["config_hash"], local["config_hash"]);
+    assert_eq!(remote["arena_version"], local["arena_version"]);
+    let (r, l) = (
+        remote["results"].as_array().unwrap(),
+        local["results"].as_array().unwrap(),
+    );
+    assert_eq!(r.len(), 2);
+    for (mut r, mut l) in r.iter().cloned().zip(l.iter().cloned()) {
+        assert_eq!(r["player"], format!("{}@1", l["player"].as_str().unwrap()));
+        r["player"] = serde_json::Value::Null;
+        l["player"] = serde_json::Value::Null;
+        assert_eq!(r, l);
+    }
+    // The planner returns some of the 60 balls; idle none.
+    assert!(r[0]["valid_return_rate"].as_f64().unwrap() > 0.0);
+    assert_eq!(r[1]["valid_return_rate"].as_f64().unwrap(), 0.0);
+
+    // Stored with the player version, served over gRPC.
+    let listed = c
+        .list_evaluations(v1::ListEvaluationsRequest {
+            player_id: planner.clone(),
+            version: 1,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .evaluations;
+    assert_eq!(listed.len(), 1);
+    let e = &listed[0];
+    assert_eq!(
+        (e.status.as_str(), e.jobs_total, e.jobs_done),
+        ("done", 2, 2)
+    );
+    assert_eq!(
+        (e.condition.as_str(), e.serves, e.seed),
+        ("narrowed", 60, 5)
+    );
+    let valid = e.rates.iter().find(|x| x.metric == "valid_return").unwrap();
+    assert_eq!(valid.rate, r[0]["valid_return_rate"].as_f64().unwrap());
+    assert!(worker.stop().success());
+    coord.stop();
+}
