@@ -492,3 +492,212 @@ async fn leasing_marks_the_worker_seen_and_needs_registration() {
         0
     );
 }
+
+fn test_params(id: &str) -> storage::evals::PromotionTest {
+    storage::evals::PromotionTest {
+        promotion_id: id.into(),
+        elo0: 0.0,
+        elo1: 30.0,
+        alpha: 0.05,
+        beta: 0.05,
+        pairs_max: 10,
+    }
+}
+
+#[tokio::test]
+async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_games() {
+    let (_dir, store) = fresh().await;
+    let v2 = store.put_checkpoint(b"v2", 5).await.unwrap();
+    let v3 = store.put_checkpoint(b"v3", 5).await.unwrap();
+    let (version, test) = store
+        .publish_version("p1", &v2, 6, Some(&test_params("t2")))
+        .await
+        .unwrap();
+    assert_eq!((version, test.as_deref()), (2, Some("t2")));
+    let p1 = |ps: Vec<storage::PlayerRow>| ps.into_iter().find(|p| p.player_id == "p1").unwrap();
+    let p = p1(store.list_players().await.unwrap());
+    assert_eq!((p.current_version, p.latest_version), (1, 2));
+    let running = store
+        .list_promotions(Some("p1"), Some("testing"))
+        .await
+        .unwrap();
+    assert_eq!(running.len(), 1);
+    let game = |id: &str, a: u32, b: u32| NewMatch {
+        match_id: id.into(),
+        a: ("p1".into(), a),
+        b: ("p1".into(), b),
+        purpose: storage::Purpose::Promotion {
+            promotion_id: "t2".into(),
+            pair: 0,
+        },
+        ..new_match(id)
+    };
+    assert!(
+        store
+            .queue_promotion_games("t2", &[game("g0a", 2, 1), game("g0b", 1, 2)], 1, 7)
+            .await
+            .unwrap()
+    );
+    // One game leased and played, the other still queued when version 3 arrives.
+    store
+        .upsert_worker("w", "h", 1, "arena-test", 7)
+        .await
+        .unwrap();
+    assert_eq!(
+        store.lease_matches("w", "l", 1, 100).await.unwrap(),
+        ["g0a"]
+    );
+    store.report_result("g0a", "l", &result(), 8).await.unwrap();
+    let (games, in_flight) = store.promotion_games(&running[0]).await.unwrap();
+    assert_eq!((games.len(), in_flight), (1, 1));
+    assert!(games[0].candidate_won);
+    let (version, _) = store
+        .publish_version("p1", &v3, 9, Some(&test_params("t3")))
+        .await
+        .unwrap();
+    assert_eq!(version, 3);
+    let all = store.list_promotions(Some("p1"), None).await.unwrap();
+    let st: Vec<(&str, &str)> = all
+        .iter()
+        .map(|t| (t.test.promotion_id.as_str(), t.status.as_str()))
+        .collect();
+    assert_eq!(st, [("t3", "testing"), ("t2", "superseded")]);
+    assert!(matches!(
+        store.get_match("g0b").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert_eq!(store.get_match("g0a").await.unwrap().status, "done");
+    // The superseded test takes no games and no decision; the running one promotes version 3.
+    assert!(!store.queue_promotion_games("t2", &[], 2, 10).await.unwrap());
+    assert!(
+        !store
+            .update_promotion(&running[0], 3.0, 1, [0, 0, 0, 0, 1], Some("promoted"), 10)
+            .await
+            .unwrap()
+    );
+    assert_eq!(p1(store.list_players().await.unwrap()).current_version, 1);
+    let t3 = &all[0];
+    assert!(
+        store
+            .update_promotion(t3, 3.1, 5, [0, 0, 0, 0, 5], Some("promoted"), 11)
+            .await
+            .unwrap()
+    );
+    let p = p1(store.list_players().await.unwrap());
+    assert_eq!((p.current_version, p.latest_version), (3, 3));
+    let t3 = &store.list_promotions(Some("p1"), None).await.unwrap()[0];
+    assert_eq!(
+        (t3.status.as_str(), t3.pairs, t3.pentanomial),
+        ("promoted", 5, [0, 0, 0, 0, 5])
+    );
+    assert_eq!(t3.finished_ms, Some(11));
+}
+
+#[tokio::test]
+async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
+    let (_dir, store) = fresh().await;
+    let e = storage::evals::NewEvaluation {
+        evaluation_id: "e1".into(),
+        player: ("p1".into(), 1),
+        condition: "original".into(),
+        serves: 70,
+        seed: 3,
+        arena_version: "arena-test".into(),
+        config_hash: "abc".into(),
+    };
+    let job = |k: u32, serves: u32| NewMatch {
+        a: ("p1".into(), 1),
+        b: ("p1".into(), 1),
+        seed: 3 + u64::from(k),
+        purpose: storage::Purpose::Evaluation {
+            evaluation_id: "e1".into(),
+            serves,
+        },
+        ..new_match(&format!("e1-{k}"))
+    };
+    store
+        .insert_evaluation(&e, &[job(0, 50), job(1, 20)], 5)
+        .await
+        .unwrap();
+    // An evaluation of an unknown version is refused and stores nothing.
+    let ghost = storage::evals::NewEvaluation {
+        evaluation_id: "e2".into(),
+        player: ("p1".into(), 9),
+        ..e.clone()
+    };
+    assert!(matches!(
+        store.insert_evaluation(&ghost, &[job(9, 10)], 5).await,
+        Err(StoreError::NotFound(_))
+    ));
+    store
+        .upsert_worker("w", "h", 1, "arena-test", 5)
+        .await
+        .unwrap();
+    assert_eq!(
+        store.lease_matches("w", "l", 5, 100).await.unwrap().len(),
+        2
+    );
+    let counted = |valid: u32| MatchResult {
+        eval_counts_json: Some(format!("{{\"serves\": 50, \"valid_returns\": {valid}}}")),
+        ..result()
+    };
+    // A score without counts is refused for a job, counts are refused for a match.
+    assert!(matches!(
+        store.report_result("e1-0", "l", &result(), 6).await,
+        Err(StoreError::InvalidArgument(_))
+    ));
+    assert_eq!(
+        store
+            .report_result("e1-0", "l", &counted(30), 6)
+            .await
+            .unwrap(),
+        ReportOutcome::Accepted
+    );
+    assert_eq!(
+        store
+            .report_result("e1-0", "l", &counted(31), 7)
+            .await
+            .unwrap(),
+        ReportOutcome::Duplicate
+    );
+    let row = store.get_evaluation("e1").await.unwrap();
+    assert_eq!(
+        (row.status(), row.jobs_done, row.job_counts.len()),
+        ("running", 1, 1)
+    );
+    assert_eq!(row.job_counts[0]["valid_returns"], 30);
+    store
+        .report_result("e1-1", "l", &counted(10), 8)
+        .await
+        .unwrap();
+    let row = store.get_evaluation("e1").await.unwrap();
+    assert_eq!((row.status(), row.finished_ms), ("done", Some(8)));
+    assert!(store.list_ratings().await.unwrap().is_empty());
+    assert!(store.results_log().await.unwrap().is_empty());
+    assert!(store.list_matches(None, None, 10).await.unwrap().is_empty());
+    assert_eq!(
+        store
+            .list_evaluations(Some("p1"), Some(1))
+            .await
+            .unwrap()
+            .len(),
+        1
+    );
+    assert!(
+        store
+            .list_evaluations(Some("p2"), None)
+            .await
+            .unwrap()
+            .is_empty()
+    );
+    let m = NewMatch {
+        match_id: "m1".into(),
+        ..new_match("m1")
+    };
+    store.insert_match(&m, 9).await.unwrap();
+    store.lease_matches("w", "l2", 1, 100).await.unwrap();
+    assert!(matches!(
+        store.report_result("m1", "l2", &counted(1), 10).await,
+        Err(StoreError::InvalidArgument(_))
+    ));
+}
