@@ -11,8 +11,21 @@ fn every_command_has_help() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for cmd in [
-        "serve", "worker", "demo", "ratings", "players", "matches", "status", "replay", "bench",
+        "serve",
+        "worker",
+        "demo",
+        "ratings",
+        "players",
+        "matches",
+        "status",
+        "replay",
+        "bench",
         "eval",
+        "h2h",
+        "evaluations",
+        "promotions",
+        "add-player",
+        "retire",
     ] {
         assert!(text.contains(cmd), "{cmd} missing from --help:\n{text}");
         let sub = std::process::Command::new(exe)
