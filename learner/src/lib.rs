@@ -1,3 +1,8 @@
-//! The PPO learner (burn): rollouts, updates, publishing new policy versions to the league.
+//! The PPO learner (burn): rollouts with a NaN guard, GAE with timeout bootstrapping, and the
+//! clipped PPO update with an adaptive learning rate ([`ppo`]). The networks are
+//! `player::policy::ActorCritic`, so workers run the same module for inference.
 //!
-//! Empty for now.
+//! The backend is picked at run time (`BURN_DEVICE`); the default build has the pure-Rust Flex
+//! CPU backend.
+
+pub mod ppo;

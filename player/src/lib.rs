@@ -18,6 +18,7 @@ pub mod estimate;
 pub mod kinds;
 pub mod model;
 pub mod plan;
+pub mod policy;
 pub mod predict;
 pub mod striker;
 pub mod swing;

@@ -1,0 +1,592 @@
+//! Proximal policy optimisation (Schulman et al. 2017), readable top to bottom:
+//!
+//! 1. [`Rollout`]: `steps x envs` transitions, index `t * envs + e`, each checked finite as it
+//!    is pushed (the NaN guard: a non-finite observation, action or reward is refused with the
+//!    step and environment, and nothing of it is stored).
+//! 2. [`gae`]: generalised advantage estimation with `gamma` and `lambda`; a step cut by a time
+//!    limit (not a terminal state) is bootstrapped: its reward gains `gamma * V(s_final)` and the
+//!    trace stops there, as rsl_rl does.
+//! 3. [`Ppo::update`]: `epochs x minibatches` passes over the shuffled rollout, each minimising
+//!    the clipped surrogate, plus `value_coef` times the clipped value loss, minus `entropy_coef`
+//!    times the entropy; gradients are clipped by norm and applied with Adam; after each
+//!    minibatch the KL divergence from the rollout's policy sets the next learning rate (down
+//!    by 1.5 above twice the target, up by 1.5 below half of it).
+//!
+//! Every hyperparameter is a field of [`PpoConfig`] with its source.
+
+use burn::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use player::policy::ActorCritic;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use thiserror::Error;
+
+/// PPO hyperparameters. Defaults are TTRL's (PHYSICS.md, "PPO") where it gives them, else
+/// rsl_rl's, the PPO implementation TTRL trains with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpoConfig {
+    /// Discount (TTRL: 0.95).
+    pub gamma: f32,
+    /// GAE lambda (TTRL: 0.95).
+    pub lambda: f32,
+    /// Surrogate clip range epsilon (rsl_rl: 0.2).
+    pub clip: f32,
+    /// Value clip range around the rollout's values (rsl_rl: 0.2, `use_clipped_value_loss`).
+    pub value_clip: f32,
+    /// Weight of the value loss (rsl_rl: 1.0).
+    pub value_coef: f32,
+    /// Weight of the entropy bonus (TTRL: 0.006).
+    pub entropy_coef: f32,
+    /// Initial learning rate (TTRL: 1e-3, adaptive).
+    pub lr: f64,
+    /// KL target of the adaptive learning rate (TTRL: 0.01).
+    pub kl_target: f32,
+    /// Learning-rate bounds of the adaptation (rsl_rl: 1e-5, 1e-2).
+    pub lr_bounds: [f64; 2],
+    /// Passes over each rollout (rsl_rl: 5).
+    pub epochs: usize,
+    /// Minibatches per pass (rsl_rl: 4).
+    pub minibatches: usize,
+    /// Gradient-norm clip (rsl_rl: 1.0). Applied per parameter tensor by burn's optimiser.
+    pub max_grad_norm: f32,
+    /// Seed of the minibatch shuffles.
+    pub seed: u64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            gamma: 0.95,
+            lambda: 0.95,
+            clip: 0.2,
+            value_clip: 0.2,
+            value_coef: 1.0,
+            entropy_coef: 0.006,
+            lr: 1e-3,
+            kl_target: 0.01,
+            lr_bounds: [1e-5, 1e-2],
+            epochs: 5,
+            minibatches: 4,
+            max_grad_norm: 1.0,
+            seed: 0,
+        }
+    }
+}
+
+/// Why a rollout step or an update was refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PpoError {
+    /// A value of a step is NaN or infinite.
+    #[error("non-finite {what} at step {step}, environment {env}")]
+    NonFinite {
+        /// observation, action, reward, value, log-probability or mean.
+        what: &'static str,
+        /// Step index.
+        step: usize,
+        /// Environment index.
+        env: usize,
+    },
+    /// Arrays of the wrong size.
+    #[error("{0}")]
+    Shape(String),
+    /// The update produced a non-finite loss (nothing was applied).
+    #[error("the update's loss became non-finite at epoch {epoch}, minibatch {minibatch}")]
+    Diverged {
+        /// Epoch.
+        epoch: usize,
+        /// Minibatch.
+        minibatch: usize,
+    },
+}
+
+/// One environment's transition, as the rollout stores it.
+#[derive(Debug, Clone, Copy)]
+pub struct Transition<'a> {
+    /// Observation the action was taken in.
+    pub obs: &'a [f32],
+    /// The sampled action.
+    pub action: &'a [f32],
+    /// The policy's mean action (for the KL of the update).
+    pub mean: &'a [f32],
+    /// Log-probability of the action under the acting policy.
+    pub log_prob: f32,
+    /// The critic's value of `obs`.
+    pub value: f32,
+    /// Reward received.
+    pub reward: f32,
+    /// The episode ended after this step (terminal or time limit).
+    pub done: bool,
+    /// It ended by the time limit: the value of the final observation, to bootstrap with.
+    pub timeout_value: Option<f32>,
+}
+
+/// `steps x envs` transitions (index `t * envs + e`).
+#[derive(Debug, Clone, Default)]
+pub struct Rollout {
+    /// Parallel environments.
+    pub envs: usize,
+    /// Observation and action sizes.
+    pub obs_dim: usize,
+    /// Action size.
+    pub act_dim: usize,
+    /// Observations.
+    pub obs: Vec<f32>,
+    /// Actions.
+    pub actions: Vec<f32>,
+    /// Acting policy's means.
+    pub means: Vec<f32>,
+    /// Acting policy's log standard deviation (the same for every step).
+    pub log_std: Vec<f32>,
+    /// Log-probabilities.
+    pub log_probs: Vec<f32>,
+    /// Values.
+    pub values: Vec<f32>,
+    /// Rewards, with timeouts already bootstrapped.
+    pub rewards: Vec<f32>,
+    /// Episode ends.
+    pub dones: Vec<bool>,
+    /// Values of the observation after the last step, per environment.
+    pub last_values: Vec<f32>,
+}
+
+fn finite(xs: &[f32]) -> bool {
+    xs.iter().all(|x| x.is_finite())
+}
+
+impl Rollout {
+    /// An empty rollout for `envs` environments, acting with `log_std`.
+    pub fn new(envs: usize, obs_dim: usize, act_dim: usize, log_std: Vec<f32>) -> Self {
+        Self {
+            envs,
+            obs_dim,
+            act_dim,
+            log_std,
+            ..Self::default()
+        }
+    }
+
+    /// Transitions stored.
+    pub fn len(&self) -> usize {
+        self.log_probs.len()
+    }
+
+    /// No transitions stored.
+    pub fn is_empty(&self) -> bool {
+        self.log_probs.is_empty()
+    }
+
+    /// Appends one step of every environment (in environment order), or refuses it whole.
+    pub fn push_step(&mut self, step: &[Transition<'_>], gamma: f32) -> Result<(), PpoError> {
+        if step.len() != self.envs {
+            return Err(PpoError::Shape(format!(
+                "a step holds {} environments, the rollout {}",
+                step.len(),
+                self.envs
+            )));
+        }
+        let t = self.len() / self.envs.max(1);
+        for (env, s) in step.iter().enumerate() {
+            if s.obs.len() != self.obs_dim
+                || s.action.len() != self.act_dim
+                || s.mean.len() != self.act_dim
+            {
+                return Err(PpoError::Shape(format!(
+                    "environment {env}: obs {} / action {} / mean {}, expected {} / {}",
+                    s.obs.len(),
+                    s.action.len(),
+                    s.mean.len(),
+                    self.obs_dim,
+                    self.act_dim
+                )));
+            }
+            let checks: [(&'static str, bool); 6] = [
+                ("observation", finite(s.obs)),
+                ("action", finite(s.action)),
+                ("mean", finite(s.mean)),
+                ("log-probability", s.log_prob.is_finite()),
+                (
+                    "value",
+                    s.value.is_finite() && s.timeout_value.is_none_or(f32::is_finite),
+                ),
+                ("reward", s.reward.is_finite()),
+            ];
+            if let Some((what, _)) = checks.iter().find(|(_, ok)| !ok) {
+                return Err(PpoError::NonFinite { what, step: t, env });
+            }
+        }
+        for s in step {
+            self.obs.extend_from_slice(s.obs);
+            self.actions.extend_from_slice(s.action);
+            self.means.extend_from_slice(s.mean);
+            self.log_probs.push(s.log_prob);
+            self.values.push(s.value);
+            self.rewards
+                .push(s.reward + s.timeout_value.map_or(0.0, |v| gamma * v));
+            self.dones.push(s.done);
+        }
+        Ok(())
+    }
+}
+
+/// Advantages and returns of `rewards` (index `t * envs + e`) by GAE: with
+/// `delta_t = r_t + gamma * V(s_{t+1}) * (1 - done_t) - V(s_t)`,
+/// `A_t = delta_t + gamma * lambda * (1 - done_t) * A_{t+1}`, and `return_t = A_t + V(s_t)`;
+/// `last_values` are `V(s_T)` per environment.
+pub fn gae(
+    rewards: &[f32],
+    values: &[f32],
+    dones: &[bool],
+    last_values: &[f32],
+    gamma: f32,
+    lambda: f32,
+) -> (Vec<f32>, Vec<f32>) {
+    let envs = last_values.len();
+    let steps = rewards.len() / envs.max(1);
+    let mut adv = vec![0.0; rewards.len()];
+    for (e, &last) in last_values.iter().enumerate() {
+        let (mut next_value, mut next_adv) = (last, 0.0);
+        for t in (0..steps).rev() {
+            let i = t * envs + e;
+            let live = if dones[i] { 0.0 } else { 1.0 };
+            let delta = rewards[i] + gamma * next_value * live - values[i];
+            next_adv = delta + gamma * lambda * live * next_adv;
+            adv[i] = next_adv;
+            next_value = values[i];
+        }
+    }
+    let returns = adv.iter().zip(values).map(|(a, v)| a + v).collect();
+    (adv, returns)
+}
+
+/// The clipped surrogate objective of one sample (to maximise):
+/// `min(r * A, clip(r, 1 - eps, 1 + eps) * A)` with `r` the probability ratio.
+pub fn clipped_surrogate(ratio: f32, advantage: f32, eps: f32) -> f32 {
+    (ratio * advantage).min(ratio.clamp(1.0 - eps, 1.0 + eps) * advantage)
+}
+
+/// What one update did, averaged over its minibatches.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Surrogate loss (negated objective).
+    pub policy_loss: f32,
+    /// Clipped value loss.
+    pub value_loss: f32,
+    /// Policy entropy.
+    pub entropy: f32,
+    /// KL divergence from the rollout's policy.
+    pub kl: f32,
+    /// Fraction of samples whose ratio left `[1 - clip, 1 + clip]`.
+    pub clip_fraction: f32,
+    /// Learning rate after the update.
+    pub lr: f64,
+    /// Explained variance of the returns by the rollout's values.
+    pub explained_variance: f32,
+    /// Samples in the rollout.
+    pub samples: usize,
+}
+
+/// The learner's optimiser state.
+pub struct Ppo {
+    /// Hyperparameters.
+    pub cfg: PpoConfig,
+    /// Current learning rate.
+    pub lr: f64,
+    optim: ModuleOptimizer,
+    rng: ChaCha8Rng,
+}
+
+impl std::fmt::Debug for Ppo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ppo")
+            .field("cfg", &self.cfg)
+            .field("lr", &self.lr)
+            .finish_non_exhaustive()
+    }
+}
+
+fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = data.len();
+    Tensor::from_data(TensorData::new(data, [n]), device)
+}
+
+fn gather(src: &[f32], idx: &[usize], width: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(idx.len() * width);
+    for &i in idx {
+        out.extend_from_slice(&src[i * width..(i + 1) * width]);
+    }
+    out
+}
+
+impl Ppo {
+    /// A fresh optimiser.
+    pub fn new(cfg: PpoConfig) -> Self {
+        let optim = AdamConfig::new()
+            .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.max_grad_norm)))
+            .init();
+        Self {
+            lr: cfg.lr,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cfg,
+            optim,
+        }
+    }
+
+    /// One PPO update of `model` (on an autodiff device) from `rollout`; returns the new
+    /// model and what the update did. A non-finite loss stops the update before it is applied.
+    pub fn update(
+        &mut self,
+        mut model: ActorCritic,
+        rollout: &Rollout,
+        device: &Device,
+    ) -> Result<(ActorCritic, UpdateStats), PpoError> {
+        let c = self.cfg.clone();
+        let n = rollout.len();
+        if n == 0 || rollout.last_values.len() != rollout.envs {
+            return Err(PpoError::Shape(
+                "an update needs transitions and one last value per environment".into(),
+            ));
+        }
+        let (adv, ret) = gae(
+            &rollout.rewards,
+            &rollout.values,
+            &rollout.dones,
+            &rollout.last_values,
+            c.gamma,
+            c.lambda,
+        );
+        let explained_variance = {
+            let mean = ret.iter().sum::<f32>() / n as f32;
+            let var_ret = ret.iter().map(|r| (r - mean).powi(2)).sum::<f32>() / n as f32;
+            let var_err = ret
+                .iter()
+                .zip(&rollout.values)
+                .map(|(r, v)| (r - v).powi(2))
+                .sum::<f32>()
+                / n as f32;
+            if var_ret > 0.0 {
+                1.0 - var_err / var_ret
+            } else {
+                0.0
+            }
+        };
+        let (od, ad) = (rollout.obs_dim, rollout.act_dim);
+        let old_log_std = tensor1(rollout.log_std.clone(), device).unsqueeze_dim::<2>(0);
+        let mb = (n / c.minibatches.max(1)).max(1);
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut stats = UpdateStats {
+            samples: n,
+            explained_variance,
+            ..UpdateStats::default()
+        };
+        let mut batches = 0.0f32;
+        for epoch in 0..c.epochs {
+            order.shuffle(&mut self.rng);
+            for (minibatch, idx) in order.chunks(mb).enumerate() {
+                let b = idx.len();
+                let obs = tensor2(gather(&rollout.obs, idx, od), b, od, device);
+                let act = tensor2(gather(&rollout.actions, idx, ad), b, ad, device);
+                let old_mean = tensor2(gather(&rollout.means, idx, ad), b, ad, device);
+                let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
+                let old_logp = pick(&rollout.log_probs);
+                let old_v = pick(&rollout.values);
+                let ret_b = pick(&ret);
+                // Advantages normalised per minibatch.
+                let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
+                let am = a.iter().sum::<f32>() / b as f32;
+                let asd = (a.iter().map(|x| (x - am).powi(2)).sum::<f32>() / b as f32).sqrt();
+                let adv_b = tensor1(a.iter().map(|x| (x - am) / (asd + 1e-8)).collect(), device);
+
+                let mean = model.mean(obs.clone());
+                let logp = model.log_prob(mean.clone(), act);
+                let ratio = (logp - old_logp).exp();
+                let surrogate = (ratio.clone() * adv_b.clone())
+                    .min_pair(ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * adv_b);
+                let policy_loss = surrogate.mean().neg();
+                let v = model.value(obs);
+                let v_clipped =
+                    old_v.clone() + (v.clone() - old_v).clamp(-c.value_clip, c.value_clip);
+                let value_loss = (v - ret_b.clone())
+                    .powi_scalar(2)
+                    .max_pair((v_clipped - ret_b).powi_scalar(2))
+                    .mean();
+                let entropy = model.entropy();
+                let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
+                    - entropy.clone().mul_scalar(c.entropy_coef);
+                let loss_value: f32 = loss.clone().into_scalar();
+                if !loss_value.is_finite() {
+                    return Err(PpoError::Diverged { epoch, minibatch });
+                }
+                // KL(old || new) of diagonal Gaussians, averaged over the minibatch.
+                let log_std = model.log_std().unsqueeze_dim::<2>(0);
+                let kl = (log_std.clone() - old_log_std.clone()
+                    + ((old_log_std.clone() * 2.0).exp() + (old_mean - mean).powi_scalar(2))
+                        / ((log_std * 2.0).exp() * 2.0)
+                    - 0.5)
+                    .sum_dim(1)
+                    .mean();
+                let kl: f32 = kl.detach().into_scalar();
+                let clipped: f32 = (ratio.detach() - 1.0)
+                    .abs()
+                    .greater_elem(c.clip)
+                    .float()
+                    .mean()
+                    .into_scalar();
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                model = self.optim.step(self.lr, model, grads);
+                // The adaptive learning rate on the KL target (rsl_rl's schedule).
+                if kl > 2.0 * c.kl_target {
+                    self.lr = (self.lr / 1.5).max(c.lr_bounds[0]);
+                } else if kl < 0.5 * c.kl_target && kl > 0.0 {
+                    self.lr = (self.lr * 1.5).min(c.lr_bounds[1]);
+                }
+                stats.policy_loss += policy_loss.into_scalar::<f32>();
+                stats.value_loss += value_loss.into_scalar::<f32>();
+                stats.entropy += entropy.into_scalar::<f32>();
+                stats.kl += kl;
+                stats.clip_fraction += clipped;
+                batches += 1.0;
+            }
+        }
+        stats.policy_loss /= batches;
+        stats.value_loss /= batches;
+        stats.entropy /= batches;
+        stats.kl /= batches;
+        stats.clip_fraction /= batches;
+        stats.lr = self.lr;
+        Ok((model, stats))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gae_matches_values_computed_by_hand() {
+        // One environment, three steps, gamma 0.9, lambda 0.8, no episode end:
+        // delta2 = 1 + 0.9*4 - 3 = 1.6;        A2 = 1.6
+        // delta1 = 0 + 0.9*3 - 2 = 0.7;        A1 = 0.7 + 0.72*1.6 = 1.852
+        // delta0 = 2 + 0.9*2 - 1 = 2.8;        A0 = 2.8 + 0.72*1.852 = 4.13344
+        let (adv, ret) = gae(
+            &[2.0, 0.0, 1.0],
+            &[1.0, 2.0, 3.0],
+            &[false; 3],
+            &[4.0],
+            0.9,
+            0.8,
+        );
+        let want = [4.13344, 1.852, 1.6];
+        for (a, w) in adv.iter().zip(want) {
+            assert!((a - w).abs() < 1e-5, "{adv:?}");
+        }
+        assert!((ret[0] - 5.13344).abs() < 1e-5);
+        // An episode end after step 1 cuts the trace: A1 = 0 - 2 = -2, A0 = 2.8 + 0.72*(-2).
+        let (adv, _) = gae(
+            &[2.0, 0.0, 1.0],
+            &[1.0, 2.0, 3.0],
+            &[false, true, false],
+            &[4.0],
+            0.9,
+            0.8,
+        );
+        assert!((adv[1] + 2.0).abs() < 1e-6 && (adv[0] - (2.8 - 1.44)).abs() < 1e-5);
+        // Two environments interleave (index t * envs + e) without mixing.
+        let (two, _) = gae(
+            &[2.0, 5.0, 0.0, 5.0, 1.0, 5.0],
+            &[1.0, 0.0, 2.0, 0.0, 3.0, 0.0],
+            &[false; 6],
+            &[4.0, 0.0],
+            0.9,
+            0.8,
+        );
+        assert!((two[0] - 4.13344).abs() < 1e-5 && (two[4] - 1.6).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_timeout_is_bootstrapped_with_the_final_value_and_a_terminal_is_not() {
+        let t = |timeout_value, done| Transition {
+            obs: &[0.0],
+            action: &[0.0],
+            mean: &[0.0],
+            log_prob: 0.0,
+            value: 1.0,
+            reward: 1.0,
+            done,
+            timeout_value,
+        };
+        let mut r = Rollout::new(2, 1, 1, vec![0.0]);
+        r.push_step(&[t(Some(10.0), true), t(None, true)], 0.9)
+            .unwrap();
+        assert_eq!(r.rewards, [1.0 + 0.9 * 10.0, 1.0]);
+        r.last_values = vec![100.0, 100.0];
+        let (adv, _) = gae(&r.rewards, &r.values, &r.dones, &r.last_values, 0.9, 0.95);
+        // Neither sees the next episode's value; the cut one sees its own final value.
+        assert!(
+            (adv[0] - 9.0).abs() < 1e-5 && adv[1].abs() < 1e-6,
+            "{adv:?}"
+        );
+    }
+
+    #[test]
+    fn the_surrogate_is_clipped_only_where_it_would_gain() {
+        // Positive advantage: gains beyond 1 + eps are cut, losses are not.
+        assert_eq!(clipped_surrogate(1.5, 2.0, 0.2), 1.2 * 2.0);
+        assert_eq!(clipped_surrogate(0.5, 2.0, 0.2), 0.5 * 2.0);
+        // Negative advantage: the ratio is held at 1 - eps from below, never above.
+        assert_eq!(clipped_surrogate(0.5, -2.0, 0.2), 0.8 * -2.0);
+        assert_eq!(clipped_surrogate(1.5, -2.0, 0.2), 1.5 * -2.0);
+        assert_eq!(clipped_surrogate(1.1, 3.0, 0.2), 1.1 * 3.0);
+    }
+
+    #[test]
+    fn non_finite_steps_are_refused_whole() {
+        let mut r = Rollout::new(2, 2, 1, vec![0.0]);
+        let good = Transition {
+            obs: &[0.0, 1.0],
+            action: &[0.5],
+            mean: &[0.4],
+            log_prob: -1.0,
+            value: 0.0,
+            reward: 0.0,
+            done: false,
+            timeout_value: None,
+        };
+        let bad = Transition {
+            reward: f32::NAN,
+            ..good
+        };
+        assert_eq!(
+            r.push_step(&[good, bad], 0.95),
+            Err(PpoError::NonFinite {
+                what: "reward",
+                step: 0,
+                env: 1
+            })
+        );
+        assert!(r.is_empty());
+        let nan_obs = Transition {
+            obs: &[f32::INFINITY, 0.0],
+            ..good
+        };
+        assert!(matches!(
+            r.push_step(&[nan_obs, good], 0.95),
+            Err(PpoError::NonFinite {
+                what: "observation",
+                env: 0,
+                ..
+            })
+        ));
+        assert!(matches!(
+            r.push_step(&[good], 0.95),
+            Err(PpoError::Shape(_))
+        ));
+        r.push_step(&[good, good], 0.95).unwrap();
+        assert_eq!(r.len(), 2);
+    }
+}

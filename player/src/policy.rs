@@ -1,0 +1,115 @@
+//! The actor-critic network of the learned players (burn): two MLPs with ELU activations, an
+//! actor giving the mean of a diagonal Gaussian over actions with a learned, state-independent
+//! log standard deviation, and a critic giving the state value. TTRL's defaults (PHYSICS.md,
+//! "PPO"): hidden layers [512, 512, 128], ELU.
+//!
+//! The same module serves inference in workers (means only, no autodiff) and training in the
+//! learner (on an autodiff device).
+
+use burn::module::Param;
+use burn::nn::{Elu, EluConfig, Linear, LinearConfig};
+use burn::prelude::*;
+
+/// ln(2 pi).
+const LN_2PI: f32 = 1.837_877_1;
+
+/// Shape of an actor-critic.
+#[derive(Config, Debug, PartialEq)]
+pub struct ActorCriticConfig {
+    /// Observation features.
+    pub obs_dim: usize,
+    /// Action dimensions.
+    pub act_dim: usize,
+    /// Hidden layer widths of both networks (TTRL: [512, 512, 128]).
+    #[config(default = "vec![512, 512, 128]")]
+    pub hidden: Vec<usize>,
+    /// Initial log standard deviation of the Gaussian head (std 1.0, rsl_rl's init_noise_std).
+    #[config(default = 0.0)]
+    pub init_log_std: f64,
+}
+
+/// An MLP with ELU between layers and a linear output.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+    act: Elu,
+}
+
+impl Mlp {
+    fn new(input: usize, hidden: &[usize], output: usize, device: &Device) -> Self {
+        let mut dims = vec![input];
+        dims.extend_from_slice(hidden);
+        dims.push(output);
+        Self {
+            layers: dims
+                .windows(2)
+                .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+                .collect(),
+            act: EluConfig::new().init(),
+        }
+    }
+
+    /// `[batch, input]` to `[batch, output]`.
+    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            x = l.forward(x);
+            if i < last {
+                x = self.act.forward(x);
+            }
+        }
+        x
+    }
+}
+
+/// The actor and critic.
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    actor: Mlp,
+    critic: Mlp,
+    log_std: Param<Tensor<1>>,
+}
+
+impl ActorCriticConfig {
+    /// A freshly initialised network on `device`.
+    pub fn init(&self, device: &Device) -> ActorCritic {
+        ActorCritic {
+            actor: Mlp::new(self.obs_dim, &self.hidden, self.act_dim, device),
+            critic: Mlp::new(self.obs_dim, &self.hidden, 1, device),
+            log_std: Param::from_tensor(
+                Tensor::ones([self.act_dim], device).mul_scalar(self.init_log_std),
+            ),
+        }
+    }
+}
+
+impl ActorCritic {
+    /// Action means, `[batch, act_dim]`.
+    pub fn mean(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.actor.forward(obs)
+    }
+
+    /// State values, `[batch]`.
+    pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
+        self.critic.forward(obs).squeeze_dim(1)
+    }
+
+    /// The log standard deviations, `[act_dim]`.
+    pub fn log_std(&self) -> Tensor<1> {
+        self.log_std.val()
+    }
+
+    /// Log-density of `actions` under the Gaussian with `mean` and this network's std,
+    /// `[batch]`.
+    pub fn log_prob(&self, mean: Tensor<2>, actions: Tensor<2>) -> Tensor<1> {
+        let log_std = self.log_std().unsqueeze_dim::<2>(0);
+        let z = (actions - mean) / log_std.clone().exp();
+        let per_dim = z.powi_scalar(2).mul_scalar(-0.5) - log_std - LN_2PI * 0.5;
+        per_dim.sum_dim(1).squeeze_dim(1)
+    }
+
+    /// Entropy of the Gaussian (the same for every state), a scalar tensor `[1]`.
+    pub fn entropy(&self) -> Tensor<1> {
+        (self.log_std() + 0.5 * (1.0 + LN_2PI)).sum()
+    }
+}
