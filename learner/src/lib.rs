@@ -5,4 +5,5 @@
 //! The backend is picked at run time (`BURN_DEVICE`); the default build has the pure-Rust Flex
 //! CPU backend.
 
+pub mod bench;
 pub mod ppo;

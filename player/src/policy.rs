@@ -7,7 +7,7 @@
 //! learner (on an autodiff device).
 
 use burn::module::Param;
-use burn::nn::{Elu, EluConfig, Linear, LinearConfig};
+use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 
 /// ln(2 pi).
@@ -32,7 +32,15 @@ pub struct ActorCriticConfig {
 #[derive(Module, Debug)]
 pub struct Mlp {
     layers: Vec<Linear>,
-    act: Elu,
+}
+
+/// ELU (alpha 1) as `relu(x) + exp(-relu(-x)) - 1`: the same function as `burn::nn::Elu`, built
+/// from vectorised element-wise ops. Burn's own (`mask_where` over `exp(x) - 1`) spends most
+/// of its time in a scalar, branching select on this CPU backend; measured by
+/// `learner bench-vs-torch` (README).
+pub fn elu(x: Tensor<2>) -> Tensor<2> {
+    let neg_part = burn::tensor::activation::relu(x.clone().neg()).neg();
+    burn::tensor::activation::relu(x) + neg_part.exp().sub_scalar(1.0)
 }
 
 impl Mlp {
@@ -45,7 +53,6 @@ impl Mlp {
                 .windows(2)
                 .map(|w| LinearConfig::new(w[0], w[1]).init(device))
                 .collect(),
-            act: EluConfig::new().init(),
         }
     }
 
@@ -55,10 +62,34 @@ impl Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             x = l.forward(x);
             if i < last {
-                x = self.act.forward(x);
+                x = elu(x);
             }
         }
         x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn elu_is_burns_elu() {
+        let device = Device::default();
+        let x = Tensor::<2>::from_data(
+            TensorData::new(vec![-3.0f32, -1.0, -0.1, 0.0, 0.1, 2.0], [2, 3]),
+            &device,
+        );
+        let ours: Vec<f32> = elu(x.clone()).into_data().try_to_vec().unwrap();
+        let theirs: Vec<f32> = burn::nn::EluConfig::new()
+            .init()
+            .forward(x)
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!((a - b).abs() < 1e-6, "{ours:?} vs {theirs:?}");
+        }
     }
 }
 

@@ -1,0 +1,143 @@
+//! `learner`: PPO for the league's learned players.
+
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use learner::bench::{BenchShape, burn_update_s, median};
+use learner::ppo::PpoConfig;
+use serde_json::json;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "learner",
+    version,
+    about = "PPO in burn for the table-tennis league: local training, league training, and the benchmark against PyTorch."
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// The learner's default PPO update in burn and in PyTorch (run live), side by side.
+    BenchVsTorch(BenchArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct BenchArgs {
+    /// Fewer repetitions (finishes within a minute); the same sizes.
+    #[arg(long)]
+    quick: bool,
+    /// Print one JSON object as the last line.
+    #[arg(long)]
+    json: bool,
+    /// Python with torch installed.
+    #[arg(long, default_value = "python3")]
+    python: String,
+    /// Observation features (default: the hierarchical policy's g1 observation).
+    #[arg(long, default_value_t = 136)]
+    obs_dim: usize,
+    /// Action dimensions (default: 29 g1 joint residuals and 3 base targets).
+    #[arg(long, default_value_t = 32)]
+    act_dim: usize,
+    /// Environments per rollout.
+    #[arg(long, default_value_t = 512)]
+    envs: usize,
+    /// Steps per environment per rollout (TTRL: 24).
+    #[arg(long, default_value_t = 24)]
+    steps: usize,
+}
+
+fn bench(a: &BenchArgs) -> Result<()> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let shape = BenchShape {
+        obs_dim: a.obs_dim,
+        act_dim: a.act_dim,
+        hidden: vec![512, 512, 128],
+        envs: a.envs,
+        steps: a.steps,
+        ppo: PpoConfig::default(),
+    };
+    let samples = shape.envs * shape.steps;
+    let repeats = if a.quick { 1 } else { 5 };
+    eprintln!(
+        "[bench] network actor+critic {:?} ELU, obs {} act {}, rollout {} x {} = {samples} samples, {} epochs x {} minibatches, clipped value loss, entropy, grad-norm clip {}, Adam; {repeats} timed updates each; {threads} threads",
+        shape.hidden,
+        shape.obs_dim,
+        shape.act_dim,
+        shape.envs,
+        shape.steps,
+        shape.ppo.epochs,
+        shape.ppo.minibatches,
+        shape.ppo.max_grad_norm
+    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/bench/ppo_torch.py");
+    let hidden = "512,512,128";
+    let out = Command::new(&a.python)
+        .arg(script)
+        .args(["--obs-dim", &shape.obs_dim.to_string()])
+        .args(["--act-dim", &shape.act_dim.to_string()])
+        .args(["--hidden", hidden])
+        .args(["--samples", &samples.to_string()])
+        .args(["--epochs", &shape.ppo.epochs.to_string()])
+        .args(["--minibatches", &shape.ppo.minibatches.to_string()])
+        .args(["--repeats", &repeats.to_string()])
+        .args(["--threads", &threads.to_string()])
+        .output()
+        .with_context(|| format!("running {} {script}", a.python))?;
+    if !out.status.success() {
+        bail!(
+            "the PyTorch side failed (is torch installed? see the README):\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let torch: serde_json::Value = serde_json::from_str(
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .last()
+            .unwrap_or(""),
+    )
+    .context("the PyTorch side printed no JSON")?;
+    let torch_sps = torch["torch_samples_per_s"].as_f64().unwrap_or(f64::NAN);
+    eprintln!(
+        "[bench] torch {}: median update {:.2} s",
+        torch["torch_version"],
+        torch["update_s_median"].as_f64().unwrap_or(f64::NAN)
+    );
+    let times = burn_update_s(&shape, repeats).map_err(|e| anyhow::anyhow!(e))?;
+    let burn_s = median(&times);
+    let burn_sps = samples as f64 / burn_s;
+    let backend = format!("{:?}", burn::prelude::Device::default());
+    eprintln!("[bench] burn ({backend}): median update {burn_s:.2} s");
+    println!("| side | backend | median update (s) | samples/s |");
+    println!("|---|---|---|---|");
+    println!(
+        "| burn | {backend} | {burn_s:.2} | {burn_sps:.0} |\n| torch | torch {} ({threads} threads) | {:.2} | {torch_sps:.0} |",
+        torch["torch_version"].as_str().unwrap_or("?"),
+        torch["update_s_median"].as_f64().unwrap_or(f64::NAN)
+    );
+    let ratio = burn_sps / torch_sps;
+    println!("ratio burn/torch = {ratio:.2}");
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "burn_samples_per_s": burn_sps, "torch_samples_per_s": torch_sps, "ratio": ratio,
+                "burn_backend": backend, "burn_update_s": times, "torch_update_s": torch["update_s"],
+                "samples": samples, "obs_dim": shape.obs_dim, "act_dim": shape.act_dim,
+                "hidden": shape.hidden, "epochs": shape.ppo.epochs,
+                "minibatches": shape.ppo.minibatches, "threads": threads,
+            })
+        );
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::BenchVsTorch(a) => bench(&a),
+    }
+}
