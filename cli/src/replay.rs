@@ -143,7 +143,7 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
     let build = |i: usize| -> Result<Box<dyn arena::scripted::Controller>> {
         let kind = spec.sides.get(i).and_then(|s| s.kind.as_ref());
         let p = worker::player_spec(kind)?;
-        Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64))
+        Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)?)
     };
     let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, a.rally)?;
     if let Some(out) = &a.export {

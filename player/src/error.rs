@@ -9,6 +9,8 @@ pub enum PlayerError {
     #[error("invalid player config: {0}")]
     Config(String),
     /// An unknown player kind.
-    #[error("unknown player kind '{0}' (expected idle, tracker or planner)")]
+    #[error(
+        "unknown player kind '{0}' (expected idle, tracker, planner, planner:NOISE or policy:FILE)"
+    )]
     UnknownKind(String),
 }

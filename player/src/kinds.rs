@@ -6,7 +6,10 @@ use arena::robot::RobotModel;
 use arena::scripted::{Controller, Idle, Tracker};
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
 use crate::error::PlayerError;
+use crate::learned::{Checkpoint, PolicyPlayer};
 use crate::striker::{PlannerConfig, Striker};
 
 /// A player: its kind and parameters.
@@ -19,11 +22,46 @@ pub enum PlayerSpec {
     Tracker,
     /// HITTER's planner with the scripted striker.
     Planner(Box<PlannerConfig>),
+    /// A learned policy (a checkpoint by content hash), loaded.
+    Policy(PolicyRef),
+}
+
+/// A checkpoint by its SHA-256, with the loaded policy once resolved.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct PolicyRef {
+    /// SHA-256 of the checkpoint bytes.
+    pub sha256: String,
+    /// The loaded checkpoint (not serialised).
+    #[serde(skip)]
+    pub loaded: Option<Arc<Checkpoint>>,
+}
+
+impl PartialEq for PolicyRef {
+    fn eq(&self, other: &Self) -> bool {
+        self.sha256 == other.sha256
+    }
+}
+
+impl std::fmt::Debug for PolicyRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "PolicyRef({}, loaded: {})",
+            self.sha256,
+            self.loaded.is_some()
+        )
+    }
 }
 
 impl PlayerSpec {
-    /// Parses `idle`, `tracker`, `planner` or `planner:NOISE` (skill noise, e.g. `planner:0.5`).
+    /// Parses `idle`, `tracker`, `planner`, `planner:NOISE` (skill noise, e.g. `planner:0.5`)
+    /// or `policy:FILE` (a checkpoint file, loaded and hashed).
     pub fn parse(s: &str) -> Result<Self, PlayerError> {
+        if let Some(path) = s.strip_prefix("policy:") {
+            let bytes = std::fs::read(path)
+                .map_err(|e| PlayerError::Config(format!("reading checkpoint {path}: {e}")))?;
+            return Self::policy(&bytes, None);
+        }
         match s.split_once(':') {
             None => match s {
                 "idle" => Ok(Self::Idle),
@@ -54,6 +92,18 @@ impl PlayerSpec {
         })))
     }
 
+    /// A policy from checkpoint bytes, checked against `sha256` when given, loaded for
+    /// inference on the default device.
+    pub fn policy(bytes: &[u8], sha256: Option<&str>) -> Result<Self, PlayerError> {
+        let device = burn::prelude::Device::default();
+        let ckpt = Checkpoint::from_bytes(bytes, sha256, &device)
+            .map_err(|e| PlayerError::Config(e.to_string()))?;
+        Ok(Self::Policy(PolicyRef {
+            sha256: crate::learned::sha256_hex(bytes),
+            loaded: Some(Arc::new(ckpt)),
+        }))
+    }
+
     /// Short name for tables and logs.
     pub fn name(&self) -> String {
         match self {
@@ -61,16 +111,32 @@ impl PlayerSpec {
             Self::Tracker => "tracker".into(),
             Self::Planner(c) if c.skill_noise == 0.0 => "planner".into(),
             Self::Planner(c) => format!("planner:{}", c.skill_noise),
+            Self::Policy(p) => format!("policy:{}", &p.sha256[..12.min(p.sha256.len())]),
         }
     }
 
-    /// Builds the controller for a robot in an arena config; `seed` drives any randomness.
-    pub fn build(&self, robot: &RobotModel, arena: &ArenaConfig, seed: u64) -> Box<dyn Controller> {
-        match self {
+    /// Builds the controller for a robot in an arena config; `seed` drives any randomness. A
+    /// policy that is not loaded, or was trained for another robot shape, is refused.
+    pub fn build(
+        &self,
+        robot: &RobotModel,
+        arena: &ArenaConfig,
+        seed: u64,
+    ) -> Result<Box<dyn Controller>, PlayerError> {
+        Ok(match self {
             Self::Idle => Box::new(Idle::new(robot)),
             Self::Tracker => Box::new(Tracker::new(robot, arena)),
             Self::Planner(c) => Box::new(Striker::new((**c).clone(), robot, arena, seed)),
-        }
+            Self::Policy(p) => {
+                let ckpt = p.loaded.as_ref().ok_or_else(|| {
+                    PlayerError::Config(format!("checkpoint {} is not loaded", p.sha256))
+                })?;
+                Box::new(
+                    PolicyPlayer::new((**ckpt).clone(), robot, arena, seed, None)
+                        .map_err(|e| PlayerError::Config(e.to_string()))?,
+                )
+            }
+        })
     }
 }
 

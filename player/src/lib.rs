@@ -16,6 +16,7 @@ pub mod calibrate;
 pub mod error;
 pub mod estimate;
 pub mod kinds;
+pub mod learned;
 pub mod model;
 pub mod plan;
 pub mod policy;

@@ -8,7 +8,7 @@ use tonic::metadata::MetadataValue;
 use tonic::transport::{Channel, Endpoint};
 use tonic::{Request, Status};
 
-use crate::play_match_recorded;
+use crate::play_match_recorded_in;
 
 /// Worker settings.
 #[derive(Debug, Clone)]
@@ -238,7 +238,10 @@ async fn session(
         let tasks: Vec<_> = lease
             .matches
             .into_iter()
-            .map(|spec| tokio::task::spawn_blocking(move || (play(&spec), spec)))
+            .map(|spec| {
+                let cache = cache.clone();
+                tokio::task::spawn_blocking(move || (play(&spec, &cache), spec))
+            })
             .collect();
         // Heartbeat while the matches run.
         let mut hb_client = client.clone();
@@ -329,11 +332,14 @@ enum Played {
     Eval(crate::eval::Counts),
 }
 
-fn play(spec: &v1::MatchSpec) -> Result<Played, crate::PlayError> {
+fn play(
+    spec: &v1::MatchSpec,
+    cache: &crate::checkpoints::CheckpointCache,
+) -> Result<Played, crate::PlayError> {
     if spec.eval.is_some() {
-        crate::eval::play_job(spec).map(Played::Eval)
+        crate::eval::play_job(spec, cache).map(Played::Eval)
     } else {
-        play_match_recorded(spec).map(|(o, chunks)| Played::Match(o, chunks))
+        play_match_recorded_in(spec, cache).map(|(o, chunks)| Played::Match(o, chunks))
     }
 }
 

@@ -133,8 +133,12 @@ impl Counts {
     }
 }
 
-/// Plays an evaluation job leased from the league: both sides are the evaluated player.
-pub fn play_job(spec: &v1::MatchSpec) -> Result<Counts, PlayError> {
+/// Plays an evaluation job leased from the league: both sides are the evaluated player, whose
+/// checkpoint (for a policy) `cache` holds.
+pub fn play_job(
+    spec: &v1::MatchSpec,
+    cache: &crate::checkpoints::CheckpointCache,
+) -> Result<Counts, PlayError> {
     let job = spec
         .eval
         .as_ref()
@@ -147,7 +151,7 @@ pub fn play_job(spec: &v1::MatchSpec) -> Result<Counts, PlayError> {
         .sides
         .first()
         .ok_or_else(|| PlayError::Spec("an evaluation job names no player".into()))?;
-    let player = crate::player_spec(side.kind.as_ref())?;
+    let player = crate::player_spec_in(side.kind.as_ref(), cache)?;
     run_arena(&cfg, &player, spec.seed, job.serves)
 }
 
@@ -229,10 +233,11 @@ pub fn run_arena(
 ) -> Result<Counts, PlayError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
-    let mut players = [
-        spec.build(&robot, cfg, seed.wrapping_mul(2)),
-        spec.build(&robot, cfg, seed.wrapping_mul(2) + 1),
-    ];
+    let build = |k: u64| {
+        spec.build(&robot, cfg, seed.wrapping_mul(2) + k)
+            .map_err(|e| PlayError::Spec(e.to_string()))
+    };
+    let mut players = [build(0)?, build(1)?];
     let mut c = Counts::default();
     let mut ret = Return::default();
     while c.serves + c.lets < u64::from(serves) {

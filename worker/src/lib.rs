@@ -58,15 +58,34 @@ pub struct MatchOutcome {
     pub config_hash: String,
 }
 
-/// The player spec of a protobuf player kind (checkpoint players arrive with the learner).
+/// The player spec of a protobuf player kind; policies are read from the default checkpoint
+/// cache ([`checkpoints::CheckpointCache::default_dir`]).
 pub fn player_spec(kind: Option<&v1::PlayerKind>) -> Result<PlayerSpec, PlayError> {
+    player_spec_in(
+        kind,
+        &checkpoints::CheckpointCache::new(checkpoints::CheckpointCache::default_dir()),
+    )
+}
+
+/// [`player_spec`] reading policies from `cache` (which must already hold them: the leasing
+/// loop fetches every checkpoint of a lease before playing it).
+pub fn player_spec_in(
+    kind: Option<&v1::PlayerKind>,
+    cache: &checkpoints::CheckpointCache,
+) -> Result<PlayerSpec, PlayError> {
     match kind.and_then(|k| k.kind.as_ref()) {
         Some(Kind::Idle(_)) => Ok(PlayerSpec::Idle),
         Some(Kind::Tracker(_)) => Ok(PlayerSpec::Tracker),
         Some(Kind::Planner(p)) => {
             PlayerSpec::planner(p.skill_noise).map_err(|e| PlayError::Spec(e.to_string()))
         }
-        Some(Kind::Policy(_)) => Err(PlayError::Spec("policy players are not built yet".into())),
+        Some(Kind::Policy(p)) => {
+            let bytes = cache.local(&p.checkpoint_sha256).ok_or_else(|| {
+                PlayError::Spec(format!("checkpoint {} is not cached", p.checkpoint_sha256))
+            })?;
+            PlayerSpec::policy(&bytes, Some(&p.checkpoint_sha256))
+                .map_err(|e| PlayError::Spec(e.to_string()))
+        }
         None => Err(PlayError::Spec("a side has no player kind".into())),
     }
 }
@@ -173,6 +192,17 @@ pub fn play_match(spec: &v1::MatchSpec) -> Result<MatchOutcome, PlayError> {
 pub fn play_match_recorded(
     spec: &v1::MatchSpec,
 ) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
+    play_match_recorded_in(
+        spec,
+        &checkpoints::CheckpointCache::new(checkpoints::CheckpointCache::default_dir()),
+    )
+}
+
+/// [`play_match_recorded`] with policies from `cache`.
+pub fn play_match_recorded_in(
+    spec: &v1::MatchSpec,
+    cache: &checkpoints::CheckpointCache,
+) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
     let cfg = config_of(spec)?;
     if spec.sides.len() != 2 {
         return Err(PlayError::Spec(format!(
@@ -182,14 +212,12 @@ pub fn play_match_recorded(
     }
     let mut arena = Arena::new(cfg.clone(), spec.seed)?;
     let robot = arena.robot().clone();
-    let mut players = [
-        player_spec(spec.sides[0].kind.as_ref())?.build(&robot, &cfg, spec.seed.wrapping_mul(2)),
-        player_spec(spec.sides[1].kind.as_ref())?.build(
-            &robot,
-            &cfg,
-            spec.seed.wrapping_mul(2) + 1,
-        ),
-    ];
+    let build = |i: usize| {
+        player_spec_in(spec.sides[i].kind.as_ref(), cache)?
+            .build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)
+            .map_err(|e| PlayError::Spec(e.to_string()))
+    };
+    let mut players = [build(0)?, build(1)?];
     let mut recorders: Vec<Recorder> = spec
         .sides
         .iter()

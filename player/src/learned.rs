@@ -1,0 +1,485 @@
+//! Learned players: the hierarchical family of HITTER, a policy that adds residual joint and
+//! carriage targets to the scripted striker's, so learning starts from the planner's skill.
+//!
+//! - [`hierarchical_obs`]: what the policy sees: the player's flattened observation
+//!   (proprioception and the ball as motion capture delivers it), the striker's targets for this
+//!   step, and its plan (a strike planned, the blade's strike position, time to strike).
+//! - [`ObsNorm`]: running mean and variance of observations (Welford/Chan), frozen in a
+//!   checkpoint so inference normalises as training did.
+//! - [`Checkpoint`]: the network and its normaliser as safetensors bytes, with the JSON
+//!   [`PolicySpec`] in the safetensors metadata; content-addressed by SHA-256 for the league.
+//!   Loading checks the hash (when given), the spec, and every tensor's shape, and refuses a
+//!   mismatch with the reason.
+//! - [`PolicyPlayer`]: a `Controller` running a checkpoint, deterministic (the Gaussian's mean)
+//!   unless asked to sample.
+
+use arena::mocap::MocapSample;
+use arena::robot::RobotModel;
+use arena::scripted::Controller;
+use arena::{Action, ArenaConfig, Observation};
+use burn::prelude::*;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use thiserror::Error;
+
+use crate::policy::{ActorCritic, ActorCriticConfig};
+use crate::striker::{PlannerConfig, Striker};
+
+/// Longest time to strike the observation carries (s); later strikes read as this.
+pub const TAU_OBS_MAX_S: f32 = 2.0;
+
+/// Features the hierarchical policy sees for a robot of `n_joints` joints.
+pub fn hierarchical_obs_len(n_joints: usize) -> usize {
+    Observation::flat_len(n_joints) + n_joints + 3 + 5
+}
+
+/// Actions of the hierarchical policy: a residual per joint and three carriage residuals.
+pub fn hierarchical_act_len(n_joints: usize) -> usize {
+    n_joints + 3
+}
+
+/// Writes the hierarchical observation: the flat observation, the striker's action (joint and
+/// carriage targets), and its plan (1 if a strike is planned, the blade's strike position in the
+/// own frame, the time to strike clamped to [0, `TAU_OBS_MAX_S`]).
+pub fn hierarchical_obs(obs: &Observation, striker: &Striker, base: &Action, out: &mut Vec<f32>) {
+    let flat = Observation::flat_len(obs.joint_pos.len());
+    out.clear();
+    out.resize(flat, 0.0);
+    obs.write_flat(&mut out[..flat]);
+    out.extend_from_slice(&base.joint_targets);
+    out.extend_from_slice(&base.base_target);
+    match striker.plan() {
+        Some(p) => {
+            out.push(1.0);
+            out.extend(p.paddle_pos.iter().map(|&x| x as f32));
+            out.push(((p.t_strike_s - obs.t_s) as f32).clamp(0.0, TAU_OBS_MAX_S));
+        }
+        None => out.extend_from_slice(&[0.0; 5]),
+    }
+}
+
+/// What a checkpoint is: family, network shape, action scales, the robot it drives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicySpec {
+    /// "hierarchical" (the only family built so far).
+    pub family: String,
+    /// The robot (its name in the arena config).
+    pub robot: String,
+    /// Observation features.
+    pub obs_dim: usize,
+    /// Action dimensions.
+    pub act_dim: usize,
+    /// Hidden layers of actor and critic.
+    pub hidden: Vec<usize>,
+    /// Joint residual per unit of action (rad). TTRL scales absolute joint targets by 0.25
+    /// around the default pose (PHYSICS.md); a residual on the striker's targets needs less.
+    pub joint_residual_rad: f32,
+    /// Carriage residual per unit of action (m for x and y, rad for yaw).
+    pub base_residual: f32,
+}
+
+impl PolicySpec {
+    /// The hierarchical family for a robot with `n_joints` joints.
+    pub fn hierarchical(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
+        Self {
+            family: "hierarchical".into(),
+            robot: robot.into(),
+            obs_dim: hierarchical_obs_len(n_joints),
+            act_dim: hierarchical_act_len(n_joints),
+            hidden,
+            joint_residual_rad: 0.1,
+            base_residual: 0.1,
+        }
+    }
+
+    /// The network config.
+    pub fn net(&self) -> ActorCriticConfig {
+        ActorCriticConfig::new(self.obs_dim, self.act_dim).with_hidden(self.hidden.clone())
+    }
+}
+
+/// Running mean and variance of observations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObsNorm {
+    /// Samples seen.
+    pub count: f64,
+    /// Per-feature mean.
+    pub mean: Vec<f64>,
+    /// Per-feature variance.
+    pub var: Vec<f64>,
+}
+
+/// Normalised observations are clipped to this many standard deviations (rsl_rl: 5 to 10).
+pub const OBS_CLIP: f32 = 5.0;
+
+impl ObsNorm {
+    /// No samples yet (identity until updated).
+    pub fn new(dim: usize) -> Self {
+        Self {
+            count: 0.0,
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+        }
+    }
+
+    /// Folds in a batch of rows of `dim` features (Chan et al.'s parallel update).
+    pub fn update(&mut self, rows: &[f32]) {
+        let d = self.mean.len();
+        let n = (rows.len() / d.max(1)) as f64;
+        if n == 0.0 {
+            return;
+        }
+        let mut bm = vec![0.0; d];
+        for r in rows.chunks(d) {
+            for (m, &x) in bm.iter_mut().zip(r) {
+                *m += f64::from(x) / n;
+            }
+        }
+        let mut bv = vec![0.0; d];
+        for r in rows.chunks(d) {
+            for ((v, &x), m) in bv.iter_mut().zip(r).zip(&bm) {
+                *v += (f64::from(x) - m).powi(2) / n;
+            }
+        }
+        let total = self.count + n;
+        for k in 0..d {
+            let delta = bm[k] - self.mean[k];
+            let m2 = self.var[k] * self.count + bv[k] * n + delta * delta * self.count * n / total;
+            self.mean[k] += delta * n / total;
+            self.var[k] = m2 / total;
+        }
+        self.count = total;
+    }
+
+    /// Normalises a row in place.
+    pub fn apply(&self, row: &mut [f32]) {
+        for ((x, m), v) in row.iter_mut().zip(&self.mean).zip(&self.var) {
+            let z = (f64::from(*x) - m) / (v + 1e-8).sqrt();
+            *x = (z as f32).clamp(-OBS_CLIP, OBS_CLIP);
+        }
+    }
+}
+
+/// Why a checkpoint was refused.
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    /// The bytes do not hash to what was asked for.
+    #[error("checkpoint bytes hash to {actual}, expected {expected}")]
+    Hash {
+        /// Expected SHA-256.
+        expected: String,
+        /// Actual SHA-256.
+        actual: String,
+    },
+    /// Not a safetensors file with this project's metadata.
+    #[error("not a policy checkpoint: {0}")]
+    Format(String),
+    /// The spec does not fit the network or the robot.
+    #[error("checkpoint does not fit: {0}")]
+    Mismatch(String),
+}
+
+/// A policy and its observation normaliser.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    /// What it is.
+    pub spec: PolicySpec,
+    /// Observation statistics.
+    pub norm: ObsNorm,
+    /// The network.
+    pub model: ActorCritic,
+}
+
+/// SHA-256 of bytes, lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The metadata of a safetensors file (its JSON header's `__metadata__`).
+fn metadata(bytes: &[u8]) -> Result<serde_json::Map<String, serde_json::Value>, CheckpointError> {
+    let len = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize)
+        .ok_or_else(|| CheckpointError::Format("shorter than a safetensors header".into()))?;
+    let header = bytes
+        .get(8..8usize.saturating_add(len))
+        .ok_or_else(|| CheckpointError::Format("truncated safetensors header".into()))?;
+    let v: serde_json::Value = serde_json::from_slice(header)
+        .map_err(|e| CheckpointError::Format(format!("header is not JSON: {e}")))?;
+    v.get("__metadata__")
+        .and_then(|m| m.as_object())
+        .cloned()
+        .ok_or_else(|| CheckpointError::Format("no metadata".into()))
+}
+
+impl Checkpoint {
+    /// A fresh policy (small final-layer outputs are not forced: residuals start as the
+    /// network's initial outputs times the residual scales).
+    pub fn init(spec: PolicySpec, device: &Device) -> Self {
+        let model = spec.net().with_init_log_std(-1.0).init(device);
+        Self {
+            norm: ObsNorm::new(spec.obs_dim),
+            spec,
+            model,
+        }
+    }
+
+    /// The safetensors bytes, with the spec and normaliser as metadata.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, CheckpointError> {
+        let spec = serde_json::to_string(&self.spec)
+            .map_err(|e| CheckpointError::Format(e.to_string()))?;
+        let norm = serde_json::to_string(&self.norm)
+            .map_err(|e| CheckpointError::Format(e.to_string()))?;
+        let mut store = SafetensorsStore::from_bytes(None)
+            .metadata("tt_policy_spec", spec)
+            .metadata("tt_obs_norm", norm);
+        self.model
+            .save_into(&mut store)
+            .map_err(|e| CheckpointError::Format(e.to_string()))?;
+        store
+            .get_bytes()
+            .map_err(|e| CheckpointError::Format(e.to_string()))
+    }
+
+    /// Loads bytes, checking their SHA-256 when `sha256` is given, the spec, and every tensor.
+    pub fn from_bytes(
+        bytes: &[u8],
+        sha256: Option<&str>,
+        device: &Device,
+    ) -> Result<Self, CheckpointError> {
+        if let Some(expected) = sha256 {
+            let actual = sha256_hex(bytes);
+            if actual != expected {
+                return Err(CheckpointError::Hash {
+                    expected: expected.into(),
+                    actual,
+                });
+            }
+        }
+        let meta = metadata(bytes)?;
+        let field = |k: &str| {
+            meta.get(k)
+                .and_then(|v| v.as_str())
+                .ok_or_else(|| CheckpointError::Format(format!("metadata lacks {k}")))
+        };
+        let spec: PolicySpec = serde_json::from_str(field("tt_policy_spec")?)
+            .map_err(|e| CheckpointError::Format(format!("policy spec: {e}")))?;
+        let norm: ObsNorm = serde_json::from_str(field("tt_obs_norm")?)
+            .map_err(|e| CheckpointError::Format(format!("observation normaliser: {e}")))?;
+        if norm.mean.len() != spec.obs_dim || norm.var.len() != spec.obs_dim {
+            return Err(CheckpointError::Mismatch(format!(
+                "normaliser of {} features for a {}-feature policy",
+                norm.mean.len(),
+                spec.obs_dim
+            )));
+        }
+        let mut model = spec.net().init(device);
+        let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
+        let applied = model
+            .load_from(&mut store)
+            .map_err(|e| CheckpointError::Mismatch(e.to_string()))?;
+        if !applied.missing.is_empty() || !applied.errors.is_empty() || !applied.unused.is_empty() {
+            return Err(CheckpointError::Mismatch(format!(
+                "tensors missing {:?}, unused {:?}, errors {:?}",
+                applied.missing, applied.unused, applied.errors
+            )));
+        }
+        Ok(Self { spec, norm, model })
+    }
+}
+
+/// A `Controller` running a hierarchical checkpoint on top of the scripted striker.
+pub struct PolicyPlayer {
+    striker: Striker,
+    ckpt: Checkpoint,
+    device: Device,
+    obs: Vec<f32>,
+    /// Sample actions from the Gaussian (training) instead of taking its mean.
+    sample: Option<ChaCha8Rng>,
+    n_joints: usize,
+    lower: Vec<f32>,
+    upper: Vec<f32>,
+}
+
+impl std::fmt::Debug for PolicyPlayer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PolicyPlayer")
+            .field("spec", &self.ckpt.spec)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PolicyPlayer {
+    /// A player for `robot` in `arena` running `ckpt` (refused if it was trained for another
+    /// robot shape); deterministic unless `sample_seed` is given.
+    pub fn new(
+        ckpt: Checkpoint,
+        robot: &RobotModel,
+        arena: &ArenaConfig,
+        seed: u64,
+        sample_seed: Option<u64>,
+    ) -> Result<Self, CheckpointError> {
+        let n = robot.num_joints();
+        if ckpt.spec.family != "hierarchical"
+            || ckpt.spec.obs_dim != hierarchical_obs_len(n)
+            || ckpt.spec.act_dim != hierarchical_act_len(n)
+        {
+            return Err(CheckpointError::Mismatch(format!(
+                "a {} policy of {} observations and {} actions cannot drive a {n}-joint robot",
+                ckpt.spec.family, ckpt.spec.obs_dim, ckpt.spec.act_dim
+            )));
+        }
+        let lower = robot.joints.iter().map(|j| j.lower as f32).collect();
+        let upper = robot.joints.iter().map(|j| j.upper as f32).collect();
+        Ok(Self {
+            striker: Striker::new(PlannerConfig::default(), robot, arena, seed),
+            device: ckpt.model.log_std().device(),
+            ckpt,
+            obs: Vec::new(),
+            sample: sample_seed.map(ChaCha8Rng::seed_from_u64),
+            n_joints: n,
+            lower,
+            upper,
+        })
+    }
+
+    /// The policy's (normalised) observation of the last step.
+    pub fn last_obs(&self) -> &[f32] {
+        &self.obs
+    }
+}
+
+/// Adds scaled residuals to a base action, keeping joints within their limits.
+pub fn apply_residual(
+    base: &Action,
+    residual: &[f32],
+    spec: &PolicySpec,
+    limits: (&[f32], &[f32]),
+) -> Action {
+    let n = base.joint_targets.len();
+    let mut a = base.clone();
+    for (k, (t, r)) in a.joint_targets.iter_mut().zip(residual).enumerate() {
+        let r = r.clamp(-1.0, 1.0) * spec.joint_residual_rad;
+        *t = (*t + r).clamp(limits.0[k], limits.1[k]);
+    }
+    for (t, r) in a.base_target.iter_mut().zip(&residual[n..]) {
+        *t += r.clamp(-1.0, 1.0) * spec.base_residual;
+    }
+    a
+}
+
+impl Controller for PolicyPlayer {
+    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+        let base = self.striker.act(obs, mocap);
+        let mut x = Vec::new();
+        hierarchical_obs(obs, &self.striker, &base, &mut x);
+        self.ckpt.norm.apply(&mut x);
+        if x.iter().any(|v| !v.is_finite()) {
+            // A non-finite observation gets the striker's own action, never a NaN target.
+            return base;
+        }
+        self.obs.clone_from(&x);
+        let input = Tensor::<2>::from_data(
+            TensorData::new(x, [1, self.ckpt.spec.obs_dim]),
+            &self.device,
+        );
+        let mut out: Vec<f32> = self
+            .ckpt
+            .model
+            .mean(input)
+            .into_data()
+            .try_to_vec()
+            .unwrap_or_default();
+        if out.len() != self.n_joints + 3 || out.iter().any(|v| !v.is_finite()) {
+            return base;
+        }
+        if let Some(rng) = &mut self.sample {
+            let std: Vec<f32> = self
+                .ckpt
+                .model
+                .log_std()
+                .exp()
+                .into_data()
+                .try_to_vec()
+                .unwrap_or_default();
+            for (o, s) in out.iter_mut().zip(std) {
+                let z: f32 = StandardNormal.sample(rng);
+                *o += s * z;
+            }
+        }
+        apply_residual(&base, &out, &self.ckpt.spec, (&self.lower, &self.upper))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn running_statistics_match_the_batch_statistics() {
+        let rows: Vec<f32> = (0..40)
+            .map(|i| (i as f32 * 0.37).sin() * 3.0 + (i % 2) as f32)
+            .collect();
+        let mut a = ObsNorm::new(2);
+        a.update(&rows[..16]);
+        a.update(&rows[16..]);
+        let mut b = ObsNorm::new(2);
+        b.update(&rows);
+        for k in 0..2 {
+            assert!((a.mean[k] - b.mean[k]).abs() < 1e-9 && (a.var[k] - b.var[k]).abs() < 1e-9);
+        }
+        let col: Vec<f64> = rows.iter().step_by(2).map(|&x| f64::from(x)).collect();
+        let m = col.iter().sum::<f64>() / 20.0;
+        assert!((b.mean[0] - m).abs() < 1e-9);
+    }
+
+    #[test]
+    fn checkpoints_round_trip_and_refuse_tampering() {
+        let device = Device::default();
+        let spec = PolicySpec::hierarchical("g1", 4, vec![8, 8]);
+        let mut ckpt = Checkpoint::init(spec.clone(), &device);
+        ckpt.norm.update(&vec![0.5; spec.obs_dim * 3]);
+        let bytes = ckpt.to_bytes().unwrap();
+        let sha = sha256_hex(&bytes);
+        let back = Checkpoint::from_bytes(&bytes, Some(&sha), &device).unwrap();
+        assert_eq!(
+            (back.spec.clone(), back.norm.clone()),
+            (spec.clone(), ckpt.norm.clone())
+        );
+        let x = Tensor::<2>::ones([2, spec.obs_dim], &device);
+        let a: Vec<f32> = ckpt.model.mean(x.clone()).into_data().try_to_vec().unwrap();
+        let b: Vec<f32> = back.model.mean(x).into_data().try_to_vec().unwrap();
+        assert_eq!(a, b);
+        // Wrong hash, flipped bytes, garbage and another shape are refused.
+        assert!(matches!(
+            Checkpoint::from_bytes(&bytes, Some(&"0".repeat(64)), &device),
+            Err(CheckpointError::Hash { .. })
+        ));
+        assert!(matches!(
+            Checkpoint::from_bytes(b"not a checkpoint", None, &device),
+            Err(CheckpointError::Format(_))
+        ));
+        let other = Checkpoint::init(PolicySpec::hierarchical("g1", 4, vec![8, 16]), &device)
+            .to_bytes()
+            .unwrap();
+        // The spec claims [8, 8] but the tensors are [8, 16]: a shape mismatch (the edit keeps
+        // the header's length).
+        let at = other
+            .windows(6)
+            .position(|w| w == b"[8,16]")
+            .expect("hidden in the spec");
+        let mut forged = other.clone();
+        forged[at..at + 6].copy_from_slice(b"[8, 8]");
+        assert!(matches!(
+            Checkpoint::from_bytes(&forged, None, &device),
+            Err(CheckpointError::Mismatch(_))
+        ));
+    }
+}
