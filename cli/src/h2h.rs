@@ -16,7 +16,7 @@ use serde_json::json;
 /// `league h2h` arguments.
 #[derive(clap::Args, Debug, Clone)]
 pub struct H2hArgs {
-    /// The candidate (idle, tracker, planner, planner:NOISE).
+    /// The candidate (idle, tracker, planner, planner:NOISE, policy:FILE).
     #[arg(long)]
     pub a: String,
     /// The baseline.
@@ -48,7 +48,21 @@ pub struct H2hArgs {
     pub json: bool,
 }
 
+/// A player kind; `policy:FILE` (a checkpoint file) is checked, put in the default checkpoint
+/// cache by its hash, and played from there like a league policy.
 fn kind_of(spec: &str) -> Result<v1::PlayerKind> {
+    if let Some(path) = spec.strip_prefix("policy:")
+        && std::path::Path::new(path).is_file()
+    {
+        let bytes = std::fs::read(path)?;
+        let sha = player::learned::sha256_hex(&bytes);
+        player::PlayerSpec::policy(&bytes, Some(&sha))
+            .map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
+        let dir = worker::checkpoints::CheckpointCache::default_dir();
+        std::fs::create_dir_all(&dir)?;
+        std::fs::write(dir.join(&sha), &bytes)?;
+        return crate::query::parse_kind(&format!("policy:{sha}"));
+    }
     crate::query::parse_kind(spec)
 }
 

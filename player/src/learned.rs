@@ -115,6 +115,9 @@ pub struct ObsNorm {
 
 /// Normalised observations are clipped to this many standard deviations (rsl_rl: 5 to 10).
 pub const OBS_CLIP: f32 = 5.0;
+/// Added to the variance before dividing (rsl_rl's EmpiricalNormalization: 1e-2), so nearly
+/// constant features are not blown up into noise.
+pub const OBS_VAR_EPS: f64 = 1e-2;
 
 impl ObsNorm {
     /// No samples yet (identity until updated).
@@ -158,7 +161,7 @@ impl ObsNorm {
     /// Normalises a row in place.
     pub fn apply(&self, row: &mut [f32]) {
         for ((x, m), v) in row.iter_mut().zip(&self.mean).zip(&self.var) {
-            let z = (f64::from(*x) - m) / (v + 1e-8).sqrt();
+            let z = (f64::from(*x) - m) / (v + OBS_VAR_EPS).sqrt();
             *x = (z as f32).clamp(-OBS_CLIP, OBS_CLIP);
         }
     }
@@ -223,7 +226,11 @@ impl Checkpoint {
     /// A fresh policy (small final-layer outputs are not forced: residuals start as the
     /// network's initial outputs times the residual scales).
     pub fn init(spec: PolicySpec, device: &Device) -> Self {
-        let model = spec.net().with_init_log_std(-1.0).init(device);
+        let model = spec
+            .net()
+            .with_init_log_std(-1.0)
+            .with_actor_out_scale(0.01)
+            .init(device);
         Self {
             norm: ObsNorm::new(spec.obs_dim),
             spec,
@@ -304,8 +311,7 @@ pub struct PolicyPlayer {
     /// Sample actions from the Gaussian (training) instead of taking its mean.
     sample: Option<ChaCha8Rng>,
     n_joints: usize,
-    lower: Vec<f32>,
-    upper: Vec<f32>,
+    limits: ActionLimits,
 }
 
 impl std::fmt::Debug for PolicyPlayer {
@@ -336,8 +342,6 @@ impl PolicyPlayer {
                 ckpt.spec.family, ckpt.spec.obs_dim, ckpt.spec.act_dim
             )));
         }
-        let lower = robot.joints.iter().map(|j| j.lower as f32).collect();
-        let upper = robot.joints.iter().map(|j| j.upper as f32).collect();
         Ok(Self {
             striker: Striker::new(PlannerConfig::default(), robot, arena, seed),
             device: ckpt.model.log_std().device(),
@@ -345,8 +349,7 @@ impl PolicyPlayer {
             obs: Vec::new(),
             sample: sample_seed.map(ChaCha8Rng::seed_from_u64),
             n_joints: n,
-            lower,
-            upper,
+            limits: ActionLimits::of(robot, arena),
         })
     }
 
@@ -356,21 +359,55 @@ impl PolicyPlayer {
     }
 }
 
-/// Adds scaled residuals to a base action, keeping joints within their limits.
+/// The ranges an action must stay in: joint limits and the carriage's x, y and yaw ranges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionLimits {
+    /// Lower joint limits (rad).
+    pub lower: Vec<f32>,
+    /// Upper joint limits (rad).
+    pub upper: Vec<f32>,
+    /// Carriage target ranges: x, y (m) and yaw (rad).
+    pub base: [[f32; 2]; 3],
+}
+
+impl ActionLimits {
+    /// The limits of `robot` in `arena`.
+    pub fn of(robot: &RobotModel, arena: &ArenaConfig) -> Self {
+        let rc = &arena.robot;
+        let r = |v: [f64; 2]| [v[0] as f32, v[1] as f32];
+        Self {
+            lower: robot.joints.iter().map(|j| j.lower as f32).collect(),
+            upper: robot.joints.iter().map(|j| j.upper as f32).collect(),
+            base: [
+                r(rc.carriage_x_m),
+                r(rc.carriage_y_m),
+                r(rc.carriage_yaw_rad),
+            ],
+        }
+    }
+}
+
+/// Adds scaled residuals (each clamped to [-1, 1] first) to a base action, keeping every
+/// target within its range.
 pub fn apply_residual(
     base: &Action,
     residual: &[f32],
     spec: &PolicySpec,
-    limits: (&[f32], &[f32]),
+    limits: &ActionLimits,
 ) -> Action {
     let n = base.joint_targets.len();
     let mut a = base.clone();
     for (k, (t, r)) in a.joint_targets.iter_mut().zip(residual).enumerate() {
         let r = r.clamp(-1.0, 1.0) * spec.joint_residual_rad;
-        *t = (*t + r).clamp(limits.0[k], limits.1[k]);
+        *t = (*t + r).clamp(limits.lower[k], limits.upper[k]);
     }
-    for (t, r) in a.base_target.iter_mut().zip(&residual[n..]) {
-        *t += r.clamp(-1.0, 1.0) * spec.base_residual;
+    for ((t, r), range) in a
+        .base_target
+        .iter_mut()
+        .zip(&residual[n..])
+        .zip(limits.base)
+    {
+        *t = (*t + r.clamp(-1.0, 1.0) * spec.base_residual).clamp(range[0], range[1]);
     }
     a
 }
@@ -414,7 +451,7 @@ impl Controller for PolicyPlayer {
                 *o += s * z;
             }
         }
-        apply_residual(&base, &out, &self.ckpt.spec, (&self.lower, &self.upper))
+        apply_residual(&base, &out, &self.ckpt.spec, &self.limits)
     }
 }
 

@@ -26,6 +26,10 @@ pub struct ActorCriticConfig {
     /// Initial log standard deviation of the Gaussian head (std 1.0, rsl_rl's init_noise_std).
     #[config(default = 0.0)]
     pub init_log_std: f64,
+    /// Scale of the actor's output layer at initialisation (1: the default init). A residual
+    /// policy starts near 0 (0.01), so its first actions are the planner's.
+    #[config(default = 1.0)]
+    pub actor_out_scale: f64,
 }
 
 /// An MLP with ELU between layers and a linear output.
@@ -104,8 +108,18 @@ pub struct ActorCritic {
 impl ActorCriticConfig {
     /// A freshly initialised network on `device`.
     pub fn init(&self, device: &Device) -> ActorCritic {
+        let mut actor = Mlp::new(self.obs_dim, &self.hidden, self.act_dim, device);
+        if self.actor_out_scale != 1.0
+            && let Some(last) = actor.layers.last_mut()
+        {
+            last.weight =
+                Param::from_tensor(last.weight.val().mul_scalar(self.actor_out_scale).detach());
+            if let Some(b) = &last.bias {
+                last.bias = Some(Param::from_tensor(b.val().mul_scalar(0.0).detach()));
+            }
+        }
         ActorCritic {
-            actor: Mlp::new(self.obs_dim, &self.hidden, self.act_dim, device),
+            actor,
             critic: Mlp::new(self.obs_dim, &self.hidden, 1, device),
             log_std: Param::from_tensor(
                 Tensor::ones([self.act_dim], device).mul_scalar(self.init_log_std),

@@ -23,6 +23,110 @@ struct Cli {
 enum Cmd {
     /// The learner's default PPO update in burn and in PyTorch (run live), side by side.
     BenchVsTorch(BenchArgs),
+    /// Train a hierarchical policy locally: vectorised arenas in this process, no league.
+    Train(TrainArgs),
+    /// Draw the learning curves of a run's train.jsonl as a PNG.
+    Plot {
+        /// The run's log.
+        #[arg(long, default_value = "out/train/hierarchical/train.jsonl")]
+        log: std::path::PathBuf,
+        /// The PNG to write.
+        #[arg(long, default_value = "out/train/hierarchical/learning.png")]
+        out: std::path::PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// Arenas stepped in parallel (two environments each, both sides the policy).
+    #[arg(long, default_value_t = 32)]
+    arenas: usize,
+    /// Control steps per environment per update (TTRL: 24).
+    #[arg(long, default_value_t = 24)]
+    steps: usize,
+    /// PPO updates.
+    #[arg(long, default_value_t = 50)]
+    updates: usize,
+    /// Hidden layers of actor and critic (TTRL: 512,512,128).
+    #[arg(long, default_value = "512,512,128")]
+    hidden: String,
+    /// Serve condition: original, narrowed (the curriculum's start) or faster.
+    #[arg(long, default_value = "narrowed")]
+    condition: String,
+    /// Seed of arenas and action noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder: train.jsonl, policy.safetensors, learning.png.
+    #[arg(long, default_value = "out/train/hierarchical")]
+    out: std::path::PathBuf,
+    /// Write a checkpoint every this many updates (0: only at the end).
+    #[arg(long, default_value_t = 10)]
+    save_every: usize,
+}
+
+fn train(a: &TrainArgs) -> Result<()> {
+    let hidden: Vec<usize> = a
+        .hidden
+        .split(',')
+        .map(|h| {
+            h.trim()
+                .parse()
+                .context("--hidden takes widths like 512,512,128")
+        })
+        .collect::<Result<_>>()?;
+    let arena = worker::eval::condition(&a.condition).map_err(|e| anyhow::anyhow!(e))?;
+    let cfg = learner::train::TrainConfig {
+        arenas: a.arenas,
+        steps_per_env: a.steps,
+        updates: a.updates,
+        hidden,
+        arena,
+        rewards: learner::train::RewardConfig::default(),
+        ppo: PpoConfig::default(),
+        seed: a.seed,
+        out: a.out.clone(),
+        save_every: a.save_every,
+    };
+    eprintln!(
+        "[train] hierarchical policy, {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
+        cfg.arenas,
+        cfg.steps_per_env,
+        2 * cfg.arenas * cfg.steps_per_env,
+        cfg.updates,
+        a.condition,
+        cfg.hidden,
+        cfg.rewards
+    );
+    let started = std::time::Instant::now();
+    let mut lines = Vec::new();
+    let bytes = learner::train::train(&cfg, |l| {
+        eprintln!(
+            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}  {:.0} samples/s  ({:.0} s)",
+            l.update,
+            cfg.updates,
+            l.env_steps,
+            l.mean_reward,
+            l.rallies,
+            100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
+            100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
+            l.kl,
+            l.clip_fraction,
+            l.explained_variance,
+            l.lr,
+            l.samples_per_s,
+            started.elapsed().as_secs_f64()
+        );
+        lines.push(l.clone());
+    })?;
+    learner::train::plot(&lines, &a.out.join("learning.png"))?;
+    println!(
+        "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
+        learner::train::sha256_of(&bytes),
+        bytes.len(),
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 #[derive(clap::Args, Debug)]
@@ -137,7 +241,26 @@ fn bench(a: &BenchArgs) -> Result<()> {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| "warn".to_string().into());
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(filter)
+        .init();
     match cli.cmd {
         Cmd::BenchVsTorch(a) => bench(&a),
+        Cmd::Train(a) => train(&a),
+        Cmd::Plot { log, out } => {
+            let text = std::fs::read_to_string(&log)
+                .with_context(|| format!("reading {}", log.display()))?;
+            let lines: Vec<learner::train::UpdateLog> = text
+                .lines()
+                .map(serde_json::from_str)
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("parsing {}", log.display()))?;
+            learner::train::plot(&lines, &out)?;
+            println!("{} updates drawn to {}", lines.len(), out.display());
+            Ok(())
+        }
     }
 }

@@ -1,0 +1,507 @@
+//! `learner train`: the local trainer. Vectorised arenas in this process, no league: each arena
+//! plays an endless game against the serve machine under a named condition, both humanoids
+//! driven by the learning hierarchical policy (two environments per arena, mirrored, so every
+//! launch is received by the policy). Per control step: every striker plans and its targets
+//! join the observation (arenas in parallel), one batched forward pass samples every
+//! environment's residuals, and every arena steps (in parallel). Rewards come from the arena's
+//! physics flags and the referee's rally outcomes, never from position zones.
+//!
+//! After every `steps_per_env` steps PPO updates the policy; each update's statistics go to
+//! tracing and one JSON line of `train.jsonl`; a checkpoint is written every `save_every`
+//! updates and at the end (`policy.safetensors`, content-hashed).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use arena::mocap::MocapSample;
+use arena::scripted::Controller;
+use arena::{Action, Arena, ArenaConfig, Observation, RallyResult, Side};
+use burn::prelude::*;
+use player::learned::{
+    ActionLimits, Checkpoint, PolicySpec, apply_residual, hierarchical_obs, sha256_hex,
+};
+use player::striker::{PlannerConfig, Striker};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
+
+/// Reward terms and weights. Defaults from PHYSICS.md (TTRL's K1 config) where it gives them;
+/// every term is computed from physics flags and referee outcomes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RewardConfig {
+    /// Contact shaping `clip((tau - d) / tau, 0, 1)` on the step's closest blade-ball distance
+    /// `d`, while the ball comes toward the player (TTRL: contact 150), per second of play.
+    pub contact_shaping: f32,
+    /// Threshold tau of the contact shaping (m). TTRL's curricula start at 0.35 m.
+    pub contact_tau_m: f32,
+    /// A real paddle-ball collision of this player (an event; contact is not a return).
+    pub contact_event: f32,
+    /// A valid return (the referee's event: the ball bounced on the opponent's half after this
+    /// player's stroke; TTRL: table_success 100).
+    pub table_success: f32,
+    /// Losing a point (the referee's award), a fault penalty.
+    pub point_lost: f32,
+    /// Action rate: `-w * |a_t - a_{t-1}|^2` on the residual actions (per step).
+    pub action_rate: f32,
+    /// Residual size: `-w * |a_t|^2`, keeping the policy near the planner (per step).
+    pub residual: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            contact_shaping: 150.0,
+            contact_tau_m: 0.35,
+            contact_event: 150.0,
+            table_success: 100.0,
+            point_lost: -20.0,
+            action_rate: 0.05,
+            residual: 0.05,
+        }
+    }
+}
+
+/// The reward terms of one step, for logging.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct RewardTerms {
+    /// Contact shaping.
+    pub contact_shaping: f32,
+    /// Contact events.
+    pub contact_event: f32,
+    /// Valid returns.
+    pub table_success: f32,
+    /// Lost points.
+    pub point_lost: f32,
+    /// Action rate.
+    pub action_rate: f32,
+    /// Residual size.
+    pub residual: f32,
+}
+
+impl RewardTerms {
+    fn total(&self) -> f32 {
+        self.contact_shaping
+            + self.contact_event
+            + self.table_success
+            + self.point_lost
+            + self.action_rate
+            + self.residual
+    }
+
+    fn add(&mut self, o: &RewardTerms) {
+        self.contact_shaping += o.contact_shaping;
+        self.contact_event += o.contact_event;
+        self.table_success += o.table_success;
+        self.point_lost += o.point_lost;
+        self.action_rate += o.action_rate;
+        self.residual += o.residual;
+    }
+}
+
+/// `learner train` settings.
+#[derive(Debug, Clone)]
+pub struct TrainConfig {
+    /// Arenas stepped in parallel (two environments each).
+    pub arenas: usize,
+    /// Control steps per environment per update (TTRL: 24).
+    pub steps_per_env: usize,
+    /// Updates to run.
+    pub updates: usize,
+    /// Hidden layers (TTRL: [512, 512, 128]).
+    pub hidden: Vec<usize>,
+    /// Serve condition (`worker::eval` names; the curriculum's start is "narrowed").
+    pub arena: ArenaConfig,
+    /// Rewards.
+    pub rewards: RewardConfig,
+    /// PPO.
+    pub ppo: PpoConfig,
+    /// Seed of arenas and action noise.
+    pub seed: u64,
+    /// Output folder (train.jsonl, policy.safetensors).
+    pub out: PathBuf,
+    /// Write a checkpoint every this many updates (0: only at the end).
+    pub save_every: usize,
+}
+
+/// One update's line of `train.jsonl`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct UpdateLog {
+    /// Update index (from 1).
+    pub update: usize,
+    /// Environment steps so far.
+    pub env_steps: u64,
+    /// Mean reward per step.
+    pub mean_reward: f32,
+    /// Mean of each term per step.
+    pub terms: RewardTerms,
+    /// Rallies received by the policy during the rollout, and its contacts and valid returns.
+    pub rallies: u64,
+    /// Contacts on received serves.
+    pub contacts: u64,
+    /// Valid returns of received serves.
+    pub valid_returns: u64,
+    /// PPO statistics.
+    pub kl: f32,
+    /// Fraction of clipped ratios.
+    pub clip_fraction: f32,
+    /// Explained variance of the returns.
+    pub explained_variance: f32,
+    /// Policy entropy.
+    pub entropy: f32,
+    /// Learning rate after the update.
+    pub lr: f64,
+    /// Rollout samples per second of wall time (rollout and update).
+    pub samples_per_s: f64,
+    /// Seconds of the rollout and of the update.
+    pub rollout_s: f64,
+    /// Update seconds.
+    pub update_s: f64,
+}
+
+struct Slot {
+    arena: Arena,
+    strikers: [Striker; 2],
+    base: [Action; 2],
+    raw: [Vec<f32>; 2],
+    prev: [Vec<f32>; 2],
+}
+
+fn plan_side(
+    s: &mut Striker,
+    obs: &Observation,
+    mocap: &[MocapSample],
+    raw: &mut Vec<f32>,
+) -> Action {
+    let base = s.act(obs, mocap);
+    hierarchical_obs(obs, s, &base, raw);
+    base
+}
+
+impl Slot {
+    fn plan(&mut self) {
+        let o = self.arena.output();
+        for k in 0..2 {
+            self.base[k] = plan_side(
+                &mut self.strikers[k],
+                &o.obs[k],
+                &o.mocap[k],
+                &mut self.raw[k],
+            );
+        }
+    }
+}
+
+/// Trains; returns the final checkpoint's bytes.
+pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
+    std::fs::create_dir_all(&cfg.out)?;
+    let device = Device::default().autodiff();
+    let probe = Arena::new(cfg.arena.clone(), cfg.seed)?;
+    let robot = probe.robot().clone();
+    let n = robot.num_joints();
+    let spec = PolicySpec::hierarchical(&cfg.arena.robot.name, n, cfg.hidden.clone());
+    let mut ckpt = Checkpoint::init(spec.clone(), &device);
+    let limits = ActionLimits::of(&robot, &cfg.arena);
+    let mut slots: Vec<Slot> = (0..cfg.arenas)
+        .map(|i| {
+            let seed = cfg.seed.wrapping_add(i as u64 * 7_919);
+            let arena = Arena::new(cfg.arena.clone(), seed)?;
+            let strikers = [0, 1]
+                .map(|k| Striker::new(PlannerConfig::default(), &robot, &cfg.arena, seed * 2 + k));
+            let mut s = Slot {
+                arena,
+                strikers,
+                base: [Action::hold(&robot.stance()), Action::hold(&robot.stance())],
+                raw: [Vec::new(), Vec::new()],
+                prev: [vec![0.0; spec.act_dim], vec![0.0; spec.act_dim]],
+            };
+            s.plan();
+            Ok(s)
+        })
+        .collect::<Result<_, arena::ArenaError>>()?;
+    let envs = 2 * cfg.arenas;
+    let (od, ad) = (spec.obs_dim, spec.act_dim);
+    let mut ppo = Ppo::new(cfg.ppo.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed);
+    let mut log = std::fs::File::create(cfg.out.join("train.jsonl"))?;
+    let dt = cfg.arena.physics.control_dt_s() as f32;
+    let rw = cfg.rewards.clone();
+    let mut env_steps = 0u64;
+    let normalised = |ckpt: &Checkpoint, slots: &[Slot]| -> Vec<f32> {
+        let mut x = Vec::with_capacity(envs * od);
+        for s in slots {
+            for k in 0..2 {
+                let mut row = s.raw[k].clone();
+                ckpt.norm.apply(&mut row);
+                x.extend_from_slice(&row);
+            }
+        }
+        x
+    };
+    for update in 1..=cfg.updates {
+        let t0 = Instant::now();
+        let log_std: Vec<f32> = ckpt
+            .model
+            .log_std()
+            .into_data()
+            .try_to_vec()
+            .unwrap_or_default();
+        let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
+        let mut rollout = Rollout::new(envs, od, ad, log_std.clone());
+        let (mut terms, mut rallies, mut contacts, mut valid) = (RewardTerms::default(), 0, 0, 0);
+        for _ in 0..cfg.steps_per_env {
+            // Observations of every environment (planned at the end of the previous step).
+            let raw: Vec<f32> = slots
+                .iter()
+                .flat_map(|s| s.raw.iter().flatten().copied())
+                .collect();
+            ckpt.norm.update(&raw);
+            let x = normalised(&ckpt, &slots);
+            let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
+            let mean: Vec<f32> = ckpt
+                .model
+                .mean(input.clone())
+                .detach()
+                .into_data()
+                .try_to_vec()
+                .unwrap_or_default();
+            let value: Vec<f32> = ckpt
+                .model
+                .value(input)
+                .detach()
+                .into_data()
+                .try_to_vec()
+                .unwrap_or_default();
+            let act: Vec<f32> = mean
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    let z: f32 = StandardNormal.sample(&mut rng);
+                    m + std[i % ad] * z
+                })
+                .collect();
+            // Step every arena in parallel; rewards per environment.
+            let results: Vec<anyhow::Result<[(f32, RewardTerms, bool, [u64; 3]); 2]>> = slots
+                .par_iter_mut()
+                .enumerate()
+                .map(|(i, s)| {
+                    let a = [0, 1].map(|k| {
+                        let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
+                        apply_residual(&s.base[k], r, &spec, &limits)
+                    });
+                    let out = s.arena.step(&a)?;
+                    let mut res = [(0.0, RewardTerms::default(), false, [0u64; 3]); 2];
+                    for (k, side) in [Side::A, Side::B].into_iter().enumerate() {
+                        let f = &out.flags[k];
+                        let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
+                        let mut t = RewardTerms::default();
+                        let ball_coming = out.obs[k].in_play && !out.obs[k].serving;
+                        if ball_coming {
+                            let d = f.min_paddle_ball_dist_m;
+                            t.contact_shaping = rw.contact_shaping
+                                * dt
+                                * ((rw.contact_tau_m - d) / rw.contact_tau_m).clamp(0.0, 1.0);
+                        }
+                        t.contact_event = rw.contact_event * f32::from(u8::from(f.contact));
+                        t.table_success = rw.table_success * f32::from(u8::from(f.valid_return));
+                        let rate: f32 =
+                            r.iter().zip(&s.prev[k]).map(|(a, b)| (a - b).powi(2)).sum();
+                        t.action_rate = -rw.action_rate * rate;
+                        t.residual = -rw.residual
+                            * r.iter().map(|a| a.clamp(-1.0, 1.0).powi(2)).sum::<f32>();
+                        let mut done = false;
+                        let mut counts = [0u64; 3];
+                        for o in &out.rallies {
+                            done = true;
+                            if let RallyResult::Point { winner, .. } = o.result
+                                && winner != side
+                            {
+                                t.point_lost += rw.point_lost;
+                            }
+                            if o.server != side && !matches!(o.result, RallyResult::Let { .. }) {
+                                counts[0] += 1;
+                                counts[1] += u64::from(o.receiver_contact);
+                                counts[2] += u64::from(o.receiver_valid_return);
+                            }
+                        }
+                        s.prev[k].copy_from_slice(r);
+                        res[k] = (t.total(), t, done, counts);
+                    }
+                    s.plan();
+                    Ok(res)
+                })
+                .collect();
+            let mut step = Vec::with_capacity(envs);
+            let mut flat = Vec::with_capacity(envs);
+            for r in results {
+                flat.extend(r?);
+            }
+            for (e, (reward, t, done, c)) in flat.iter().enumerate() {
+                terms.add(t);
+                rallies += c[0];
+                contacts += c[1];
+                valid += c[2];
+                step.push(Transition {
+                    obs: &x[e * od..(e + 1) * od],
+                    action: &act[e * ad..(e + 1) * ad],
+                    mean: &mean[e * ad..(e + 1) * ad],
+                    log_prob: {
+                        let mut lp = 0.0;
+                        for k in 0..ad {
+                            let z = (act[e * ad + k] - mean[e * ad + k]) / std[k];
+                            lp += -0.5 * z * z - log_std[k] - 0.918_938_5;
+                        }
+                        lp
+                    },
+                    value: value[e],
+                    reward: *reward,
+                    done: *done,
+                    timeout_value: None,
+                });
+            }
+            rollout.push_step(&step, cfg.ppo.gamma)?;
+            env_steps += envs as u64;
+        }
+        // Bootstrap from the value of the observation after the last step.
+        let x = normalised(&ckpt, &slots);
+        let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
+        rollout.last_values = ckpt
+            .model
+            .value(input)
+            .detach()
+            .into_data()
+            .try_to_vec()
+            .unwrap_or_default();
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let (model, stats) = ppo.update(ckpt.model.clone(), &rollout, &device)?;
+        ckpt.model = model;
+        let update_s = t1.elapsed().as_secs_f64();
+        let samples = rollout.len() as f32;
+        let mean_terms = RewardTerms {
+            contact_shaping: terms.contact_shaping / samples,
+            contact_event: terms.contact_event / samples,
+            table_success: terms.table_success / samples,
+            point_lost: terms.point_lost / samples,
+            action_rate: terms.action_rate / samples,
+            residual: terms.residual / samples,
+        };
+        let line = UpdateLog {
+            update,
+            env_steps,
+            mean_reward: mean_terms.total(),
+            terms: mean_terms,
+            rallies,
+            contacts,
+            valid_returns: valid,
+            kl: stats.kl,
+            clip_fraction: stats.clip_fraction,
+            explained_variance: stats.explained_variance,
+            entropy: stats.entropy,
+            lr: stats.lr,
+            samples_per_s: f64::from(samples) / (rollout_s + update_s),
+            rollout_s,
+            update_s,
+        };
+        writeln!(log, "{}", serde_json::to_string(&line)?)?;
+        progress(&line);
+        if cfg.save_every > 0 && update % cfg.save_every == 0 {
+            save(&ckpt, &cfg.out, update)?;
+        }
+    }
+    save(&ckpt, &cfg.out, cfg.updates)
+}
+
+fn save(ckpt: &Checkpoint, out: &std::path::Path, update: usize) -> anyhow::Result<Vec<u8>> {
+    let bytes = ckpt.to_bytes()?;
+    std::fs::write(out.join(format!("policy-{update:05}.safetensors")), &bytes)?;
+    std::fs::write(out.join("policy.safetensors"), &bytes)?;
+    tracing::info!(update, sha256 = %sha256_hex(&bytes), "checkpoint written");
+    Ok(bytes)
+}
+
+/// SHA-256 of checkpoint bytes.
+pub fn sha256_of(bytes: &[u8]) -> String {
+    sha256_hex(bytes)
+}
+
+/// Updates in the moving average of the learning-curve plot.
+pub const PLOT_SMOOTHING_UPDATES: usize = 20;
+
+/// The learning curves as a PNG, each a moving average over [`PLOT_SMOOTHING_UPDATES`]
+/// updates: mean reward per step (blue, scaled from its lowest to its highest value) and the
+/// valid-return rate of received serves (red, 0 to 100 %, grid every 25 %), per update.
+pub fn plot(lines: &[UpdateLog], path: &std::path::Path) -> anyhow::Result<()> {
+    use image::{Rgb, RgbImage};
+    let (w, h, pad) = (640u32, 360u32, 30u32);
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    for tick in 0..=4u32 {
+        let y = h - pad - tick * (h - 2 * pad) / 4;
+        for x in pad..w - pad {
+            img.put_pixel(x, y, Rgb([220, 220, 220]));
+        }
+        player::bench::text(
+            &mut img,
+            &format!("{}", tick * 25),
+            2,
+            y.saturating_sub(4),
+            Rgb([200, 40, 40]),
+        );
+    }
+    let k = PLOT_SMOOTHING_UPDATES;
+    let smooth = |v: Vec<f64>, weights: Vec<f64>| -> Vec<f64> {
+        (0..v.len())
+            .map(|i| {
+                let lo = i.saturating_sub(k - 1);
+                let ws: f64 = weights[lo..=i].iter().sum();
+                v[lo..=i]
+                    .iter()
+                    .zip(&weights[lo..=i])
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    / ws.max(1e-9)
+            })
+            .collect()
+    };
+    let reward = smooth(
+        lines.iter().map(|l| f64::from(l.mean_reward)).collect(),
+        vec![1.0; lines.len()],
+    );
+    // Valid returns over rallies, pooled over the window.
+    let valid = smooth(
+        lines
+            .iter()
+            .map(|l| l.valid_returns as f64 / l.rallies.max(1) as f64)
+            .collect(),
+        lines.iter().map(|l| l.rallies as f64).collect(),
+    );
+    let (lo, hi) = reward
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &r| {
+            (a.min(r), b.max(r))
+        });
+    let span = (hi - lo).max(1e-9);
+    let n = lines.len().max(2);
+    let x_of = |i: usize| f64::from(pad) + i as f64 * f64::from(w - 2 * pad) / (n - 1) as f64;
+    let y_of = |v: f64| f64::from(h - pad) - v.clamp(0.0, 1.0) * f64::from(h - 2 * pad);
+    let scaled: Vec<f64> = reward.iter().map(|r| (r - lo) / span).collect();
+    for (colour, ys) in [(Rgb([40, 90, 200]), &scaled), (Rgb([200, 40, 40]), &valid)] {
+        for i in 1..ys.len() {
+            let (x0, y0, x1, y1) = (x_of(i - 1), y_of(ys[i - 1]), x_of(i), y_of(ys[i]));
+            let steps = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let (x, y) = ((x0 + t * (x1 - x0)) as u32, (y0 + t * (y1 - y0)) as u32);
+                for dy in 0..2 {
+                    img.put_pixel(x.min(w - 1), (y + dy).min(h - 1), colour);
+                }
+            }
+        }
+    }
+    img.save(path)?;
+    Ok(())
+}
