@@ -59,8 +59,21 @@ fn kind_of(spec: &str) -> Result<v1::PlayerKind> {
         player::PlayerSpec::policy(&bytes, Some(&sha))
             .map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
         let dir = worker::checkpoints::CheckpointCache::default_dir();
-        std::fs::create_dir_all(&dir)?;
-        std::fs::write(dir.join(&sha), &bytes)?;
+        if worker::checkpoints::CheckpointCache::new(&dir)
+            .local(&sha)
+            .is_none()
+        {
+            // Matches run on several threads: write under a unique name, then rename, so no
+            // thread reads a half-written file.
+            std::fs::create_dir_all(&dir)?;
+            let tmp = dir.join(format!(
+                "{sha}.{}.{:?}.tmp",
+                std::process::id(),
+                std::thread::current().id()
+            ));
+            std::fs::write(&tmp, &bytes)?;
+            std::fs::rename(&tmp, dir.join(&sha))?;
+        }
         return crate::query::parse_kind(&format!("policy:{sha}"));
     }
     crate::query::parse_kind(spec)

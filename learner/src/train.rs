@@ -163,6 +163,21 @@ pub struct UpdateLog {
     pub update_s: f64,
 }
 
+/// One environment's step: its reward and terms, whether a rally ended, and the received
+/// serves' (rallies, contacts, valid returns) that ended in it.
+#[derive(Debug, Clone, Copy, Default)]
+struct EnvStep {
+    reward: f32,
+    terms: RewardTerms,
+    done: bool,
+    counts: [u64; 3],
+}
+
+/// A tensor's values (empty if it cannot be read as f32).
+fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.detach().into_data().try_to_vec().unwrap_or_default()
+}
+
 struct Slot {
     arena: Arena,
     strikers: [Striker; 2],
@@ -244,12 +259,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     };
     for update in 1..=cfg.updates {
         let t0 = Instant::now();
-        let log_std: Vec<f32> = ckpt
-            .model
-            .log_std()
-            .into_data()
-            .try_to_vec()
-            .unwrap_or_default();
+        let log_std: Vec<f32> = values(ckpt.model.log_std());
         let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
         let mut rollout = Rollout::new(envs, od, ad, log_std.clone());
         let (mut terms, mut rallies, mut contacts, mut valid) = (RewardTerms::default(), 0, 0, 0);
@@ -262,20 +272,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             ckpt.norm.update(&raw);
             let x = normalised(&ckpt, &slots);
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
-            let mean: Vec<f32> = ckpt
-                .model
-                .mean(input.clone())
-                .detach()
-                .into_data()
-                .try_to_vec()
-                .unwrap_or_default();
-            let value: Vec<f32> = ckpt
-                .model
-                .value(input)
-                .detach()
-                .into_data()
-                .try_to_vec()
-                .unwrap_or_default();
+            let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
+            let value: Vec<f32> = values(ckpt.model.value(input));
             let act: Vec<f32> = mean
                 .iter()
                 .enumerate()
@@ -285,7 +283,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 })
                 .collect();
             // Step every arena in parallel; rewards per environment.
-            let results: Vec<anyhow::Result<[(f32, RewardTerms, bool, [u64; 3]); 2]>> = slots
+            let results: Vec<anyhow::Result<[EnvStep; 2]>> = slots
                 .par_iter_mut()
                 .enumerate()
                 .map(|(i, s)| {
@@ -294,7 +292,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                         apply_residual(&s.base[k], r, &spec, &limits)
                     });
                     let out = s.arena.step(&a)?;
-                    let mut res = [(0.0, RewardTerms::default(), false, [0u64; 3]); 2];
+                    let mut res = [EnvStep::default(); 2];
                     for (k, side) in [Side::A, Side::B].into_iter().enumerate() {
                         let f = &out.flags[k];
                         let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
@@ -329,7 +327,12 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                             }
                         }
                         s.prev[k].copy_from_slice(r);
-                        res[k] = (t.total(), t, done, counts);
+                        res[k] = EnvStep {
+                            reward: t.total(),
+                            terms: t,
+                            done,
+                            counts,
+                        };
                     }
                     s.plan();
                     Ok(res)
@@ -340,7 +343,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             for r in results {
                 flat.extend(r?);
             }
-            for (e, (reward, t, done, c)) in flat.iter().enumerate() {
+            for (e, st) in flat.iter().enumerate() {
+                let (reward, t, done, c) = (&st.reward, &st.terms, &st.done, &st.counts);
                 terms.add(t);
                 rallies += c[0];
                 contacts += c[1];
@@ -369,13 +373,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         // Bootstrap from the value of the observation after the last step.
         let x = normalised(&ckpt, &slots);
         let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
-        rollout.last_values = ckpt
-            .model
-            .value(input)
-            .detach()
-            .into_data()
-            .try_to_vec()
-            .unwrap_or_default();
+        rollout.last_values = values(ckpt.model.value(input));
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let (model, stats) = ppo.update(ckpt.model.clone(), &rollout, &device)?;

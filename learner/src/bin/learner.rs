@@ -140,11 +140,11 @@ struct BenchArgs {
     /// Python with torch installed.
     #[arg(long, default_value = "python3")]
     python: String,
-    /// Observation features (default: the hierarchical policy's g1 observation).
-    #[arg(long, default_value_t = 136)]
+    /// Observation features (default: the hierarchical policy's on the 29-joint g1).
+    #[arg(long, default_value_t = player::learned::hierarchical_obs_len(29))]
     obs_dim: usize,
-    /// Action dimensions (default: 29 g1 joint residuals and 3 base targets).
-    #[arg(long, default_value_t = 32)]
+    /// Action dimensions (default: the 29 g1 joint residuals and 3 carriage residuals).
+    #[arg(long, default_value_t = player::learned::hierarchical_act_len(29))]
     act_dim: usize,
     /// Environments per rollout.
     #[arg(long, default_value_t = 512)]
