@@ -19,7 +19,7 @@ use arena::scripted::Controller;
 use arena::{Action, Arena, ArenaConfig, Observation, RallyResult, Side};
 use burn::prelude::*;
 use player::learned::{
-    ActionLimits, Checkpoint, PolicySpec, apply_residual, hierarchical_obs, sha256_hex,
+    ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
 };
 use player::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
@@ -103,9 +103,37 @@ impl RewardTerms {
     }
 }
 
+/// The contact-threshold curriculum of the k1_tt report: the shaping threshold tau starts wide
+/// and tightens, stage by stage, once the measured hit rate at the current tau is high enough.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Curriculum {
+    /// Thresholds (m), widest first (the report: 0.35, 0.25, 0.15, 0.05).
+    pub taus_m: Vec<f32>,
+    /// Hit rate at the current tau (received serves whose closest blade approach is within it)
+    /// that advances to the next stage.
+    pub advance_hit_rate: f64,
+    /// Received serves a stage must see before it may advance.
+    pub serves_min: u64,
+}
+
+impl Default for Curriculum {
+    fn default() -> Self {
+        Self {
+            taus_m: vec![0.35, 0.25, 0.15, 0.05],
+            advance_hit_rate: 0.8,
+            serves_min: 50,
+        }
+    }
+}
+
 /// `learner train` settings.
 #[derive(Debug, Clone)]
 pub struct TrainConfig {
+    /// "hierarchical" or "flat-reactive".
+    pub family: String,
+    /// The contact-threshold curriculum (the k1_tt report's, for the flat family); None: the
+    /// fixed `rewards.contact_tau_m`.
+    pub curriculum: Option<Curriculum>,
     /// Arenas stepped in parallel (two environments each).
     pub arenas: usize,
     /// Control steps per environment per update (TTRL: 24).
@@ -145,6 +173,12 @@ pub struct UpdateLog {
     pub contacts: u64,
     /// Valid returns of received serves.
     pub valid_returns: u64,
+    /// Received serves whose closest blade approach was within the current contact tau.
+    pub hits_at_tau: u64,
+    /// The contact shaping threshold of this update (m).
+    pub contact_tau_m: f32,
+    /// Curriculum stage (from 0).
+    pub stage: usize,
     /// PPO statistics.
     pub kl: f32,
     /// Fraction of clipped ratios.
@@ -164,13 +198,13 @@ pub struct UpdateLog {
 }
 
 /// One environment's step: its reward and terms, whether a rally ended, and the received
-/// serves' (rallies, contacts, valid returns) that ended in it.
+/// serves' (rallies, contacts, valid returns, hits at the contact tau) that ended in it.
 #[derive(Debug, Clone, Copy, Default)]
 struct EnvStep {
     reward: f32,
     terms: RewardTerms,
     done: bool,
-    counts: [u64; 3],
+    counts: [u64; 4],
 }
 
 /// A tensor's values (empty if it cannot be read as f32).
@@ -180,7 +214,9 @@ fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 
 struct Slot {
     arena: Arena,
-    strikers: [Striker; 2],
+    /// The scripted strikers of the hierarchical family (None: flat).
+    strikers: Option<[Striker; 2]>,
+    stance: Vec<f32>,
     base: [Action; 2],
     raw: [Vec<f32>; 2],
     prev: [Vec<f32>; 2],
@@ -201,12 +237,13 @@ impl Slot {
     fn plan(&mut self) {
         let o = self.arena.output();
         for k in 0..2 {
-            self.base[k] = plan_side(
-                &mut self.strikers[k],
-                &o.obs[k],
-                &o.mocap[k],
-                &mut self.raw[k],
-            );
+            self.base[k] = match &mut self.strikers {
+                Some(s) => plan_side(&mut s[k], &o.obs[k], &o.mocap[k], &mut self.raw[k]),
+                None => {
+                    flat_obs(&o.obs[k], &mut self.raw[k]);
+                    Action::hold(&self.stance)
+                }
+            };
         }
     }
 }
@@ -218,18 +255,26 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let probe = Arena::new(cfg.arena.clone(), cfg.seed)?;
     let robot = probe.robot().clone();
     let n = robot.num_joints();
-    let spec = PolicySpec::hierarchical(&cfg.arena.robot.name, n, cfg.hidden.clone());
+    let spec = match cfg.family.as_str() {
+        "hierarchical" => PolicySpec::hierarchical(&cfg.arena.robot.name, n, cfg.hidden.clone()),
+        "flat-reactive" => PolicySpec::flat_reactive(&cfg.arena.robot.name, n, cfg.hidden.clone()),
+        other => anyhow::bail!("unknown policy family '{other}' (hierarchical, flat-reactive)"),
+    };
     let mut ckpt = Checkpoint::init(spec.clone(), &device);
     let limits = ActionLimits::of(&robot, &cfg.arena);
     let mut slots: Vec<Slot> = (0..cfg.arenas)
         .map(|i| {
             let seed = cfg.seed.wrapping_add(i as u64 * 7_919);
             let arena = Arena::new(cfg.arena.clone(), seed)?;
-            let strikers = [0, 1]
-                .map(|k| Striker::new(PlannerConfig::default(), &robot, &cfg.arena, seed * 2 + k));
+            let strikers = spec.hierarchical_family().then(|| {
+                [0, 1].map(|k| {
+                    Striker::new(PlannerConfig::default(), &robot, &cfg.arena, seed * 2 + k)
+                })
+            });
             let mut s = Slot {
                 arena,
                 strikers,
+                stance: robot.stance(),
                 base: [Action::hold(&robot.stance()), Action::hold(&robot.stance())],
                 raw: [Vec::new(), Vec::new()],
                 prev: [vec![0.0; spec.act_dim], vec![0.0; spec.act_dim]],
@@ -244,7 +289,12 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed);
     let mut log = std::fs::File::create(cfg.out.join("train.jsonl"))?;
     let dt = cfg.arena.physics.control_dt_s() as f32;
-    let rw = cfg.rewards.clone();
+    let mut rw = cfg.rewards.clone();
+    // The curriculum's stage, and the received serves and hits it has seen.
+    let (mut stage, mut stage_serves, mut stage_hits) = (0usize, 0u64, 0u64);
+    if let Some(c) = &cfg.curriculum {
+        rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
+    }
     let mut env_steps = 0u64;
     let normalised = |ckpt: &Checkpoint, slots: &[Slot]| -> Vec<f32> {
         let mut x = Vec::with_capacity(envs * od);
@@ -262,7 +312,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         let log_std: Vec<f32> = values(ckpt.model.log_std());
         let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
         let mut rollout = Rollout::new(envs, od, ad, log_std.clone());
-        let (mut terms, mut rallies, mut contacts, mut valid) = (RewardTerms::default(), 0, 0, 0);
+        let (mut terms, mut rallies, mut contacts, mut valid, mut hits) =
+            (RewardTerms::default(), 0, 0, 0, 0);
+        let tau_now = rw.contact_tau_m;
         for _ in 0..cfg.steps_per_env {
             // Observations of every environment (planned at the end of the previous step).
             let raw: Vec<f32> = slots
@@ -312,7 +364,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                         t.residual = -rw.residual
                             * r.iter().map(|a| a.clamp(-1.0, 1.0).powi(2)).sum::<f32>();
                         let mut done = false;
-                        let mut counts = [0u64; 3];
+                        let mut counts = [0u64; 4];
                         for o in &out.rallies {
                             done = true;
                             if let RallyResult::Point { winner, .. } = o.result
@@ -324,6 +376,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                                 counts[0] += 1;
                                 counts[1] += u64::from(o.receiver_contact);
                                 counts[2] += u64::from(o.receiver_valid_return);
+                                counts[3] += u64::from(o.receiver_min_dist_m <= rw.contact_tau_m);
                             }
                         }
                         s.prev[k].copy_from_slice(r);
@@ -349,6 +402,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 rallies += c[0];
                 contacts += c[1];
                 valid += c[2];
+                hits += c[3];
                 step.push(Transition {
                     obs: &x[e * od..(e + 1) * od],
                     action: &act[e * ad..(e + 1) * ad],
@@ -396,6 +450,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             rallies,
             contacts,
             valid_returns: valid,
+            hits_at_tau: hits,
+            contact_tau_m: tau_now,
+            stage,
             kl: stats.kl,
             clip_fraction: stats.clip_fraction,
             explained_variance: stats.explained_variance,
@@ -406,6 +463,25 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             update_s,
         };
         writeln!(log, "{}", serde_json::to_string(&line)?)?;
+        if let Some(c) = &cfg.curriculum {
+            stage_serves += rallies;
+            stage_hits += hits;
+            let rate = stage_hits as f64 / stage_serves.max(1) as f64;
+            if stage + 1 < c.taus_m.len()
+                && stage_serves >= c.serves_min
+                && rate >= c.advance_hit_rate
+            {
+                stage += 1;
+                rw.contact_tau_m = c.taus_m[stage];
+                tracing::info!(
+                    stage,
+                    tau_m = rw.contact_tau_m,
+                    hit_rate = rate,
+                    "curriculum advanced"
+                );
+                (stage_serves, stage_hits) = (0, 0);
+            }
+        }
         progress(&line);
         if cfg.save_every > 0 && update % cfg.save_every == 0 {
             save(&ckpt, &cfg.out, update)?;

@@ -10,6 +10,8 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let arena = worker::eval::condition("narrowed").unwrap();
     let cfg = TrainConfig {
+        family: "hierarchical".into(),
+        curriculum: None,
         arenas: 2,
         steps_per_env: 8,
         updates: 2,

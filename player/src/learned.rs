@@ -62,10 +62,25 @@ pub fn hierarchical_obs(obs: &Observation, striker: &Striker, base: &Action, out
     }
 }
 
+/// Joint target scale of the flat family around the default pose (rad per unit action; TTRL's
+/// action scale 0.25, PHYSICS.md).
+pub const FLAT_JOINT_SCALE_RAD: f32 = 0.25;
+/// Carriage target scale of the flat family around the anchor (m, m, rad per unit action).
+pub const FLAT_BASE_SCALE: f32 = 0.3;
+
+/// The flat family's observation: the player's flattened observation alone (the k1_tt report's
+/// reactive policy: proprioception and the current ball state).
+pub fn flat_obs(obs: &Observation, out: &mut Vec<f32>) {
+    out.clear();
+    out.resize(Observation::flat_len(obs.joint_pos.len()), 0.0);
+    obs.write_flat(out);
+}
+
 /// What a checkpoint is: family, network shape, action scales, the robot it drives.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicySpec {
-    /// "hierarchical" (the only family built so far).
+    /// "hierarchical" (residuals on the striker's targets) or "flat-reactive" (joint and
+    /// carriage targets around the default pose from the observation alone).
     pub family: String,
     /// The robot (its name in the arena config).
     pub robot: String,
@@ -93,6 +108,37 @@ impl PolicySpec {
             hidden,
             joint_residual_rad: 0.1,
             base_residual: 0.1,
+        }
+    }
+
+    /// The flat reactive family for a robot with `n_joints` joints.
+    pub fn flat_reactive(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
+        Self {
+            family: "flat-reactive".into(),
+            robot: robot.into(),
+            obs_dim: Observation::flat_len(n_joints),
+            act_dim: n_joints + 3,
+            hidden,
+            joint_residual_rad: FLAT_JOINT_SCALE_RAD,
+            base_residual: FLAT_BASE_SCALE,
+        }
+    }
+
+    /// Whether the policy builds on the scripted striker.
+    pub fn hierarchical_family(&self) -> bool {
+        self.family == "hierarchical"
+    }
+
+    /// The (observation, action) sizes of this family on a robot of `n_joints` joints, or None
+    /// for an unknown family.
+    pub fn dims_for(&self, n_joints: usize) -> Option<(usize, usize)> {
+        match self.family.as_str() {
+            "hierarchical" => Some((
+                hierarchical_obs_len(n_joints),
+                hierarchical_act_len(n_joints),
+            )),
+            "flat-reactive" => Some((Observation::flat_len(n_joints), n_joints + 3)),
+            _ => None,
         }
     }
 
@@ -302,9 +348,11 @@ impl Checkpoint {
     }
 }
 
-/// A `Controller` running a hierarchical checkpoint on top of the scripted striker.
+/// A `Controller` running a checkpoint: on top of the scripted striker (hierarchical) or
+/// around the default pose (flat).
 pub struct PolicyPlayer {
-    striker: Striker,
+    striker: Option<Striker>,
+    stance: Vec<f32>,
     ckpt: Checkpoint,
     device: Device,
     obs: Vec<f32>,
@@ -333,17 +381,18 @@ impl PolicyPlayer {
         sample_seed: Option<u64>,
     ) -> Result<Self, CheckpointError> {
         let n = robot.num_joints();
-        if ckpt.spec.family != "hierarchical"
-            || ckpt.spec.obs_dim != hierarchical_obs_len(n)
-            || ckpt.spec.act_dim != hierarchical_act_len(n)
-        {
+        if ckpt.spec.dims_for(n) != Some((ckpt.spec.obs_dim, ckpt.spec.act_dim)) {
             return Err(CheckpointError::Mismatch(format!(
                 "a {} policy of {} observations and {} actions cannot drive a {n}-joint robot",
                 ckpt.spec.family, ckpt.spec.obs_dim, ckpt.spec.act_dim
             )));
         }
         Ok(Self {
-            striker: Striker::new(PlannerConfig::default(), robot, arena, seed),
+            striker: ckpt
+                .spec
+                .hierarchical_family()
+                .then(|| Striker::new(PlannerConfig::default(), robot, arena, seed)),
+            stance: robot.stance(),
             device: ckpt.model.log_std().device(),
             ckpt,
             obs: Vec::new(),
@@ -414,9 +463,18 @@ pub fn apply_residual(
 
 impl Controller for PolicyPlayer {
     fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
-        let base = self.striker.act(obs, mocap);
         let mut x = Vec::new();
-        hierarchical_obs(obs, &self.striker, &base, &mut x);
+        let base = match &mut self.striker {
+            Some(s) => {
+                let base = s.act(obs, mocap);
+                hierarchical_obs(obs, s, &base, &mut x);
+                base
+            }
+            None => {
+                flat_obs(obs, &mut x);
+                Action::hold(&self.stance)
+            }
+        };
         self.ckpt.norm.apply(&mut x);
         if x.iter().any(|v| !v.is_finite()) {
             // A non-finite observation gets the striker's own action, never a NaN target.

@@ -38,6 +38,10 @@ enum Cmd {
 
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
+    /// Policy family: hierarchical (residuals on the scripted striker) or flat-reactive (joint and
+    /// carriage targets from the observation alone, with the contact curriculum).
+    #[arg(long, default_value = "hierarchical")]
+    family: String,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
     #[arg(long, default_value_t = 32)]
     arenas: usize,
@@ -56,9 +60,10 @@ struct TrainArgs {
     /// Seed of arenas and action noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Output folder: train.jsonl, policy.safetensors, learning.png.
-    #[arg(long, default_value = "out/train/hierarchical")]
-    out: std::path::PathBuf,
+    /// Output folder: train.jsonl, policy.safetensors, learning.png (default:
+    /// out/train/FAMILY).
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
     /// Write a checkpoint every this many updates (0: only at the end).
     #[arg(long, default_value_t = 10)]
     save_every: usize,
@@ -75,7 +80,13 @@ fn train(a: &TrainArgs) -> Result<()> {
         })
         .collect::<Result<_>>()?;
     let arena = worker::eval::condition(&a.condition).map_err(|e| anyhow::anyhow!(e))?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from("out/train").join(&a.family));
     let cfg = learner::train::TrainConfig {
+        curriculum: (a.family != "hierarchical").then(learner::train::Curriculum::default),
+        family: a.family.clone(),
         arenas: a.arenas,
         steps_per_env: a.steps,
         updates: a.updates,
@@ -84,11 +95,12 @@ fn train(a: &TrainArgs) -> Result<()> {
         rewards: learner::train::RewardConfig::default(),
         ppo: PpoConfig::default(),
         seed: a.seed,
-        out: a.out.clone(),
+        out: out.clone(),
         save_every: a.save_every,
     };
     eprintln!(
-        "[train] hierarchical policy, {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
+        "[train] {} policy, {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
+        cfg.family,
         cfg.arenas,
         cfg.steps_per_env,
         2 * cfg.arenas * cfg.steps_per_env,
@@ -101,7 +113,7 @@ fn train(a: &TrainArgs) -> Result<()> {
     let mut lines = Vec::new();
     let bytes = learner::train::train(&cfg, |l| {
         eprintln!(
-            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}  {:.0} samples/s  ({:.0} s)",
+            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  tau {:.2} m  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}  {:.0} samples/s  ({:.0} s)",
             l.update,
             cfg.updates,
             l.env_steps,
@@ -109,6 +121,7 @@ fn train(a: &TrainArgs) -> Result<()> {
             l.rallies,
             100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
             100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
+            l.contact_tau_m,
             l.kl,
             l.clip_fraction,
             l.explained_variance,
@@ -118,12 +131,12 @@ fn train(a: &TrainArgs) -> Result<()> {
         );
         lines.push(l.clone());
     })?;
-    learner::train::plot(&lines, &a.out.join("learning.png"))?;
+    learner::train::plot(&lines, &out.join("learning.png"))?;
     println!(
         "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
         learner::train::sha256_of(&bytes),
         bytes.len(),
-        a.out.display(),
+        out.display(),
         started.elapsed().as_secs_f64()
     );
     Ok(())
