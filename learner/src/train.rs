@@ -126,6 +126,36 @@ impl Default for Curriculum {
     }
 }
 
+/// Where a run is in its curriculum.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CurriculumState {
+    /// Stage (index into `taus_m`).
+    pub stage: usize,
+    /// Received serves seen in this stage.
+    pub serves: u64,
+    /// Of those, the ones within the stage's tau.
+    pub hits: u64,
+}
+
+impl CurriculumState {
+    /// Counts an update's received serves and hits; returns the next stage's tau when the stage
+    /// advances (the counts then start again).
+    pub fn observe(&mut self, c: &Curriculum, serves: u64, hits: u64) -> Option<f32> {
+        self.serves += serves;
+        self.hits += hits;
+        let rate = self.hits as f64 / self.serves.max(1) as f64;
+        if self.stage + 1 < c.taus_m.len()
+            && self.serves >= c.serves_min
+            && rate >= c.advance_hit_rate
+        {
+            self.stage += 1;
+            (self.serves, self.hits) = (0, 0);
+            return Some(c.taus_m[self.stage]);
+        }
+        None
+    }
+}
+
 /// `learner train` settings.
 #[derive(Debug, Clone)]
 pub struct TrainConfig {
@@ -290,8 +320,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let mut log = std::fs::File::create(cfg.out.join("train.jsonl"))?;
     let dt = cfg.arena.physics.control_dt_s() as f32;
     let mut rw = cfg.rewards.clone();
-    // The curriculum's stage, and the received serves and hits it has seen.
-    let (mut stage, mut stage_serves, mut stage_hits) = (0usize, 0u64, 0u64);
+    let mut curriculum = CurriculumState::default();
     if let Some(c) = &cfg.curriculum {
         rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
     }
@@ -452,7 +481,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             valid_returns: valid,
             hits_at_tau: hits,
             contact_tau_m: tau_now,
-            stage,
+            stage: curriculum.stage,
             kl: stats.kl,
             clip_fraction: stats.clip_fraction,
             explained_variance: stats.explained_variance,
@@ -463,24 +492,11 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             update_s,
         };
         writeln!(log, "{}", serde_json::to_string(&line)?)?;
-        if let Some(c) = &cfg.curriculum {
-            stage_serves += rallies;
-            stage_hits += hits;
-            let rate = stage_hits as f64 / stage_serves.max(1) as f64;
-            if stage + 1 < c.taus_m.len()
-                && stage_serves >= c.serves_min
-                && rate >= c.advance_hit_rate
-            {
-                stage += 1;
-                rw.contact_tau_m = c.taus_m[stage];
-                tracing::info!(
-                    stage,
-                    tau_m = rw.contact_tau_m,
-                    hit_rate = rate,
-                    "curriculum advanced"
-                );
-                (stage_serves, stage_hits) = (0, 0);
-            }
+        if let Some(c) = &cfg.curriculum
+            && let Some(tau) = curriculum.observe(c, rallies, hits)
+        {
+            rw.contact_tau_m = tau;
+            tracing::info!(stage = curriculum.stage, tau_m = tau, "curriculum advanced");
         }
         progress(&line);
         if cfg.save_every > 0 && update % cfg.save_every == 0 {
@@ -578,4 +594,27 @@ pub fn plot(lines: &[UpdateLog], path: &std::path::Path) -> anyhow::Result<()> {
     }
     img.save(path)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_curriculum_advances_on_the_measured_hit_rate_and_stops_at_its_last_stage() {
+        let c = Curriculum::default();
+        let mut st = CurriculumState::default();
+        // Too few serves, however good: no advance.
+        assert_eq!(st.observe(&c, 30, 30), None);
+        // 50 serves, 40 hits (80 %): advance to 0.25 m, counts restart.
+        assert_eq!(st.observe(&c, 20, 10), Some(0.25));
+        assert_eq!((st.stage, st.serves, st.hits), (1, 0, 0));
+        // Below the rate: stays, however many serves.
+        assert_eq!(st.observe(&c, 500, 300), None);
+        assert_eq!(st.stage, 1);
+        assert_eq!(st.observe(&c, 1_000, 1_000), Some(0.15));
+        assert_eq!(st.observe(&c, 100, 100), Some(0.05));
+        assert_eq!(st.observe(&c, 100, 100), None);
+        assert_eq!(st.stage, 3);
+    }
 }
