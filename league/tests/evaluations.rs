@@ -296,28 +296,23 @@ async fn an_evaluation_runs_as_jobs_and_sums_their_counts_once() {
     assert!(done.finished_ms >= done.created_ms);
 
     // Listed per player version; evaluations are neither matches nor ratings.
-    let listed = s
-        .users
-        .list_evaluations(v1::ListEvaluationsRequest {
+    let mut users = s.users.clone();
+    let mut of_version = async |version: u32| {
+        let r = v1::ListEvaluationsRequest {
             player_id: p.player_id.clone(),
-            version: 1,
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .evaluations;
+            version,
+        };
+        users
+            .list_evaluations(r)
+            .await
+            .unwrap()
+            .into_inner()
+            .evaluations
+    };
+    let listed = of_version(1).await;
     assert_eq!(listed.len(), 1);
     assert_eq!(listed[0], done);
-    let other = s
-        .users
-        .list_evaluations(v1::ListEvaluationsRequest {
-            player_id: p.player_id.clone(),
-            version: 2,
-        })
-        .await
-        .unwrap()
-        .into_inner();
-    assert!(other.evaluations.is_empty());
+    assert!(of_version(2).await.is_empty());
     let ms = s
         .users
         .list_matches(v1::ListMatchesRequest::default())
