@@ -305,14 +305,25 @@ pub fn admin<T>(msg: T, token: &str) -> Result<tonic::Request<T>> {
 
 /// `league add-player`.
 pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &str) -> Result<()> {
+    // `policy:FILE`: a checkpoint file, checked here (it must load as a policy) and uploaded
+    // with the player; `policy:SHA256` names one the league already stores.
+    let (kind, checkpoint) = match kind.strip_prefix("policy:") {
+        Some(path) if std::path::Path::new(path).is_file() => {
+            let bytes = std::fs::read(path).with_context(|| format!("reading {path}"))?;
+            player::PlayerSpec::policy(&bytes, None).map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
+            let sha = player::learned::sha256_hex(&bytes);
+            (parse_kind(&format!("policy:{sha}"))?, bytes)
+        }
+        _ => (parse_kind(kind)?, vec![]),
+    };
     let mut c = connect(&t.coordinator).await?;
     let p = c
         .add_player(admin(
             v1::AddPlayerRequest {
                 name: name.into(),
                 role: role.into(),
-                kind: Some(parse_kind(kind)?),
-                checkpoint: vec![],
+                kind: Some(kind),
+                checkpoint,
             },
             token,
         )?)

@@ -11,6 +11,10 @@ use common::*;
 use proto::v1;
 
 fn eval(args: &[&str], out: &std::path::Path) -> serde_json::Value {
+    eval_n(args, "60", out)
+}
+
+fn eval_n(args: &[&str], serves: &str, out: &std::path::Path) -> serde_json::Value {
     let o = Command::new(league_bin())
         .arg("eval")
         .args(args)
@@ -18,7 +22,7 @@ fn eval(args: &[&str], out: &std::path::Path) -> serde_json::Value {
             "--condition",
             "narrowed",
             "--serves",
-            "60",
+            serves,
             "--seed",
             "5",
             "--json",
@@ -53,7 +57,15 @@ async fn an_evaluation_on_the_workers_equals_the_local_one_and_is_stored_per_ver
         .await
         .player_id;
     add(&mut c, "idle", "main", idle()).await;
-    let mut worker = Worker::start(&coord.url, "w", 2, &[], &dir.path().join("worker.log"));
+    let cache = dir.path().join("cache");
+    let cache_arg = cache.to_string_lossy().to_string();
+    let mut worker = Worker::start(
+        &coord.url,
+        "w",
+        2,
+        &["--cache-dir", &cache_arg],
+        &dir.path().join("worker.log"),
+    );
     let remote = eval(
         &["--coordinator", &coord.url, "--players", "planner,idle@1"],
         &dir.path().join("remote"),
@@ -100,6 +112,65 @@ async fn an_evaluation_on_the_workers_equals_the_local_one_and_is_stored_per_ver
     );
     let valid = e.rates.iter().find(|x| x.metric == "valid_return").unwrap();
     assert_eq!(valid.rate, r[0]["valid_return_rate"].as_f64().unwrap());
+
+    // A learned player enters from its checkpoint file (`league add-player --kind policy:FILE`
+    // uploads it), and its evaluation runs on the worker, which fetches and caches it by hash.
+    let n = arena::Arena::new(ArenaConfig::default(), 1)
+        .unwrap()
+        .robot()
+        .num_joints();
+    let spec = player::learned::PolicySpec::hierarchical("g1", n, vec![8]);
+    let bytes = player::learned::Checkpoint::init(spec, &burn::prelude::Device::default())
+        .to_bytes()
+        .unwrap();
+    let file = dir.path().join("student.safetensors");
+    std::fs::write(&file, &bytes).unwrap();
+    let kind = format!("policy:{}", file.display());
+    let added = Command::new(league_bin())
+        .args([
+            "add-player",
+            "--coordinator",
+            &coord.url,
+            "--name",
+            "student",
+        ])
+        .args(["--kind", &kind])
+        .env("LEAGUE_ADMIN_TOKEN", ADMIN)
+        .output()
+        .unwrap();
+    assert!(
+        added.status.success(),
+        "{}",
+        String::from_utf8_lossy(&added.stderr)
+    );
+    let student = eval_n(
+        &["--coordinator", &coord.url, "--players", "student"],
+        "10",
+        &dir.path().join("student"),
+    );
+    let s = &student["results"][0];
+    assert_eq!(s["player"], "student@1");
+    assert_eq!(
+        s["serves"].as_u64().unwrap() + s["lets"].as_u64().unwrap(),
+        10
+    );
+    let sha = player::learned::sha256_hex(&bytes);
+    assert_eq!(std::fs::read(cache.join(&sha)).unwrap(), bytes);
+    // A file that is not a checkpoint is refused before anything is sent.
+    std::fs::write(&file, b"not a checkpoint").unwrap();
+    let refused = Command::new(league_bin())
+        .args([
+            "add-player",
+            "--coordinator",
+            &coord.url,
+            "--name",
+            "forged",
+        ])
+        .args(["--kind", &kind])
+        .env("LEAGUE_ADMIN_TOKEN", ADMIN)
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
     assert!(worker.stop().success());
     coord.stop();
 }

@@ -49,7 +49,7 @@ enum Cmd {
     },
     /// Workers, queue, leases and match rate.
     Status(Target),
-    /// Add a scripted player (admin token).
+    /// Add a player: scripted, or a learned policy from its checkpoint file (admin token).
     AddPlayer {
         #[command(flatten)]
         target: Target,
@@ -59,7 +59,8 @@ enum Cmd {
         /// Unique name.
         #[arg(long)]
         name: String,
-        /// idle, tracker, planner, planner:NOISE or policy:SHA256 (a stored checkpoint).
+        /// idle, tracker, planner, planner:NOISE, policy:FILE (a checkpoint file, uploaded) or
+        /// policy:SHA256 (a checkpoint the league stores).
         #[arg(long)]
         kind: String,
         /// main, exploiter, anchor or frozen.
