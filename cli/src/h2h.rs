@@ -54,25 +54,12 @@ fn kind_of(spec: &str) -> Result<v1::PlayerKind> {
     if let Some(path) = spec.strip_prefix("policy:")
         && std::path::Path::new(path).is_file()
     {
-        let bytes = std::fs::read(path)?;
-        let sha = player::learned::sha256_hex(&bytes);
-        player::PlayerSpec::policy(&bytes, Some(&sha))
-            .map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
-        let dir = worker::checkpoints::CheckpointCache::default_dir();
-        if worker::checkpoints::CheckpointCache::new(&dir)
-            .local(&sha)
-            .is_none()
-        {
-            // Matches run on several threads: write under a unique name, then rename, so no
-            // thread reads a half-written file.
-            std::fs::create_dir_all(&dir)?;
-            let tmp = dir.join(format!(
-                "{sha}.{}.{:?}.tmp",
-                std::process::id(),
-                std::thread::current().id()
-            ));
-            std::fs::write(&tmp, &bytes)?;
-            std::fs::rename(&tmp, dir.join(&sha))?;
+        let (bytes, sha) = crate::policy_file(path)?;
+        let cache = worker::checkpoints::CheckpointCache::new(
+            worker::checkpoints::CheckpointCache::default_dir(),
+        );
+        if cache.local(&sha).is_none() {
+            cache.put(&bytes)?;
         }
         return crate::query::parse_kind(&format!("policy:{sha}"));
     }

@@ -64,6 +64,14 @@ pub fn conditions(arena: &ArenaSpec) -> Result<std::collections::BTreeMap<String
         .collect()
 }
 
+/// A checkpoint file: its bytes and SHA-256, refused unless it loads as a policy.
+pub fn policy_file(path: &str) -> Result<(Vec<u8>, String)> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {path}"))?;
+    player::PlayerSpec::policy(&bytes, None).map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
+    let sha = player::learned::sha256_hex(&bytes);
+    Ok((bytes, sha))
+}
+
 /// Logging to stderr with tracing: `RUST_LOG` picks the level (default `default`), JSON lines
 /// when asked.
 pub fn init_logging(json: bool, default: &str) {

@@ -309,9 +309,7 @@ pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &
     // with the player; `policy:SHA256` names one the league already stores.
     let (kind, checkpoint) = match kind.strip_prefix("policy:") {
         Some(path) if std::path::Path::new(path).is_file() => {
-            let bytes = std::fs::read(path).with_context(|| format!("reading {path}"))?;
-            player::PlayerSpec::policy(&bytes, None).map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
-            let sha = player::learned::sha256_hex(&bytes);
+            let (bytes, sha) = crate::policy_file(path)?;
             (parse_kind(&format!("policy:{sha}"))?, bytes)
         }
         _ => (parse_kind(kind)?, vec![]),

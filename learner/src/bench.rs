@@ -8,7 +8,7 @@
 use std::time::Instant;
 
 use burn::prelude::*;
-use player::policy::ActorCriticConfig;
+use player::policy::{ActorCriticConfig, gaussian_log_prob};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -46,14 +46,11 @@ pub fn synthetic_rollout(shape: &BenchShape, seed: u64) -> Rollout {
     r.obs = (0..n * shape.obs_dim).map(|_| normal()).collect();
     r.means = (0..n * shape.act_dim).map(|_| 0.1 * normal()).collect();
     r.actions = r.means.iter().map(|m| m + normal()).collect();
+    let (ad, log_std) = (shape.act_dim, r.log_std.clone());
     r.log_probs = (0..n)
         .map(|i| {
-            let z2: f32 = (0..shape.act_dim)
-                .map(|k| {
-                    (r.actions[i * shape.act_dim + k] - r.means[i * shape.act_dim + k]).powi(2)
-                })
-                .sum();
-            -0.5 * z2 - 0.918_938_5 * shape.act_dim as f32
+            let span = i * ad..(i + 1) * ad;
+            gaussian_log_prob(&r.actions[span.clone()], &r.means[span], &log_std)
         })
         .collect();
     r.values = (0..n).map(|_| normal()).collect();
@@ -81,19 +78,4 @@ pub fn burn_update_s(shape: &BenchShape, repeats: usize) -> Result<Vec<f64>, cra
         }
     }
     Ok(times)
-}
-
-/// The median of `xs`.
-pub fn median(xs: &[f64]) -> f64 {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }

@@ -377,6 +377,7 @@ impl Ppo {
         };
         let (od, ad) = (rollout.obs_dim, rollout.act_dim);
         let old_log_std = tensor1(rollout.log_std.clone(), device).unsqueeze_dim::<2>(0);
+        let old_var = (old_log_std.clone() * 2.0).exp();
         let mb = (n / c.minibatches.max(1)).max(1);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats {
@@ -425,7 +426,7 @@ impl Ppo {
                 // KL(old || new) of diagonal Gaussians, averaged over the minibatch.
                 let log_std = model.log_std().unsqueeze_dim::<2>(0);
                 let kl = (log_std.clone() - old_log_std.clone()
-                    + ((old_log_std.clone() * 2.0).exp() + (old_mean - mean).powi_scalar(2))
+                    + (old_var.clone() + (old_mean - mean).powi_scalar(2))
                         / ((log_std * 2.0).exp() * 2.0)
                     - 0.5)
                     .sum_dim(1)

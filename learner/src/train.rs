@@ -14,13 +14,13 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use arena::mocap::MocapSample;
 use arena::scripted::Controller;
-use arena::{Action, Arena, ArenaConfig, Observation, RallyResult, Side};
+use arena::{Action, Arena, ArenaConfig, RallyResult, Side};
 use burn::prelude::*;
 use player::learned::{
     ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
 };
+use player::policy::gaussian_log_prob;
 use player::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -252,23 +252,16 @@ struct Slot {
     prev: [Vec<f32>; 2],
 }
 
-fn plan_side(
-    s: &mut Striker,
-    obs: &Observation,
-    mocap: &[MocapSample],
-    raw: &mut Vec<f32>,
-) -> Action {
-    let base = s.act(obs, mocap);
-    hierarchical_obs(obs, s, &base, raw);
-    base
-}
-
 impl Slot {
     fn plan(&mut self) {
         let o = self.arena.output();
         for k in 0..2 {
             self.base[k] = match &mut self.strikers {
-                Some(s) => plan_side(&mut s[k], &o.obs[k], &o.mocap[k], &mut self.raw[k]),
+                Some(s) => {
+                    let base = s[k].act(&o.obs[k], &o.mocap[k]);
+                    hierarchical_obs(&o.obs[k], &s[k], &base, &mut self.raw[k]);
+                    base
+                }
                 None => {
                     flat_obs(&o.obs[k], &mut self.raw[k]);
                     Action::hold(&self.stance)
@@ -325,14 +318,16 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
     }
     let mut env_steps = 0u64;
-    let normalised = |ckpt: &Checkpoint, slots: &[Slot]| -> Vec<f32> {
-        let mut x = Vec::with_capacity(envs * od);
-        for s in slots {
-            for k in 0..2 {
-                let mut row = s.raw[k].clone();
-                ckpt.norm.apply(&mut row);
-                x.extend_from_slice(&row);
-            }
+    // Every environment's observation (planned at the end of the previous step), raw.
+    let gather = |slots: &[Slot]| -> Vec<f32> {
+        slots
+            .iter()
+            .flat_map(|s| s.raw.iter().flatten().copied())
+            .collect()
+    };
+    let normalised = |ckpt: &Checkpoint, mut x: Vec<f32>| -> Vec<f32> {
+        for row in x.chunks_mut(od) {
+            ckpt.norm.apply(row);
         }
         x
     };
@@ -345,13 +340,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             (RewardTerms::default(), 0, 0, 0, 0);
         let tau_now = rw.contact_tau_m;
         for _ in 0..cfg.steps_per_env {
-            // Observations of every environment (planned at the end of the previous step).
-            let raw: Vec<f32> = slots
-                .iter()
-                .flat_map(|s| s.raw.iter().flatten().copied())
-                .collect();
+            let raw = gather(&slots);
             ckpt.norm.update(&raw);
-            let x = normalised(&ckpt, &slots);
+            let x = normalised(&ckpt, raw);
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
             let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
             let value: Vec<f32> = values(ckpt.model.value(input));
@@ -436,14 +427,11 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                     obs: &x[e * od..(e + 1) * od],
                     action: &act[e * ad..(e + 1) * ad],
                     mean: &mean[e * ad..(e + 1) * ad],
-                    log_prob: {
-                        let mut lp = 0.0;
-                        for k in 0..ad {
-                            let z = (act[e * ad + k] - mean[e * ad + k]) / std[k];
-                            lp += -0.5 * z * z - log_std[k] - 0.918_938_5;
-                        }
-                        lp
-                    },
+                    log_prob: gaussian_log_prob(
+                        &act[e * ad..(e + 1) * ad],
+                        &mean[e * ad..(e + 1) * ad],
+                        &log_std,
+                    ),
                     value: value[e],
                     reward: *reward,
                     done: *done,
@@ -454,7 +442,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             env_steps += envs as u64;
         }
         // Bootstrap from the value of the observation after the last step.
-        let x = normalised(&ckpt, &slots);
+        let x = normalised(&ckpt, gather(&slots));
         let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
         rollout.last_values = values(ckpt.model.value(input));
         let rollout_s = t0.elapsed().as_secs_f64();
@@ -512,11 +500,6 @@ fn save(ckpt: &Checkpoint, out: &std::path::Path, update: usize) -> anyhow::Resu
     std::fs::write(out.join("policy.safetensors"), &bytes)?;
     tracing::info!(update, sha256 = %sha256_hex(&bytes), "checkpoint written");
     Ok(bytes)
-}
-
-/// SHA-256 of checkpoint bytes.
-pub fn sha256_of(bytes: &[u8]) -> String {
-    sha256_hex(bytes)
 }
 
 /// Updates in the moving average of the learning-curve plot.

@@ -132,7 +132,7 @@ impl PlayerSpec {
                     PlayerError::Config(format!("checkpoint {} is not loaded", p.sha256))
                 })?;
                 Box::new(
-                    PolicyPlayer::new((**ckpt).clone(), robot, arena, seed, None)
+                    PolicyPlayer::new((**ckpt).clone(), robot, arena, seed)
                         .map_err(|e| PlayerError::Config(e.to_string()))?,
                 )
             }

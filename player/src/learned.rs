@@ -10,8 +10,8 @@
 //!   [`PolicySpec`] in the safetensors metadata; content-addressed by SHA-256 for the league.
 //!   Loading checks the hash (when given), the spec, and every tensor's shape, and refuses a
 //!   mismatch with the reason.
-//! - [`PolicyPlayer`]: a `Controller` running a checkpoint, deterministic (the Gaussian's mean)
-//!   unless asked to sample.
+//! - [`PolicyPlayer`]: a `Controller` running a checkpoint with the Gaussian's mean (the learner
+//!   samples its own actions when it trains).
 
 use arena::mocap::MocapSample;
 use arena::robot::RobotModel;
@@ -19,9 +19,6 @@ use arena::scripted::Controller;
 use arena::{Action, ArenaConfig, Observation};
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
@@ -355,9 +352,6 @@ pub struct PolicyPlayer {
     stance: Vec<f32>,
     ckpt: Checkpoint,
     device: Device,
-    obs: Vec<f32>,
-    /// Sample actions from the Gaussian (training) instead of taking its mean.
-    sample: Option<ChaCha8Rng>,
     n_joints: usize,
     limits: ActionLimits,
 }
@@ -372,13 +366,12 @@ impl std::fmt::Debug for PolicyPlayer {
 
 impl PolicyPlayer {
     /// A player for `robot` in `arena` running `ckpt` (refused if it was trained for another
-    /// robot shape); deterministic unless `sample_seed` is given.
+    /// robot shape); it acts with the Gaussian's mean.
     pub fn new(
         ckpt: Checkpoint,
         robot: &RobotModel,
         arena: &ArenaConfig,
         seed: u64,
-        sample_seed: Option<u64>,
     ) -> Result<Self, CheckpointError> {
         let n = robot.num_joints();
         if ckpt.spec.dims_for(n) != Some((ckpt.spec.obs_dim, ckpt.spec.act_dim)) {
@@ -395,16 +388,9 @@ impl PolicyPlayer {
             stance: robot.stance(),
             device: ckpt.model.log_std().device(),
             ckpt,
-            obs: Vec::new(),
-            sample: sample_seed.map(ChaCha8Rng::seed_from_u64),
             n_joints: n,
             limits: ActionLimits::of(robot, arena),
         })
-    }
-
-    /// The policy's (normalised) observation of the last step.
-    pub fn last_obs(&self) -> &[f32] {
-        &self.obs
     }
 }
 
@@ -480,12 +466,11 @@ impl Controller for PolicyPlayer {
             // A non-finite observation gets the striker's own action, never a NaN target.
             return base;
         }
-        self.obs.clone_from(&x);
         let input = Tensor::<2>::from_data(
             TensorData::new(x, [1, self.ckpt.spec.obs_dim]),
             &self.device,
         );
-        let mut out: Vec<f32> = self
+        let out: Vec<f32> = self
             .ckpt
             .model
             .mean(input)
@@ -494,20 +479,6 @@ impl Controller for PolicyPlayer {
             .unwrap_or_default();
         if out.len() != self.n_joints + 3 || out.iter().any(|v| !v.is_finite()) {
             return base;
-        }
-        if let Some(rng) = &mut self.sample {
-            let std: Vec<f32> = self
-                .ckpt
-                .model
-                .log_std()
-                .exp()
-                .into_data()
-                .try_to_vec()
-                .unwrap_or_default();
-            for (o, s) in out.iter_mut().zip(std) {
-                let z: f32 = StandardNormal.sample(rng);
-                *o += s * z;
-            }
         }
         apply_residual(&base, &out, &self.ckpt.spec, &self.limits)
     }

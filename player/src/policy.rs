@@ -13,6 +13,21 @@ use burn::prelude::*;
 /// ln(2 pi).
 const LN_2PI: f32 = 1.837_877_1;
 
+/// Log-density of `action` under a diagonal Gaussian with `mean` and `log_std` (one value per
+/// dimension): the per-sample form of [`ActorCritic::log_prob`], for code that samples actions
+/// outside the autodiff graph.
+pub fn gaussian_log_prob(action: &[f32], mean: &[f32], log_std: &[f32]) -> f32 {
+    action
+        .iter()
+        .zip(mean)
+        .zip(log_std)
+        .map(|((a, m), l)| {
+            let z = (a - m) / l.exp();
+            -0.5 * z * z - l - 0.5 * LN_2PI
+        })
+        .sum()
+}
+
 /// Shape of an actor-critic.
 #[derive(Config, Debug, PartialEq)]
 pub struct ActorCriticConfig {

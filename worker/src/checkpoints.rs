@@ -58,6 +58,22 @@ impl CheckpointCache {
         }
     }
 
+    /// Stores bytes under their SHA-256 (written to a name unique to this process and thread,
+    /// then renamed, so neither a crash nor a concurrent reader sees a partial file); returns
+    /// the hash.
+    pub fn put(&self, bytes: &[u8]) -> std::io::Result<String> {
+        let sha = sha256_hex(bytes);
+        std::fs::create_dir_all(&self.dir)?;
+        let tmp = self.dir.join(format!(
+            "{sha}.part-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        std::fs::write(&tmp, bytes)?;
+        std::fs::rename(&tmp, self.path(&sha))?;
+        Ok(sha)
+    }
+
     /// The bytes of `sha`: from the folder, else fetched from the coordinator, verified and
     /// stored (written to a temporary name, then renamed, so a crash leaves no partial file).
     pub async fn fetch(
@@ -104,13 +120,7 @@ impl CheckpointCache {
                 "checkpoint {sha} arrived with other bytes"
             )));
         }
-        let write = || -> std::io::Result<()> {
-            std::fs::create_dir_all(&self.dir)?;
-            let tmp = self.dir.join(format!("{sha}.part-{}", std::process::id()));
-            std::fs::write(&tmp, &bytes)?;
-            std::fs::rename(&tmp, self.path(sha))
-        };
-        if let Err(e) = write() {
+        if let Err(e) = self.put(&bytes) {
             // The bytes are good; only the cache missed them.
             tracing::warn!(%sha, error = %e, "checkpoint not cached");
         }

@@ -3,8 +3,9 @@
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
+use arena::tools::bench::median;
 use clap::{Parser, Subcommand};
-use learner::bench::{BenchShape, burn_update_s, median};
+use learner::bench::{BenchShape, burn_update_s};
 use learner::ppo::PpoConfig;
 use serde_json::json;
 
@@ -134,7 +135,7 @@ fn train(a: &TrainArgs) -> Result<()> {
     learner::train::plot(&lines, &out.join("learning.png"))?;
     println!(
         "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
-        learner::train::sha256_of(&bytes),
+        player::learned::sha256_hex(&bytes),
         bytes.len(),
         out.display(),
         started.elapsed().as_secs_f64()
@@ -224,7 +225,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         torch["update_s_median"].as_f64().unwrap_or(f64::NAN)
     );
     let times = burn_update_s(&shape, repeats).map_err(|e| anyhow::anyhow!(e))?;
-    let burn_s = median(&times);
+    let burn_s = median(times.clone());
     let burn_sps = samples as f64 / burn_s;
     let backend = format!("{:?}", burn::prelude::Device::default());
     eprintln!("[bench] burn ({backend}): median update {burn_s:.2} s");
