@@ -7,4 +7,5 @@
 
 pub mod bench;
 pub mod ppo;
+pub mod reward;
 pub mod train;

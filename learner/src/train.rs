@@ -15,12 +15,13 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use arena::scripted::Controller;
-use arena::{Action, Arena, ArenaConfig, RallyResult, Side};
+use arena::{Action, Arena, ArenaConfig};
 use burn::prelude::*;
 use player::learned::{
     ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
 };
 use player::policy::gaussian_log_prob;
+use player::signals::SignalProbe;
 use player::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,78 +31,7 @@ use serde::Serialize;
 
 use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
 
-/// Reward terms and weights. Defaults from PHYSICS.md (TTRL's K1 config) where it gives them;
-/// every term is computed from physics flags and referee outcomes.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RewardConfig {
-    /// Contact shaping `clip((tau - d) / tau, 0, 1)` on the step's closest blade-ball distance
-    /// `d`, while the ball comes toward the player (TTRL: contact 150), per second of play.
-    pub contact_shaping: f32,
-    /// Threshold tau of the contact shaping (m). TTRL's curricula start at 0.35 m.
-    pub contact_tau_m: f32,
-    /// A real paddle-ball collision of this player (an event; contact is not a return).
-    pub contact_event: f32,
-    /// A valid return (the referee's event: the ball bounced on the opponent's half after this
-    /// player's stroke; TTRL: table_success 100).
-    pub table_success: f32,
-    /// Losing a point (the referee's award), a fault penalty.
-    pub point_lost: f32,
-    /// Action rate: `-w * |a_t - a_{t-1}|^2` on the residual actions (per step).
-    pub action_rate: f32,
-    /// Residual size: `-w * |a_t|^2`, keeping the policy near the planner (per step).
-    pub residual: f32,
-}
-
-impl Default for RewardConfig {
-    fn default() -> Self {
-        Self {
-            contact_shaping: 150.0,
-            contact_tau_m: 0.35,
-            contact_event: 150.0,
-            table_success: 100.0,
-            point_lost: -20.0,
-            action_rate: 0.05,
-            residual: 0.05,
-        }
-    }
-}
-
-/// The reward terms of one step, for logging.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
-pub struct RewardTerms {
-    /// Contact shaping.
-    pub contact_shaping: f32,
-    /// Contact events.
-    pub contact_event: f32,
-    /// Valid returns.
-    pub table_success: f32,
-    /// Lost points.
-    pub point_lost: f32,
-    /// Action rate.
-    pub action_rate: f32,
-    /// Residual size.
-    pub residual: f32,
-}
-
-impl RewardTerms {
-    fn total(&self) -> f32 {
-        self.contact_shaping
-            + self.contact_event
-            + self.table_success
-            + self.point_lost
-            + self.action_rate
-            + self.residual
-    }
-
-    fn add(&mut self, o: &RewardTerms) {
-        self.contact_shaping += o.contact_shaping;
-        self.contact_event += o.contact_event;
-        self.table_success += o.table_success;
-        self.point_lost += o.point_lost;
-        self.action_rate += o.action_rate;
-        self.residual += o.residual;
-    }
-}
+pub use crate::reward::{RewardConfig, RewardTerms};
 
 /// The contact-threshold curriculum of the k1_tt report: the shaping threshold tau starts wide
 /// and tightens, stage by stage, once the measured hit rate at the current tau is high enough.
@@ -285,6 +215,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     };
     let mut ckpt = Checkpoint::init(spec.clone(), &device);
     let limits = ActionLimits::of(&robot, &cfg.arena);
+    let probe = SignalProbe::new(&robot, &cfg.arena);
     let mut slots: Vec<Slot> = (0..cfg.arenas)
         .map(|i| {
             let seed = cfg.seed.wrapping_add(i as u64 * 7_919);
@@ -365,45 +296,21 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                     });
                     let out = s.arena.step(&a)?;
                     let mut res = [EnvStep::default(); 2];
-                    for (k, side) in [Side::A, Side::B].into_iter().enumerate() {
-                        let f = &out.flags[k];
+                    for k in 0..2 {
                         let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
-                        let mut t = RewardTerms::default();
-                        let ball_coming = out.obs[k].in_play && !out.obs[k].serving;
-                        if ball_coming {
-                            let d = f.min_paddle_ball_dist_m;
-                            t.contact_shaping = rw.contact_shaping
-                                * dt
-                                * ((rw.contact_tau_m - d) / rw.contact_tau_m).clamp(0.0, 1.0);
-                        }
-                        t.contact_event = rw.contact_event * f32::from(u8::from(f.contact));
-                        t.table_success = rw.table_success * f32::from(u8::from(f.valid_return));
-                        let rate: f32 =
-                            r.iter().zip(&s.prev[k]).map(|(a, b)| (a - b).powi(2)).sum();
-                        t.action_rate = -rw.action_rate * rate;
-                        t.residual = -rw.residual
-                            * r.iter().map(|a| a.clamp(-1.0, 1.0).powi(2)).sum::<f32>();
-                        let mut done = false;
-                        let mut counts = [0u64; 4];
-                        for o in &out.rallies {
-                            done = true;
-                            if let RallyResult::Point { winner, .. } = o.result
-                                && winner != side
-                            {
-                                t.point_lost += rw.point_lost;
-                            }
-                            if o.server != side && !matches!(o.result, RallyResult::Let { .. }) {
-                                counts[0] += 1;
-                                counts[1] += u64::from(o.receiver_contact);
-                                counts[2] += u64::from(o.receiver_valid_return);
-                                counts[3] += u64::from(o.receiver_min_dist_m <= rw.contact_tau_m);
-                            }
-                        }
+                        let sig = probe.signals(out, k, &a[k]);
+                        let t = rw.terms(&sig, r, &s.prev[k], dt, None);
+                        let counts = [
+                            u64::from(sig.received),
+                            u64::from(sig.received && sig.received_contact),
+                            u64::from(sig.received && sig.received_valid),
+                            u64::from(sig.received && sig.received_min_dist_m <= rw.contact_tau_m),
+                        ];
                         s.prev[k].copy_from_slice(r);
                         res[k] = EnvStep {
                             reward: t.total(),
                             terms: t,
-                            done,
+                            done: sig.rally_end,
                             counts,
                         };
                     }
@@ -451,14 +358,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         ckpt.model = model;
         let update_s = t1.elapsed().as_secs_f64();
         let samples = rollout.len() as f32;
-        let mean_terms = RewardTerms {
-            contact_shaping: terms.contact_shaping / samples,
-            contact_event: terms.contact_event / samples,
-            table_success: terms.table_success / samples,
-            point_lost: terms.point_lost / samples,
-            action_rate: terms.action_rate / samples,
-            residual: terms.residual / samples,
-        };
+        let mean_terms = terms.mean_over(samples);
         let line = UpdateLog {
             update,
             env_steps,

@@ -8,6 +8,8 @@
 //! - [`striker`]: the scripted striker executing the plan through IK and reference swings
 //!   ([`swing`]), the league's first real player and its rating anchor;
 //! - [`calibrate`]: fits the planner's constants from recorded arena trajectories;
+//! - [`signals`]: what a step meant in physics terms (contact, valid return, predicted landing
+//!   and net clearance, torque and joint-limit load), the input of every reward;
 //! - [`kinds`]: the player factory (`idle`, `tracker`, `planner[:noise]`);
 //! - [`bench`]: the `planner-bench` measurements.
 
@@ -21,6 +23,7 @@ pub mod model;
 pub mod plan;
 pub mod policy;
 pub mod predict;
+pub mod signals;
 pub mod striker;
 pub mod swing;
 

@@ -1,0 +1,249 @@
+//! Rewards: one function from a step's physics signals ([`player::signals::StepSignals`]) and
+//! the policy's actions to weighted terms, shared by the local trainer and the league learner.
+//! Every weight is a field of [`RewardConfig`] with its source. Shaping terms (contact,
+//! touchpoint, future touchpoint) are rates per second of play and scale with the control step;
+//! event terms (contact, valid return, net clearance and landing at the contact, a lost point)
+//! are paid once; regularisers are per step.
+
+use player::signals::StepSignals;
+use serde::{Deserialize, Serialize};
+
+/// Reward terms and weights. Defaults from PHYSICS.md (TTRL's K1 config and the k1_tt report's
+/// strict return profile) where they give them, else chosen and said so.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardConfig {
+    /// Contact shaping `clip((tau - d) / tau, 0, 1)` on the step's closest blade-ball distance
+    /// `d`, while a rally comes toward the player (TTRL: contact 150), per second of play.
+    pub contact_shaping: f32,
+    /// Threshold tau of the contact and touchpoint shaping (m). TTRL's curricula start at
+    /// 0.35 m; the strict threshold is 0.05 m.
+    pub contact_tau_m: f32,
+    /// Touchpoint alignment `clip((tau - e) / tau, 0, 1)` on the axis-weighted blade-ball
+    /// offset `e` (x 1.0, y 1.5, z 3.0) while the ball flies toward the player, per second
+    /// (the strict return profile: touchpoint 100).
+    pub touchpoint: f32,
+    /// Predictive touchpoint shaping: the same kernel on the axis-weighted offset between the
+    /// blade and the ball predictor's future ball position, per second (the report's
+    /// `reward_future_dis_ee`; TTRL's future-EE weight is 2 per step at 50 Hz, i.e. 100 per
+    /// second). Paid only when a run computes it (the ablation's predictive shaping).
+    pub future_touchpoint: f32,
+    /// A real paddle-ball collision of this player (an event; contact is not a return).
+    pub contact_event: f32,
+    /// A valid return (the referee's event: the ball bounced on the opponent's half after this
+    /// player's stroke; TTRL: table_success 100).
+    pub table_success: f32,
+    /// At a contact, `w * exp(-(e / std)^2)` on the predicted height error at the net plane
+    /// (TTRL: pass_net 100, std 0.4).
+    pub pass_net: f32,
+    /// At a contact, `w * exp(-(e / std)^2)` on the predicted landing point's distance from
+    /// the target (TTRL: landing 60; its std is not given, so pass_net's is used).
+    pub landing: f32,
+    /// Width of the net-clearance and landing kernels (m; TTRL's pass_net std 0.4).
+    pub post_contact_std_m: f32,
+    /// Losing a point (the referee's award), a fault penalty (chosen: a fifth of a return).
+    pub point_lost: f32,
+    /// Action rate: `-w * |a_t - a_{t-1}|^2` on the policy's actions (per step; chosen).
+    pub action_rate: f32,
+    /// Action size: `-w * |a_t|^2`, keeping a residual policy near the planner and a flat one
+    /// near the stance (per step; chosen).
+    pub residual: f32,
+    /// Torque: `-w * mean((tau / effort)^2)` of the PD law's torque estimate (per step; chosen
+    /// so a joint held at its effort limit costs about one action-rate unit).
+    pub torque: f32,
+    /// Joint limits: `-w` per radian inside the last 5 % of a joint's range (per step; chosen).
+    pub joint_limit: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            contact_shaping: 150.0,
+            contact_tau_m: 0.35,
+            touchpoint: 100.0,
+            future_touchpoint: 0.0,
+            contact_event: 150.0,
+            table_success: 100.0,
+            pass_net: 100.0,
+            landing: 60.0,
+            post_contact_std_m: 0.4,
+            point_lost: -20.0,
+            action_rate: 0.05,
+            residual: 0.05,
+            torque: 0.05,
+            joint_limit: 1.0,
+        }
+    }
+}
+
+/// The reward terms of one step (or their sums and means, for logging).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RewardTerms {
+    /// Contact shaping.
+    pub contact_shaping: f32,
+    /// Touchpoint alignment.
+    pub touchpoint: f32,
+    /// Predictive touchpoint shaping.
+    pub future_touchpoint: f32,
+    /// Contact events.
+    pub contact_event: f32,
+    /// Valid returns.
+    pub table_success: f32,
+    /// Predicted net clearance at contacts.
+    pub pass_net: f32,
+    /// Predicted landing at contacts.
+    pub landing: f32,
+    /// Lost points.
+    pub point_lost: f32,
+    /// Action rate.
+    pub action_rate: f32,
+    /// Action size.
+    pub residual: f32,
+    /// Torque estimate.
+    pub torque: f32,
+    /// Joint limits.
+    pub joint_limit: f32,
+}
+
+impl RewardTerms {
+    fn fields(&mut self) -> [&mut f32; 12] {
+        [
+            &mut self.contact_shaping,
+            &mut self.touchpoint,
+            &mut self.future_touchpoint,
+            &mut self.contact_event,
+            &mut self.table_success,
+            &mut self.pass_net,
+            &mut self.landing,
+            &mut self.point_lost,
+            &mut self.action_rate,
+            &mut self.residual,
+            &mut self.torque,
+            &mut self.joint_limit,
+        ]
+    }
+
+    /// The step's reward.
+    pub fn total(&self) -> f32 {
+        let mut c = *self;
+        c.fields().into_iter().map(|x| *x).sum()
+    }
+
+    /// Adds another step's terms.
+    pub fn add(&mut self, o: &RewardTerms) {
+        let mut o = *o;
+        for (a, b) in self.fields().into_iter().zip(o.fields()) {
+            *a += *b;
+        }
+    }
+
+    /// Every term divided by `n` (sums to means).
+    pub fn mean_over(&self, n: f32) -> RewardTerms {
+        let mut m = *self;
+        for x in m.fields() {
+            *x /= n.max(1.0);
+        }
+        m
+    }
+}
+
+fn kernel(tau: f32, d: f32) -> f32 {
+    ((tau - d) / tau).clamp(0.0, 1.0)
+}
+
+impl RewardConfig {
+    /// The terms of one step: its signals `s`, the policy's action `a` and previous action
+    /// `prev` (policy units), the control step `dt_s`, and the axis-weighted blade to
+    /// predicted-ball offset when the run shapes with the predictor.
+    pub fn terms(
+        &self,
+        s: &StepSignals,
+        a: &[f32],
+        prev: &[f32],
+        dt_s: f32,
+        future_err_m: Option<f32>,
+    ) -> RewardTerms {
+        let tau = self.contact_tau_m;
+        let mut t = RewardTerms::default();
+        if s.incoming {
+            t.contact_shaping = self.contact_shaping * dt_s * kernel(tau, s.min_dist_m);
+            t.touchpoint = self.touchpoint * dt_s * kernel(tau, s.touch_err_m);
+            if let Some(e) = future_err_m {
+                t.future_touchpoint = self.future_touchpoint * dt_s * kernel(tau, e);
+            }
+        }
+        let gauss = |e: f32| (-(e / self.post_contact_std_m).powi(2)).exp();
+        if s.contact {
+            t.contact_event = self.contact_event;
+            t.pass_net = self.pass_net * gauss(s.net_err_m);
+            t.landing = self.landing * gauss(s.landing_err_m);
+        }
+        if s.valid_return {
+            t.table_success = self.table_success;
+        }
+        if s.point_lost {
+            t.point_lost = self.point_lost;
+        }
+        t.action_rate = -self.action_rate
+            * a.iter()
+                .zip(prev)
+                .map(|(x, y)| (x - y).powi(2))
+                .sum::<f32>();
+        t.residual = -self.residual * a.iter().map(|x| x.clamp(-1.0, 1.0).powi(2)).sum::<f32>();
+        t.torque = -self.torque * s.torque_sq;
+        t.joint_limit = -self.joint_limit * s.limit_rad;
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn terms_follow_the_signals_and_a_contact_alone_is_not_a_return() {
+        let rw = RewardConfig::default();
+        let none = rw.terms(&StepSignals::default(), &[0.0], &[0.0], 0.02, None);
+        assert_eq!(none.total(), 0.0);
+        // The ball 0.1 m from the blade on an incoming rally: 150 * 0.02 * (0.25 / 0.35).
+        let near = StepSignals {
+            incoming: true,
+            min_dist_m: 0.1,
+            touch_err_m: 10.0,
+            ..StepSignals::default()
+        };
+        let t = rw.terms(&near, &[0.0], &[0.0], 0.02, Some(0.0));
+        assert!((t.contact_shaping - 150.0 * 0.02 * 0.25 / 0.35).abs() < 1e-5);
+        assert_eq!((t.touchpoint, t.future_touchpoint), (0.0, 0.0));
+        // A contact whose predicted flight lands on target and clears the net as wanted pays
+        // the contact, net and landing terms, but no table success until the referee says so.
+        let contact = StepSignals {
+            contact: true,
+            ..StepSignals::default()
+        };
+        let t = rw.terms(&contact, &[0.0], &[0.0], 0.02, None);
+        assert_eq!(
+            (t.contact_event, t.pass_net, t.landing),
+            (150.0, 100.0, 60.0)
+        );
+        assert_eq!(t.table_success, 0.0);
+        let far = StepSignals {
+            contact: true,
+            net_err_m: 0.4,
+            landing_err_m: player::signals::FAR_M,
+            ..StepSignals::default()
+        };
+        let t = rw.terms(&far, &[0.0], &[0.0], 0.02, None);
+        assert!((t.pass_net - 100.0 * (-1.0f32).exp()).abs() < 1e-4 && t.landing < 1e-6);
+        // Regularisers are penalties.
+        let load = StepSignals {
+            torque_sq: 2.0,
+            limit_rad: 0.1,
+            ..StepSignals::default()
+        };
+        let t = rw.terms(&load, &[1.0, -1.0], &[0.0, 0.0], 0.02, None);
+        assert!(t.torque < 0.0 && t.joint_limit < 0.0 && t.action_rate < 0.0 && t.residual < 0.0);
+        let mut sum = t;
+        sum.add(&t);
+        assert!((sum.mean_over(2.0).total() - t.total()).abs() < 1e-6);
+    }
+}
