@@ -133,10 +133,13 @@ impl WorkerApi {
             && c.actions.len() == steps * c.act_dim as usize
             && c.rewards.len() == steps
             && c.dones.len() == steps
-            && c.values.len() == steps;
+            && c.values.len() == steps
+            && (c.means.is_empty() || c.means.len() == steps * c.act_dim as usize)
+            && (c.log_std.is_empty() || c.log_std.len() == c.act_dim as usize)
+            && c.signals.len() == steps * c.signals_dim as usize;
         if !consistent {
             return Err(Status::invalid_argument(
-                "chunk arrays disagree with its steps, obs_dim and act_dim",
+                "chunk arrays disagree with its steps, obs_dim, act_dim and signals_dim",
             ));
         }
         let finite = c
@@ -146,6 +149,9 @@ impl WorkerApi {
             .chain(&c.log_probs)
             .chain(&c.rewards)
             .chain(&c.values)
+            .chain(&c.means)
+            .chain(&c.log_std)
+            .chain(&c.signals)
             .all(|x| x.is_finite());
         if !finite {
             return Err(Status::invalid_argument(

@@ -10,8 +10,9 @@
 //!   [`PolicySpec`] in the safetensors metadata; content-addressed by SHA-256 for the league.
 //!   Loading checks the hash (when given), the spec, and every tensor's shape, and refuses a
 //!   mismatch with the reason.
-//! - [`PolicyPlayer`]: a `Controller` running a checkpoint with the Gaussian's mean (the learner
-//!   samples its own actions when it trains).
+//! - [`PolicyPlayer`]: a `Controller` running a checkpoint with the Gaussian's mean, or, in a
+//!   training match, sampling from it and keeping each step's input, action, log-probability
+//!   and value for the learner.
 
 use arena::mocap::MocapSample;
 use arena::robot::RobotModel;
@@ -25,6 +26,9 @@ use thiserror::Error;
 
 use crate::policy::{ActorCritic, ActorCriticConfig};
 use crate::striker::{PlannerConfig, Striker};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 /// Longest time to strike the observation carries (s); later strikes read as this.
 pub const TAU_OBS_MAX_S: f32 = 2.0;
@@ -354,6 +358,24 @@ pub struct PolicyPlayer {
     device: Device,
     n_joints: usize,
     limits: ActionLimits,
+    /// Set when the player explores (a training match): the action noise and its scale.
+    explore: Option<(ChaCha8Rng, Vec<f32>)>,
+    last: Option<PolicyStep>,
+}
+
+/// What an exploring policy did at its last step, as a learner needs it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PolicyStep {
+    /// The network's input (normalised observation).
+    pub obs: Vec<f32>,
+    /// The sampled action (policy units, before clamping and scaling).
+    pub action: Vec<f32>,
+    /// The Gaussian's mean.
+    pub mean: Vec<f32>,
+    /// Log-probability of `action`.
+    pub log_prob: f32,
+    /// The critic's value of `obs`.
+    pub value: f32,
 }
 
 impl std::fmt::Debug for PolicyPlayer {
@@ -390,7 +412,38 @@ impl PolicyPlayer {
             ckpt,
             n_joints: n,
             limits: ActionLimits::of(robot, arena),
+            explore: None,
+            last: None,
         })
+    }
+
+    /// This player samples its actions from the Gaussian (seeded by `seed`) and keeps what
+    /// it did at each step ([`PolicyPlayer::last_step`]), as a training match needs.
+    pub fn exploring(mut self, seed: u64) -> Self {
+        let std = self.log_std().iter().map(|l| l.exp()).collect::<Vec<f32>>();
+        self.explore = Some((ChaCha8Rng::seed_from_u64(seed), std));
+        self
+    }
+
+    /// The policy's log standard deviation per action.
+    pub fn log_std(&self) -> Vec<f32> {
+        self.ckpt
+            .model
+            .log_std()
+            .into_data()
+            .try_to_vec()
+            .unwrap_or_default()
+    }
+
+    /// The checkpoint's spec.
+    pub fn spec(&self) -> &PolicySpec {
+        &self.ckpt.spec
+    }
+
+    /// What the last `act` did, when exploring (None after a step the policy did not drive:
+    /// a non-finite observation or output falls back to the striker's or the stance's action).
+    pub fn last_step(&self) -> Option<&PolicyStep> {
+        self.last.as_ref()
     }
 }
 
@@ -466,21 +519,50 @@ impl Controller for PolicyPlayer {
             // A non-finite observation gets the striker's own action, never a NaN target.
             return base;
         }
+        let x_copy = if self.explore.is_some() {
+            x.clone()
+        } else {
+            Vec::new()
+        };
         let input = Tensor::<2>::from_data(
             TensorData::new(x, [1, self.ckpt.spec.obs_dim]),
             &self.device,
         );
-        let out: Vec<f32> = self
-            .ckpt
-            .model
-            .mean(input)
-            .into_data()
-            .try_to_vec()
-            .unwrap_or_default();
-        if out.len() != self.n_joints + 3 || out.iter().any(|v| !v.is_finite()) {
+        let vec = |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec().unwrap_or_default() };
+        let Some((rng, std)) = &mut self.explore else {
+            let out = vec(self.ckpt.model.mean(input));
+            if out.len() != self.n_joints + 3 || out.iter().any(|v| !v.is_finite()) {
+                return base;
+            }
+            return apply_residual(&base, &out, &self.ckpt.spec, &self.limits);
+        };
+        self.last = None;
+        let mean = vec(self.ckpt.model.mean(input.clone()));
+        let value = vec(self.ckpt.model.value(input).unsqueeze_dim::<2>(1));
+        if mean.len() != self.n_joints + 3
+            || value.len() != 1
+            || mean.iter().chain(&value).any(|v| !v.is_finite())
+        {
             return base;
         }
-        apply_residual(&base, &out, &self.ckpt.spec, &self.limits)
+        let action: Vec<f32> = mean
+            .iter()
+            .zip(std.iter())
+            .map(|(m, s)| {
+                let z: f32 = StandardNormal.sample(rng);
+                m + s * z
+            })
+            .collect();
+        let log_std: Vec<f32> = std.iter().map(|s| s.ln()).collect();
+        let a = apply_residual(&base, &action, &self.ckpt.spec, &self.limits);
+        self.last = Some(PolicyStep {
+            log_prob: crate::policy::gaussian_log_prob(&action, &mean, &log_std),
+            obs: x_copy,
+            action,
+            mean,
+            value: value[0],
+        });
+        a
     }
 }
 

@@ -13,8 +13,11 @@ pub mod checkpoints;
 pub mod client;
 pub mod eval;
 
+use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::PlayerSpec;
+use player::learned::PolicyPlayer;
+use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
 use proto::v1::{self, player_kind::Kind};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
@@ -23,6 +26,10 @@ use thiserror::Error;
 pub(crate) fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
+
+/// Mixed into a match seed for a learning side's action noise, so it is independent of the
+/// arena's and the planner's randomness drawn from the same seed.
+pub const EXPLORATION_SEED_SALT: u64 = 0x9e37_79b9_7f4a_7c15;
 
 /// Longest simulated match (s): a cap so a stuck match cannot hold a core forever.
 pub const MATCH_SIM_S_MAX: f64 = 3_600.0;
@@ -90,61 +97,122 @@ pub fn player_spec_in(
     }
 }
 
-/// Steps per uploaded trajectory chunk: about 1 MB of observations for a 29-joint humanoid, well
-/// under the league's 4 MiB message limit.
+/// Most steps per uploaded trajectory chunk: about 1 MB of observations for a 29-joint
+/// humanoid, well under the league's 4 MiB message limit.
 pub const TRAJECTORY_CHUNK_STEPS: usize = 2_048;
 
-/// One side's trajectory as it is recorded, cut into chunks of [`TRAJECTORY_CHUNK_STEPS`].
+/// A chunk is cut at the first rally end after this many steps, so every chunk but one cut by
+/// [`TRAJECTORY_CHUNK_STEPS`] ends with an episode end and needs no bootstrap value.
+pub const TRAJECTORY_CHUNK_STEPS_MIN: usize = TRAJECTORY_CHUNK_STEPS / 2;
+
+/// A seat of a match: a policy that explores and records what it did (a learner's side of a
+/// training match), or any other controller.
+enum Seat {
+    Learning(Box<PolicyPlayer>),
+    Other(Box<dyn Controller>),
+}
+
+impl Seat {
+    fn act(
+        &mut self,
+        obs: &arena::Observation,
+        mocap: &[arena::mocap::MocapSample],
+    ) -> arena::Action {
+        match self {
+            Seat::Learning(p) => p.act(obs, mocap),
+            Seat::Other(c) => c.act(obs, mocap),
+        }
+    }
+
+    fn policy(&self) -> Option<&PolicyPlayer> {
+        match self {
+            Seat::Learning(p) => Some(p),
+            Seat::Other(_) => None,
+        }
+    }
+}
+
+/// One side's trajectory as it is recorded, cut into chunks.
 ///
-/// Scripted players are deterministic, so their log-probabilities and values are 0; the reward
-/// is the sparse point signal (+1 when the side wins a point, -1 when it loses one, on the step
-/// the point ends; `done` marks that step). Shaped rewards are the learner's to compute.
+/// A learning policy's steps carry its network input, sampled action, mean, log-probability and
+/// value; a scripted player's carry its flat observation and action with log-probability and
+/// value 0. Every step carries the physics signals ([`player::signals::StepSignals`]) and the
+/// sparse point signal as its reward (+1 when the side wins a point, -1 when it loses one, on the
+/// step the rally ends; `done` marks every rally end). Shaped rewards are the learner's to
+/// compute from the signals.
 #[derive(Debug)]
 struct Recorder {
     side: usize,
-    player_id: String,
-    version: u32,
     obs_dim: usize,
     act_dim: usize,
+    log_std: Vec<f32>,
+    template: v1::TrajectoryChunk,
     chunk: v1::TrajectoryChunk,
     chunks: Vec<v1::TrajectoryChunk>,
     scratch: Vec<f32>,
 }
 
 impl Recorder {
-    fn new(match_id: &str, side: usize, s: &v1::MatchSide, n_joints: usize) -> Self {
-        let obs_dim = arena::Observation::flat_len(n_joints);
-        let act_dim = n_joints + 3;
-        Self {
-            side,
+    fn new(match_id: &str, side: usize, s: &v1::MatchSide, seat: &Seat, n_joints: usize) -> Self {
+        let (obs_dim, act_dim, log_std) = match seat.policy() {
+            Some(p) => (p.spec().obs_dim, p.spec().act_dim, p.log_std()),
+            None => (arena::Observation::flat_len(n_joints), n_joints + 3, vec![]),
+        };
+        let template = v1::TrajectoryChunk {
+            match_id: match_id.to_string(),
             player_id: s.player_id.clone(),
             version: s.version,
+            obs_dim: obs_dim as u32,
+            act_dim: act_dim as u32,
+            log_std: log_std.clone(),
+            signals_dim: SIGNALS_DIM as u32,
+            ..Default::default()
+        };
+        Self {
+            side,
             obs_dim,
             act_dim,
-            chunk: v1::TrajectoryChunk {
-                match_id: match_id.to_string(),
-                player_id: s.player_id.clone(),
-                version: s.version,
-                obs_dim: obs_dim as u32,
-                act_dim: act_dim as u32,
-                ..Default::default()
-            },
+            log_std,
+            chunk: template.clone(),
+            template,
             chunks: vec![],
             scratch: vec![0.0; obs_dim],
         }
     }
 
-    fn record(&mut self, obs: &arena::Observation, act: &arena::Action, reward: f32, done: bool) {
-        obs.write_flat(&mut self.scratch);
+    fn record(
+        &mut self,
+        obs: &arena::Observation,
+        act: &arena::Action,
+        seat: &Seat,
+        signals: &StepSignals,
+        reward: f32,
+    ) {
         let c = &mut self.chunk;
-        c.observations.extend_from_slice(&self.scratch);
-        c.actions.extend_from_slice(&act.joint_targets);
-        c.actions.extend_from_slice(&act.base_target);
-        c.log_probs.push(0.0);
+        match seat.policy() {
+            Some(p) => {
+                // A step the policy did not drive (a non-finite input) is left out.
+                let Some(st) = p.last_step() else { return };
+                c.observations.extend_from_slice(&st.obs);
+                c.actions.extend_from_slice(&st.action);
+                c.means.extend_from_slice(&st.mean);
+                c.log_probs.push(st.log_prob);
+                c.values.push(st.value);
+            }
+            None => {
+                obs.write_flat(&mut self.scratch);
+                c.observations.extend_from_slice(&self.scratch);
+                c.actions.extend_from_slice(&act.joint_targets);
+                c.actions.extend_from_slice(&act.base_target);
+                c.log_probs.push(0.0);
+                c.values.push(0.0);
+            }
+        }
         c.rewards.push(reward);
-        c.dones.push(done);
-        c.values.push(0.0);
-        if c.log_probs.len() >= TRAJECTORY_CHUNK_STEPS {
+        c.dones.push(signals.rally_end);
+        c.signals.extend_from_slice(&signals.to_row());
+        let n = c.log_probs.len();
+        if n >= TRAJECTORY_CHUNK_STEPS || (n >= TRAJECTORY_CHUNK_STEPS_MIN && signals.rally_end) {
             self.flush();
         }
     }
@@ -153,15 +221,17 @@ impl Recorder {
         if self.chunk.log_probs.is_empty() {
             return;
         }
-        let next = v1::TrajectoryChunk {
-            match_id: self.chunk.match_id.clone(),
-            player_id: self.player_id.clone(),
-            version: self.version,
-            obs_dim: self.obs_dim as u32,
-            act_dim: self.act_dim as u32,
-            ..Default::default()
-        };
-        self.chunks.push(std::mem::replace(&mut self.chunk, next));
+        debug_assert_eq!(
+            self.chunk.observations.len(),
+            self.chunk.log_probs.len() * self.obs_dim
+        );
+        debug_assert_eq!(
+            self.chunk.actions.len(),
+            self.chunk.log_probs.len() * self.act_dim
+        );
+        debug_assert!(self.log_std.is_empty() || self.log_std.len() == self.act_dim);
+        self.chunks
+            .push(std::mem::replace(&mut self.chunk, self.template.clone()));
     }
 }
 
@@ -212,19 +282,43 @@ pub fn play_match_recorded_in(
     }
     let mut arena = Arena::new(cfg.clone(), spec.seed)?;
     let robot = arena.robot().clone();
-    let build = |i: usize| {
-        player_spec_in(spec.sides[i].kind.as_ref(), cache)?
-            .build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)
-            .map_err(|e| PlayError::Spec(e.to_string()))
+    let recorded = |i: usize| {
+        spec.trajectory_player_ids
+            .contains(&spec.sides[i].player_id)
+    };
+    let build = |i: usize| -> Result<Seat, PlayError> {
+        let seed = spec.seed.wrapping_mul(2) + i as u64;
+        let ps = player_spec_in(spec.sides[i].kind.as_ref(), cache)?;
+        let err = |e: String| PlayError::Spec(e);
+        if recorded(i)
+            && let PlayerSpec::Policy(p) = &ps
+            && let Some(ckpt) = &p.loaded
+        {
+            // A learner's side of a training match explores; its noise has its own seed.
+            let player = PolicyPlayer::new((**ckpt).clone(), &robot, &cfg, seed)
+                .map_err(|e| err(e.to_string()))?
+                .exploring(seed ^ EXPLORATION_SEED_SALT);
+            return Ok(Seat::Learning(Box::new(player)));
+        }
+        Ok(Seat::Other(
+            ps.build(&robot, &cfg, seed)
+                .map_err(|e| err(e.to_string()))?,
+        ))
     };
     let mut players = [build(0)?, build(1)?];
-    let mut recorders: Vec<Recorder> = spec
-        .sides
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| spec.trajectory_player_ids.contains(&s.player_id))
-        .map(|(i, s)| Recorder::new(&spec.match_id, i, s, robot.num_joints()))
+    let mut recorders: Vec<Recorder> = (0..2)
+        .filter(|&i| recorded(i))
+        .map(|i| {
+            Recorder::new(
+                &spec.match_id,
+                i,
+                &spec.sides[i],
+                &players[i],
+                robot.num_joints(),
+            )
+        })
         .collect();
+    let probe = SignalProbe::new(&robot, &cfg);
     let mut hasher = Sha256::new();
     let (mut rallies, mut lets) = (0u32, 0u32);
     let (mut contacts, mut valid) = ([0u32; 2], [0u32; 2]);
@@ -261,12 +355,14 @@ pub fn play_match_recorded_in(
         }
         if let Some(obs) = obs {
             for rec in &mut recorders {
-                let (reward, done) = match point {
-                    Some(w) if w == rec.side => (1.0, true),
-                    Some(_) => (-1.0, true),
-                    None => (0.0, false),
+                let k = rec.side;
+                let reward = match point {
+                    Some(w) if w == k => 1.0,
+                    Some(_) => -1.0,
+                    None => 0.0,
                 };
-                rec.record(&obs[rec.side], &a[rec.side], reward, done);
+                let signals = probe.signals(out, k, &a[k]);
+                rec.record(&obs[k], &a[k], &players[k], &signals, reward);
             }
         }
     }
@@ -373,6 +469,52 @@ mod tests {
         assert_eq!(dones as u32, a + b);
         assert_eq!(reward, b as f32 - a as f32);
         assert!(steps > dones);
+    }
+
+    #[test]
+    fn a_learning_policy_side_explores_and_records_what_it_did() {
+        use player::learned::{Checkpoint, PolicySpec};
+        let dir = tempfile::tempdir().unwrap();
+        let cache = checkpoints::CheckpointCache::new(dir.path());
+        let n = arena::robot::RobotModel::load("g1").unwrap().num_joints();
+        let pspec = PolicySpec::hierarchical("g1", n, vec![16, 16]);
+        let ckpt = Checkpoint::init(pspec.clone(), &burn::prelude::Device::default());
+        let sha = cache.put(&ckpt.to_bytes().unwrap()).unwrap();
+        let policy = Kind::Policy(v1::PolicyParams {
+            checkpoint_sha256: sha,
+        });
+        let mut s = spec(policy, Kind::Idle(v1::Empty {}), 3);
+        s.trajectory_player_ids = vec!["a".into()];
+        let (outcome, chunks) = play_match_recorded_in(&s, &cache).unwrap();
+        assert!(!chunks.is_empty());
+        let (od, ad) = (pspec.obs_dim, pspec.act_dim);
+        for c in &chunks {
+            let steps = c.log_probs.len();
+            assert_eq!((c.obs_dim as usize, c.act_dim as usize), (od, ad));
+            assert_eq!(c.observations.len(), steps * od);
+            assert_eq!((c.actions.len(), c.means.len()), (steps * ad, steps * ad));
+            assert_eq!(c.log_std.len(), ad);
+            assert_eq!(c.signals.len(), steps * SIGNALS_DIM);
+            assert_eq!(c.dones.last(), Some(&true), "a chunk ends with a rally end");
+            // Sampled, not the mean: the actions differ from the means and have log-densities.
+            assert!(c.actions.iter().zip(&c.means).any(|(a, m)| a != m));
+            assert!(c.log_probs.iter().all(|l| l.is_finite() && *l != 0.0));
+            let rows: Vec<StepSignals> = c
+                .signals
+                .chunks(SIGNALS_DIM)
+                .map(|r| StepSignals::from_row(r).unwrap())
+                .collect();
+            assert!(rows.iter().zip(&c.dones).all(|(r, d)| r.rally_end == *d));
+        }
+        let received: usize = chunks
+            .iter()
+            .flat_map(|c| c.signals.chunks(SIGNALS_DIM))
+            .filter(|r| StepSignals::from_row(r).unwrap().received)
+            .count();
+        assert!(received > 0, "the policy received serves");
+        // The exploration noise is seeded by the match: a replay records the same steps.
+        let (again, chunks2) = play_match_recorded_in(&s, &cache).unwrap();
+        assert_eq!((outcome, chunks), (again, chunks2));
     }
 
     #[test]
