@@ -198,10 +198,22 @@ impl LearnerService for LearnerApi {
         let learner_id = self
             .learners
             .attach(&player_id, self.league.fresh_id("lr", &player_id))?;
-        tracing::info!(%player_id, %learner_id, "learner attached");
+        let sha = self
+            .league
+            .store
+            .list_versions()
+            .await
+            .map_err(status_of)?
+            .into_iter()
+            .find(|v| v.player_id == player_id && v.version == p.latest_version)
+            .and_then(|v| v.checkpoint_sha256)
+            .unwrap_or_default();
+        tracing::info!(%player_id, %learner_id, latest_version = p.latest_version, "learner attached");
         Ok(Response::new(v1::AttachResponse {
             learner_id,
             current_version: p.current_version,
+            latest_version: p.latest_version,
+            checkpoint_sha256: sha,
         }))
     }
 

@@ -2,10 +2,14 @@
 //! clipped PPO update with an adaptive learning rate ([`ppo`]). The networks are
 //! `player::policy::ActorCritic`, so workers run the same module for inference.
 //!
+//! [`league`] trains through the league: trajectories streamed from its workers, versions
+//! published back. [`train`] is the local trainer, [`reward`] the shared reward terms.
+//!
 //! The backend is picked at run time (`BURN_DEVICE`); the default build has the pure-Rust Flex
 //! CPU backend.
 
 pub mod bench;
+pub mod league;
 pub mod ppo;
 pub mod reward;
 pub mod train;

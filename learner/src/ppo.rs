@@ -230,6 +230,159 @@ impl Rollout {
     }
 }
 
+/// Samples ready for an update: what the acting policy saw and did, with advantages and
+/// returns already computed. Built from a [`Rollout`] ([`Rollout::batch`]) or, in league
+/// training, from trajectory segments of several policy versions ([`Batch::push_segment`]);
+/// each sample keeps the log standard deviation it was drawn with.
+#[derive(Debug, Clone, Default)]
+pub struct Batch {
+    /// Observation size.
+    pub obs_dim: usize,
+    /// Action size.
+    pub act_dim: usize,
+    /// Observations `[n x obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Sampled actions `[n x act_dim]`.
+    pub actions: Vec<f32>,
+    /// The acting policy's means `[n x act_dim]`.
+    pub means: Vec<f32>,
+    /// The acting policy's log standard deviations `[n x act_dim]`.
+    pub log_stds: Vec<f32>,
+    /// Log-probabilities of the actions under the acting policy.
+    pub log_probs: Vec<f32>,
+    /// The acting critic's values.
+    pub values: Vec<f32>,
+    /// GAE advantages.
+    pub advantages: Vec<f32>,
+    /// Returns (advantage plus value).
+    pub returns: Vec<f32>,
+}
+
+/// One trajectory segment of a single environment, in step order.
+#[derive(Debug, Clone, Copy)]
+pub struct Segment<'a> {
+    /// Observations `[steps x obs_dim]`.
+    pub obs: &'a [f32],
+    /// Sampled actions `[steps x act_dim]`.
+    pub actions: &'a [f32],
+    /// Means `[steps x act_dim]`.
+    pub means: &'a [f32],
+    /// The acting policy's log standard deviation `[act_dim]`.
+    pub log_std: &'a [f32],
+    /// Log-probabilities.
+    pub log_probs: &'a [f32],
+    /// Values.
+    pub values: &'a [f32],
+    /// Rewards.
+    pub rewards: &'a [f32],
+    /// Episode ends.
+    pub dones: &'a [bool],
+    /// Value of the observation after the last step (ignored when the last step is an end).
+    pub last_value: f32,
+}
+
+impl Batch {
+    /// An empty batch.
+    pub fn new(obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            act_dim,
+            ..Self::default()
+        }
+    }
+
+    /// Samples held.
+    pub fn len(&self) -> usize {
+        self.log_probs.len()
+    }
+
+    /// No samples.
+    pub fn is_empty(&self) -> bool {
+        self.log_probs.is_empty()
+    }
+
+    /// Appends a segment with its GAE advantages and returns, or refuses it whole when its
+    /// arrays disagree in size or hold a non-finite value.
+    pub fn push_segment(
+        &mut self,
+        s: &Segment<'_>,
+        gamma: f32,
+        lambda: f32,
+    ) -> Result<(), PpoError> {
+        let (od, ad, n) = (self.obs_dim, self.act_dim, s.log_probs.len());
+        let sized = s.obs.len() == n * od
+            && s.actions.len() == n * ad
+            && s.means.len() == n * ad
+            && s.log_std.len() == ad
+            && s.values.len() == n
+            && s.rewards.len() == n
+            && s.dones.len() == n;
+        if !sized {
+            return Err(PpoError::Shape(format!(
+                "a segment of {n} steps disagrees with obs {od} / act {ad}"
+            )));
+        }
+        let checks: [(&'static str, &[f32]); 7] = [
+            ("observation", s.obs),
+            ("action", s.actions),
+            ("mean", s.means),
+            ("log-probability", s.log_probs),
+            ("value", s.values),
+            ("reward", s.rewards),
+            ("log-std", s.log_std),
+        ];
+        for (what, xs) in checks {
+            if let Some(i) = xs.iter().position(|x| !x.is_finite()) {
+                let step = i / (xs.len() / n.max(1)).max(1);
+                return Err(PpoError::NonFinite { what, step, env: 0 });
+            }
+        }
+        let last = if s.dones.last().copied().unwrap_or(true) {
+            0.0
+        } else {
+            s.last_value
+        };
+        let (adv, ret) = gae(s.rewards, s.values, s.dones, &[last], gamma, lambda);
+        self.obs.extend_from_slice(s.obs);
+        self.actions.extend_from_slice(s.actions);
+        self.means.extend_from_slice(s.means);
+        for _ in 0..n {
+            self.log_stds.extend_from_slice(s.log_std);
+        }
+        self.log_probs.extend_from_slice(s.log_probs);
+        self.values.extend_from_slice(s.values);
+        self.advantages.extend(adv);
+        self.returns.extend(ret);
+        Ok(())
+    }
+}
+
+impl Rollout {
+    /// The rollout as a batch, with GAE(`gamma`, `lambda`) advantages.
+    pub fn batch(&self, gamma: f32, lambda: f32) -> Batch {
+        let (advantages, returns) = gae(
+            &self.rewards,
+            &self.values,
+            &self.dones,
+            &self.last_values,
+            gamma,
+            lambda,
+        );
+        Batch {
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            obs: self.obs.clone(),
+            actions: self.actions.clone(),
+            means: self.means.clone(),
+            log_stds: self.log_std.repeat(self.len()),
+            log_probs: self.log_probs.clone(),
+            values: self.values.clone(),
+            advantages,
+            returns,
+        }
+    }
+}
+
 /// Advantages and returns of `rewards` (index `t * envs + e`) by GAE: with
 /// `delta_t = r_t + gamma * V(s_{t+1}) * (1 - done_t) - V(s_t)`,
 /// `A_t = delta_t + gamma * lambda * (1 - done_t) * A_{t+1}`, and `return_t = A_t + V(s_t)`;
@@ -341,31 +494,43 @@ impl Ppo {
     /// model and what the update did. A non-finite loss stops the update before it is applied.
     pub fn update(
         &mut self,
-        mut model: ActorCritic,
+        model: ActorCritic,
         rollout: &Rollout,
         device: &Device,
     ) -> Result<(ActorCritic, UpdateStats), PpoError> {
-        let c = self.cfg.clone();
-        let n = rollout.len();
-        if n == 0 || rollout.last_values.len() != rollout.envs {
+        if rollout.is_empty() || rollout.last_values.len() != rollout.envs {
             return Err(PpoError::Shape(
                 "an update needs transitions and one last value per environment".into(),
             ));
         }
-        let (adv, ret) = gae(
-            &rollout.rewards,
-            &rollout.values,
-            &rollout.dones,
-            &rollout.last_values,
-            c.gamma,
-            c.lambda,
-        );
+        self.update_batch(
+            model,
+            &rollout.batch(self.cfg.gamma, self.cfg.lambda),
+            device,
+        )
+    }
+
+    /// One PPO update from a prepared batch (advantages computed). Samples drawn by an older
+    /// policy version enter through the same clipped ratio against the log-probability they
+    /// were drawn with: the clipped importance weight of the data's own policy.
+    pub fn update_batch(
+        &mut self,
+        mut model: ActorCritic,
+        batch: &Batch,
+        device: &Device,
+    ) -> Result<(ActorCritic, UpdateStats), PpoError> {
+        let c = self.cfg.clone();
+        let n = batch.len();
+        if n == 0 {
+            return Err(PpoError::Shape("an update needs samples".into()));
+        }
+        let (adv, ret) = (&batch.advantages, &batch.returns);
         let explained_variance = {
             let mean = ret.iter().sum::<f32>() / n as f32;
             let var_ret = ret.iter().map(|r| (r - mean).powi(2)).sum::<f32>() / n as f32;
             let var_err = ret
                 .iter()
-                .zip(&rollout.values)
+                .zip(&batch.values)
                 .map(|(r, v)| (r - v).powi(2))
                 .sum::<f32>()
                 / n as f32;
@@ -375,9 +540,7 @@ impl Ppo {
                 0.0
             }
         };
-        let (od, ad) = (rollout.obs_dim, rollout.act_dim);
-        let old_log_std = tensor1(rollout.log_std.clone(), device).unsqueeze_dim::<2>(0);
-        let old_var = (old_log_std.clone() * 2.0).exp();
+        let (od, ad) = (batch.obs_dim, batch.act_dim);
         let mb = (n / c.minibatches.max(1)).max(1);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats {
@@ -390,13 +553,15 @@ impl Ppo {
             order.shuffle(&mut self.rng);
             for (minibatch, idx) in order.chunks(mb).enumerate() {
                 let b = idx.len();
-                let obs = tensor2(gather(&rollout.obs, idx, od), b, od, device);
-                let act = tensor2(gather(&rollout.actions, idx, ad), b, ad, device);
-                let old_mean = tensor2(gather(&rollout.means, idx, ad), b, ad, device);
+                let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
+                let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
+                let old_mean = tensor2(gather(&batch.means, idx, ad), b, ad, device);
+                let old_log_std = tensor2(gather(&batch.log_stds, idx, ad), b, ad, device);
+                let old_var = (old_log_std.clone() * 2.0).exp();
                 let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
-                let old_logp = pick(&rollout.log_probs);
-                let old_v = pick(&rollout.values);
-                let ret_b = pick(&ret);
+                let old_logp = pick(&batch.log_probs);
+                let old_v = pick(&batch.values);
+                let ret_b = pick(ret);
                 // Advantages normalised per minibatch.
                 let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
                 let am = a.iter().sum::<f32>() / b as f32;
@@ -425,9 +590,8 @@ impl Ppo {
                 }
                 // KL(old || new) of diagonal Gaussians, averaged over the minibatch.
                 let log_std = model.log_std().unsqueeze_dim::<2>(0);
-                let kl = (log_std.clone() - old_log_std.clone()
-                    + (old_var.clone() + (old_mean - mean).powi_scalar(2))
-                        / ((log_std * 2.0).exp() * 2.0)
+                let kl = (log_std.clone() - old_log_std
+                    + (old_var + (old_mean - mean).powi_scalar(2)) / ((log_std * 2.0).exp() * 2.0)
                     - 0.5)
                     .sum_dim(1)
                     .mean();

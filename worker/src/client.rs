@@ -116,7 +116,7 @@ pub async fn stop_signal() {
 pub const BACKOFF_MS: [u64; 2] = [200, 5_000];
 
 /// A request carrying `authorization: Bearer <token>`.
-pub(crate) fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
+pub fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
     let mut r = Request::new(msg);
     let v = MetadataValue::try_from(format!("Bearer {token}"))
         .map_err(|_| Status::invalid_argument("token is not a valid header value"))?;

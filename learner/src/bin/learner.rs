@@ -13,11 +13,103 @@ use serde_json::json;
 #[command(
     name = "learner",
     version,
-    about = "PPO in burn for the table-tennis league: local training, league training, and the benchmark against PyTorch."
+    about = "PPO in burn for the table-tennis league: league training (no subcommand, --coordinator), local training, and the benchmark against PyTorch."
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    cmd: Cmd,
+    cmd: Option<Cmd>,
+    /// Without a subcommand: train a league player from the trajectories its training matches
+    /// stream (`learner --coordinator URL --player NAME --checkpoint FILE`).
+    #[command(flatten)]
+    league: LeagueArgs,
+}
+
+#[derive(clap::Args, Debug)]
+struct LeagueArgs {
+    /// Coordinator URL (e.g. http://127.0.0.1:50051).
+    #[arg(long)]
+    coordinator: Option<String>,
+    /// The learning player's name or id (a policy player of the league).
+    #[arg(long)]
+    player: Option<String>,
+    /// The player's newest version's checkpoint, to continue from (its hash is checked
+    /// against the league's).
+    #[arg(long)]
+    checkpoint: Option<std::path::PathBuf>,
+    /// The learner role's token.
+    #[arg(long, env = "LEAGUE_LEARNER_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// Samples per PPO update.
+    #[arg(long, default_value_t = 6_144)]
+    samples_per_update: usize,
+    /// Publish a new version every this many updates.
+    #[arg(long, default_value_t = 5)]
+    publish_every: usize,
+    /// Use data at most this many versions behind the newest published one; older is dropped.
+    #[arg(long, default_value_t = 1)]
+    version_lag_max: u32,
+    /// Stop after this many updates (0: until Ctrl-C).
+    #[arg(long, default_value_t = 0)]
+    updates: usize,
+    /// Contact shaping threshold (m).
+    #[arg(long, default_value_t = 0.35)]
+    contact_tau_m: f32,
+    /// Folder for league.jsonl, learning.png and the published checkpoints.
+    #[arg(long, default_value = "out/league-learner")]
+    out: std::path::PathBuf,
+}
+
+async fn league_learn(a: &LeagueArgs) -> Result<()> {
+    let (Some(coordinator), Some(player), Some(file)) = (&a.coordinator, &a.player, &a.checkpoint)
+    else {
+        bail!("league training needs --coordinator, --player and --checkpoint (see --help)");
+    };
+    let token = a
+        .token
+        .clone()
+        .context("league training needs the learner token (--token or LEAGUE_LEARNER_TOKEN)")?;
+    let checkpoint = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+    let player_id = learner::league::resolve_player(coordinator, player).await?;
+    let cfg = learner::league::LeagueLearnConfig {
+        coordinator: coordinator.clone(),
+        token,
+        player_id,
+        checkpoint,
+        samples_per_update: a.samples_per_update,
+        publish_every: a.publish_every,
+        version_lag_max: a.version_lag_max,
+        updates: a.updates,
+        control_dt_s: arena::ArenaConfig::default().physics.control_dt_s() as f32,
+        rewards: learner::reward::RewardConfig {
+            contact_tau_m: a.contact_tau_m,
+            ..Default::default()
+        },
+        ppo: PpoConfig::default(),
+        out: a.out.clone(),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        worker::client::stop_signal().await;
+        let _ = stop_tx.send(true);
+    });
+    let mut lines = Vec::new();
+    let summary = learner::league::run(&cfg, stop_rx, |l| {
+        eprintln!("{}", learner::league::progress_line(l));
+        lines.push(l.update.clone());
+    })
+    .await?;
+    if !lines.is_empty() {
+        learner::train::plot(&lines, &a.out.join("learning.png"))?;
+    }
+    println!(
+        "{} updates, versions published {:?}, samples per version {:?}; log in {}",
+        summary.updates,
+        summary.published,
+        summary.samples_by_version,
+        a.out.join("league.jsonl").display()
+    );
+    Ok(())
 }
 
 #[derive(Subcommand, Debug)]
@@ -253,7 +345,8 @@ fn bench(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+#[tokio::main]
+async fn main() -> Result<()> {
     let cli = Cli::parse();
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| "warn".to_string().into());
@@ -261,9 +354,12 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .with_env_filter(filter)
         .init();
-    match cli.cmd {
-        Cmd::BenchVsTorch(a) => bench(&a),
-        Cmd::Train(a) => train(&a),
+    let Some(cmd) = cli.cmd else {
+        return league_learn(&cli.league).await;
+    };
+    match cmd {
+        Cmd::BenchVsTorch(a) => tokio::task::block_in_place(|| bench(&a)),
+        Cmd::Train(a) => tokio::task::block_in_place(|| train(&a)),
         Cmd::Plot { log, out } => {
             let text = std::fs::read_to_string(&log)
                 .with_context(|| format!("reading {}", log.display()))?;

@@ -31,6 +31,21 @@ pub fn league_bin() -> PathBuf {
     bin
 }
 
+/// The `learner` binary of this build (built first if `cargo test` has not).
+pub fn learner_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join(format!("learner{}", std::env::consts::EXE_SUFFIX));
+    if !bin.exists() {
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "--release", "-p", "learner", "--bin", "learner"])
+            .status()
+            .unwrap();
+        assert!(status.success(), "building the learner binary");
+    }
+    bin
+}
+
 /// Short matches for tests: first to `points`.
 pub fn arena_config(points: u32) -> ArenaConfig {
     let mut cfg = ArenaConfig::default();

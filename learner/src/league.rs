@@ -1,0 +1,392 @@
+//! League training (`learner --coordinator URL`): PPO on the trajectories the league's workers
+//! stream while the learning player plays its scheduled training matches.
+//!
+//! 1. Attach to the player (LearnerService); the league answers with its newest version and
+//!    that version's checkpoint hash, and the learner continues from exactly those weights
+//!    (the starting file must hash to it).
+//! 2. Subscribe to its trajectories. Each chunk is one side of one training match at one
+//!    policy version: the network input, the sampled action, mean, log-std, log-probability,
+//!    value, and each step's physics signals, from which [`crate::reward`] computes the reward
+//!    here, so reward weights are the learner's alone.
+//! 3. A chunk more than `version_lag_max` versions behind the newest published one is dropped
+//!    (counted); a younger one enters the update through PPO's clipped ratio against the
+//!    log-probability it was drawn with, the clipped importance weight of its own policy.
+//!    Chunks of scripted players or of another network shape are dropped (counted).
+//! 4. Every `samples_per_update` samples: one PPO update ([`crate::ppo::Ppo::update_batch`]);
+//!    every `publish_every` updates the checkpoint is published as a new version, which
+//!    training matches play next and which the league rates as a frozen opponent once
+//!    superseded. The observation normaliser is the starting checkpoint's, frozen: chunks carry
+//!    inputs normalised by the version that drew them, and one normaliser keeps every version's
+//!    inputs comparable.
+//!
+//! While an update runs the subscription is not read; the league's bounded queue fills and its
+//! scheduler pauses training matches until the learner catches up.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use burn::prelude::*;
+use player::learned::{Checkpoint, sha256_hex};
+use player::signals::{SIGNALS_DIM, StepSignals};
+use proto::v1::{self, learner_service_client::LearnerServiceClient};
+use serde::Serialize;
+use tonic::transport::Endpoint;
+use worker::client::authed;
+
+use crate::ppo::{Batch, Ppo, PpoConfig, Segment};
+use crate::reward::{RewardConfig, RewardTerms};
+use crate::train::UpdateLog;
+
+/// Bytes per PublishVersion chunk.
+pub const PUBLISH_CHUNK_BYTES: usize = 1 << 20;
+/// Largest message the learner decodes (a trajectory chunk of 2,048 steps is about 2 MB).
+pub const MESSAGE_BYTES_MAX: usize = 16 << 20;
+
+/// League training settings.
+#[derive(Debug, Clone)]
+pub struct LeagueLearnConfig {
+    /// Coordinator URL.
+    pub coordinator: String,
+    /// The learner role's bearer token.
+    pub token: String,
+    /// The learning player's id.
+    pub player_id: String,
+    /// The starting checkpoint: the player's newest version.
+    pub checkpoint: Vec<u8>,
+    /// Samples per PPO update (TTRL: 24 steps x 4096 environments; a one-machine league
+    /// produces far fewer per second, so the default is 6,144).
+    pub samples_per_update: usize,
+    /// Publish a version every this many updates.
+    pub publish_every: usize,
+    /// Oldest data used: at most this many versions behind the newest published one.
+    pub version_lag_max: u32,
+    /// Stop after this many updates (0: until stopped).
+    pub updates: usize,
+    /// Control step of the league's arena (s): shaping rates are per second.
+    pub control_dt_s: f32,
+    /// Rewards.
+    pub rewards: RewardConfig,
+    /// PPO.
+    pub ppo: PpoConfig,
+    /// Folder for league.jsonl and the published checkpoints.
+    pub out: PathBuf,
+}
+
+/// One update's line of `league.jsonl`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct LeagueUpdateLog {
+    /// The statistics a local run logs (rallies count received serves).
+    #[serde(flatten)]
+    pub update: UpdateLog,
+    /// The newest published version when the update ran.
+    pub version: u32,
+    /// Samples used in this update, by the version that drew them.
+    pub samples_by_version: BTreeMap<u32, u64>,
+    /// Chunks dropped as older than the version lag, so far.
+    pub dropped_stale_chunks: u64,
+    /// Chunks dropped as not this policy's (a scripted side, another shape), so far.
+    pub dropped_foreign_chunks: u64,
+    /// The version published after this update, if one was.
+    pub published: Option<u32>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeagueRunSummary {
+    /// Updates run.
+    pub updates: usize,
+    /// Versions published, in order.
+    pub published: Vec<u32>,
+    /// Samples received per version over the run.
+    pub samples_by_version: BTreeMap<u32, u64>,
+}
+
+/// A chunk turned into a segment's arrays, with its rewards and counts.
+struct Prepared {
+    rewards: Vec<f32>,
+    terms: RewardTerms,
+    counts: [u64; 4],
+}
+
+fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepared> {
+    let (steps, ad) = (c.log_probs.len(), c.act_dim as usize);
+    if c.signals_dim as usize != SIGNALS_DIM || c.signals.len() != steps * SIGNALS_DIM {
+        return None;
+    }
+    let zero = vec![0.0; ad];
+    let mut out = Prepared {
+        rewards: Vec::with_capacity(steps),
+        terms: RewardTerms::default(),
+        counts: [0; 4],
+    };
+    for t in 0..steps {
+        let s = StepSignals::from_row(&c.signals[t * SIGNALS_DIM..(t + 1) * SIGNALS_DIM])?;
+        let a = &c.actions[t * ad..(t + 1) * ad];
+        let prev = if t == 0 || c.dones[t - 1] {
+            &zero[..]
+        } else {
+            &c.actions[(t - 1) * ad..t * ad]
+        };
+        let terms = rw.terms(&s, a, prev, dt, None);
+        out.terms.add(&terms);
+        out.rewards.push(terms.total());
+        if s.received {
+            out.counts[0] += 1;
+            out.counts[1] += u64::from(s.received_contact);
+            out.counts[2] += u64::from(s.received_valid);
+            out.counts[3] += u64::from(s.received_min_dist_m <= rw.contact_tau_m);
+        }
+    }
+    Some(out)
+}
+
+async fn publish(
+    client: &mut LearnerServiceClient<tonic::transport::Channel>,
+    token: &str,
+    learner_id: &str,
+    bytes: &[u8],
+) -> Result<v1::PlayerVersion> {
+    let sha = sha256_hex(bytes);
+    let chunks: Vec<v1::PublishChunk> = bytes
+        .chunks(PUBLISH_CHUNK_BYTES)
+        .enumerate()
+        .map(|(i, d)| v1::PublishChunk {
+            learner_id: if i == 0 {
+                learner_id.into()
+            } else {
+                String::new()
+            },
+            checkpoint_sha256: if i == 0 { sha.clone() } else { String::new() },
+            data: d.to_vec(),
+        })
+        .collect();
+    let v = client
+        .publish_version(authed(tokio_stream::iter(chunks), token)?)
+        .await
+        .map_err(|s| anyhow::anyhow!("publishing a version: {}", s.message()))?;
+    Ok(v.into_inner())
+}
+
+/// Runs league training until `cfg.updates` updates are done, the league ends the stream, or
+/// `stop` turns true; calls `progress` after every update.
+pub async fn run(
+    cfg: &LeagueLearnConfig,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+    mut progress: impl FnMut(&LeagueUpdateLog),
+) -> Result<LeagueRunSummary> {
+    std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
+    let channel = Endpoint::from_shared(cfg.coordinator.clone())?
+        .connect()
+        .await
+        .with_context(|| format!("connecting to {}", cfg.coordinator))?;
+    let mut client = LearnerServiceClient::new(channel)
+        .max_decoding_message_size(MESSAGE_BYTES_MAX)
+        .max_encoding_message_size(MESSAGE_BYTES_MAX);
+    let att = client
+        .attach(authed(
+            v1::AttachRequest {
+                player_id: cfg.player_id.clone(),
+            },
+            &cfg.token,
+        )?)
+        .await
+        .map_err(|s| anyhow::anyhow!("attaching to {}: {}", cfg.player_id, s.message()))?
+        .into_inner();
+    let sha = sha256_hex(&cfg.checkpoint);
+    if sha != att.checkpoint_sha256 {
+        bail!(
+            "the starting checkpoint ({sha}) is not {}'s newest version {} ({}): start from that version's file",
+            cfg.player_id,
+            att.latest_version,
+            att.checkpoint_sha256
+        );
+    }
+    let device = Device::default().autodiff();
+    let mut ckpt = Checkpoint::from_bytes(&cfg.checkpoint, Some(&sha), &device)
+        .map_err(|e| anyhow::anyhow!("the starting checkpoint: {e}"))?;
+    let (od, ad) = (ckpt.spec.obs_dim, ckpt.spec.act_dim);
+    let mut version = att.latest_version;
+    tracing::info!(player_id = %cfg.player_id, learner_id = %att.learner_id, version, "attached");
+    let mut stream = client
+        .subscribe_trajectories(authed(
+            v1::SubscribeRequest {
+                learner_id: att.learner_id.clone(),
+            },
+            &cfg.token,
+        )?)
+        .await
+        .map_err(|s| anyhow::anyhow!("subscribing: {}", s.message()))?
+        .into_inner();
+    let mut ppo = Ppo::new(cfg.ppo.clone());
+    let mut log = std::fs::File::create(cfg.out.join("league.jsonl"))?;
+    let mut summary = LeagueRunSummary {
+        updates: 0,
+        published: vec![],
+        samples_by_version: BTreeMap::new(),
+    };
+    let (mut stale, mut foreign, mut env_steps) = (0u64, 0u64, 0u64);
+    let mut update = 0usize;
+    'run: while cfg.updates == 0 || update < cfg.updates {
+        let t0 = Instant::now();
+        let mut batch = Batch::new(od, ad);
+        let mut by_version: BTreeMap<u32, u64> = BTreeMap::new();
+        let (mut terms, mut counts) = (RewardTerms::default(), [0u64; 4]);
+        while batch.len() < cfg.samples_per_update {
+            let chunk = tokio::select! {
+                m = stream.message() => m,
+                _ = stop.changed() => break 'run,
+            };
+            let c = match chunk {
+                Ok(Some(c)) => c,
+                Ok(None) => {
+                    tracing::warn!("the league ended the trajectory stream");
+                    break 'run;
+                }
+                Err(s) => bail!("the trajectory stream failed: {}", s.message()),
+            };
+            let ours = c.obs_dim as usize == od
+                && c.act_dim as usize == ad
+                && c.log_std.len() == ad
+                && c.version <= version;
+            if !ours {
+                foreign += 1;
+                continue;
+            }
+            if version - c.version > cfg.version_lag_max {
+                stale += 1;
+                continue;
+            }
+            let Some(p) = prepare(&c, &cfg.rewards, cfg.control_dt_s) else {
+                foreign += 1;
+                continue;
+            };
+            let seg = Segment {
+                obs: &c.observations,
+                actions: &c.actions,
+                means: &c.means,
+                log_std: &c.log_std,
+                log_probs: &c.log_probs,
+                values: &c.values,
+                rewards: &p.rewards,
+                dones: &c.dones,
+                last_value: c.values.last().copied().unwrap_or(0.0),
+            };
+            if let Err(e) = batch.push_segment(&seg, cfg.ppo.gamma, cfg.ppo.lambda) {
+                tracing::warn!(error = %e, match_id = %c.match_id, "chunk refused");
+                foreign += 1;
+                continue;
+            }
+            let steps = c.log_probs.len() as u64;
+            *by_version.entry(c.version).or_default() += steps;
+            *summary.samples_by_version.entry(c.version).or_default() += steps;
+            terms.add(&p.terms);
+            for (a, b) in counts.iter_mut().zip(p.counts) {
+                *a += b;
+            }
+        }
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let (model, stats) =
+            tokio::task::block_in_place(|| ppo.update_batch(ckpt.model.clone(), &batch, &device))?;
+        ckpt.model = model;
+        let update_s = t1.elapsed().as_secs_f64();
+        update += 1;
+        env_steps += batch.len() as u64;
+        let at_version = version;
+        let mut published = None;
+        if cfg.publish_every > 0 && update % cfg.publish_every == 0 {
+            let bytes = ckpt.to_bytes()?;
+            let v = publish(&mut client, &cfg.token, &att.learner_id, &bytes).await?;
+            std::fs::write(
+                cfg.out
+                    .join(format!("policy-v{:04}.safetensors", v.version)),
+                &bytes,
+            )?;
+            version = v.version;
+            published = Some(v.version);
+            summary.published.push(v.version);
+            tracing::info!(version, sha256 = %v.checkpoint_sha256, "version published");
+        }
+        let n = batch.len() as f32;
+        let mean_terms = terms.mean_over(n);
+        let line = LeagueUpdateLog {
+            update: UpdateLog {
+                update,
+                env_steps,
+                mean_reward: mean_terms.total(),
+                terms: mean_terms,
+                rallies: counts[0],
+                contacts: counts[1],
+                valid_returns: counts[2],
+                hits_at_tau: counts[3],
+                contact_tau_m: cfg.rewards.contact_tau_m,
+                stage: 0,
+                kl: stats.kl,
+                clip_fraction: stats.clip_fraction,
+                explained_variance: stats.explained_variance,
+                entropy: stats.entropy,
+                lr: stats.lr,
+                samples_per_s: f64::from(n) / (rollout_s + update_s),
+                rollout_s,
+                update_s,
+            },
+            version: at_version,
+            samples_by_version: by_version,
+            dropped_stale_chunks: stale,
+            dropped_foreign_chunks: foreign,
+            published,
+        };
+        writeln!(log, "{}", serde_json::to_string(&line)?)?;
+        progress(&line);
+    }
+    summary.updates = update;
+    Ok(summary)
+}
+
+/// The id of the league player named or identified by `name_or_id`.
+pub async fn resolve_player(coordinator: &str, name_or_id: &str) -> Result<String> {
+    let mut c =
+        proto::v1::league_service_client::LeagueServiceClient::connect(coordinator.to_string())
+            .await
+            .with_context(|| format!("connecting to {coordinator}"))?;
+    let players = c
+        .list_players(v1::ListPlayersRequest::default())
+        .await
+        .map_err(|s| anyhow::anyhow!("listing players: {}", s.message()))?
+        .into_inner()
+        .players;
+    players
+        .iter()
+        .find(|p| p.player_id == name_or_id)
+        .or_else(|| players.iter().find(|p| p.name == name_or_id))
+        .map(|p| p.player_id.clone())
+        .with_context(|| format!("the league has no player '{name_or_id}'"))
+}
+
+/// One update as a progress line.
+pub fn progress_line(l: &LeagueUpdateLog) -> String {
+    let u = &l.update;
+    let pct = |x: u64| 100.0 * x as f64 / u.rallies.max(1) as f64;
+    format!(
+        "[learner] update {:>4}  v{}{}  samples {:>6} {:?}  reward {:>7.3}  received {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4}  ev {:>5.2}  lr {:.1e}  dropped stale {} foreign {}  wait {:.0} s update {:.1} s",
+        u.update,
+        l.version,
+        l.published.map_or(String::new(), |v| format!(" -> v{v}")),
+        u.env_steps,
+        l.samples_by_version,
+        u.mean_reward,
+        u.rallies,
+        pct(u.contacts),
+        pct(u.valid_returns),
+        u.kl,
+        u.explained_variance,
+        u.lr,
+        l.dropped_stale_chunks,
+        l.dropped_foreign_chunks,
+        u.rollout_s,
+        u.update_s,
+    )
+}
