@@ -12,6 +12,7 @@ use league::config::LeagueConfig;
 use proto::v1;
 
 use crate::query::{admin, all_ratings, connect, parse_kind, ratings_table, status_line};
+use proto::v1::league_service_client as league_client;
 
 /// `league demo` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -37,7 +38,29 @@ pub struct DemoArgs {
     /// Print the final leaderboard as one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
+    /// Also train a learning player through the league: a hierarchical policy ("learner")
+    /// joins the pool and a learner in this process PPO-updates it from its training matches,
+    /// publishing versions that are rated against the scripted anchors; at the end
+    /// `elo-versions.png` plots its Elo per version.
+    #[arg(long)]
+    pub learn: bool,
+    /// The learning player's starting checkpoint (default: a fresh hierarchical policy, which
+    /// plays as the planner, with its normaliser fitted to the planner's play).
+    #[arg(long)]
+    pub learn_checkpoint: Option<PathBuf>,
+    /// PPO updates before the learner stops (0: until the demo stops).
+    #[arg(long, default_value_t = 0)]
+    pub learn_updates: usize,
+    /// Samples per PPO update.
+    #[arg(long, default_value_t = 4_096)]
+    pub samples_per_update: usize,
+    /// Publish a version every this many updates.
+    #[arg(long, default_value_t = 2)]
+    pub publish_every: usize,
 }
+
+/// The learning player's name in `league demo --learn`.
+pub const LEARNER_NAME: &str = "learner";
 
 /// The demo's players: name, kind, role.
 pub const DEMO_PLAYERS: [(&str, &str, &str); 4] = [
@@ -88,6 +111,11 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
     println!(
         "players: idle, tracker, planner (the anchor, Elo 1000), planner-noisy (skill noise 1)"
     );
+    let (learn_stop_tx, learn_stop_rx) = tokio::sync::watch::channel(false);
+    let mut learner_task = None;
+    if a.learn {
+        learner_task = Some(start_learner(a, &url, &cfg, &mut c, learn_stop_rx).await?);
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
     let slots = if a.slots == 0 {
         (cores / a.workers.max(1)).max(1)
@@ -144,6 +172,17 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
             break;
         }
     }
+    let _ = learn_stop_tx.send(true);
+    if let Some(t) = learner_task {
+        match t.await {
+            Ok(Ok(s)) => println!(
+                "learner: {} updates, versions published {:?}, samples per version {:?}",
+                s.updates, s.published, s.samples_by_version
+            ),
+            Ok(Err(e)) => println!("learner stopped: {e:#}"),
+            Err(e) => println!("learner task: {e}"),
+        }
+    }
     println!("stopping the workers (each finishes its matches in hand)");
     for w in &workers {
         if let Some(pid) = w.id() {
@@ -184,6 +223,13 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
             recent.join(", ")
         );
     }
+    if a.learn {
+        let png = a.out.join("elo-versions.png");
+        match plot_elo_versions(&last, LEARNER_NAME, &png) {
+            Ok(n) => println!("{LEARNER_NAME}'s Elo over {n} versions: {}", png.display()),
+            Err(e) => println!("no Elo plot: {e:#}"),
+        }
+    }
     if a.json {
         let v: Vec<_> = last
             .iter()
@@ -204,4 +250,156 @@ pub fn terminate(pid: u32) {
     }
     #[cfg(not(unix))]
     let _ = pid;
+}
+
+/// Adds the learning player and starts its learner in this process.
+async fn start_learner(
+    a: &DemoArgs,
+    url: &str,
+    cfg: &LeagueConfig,
+    c: &mut league_client::LeagueServiceClient<tonic::transport::Channel>,
+    stop: tokio::sync::watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<Result<learner::league::LeagueRunSummary>>> {
+    let arena_cfg = crate::arena_config(a.arena_config.as_deref())?;
+    let bytes = match &a.learn_checkpoint {
+        Some(p) => std::fs::read(p).with_context(|| format!("reading {}", p.display()))?,
+        None => {
+            println!(
+                "fitting a fresh hierarchical policy's observation normaliser to the planner's play"
+            );
+            let ckpt = tokio::task::block_in_place(|| {
+                learner::train::fresh_checkpoint(
+                    "hierarchical",
+                    vec![512, 512, 128],
+                    &arena_cfg,
+                    8,
+                    250,
+                    1,
+                )
+            })?;
+            ckpt.to_bytes()?
+        }
+    };
+    let sha = player::learned::sha256_hex(&bytes);
+    let p = c
+        .add_player(admin(
+            v1::AddPlayerRequest {
+                name: LEARNER_NAME.into(),
+                role: "main".into(),
+                kind: Some(v1::PlayerKind {
+                    kind: Some(v1::player_kind::Kind::Policy(v1::PolicyParams {
+                        checkpoint_sha256: sha,
+                    })),
+                }),
+                checkpoint: bytes.clone(),
+            },
+            &cfg.tokens.admin,
+        )?)
+        .await
+        .map_err(|s| anyhow::anyhow!("adding {LEARNER_NAME}: {}", s.message()))?
+        .into_inner();
+    let lc = learner::league::LeagueLearnConfig {
+        coordinator: url.to_string(),
+        token: cfg.tokens.learner.clone(),
+        player_id: p.player_id,
+        checkpoint: bytes,
+        samples_per_update: a.samples_per_update,
+        publish_every: a.publish_every,
+        version_lag_max: 1,
+        updates: a.learn_updates,
+        control_dt_s: arena_cfg.physics.control_dt_s() as f32,
+        rewards: learner::reward::RewardConfig::default(),
+        ppo: learner::ppo::PpoConfig::default(),
+        out: a.out.join("learner"),
+    };
+    println!(
+        "{LEARNER_NAME}: a hierarchical policy trained through the league ({} samples per update, a version every {} updates; log in {})",
+        lc.samples_per_update,
+        lc.publish_every,
+        lc.out.join("league.jsonl").display()
+    );
+    Ok(tokio::spawn(async move {
+        learner::league::run(&lc, stop, |l| {
+            println!("{}", learner::league::progress_line(l));
+        })
+        .await
+    }))
+}
+
+/// Draws `name`'s Elo per version (blue points joined by a line) with every other player's
+/// current Elo as a grey horizontal line (the anchor, planner, at 1000 in red); returns the
+/// versions drawn.
+pub fn plot_elo_versions(
+    ratings: &[v1::Rating],
+    name: &str,
+    path: &std::path::Path,
+) -> Result<usize> {
+    use image::{Rgb, RgbImage};
+    let mut mine: Vec<(u32, f64)> = ratings
+        .iter()
+        .filter(|r| r.name == name && r.games > 0)
+        .map(|r| (r.version, r.elo))
+        .collect();
+    mine.sort_by_key(|(v, _)| *v);
+    anyhow::ensure!(!mine.is_empty(), "{name} has no rated version yet");
+    let others: Vec<(&str, f64)> = ratings
+        .iter()
+        .filter(|r| r.name != name && r.games > 0)
+        .map(|r| (r.name.as_str(), r.elo))
+        .collect();
+    let all = mine.iter().map(|m| m.1).chain(others.iter().map(|o| o.1));
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
+        (a.min(e), b.max(e))
+    });
+    let (lo, hi) = (lo - 50.0, hi + 50.0);
+    let (w, h, pad) = (640u32, 360u32, 40u32);
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    let y_of = |e: f64| (f64::from(h - pad) - (e - lo) / (hi - lo) * f64::from(h - 2 * pad)) as u32;
+    let n = mine.len().max(2);
+    let x_of = |i: usize| pad + (i as u32) * (w - 2 * pad) / (n as u32 - 1);
+    for (label, e) in &others {
+        let colour = if *label == "planner" {
+            Rgb([200, 40, 40])
+        } else {
+            Rgb([170, 170, 170])
+        };
+        let y = y_of(*e).min(h - 1);
+        for x in pad..w - pad {
+            img.put_pixel(x, y, colour);
+        }
+        player::bench::text(&mut img, label, w - pad + 2, y.saturating_sub(4), colour);
+    }
+    let blue = Rgb([40, 90, 200]);
+    for (i, (v, e)) in mine.iter().enumerate() {
+        let (x, y) = (x_of(i), y_of(*e));
+        for dx in 0..5 {
+            for dy in 0..5 {
+                img.put_pixel(
+                    (x + dx).saturating_sub(2).min(w - 1),
+                    (y + dy).saturating_sub(2).min(h - 1),
+                    blue,
+                );
+            }
+        }
+        player::bench::text(
+            &mut img,
+            &format!("v{v}"),
+            x.saturating_sub(6),
+            h - pad + 6,
+            blue,
+        );
+        if i > 0 {
+            let (x0, y0) = (f64::from(x_of(i - 1)), f64::from(y_of(mine[i - 1].1)));
+            let steps = 100;
+            for s in 0..=steps {
+                let t = f64::from(s) / f64::from(steps);
+                let px = (x0 + t * (f64::from(x) - x0)) as u32;
+                let py = (y0 + t * (f64::from(y) - y0)) as u32;
+                img.put_pixel(px.min(w - 1), py.min(h - 1), blue);
+            }
+        }
+    }
+    player::bench::text(&mut img, &format!("{name}: Elo per version"), pad, 8, blue);
+    img.save(path)?;
+    Ok(mine.len())
 }

@@ -27,7 +27,12 @@ use league::core::ArenaSpec;
 
 /// The arena spec of a config file (or the arena's defaults): version, TOML and hash.
 pub fn arena_spec(path: Option<&Path>) -> Result<ArenaSpec> {
-    let cfg = match path {
+    Ok(spec_of(&arena_config(path)?))
+}
+
+/// The arena config in the TOML file at `path` (None: the default).
+pub fn arena_config(path: Option<&Path>) -> Result<ArenaConfig> {
+    Ok(match path {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -35,8 +40,7 @@ pub fn arena_spec(path: Option<&Path>) -> Result<ArenaSpec> {
                 .with_context(|| format!("arena config {}", p.display()))?
         }
         None => ArenaConfig::default(),
-    };
-    Ok(spec_of(&cfg))
+    })
 }
 
 /// The arena spec of a config.

@@ -332,6 +332,7 @@ pub async fn run(
                 samples_per_s: f64::from(n) / (rollout_s + update_s),
                 rollout_s,
                 update_s,
+                predictor_mse: None,
             },
             version: at_version,
             samples_by_version: by_version,

@@ -11,5 +11,6 @@
 pub mod bench;
 pub mod league;
 pub mod ppo;
+pub mod predictor;
 pub mod reward;
 pub mod train;

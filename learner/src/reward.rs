@@ -25,7 +25,8 @@ pub struct RewardConfig {
     /// Predictive touchpoint shaping: the same kernel on the axis-weighted offset between the
     /// blade and the ball predictor's future ball position, per second (the report's
     /// `reward_future_dis_ee`; TTRL's future-EE weight is 2 per step at 50 Hz, i.e. 100 per
-    /// second). Paid only when a run computes it (the ablation's predictive shaping).
+    /// second). Paid only by runs with predictive shaping (`learner train --shaping
+    /// predictive`), which compute the offset.
     pub future_touchpoint: f32,
     /// A real paddle-ball collision of this player (an event; contact is not a return).
     pub contact_event: f32,
@@ -60,7 +61,7 @@ impl Default for RewardConfig {
             contact_shaping: 150.0,
             contact_tau_m: 0.35,
             touchpoint: 100.0,
-            future_touchpoint: 0.0,
+            future_touchpoint: 100.0,
             contact_event: 150.0,
             table_success: 100.0,
             pass_net: 100.0,
@@ -213,7 +214,11 @@ mod tests {
         };
         let t = rw.terms(&near, &[0.0], &[0.0], 0.02, Some(0.0));
         assert!((t.contact_shaping - 150.0 * 0.02 * 0.25 / 0.35).abs() < 1e-5);
-        assert_eq!((t.touchpoint, t.future_touchpoint), (0.0, 0.0));
+        // Out of the touchpoint basin; on the predicted ball: the full predictive rate.
+        assert_eq!(t.touchpoint, 0.0);
+        assert!((t.future_touchpoint - 100.0 * 0.02).abs() < 1e-5);
+        let plain = rw.terms(&near, &[0.0], &[0.0], 0.02, None);
+        assert_eq!(plain.future_touchpoint, 0.0);
         // A contact whose predicted flight lands on target and clears the net as wanted pays
         // the contact, net and landing terms, but no table success until the referee says so.
         let contact = StepSignals {

@@ -20,8 +20,15 @@ use burn::prelude::*;
 use player::learned::{
     ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
 };
+use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::gaussian_log_prob;
-use player::signals::SignalProbe;
+use player::policy::{Mlp, PREDICTOR_OUT};
+use player::signals::{SignalProbe, TOUCH_AXIS_WEIGHTS};
+
+use crate::predictor::OnlinePredictor;
+
+/// Predictor passes over its pairs after each PPO update.
+pub const PREDICTOR_EPOCHS: usize = 2;
 use player::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -44,6 +51,10 @@ pub struct Curriculum {
     pub advance_hit_rate: f64,
     /// Received serves a stage must see before it may advance.
     pub serves_min: u64,
+    /// Widen the serves with the stages: from the narrowed distribution at the first stage to
+    /// the original one at the last, each range interpolated linearly (the k1_tt report's
+    /// narrowed serve/reset distributions, widened back).
+    pub widen_serves: bool,
 }
 
 impl Default for Curriculum {
@@ -52,6 +63,7 @@ impl Default for Curriculum {
             taus_m: vec![0.35, 0.25, 0.15, 0.05],
             advance_hit_rate: 0.8,
             serves_min: 50,
+            widen_serves: true,
         }
     }
 }
@@ -65,6 +77,25 @@ pub struct CurriculumState {
     pub serves: u64,
     /// Of those, the ones within the stage's tau.
     pub hits: u64,
+}
+
+impl Curriculum {
+    /// The serve distribution of `stage`: narrowed at stage 0, the original at the last.
+    pub fn serves_at(&self, stage: usize) -> arena::config::ServeConfig {
+        let (from, to) = (
+            arena::config::ServeConfig::narrowed(),
+            arena::config::ServeConfig::default(),
+        );
+        let f = stage as f64 / (self.taus_m.len().max(2) - 1) as f64;
+        let f = f.clamp(0.0, 1.0);
+        let lerp = |a: [f64; 2], b: [f64; 2]| [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+        arena::config::ServeConfig {
+            vx_mps: lerp(from.vx_mps, to.vx_mps),
+            vy_mps: lerp(from.vy_mps, to.vy_mps),
+            vz_mps: lerp(from.vz_mps, to.vz_mps),
+            ..to
+        }
+    }
 }
 
 impl CurriculumState {
@@ -106,6 +137,10 @@ pub struct TrainConfig {
     pub arena: ArenaConfig,
     /// Rewards.
     pub rewards: RewardConfig,
+    /// Predictive touchpoint shaping: pay `rewards.future_touchpoint` on the blade's offset
+    /// from the ball predictor's future ball position (a predictor is trained for it even when
+    /// the policy does not observe it).
+    pub predictive_shaping: bool,
     /// PPO.
     pub ppo: PpoConfig,
     /// Seed of arenas and action noise.
@@ -155,6 +190,10 @@ pub struct UpdateLog {
     pub rollout_s: f64,
     /// Update seconds.
     pub update_s: f64,
+    /// The ball predictor's mean squared error (m^2) over its last fitting pass, when the run
+    /// has one.
+    #[serde(default)]
+    pub predictor_mse: Option<f32>,
 }
 
 /// One environment's step: its reward and terms, whether a rally ended, and the received
@@ -180,12 +219,15 @@ struct Slot {
     base: [Action; 2],
     raw: [Vec<f32>; 2],
     prev: [Vec<f32>; 2],
+    /// Each side's ball history (the predictor's input).
+    history: [BallHistory; 2],
 }
 
 impl Slot {
     fn plan(&mut self) {
         let o = self.arena.output();
         for k in 0..2 {
+            self.history[k].push(&o.obs[k]);
             self.base[k] = match &mut self.strikers {
                 Some(s) => {
                     let base = s[k].act(&o.obs[k], &o.mocap[k]);
@@ -201,6 +243,70 @@ impl Slot {
     }
 }
 
+/// `n` arenas under `arena`, each planned for its first step.
+fn make_slots(
+    spec: &PolicySpec,
+    robot: &arena::robot::RobotModel,
+    arena: &ArenaConfig,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Slot>, arena::ArenaError> {
+    (0..n)
+        .map(|i| {
+            let seed = seed.wrapping_add(i as u64 * 7_919);
+            let strikers = spec.hierarchical_family().then(|| {
+                [0, 1].map(|k| Striker::new(PlannerConfig::default(), robot, arena, seed * 2 + k))
+            });
+            let mut s = Slot {
+                arena: Arena::new(arena.clone(), seed)?,
+                strikers,
+                stance: robot.stance(),
+                base: [Action::hold(&robot.stance()), Action::hold(&robot.stance())],
+                raw: [Vec::new(), Vec::new()],
+                prev: [vec![0.0; spec.act_dim], vec![0.0; spec.act_dim]],
+                history: Default::default(),
+            };
+            s.plan();
+            Ok(s)
+        })
+        .collect()
+}
+
+/// A fresh checkpoint of `family` whose observation normaliser is fitted to `steps` control
+/// steps of `arenas` arenas played with zero actions (the scripted striker for the
+/// hierarchical family, the stance for the flat one): what league training starts from when
+/// no locally trained checkpoint is given (league training keeps the normaliser frozen).
+pub fn fresh_checkpoint(
+    family: &str,
+    hidden: Vec<usize>,
+    arena: &ArenaConfig,
+    arenas: usize,
+    steps: usize,
+    seed: u64,
+) -> anyhow::Result<Checkpoint> {
+    let robot = Arena::new(arena.clone(), seed)?.robot().clone();
+    let spec = PolicySpec::for_family(family, &arena.robot.name, robot.num_joints(), hidden)
+        .map_err(anyhow::Error::msg)?;
+    let mut ckpt = Checkpoint::init(spec.clone(), &Device::default());
+    let mut slots = make_slots(&spec, &robot, arena, arenas, seed)?;
+    for _ in 0..steps {
+        let raw: Vec<f32> = slots
+            .iter()
+            .flat_map(|s| s.raw.iter().flatten().copied())
+            .collect();
+        ckpt.norm.update(&raw);
+        slots
+            .par_iter_mut()
+            .try_for_each(|s| -> Result<(), arena::ArenaError> {
+                let a = s.base.clone();
+                s.arena.step(&a)?;
+                s.plan();
+                Ok(())
+            })?;
+    }
+    Ok(ckpt)
+}
+
 /// Trains; returns the final checkpoint's bytes.
 pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
     std::fs::create_dir_all(&cfg.out)?;
@@ -208,35 +314,18 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let probe = Arena::new(cfg.arena.clone(), cfg.seed)?;
     let robot = probe.robot().clone();
     let n = robot.num_joints();
-    let spec = match cfg.family.as_str() {
-        "hierarchical" => PolicySpec::hierarchical(&cfg.arena.robot.name, n, cfg.hidden.clone()),
-        "flat-reactive" => PolicySpec::flat_reactive(&cfg.arena.robot.name, n, cfg.hidden.clone()),
-        other => anyhow::bail!("unknown policy family '{other}' (hierarchical, flat-reactive)"),
-    };
+    let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
+        .map_err(anyhow::Error::msg)?;
     let mut ckpt = Checkpoint::init(spec.clone(), &device);
     let limits = ActionLimits::of(&robot, &cfg.arena);
     let probe = SignalProbe::new(&robot, &cfg.arena);
-    let mut slots: Vec<Slot> = (0..cfg.arenas)
-        .map(|i| {
-            let seed = cfg.seed.wrapping_add(i as u64 * 7_919);
-            let arena = Arena::new(cfg.arena.clone(), seed)?;
-            let strikers = spec.hierarchical_family().then(|| {
-                [0, 1].map(|k| {
-                    Striker::new(PlannerConfig::default(), &robot, &cfg.arena, seed * 2 + k)
-                })
-            });
-            let mut s = Slot {
-                arena,
-                strikers,
-                stance: robot.stance(),
-                base: [Action::hold(&robot.stance()), Action::hold(&robot.stance())],
-                raw: [Vec::new(), Vec::new()],
-                prev: [vec![0.0; spec.act_dim], vec![0.0; spec.act_dim]],
-            };
-            s.plan();
-            Ok(s)
-        })
-        .collect::<Result<_, arena::ArenaError>>()?;
+    let mut arena_cfg = cfg.arena.clone();
+    if let Some(c) = &cfg.curriculum
+        && c.widen_serves
+    {
+        arena_cfg.serve = c.serves_at(0);
+    }
+    let mut slots = make_slots(&spec, &robot, &arena_cfg, cfg.arenas, cfg.seed)?;
     let envs = 2 * cfg.arenas;
     let (od, ad) = (spec.obs_dim, spec.act_dim);
     let mut ppo = Ppo::new(cfg.ppo.clone());
@@ -249,12 +338,39 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
     }
     let mut env_steps = 0u64;
+    let mut predictor = (spec.predictive() || cfg.predictive_shaping).then(|| {
+        let m = ckpt
+            .model
+            .predictor()
+            .cloned()
+            .unwrap_or_else(|| Mlp::new(PREDICTOR_IN, &[64, 64], PREDICTOR_OUT, &device));
+        OnlinePredictor::new(m, envs, cfg.seed ^ 0x9e3d)
+    });
     // Every environment's observation (planned at the end of the previous step), raw.
-    let gather = |slots: &[Slot]| -> Vec<f32> {
-        slots
-            .iter()
-            .flat_map(|s| s.raw.iter().flatten().copied())
-            .collect()
+    // With a predictor: every environment's predicted ball position (own frame), appended to
+    // the observation of the predictive family.
+    let predict = |slots: &[Slot], p: &Option<OnlinePredictor>| -> Option<Vec<[f32; 3]>> {
+        let p = p.as_ref()?;
+        let hs: Vec<&BallHistory> = slots.iter().flat_map(|s| s.history.iter()).collect();
+        let d = p.predict(&hs, &device);
+        Some(
+            hs.iter()
+                .enumerate()
+                .map(|(e, h)| predicted_position(h, &d[3 * e..3 * e + 3]))
+                .collect(),
+        )
+    };
+    let gather = |slots: &[Slot], pred: &Option<Vec<[f32; 3]>>| -> Vec<f32> {
+        let mut x = Vec::with_capacity(envs * od);
+        for (e, raw) in slots.iter().flat_map(|s| s.raw.iter()).enumerate() {
+            x.extend_from_slice(raw);
+            if spec.predictive()
+                && let Some(p) = pred
+            {
+                x.extend_from_slice(&p[e]);
+            }
+        }
+        x
     };
     let normalised = |ckpt: &Checkpoint, mut x: Vec<f32>| -> Vec<f32> {
         for row in x.chunks_mut(od) {
@@ -271,7 +387,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             (RewardTerms::default(), 0, 0, 0, 0);
         let tau_now = rw.contact_tau_m;
         for _ in 0..cfg.steps_per_env {
-            let raw = gather(&slots);
+            let pred = predict(&slots, &predictor);
+            let raw = gather(&slots, &pred);
             ckpt.norm.update(&raw);
             let x = normalised(&ckpt, raw);
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
@@ -299,7 +416,17 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                     for k in 0..2 {
                         let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
                         let sig = probe.signals(out, k, &a[k]);
-                        let t = rw.terms(&sig, r, &s.prev[k], dt, None);
+                        let future = pred
+                            .as_ref()
+                            .filter(|_| cfg.predictive_shaping && s.history[k].latest().is_some())
+                            .map(|p| {
+                                let (q, b) = (out.obs[k].paddle_pos, p[2 * i + k]);
+                                (0..3)
+                                    .map(|j| (TOUCH_AXIS_WEIGHTS[j] * (q[j] - b[j])).powi(2))
+                                    .sum::<f32>()
+                                    .sqrt()
+                            });
+                        let t = rw.terms(&sig, r, &s.prev[k], dt, future);
                         let counts = [
                             u64::from(sig.received),
                             u64::from(sig.received && sig.received_contact),
@@ -322,6 +449,13 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             let mut flat = Vec::with_capacity(envs);
             for r in results {
                 flat.extend(r?);
+            }
+            if let Some(p) = &mut predictor {
+                for (i, s) in slots.iter().enumerate() {
+                    for k in 0..2 {
+                        p.observe(2 * i + k, &s.history[k], flat[2 * i + k].done);
+                    }
+                }
             }
             for (e, st) in flat.iter().enumerate() {
                 let (reward, t, done, c) = (&st.reward, &st.terms, &st.done, &st.counts);
@@ -349,13 +483,24 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             env_steps += envs as u64;
         }
         // Bootstrap from the value of the observation after the last step.
-        let x = normalised(&ckpt, gather(&slots));
+        let pred = predict(&slots, &predictor);
+        let x = normalised(&ckpt, gather(&slots, &pred));
         let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
         rollout.last_values = values(ckpt.model.value(input));
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let (model, stats) = ppo.update(ckpt.model.clone(), &rollout, &device)?;
         ckpt.model = model;
+        let predictor_mse = match &mut predictor {
+            Some(p) => {
+                let mse = p.fit(PREDICTOR_EPOCHS, &device);
+                if spec.predictive() {
+                    ckpt.model.set_predictor(p.model.clone());
+                }
+                mse
+            }
+            None => None,
+        };
         let update_s = t1.elapsed().as_secs_f64();
         let samples = rollout.len() as f32;
         let mean_terms = terms.mean_over(samples);
@@ -378,13 +523,26 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             samples_per_s: f64::from(samples) / (rollout_s + update_s),
             rollout_s,
             update_s,
+            predictor_mse,
         };
         writeln!(log, "{}", serde_json::to_string(&line)?)?;
         if let Some(c) = &cfg.curriculum
             && let Some(tau) = curriculum.observe(c, rallies, hits)
         {
             rw.contact_tau_m = tau;
-            tracing::info!(stage = curriculum.stage, tau_m = tau, "curriculum advanced");
+            if c.widen_serves {
+                // New serves need new arenas; the next rollout starts from fresh ones.
+                arena_cfg.serve = c.serves_at(curriculum.stage);
+                slots = make_slots(
+                    &spec,
+                    &robot,
+                    &arena_cfg,
+                    cfg.arenas,
+                    cfg.seed + update as u64,
+                )?;
+                predictor = predictor.map(|p| p.reset_pending());
+            }
+            tracing::info!(stage = curriculum.stage, tau_m = tau, serve_vx_mps = ?arena_cfg.serve.vx_mps, "curriculum advanced");
         }
         progress(&line);
         if cfg.save_every > 0 && update % cfg.save_every == 0 {

@@ -18,6 +18,7 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
         hidden: vec![8],
         arena: arena.clone(),
         rewards: RewardConfig::default(),
+        predictive_shaping: false,
         ppo: PpoConfig {
             epochs: 1,
             minibatches: 2,
@@ -44,6 +45,55 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
     );
     assert!(dir.path().join("policy-00001.safetensors").exists());
     let spec = PlayerSpec::policy(&bytes, None).unwrap();
+    let c = worker::eval::evaluate(&arena, &spec, 2, 9).unwrap();
+    assert_eq!(c.serves + c.lets, 2);
+}
+
+#[test]
+fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let arena = worker::eval::condition("narrowed").unwrap();
+    let cfg = TrainConfig {
+        family: "flat-predictive".into(),
+        // A basin wide enough that the untrained predictor's target is inside it.
+        curriculum: None,
+        arenas: 2,
+        // Long enough for a serve to fly and its labels (10 steps later) to arrive.
+        steps_per_env: 60,
+        updates: 2,
+        hidden: vec![8],
+        arena: arena.clone(),
+        rewards: RewardConfig {
+            contact_tau_m: 5.0,
+            ..RewardConfig::default()
+        },
+        predictive_shaping: true,
+        ppo: PpoConfig {
+            epochs: 1,
+            minibatches: 2,
+            ..PpoConfig::default()
+        },
+        seed: 4,
+        out: dir.path().to_path_buf(),
+        save_every: 0,
+    };
+    let mut lines = Vec::new();
+    let bytes = train(&cfg, |l| lines.push(l.clone())).unwrap();
+    let mse: Vec<f32> = lines.iter().filter_map(|l| l.predictor_mse).collect();
+    assert_eq!(mse.len(), 2, "the predictor is fitted after every update");
+    assert!(mse.iter().all(|m| m.is_finite()));
+    assert!(
+        lines.iter().any(|l| l.terms.future_touchpoint > 0.0),
+        "predictive shaping pays"
+    );
+    // The checkpoint carries the predictor and plays (it needs it to observe).
+    let spec = PlayerSpec::policy(&bytes, None).unwrap();
+    let PlayerSpec::Policy(p) = &spec else {
+        panic!("a policy")
+    };
+    let ckpt = p.loaded.as_ref().unwrap();
+    assert_eq!(ckpt.spec.family, "flat-predictive");
+    assert!(ckpt.model.predictor().is_some());
     let c = worker::eval::evaluate(&arena, &spec, 2, 9).unwrap();
     assert_eq!(c.serves + c.lets, 2);
 }

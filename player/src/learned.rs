@@ -77,6 +77,66 @@ pub fn flat_obs(obs: &Observation, out: &mut Vec<f32>) {
     obs.write_flat(out);
 }
 
+/// Ball positions in the predictor's history (PHYSICS.md: a history of 5 ball observations).
+pub const BALL_HISTORY: usize = 5;
+/// Input features of the ball predictor: the latest position and its differences to the
+/// `BALL_HISTORY - 1` earlier ones (m, own frame).
+pub const PREDICTOR_IN: usize = 3 * BALL_HISTORY;
+/// Control steps ahead the predictor looks (10 steps, 0.2 s at 50 Hz: about the time from the
+/// bounce on the receiver's half to the strike; chosen).
+pub const PREDICT_HORIZON_STEPS: usize = 10;
+
+/// The last [`BALL_HISTORY`] ball positions a player saw during the live rally, one per control
+/// step; cleared when the ball is out of play or not yet seen.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BallHistory {
+    pos: std::collections::VecDeque<[f32; 3]>,
+}
+
+impl BallHistory {
+    /// Records this step's observation.
+    pub fn push(&mut self, obs: &Observation) {
+        if !obs.in_play || !obs.ball.visible {
+            self.pos.clear();
+            return;
+        }
+        if self.pos.len() == BALL_HISTORY {
+            self.pos.pop_front();
+        }
+        self.pos.push_back(obs.ball.pos);
+    }
+
+    /// The latest position, when the ball is in play and seen.
+    pub fn latest(&self) -> Option<[f32; 3]> {
+        self.pos.back().copied()
+    }
+
+    /// The predictor's input (zeros when nothing is seen; a short history repeats its oldest
+    /// position).
+    pub fn features(&self) -> [f32; PREDICTOR_IN] {
+        let mut f = [0.0; PREDICTOR_IN];
+        let Some(last) = self.latest() else { return f };
+        f[..3].copy_from_slice(&last);
+        let n = self.pos.len();
+        for k in 1..BALL_HISTORY {
+            let earlier = self.pos[n.saturating_sub(1 + k)];
+            for i in 0..3 {
+                f[3 * k + i] = last[i] - earlier[i];
+            }
+        }
+        f
+    }
+}
+
+/// The predicted future ball position (own frame) from a predictor output (a displacement):
+/// the latest position plus the displacement, or zeros when the ball is not seen.
+pub fn predicted_position(history: &BallHistory, displacement: &[f32]) -> [f32; 3] {
+    match history.latest() {
+        Some(p) => [0, 1, 2].map(|i| p[i] + displacement[i]),
+        None => [0.0; 3],
+    }
+}
+
 /// What a checkpoint is: family, network shape, action scales, the robot it drives.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicySpec {
@@ -125,6 +185,38 @@ impl PolicySpec {
         }
     }
 
+    /// The flat predictive family: the flat observation plus the ball predictor's future
+    /// ball position.
+    pub fn flat_predictive(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
+        Self {
+            family: "flat-predictive".into(),
+            obs_dim: Observation::flat_len(n_joints) + 3,
+            ..Self::flat_reactive(robot, n_joints, hidden)
+        }
+    }
+
+    /// Whether the policy observes the ball predictor's output.
+    pub fn predictive(&self) -> bool {
+        self.family == "flat-predictive"
+    }
+
+    /// The spec of a family by name (`hierarchical`, `flat-reactive`, `flat-predictive`).
+    pub fn for_family(
+        family: &str,
+        robot: &str,
+        n_joints: usize,
+        hidden: Vec<usize>,
+    ) -> Result<Self, String> {
+        match family {
+            "hierarchical" => Ok(Self::hierarchical(robot, n_joints, hidden)),
+            "flat-reactive" => Ok(Self::flat_reactive(robot, n_joints, hidden)),
+            "flat-predictive" => Ok(Self::flat_predictive(robot, n_joints, hidden)),
+            other => Err(format!(
+                "unknown policy family '{other}' (hierarchical, flat-reactive, flat-predictive)"
+            )),
+        }
+    }
+
     /// Whether the policy builds on the scripted striker.
     pub fn hierarchical_family(&self) -> bool {
         self.family == "hierarchical"
@@ -139,13 +231,16 @@ impl PolicySpec {
                 hierarchical_act_len(n_joints),
             )),
             "flat-reactive" => Some((Observation::flat_len(n_joints), n_joints + 3)),
+            "flat-predictive" => Some((Observation::flat_len(n_joints) + 3, n_joints + 3)),
             _ => None,
         }
     }
 
     /// The network config.
     pub fn net(&self) -> ActorCriticConfig {
-        ActorCriticConfig::new(self.obs_dim, self.act_dim).with_hidden(self.hidden.clone())
+        ActorCriticConfig::new(self.obs_dim, self.act_dim)
+            .with_hidden(self.hidden.clone())
+            .with_predictor_in(if self.predictive() { PREDICTOR_IN } else { 0 })
     }
 }
 
@@ -360,6 +455,8 @@ pub struct PolicyPlayer {
     limits: ActionLimits,
     /// Set when the player explores (a training match): the action noise and its scale.
     explore: Option<(ChaCha8Rng, Vec<f32>)>,
+    /// The ball history of a predictive policy.
+    history: BallHistory,
     last: Option<PolicyStep>,
 }
 
@@ -413,6 +510,7 @@ impl PolicyPlayer {
             n_joints: n,
             limits: ActionLimits::of(robot, arena),
             explore: None,
+            history: BallHistory::default(),
             last: None,
         })
     }
@@ -514,6 +612,23 @@ impl Controller for PolicyPlayer {
                 Action::hold(&self.stance)
             }
         };
+        if let Some(p) = self.ckpt.model.predictor() {
+            self.history.push(obs);
+            let f = self.history.features();
+            let input = Tensor::<2>::from_data(
+                TensorData::new(f.to_vec(), [1, PREDICTOR_IN]),
+                &self.device,
+            );
+            let d: Vec<f32> = p
+                .forward(input)
+                .into_data()
+                .try_to_vec()
+                .unwrap_or_default();
+            if d.len() != 3 {
+                return base;
+            }
+            x.extend_from_slice(&predicted_position(&self.history, &d));
+        }
         self.ckpt.norm.apply(&mut x);
         if x.iter().any(|v| !v.is_finite()) {
             // A non-finite observation gets the striker's own action, never a NaN target.

@@ -45,7 +45,19 @@ pub struct ActorCriticConfig {
     /// policy starts near 0 (0.01), so its first actions are the planner's.
     #[config(default = 1.0)]
     pub actor_out_scale: f64,
+    /// Input features of the online ball predictor (0: none). The flat predictive family
+    /// carries one: an MLP from a short ball history to the ball's future position, trained by
+    /// regression beside the policy (the k1_tt report's predictor runner).
+    #[config(default = 0)]
+    pub predictor_in: usize,
+    /// Hidden layers of the ball predictor (PHYSICS.md: MLP [64, 64]).
+    #[config(default = "vec![64, 64]")]
+    pub predictor_hidden: Vec<usize>,
 }
+
+/// Outputs of the ball predictor: the ball's displacement over the prediction horizon (m, own
+/// frame).
+pub const PREDICTOR_OUT: usize = 3;
 
 /// An MLP with ELU between layers and a linear output.
 #[derive(Module, Debug)]
@@ -63,7 +75,8 @@ pub fn elu(x: Tensor<2>) -> Tensor<2> {
 }
 
 impl Mlp {
-    fn new(input: usize, hidden: &[usize], output: usize, device: &Device) -> Self {
+    /// Layers `input -> hidden... -> output`, burn's default initialisation.
+    pub fn new(input: usize, hidden: &[usize], output: usize, device: &Device) -> Self {
         let mut dims = vec![input];
         dims.extend_from_slice(hidden);
         dims.push(output);
@@ -118,6 +131,8 @@ pub struct ActorCritic {
     actor: Mlp,
     critic: Mlp,
     log_std: Param<Tensor<1>>,
+    /// The ball predictor of a predictive policy (trained by regression, outside PPO's loss).
+    predictor: Option<Mlp>,
 }
 
 impl ActorCriticConfig {
@@ -139,6 +154,14 @@ impl ActorCriticConfig {
             log_std: Param::from_tensor(
                 Tensor::ones([self.act_dim], device).mul_scalar(self.init_log_std),
             ),
+            predictor: (self.predictor_in > 0).then(|| {
+                Mlp::new(
+                    self.predictor_in,
+                    &self.predictor_hidden,
+                    PREDICTOR_OUT,
+                    device,
+                )
+            }),
         }
     }
 }
@@ -152,6 +175,16 @@ impl ActorCritic {
     /// State values, `[batch]`.
     pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
         self.critic.forward(obs).squeeze_dim(1)
+    }
+
+    /// The ball predictor, if this policy has one.
+    pub fn predictor(&self) -> Option<&Mlp> {
+        self.predictor.as_ref()
+    }
+
+    /// Replaces the ball predictor (the trainer fits it apart from PPO's loss).
+    pub fn set_predictor(&mut self, p: Mlp) {
+        self.predictor = Some(p);
     }
 
     /// The log standard deviations, `[act_dim]`.

@@ -116,7 +116,7 @@ async fn league_learn(a: &LeagueArgs) -> Result<()> {
 enum Cmd {
     /// The learner's default PPO update in burn and in PyTorch (run live), side by side.
     BenchVsTorch(BenchArgs),
-    /// Train a hierarchical policy locally: vectorised arenas in this process, no league.
+    /// Train a policy locally: vectorised arenas in this process, no league.
     Train(TrainArgs),
     /// Draw the learning curves of a run's train.jsonl as a PNG.
     Plot {
@@ -131,8 +131,10 @@ enum Cmd {
 
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// Policy family: hierarchical (residuals on the scripted striker) or flat-reactive (joint and
-    /// carriage targets from the observation alone, with the contact curriculum).
+    /// Policy family: hierarchical (residuals on the scripted striker), flat-reactive (joint and
+    /// carriage targets from the observation alone) or flat-predictive (the same plus an online
+    /// ball predictor's future ball position); the flat families train under the contact
+    /// curriculum, with serves widening from narrowed to original.
     #[arg(long, default_value = "hierarchical")]
     family: String,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
@@ -147,6 +149,10 @@ struct TrainArgs {
     /// Hidden layers of actor and critic (TTRL: 512,512,128).
     #[arg(long, default_value = "512,512,128")]
     hidden: String,
+    /// Touchpoint shaping: plain (the blade's offset from the ball now) or predictive (also
+    /// from the ball predictor's future ball position; a predictor is trained for it).
+    #[arg(long, default_value = "plain", value_parser = ["plain", "predictive"])]
+    shaping: String,
     /// Serve condition: original, narrowed (the curriculum's start) or faster.
     #[arg(long, default_value = "narrowed")]
     condition: String,
@@ -186,6 +192,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         hidden,
         arena,
         rewards: learner::train::RewardConfig::default(),
+        predictive_shaping: a.shaping == "predictive",
         ppo: PpoConfig::default(),
         seed: a.seed,
         out: out.clone(),
@@ -206,7 +213,7 @@ fn train(a: &TrainArgs) -> Result<()> {
     let mut lines = Vec::new();
     let bytes = learner::train::train(&cfg, |l| {
         eprintln!(
-            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  tau {:.2} m  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}  {:.0} samples/s  ({:.0} s)",
+            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  stage {} tau {:.2} m  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}{}  {:.0} samples/s  ({:.0} s)",
             l.update,
             cfg.updates,
             l.env_steps,
@@ -214,11 +221,14 @@ fn train(a: &TrainArgs) -> Result<()> {
             l.rallies,
             100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
             100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
+            l.stage,
             l.contact_tau_m,
             l.kl,
             l.clip_fraction,
             l.explained_variance,
             l.lr,
+            l.predictor_mse
+                .map_or(String::new(), |m| format!("  predictor mse {m:.4} m^2")),
             l.samples_per_s,
             started.elapsed().as_secs_f64()
         );
