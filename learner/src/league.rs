@@ -104,6 +104,41 @@ pub struct LeagueRunSummary {
     pub samples_by_version: BTreeMap<u32, u64>,
 }
 
+/// What the learner does with a chunk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Train on it.
+    Use,
+    /// Drawn by a version more than the lag behind the newest published one: dropped.
+    Stale,
+    /// Not this policy's (a scripted side, another network shape, a version the learner never
+    /// published): dropped.
+    Foreign,
+}
+
+/// The verdict on chunk `c` for a policy of `obs_dim` x `act_dim` whose newest published
+/// version is `version`.
+pub fn verdict(
+    c: &v1::TrajectoryChunk,
+    obs_dim: usize,
+    act_dim: usize,
+    version: u32,
+    lag_max: u32,
+) -> Verdict {
+    let ours = c.obs_dim as usize == obs_dim
+        && c.act_dim as usize == act_dim
+        && c.log_std.len() == act_dim
+        && c.means.len() == c.log_probs.len() * act_dim
+        && c.version <= version;
+    if !ours {
+        Verdict::Foreign
+    } else if version - c.version > lag_max {
+        Verdict::Stale
+    } else {
+        Verdict::Use
+    }
+}
+
 /// A chunk turned into a segment's arrays, with its rewards and counts.
 struct Prepared {
     rewards: Vec<f32>,
@@ -247,17 +282,16 @@ pub async fn run(
                 }
                 Err(s) => bail!("the trajectory stream failed: {}", s.message()),
             };
-            let ours = c.obs_dim as usize == od
-                && c.act_dim as usize == ad
-                && c.log_std.len() == ad
-                && c.version <= version;
-            if !ours {
-                foreign += 1;
-                continue;
-            }
-            if version - c.version > cfg.version_lag_max {
-                stale += 1;
-                continue;
+            match verdict(&c, od, ad, version, cfg.version_lag_max) {
+                Verdict::Use => {}
+                Verdict::Stale => {
+                    stale += 1;
+                    continue;
+                }
+                Verdict::Foreign => {
+                    foreign += 1;
+                    continue;
+                }
             }
             let Some(p) = prepare(&c, &cfg.rewards, cfg.control_dt_s) else {
                 foreign += 1;
@@ -390,4 +424,85 @@ pub fn progress_line(l: &LeagueUpdateLog) -> String {
         u.rollout_s,
         u.update_s,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chunk(version: u32, steps: usize, policy: bool) -> v1::TrajectoryChunk {
+        let (od, ad) = (4, 2);
+        v1::TrajectoryChunk {
+            version,
+            obs_dim: od,
+            act_dim: ad,
+            observations: vec![0.1; steps * od as usize],
+            actions: vec![0.2; steps * ad as usize],
+            means: if policy {
+                vec![0.0; steps * ad as usize]
+            } else {
+                vec![]
+            },
+            log_std: if policy {
+                vec![-1.0; ad as usize]
+            } else {
+                vec![]
+            },
+            log_probs: vec![-1.0; steps],
+            rewards: vec![0.0; steps],
+            dones: (0..steps).map(|t| t + 1 == steps).collect(),
+            values: vec![0.0; steps],
+            signals_dim: SIGNALS_DIM as u32,
+            signals: (0..steps)
+                .flat_map(|t| {
+                    StepSignals {
+                        incoming: true,
+                        min_dist_m: 0.1,
+                        touch_err_m: player::signals::FAR_M,
+                        rally_end: t + 1 == steps,
+                        point_lost: t + 1 == steps,
+                        received: t + 1 == steps,
+                        ..StepSignals::default()
+                    }
+                    .to_row()
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn chunks_older_than_the_lag_or_not_this_policys_are_dropped() {
+        // Newest published version 5, lag 1: versions 4 and 5 train, 3 is stale.
+        assert_eq!(verdict(&chunk(5, 3, true), 4, 2, 5, 1), Verdict::Use);
+        assert_eq!(verdict(&chunk(4, 3, true), 4, 2, 5, 1), Verdict::Use);
+        assert_eq!(verdict(&chunk(3, 3, true), 4, 2, 5, 1), Verdict::Stale);
+        assert_eq!(verdict(&chunk(3, 3, true), 4, 2, 5, 2), Verdict::Use);
+        // A scripted side, another shape, a version never published.
+        assert_eq!(verdict(&chunk(5, 3, false), 4, 2, 5, 1), Verdict::Foreign);
+        assert_eq!(verdict(&chunk(5, 3, true), 5, 2, 5, 1), Verdict::Foreign);
+        assert_eq!(verdict(&chunk(6, 3, true), 4, 2, 5, 1), Verdict::Foreign);
+    }
+
+    #[test]
+    fn rewards_come_from_the_streamed_signals() {
+        let rw = RewardConfig::default();
+        let p = prepare(&chunk(1, 3, true), &rw, 0.02).unwrap();
+        // Contact shaping at 0.1 m on every step, the lost point on the last, and the action
+        // rate only between steps of the same rally.
+        let shaping = 150.0 * 0.02 * (0.25 / 0.35);
+        let size = -0.05 * 2.0 * 0.04;
+        let first_rate = -0.05 * 2.0 * 0.04;
+        assert!(
+            (p.rewards[0] - (shaping + size + first_rate)).abs() < 1e-5,
+            "{:?}",
+            p.rewards
+        );
+        assert!((p.rewards[1] - (shaping + size)).abs() < 1e-5);
+        assert!((p.rewards[2] - (shaping + size - 20.0)).abs() < 1e-5);
+        assert_eq!(p.counts[0], 1, "one received serve");
+        let mut bad = chunk(1, 3, true);
+        bad.signals.pop();
+        assert!(prepare(&bad, &rw, 0.02).is_none());
+    }
 }
