@@ -326,9 +326,9 @@ async fn start_learner(
     }))
 }
 
-/// Draws `name`'s Elo per version (blue points joined by a line) with every other player's
-/// current Elo as a grey horizontal line (the anchor, planner, at 1000 in red); returns the
-/// versions drawn.
+/// Draws `name`'s Elo per version (blue points joined by a line; version numbers under the
+/// axis) with every other player's current Elo as a horizontal line: the anchor (planner, 1000)
+/// red, the rest grey; Elo ticks every 100 on the left. Returns the versions drawn.
 pub fn plot_elo_versions(
     ratings: &[v1::Rating],
     name: &str,
@@ -351,25 +351,37 @@ pub fn plot_elo_versions(
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
         (a.min(e), b.max(e))
     });
-    let (lo, hi) = (lo - 50.0, hi + 50.0);
-    let (w, h, pad) = (640u32, 360u32, 40u32);
+    let (lo, hi) = ((lo / 100.0).floor() * 100.0, (hi / 100.0).ceil() * 100.0 + 1.0);
+    let (w, h, left, pad) = (800u32, 400u32, 70u32, 30u32);
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let y_of = |e: f64| (f64::from(h - pad) - (e - lo) / (hi - lo) * f64::from(h - 2 * pad)) as u32;
+    let y_of = |e: f64| {
+        (f64::from(h - pad) - (e - lo) / (hi - lo) * f64::from(h - 2 * pad)).max(0.0) as u32
+    };
+    let tick = Rgb([120, 120, 120]);
+    let mut e = lo;
+    while e <= hi {
+        let y = y_of(e).min(h - 1);
+        for x in left - 6..left {
+            img.put_pixel(x, y, tick);
+        }
+        player::bench::text(&mut img, &format!("{e:.0}"), 2, y.saturating_sub(7), tick);
+        e += 100.0;
+    }
     let n = mine.len().max(2);
-    let x_of = |i: usize| pad + (i as u32) * (w - 2 * pad) / (n as u32 - 1);
+    let x_of = |i: usize| left + (i as u32) * (w - left - pad) / (n as u32 - 1);
     for (label, e) in &others {
         let colour = if *label == "planner" {
             Rgb([200, 40, 40])
         } else {
-            Rgb([170, 170, 170])
+            Rgb([180, 180, 180])
         };
         let y = y_of(*e).min(h - 1);
-        for x in pad..w - pad {
+        for x in left..w - pad {
             img.put_pixel(x, y, colour);
         }
-        player::bench::text(&mut img, label, w - pad + 2, y.saturating_sub(4), colour);
     }
     let blue = Rgb([40, 90, 200]);
+    let every = mine.len().div_ceil(12).max(1);
     for (i, (v, e)) in mine.iter().enumerate() {
         let (x, y) = (x_of(i), y_of(*e));
         for dx in 0..5 {
@@ -381,25 +393,19 @@ pub fn plot_elo_versions(
                 );
             }
         }
-        player::bench::text(
-            &mut img,
-            &format!("v{v}"),
-            x.saturating_sub(6),
-            h - pad + 6,
-            blue,
-        );
+        if i % every == 0 {
+            player::bench::text(&mut img, &v.to_string(), x.saturating_sub(4), h - pad + 8, blue);
+        }
         if i > 0 {
             let (x0, y0) = (f64::from(x_of(i - 1)), f64::from(y_of(mine[i - 1].1)));
-            let steps = 100;
-            for s in 0..=steps {
-                let t = f64::from(s) / f64::from(steps);
+            for s in 0..=100 {
+                let t = f64::from(s) / 100.0;
                 let px = (x0 + t * (f64::from(x) - x0)) as u32;
                 let py = (y0 + t * (f64::from(y) - y0)) as u32;
                 img.put_pixel(px.min(w - 1), py.min(h - 1), blue);
             }
         }
     }
-    player::bench::text(&mut img, &format!("{name}: Elo per version"), pad, 8, blue);
     img.save(path)?;
     Ok(mine.len())
 }

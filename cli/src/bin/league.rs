@@ -105,6 +105,17 @@ enum Cmd {
     },
     /// Paired head-to-head matches between two players with a sequential probability ratio test.
     H2h(league_cli::h2h::H2hArgs),
+    /// A player's Elo per version as a PNG, against every other player's (the anchor in red).
+    EloPlot {
+        #[command(flatten)]
+        target: Target,
+        /// The player's name.
+        #[arg(long, default_value = "learner")]
+        player: String,
+        /// The PNG to write.
+        #[arg(long, default_value = "out/elo-versions.png")]
+        out: std::path::PathBuf,
+    },
 }
 
 #[tokio::main]
@@ -160,5 +171,16 @@ async fn main() -> Result<()> {
         Cmd::Promotions { target, player } => league_cli::query::promotions(&target, player).await,
         Cmd::Eval(a) => tokio::task::spawn_blocking(move || league_cli::eval::run(&a)).await?,
         Cmd::H2h(a) => tokio::task::spawn_blocking(move || league_cli::h2h::run(&a)).await?,
+        Cmd::EloPlot {
+            target,
+            player,
+            out,
+        } => {
+            let mut c = league_cli::query::connect(&target.coordinator).await?;
+            let (rs, _, _) = league_cli::query::all_ratings(&mut c).await?;
+            let n = league_cli::demo::plot_elo_versions(&rs, &player, &out)?;
+            println!("{player}'s Elo over {n} versions: {}", out.display());
+            Ok(())
+        }
     }
 }
