@@ -351,7 +351,10 @@ pub fn plot_elo_versions(
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), e| {
         (a.min(e), b.max(e))
     });
-    let (lo, hi) = ((lo / 100.0).floor() * 100.0, (hi / 100.0).ceil() * 100.0 + 1.0);
+    let (lo, hi) = (
+        (lo / 100.0).floor() * 100.0,
+        (hi / 100.0).ceil() * 100.0 + 1.0,
+    );
     let (w, h, left, pad) = (800u32, 400u32, 70u32, 30u32);
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
     let y_of = |e: f64| {
@@ -394,7 +397,13 @@ pub fn plot_elo_versions(
             }
         }
         if i % every == 0 {
-            player::bench::text(&mut img, &v.to_string(), x.saturating_sub(4), h - pad + 8, blue);
+            player::bench::text(
+                &mut img,
+                &v.to_string(),
+                x.saturating_sub(4),
+                h - pad + 8,
+                blue,
+            );
         }
         if i > 0 {
             let (x0, y0) = (f64::from(x_of(i - 1)), f64::from(y_of(mine[i - 1].1)));

@@ -29,6 +29,10 @@ fn chunk(match_id: &str, player: &str, steps: usize) -> v1::TrajectoryChunk {
         rewards: vec![0.0; steps],
         dones: vec![false; steps],
         values: vec![0.0; steps],
+        means: vec![0.1; steps * 2],
+        log_std: vec![-1.0; 2],
+        signals_dim: 4,
+        signals: vec![0.0; steps * 4],
     }
 }
 
@@ -175,15 +179,24 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     let got = sub.message().await.unwrap().unwrap();
     assert_eq!((got.match_id.as_str(), got.log_probs.len()), ("t1", 5));
     assert_eq!(sub.message().await.unwrap().unwrap().log_probs.len(), 7);
-    // Bad chunks: inconsistent arrays, NaN, a match that does not stream this player, and
+    // Bad chunks: inconsistent arrays (actions, signals, log-std), NaN or infinite values, a match that does not stream this player, and
     // a message over the 4 MiB limit.
     let mut bad = chunk("t1", &p.player_id, 3);
     bad.actions.pop();
     let mut nan = chunk("t1", &p.player_id, 3);
     nan.rewards[1] = f32::NAN;
+    let mut short_signals = chunk("t1", &p.player_id, 3);
+    short_signals.signals.pop();
+    let mut nan_signal = chunk("t1", &p.player_id, 3);
+    nan_signal.signals[5] = f32::INFINITY;
+    let mut bad_log_std = chunk("t1", &p.player_id, 3);
+    bad_log_std.log_std.push(0.0);
     for (c, code) in [
         (bad, tonic::Code::InvalidArgument),
         (nan, tonic::Code::InvalidArgument),
+        (short_signals, tonic::Code::InvalidArgument),
+        (nan_signal, tonic::Code::InvalidArgument),
+        (bad_log_std, tonic::Code::InvalidArgument),
         (
             chunk("t2", &p.player_id, 3),
             tonic::Code::FailedPrecondition,

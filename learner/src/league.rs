@@ -331,7 +331,7 @@ pub async fn run(
         env_steps += batch.len() as u64;
         let at_version = version;
         let mut published = None;
-        if cfg.publish_every > 0 && update % cfg.publish_every == 0 {
+        if cfg.publish_every > 0 && update.is_multiple_of(cfg.publish_every) {
             let bytes = ckpt.to_bytes()?;
             let v = publish(&mut client, &cfg.token, &att.learner_id, &bytes).await?;
             std::fs::write(

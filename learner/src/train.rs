@@ -141,6 +141,9 @@ pub struct TrainConfig {
     /// from the ball predictor's future ball position (a predictor is trained for it even when
     /// the policy does not observe it).
     pub predictive_shaping: bool,
+    /// Initial log standard deviation of the policy's Gaussian
+    /// (`player::learned::INIT_LOG_STD` by default).
+    pub init_log_std: f64,
     /// PPO.
     pub ppo: PpoConfig,
     /// Seed of arenas and action noise.
@@ -316,7 +319,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let n = robot.num_joints();
     let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
         .map_err(anyhow::Error::msg)?;
-    let mut ckpt = Checkpoint::init(spec.clone(), &device);
+    let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
     let limits = ActionLimits::of(&robot, &cfg.arena);
     let probe = SignalProbe::new(&robot, &cfg.arena);
     let mut arena_cfg = cfg.arena.clone();

@@ -19,6 +19,7 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
         arena: arena.clone(),
         rewards: RewardConfig::default(),
         predictive_shaping: false,
+        init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
             epochs: 1,
             minibatches: 2,
@@ -68,6 +69,7 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
             ..RewardConfig::default()
         },
         predictive_shaping: true,
+        init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
             epochs: 1,
             minibatches: 2,

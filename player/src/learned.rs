@@ -328,6 +328,11 @@ pub enum CheckpointError {
     Mismatch(String),
 }
 
+/// Initial log standard deviation of a fresh policy's Gaussian (std 0.37 in action units:
+/// 0.037 rad of residual noise per joint for the hierarchical family; chosen below rsl_rl's
+/// std 1.0 so a fresh residual policy still plays like the planner while it explores).
+pub const INIT_LOG_STD: f64 = -1.0;
+
 /// A policy and its observation normaliser.
 #[derive(Debug, Clone)]
 pub struct Checkpoint {
@@ -368,9 +373,14 @@ impl Checkpoint {
     /// A fresh policy (small final-layer outputs are not forced: residuals start as the
     /// network's initial outputs times the residual scales).
     pub fn init(spec: PolicySpec, device: &Device) -> Self {
+        Self::init_with(spec, INIT_LOG_STD, device)
+    }
+
+    /// A fresh policy whose Gaussian starts at `init_log_std`.
+    pub fn init_with(spec: PolicySpec, init_log_std: f64, device: &Device) -> Self {
         let model = spec
             .net()
-            .with_init_log_std(-1.0)
+            .with_init_log_std(init_log_std)
             .with_actor_out_scale(0.01)
             .init(device);
         Self {

@@ -462,11 +462,12 @@ mod tests {
         let c = &chunks[0];
         assert_eq!(c.observations.len(), c.log_probs.len() * c.obs_dim as usize);
         assert_eq!(c.actions.len(), c.log_probs.len() * c.act_dim as usize);
-        // One done per point, and B (idle) loses every point it does not win.
+        // One done per rally end, and the point signal: B wins or loses every point.
         let dones: usize = chunks.iter().flat_map(|c| &c.dones).filter(|d| **d).count();
         let reward: f32 = chunks.iter().flat_map(|c| &c.rewards).sum();
         let [a, b] = outcome.score;
-        assert_eq!(dones as u32, a + b);
+        assert_eq!(dones as u32, outcome.events.rallies);
+        assert!(dones as u32 >= a + b);
         assert_eq!(reward, b as f32 - a as f32);
         assert!(steps > dones);
     }

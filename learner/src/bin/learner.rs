@@ -153,6 +153,10 @@ struct TrainArgs {
     /// from the ball predictor's future ball position; a predictor is trained for it).
     #[arg(long, default_value = "plain", value_parser = ["plain", "predictive"])]
     shaping: String,
+    /// Initial log standard deviation of the policy's Gaussian (rsl_rl's init_noise_std 1.0
+    /// is 0).
+    #[arg(long, default_value_t = player::learned::INIT_LOG_STD, allow_negative_numbers = true)]
+    init_log_std: f64,
     /// Serve condition: original, narrowed (the curriculum's start) or faster.
     #[arg(long, default_value = "narrowed")]
     condition: String,
@@ -193,6 +197,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         arena,
         rewards: learner::train::RewardConfig::default(),
         predictive_shaping: a.shaping == "predictive",
+        init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
         seed: a.seed,
         out: out.clone(),
