@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
+use crate::batched::BatchedNet;
 use crate::policy::{ActorCritic, ActorCriticConfig};
 use crate::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
@@ -467,6 +468,8 @@ pub struct PolicyPlayer {
     explore: Option<(ChaCha8Rng, Vec<f32>)>,
     /// The ball history of a predictive policy.
     history: BallHistory,
+    /// The batched server this player's forward passes go to (None: its own network).
+    net: Option<BatchedNet>,
     last: Option<PolicyStep>,
 }
 
@@ -521,6 +524,7 @@ impl PolicyPlayer {
             limits: ActionLimits::of(robot, arena),
             explore: None,
             history: BallHistory::default(),
+            net: None,
             last: None,
         })
     }
@@ -541,6 +545,39 @@ impl PolicyPlayer {
             .into_data()
             .try_to_vec()
             .unwrap_or_default()
+    }
+
+    /// This player's forward passes go to `net` (a worker's batched server of the same
+    /// checkpoint) instead of its own copy of the network.
+    pub fn served_by(mut self, net: BatchedNet) -> Self {
+        self.net = Some(net);
+        self
+    }
+
+    /// The mean action and (when `value`) the critic's value of a normalised input; None
+    /// for a non-finite or missized output.
+    fn forward(&self, x: Vec<f32>, value: bool) -> Option<(Vec<f32>, f32)> {
+        let (mean, v) = match &self.net {
+            Some(net) => net.forward(x, value)?,
+            None => {
+                let input = Tensor::<2>::from_data(
+                    TensorData::new(x, [1, self.ckpt.spec.obs_dim]),
+                    &self.device,
+                );
+                let read =
+                    |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec().unwrap_or_default() };
+                let v = if value {
+                    read(self.ckpt.model.value(input.clone()).unsqueeze_dim(1))
+                        .first()
+                        .copied()?
+                } else {
+                    0.0
+                };
+                (read(self.ckpt.model.mean(input)), v)
+            }
+        };
+        (mean.len() == self.n_joints + 3 && mean.iter().all(|m| m.is_finite()) && v.is_finite())
+            .then_some((mean, v))
     }
 
     /// The checkpoint's spec.
@@ -644,32 +681,15 @@ impl Controller for PolicyPlayer {
             // A non-finite observation gets the striker's own action, never a NaN target.
             return base;
         }
-        let x_copy = if self.explore.is_some() {
-            x.clone()
-        } else {
-            Vec::new()
-        };
-        let input = Tensor::<2>::from_data(
-            TensorData::new(x, [1, self.ckpt.spec.obs_dim]),
-            &self.device,
-        );
-        let vec = |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec().unwrap_or_default() };
-        let Some((rng, std)) = &mut self.explore else {
-            let out = vec(self.ckpt.model.mean(input));
-            if out.len() != self.n_joints + 3 || out.iter().any(|v| !v.is_finite()) {
-                return base;
-            }
-            return apply_residual(&base, &out, &self.ckpt.spec, &self.limits);
-        };
+        let exploring = self.explore.is_some();
         self.last = None;
-        let mean = vec(self.ckpt.model.mean(input.clone()));
-        let value = vec(self.ckpt.model.value(input).unsqueeze_dim::<2>(1));
-        if mean.len() != self.n_joints + 3
-            || value.len() != 1
-            || mean.iter().chain(&value).any(|v| !v.is_finite())
-        {
+        let x_copy = if exploring { x.clone() } else { Vec::new() };
+        let Some((mean, value)) = self.forward(x, exploring) else {
             return base;
-        }
+        };
+        let Some((rng, std)) = &mut self.explore else {
+            return apply_residual(&base, &mean, &self.ckpt.spec, &self.limits);
+        };
         let action: Vec<f32> = mean
             .iter()
             .zip(std.iter())
@@ -685,7 +705,7 @@ impl Controller for PolicyPlayer {
             obs: x_copy,
             action,
             mean,
-            value: value[0],
+            value,
         });
         a
     }

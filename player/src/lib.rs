@@ -10,9 +10,11 @@
 //! - [`calibrate`]: fits the planner's constants from recorded arena trajectories;
 //! - [`signals`]: what a step meant in physics terms (contact, valid return, predicted landing
 //!   and net clearance, torque and joint-limit load), the input of every reward;
+//! - [`batched`]: one policy network answering every arena of a worker in batched forward passes;
 //! - [`kinds`]: the player factory (`idle`, `tracker`, `planner[:noise]`);
 //! - [`bench`]: the `planner-bench` measurements.
 
+pub mod batched;
 pub mod bench;
 pub mod calibrate;
 pub mod error;

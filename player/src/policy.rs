@@ -206,3 +206,49 @@ impl ActorCritic {
         (self.log_std() + 0.5 * (1.0 + LN_2PI)).sum()
     }
 }
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+
+    fn rows_of(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_to_vec().unwrap()
+    }
+
+    /// Batched inference (a worker answering its arenas together) must not change a match:
+    /// every row's mean and value have the same bits alone and in a batch of any size.
+    #[test]
+    fn a_row_gets_the_same_bits_alone_and_in_a_batch() {
+        let device = Device::default();
+        let net = ActorCriticConfig::new(140, 32).init(&device);
+        let rows: Vec<f32> = (0..16 * 140)
+            .map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0)
+            .collect();
+        let input = |lo: usize, hi: usize| {
+            Tensor::from_data(
+                TensorData::new(rows[lo * 140..hi * 140].to_vec(), [hi - lo, 140]),
+                &device,
+            )
+        };
+        let single: Vec<(Vec<f32>, Vec<f32>)> = (0..16)
+            .map(|r| {
+                let x = input(r, r + 1);
+                (
+                    rows_of(net.mean(x.clone())),
+                    rows_of(net.value(x).unsqueeze_dim(1)),
+                )
+            })
+            .collect();
+        for n in 1..=16 {
+            let x = input(0, n);
+            let (mean, value) = (
+                rows_of(net.mean(x.clone())),
+                rows_of(net.value(x).unsqueeze_dim(1)),
+            );
+            for (r, (m, v)) in single.iter().enumerate().take(n) {
+                assert_eq!(m[..], mean[r * 32..(r + 1) * 32], "mean, row {r} of {n}");
+                assert_eq!(v[0], value[r], "value, row {r} of {n}");
+            }
+        }
+    }
+}

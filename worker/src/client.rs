@@ -8,8 +8,6 @@ use tonic::metadata::MetadataValue;
 use tonic::transport::{Channel, Endpoint};
 use tonic::{Request, Status};
 
-use crate::play_match_recorded_in;
-
 /// Worker settings.
 #[derive(Debug, Clone)]
 pub struct WorkerConfig {
@@ -235,14 +233,17 @@ async fn session(
                 tracing::warn!(sha = %p.checkpoint_sha256, error = %e, "checkpoint fetch failed");
             }
         }
+        // One batched server per policy for this round's arenas.
+        let nets = crate::policy_nets(&lease.matches, &cache);
         let tasks: Vec<_> = lease
             .matches
             .into_iter()
             .map(|spec| {
-                let cache = cache.clone();
-                tokio::task::spawn_blocking(move || (play(&spec, &cache), spec))
+                let (cache, nets) = (cache.clone(), nets.clone());
+                tokio::task::spawn_blocking(move || (play(&spec, &cache, &nets), spec))
             })
             .collect();
+        drop(nets);
         // Heartbeat while the matches run.
         let mut hb_client = client.clone();
         let (hb_stop_tx, mut hb_stop) = tokio::sync::oneshot::channel::<()>();
@@ -335,11 +336,12 @@ enum Played {
 fn play(
     spec: &v1::MatchSpec,
     cache: &crate::checkpoints::CheckpointCache,
+    nets: &crate::PolicyNets,
 ) -> Result<Played, crate::PlayError> {
     if spec.eval.is_some() {
         crate::eval::play_job(spec, cache).map(Played::Eval)
     } else {
-        play_match_recorded_in(spec, cache).map(|(o, chunks)| Played::Match(o, chunks))
+        crate::play_match_served(spec, cache, nets).map(|(o, chunks)| Played::Match(o, chunks))
     }
 }
 

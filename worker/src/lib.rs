@@ -5,7 +5,9 @@
 //!   (`player::PlayerSpec`), with the event stream's hash so the league can replay and check it.
 //! - [`eval`]: evaluation jobs (a player against the serve machine under a named condition).
 //! - [`checkpoints`]: checkpoints cached by content hash, verified on every read.
-//! - [`play_match_recorded`] also records the trajectories of the sides the spec asks for.
+//! - [`play_match_recorded`] also records the trajectories of the sides the spec asks for;
+//!   [`play_match_served`] batches the forward passes of every policy across the arenas a
+//!   worker runs ([`policy_nets`]), without changing a bit of any match.
 //! - [`client`] is the leasing loop: register, lease as many matches as slots, play them in
 //!   parallel, heartbeat, upload trajectories, report, reconnect with backoff, stop cleanly.
 
@@ -16,6 +18,7 @@ pub mod eval;
 use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::PlayerSpec;
+use player::batched::BatchedNet;
 use player::learned::PolicyPlayer;
 use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
 use proto::v1::{self, player_kind::Kind};
@@ -273,6 +276,36 @@ pub fn play_match_recorded_in(
     spec: &v1::MatchSpec,
     cache: &checkpoints::CheckpointCache,
 ) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
+    play_match_served(spec, cache, &PolicyNets::new())
+}
+
+/// Batched servers of the policies a worker's arenas play, by checkpoint SHA-256.
+pub type PolicyNets = std::collections::HashMap<String, BatchedNet>;
+
+/// One batched server per distinct policy the `specs` play whose checkpoint `cache` holds
+/// (a checkpoint that does not load is left out: its matches fail as they would unbatched).
+pub fn policy_nets(specs: &[v1::MatchSpec], cache: &checkpoints::CheckpointCache) -> PolicyNets {
+    let mut nets = PolicyNets::new();
+    for side in specs.iter().flat_map(|m| &m.sides) {
+        if let Some(Kind::Policy(p)) = side.kind.as_ref().and_then(|k| k.kind.as_ref())
+            && !nets.contains_key(&p.checkpoint_sha256)
+            && let Ok(PlayerSpec::Policy(r)) = player_spec_in(side.kind.as_ref(), cache)
+            && let Some(ckpt) = r.loaded
+            && let Ok(net) = BatchedNet::spawn(ckpt)
+        {
+            nets.insert(p.checkpoint_sha256.clone(), net);
+        }
+    }
+    nets
+}
+
+/// [`play_match_recorded_in`] with the forward passes of policies `nets` serves batched
+/// across every match that uses them (the result is the same bit for bit).
+pub fn play_match_served(
+    spec: &v1::MatchSpec,
+    cache: &checkpoints::CheckpointCache,
+    nets: &PolicyNets,
+) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
     let cfg = config_of(spec)?;
     if spec.sides.len() != 2 {
         return Err(PlayError::Spec(format!(
@@ -290,14 +323,19 @@ pub fn play_match_recorded_in(
         let seed = spec.seed.wrapping_mul(2) + i as u64;
         let ps = player_spec_in(spec.sides[i].kind.as_ref(), cache)?;
         let err = |e: String| PlayError::Spec(e);
-        if recorded(i)
-            && let PlayerSpec::Policy(p) = &ps
+        if let PlayerSpec::Policy(p) = &ps
             && let Some(ckpt) = &p.loaded
         {
+            let mut player = PolicyPlayer::new((**ckpt).clone(), &robot, &cfg, seed)
+                .map_err(|e| err(e.to_string()))?;
+            if let Some(net) = nets.get(&p.sha256) {
+                player = player.served_by(net.clone());
+            }
+            if !recorded(i) {
+                return Ok(Seat::Other(Box::new(player)));
+            }
             // A learner's side of a training match explores; its noise has its own seed.
-            let player = PolicyPlayer::new((**ckpt).clone(), &robot, &cfg, seed)
-                .map_err(|e| err(e.to_string()))?
-                .exploring(seed ^ EXPLORATION_SEED_SALT);
+            let player = player.exploring(seed ^ EXPLORATION_SEED_SALT);
             return Ok(Seat::Learning(Box::new(player)));
         }
         Ok(Seat::Other(
@@ -513,9 +551,23 @@ mod tests {
             .filter(|r| StepSignals::from_row(r).unwrap().received)
             .count();
         assert!(received > 0, "the policy received serves");
-        // The exploration noise is seeded by the match: a replay records the same steps.
+        // The exploration noise is seeded by the match: a replay records the same steps, and so
+        // does a replay whose forward passes are batched with another match's.
         let (again, chunks2) = play_match_recorded_in(&s, &cache).unwrap();
-        assert_eq!((outcome, chunks), (again, chunks2));
+        assert_eq!((&outcome, &chunks), (&again, &chunks2));
+        let mut other = s.clone();
+        other.seed = 4;
+        let nets = policy_nets(&[s.clone(), other.clone()], &cache);
+        assert_eq!(nets.len(), 1);
+        let (served, both) = std::thread::scope(|t| {
+            let a = t.spawn(|| play_match_served(&s, &cache, &nets).unwrap());
+            let b = t.spawn(|| play_match_served(&other, &cache, &nets).unwrap());
+            (a.join().unwrap(), b.join().unwrap())
+        });
+        assert_eq!(served, (outcome, chunks));
+        assert_eq!(both, play_match_recorded_in(&other, &cache).unwrap());
+        let (batches, rows) = nets.values().next().unwrap().stats();
+        assert!(rows > 0 && batches <= rows);
     }
 
     #[test]

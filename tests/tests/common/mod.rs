@@ -18,30 +18,25 @@ pub const ADMIN: &str = "test-admin-token";
 
 /// The `league` binary of this build (built first if `cargo test` has not).
 pub fn league_bin() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap();
-    let bin = dir.join(format!("league{}", std::env::consts::EXE_SUFFIX));
-    if !bin.exists() {
-        let status = Command::new(env!("CARGO"))
-            .args(["build", "--release", "-p", "league-cli", "--bin", "league"])
-            .status()
-            .unwrap();
-        assert!(status.success(), "building the league binary");
-    }
-    bin
+    workspace_bin("league", "league-cli")
 }
 
 /// The `learner` binary of this build (built first if `cargo test` has not).
 pub fn learner_bin() -> PathBuf {
+    workspace_bin("learner", "learner")
+}
+
+/// Binary `name` of package `package`, next to this test's build directory.
+fn workspace_bin(name: &str, package: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap();
-    let bin = dir.join(format!("learner{}", std::env::consts::EXE_SUFFIX));
+    let bin = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     if !bin.exists() {
         let status = Command::new(env!("CARGO"))
-            .args(["build", "--release", "-p", "learner", "--bin", "learner"])
+            .args(["build", "--release", "-p", package, "--bin", name])
             .status()
             .unwrap();
-        assert!(status.success(), "building the learner binary");
+        assert!(status.success(), "building the {name} binary");
     }
     bin
 }
