@@ -52,7 +52,14 @@ async fn a_learner_trains_from_league_trajectories_and_publishes_versions() {
         .await
         .unwrap()
         .into_inner();
-    let _worker = Worker::start(&coord.url, "w", 2, &[], &dir.path().join("worker.log"));
+    // The worker batches the policy's forward passes across its two slots.
+    let _worker = Worker::start(
+        &coord.url,
+        "w",
+        2,
+        &["--batched-inference"],
+        &dir.path().join("worker.log"),
+    );
     let run = |extra: &[&str], file: &std::path::Path| {
         Command::new(learner_bin())
             .args([

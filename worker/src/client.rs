@@ -25,6 +25,8 @@ pub struct WorkerConfig {
     pub max_matches: u64,
     /// Checkpoint cache folder.
     pub cache_dir: std::path::PathBuf,
+    /// Serve each policy's forward passes batched across the slots (`crate::policy_nets`).
+    pub batched_inference: bool,
 }
 
 /// The worker's command line (the `worker` binary and `league worker`).
@@ -52,6 +54,11 @@ pub struct WorkerArgs {
     /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
     #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
     pub cache_dir: Option<std::path::PathBuf>,
+    /// Batch each policy's forward passes across the slots (one server per checkpoint; the
+    /// matches are the same bit for bit). Pays off with many slots per policy: measured 0.96x
+    /// with 4 matches on 2 cores (README).
+    #[arg(long)]
+    pub batched_inference: bool,
 }
 
 impl WorkerArgs {
@@ -77,6 +84,7 @@ impl WorkerArgs {
                 .cache_dir
                 .clone()
                 .unwrap_or_else(crate::checkpoints::CheckpointCache::default_dir),
+            batched_inference: self.batched_inference,
         }
     }
 }
@@ -233,8 +241,12 @@ async fn session(
                 tracing::warn!(sha = %p.checkpoint_sha256, error = %e, "checkpoint fetch failed");
             }
         }
-        // One batched server per policy for this round's arenas.
-        let nets = crate::policy_nets(&lease.matches, &cache);
+        // One batched server per policy for this round's arenas, when asked for.
+        let nets = if cfg.batched_inference {
+            crate::policy_nets(&lease.matches, &cache)
+        } else {
+            crate::PolicyNets::new()
+        };
         let tasks: Vec<_> = lease
             .matches
             .into_iter()
