@@ -15,7 +15,8 @@
 //! 4. Every `samples_per_update` samples: one PPO update ([`crate::ppo::Ppo::update_batch`]);
 //!    every `publish_every` updates the checkpoint is published as a new version, which
 //!    training matches play next and which the league rates as a frozen opponent once
-//!    superseded. The observation normaliser is the starting checkpoint's, frozen: chunks carry
+//!    superseded. On stopping, the newest weights (published or not) are written to
+//!    `policy-latest.safetensors`. The observation normaliser is the starting checkpoint's, frozen: chunks carry
 //!    inputs normalised by the version that drew them, and one normaliser keeps every version's
 //!    inputs comparable.
 //!
@@ -264,6 +265,7 @@ pub async fn run(
     };
     let (mut stale, mut foreign, mut env_steps) = (0u64, 0u64, 0u64);
     let mut update = 0usize;
+    let (mut published_bytes, mut published_at) = (None, 0usize);
     'run: while cfg.updates == 0 || update < cfg.updates {
         let t0 = Instant::now();
         let mut batch = Batch::new(od, ad);
@@ -341,6 +343,7 @@ pub async fn run(
             )?;
             version = v.version;
             published = Some(v.version);
+            (published_bytes, published_at) = (Some(bytes), update);
             summary.published.push(v.version);
             tracing::info!(version, sha256 = %v.checkpoint_sha256, "version published");
         }
@@ -378,6 +381,14 @@ pub async fn run(
         progress(&line);
     }
     summary.updates = update;
+    if update > 0 {
+        // The newest weights, published or not, stay with the run.
+        let bytes = match published_bytes {
+            Some(b) if published_at == update => b,
+            _ => ckpt.to_bytes()?,
+        };
+        std::fs::write(cfg.out.join("policy-latest.safetensors"), bytes)?;
+    }
     Ok(summary)
 }
 

@@ -134,6 +134,11 @@ async fn a_learner_trains_from_league_trajectories_and_publishes_versions() {
         assert!(l["kl"].as_f64().unwrap().is_finite());
     }
     assert!(out.join("policy-v0003.safetensors").exists());
+    assert_eq!(
+        std::fs::read(out.join("policy-latest.safetensors")).unwrap(),
+        std::fs::read(out.join("policy-v0003.safetensors")).unwrap(),
+        "the last update was published: the latest weights are version 3's"
+    );
     assert!(out.join("learning.png").exists());
     // The league holds the published versions; the newest is the one training matches play
     // and, with promotion off, the one it follows.
