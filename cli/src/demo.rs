@@ -61,6 +61,13 @@ pub struct DemoArgs {
 
 /// The learning player's name in `league demo --learn`.
 pub const LEARNER_NAME: &str = "learner";
+/// Its network's hidden layers (TTRL's [512, 512, 128]).
+pub const LEARNER_HIDDEN: [usize; 3] = [512, 512, 128];
+/// A fresh learning player's normaliser is fitted to this many arenas of planner play, for
+/// [`NORM_FIT_STEPS`] control steps each (4,000 observations, both sides).
+pub const NORM_FIT_ARENAS: usize = 8;
+/// Control steps of the normaliser fit (5 s of play at 50 Hz).
+pub const NORM_FIT_STEPS: usize = 250;
 
 /// The demo's players: name, kind, role.
 pub const DEMO_PLAYERS: [(&str, &str, &str); 4] = [
@@ -270,10 +277,10 @@ async fn start_learner(
             let ckpt = tokio::task::block_in_place(|| {
                 learner::train::fresh_checkpoint(
                     "hierarchical",
-                    vec![512, 512, 128],
+                    LEARNER_HIDDEN.to_vec(),
                     &arena_cfg,
-                    8,
-                    250,
+                    NORM_FIT_ARENAS,
+                    NORM_FIT_STEPS,
                     1,
                 )
             })?;
@@ -385,34 +392,15 @@ pub fn plot_elo_versions(
     }
     let blue = Rgb([40, 90, 200]);
     let every = mine.len().div_ceil(12).max(1);
+    let at = |i: usize, e: f64| (x_of(i) as f32, y_of(e) as f32);
     for (i, (v, e)) in mine.iter().enumerate() {
-        let (x, y) = (x_of(i), y_of(*e));
-        for dx in 0..5 {
-            for dy in 0..5 {
-                img.put_pixel(
-                    (x + dx).saturating_sub(2).min(w - 1),
-                    (y + dy).saturating_sub(2).min(h - 1),
-                    blue,
-                );
-            }
-        }
+        arena::tools::render::dot(&mut img, at(i, *e), 2, blue);
         if i % every == 0 {
-            player::bench::text(
-                &mut img,
-                &v.to_string(),
-                x.saturating_sub(4),
-                h - pad + 8,
-                blue,
-            );
+            let x = x_of(i).saturating_sub(4);
+            player::bench::text(&mut img, &v.to_string(), x, h - pad + 8, blue);
         }
         if i > 0 {
-            let (x0, y0) = (f64::from(x_of(i - 1)), f64::from(y_of(mine[i - 1].1)));
-            for s in 0..=100 {
-                let t = f64::from(s) / 100.0;
-                let px = (x0 + t * (f64::from(x) - x0)) as u32;
-                let py = (y0 + t * (f64::from(y) - y0)) as u32;
-                img.put_pixel(px.min(w - 1), py.min(h - 1), blue);
-            }
+            arena::tools::render::line(&mut img, at(i - 1, mine[i - 1].1), at(i, *e), blue);
         }
     }
     img.save(path)?;

@@ -169,11 +169,12 @@ fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepar
         let terms = rw.terms(&s, a, prev, dt, None);
         out.terms.add(&terms);
         out.rewards.push(terms.total());
-        if s.received {
-            out.counts[0] += 1;
-            out.counts[1] += u64::from(s.received_contact);
-            out.counts[2] += u64::from(s.received_valid);
-            out.counts[3] += u64::from(s.received_min_dist_m <= rw.contact_tau_m);
+        for (c, n) in out
+            .counts
+            .iter_mut()
+            .zip(s.received_counts(rw.contact_tau_m))
+        {
+            *c += n;
         }
     }
     Some(out)

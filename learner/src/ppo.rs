@@ -541,6 +541,8 @@ impl Ppo {
             }
         };
         let (od, ad) = (batch.obs_dim, batch.act_dim);
+        // The acting policies' variances, once per update.
+        let old_vars: Vec<f32> = batch.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
         let mb = (n / c.minibatches.max(1)).max(1);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats {
@@ -557,7 +559,7 @@ impl Ppo {
                 let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
                 let old_mean = tensor2(gather(&batch.means, idx, ad), b, ad, device);
                 let old_log_std = tensor2(gather(&batch.log_stds, idx, ad), b, ad, device);
-                let old_var = (old_log_std.clone() * 2.0).exp();
+                let old_var = tensor2(gather(&old_vars, idx, ad), b, ad, device);
                 let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
                 let old_logp = pick(&batch.log_probs);
                 let old_v = pick(&batch.values);

@@ -76,8 +76,9 @@ impl OnlinePredictor {
         match history.latest() {
             Some(pos) if !rally_end => {
                 q.push_back((history.features(), pos));
-                if q.len() > PREDICT_HORIZON_STEPS {
-                    let (f, then) = q.pop_front().unwrap_or(([0.0; PREDICTOR_IN], pos));
+                if q.len() > PREDICT_HORIZON_STEPS
+                    && let Some((f, then)) = q.pop_front()
+                {
                     self.pairs
                         .push_back((f, [0, 1, 2].map(|i| pos[i] - then[i])));
                     if self.pairs.len() > PREDICTOR_PAIRS_MAX {

@@ -23,7 +23,7 @@ use player::learned::{
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::gaussian_log_prob;
 use player::policy::{Mlp, PREDICTOR_OUT};
-use player::signals::{SignalProbe, TOUCH_AXIS_WEIGHTS};
+use player::signals::{SignalProbe, touch_error_m};
 
 use crate::predictor::OnlinePredictor;
 
@@ -314,8 +314,7 @@ pub fn fresh_checkpoint(
 pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
     std::fs::create_dir_all(&cfg.out)?;
     let device = Device::default().autodiff();
-    let probe = Arena::new(cfg.arena.clone(), cfg.seed)?;
-    let robot = probe.robot().clone();
+    let robot = Arena::new(cfg.arena.clone(), cfg.seed)?.robot().clone();
     let n = robot.num_joints();
     let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
         .map_err(anyhow::Error::msg)?;
@@ -422,20 +421,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                         let future = pred
                             .as_ref()
                             .filter(|_| cfg.predictive_shaping && s.history[k].latest().is_some())
-                            .map(|p| {
-                                let (q, b) = (out.obs[k].paddle_pos, p[2 * i + k]);
-                                (0..3)
-                                    .map(|j| (TOUCH_AXIS_WEIGHTS[j] * (q[j] - b[j])).powi(2))
-                                    .sum::<f32>()
-                                    .sqrt()
-                            });
+                            .map(|p| touch_error_m(out.obs[k].paddle_pos, p[2 * i + k]));
                         let t = rw.terms(&sig, r, &s.prev[k], dt, future);
-                        let counts = [
-                            u64::from(sig.received),
-                            u64::from(sig.received && sig.received_contact),
-                            u64::from(sig.received && sig.received_valid),
-                            u64::from(sig.received && sig.received_min_dist_m <= rw.contact_tau_m),
-                        ];
+                        let counts = sig.received_counts(rw.contact_tau_m);
                         s.prev[k].copy_from_slice(r);
                         res[k] = EnvStep {
                             reward: t.total(),
@@ -626,13 +614,10 @@ pub fn plot(lines: &[UpdateLog], path: &std::path::Path) -> anyhow::Result<()> {
     for (colour, ys) in [(Rgb([40, 90, 200]), &scaled), (Rgb([200, 40, 40]), &valid)] {
         for i in 1..ys.len() {
             let (x0, y0, x1, y1) = (x_of(i - 1), y_of(ys[i - 1]), x_of(i), y_of(ys[i]));
-            let steps = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as usize).max(1);
-            for s in 0..=steps {
-                let t = s as f64 / steps as f64;
-                let (x, y) = ((x0 + t * (x1 - x0)) as u32, (y0 + t * (y1 - y0)) as u32);
-                for dy in 0..2 {
-                    img.put_pixel(x.min(w - 1), (y + dy).min(h - 1), colour);
-                }
+            // Two pixels thick.
+            for dy in [0.0, 1.0] {
+                let (a, b) = ((x0 as f32, (y0 + dy) as f32), (x1 as f32, (y1 + dy) as f32));
+                arena::tools::render::line(&mut img, a, b, colour);
             }
         }
     }

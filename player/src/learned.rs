@@ -226,15 +226,8 @@ impl PolicySpec {
     /// The (observation, action) sizes of this family on a robot of `n_joints` joints, or None
     /// for an unknown family.
     pub fn dims_for(&self, n_joints: usize) -> Option<(usize, usize)> {
-        match self.family.as_str() {
-            "hierarchical" => Some((
-                hierarchical_obs_len(n_joints),
-                hierarchical_act_len(n_joints),
-            )),
-            "flat-reactive" => Some((Observation::flat_len(n_joints), n_joints + 3)),
-            "flat-predictive" => Some((Observation::flat_len(n_joints) + 3, n_joints + 3)),
-            _ => None,
-        }
+        let s = Self::for_family(&self.family, &self.robot, n_joints, vec![]).ok()?;
+        Some((s.obs_dim, s.act_dim))
     }
 
     /// The network config.
@@ -464,13 +457,20 @@ pub struct PolicyPlayer {
     device: Device,
     n_joints: usize,
     limits: ActionLimits,
-    /// Set when the player explores (a training match): the action noise and its scale.
-    explore: Option<(ChaCha8Rng, Vec<f32>)>,
+    /// Set when the player explores (a training match).
+    explore: Option<Exploration>,
     /// The ball history of a predictive policy.
     history: BallHistory,
     /// The batched server this player's forward passes go to (None: its own network).
     net: Option<BatchedNet>,
     last: Option<PolicyStep>,
+}
+
+/// An exploring player's noise source and its Gaussian's scale.
+struct Exploration {
+    rng: ChaCha8Rng,
+    log_std: Vec<f32>,
+    std: Vec<f32>,
 }
 
 /// What an exploring policy did at its last step, as a learner needs it.
@@ -532,8 +532,12 @@ impl PolicyPlayer {
     /// This player samples its actions from the Gaussian (seeded by `seed`) and keeps what
     /// it did at each step ([`PolicyPlayer::last_step`]), as a training match needs.
     pub fn exploring(mut self, seed: u64) -> Self {
-        let std = self.log_std().iter().map(|l| l.exp()).collect::<Vec<f32>>();
-        self.explore = Some((ChaCha8Rng::seed_from_u64(seed), std));
+        let log_std = self.log_std();
+        self.explore = Some(Exploration {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            std: log_std.iter().map(|l| l.exp()).collect(),
+            log_std,
+        });
         self
     }
 
@@ -687,21 +691,20 @@ impl Controller for PolicyPlayer {
         let Some((mean, value)) = self.forward(x, exploring) else {
             return base;
         };
-        let Some((rng, std)) = &mut self.explore else {
+        let Some(e) = &mut self.explore else {
             return apply_residual(&base, &mean, &self.ckpt.spec, &self.limits);
         };
         let action: Vec<f32> = mean
             .iter()
-            .zip(std.iter())
+            .zip(&e.std)
             .map(|(m, s)| {
-                let z: f32 = StandardNormal.sample(rng);
+                let z: f32 = StandardNormal.sample(&mut e.rng);
                 m + s * z
             })
             .collect();
-        let log_std: Vec<f32> = std.iter().map(|s| s.ln()).collect();
         let a = apply_residual(&base, &action, &self.ckpt.spec, &self.limits);
         self.last = Some(PolicyStep {
-            log_prob: crate::policy::gaussian_log_prob(&action, &mean, &log_std),
+            log_prob: crate::policy::gaussian_log_prob(&action, &mean, &e.log_std),
             obs: x_copy,
             action,
             mean,

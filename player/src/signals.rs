@@ -14,6 +14,15 @@ use arena::{Action, ArenaConfig, RallyResult, Side, StepOutput};
 /// Axis weights of the touchpoint error, x (along the table), y (across), z (up) (PHYSICS.md,
 /// the k1_tt report: x 1.0, y 1.5, z 3.0).
 pub const TOUCH_AXIS_WEIGHTS: [f32; 3] = [1.0, 1.5, 3.0];
+/// The axis-weighted distance between a blade position and a ball position (m; the same frame
+/// for both), with [`TOUCH_AXIS_WEIGHTS`].
+pub fn touch_error_m(blade: [f32; 3], ball: [f32; 3]) -> f32 {
+    (0..3)
+        .map(|i| (TOUCH_AXIS_WEIGHTS[i] * (blade[i] - ball[i])).powi(2))
+        .sum::<f32>()
+        .sqrt()
+}
+
 /// Landing target, distance from the table's centre along x on the opponent's half (PHYSICS.md,
 /// TTRL: target x = 1.15 m from centre, y = 0).
 pub const LANDING_TARGET_X_M: f64 = 1.15;
@@ -83,6 +92,18 @@ fn far(x: f32) -> f32 {
 }
 
 impl StepSignals {
+    /// The received-serve counts this step adds: (serves, contacts, valid returns, closest
+    /// approaches within `tau_m`), each 0 or 1.
+    pub fn received_counts(&self, tau_m: f32) -> [u64; 4] {
+        let r = self.received;
+        [
+            u64::from(r),
+            u64::from(r && self.received_contact),
+            u64::from(r && self.received_valid),
+            u64::from(r && self.received_min_dist_m <= tau_m),
+        ]
+    }
+
     /// The wire row (every value finite; infinities become [`FAR_M`]).
     pub fn to_row(&self) -> [f32; SIGNALS_DIM] {
         [
@@ -180,11 +201,7 @@ impl SignalProbe {
             if t.parked || t.ball[1][0] * toward <= 0.0 {
                 continue;
             }
-            let p = t.paddle[k][0];
-            let e: f32 = (0..3)
-                .map(|i| (TOUCH_AXIS_WEIGHTS[i] * (p[i] - t.ball[0][i] as f32)).powi(2))
-                .sum::<f32>()
-                .sqrt();
+            let e = touch_error_m(t.paddle[k][0], t.ball[0].map(|x| x as f32));
             s.touch_err_m = s.touch_err_m.min(e);
         }
         if f.contact

@@ -4,10 +4,10 @@ use std::time::Duration;
 
 use arena::ArenaConfig;
 use arena::config::MatchFormat;
-use league::config::LeagueConfig;
-use league::core::{ArenaSpec, League};
-use league::service;
-use storage::{NewMatch, NewPlayer, Store};
+use common::{Coordinator, queued};
+use storage::{NewPlayer, Store};
+
+mod common;
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_worker_process_plays_and_reports_queued_matches() {
@@ -33,39 +33,12 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
         .into_iter()
         .enumerate()
     {
-        let m = NewMatch {
-            match_id: format!("m{i}"),
-            a: (a.into(), 1),
-            b: (b.into(), 1),
-            seed: 100 + i as u64,
-            arena_version: arena::ARENA_VERSION.into(),
-            config_hash: cfg.hash(),
-            config_toml: toml::to_string(&cfg).unwrap(),
-            code_revision: "test".into(),
-            trajectories: vec![],
-            ..Default::default()
-        };
+        let m = queued(&format!("m{i}"), a, b, 100 + i as u64, &cfg);
         store.insert_match(&m, 2 + i as i64).await.unwrap();
     }
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let mut lc = LeagueConfig::with_tokens(&db, "w", "l", "a");
-    // The test queues its own two matches.
-    lc.scheduler.enabled = false;
-    let spec = ArenaSpec {
-        version: arena::ARENA_VERSION.into(),
-        config_toml: toml::to_string(&cfg).unwrap(),
-        config_hash: cfg.hash(),
-    };
-    let league = League::new(store.clone(), lc, spec);
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(async move {
-        service::run(listener, league, async {
-            let _ = stop_rx.await;
-        })
-        .await
-        .unwrap();
-    });
+    // The test queues its own two matches (the scheduler is off).
+    let coord = Coordinator::start(&store, &db, &cfg).await;
+    let url = coord.url.clone();
 
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_worker"))
         .args([
@@ -122,6 +95,5 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     assert_eq!(ratings[0].player_id, "planner");
     assert!(ratings[0].bt > ratings[1].bt, "{ratings:?}");
     assert!(ratings[0].bt_lo95 <= ratings[0].bt && ratings[0].bt <= ratings[0].bt_hi95);
-    stop_tx.send(()).unwrap();
-    server.await.unwrap();
+    coord.stop().await;
 }

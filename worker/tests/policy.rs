@@ -6,10 +6,11 @@ use std::time::Duration;
 use arena::ArenaConfig;
 use arena::config::MatchFormat;
 use burn::prelude::Device;
-use league::config::LeagueConfig;
-use league::core::{ArenaSpec, League};
+use common::{Coordinator, queued};
 use player::learned::{Checkpoint, PolicySpec};
-use storage::{NewMatch, NewPlayer, Store};
+use storage::{NewPlayer, Store};
+
+mod common;
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
@@ -46,32 +47,12 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
         };
         store.add_player(&p, 1).await.unwrap();
     }
-    let m = NewMatch {
-        match_id: "m0".into(),
-        a: ("student".into(), 1),
-        b: ("idle".into(), 1),
-        seed: 5,
-        arena_version: arena::ARENA_VERSION.into(),
-        config_hash: cfg.hash(),
-        config_toml: toml::to_string(&cfg).unwrap(),
-        code_revision: "test".into(),
-        ..Default::default()
-    };
-    store.insert_match(&m, 2).await.unwrap();
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let mut lc = LeagueConfig::with_tokens(&db, "w", "l", "a");
-    lc.scheduler.enabled = false;
-    let arena_spec = ArenaSpec {
-        version: arena::ARENA_VERSION.into(),
-        config_toml: toml::to_string(&cfg).unwrap(),
-        config_hash: cfg.hash(),
-    };
-    let league = League::new(store.clone(), lc, arena_spec);
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::service::run(listener, league, async {
-        let _ = stop_rx.await;
-    }));
+    store
+        .insert_match(&queued("m0", "student", "idle", 5, &cfg), 2)
+        .await
+        .unwrap();
+    let coord = Coordinator::start(&store, &db, &cfg).await;
+    let url = coord.url.clone();
     let cache = dir.path().join("cache");
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_worker"))
         .args(["--coordinator", &url, "--token", "w", "--slots", "1"])
@@ -89,6 +70,5 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
     assert_eq!(status, "done");
     assert_eq!(score.unwrap()[0], 2, "the policy beats idle: {score:?}");
     assert_eq!(std::fs::read(cache.join(&sha)).unwrap(), bytes);
-    let _ = stop_tx.send(());
-    server.await.unwrap().unwrap();
+    coord.stop().await;
 }

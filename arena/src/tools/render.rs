@@ -17,7 +17,8 @@ pub const FRAME_H_PX: u32 = 360;
 pub const FRAMES_MAX: usize = 1_000;
 const SCALE_PX_PER_M: f32 = 62.0;
 
-fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
+/// Draws a one-pixel line from `a` to `b` (pixels), clipped to the image.
+pub fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
     let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as i32).max(1);
     for i in 0..=n {
         let t = i as f32 / n as f32;
@@ -29,7 +30,8 @@ fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
     }
 }
 
-fn dot(img: &mut RgbImage, p: (f32, f32), r: i32, c: Rgb<u8>) {
+/// Draws a filled disc of radius `r` pixels at `p`, clipped to the image.
+pub fn dot(img: &mut RgbImage, p: (f32, f32), r: i32, c: Rgb<u8>) {
     for dx in -r..=r {
         for dy in -r..=r {
             if dx * dx + dy * dy <= r * r {
