@@ -22,7 +22,7 @@ use player::learned::{
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::gaussian_log_prob;
-use player::policy::{Mlp, PREDICTOR_OUT};
+use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
 use player::signals::{SignalProbe, touch_error_m};
 
 use crate::predictor::OnlinePredictor;
@@ -341,16 +341,14 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     }
     let mut env_steps = 0u64;
     let mut predictor = (spec.predictive() || cfg.predictive_shaping).then(|| {
-        let m = ckpt
-            .model
-            .predictor()
-            .cloned()
-            .unwrap_or_else(|| Mlp::new(PREDICTOR_IN, &[64, 64], PREDICTOR_OUT, &device));
+        let m =
+            ckpt.model.predictor().cloned().unwrap_or_else(|| {
+                Mlp::new(PREDICTOR_IN, &PREDICTOR_HIDDEN, PREDICTOR_OUT, &device)
+            });
         OnlinePredictor::new(m, envs, cfg.seed ^ 0x9e3d)
     });
-    // Every environment's observation (planned at the end of the previous step), raw.
-    // With a predictor: every environment's predicted ball position (own frame), appended to
-    // the observation of the predictive family.
+    // With a predictor: every environment's predicted ball position (own frame), which the
+    // predictive family observes and predictive shaping rewards.
     let predict = |slots: &[Slot], p: &Option<OnlinePredictor>| -> Option<Vec<[f32; 3]>> {
         let p = p.as_ref()?;
         let hs: Vec<&BallHistory> = slots.iter().flat_map(|s| s.history.iter()).collect();
@@ -362,6 +360,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 .collect(),
         )
     };
+    // Every environment's observation (planned at the end of the previous step), raw.
     let gather = |slots: &[Slot], pred: &Option<Vec<[f32; 3]>>| -> Vec<f32> {
         let mut x = Vec::with_capacity(envs * od);
         for (e, raw) in slots.iter().flat_map(|s| s.raw.iter()).enumerate() {

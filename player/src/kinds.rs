@@ -36,6 +36,23 @@ pub struct PolicyRef {
     pub loaded: Option<Arc<Checkpoint>>,
 }
 
+impl PolicyRef {
+    /// The loaded policy as a player for a robot in an arena config (refused when it is not
+    /// loaded or was trained for another robot shape); `seed` drives its striker.
+    pub fn player(
+        &self,
+        robot: &RobotModel,
+        arena: &ArenaConfig,
+        seed: u64,
+    ) -> Result<PolicyPlayer, PlayerError> {
+        let ckpt = self.loaded.as_ref().ok_or_else(|| {
+            PlayerError::Config(format!("checkpoint {} is not loaded", self.sha256))
+        })?;
+        PolicyPlayer::new((**ckpt).clone(), robot, arena, seed)
+            .map_err(|e| PlayerError::Config(e.to_string()))
+    }
+}
+
 impl PartialEq for PolicyRef {
     fn eq(&self, other: &Self) -> bool {
         self.sha256 == other.sha256
@@ -127,15 +144,7 @@ impl PlayerSpec {
             Self::Idle => Box::new(Idle::new(robot)),
             Self::Tracker => Box::new(Tracker::new(robot, arena)),
             Self::Planner(c) => Box::new(Striker::new((**c).clone(), robot, arena, seed)),
-            Self::Policy(p) => {
-                let ckpt = p.loaded.as_ref().ok_or_else(|| {
-                    PlayerError::Config(format!("checkpoint {} is not loaded", p.sha256))
-                })?;
-                Box::new(
-                    PolicyPlayer::new((**ckpt).clone(), robot, arena, seed)
-                        .map_err(|e| PlayerError::Config(e.to_string()))?,
-                )
-            }
+            Self::Policy(p) => Box::new(p.player(robot, arena, seed)?),
         })
     }
 }

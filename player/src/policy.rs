@@ -50,10 +50,13 @@ pub struct ActorCriticConfig {
     /// regression beside the policy (the k1_tt report's predictor runner).
     #[config(default = 0)]
     pub predictor_in: usize,
-    /// Hidden layers of the ball predictor (PHYSICS.md: MLP [64, 64]).
-    #[config(default = "vec![64, 64]")]
+    /// Hidden layers of the ball predictor ([`PREDICTOR_HIDDEN`]).
+    #[config(default = "PREDICTOR_HIDDEN.to_vec()")]
     pub predictor_hidden: Vec<usize>,
 }
+
+/// Hidden layers of the ball predictor (PHYSICS.md: MLP [64, 64]).
+pub const PREDICTOR_HIDDEN: [usize; 2] = [64, 64];
 
 /// Outputs of the ball predictor: the ball's displacement over the prediction horizon (m, own
 /// frame).

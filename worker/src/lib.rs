@@ -17,10 +17,10 @@ pub mod eval;
 
 use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
-use player::PlayerSpec;
 use player::batched::BatchedNet;
 use player::learned::PolicyPlayer;
 use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
+use player::{PlayerError, PlayerSpec};
 use proto::v1::{self, player_kind::Kind};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
@@ -322,12 +322,9 @@ pub fn play_match_served(
     let build = |i: usize| -> Result<Seat, PlayError> {
         let seed = spec.seed.wrapping_mul(2) + i as u64;
         let ps = player_spec_in(spec.sides[i].kind.as_ref(), cache)?;
-        let err = |e: String| PlayError::Spec(e);
-        if let PlayerSpec::Policy(p) = &ps
-            && let Some(ckpt) = &p.loaded
-        {
-            let mut player = PolicyPlayer::new((**ckpt).clone(), &robot, &cfg, seed)
-                .map_err(|e| err(e.to_string()))?;
+        let err = |e: PlayerError| PlayError::Spec(e.to_string());
+        if let PlayerSpec::Policy(p) = &ps {
+            let mut player = p.player(&robot, &cfg, seed).map_err(err)?;
             if let Some(net) = nets.get(&p.sha256) {
                 player = player.served_by(net.clone());
             }
@@ -338,10 +335,7 @@ pub fn play_match_served(
             let player = player.exploring(seed ^ EXPLORATION_SEED_SALT);
             return Ok(Seat::Learning(Box::new(player)));
         }
-        Ok(Seat::Other(
-            ps.build(&robot, &cfg, seed)
-                .map_err(|e| err(e.to_string()))?,
-        ))
+        Ok(Seat::Other(ps.build(&robot, &cfg, seed).map_err(err)?))
     };
     let mut players = [build(0)?, build(1)?];
     let mut recorders: Vec<Recorder> = (0..2)
