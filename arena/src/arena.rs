@@ -20,19 +20,19 @@ use crate::mocap::Mocap;
 use crate::obs::{Action, BallObs, StepFlags, StepOutput};
 use crate::referee::{Referee, Touch};
 use crate::robot::RobotModel;
-use crate::world::{BALL_PARK, CARRIAGE_AXES, CARRIAGE_KD, CARRIAGE_KP, Side, Surface, World};
+use crate::world::{BALL_PARK, Servo, Side, Surface, World};
 
 /// The arena's version, recorded with every match: matches from different versions are never
 /// compared or replayed against each other. A build with `enhanced-determinism` (cross-platform
 /// bit-identical physics) says so in its version, so the league never mixes the two.
 #[cfg(not(feature = "enhanced-determinism"))]
-pub const ARENA_VERSION: &str = concat!("arena-", env!("CARGO_PKG_VERSION"), "+physics.1");
+pub const ARENA_VERSION: &str = concat!("arena-", env!("CARGO_PKG_VERSION"), "+physics.2");
 /// The arena's version (see the build without `enhanced-determinism`).
 #[cfg(feature = "enhanced-determinism")]
 pub const ARENA_VERSION: &str = concat!(
     "arena-",
     env!("CARGO_PKG_VERSION"),
-    "+physics.1+enhanced-determinism"
+    "+physics.2+enhanced-determinism"
 );
 
 /// Tolerance on joint targets beyond the URDF limits (rad): rounding slack only.
@@ -100,6 +100,62 @@ fn rng_for(seed: u64, stream: u64, index: u64) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
+/// Where an arena's time goes, summed over the steps taken with profiling on
+/// ([`Arena::set_profiling`]), in seconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct PhaseTimes {
+    /// Rapier's pipeline step.
+    pub rapier_s: f64,
+    /// The arena's own forces and hooks: serve launch, ball flight, carriage references, servo
+    /// rest points, the ball's velocity handed to rapier, limits after the step.
+    pub forces_s: f64,
+    /// Contacts to touches, the referee, the table sensor, paddle distances, ground truth.
+    pub referee_s: f64,
+    /// Motion capture: sampling, delay and delivery in each player's frame.
+    pub mocap_s: f64,
+    /// Validating actions, setting targets and writing observations.
+    pub observe_s: f64,
+}
+
+impl PhaseTimes {
+    /// The sum of the phases.
+    pub fn total_s(&self) -> f64 {
+        self.rapier_s + self.forces_s + self.referee_s + self.mocap_s + self.observe_s
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Phase {
+    Rapier,
+    Forces,
+    Referee,
+    Mocap,
+    Observe,
+}
+
+#[derive(Debug)]
+struct Profiler {
+    last: std::time::Instant,
+    times: PhaseTimes,
+}
+
+impl Profiler {
+    /// Charges the time since the last lap to `phase`.
+    fn lap(&mut self, phase: Phase) {
+        let now = std::time::Instant::now();
+        let s = (now - self.last).as_secs_f64();
+        self.last = now;
+        let t = &mut self.times;
+        *match phase {
+            Phase::Rapier => &mut t.rapier_s,
+            Phase::Forces => &mut t.forces_s,
+            Phase::Referee => &mut t.referee_s,
+            Phase::Mocap => &mut t.mocap_s,
+            Phase::Observe => &mut t.observe_s,
+        } += s;
+    }
+}
+
 /// One table-tennis match.
 #[derive(Debug)]
 pub struct Arena {
@@ -124,6 +180,9 @@ pub struct Arena {
     last_sample: [Option<crate::mocap::MocapSample>; 2],
     output: StepOutput,
     config_hash: String,
+    /// Each joint's PD law (robot order), for the spring servo.
+    servos: Vec<Servo>,
+    profiler: Option<Profiler>,
 }
 
 impl Arena {
@@ -188,8 +247,24 @@ impl Arena {
                 o
             },
             config_hash,
+            servos: Vec::new(),
+            profiler: None,
             cfg,
         };
+        arena.servos = arena
+            .robot
+            .joints
+            .iter()
+            .map(|j| Servo {
+                kp: j.kp as f32,
+                kd: j.kd as f32,
+                effort: j.effort as f32,
+            })
+            .collect();
+        let live = arena.robot.live_joints(&arena.cfg.robot);
+        for o in &mut arena.output.obs {
+            o.joint_live.clone_from(&live);
+        }
         arena.write_observations();
         Ok(arena)
     }
@@ -225,6 +300,30 @@ impl Arena {
     pub fn physics_steps(&self) -> u64 {
         self.step_index
     }
+    /// Turns phase timing on (from now, counting from zero) or off.
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profiler = on.then(|| Profiler {
+            last: std::time::Instant::now(),
+            times: PhaseTimes::default(),
+        });
+    }
+
+    /// Time per phase since profiling was turned on (zero when it is off).
+    pub fn phase_times(&self) -> PhaseTimes {
+        self.profiler.as_ref().map(|p| p.times).unwrap_or_default()
+    }
+
+    fn lap(&mut self, phase: Phase) {
+        if let Some(p) = &mut self.profiler {
+            p.lap(phase);
+        }
+    }
+
+    /// Simulated degrees of freedom per humanoid (carriage included; frozen joints excluded).
+    pub fn live_dofs(&self) -> usize {
+        self.world.humanoids[0].live_dofs
+    }
+
     /// The latest output (observations of the initial state before the first step).
     pub fn output(&self) -> &StepOutput {
         &self.output
@@ -329,6 +428,9 @@ impl Arena {
         if self.referee.is_over() {
             return Err(ArenaError::MatchOver);
         }
+        if let Some(p) = &mut self.profiler {
+            p.last = std::time::Instant::now();
+        }
         for (p, a) in actions.iter().enumerate() {
             self.validate_action(p, a)?;
         }
@@ -351,13 +453,17 @@ impl Arena {
                 break;
             }
         }
+        self.lap(Phase::Observe);
         self.deliver_mocap();
+        self.lap(Phase::Mocap);
         self.write_observations();
+        self.lap(Phase::Observe);
         Ok(&self.output)
     }
 
     fn apply_joint_targets(&mut self, actions: &[Action; 2]) {
         for side in Side::BOTH {
+            self.world.refresh_servo_inertia(side);
             let a = &actions[side.index()];
             for k in 0..3 {
                 self.base_target[side.index()][k] = a.base_target[k] as f64;
@@ -414,6 +520,7 @@ impl Arena {
     }
 
     fn physics_step(&mut self, probe: &mut dyn FnMut(bool)) {
+        self.lap(Phase::Observe);
         let dt = self.cfg.physics.dt_s;
         let t0 = self.t_s;
         let mut launched = false;
@@ -438,6 +545,9 @@ impl Arena {
         // writes, then the step itself).
         probe(true);
         self.drive_carriages(dt);
+        for side in Side::BOTH {
+            self.world.drive_joint_springs(side, &self.servos);
+        }
         {
             let rb = &mut self.world.bodies[self.world.ball_body];
             let chord = [
@@ -453,9 +563,14 @@ impl Arena {
             rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), false);
         }
 
+        self.lap(Phase::Forces);
         self.world.step_physics();
-        self.enforce_velocity_limits();
+        self.lap(Phase::Rapier);
+        for side in Side::BOTH {
+            self.world.enforce_limits(side, &self.robot.joints);
+        }
         probe(false);
+        self.lap(Phase::Forces);
 
         self.t_s = t0 + dt;
         self.step_index += 1;
@@ -602,8 +717,10 @@ impl Arena {
                 .poll_timeout(t, self.step_index, &mut self.output.events);
         }
         let visible = !self.ball.parked && !launched;
+        self.lap(Phase::Referee);
         self.mocap
             .capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
+        self.lap(Phase::Mocap);
         self.record_truth();
         if let Some(outcome) = ended {
             if self.output.rallies.len() < self.output.rallies.capacity() {
@@ -621,12 +738,11 @@ impl Arena {
         }
         let mut paddle = [[[0.0f32; 3]; 3]; 2];
         for side in Side::BOTH {
-            let b = &self.world.bodies[self.world.humanoids[side.index()].paddle_body];
-            let pose = b.position();
+            let (pose, v, _) = self.world.humanoids[side.index()].blade_state(&self.world.bodies);
             paddle[side.index()] = [
                 pose.translation.to_array(),
                 (pose.rotation * Vector::X).to_array(),
-                b.linvel().to_array(),
+                v.to_array(),
             ];
         }
         self.output.truth.push(crate::obs::TruthSample {
@@ -661,40 +777,15 @@ impl Arena {
         ];
         for side in Side::BOTH {
             let i = side.index();
-            let Some((link_id, _)) = self.world.humanoids[i].carriage else {
+            if self.world.humanoids[i].carriage.is_none() {
                 continue;
-            };
+            }
             for (k, &(v_max, a_max)) in limits.iter().enumerate() {
                 self.carriage_ref[i][k].advance(self.base_target[i][k], v_max, a_max, dt);
             }
             let refs = self.carriage_ref[i];
-            let Some(mb) = self
-                .world
-                .multibody_joints
-                .get_multibody_mut(self.world.humanoids[i].multibody)
-            else {
-                continue;
-            };
-            if let Some(link) = mb.link_mut(link_id) {
-                for (k, axis) in CARRIAGE_AXES.into_iter().enumerate() {
-                    link.joint.data.set_motor(
-                        axis,
-                        refs[k].pos as f32,
-                        refs[k].vel as f32,
-                        CARRIAGE_KP,
-                        CARRIAGE_KD,
-                    );
-                }
-            }
-        }
-    }
-
-    fn enforce_velocity_limits(&mut self) {
-        for side in Side::BOTH {
-            for (k, info) in self.robot.joints.iter().enumerate() {
-                self.world
-                    .clamp_joint_velocity(side, k, info.velocity as f32);
-            }
+            self.world
+                .drive_carriage(side, refs.map(|r| r.pos as f32), refs.map(|r| r.vel as f32));
         }
     }
 
@@ -705,7 +796,7 @@ impl Arena {
             return f32::INFINITY;
         }
         let h = &self.world.humanoids[side.index()];
-        let pose = self.world.bodies[h.paddle_body].position();
+        let pose = h.blade_pose(&self.world.bodies);
         let b = self.world.bodies[self.world.ball_body].translation();
         let local = pose.inverse_transform_point(b);
         let spec = &self.robot.spec;
@@ -772,13 +863,13 @@ impl Arena {
                 let v = |k: usize| gv.get(dof + k).copied().unwrap_or(0.0);
                 o.carriage_vel = [v(0), v(1), v(2)];
             }
-            let paddle = &self.world.bodies[h.paddle_body];
-            let pp = inv * *paddle.position();
+            let (blade, blade_v, blade_w) = h.blade_state(&self.world.bodies);
+            let pp = inv * blade;
             o.paddle_pos = pp.translation.to_array();
             o.paddle_quat = pp.rotation.to_array();
             o.paddle_normal = (pp.rotation * Vector::X).to_array();
-            o.paddle_lin_vel = (inv.rotation * paddle.linvel()).to_array();
-            o.paddle_ang_vel = (inv.rotation * paddle.angvel()).to_array();
+            o.paddle_lin_vel = (inv.rotation * blade_v).to_array();
+            o.paddle_ang_vel = (inv.rotation * blade_w).to_array();
             o.ball = match self.last_sample[i] {
                 Some(s) => BallObs {
                     pos: s.pos,
@@ -798,9 +889,11 @@ impl Arena {
     /// Every link's world pose of one humanoid, in the robot's link order (for export/render).
     pub fn link_poses(&self, side: Side) -> impl Iterator<Item = (&str, Pose)> + '_ {
         let h = &self.world.humanoids[side.index()];
-        h.link_names
-            .iter()
-            .zip(&h.link_bodies)
-            .map(|(n, b)| (n.as_str(), *self.world.bodies[*b].position()))
+        h.links.iter().map(|l| {
+            (
+                l.name.as_str(),
+                *self.world.bodies[l.body].position() * l.offset,
+            )
+        })
     }
 }

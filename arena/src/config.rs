@@ -45,6 +45,8 @@ pub struct PhysicsConfig {
     pub solver_iterations: u32,
     /// Gravity (m/s^2, standard gravity).
     pub gravity_mps2: f64,
+    /// How joint and carriage PD servos are simulated (see [`JointServo`]).
+    pub joint_servo: JointServo,
 }
 
 impl Default for PhysicsConfig {
@@ -54,8 +56,25 @@ impl Default for PhysicsConfig {
             substeps: 10,
             solver_iterations: 1,
             gravity_mps2: 9.81,
+            joint_servo: JointServo::Spring,
         }
     }
+}
+
+/// How the arena applies each joint's effort-capped PD law `clamp(kp (q* - q) - kd qd, +-effort)`
+/// (and the carriage's, toward its moving reference).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointServo {
+    /// Rapier's implicit joint spring (`dt^2 kp` on the mass matrix diagonal) and damping, with
+    /// the spring's rest point moved before every physics step so the spring applies the capped
+    /// PD force; joint ranges are kept after each step at the velocity level. No constraint rows:
+    /// each motor or limit row costs a solve with the multibody's mass matrix (RAPIER-NOTES.md).
+    Spring,
+    /// Rapier's force-based joint motors with the effort as the impulse cap, and rapier's limit
+    /// constraints: the arena before `physics.2`, kept as the reference the spring servo is
+    /// tested against.
+    Motor,
 }
 
 impl PhysicsConfig {
@@ -141,6 +160,8 @@ pub struct BallConfig {
     pub paddle_friction: f64,
     /// Restitution when the ball hits a humanoid's body (a soft, damped impact; chosen).
     pub body_restitution: f64,
+    /// Friction between the ball and a humanoid's body (cloth and plastic covers; chosen).
+    pub body_friction: f64,
 }
 
 impl Default for BallConfig {
@@ -153,6 +174,7 @@ impl Default for BallConfig {
             paddle_restitution: 0.78,
             paddle_friction: 0.8,
             body_restitution: 0.3,
+            body_friction: 0.8,
         }
     }
 }
@@ -303,9 +325,11 @@ pub struct RobotConfig {
     pub name: String,
     /// Base mode.
     pub base_mode: BaseMode,
-    /// In carriage mode, attach the robot's `split_joints` limbs as impulse joints (see
-    /// `RobotSpec::split_joints`); false keeps the whole robot one multibody.
-    pub split_limbs: bool,
+    /// In carriage mode, hold the robot spec's `frozen_joints` (legs, free arm, head) at their
+    /// stance angles, their links merged into the body that carries them (`arena::freeze`): the
+    /// ball still hits them, their actions are accepted and ignored. False simulates every joint
+    /// (floating mode always does).
+    pub freeze_joints: bool,
     /// Carriage anchor distance behind the end line (chosen so the stance paddle sits about
     /// 0.3 m behind the end line, where the default serves arrive at hitting height).
     pub anchor_behind_end_m: f64,
@@ -330,7 +354,7 @@ impl Default for RobotConfig {
         Self {
             name: "g1".into(),
             base_mode: BaseMode::Carriage,
-            split_limbs: true,
+            freeze_joints: true,
             anchor_behind_end_m: 0.55,
             carriage_x_m: [-0.6, 0.45],
             carriage_y_m: [-0.9, 0.9],
@@ -427,6 +451,7 @@ impl ArenaConfig {
         unit("ball.paddle_restitution", b.paddle_restitution)?;
         nonneg("ball.paddle_friction", b.paddle_friction)?;
         unit("ball.body_restitution", b.body_restitution)?;
+        nonneg("ball.body_friction", b.body_friction)?;
         let s = &self.serve;
         range("serve.vx_mps", s.vx_mps)?;
         range("serve.vy_mps", s.vy_mps)?;

@@ -7,7 +7,8 @@
 //! - [`mocap`]: how players see the ball (rate, delay, noise).
 //! - [`arena`]: [`Arena`], one match stepped at the control rate; [`batch`]: many on all cores.
 //! - [`obs`]: observations, actions, step outputs (each player in its own frame).
-//! - [`robot`], [`kinematics`]: robot descriptions and a kinematic model of the paddle chain.
+//! - [`robot`], [`kinematics`]: robot descriptions and a kinematic model of the paddle chain;
+//!   [`freeze`]: the URDF rewrite that holds frozen joints and merges rigid links.
 //! - [`scripted`]: two reference controllers (`idle`, `tracker`) for tools and benchmarks.
 //! - [`tools`]: the `arena` command's play, export, render and bench.
 //!
@@ -18,6 +19,7 @@ pub mod ball;
 pub mod batch;
 pub mod config;
 pub mod error;
+pub mod freeze;
 pub mod kinematics;
 pub mod mocap;
 pub mod obs;

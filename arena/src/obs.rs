@@ -49,6 +49,10 @@ pub struct Observation {
     pub joint_pos: Vec<f32>,
     /// Joint velocities (rad/s).
     pub joint_vel: Vec<f32>,
+    /// Per joint (robot order): whether it is simulated. A frozen joint (carriage mode's legs,
+    /// free arm and head, `RobotSpec::frozen_joints`) reports its stance angle and zero velocity
+    /// and ignores its target. Constant over a match; not part of [`Observation::write_flat`].
+    pub joint_live: Vec<bool>,
     /// Pelvis position (m).
     pub base_pos: [f32; 3],
     /// Pelvis orientation quaternion (x, y, z, w).

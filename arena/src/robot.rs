@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use rapier3d_urdf::urdf_rs;
 use serde::{Deserialize, Serialize};
 
+use crate::config::{BaseMode, RobotConfig};
 use crate::error::ArenaError;
+use crate::freeze::{MergedUrdf, merge_rigid_links};
 
 /// A PD gain rule: the first rule whose `pattern` is a substring of a joint's name applies.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -50,13 +52,14 @@ pub struct RobotSpec {
     pub right_arm: Vec<String>,
     /// Left-arm joints.
     pub left_arm: Vec<String>,
-    /// Joints that link a limb to the rest of the body as an impulse joint, making the limb its
-    /// own small multibody (carriage mode, `robot.split_limbs`): rapier's multibody cost grows
-    /// with links x dofs^2, so one 32-dof tree costs several times more than a 13-dof trunk and
-    /// three limbs. Their motors, limits and effort caps are the same; their joint is solved
-    /// iteratively instead of exactly.
+    /// Joints held at their stance angle in carriage mode (`robot.freeze_joints`): the legs
+    /// (the carriage carries the pelvis), the free arm and the head. Their links merge into the
+    /// body that carries them (`arena::freeze`), so rapier simulates only the body that plays:
+    /// its multibody cost grows with links x dofs^2. Actions for them are accepted and ignored;
+    /// observations report the stance angle and zero velocity, and `Observation::joint_live`
+    /// says which joints move.
     #[serde(default)]
-    pub split_joints: Vec<String>,
+    pub frozen_joints: Vec<String>,
     /// Stance angle per joint; joints not named stand at 0.
     pub stance: BTreeMap<String, f64>,
     /// PD gain rules.
@@ -105,6 +108,11 @@ pub struct RobotModel {
     pub left_arm: Vec<usize>,
     /// Where meshes would be looked up (primitive shapes only are used).
     pub dir: PathBuf,
+    /// The URDF with its fixed links (head, paddle) merged into their parents: what floating
+    /// mode and carriage mode without freezing simulate.
+    pub merged_fixed: MergedUrdf,
+    /// The URDF with `frozen_joints` held at the stance and merged too: carriage mode.
+    pub merged_frozen: MergedUrdf,
 }
 
 const G1_SPEC: &str = include_str!("../robots/g1.toml");
@@ -242,7 +250,24 @@ impl RobotModel {
                 })
                 .collect()
         };
-        index(&spec.split_joints, "split_joints")?;
+        index(&spec.frozen_joints, "frozen_joints")?;
+        if spec
+            .frozen_joints
+            .iter()
+            .any(|n| spec.right_arm.contains(n))
+        {
+            return Err(ArenaError::Robot(
+                "frozen_joints must not name a paddle-arm joint".into(),
+            ));
+        }
+        let stance_of = |n: &String| joints.iter().find(|j| &j.name == n).map(|j| j.stance);
+        let frozen: BTreeMap<String, f64> = spec
+            .frozen_joints
+            .iter()
+            .filter_map(|n| Some((n.clone(), stance_of(n)?)))
+            .collect();
+        let merged_fixed = merge_rigid_links(&urdf, &BTreeMap::new())?;
+        let merged_frozen = merge_rigid_links(&urdf, &frozen)?;
         let right_arm = index(&spec.right_arm, "right_arm")?;
         let left_arm = index(&spec.left_arm, "left_arm")?;
         let waist = index(&spec.waist, "waist")?;
@@ -260,6 +285,8 @@ impl RobotModel {
             waist,
             left_arm,
             dir: dir.to_path_buf(),
+            merged_fixed,
+            merged_frozen,
         })
     }
 
@@ -271,6 +298,42 @@ impl RobotModel {
     /// The stance pose, one angle per joint.
     pub fn stance(&self) -> Vec<f32> {
         self.joints.iter().map(|j| j.stance as f32).collect()
+    }
+
+    /// Whether `frozen_joints` are held under this robot config (carriage mode with
+    /// `freeze_joints`).
+    pub fn freezes(rc: &RobotConfig) -> bool {
+        rc.base_mode == BaseMode::Carriage && rc.freeze_joints
+    }
+
+    /// The joints held fixed under this robot config, with their angles (rad).
+    pub fn frozen_angles(&self, rc: &RobotConfig) -> BTreeMap<String, f64> {
+        if !Self::freezes(rc) {
+            return BTreeMap::new();
+        }
+        self.joints
+            .iter()
+            .filter(|j| self.spec.frozen_joints.contains(&j.name))
+            .map(|j| (j.name.clone(), j.stance))
+            .collect()
+    }
+
+    /// Per joint (robot order): whether it is simulated under this robot config.
+    pub fn live_joints(&self, rc: &RobotConfig) -> Vec<bool> {
+        let frozen = Self::freezes(rc);
+        self.joints
+            .iter()
+            .map(|j| !(frozen && self.spec.frozen_joints.contains(&j.name)))
+            .collect()
+    }
+
+    /// The URDF rapier builds under this robot config.
+    pub fn merged(&self, rc: &RobotConfig) -> Result<&MergedUrdf, ArenaError> {
+        Ok(if Self::freezes(rc) {
+            &self.merged_frozen
+        } else {
+            &self.merged_fixed
+        })
     }
 }
 

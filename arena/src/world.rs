@@ -9,8 +9,9 @@
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
-use crate::config::{ArenaConfig, BaseMode};
+use crate::config::{ArenaConfig, BaseMode, JointServo};
 use crate::error::ArenaError;
+use crate::freeze::MergedUrdf;
 use crate::robot::RobotModel;
 
 /// A player's side of the table: A plays at x < 0 facing +x, B at x > 0 facing -x.
@@ -124,34 +125,38 @@ fn groups(memberships: Group, filter: Group) -> InteractionGroups {
 /// Carriage axes in the multibody joint's coordinate layout.
 pub const CARRIAGE_AXES: [JointAxis; 3] = [JointAxis::LinX, JointAxis::LinY, JointAxis::AngZ];
 
-/// Where an actuated joint lives: inside a multibody (reduced coordinates), or as an impulse
-/// joint linking a split-off limb's multibody to its parent (see `RobotSpec::split_joints`).
+/// Where an actuated joint lives.
 #[derive(Debug, Clone, Copy)]
 pub enum JointRef {
-    /// A multibody joint.
-    Multibody {
+    /// A simulated joint of the humanoid's multibody (reduced coordinates).
+    Live {
         /// The multibody.
         mb: MultibodyIndex,
         /// The child link's id in it.
         link: usize,
         /// The joint's generalized-coordinate index.
         dof: usize,
+        /// Rapier's own damping of that coordinate (N m s/rad), under the servo's.
+        damping0: f32,
     },
-    /// An impulse joint (revolute about its frames' x axis).
-    Impulse {
-        /// The joint.
-        handle: ImpulseJointHandle,
-        /// Parent body.
-        body1: RigidBodyHandle,
-        /// Child body (the root of the limb's multibody).
-        body2: RigidBodyHandle,
-        /// Joint frame on the parent.
-        frame1: Pose,
-        /// Joint frame on the child.
-        frame2: Pose,
-        /// The limb's multibody (its root is `body2`), if `body2` has multibody children.
-        limb: Option<MultibodyIndex>,
+    /// A joint held at a fixed angle (carriage mode's `frozen_joints`): its child link is merged
+    /// into its parent body (see [`crate::freeze`]); targets for it are accepted and ignored.
+    Frozen {
+        /// The angle it is held at (rad): the stance.
+        angle: f32,
     },
+}
+
+/// One URDF link of a humanoid: the rapier body that carries it and where on that body it sits
+/// (identity for a simulated link, the merged pose for a frozen or welded one).
+#[derive(Debug, Clone)]
+pub struct LinkRef {
+    /// URDF link name.
+    pub name: String,
+    /// The body carrying it.
+    pub body: RigidBodyHandle,
+    /// The link's frame in that body's frame.
+    pub offset: Pose,
 }
 
 /// Handles of one humanoid.
@@ -159,26 +164,58 @@ pub enum JointRef {
 pub struct Humanoid {
     /// Its side.
     pub side: Side,
-    /// The multibody holding the base (anchor + carriage + pelvis and what is not split off).
+    /// The multibody holding every simulated link (anchor, carriage, pelvis, live joints).
     pub multibody: MultibodyIndex,
-    /// Every multibody of this humanoid: the base's first, then split-off limbs.
-    pub multibodies: Vec<MultibodyIndex>,
-    /// Per actuated joint (robot order): where its state and motor live.
+    /// Per actuated joint (robot order): where its state and servo live.
     pub joints: Vec<JointRef>,
+    /// Per actuated joint: the current position target (rad), for the spring servo.
+    pub targets: Vec<f32>,
     /// The carriage joint's link id and first dof (x, y, yaw follow), in carriage mode.
     pub carriage: Option<(usize, usize)>,
     /// The pelvis body.
     pub base_body: RigidBodyHandle,
-    /// The paddle body.
+    /// The body carrying the paddle blade (the paddle link's host after merging).
     pub paddle_body: RigidBodyHandle,
+    /// The paddle link's frame (the blade: centre at the origin, face normal +x) in
+    /// `paddle_body`'s frame.
+    pub paddle_offset: Pose,
     /// The paddle blade collider.
     pub paddle_collider: ColliderHandle,
-    /// Every rigid body of the robot (links), in URDF link order.
-    pub link_bodies: Vec<RigidBodyHandle>,
-    /// URDF link names, matching `link_bodies`.
-    pub link_names: Vec<String>,
+    /// Every URDF link, in URDF link order.
+    pub links: Vec<LinkRef>,
+    /// Simulated degrees of freedom of the multibody (carriage included).
+    pub live_dofs: usize,
+    /// Carriage ranges (x m, y m, yaw rad), kept by [`World::enforce_limits`] under the spring
+    /// servo.
+    pub carriage_range: [[f32; 2]; 3],
+    /// Rapier's own damping of the carriage coordinates, under the servo's.
+    pub carriage_damping0: [f32; 3],
+    /// Per multibody coordinate: the inverse inertia with every other coordinate free
+    /// (`diag(M^-1)`), refreshed by [`World::refresh_servo_inertia`]; the spring servo's effort
+    /// cap predicts its force with it.
+    pub inv_inertia: Vec<f32>,
+    /// Per multibody coordinate: the spring servo's memory of the last step.
+    pub servo_memory: Vec<ServoMemory>,
+    /// Whether rapier has stepped this humanoid (its factorised mass matrix exists).
+    pub stepped: bool,
+    /// Scratch for a column of the inverse mass matrix (one entry per coordinate).
+    pub impulse_response: rapier3d::math::DVector,
     /// World pose of the player's own frame (the carriage anchor at floor level).
     pub frame: Pose,
+}
+
+impl Humanoid {
+    /// The blade's world pose (centre, normal along +x).
+    pub fn blade_pose(&self, bodies: &RigidBodySet) -> Pose {
+        *bodies[self.paddle_body].position() * self.paddle_offset
+    }
+
+    /// The blade's pose and the world velocity of its centre (m/s) and angular velocity (rad/s).
+    pub fn blade_state(&self, bodies: &RigidBodySet) -> (Pose, Vector, Vector) {
+        let b = &bodies[self.paddle_body];
+        let pose = *b.position() * self.paddle_offset;
+        (pose, b.velocity_at_point(pose.translation), b.angvel())
+    }
 }
 
 /// The whole rapier state plus the handles the arena needs.
@@ -201,6 +238,8 @@ pub struct World {
     pub colliders: ColliderSet,
     /// Impulse joints (unused, required by the pipeline).
     pub impulse_joints: ImpulseJointSet,
+    /// How joints and carriage are servoed.
+    pub servo: JointServo,
     /// Multibody joints (the humanoids).
     pub multibody_joints: MultibodyJointSet,
     /// Soft bodies (unused, required by the pipeline).
@@ -250,7 +289,7 @@ impl World {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut multibody_joints = MultibodyJointSet::new();
-        let mut impulse_joints = ImpulseJointSet::new();
+        let impulse_joints = ImpulseJointSet::new();
 
         let (hl, hw, h) = (
             t.half_length_m() as f32,
@@ -357,7 +396,6 @@ impl World {
                 side,
                 &mut bodies,
                 &mut colliders,
-                &mut impulse_joints,
                 &mut multibody_joints,
             )?);
         }
@@ -375,6 +413,7 @@ impl World {
             bodies,
             colliders,
             impulse_joints,
+            servo: cfg.physics.joint_servo,
             multibody_joints,
             soft_bodies: SoftBodySet::new(),
             ccd: CCDSolver::new(),
@@ -405,116 +444,385 @@ impl World {
     }
 }
 
-impl World {
-    /// Sets an actuated joint's PD target (rad) with its gains.
-    pub fn set_joint_target(&mut self, side: Side, k: usize, q: f32, kp: f32, kd: f32) {
-        match self.humanoids[side.index()].joints[k] {
-            JointRef::Multibody { mb, link, .. } => {
-                if let Some(l) = self
-                    .multibody_joints
-                    .get_multibody_mut(mb)
-                    .and_then(|m| m.link_mut(link))
-                {
-                    l.joint.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
-                }
+/// The effort-capped PD law of one servo axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Servo {
+    /// Stiffness (N m/rad or N/m).
+    pub kp: f32,
+    /// Damping (N m s/rad or N s/m).
+    pub kd: f32,
+    /// Force or torque cap (N m or N).
+    pub effort: f32,
+}
+
+/// A spring command for one axis: stiffness, rest point and the damping to add to rapier's own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpringCommand {
+    /// Spring stiffness (N m/rad or N/m).
+    pub stiffness: f32,
+    /// Spring rest point (rad or m).
+    pub rest: f32,
+    /// Damping on top of the axis's base damping (N m s/rad or N s/m).
+    pub damping: f32,
+}
+
+/// What a spring-servoed axis did last step, to estimate the acceleration that the rest of the
+/// body gives it (`Servo::spring_command`'s `a_free`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ServoMemory {
+    /// Position (rad or m) and velocity at the start of the last step.
+    pub q: f32,
+    /// Velocity at the start of the last step.
+    pub qd: f32,
+    /// The spring command of the last step; `None` before the first.
+    pub cmd: Option<SpringCommand>,
+}
+
+impl ServoMemory {
+    /// The acceleration the rest of the body gave this axis last step, given the velocity `qd`
+    /// it reached: the observed one less what the servo's own force explains. Then remembers
+    /// this step's state and command.
+    pub fn a_free(&self, qd: f32, dt: f32, inv_m: f32) -> f32 {
+        match self.cmd {
+            Some(c) => {
+                let f_servo = c.stiffness * (c.rest - self.q - dt * qd) - c.damping * qd;
+                (qd - self.qd) / dt - inv_m * f_servo
             }
-            JointRef::Impulse { handle, .. } => {
-                if let Some(j) = self.impulse_joints.get_mut(handle, false) {
-                    j.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
-                }
-            }
+            None => 0.0,
         }
     }
+}
 
-    /// An actuated joint's position (rad) and velocity (rad/s).
-    pub fn joint_state(&self, side: Side, k: usize) -> (f32, f32) {
-        match self.humanoids[side.index()].joints[k] {
-            JointRef::Multibody { mb, link, dof } => {
-                let Some(m) = self.multibody_joints.get_multibody(mb) else {
-                    return (0.0, 0.0);
-                };
-                let q = m.link(link).map(|l| l.joint().coords()[3]).unwrap_or(0.0);
-                let qd = m.generalized_velocity().get(dof).copied().unwrap_or(0.0);
-                (q, qd)
-            }
-            JointRef::Impulse {
-                body1,
-                body2,
-                frame1,
-                frame2,
-                ..
-            } => {
-                let (b1, b2) = (&self.bodies[body1], &self.bodies[body2]);
-                let f1 = *b1.position() * frame1;
-                let f2 = *b2.position() * frame2;
-                let rel = f1.rotation.inverse() * f2.rotation;
-                let (x, w) = if rel.w < 0.0 {
-                    (-rel.x, -rel.w)
-                } else {
-                    (rel.x, rel.w)
-                };
-                let axis = f1.rotation * Vector::X;
-                (2.0 * x.atan2(w), (b2.angvel() - b1.angvel()).dot(axis))
-            }
-        }
-    }
+/// Stiffness of the spring that applies a capped servo's constant force, as a fraction of the
+/// servo's `kp`: soft enough that its implicit `k dt qd+` term is negligible beside the cap.
+const SATURATED_STIFFNESS_FRACTION: f32 = 1e-3;
 
-    /// Caps an actuated joint's velocity at `v_max` (rad/s).
-    pub fn clamp_joint_velocity(&mut self, side: Side, k: usize, v_max: f32) {
-        match self.humanoids[side.index()].joints[k] {
-            JointRef::Multibody { mb, dof, .. } => {
-                if let Some(m) = self.multibody_joints.get_multibody_mut(mb)
-                    && let Some(v) = m.generalized_velocity_mut().get_mut(dof)
-                {
-                    *v = v.clamp(-v_max, v_max);
-                }
+impl Servo {
+    /// The implicit spring and damping that apply the force of rapier's force-based motor with
+    /// the same gains and cap, at the state `(q, qd)` toward `(q*, qd*)` over a step `dt`.
+    ///
+    /// Both are backward-Euler PD laws. The motor's soft constraint solves
+    /// `F = kp (q* - q - dt (qd+ - qd*)) + kd (qd* - qd+)` for the velocity `qd+` after the step,
+    /// with its impulse capped at `effort dt`; the spring applies
+    /// `F = k (rest - q - dt qd+) - d qd+` (rapier's `set_spring` and `damping`). Below the cap
+    /// they agree for `k = kp`, `d = kd`, `rest = q* + (dt + kd / kp) qd*`. When the force the PD
+    /// law gives exceeds the cap, the motor pushes with the cap: a soft spring
+    /// (`SATURATED_STIFFNESS_FRACTION` of `kp`, no added damping) stretched to that force does
+    /// the same, since its velocity terms are then negligible. The motor's implicit force is
+    /// predicted from `qd+ = qd + dt (a_free + inv_m F)`:
+    /// `F = (kp (q* - q) + c (qd* - qd - dt a_free)) / (1 + c dt inv_m)` with `c = kp dt + kd`,
+    /// `inv_m` the axis's inverse inertia with every other axis free (`diag(M^-1)`) and `a_free`
+    /// the acceleration everything else gives the axis (gravity, coupling), estimated from the
+    /// last step ([`ServoMemory`]).
+    pub fn spring_command(
+        &self,
+        state: (f32, f32),
+        target: (f32, f32),
+        dt: f32,
+        (inv_m, a_free): (f32, f32),
+    ) -> SpringCommand {
+        let ((q, qd), (q_target, qd_target)) = (state, target);
+        let c = self.kp * dt + self.kd;
+        let f = (self.kp * (q_target - q) + c * (qd_target - qd - dt * a_free))
+            / (1.0 + c * dt * inv_m);
+        if f.abs() <= self.effort {
+            SpringCommand {
+                stiffness: self.kp,
+                rest: q_target + (dt + self.kd / self.kp) * qd_target,
+                damping: self.kd,
             }
-            JointRef::Impulse {
-                body1,
-                body2,
-                frame1,
-                limb,
-                ..
-            } => {
-                let (_, qd) = self.joint_state(side, k);
-                let excess = qd - qd.clamp(-v_max, v_max);
-                if excess == 0.0 {
-                    return;
-                }
-                // The limb's root is free: its generalized velocity is (linear, angular) in the
-                // world frame; remove the excess rotation about the joint axis.
-                let axis = (*self.bodies[body1].position() * frame1).rotation * Vector::X;
-                match limb.and_then(|l| self.multibody_joints.get_multibody_mut(l)) {
-                    Some(m) => {
-                        let mut v = m.generalized_velocity_mut();
-                        if v.len() >= 6 {
-                            for i in 0..3 {
-                                v[3 + i] -= excess * axis[i];
-                            }
-                        }
-                    }
-                    None => {
-                        let b = &mut self.bodies[body2];
-                        let w = b.angvel() - axis * excess;
-                        b.set_angvel(w, false);
-                    }
-                }
+        } else {
+            let k = self.kp * SATURATED_STIFFNESS_FRACTION;
+            SpringCommand {
+                stiffness: k,
+                rest: q + dt * qd + self.effort.copysign(f) / k,
+                damping: 0.0,
             }
         }
     }
 }
 
-fn insert_humanoid(
-    cfg: &ArenaConfig,
-    robot: &RobotModel,
-    side: Side,
-    bodies: &mut RigidBodySet,
-    colliders: &mut ColliderSet,
-    impulse_joints: &mut ImpulseJointSet,
-    multibody_joints: &mut MultibodyJointSet,
-) -> Result<Humanoid, ArenaError> {
+/// The velocity that stops a coordinate beyond `[lo, hi]` at the limit within `dt`: no motion
+/// further out, and at most the return to the limit (unchanged inside the range).
+pub fn limit_velocity(q: f32, qd: f32, lo: f32, hi: f32, dt: f32) -> f32 {
+    if q > hi {
+        qd.min((hi - q) / dt)
+    } else if q < lo {
+        qd.max((lo - q) / dt)
+    } else {
+        qd
+    }
+}
+
+/// The spatial-axis index of a revolute joint's free axis (rapier-urdf frames it as x).
+const REVOLUTE_AXIS: usize = 3;
+/// The spatial-axis indices of the carriage's free axes (x, y, yaw).
+const CARRIAGE_SPATIAL: [usize; 3] = [0, 1, 5];
+
+impl World {
+    /// Sets an actuated joint's PD target (rad) with its gains. A frozen joint ignores it.
+    pub fn set_joint_target(&mut self, side: Side, k: usize, q: f32, kp: f32, kd: f32) {
+        let h = &mut self.humanoids[side.index()];
+        let JointRef::Live { mb, link, .. } = h.joints[k] else {
+            return;
+        };
+        h.targets[k] = q;
+        if self.servo == JointServo::Motor
+            && let Some(l) = self
+                .multibody_joints
+                .get_multibody_mut(mb)
+                .and_then(|m| m.link_mut(link))
+        {
+            l.joint.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
+        }
+    }
+
+    /// An actuated joint's position (rad) and velocity (rad/s); a frozen joint's angle and 0.
+    pub fn joint_state(&self, side: Side, k: usize) -> (f32, f32) {
+        match self.humanoids[side.index()].joints[k] {
+            JointRef::Live { mb, link, dof, .. } => {
+                let Some(m) = self.multibody_joints.get_multibody(mb) else {
+                    return (0.0, 0.0);
+                };
+                let q = m
+                    .link(link)
+                    .map(|l| l.joint().coords()[REVOLUTE_AXIS])
+                    .unwrap_or(0.0);
+                let qd = m.generalized_velocity().get(dof).copied().unwrap_or(0.0);
+                (q, qd)
+            }
+            JointRef::Frozen { angle } => (angle, 0.0),
+        }
+    }
+
+    /// Spring servo: moves every live joint's spring rest point so that the spring applies the
+    /// effort-capped PD torque toward its target at the current state (call before each physics
+    /// step). The motor servo needs nothing here: rapier's motor constraint does it.
+    pub fn drive_joint_springs(&mut self, side: Side, servos: &[Servo]) {
+        if self.servo != JointServo::Spring {
+            return;
+        }
+        let dt = self.params.dt;
+        let h = &mut self.humanoids[side.index()];
+        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+            return;
+        };
+        for ((j, &target), servo) in h.joints.iter().zip(&h.targets).zip(servos) {
+            let JointRef::Live {
+                link,
+                dof,
+                damping0,
+                ..
+            } = *j
+            else {
+                continue;
+            };
+            let qd = m.generalized_velocity()[dof];
+            let Some(l) = m.link_mut(link) else {
+                continue;
+            };
+            let q = l.joint().coords()[REVOLUTE_AXIS];
+            let inv_m = h.inv_inertia[dof];
+            let mem = &mut h.servo_memory[dof];
+            let a_free = mem.a_free(qd, dt, inv_m);
+            let cmd = servo.spring_command((q, qd), (target, 0.0), dt, (inv_m, a_free));
+            *mem = ServoMemory {
+                q,
+                qd,
+                cmd: Some(cmd),
+            };
+            l.joint.set_spring(REVOLUTE_AXIS, cmd.stiffness, cmd.rest);
+            m.damping_mut()[dof] = damping0 + cmd.damping;
+        }
+    }
+
+    /// Refreshes a humanoid's `inv_inertia` at the current configuration (the spring servo's
+    /// only; once per control step is enough: the arm's inertia changes slowly).
+    ///
+    /// Each axis's servo sees the body with every other axis's implicit spring and damping in
+    /// place (as the motor constraints are solved together), so its inverse inertia is
+    /// `[A^-1]_ii` of `A = M + dt D + dt^2 K` less its own servo's terms: from the last step's
+    /// factorisation `y = [A^-1]_ii` and its own terms `s = dt d_i + dt^2 k_i`,
+    /// `x = y / (1 - s y)` (Sherman-Morrison). Before the first step, rapier's
+    /// `dof_inverse_inertia` (`diag(M^-1)`) stands in.
+    pub fn refresh_servo_inertia(&mut self, side: Side) {
+        if self.servo != JointServo::Spring {
+            return;
+        }
+        let dt = self.params.dt;
+        let h = &mut self.humanoids[side.index()];
+        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+            return;
+        };
+        if !h.stepped {
+            let d = m.dof_inverse_inertia(&self.bodies);
+            for (o, &x) in h.inv_inertia.iter_mut().zip(d.iter()) {
+                *o = x;
+            }
+            return;
+        }
+        for i in 0..h.inv_inertia.len() {
+            let e = &mut h.impulse_response;
+            e.fill(0.0);
+            e[i] = 1.0;
+            if !m.inv_augmented_mass().solve_mut(e) {
+                continue;
+            }
+            let y = e[i];
+            let s = h.servo_memory[i]
+                .cmd
+                .map_or(0.0, |c| dt * c.damping + dt * dt * c.stiffness);
+            let x = y / (1.0 - s * y);
+            if x.is_finite() && x > 0.0 {
+                h.inv_inertia[i] = x;
+            }
+        }
+    }
+
+    /// Drives the carriage servo toward a reference position and velocity (x m, y m, yaw rad).
+    pub fn drive_carriage(&mut self, side: Side, pos: [f32; 3], vel: [f32; 3]) {
+        let dt = self.params.dt;
+        let h = &mut self.humanoids[side.index()];
+        let Some((link_id, dof)) = h.carriage else {
+            return;
+        };
+        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+            return;
+        };
+        let qd: [f32; 3] = std::array::from_fn(|k| m.generalized_velocity()[dof + k]);
+        let mut cmds = [SpringCommand {
+            stiffness: 0.0,
+            rest: 0.0,
+            damping: 0.0,
+        }; 3];
+        let Some(link) = m.link_mut(link_id) else {
+            return;
+        };
+        for (k, axis) in CARRIAGE_AXES.into_iter().enumerate() {
+            match self.servo {
+                JointServo::Motor => {
+                    link.joint
+                        .data
+                        .set_motor(axis, pos[k], vel[k], CARRIAGE_KP, CARRIAGE_KD);
+                }
+                JointServo::Spring => {
+                    let q = link.joint().coords()[CARRIAGE_SPATIAL[k]];
+                    let inv_m = h.inv_inertia[dof + k];
+                    let mem = &mut h.servo_memory[dof + k];
+                    let a_free = mem.a_free(qd[k], dt, inv_m);
+                    cmds[k] = CARRIAGE_SERVO.spring_command(
+                        (q, qd[k]),
+                        (pos[k], vel[k]),
+                        dt,
+                        (inv_m, a_free),
+                    );
+                    *mem = ServoMemory {
+                        q,
+                        qd: qd[k],
+                        cmd: Some(cmds[k]),
+                    };
+                    link.joint
+                        .set_spring(CARRIAGE_SPATIAL[k], cmds[k].stiffness, cmds[k].rest);
+                }
+            }
+        }
+        if self.servo == JointServo::Spring {
+            for (k, cmd) in cmds.iter().enumerate() {
+                m.damping_mut()[dof + k] = h.carriage_damping0[k] + cmd.damping;
+            }
+        }
+    }
+
+    /// After a physics step: with the spring servo (which has no limit constraints), a joint or
+    /// carriage axis beyond its range gets the generalized impulse along that axis that stops it
+    /// at the limit within a step (`limit_velocity`), spread over the whole multibody through its
+    /// inverse mass matrix as a limit constraint's impulse is; then every live joint's velocity
+    /// is capped at its URDF limit (both servos).
+    pub fn enforce_limits(&mut self, side: Side, joints: &[crate::robot::JointInfo]) {
+        let dt = self.params.dt;
+        let spring = self.servo == JointServo::Spring;
+        let h = &mut self.humanoids[side.index()];
+        h.stepped = true;
+        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+            return;
+        };
+        if spring {
+            let mut axes = [(0usize, 0.0f32, [0.0f32; 2]); 3];
+            if let Some((link_id, dof)) = h.carriage {
+                let c = m
+                    .link(link_id)
+                    .map(|l| l.joint().coords())
+                    .unwrap_or_default();
+                for (k, a) in axes.iter_mut().enumerate() {
+                    *a = (dof + k, c[CARRIAGE_SPATIAL[k]], h.carriage_range[k]);
+                }
+            }
+            let carriage_axes = if h.carriage.is_some() { &axes[..] } else { &[] };
+            let joint_axes = h
+                .joints
+                .iter()
+                .zip(joints)
+                .filter_map(|(j, info)| match *j {
+                    JointRef::Live { link, dof, .. } => {
+                        let q = m.link(link).map(|l| l.joint().coords()[REVOLUTE_AXIS])?;
+                        Some((dof, q, [info.lower as f32, info.upper as f32]))
+                    }
+                    JointRef::Frozen { .. } => None,
+                });
+            let violations: [Option<(usize, f32, [f32; 2])>; LIMIT_HITS_PER_STEP_MAX] = {
+                let mut v = [None; LIMIT_HITS_PER_STEP_MAX];
+                let mut n = 0;
+                for a in carriage_axes.iter().copied().chain(joint_axes) {
+                    let (_, q, [lo, hi]) = a;
+                    if (q > hi || q < lo) && n < LIMIT_HITS_PER_STEP_MAX {
+                        v[n] = Some(a);
+                        n += 1;
+                    }
+                }
+                v
+            };
+            for (dof, q, [lo, hi]) in violations.into_iter().flatten() {
+                let v = m.generalized_velocity()[dof];
+                let target = limit_velocity(q, v, lo, hi, dt);
+                if target == v {
+                    continue;
+                }
+                // The response to a unit impulse along `dof`: column `dof` of M^-1.
+                let x = &mut h.impulse_response;
+                x.fill(0.0);
+                x[dof] = 1.0;
+                if !m.inv_augmented_mass().solve_mut(x) || x[dof] <= 0.0 {
+                    continue;
+                }
+                let scale = (target - v) / x[dof];
+                let mut gv = m.generalized_velocity_mut();
+                for (g, r) in gv.iter_mut().zip(x.iter()) {
+                    *g += r * scale;
+                }
+            }
+        }
+        for (j, info) in h.joints.iter().zip(joints) {
+            if let JointRef::Live { dof, .. } = *j {
+                let v_max = info.velocity as f32;
+                let mut gv = m.generalized_velocity_mut();
+                gv[dof] = gv[dof].clamp(-v_max, v_max);
+            }
+        }
+    }
+}
+
+/// Limit violations handled per humanoid per physics step (more are left to the next step).
+const LIMIT_HITS_PER_STEP_MAX: usize = 8;
+
+/// The humanoid's rapier objects as loaded from the (merged) URDF.
+struct Loaded {
+    link_bodies: Vec<RigidBodyHandle>,
+    link_colliders: Vec<Vec<ColliderHandle>>,
+}
+
+/// Where humanoid `side` stands: its own frame and its pelvis pose.
+fn humanoid_frame(cfg: &ArenaConfig, robot: &RobotModel, side: Side) -> (Pose, Pose) {
     let rc = &cfg.robot;
-    let floating = rc.base_mode == BaseMode::Floating;
     let x_anchor = -(cfg.table.half_length_m() + rc.anchor_behind_end_m) as f32 * side.sign();
     let yaw = if side == Side::A {
         0.0
@@ -525,85 +833,189 @@ fn insert_humanoid(
         Vector::new(x_anchor, 0.0, 0.0),
         Rotation::from_rotation_z(yaw),
     );
-    let height = if floating {
-        robot.spec.standing_height_m
-    } else {
-        robot.spec.carriage_height_m
+    let height = match rc.base_mode {
+        BaseMode::Floating => robot.spec.standing_height_m,
+        BaseMode::Carriage => robot.spec.carriage_height_m,
     } as f32;
-    let base_pose = frame * Pose::from_translation(Vector::new(0.0, 0.0, height));
+    (
+        frame,
+        frame * Pose::from_translation(Vector::new(0.0, 0.0, height)),
+    )
+}
 
+/// Inserts the merged URDF's links, colliders and joints (every joint a multibody joint).
+fn load_links(
+    merged: &MergedUrdf,
+    base_pose: Pose,
+    dir: &std::path::Path,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    multibody_joints: &mut MultibodyJointSet,
+) -> Result<Loaded, ArenaError> {
     let options = UrdfLoaderOptions {
         shift: base_pose,
         make_roots_fixed: false,
         enable_joint_collisions: false,
         rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        // Every kept link has a shape and mass: nothing to squeeze, and squeezing would renumber
+        // links behind `MergedUrdf::hosts`.
+        squeeze_empty_fixed_links: false,
         ..UrdfLoaderOptions::default()
     };
-    let (urdf_robot, _) = UrdfRobot::from_str(&robot.urdf_text, options, &robot.dir)
-        .map_err(|e| ArenaError::Robot(format!("URDF: {e}")))?;
-    // Link names in UrdfRobot order (links may be squeezed away; map through their indices).
-    let link_names: Vec<String> = urdf_robot
-        .links
-        .iter()
-        .map(|l| robot.urdf.links[l.urdf_link_index].name.clone())
-        .collect();
-    // Insert links and colliders, then joints: multibody joints, except the robot's split joints
-    // (carriage mode), which become impulse joints so each limb is its own small multibody
-    // (rapier's multibody cost grows with links x dofs^2).
-    let split = cfg.robot.split_limbs && !floating;
-    let mut link_handles = Vec::with_capacity(urdf_robot.links.len());
-    let mut link_colliders = Vec::with_capacity(urdf_robot.links.len());
+    let urdf_robot = UrdfRobot::from_robot(&merged.robot, options, dir);
+    let mut link_bodies = vec![RigidBodyHandle::invalid(); merged.robot.links.len()];
+    let mut link_colliders = vec![Vec::new(); merged.robot.links.len()];
     for link in urdf_robot.links {
+        let i = link.urdf_link_index;
+        if link.colliders.len() != merged.collision_sources[i].len() {
+            return Err(ArenaError::Robot(format!(
+                "link '{}': {} collision elements gave {} colliders (primitive shapes only)",
+                merged.robot.links[i].name,
+                merged.collision_sources[i].len(),
+                link.colliders.len()
+            )));
+        }
         let body = bodies.insert(link.body);
-        let cs: Vec<ColliderHandle> = link
+        link_colliders[i] = link
             .colliders
             .into_iter()
             .map(|c| colliders.insert_with_parent(c.collider, body, bodies))
             .collect();
-        link_handles.push(body);
-        link_colliders.push(cs);
+        link_bodies[i] = body;
     }
-    let mut impulse = Vec::new();
     for j in urdf_robot.joints {
-        let name = &robot.urdf.joints[j.urdf_joint_index].name;
-        let (b1, b2) = (link_handles[j.link1], link_handles[j.link2]);
-        if split && robot.spec.split_joints.iter().any(|n| n == name) {
-            let mut data = j.joint;
-            data.contacts_enabled = false;
-            let h = impulse_joints.insert(b1, b2, data, true);
-            impulse.push((
-                name.clone(),
-                h,
-                b1,
-                b2,
-                data.local_frame1,
-                data.local_frame2,
-            ));
-        } else {
-            multibody_joints
-                .insert(b1, b2, j.joint, true)
-                .ok_or_else(|| ArenaError::Robot(format!("joint '{name}' closes a loop")))?;
-        }
+        let name = &merged.robot.joints[j.urdf_joint_index].name;
+        let (b1, b2) = (link_bodies[j.link1], link_bodies[j.link2]);
+        multibody_joints
+            .insert(b1, b2, j.joint, true)
+            .ok_or_else(|| ArenaError::Robot(format!("joint '{name}' closes a loop")))?;
     }
-    let link_bodies: Vec<RigidBodyHandle> = link_handles;
-    let body_of = |name: &str| -> Result<RigidBodyHandle, ArenaError> {
-        link_names
+    Ok(Loaded {
+        link_bodies,
+        link_colliders,
+    })
+}
+
+fn insert_humanoid(
+    cfg: &ArenaConfig,
+    robot: &RobotModel,
+    side: Side,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    multibody_joints: &mut MultibodyJointSet,
+) -> Result<Humanoid, ArenaError> {
+    let floating = cfg.robot.base_mode == BaseMode::Floating;
+    let merged = robot.merged(&cfg.robot)?;
+    let (frame, base_pose) = humanoid_frame(cfg, robot, side);
+    let loaded = load_links(
+        merged,
+        base_pose,
+        &robot.dir,
+        bodies,
+        colliders,
+        multibody_joints,
+    )?;
+    let links: Vec<LinkRef> = merged
+        .hosts
+        .iter()
+        .map(|h| LinkRef {
+            name: h.link.clone(),
+            body: loaded.link_bodies[h.host],
+            offset: iso_to_pose(&h.offset),
+        })
+        .collect();
+    let link = |name: &str| -> Result<&LinkRef, ArenaError> {
+        links
             .iter()
-            .position(|n| n == name)
-            .map(|i| link_bodies[i])
+            .find(|l| l.name == name)
             .ok_or_else(|| ArenaError::Robot(format!("link '{name}' has no body after loading")))
     };
-    let base_body = body_of(&robot.spec.base_link)?;
-    let paddle_body = body_of(&robot.spec.paddle_link)?;
-    let paddle_index = link_names
-        .iter()
-        .position(|n| n == &robot.spec.paddle_link)
-        .unwrap_or(0);
-    let paddle_collider = link_colliders[paddle_index]
-        .first()
-        .copied()
-        .ok_or_else(|| ArenaError::Robot("the paddle link has no collision shape".into()))?;
+    let base_body = link(&robot.spec.base_link)?.body;
+    let paddle = link(&robot.spec.paddle_link)?;
+    let (paddle_body, paddle_offset) = (paddle.body, paddle.offset);
+    let paddle_collider = set_surfaces(cfg, robot, merged, &loaded, side, colliders)?;
 
+    let carriage_range = [
+        cfg.robot.carriage_x_m,
+        cfg.robot.carriage_y_m,
+        cfg.robot.carriage_yaw_rad,
+    ]
+    .map(|r| [r[0] as f32, r[1] as f32]);
+    if !floating {
+        attach_carriage(cfg, frame, base_pose, base_body, bodies, multibody_joints)?;
+    }
+    let link_id = *multibody_joints
+        .rigid_body_link(base_body)
+        .ok_or_else(|| ArenaError::Robot("the base link is not in a multibody".into()))?;
+    let mb_index = link_id.multibody;
+    let mb = multibody_joints
+        .get_multibody_mut(mb_index)
+        .ok_or_else(|| ArenaError::Robot("the humanoid's multibody vanished".into()))?;
+    // Forward kinematics settles the root's type first: a fixed anchor's 6 free DoFs are dropped
+    // there (`Multibody::update_root_type`), which shifts every assembly id. Read dofs after it.
+    mb.forward_kinematics(bodies, true);
+    let carriage = if floating {
+        None
+    } else {
+        let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
+        Some((link_id.id, dof))
+    };
+    let joints = resolve_joints(cfg, robot, &loaded, merged, multibody_joints)?;
+    let mb = multibody_joints
+        .get_multibody_mut(mb_index)
+        .ok_or_else(|| ArenaError::Robot("the humanoid's multibody vanished".into()))?;
+    let mut carriage_damping0 = [0.0; 3];
+    if let (JointServo::Spring, Some((_, dof))) = (cfg.physics.joint_servo, carriage) {
+        for (k, d0) in carriage_damping0.iter_mut().enumerate() {
+            *d0 = mb.damping()[dof + k];
+            mb.damping_mut()[dof + k] += CARRIAGE_KD;
+        }
+    }
+    // Apply the stance pose (insertion leaves every coordinate at 0).
+    mb.set_self_contacts_enabled(false);
+    let mut disp = vec![0.0; mb.ndofs()];
+    for (k, j) in robot.joints.iter().enumerate() {
+        if let JointRef::Live { dof, .. } = joints[k] {
+            disp[dof] = j.stance as f32;
+        }
+    }
+    mb.apply_displacements(&disp);
+    mb.forward_kinematics(bodies, true);
+    mb.update_rigid_bodies(bodies, false);
+    let live_dofs = mb.ndofs();
+
+    Ok(Humanoid {
+        side,
+        multibody: mb_index,
+        targets: robot.stance(),
+        joints,
+        carriage,
+        base_body,
+        paddle_body,
+        paddle_offset,
+        paddle_collider,
+        links,
+        live_dofs,
+        carriage_range,
+        carriage_damping0,
+        inv_inertia: vec![0.0; live_dofs],
+        impulse_response: rapier3d::math::DVector::zeros(live_dofs),
+        servo_memory: vec![ServoMemory::default(); live_dofs],
+        stepped: false,
+        frame,
+    })
+}
+
+/// Collision groups, materials and surface codes of a humanoid's colliders; returns the blade's.
+fn set_surfaces(
+    cfg: &ArenaConfig,
+    robot: &RobotModel,
+    merged: &MergedUrdf,
+    loaded: &Loaded,
+    side: Side,
+    colliders: &mut ColliderSet,
+) -> Result<ColliderHandle, ArenaError> {
+    let floating = cfg.robot.base_mode == BaseMode::Floating;
     let (body_group, paddle_surface, body_surface) = match side {
         Side::A => (G_BODY_A, Surface::Paddle(Side::A), Surface::Body(Side::A)),
         Side::B => (G_BODY_B, Surface::Paddle(Side::B), Surface::Body(Side::B)),
@@ -613,179 +1025,158 @@ fn insert_humanoid(
     } else {
         G_BALL | G_SENSOR
     };
-    for (i, cs) in link_colliders.iter().enumerate() {
-        for &c in cs {
+    let mut paddle = None;
+    for (cs, sources) in loaded.link_colliders.iter().zip(&merged.collision_sources) {
+        for (&c, source) in cs.iter().zip(sources) {
             let co = &mut colliders[c];
-            if i == paddle_index {
+            if source == &robot.spec.paddle_link {
                 co.set_collision_groups(groups(G_PADDLE, G_BALL));
                 co.set_restitution(cfg.ball.paddle_restitution as f32);
                 co.set_restitution_combine_rule(CoefficientCombineRule::Max);
                 co.set_friction(cfg.ball.paddle_friction as f32);
                 co.set_friction_combine_rule(CoefficientCombineRule::Max);
                 co.user_data = paddle_surface.code();
+                paddle.get_or_insert(c);
             } else {
                 co.set_collision_groups(groups(body_group, body_filter));
                 co.set_restitution(cfg.ball.body_restitution as f32);
-                co.set_friction(0.8);
+                co.set_friction(cfg.ball.body_friction as f32);
                 co.user_data = body_surface.code();
             }
         }
     }
+    paddle.ok_or_else(|| ArenaError::Robot("the paddle link has no collision shape".into()))
+}
 
-    let mut carriage = None;
-    if !floating {
-        let anchor = bodies.insert(
-            RigidBodyBuilder::fixed()
-                .pose(frame * Pose::from_translation(Vector::new(0.0, 0.0, height))),
-        );
-        let mut joint = GenericJointBuilder::new(
-            JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
-        )
-        .limits(
-            JointAxis::LinX,
-            [rc.carriage_x_m[0] as f32, rc.carriage_x_m[1] as f32],
-        )
-        .limits(
-            JointAxis::LinY,
-            [rc.carriage_y_m[0] as f32, rc.carriage_y_m[1] as f32],
-        )
-        .limits(
-            JointAxis::AngZ,
-            [rc.carriage_yaw_rad[0] as f32, rc.carriage_yaw_rad[1] as f32],
-        )
-        .build();
-        for axis in CARRIAGE_AXES {
-            joint.set_motor_model(axis, MotorModel::ForceBased);
-            joint.set_motor(axis, 0.0, 0.0, CARRIAGE_KP, CARRIAGE_KD);
-            joint.set_motor_max_force(axis, CARRIAGE_FORCE_N_MAX);
+/// The planar carriage: a fixed anchor under the pelvis and a 3-DoF (x, y, yaw) joint.
+fn attach_carriage(
+    cfg: &ArenaConfig,
+    frame: Pose,
+    base_pose: Pose,
+    base_body: RigidBodyHandle,
+    bodies: &mut RigidBodySet,
+    multibody_joints: &mut MultibodyJointSet,
+) -> Result<(), ArenaError> {
+    let rc = &cfg.robot;
+    let anchor = bodies.insert(RigidBodyBuilder::fixed().pose(base_pose));
+    debug_assert_eq!(base_pose.translation.x, frame.translation.x);
+    let mut builder = GenericJointBuilder::new(
+        JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
+    );
+    if cfg.physics.joint_servo == JointServo::Motor {
+        builder = builder
+            .limits(
+                JointAxis::LinX,
+                [rc.carriage_x_m[0] as f32, rc.carriage_x_m[1] as f32],
+            )
+            .limits(
+                JointAxis::LinY,
+                [rc.carriage_y_m[0] as f32, rc.carriage_y_m[1] as f32],
+            )
+            .limits(
+                JointAxis::AngZ,
+                [rc.carriage_yaw_rad[0] as f32, rc.carriage_yaw_rad[1] as f32],
+            );
+    }
+    let mut joint = builder.build();
+    match cfg.physics.joint_servo {
+        JointServo::Motor => {
+            for axis in CARRIAGE_AXES {
+                joint.set_motor_model(axis, MotorModel::ForceBased);
+                joint.set_motor(axis, 0.0, 0.0, CARRIAGE_KP, CARRIAGE_KD);
+                joint.set_motor_max_force(axis, CARRIAGE_FORCE_N_MAX);
+            }
         }
-        multibody_joints
-            .insert(anchor, base_body, joint, true)
-            .ok_or_else(|| {
-                ArenaError::Robot("cannot attach the base link to its carriage".into())
-            })?;
+        JointServo::Spring => {}
     }
-    let link_id = *multibody_joints
-        .rigid_body_link(base_body)
-        .ok_or_else(|| ArenaError::Robot("the base link is not in a multibody".into()))?;
-    let mb_index = link_id.multibody;
-    if let Some(mb) = multibody_joints.get_multibody_mut(mb_index)
-        && !floating
+    let handle = multibody_joints
+        .insert(anchor, base_body, joint, true)
+        .ok_or_else(|| ArenaError::Robot("cannot attach the base link to its carriage".into()))?;
+    if cfg.physics.joint_servo == JointServo::Spring
+        && let Some((mb, id)) = multibody_joints.get_mut(handle)
+        && let Some(link) = mb.link_mut(id)
     {
-        let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
-        carriage = Some((link_id.id, dof));
+        for axis in CARRIAGE_SPATIAL {
+            link.joint.set_spring(axis, CARRIAGE_KP, 0.0);
+        }
     }
-    // Resolve every actuated joint and configure its motor (force-based PD, effort-capped).
+    Ok(())
+}
+
+/// Every actuated joint's place (a live multibody dof or a frozen angle), with its servo set up:
+/// a force-based motor with rapier's limits, or an implicit spring and damping without them.
+fn resolve_joints(
+    cfg: &ArenaConfig,
+    robot: &RobotModel,
+    loaded: &Loaded,
+    merged: &MergedUrdf,
+    multibody_joints: &mut MultibodyJointSet,
+) -> Result<Vec<JointRef>, ArenaError> {
+    let frozen = robot.frozen_angles(&cfg.robot);
     let mut joints = Vec::with_capacity(robot.joints.len());
-    let mut multibodies = vec![mb_index];
     for j in &robot.joints {
-        let child = body_of(&j.child_link)?;
-        if let Some(&(_, handle, body1, body2, frame1, frame2)) =
-            impulse.iter().find(|(n, ..)| n == &j.name)
-        {
-            let limb = multibody_joints.rigid_body_link(body2).map(|l| l.multibody);
-            if let Some(limb) = limb
-                && !multibodies.contains(&limb)
-            {
-                multibodies.push(limb);
-            }
-            if let Some(joint) = impulse_joints.get_mut(handle, false) {
-                configure_motor(&mut joint.data, j);
-            }
-            joints.push(JointRef::Impulse {
-                handle,
-                body1,
-                body2,
-                frame1,
-                frame2,
-                limb,
+        if let Some(&angle) = frozen.get(&j.name) {
+            joints.push(JointRef::Frozen {
+                angle: angle as f32,
             });
             continue;
         }
+        let child = merged
+            .host_of(&j.child_link)
+            .map(|h| loaded.link_bodies[h.host])
+            .ok_or_else(|| ArenaError::Robot(format!("joint '{}' has no child body", j.name)))?;
         let l = *multibody_joints.rigid_body_link(child).ok_or_else(|| {
             ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name))
         })?;
         let mb = multibody_joints
             .get_multibody_mut(l.multibody)
             .ok_or_else(|| ArenaError::Robot("multibody vanished".into()))?;
-        let link = mb
-            .link_mut(l.id)
+        let (dof, ndofs) = mb
+            .link(l.id)
+            .map(|link| (link.assembly_id(), link.joint().ndofs()))
             .ok_or_else(|| ArenaError::Robot("bad link".into()))?;
-        if link.joint().ndofs() != 1 {
+        if ndofs != 1 {
             return Err(ArenaError::Robot(format!(
                 "joint '{}' is not a 1-DoF joint",
                 j.name
             )));
         }
-        let dof = link.assembly_id();
-        configure_motor(&mut link.joint.data, j);
-        joints.push(JointRef::Multibody {
+        let damping0 = mb.damping()[dof];
+        if cfg.physics.joint_servo == JointServo::Spring {
+            mb.damping_mut()[dof] += j.kd as f32;
+        }
+        let link = mb
+            .link_mut(l.id)
+            .ok_or_else(|| ArenaError::Robot("bad link".into()))?;
+        match cfg.physics.joint_servo {
+            JointServo::Motor => configure_motor(&mut link.joint.data, j),
+            JointServo::Spring => {
+                link.joint.data.limit_axes = JointAxesMask::empty();
+                link.joint.data.motor_axes = JointAxesMask::empty();
+                link.joint
+                    .set_spring(REVOLUTE_AXIS, j.kp as f32, j.stance as f32);
+            }
+        }
+        joints.push(JointRef::Live {
             mb: l.multibody,
             link: l.id,
             dof,
+            damping0,
         });
-        if !multibodies.contains(&l.multibody) {
-            multibodies.push(l.multibody);
-        }
     }
-    // Places the child of impulse joint `k` from its parent at the stance angle.
-    let place = |bodies: &mut RigidBodySet, k: usize, limb_of: Option<MultibodyIndex>| {
-        if let JointRef::Impulse {
-            body1,
-            body2,
-            frame1,
-            frame2,
-            limb,
-            ..
-        } = joints[k]
-            && limb == limb_of
-        {
-            let parent = *bodies[body1].position();
-            let rot = Pose::from_rotation(Rotation::from_rotation_x(robot.joints[k].stance as f32));
-            bodies[body2].set_position(parent * frame1 * rot * frame2.inverse(), false);
-        }
-    };
-    // Links that are no multibody's (a chain split at every joint) are placed in joint order.
-    for k in 0..joints.len() {
-        place(bodies, k, None);
-    }
-    // Apply the stance pose (insertion leaves every coordinate at 0), base multibody first, then
-    // each split-off limb placed from its parent through its impulse joint at the stance angle.
-    for &mbi in &multibodies {
-        for k in 0..joints.len() {
-            place(bodies, k, Some(mbi));
-        }
-        let Some(mb) = multibody_joints.get_multibody_mut(mbi) else {
-            continue;
-        };
-        mb.set_self_contacts_enabled(false);
-        let mut disp = vec![0.0; mb.ndofs()];
-        for (k, j) in robot.joints.iter().enumerate() {
-            if let JointRef::Multibody { mb: m, dof, .. } = joints[k]
-                && m == mbi
-            {
-                disp[dof] = j.stance as f32;
-            }
-        }
-        mb.apply_displacements(&disp);
-        // Read the root pose from its body: the anchor, the shifted pelvis, or a placed limb root.
-        mb.forward_kinematics(bodies, true);
-        mb.update_rigid_bodies(bodies, false);
-    }
+    Ok(joints)
+}
 
-    Ok(Humanoid {
-        side,
-        multibody: mb_index,
-        multibodies,
-        joints,
-        carriage,
-        base_body,
-        paddle_body,
-        paddle_collider,
-        link_bodies,
-        link_names,
-        frame,
-    })
+fn iso_to_pose(t: &nalgebra::Isometry3<f64>) -> Pose {
+    let q = t.rotation.coords;
+    Pose::from_parts(
+        Vector::new(
+            t.translation.x as f32,
+            t.translation.y as f32,
+            t.translation.z as f32,
+        ),
+        Rotation::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32).normalize(),
+    )
 }
 
 fn configure_motor(data: &mut GenericJoint, j: &crate::robot::JointInfo) {
@@ -807,3 +1198,9 @@ pub const CARRIAGE_KP: f32 = 40_000.0;
 pub const CARRIAGE_KD: f32 = 2_500.0;
 /// Carriage force limit (N): 35 kg at 4.7 m/s^2 needs 165 N; headroom for tracking (chosen).
 pub const CARRIAGE_FORCE_N_MAX: f32 = 3_000.0;
+/// The carriage servo on every axis.
+const CARRIAGE_SERVO: Servo = Servo {
+    kp: CARRIAGE_KP,
+    kd: CARRIAGE_KD,
+    effort: CARRIAGE_FORCE_N_MAX,
+};

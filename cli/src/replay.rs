@@ -77,17 +77,18 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
 /// Replays a stored match.
 pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
     let (spec, m) = stored_spec(db, match_id).await?;
+    if m.spec.arena_version != arena::ARENA_VERSION {
+        bail!(
+            "match {match_id} belongs to arena {}, but this build simulates {}: a match replays \
+             only on the arena version that played it (build that version to replay it)",
+            m.spec.arena_version,
+            arena::ARENA_VERSION
+        );
+    }
     if m.status != "done" {
         bail!(
             "match {match_id} is {}, not done: nothing to compare",
             m.status
-        );
-    }
-    if m.spec.arena_version != arena::ARENA_VERSION {
-        bail!(
-            "match {match_id} was played on {}, this build is {}",
-            m.spec.arena_version,
-            arena::ARENA_VERSION
         );
     }
     let out = tokio::task::spawn_blocking(move || worker::play_match(&spec))

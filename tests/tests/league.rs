@@ -116,6 +116,24 @@ async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
         last["stored_sha256"],
         m.events.as_ref().unwrap().events_sha256.as_str()
     );
+    // The same match stored by another arena version is refused with a clear message.
+    let store = storage::Store::open(&db).await.unwrap();
+    let mut old = store.match_spec(&m.match_id).await.unwrap();
+    old.match_id = "m-older-arena".into();
+    old.arena_version = "arena-0.1.0+physics.1".into();
+    store.insert_match(&old, 0).await.unwrap();
+    store.close().await;
+    let out = std::process::Command::new(league_bin())
+        .args(["replay", "m-older-arena", "--db"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("arena-0.1.0+physics.1") && err.contains(arena::ARENA_VERSION),
+        "{err}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread")]

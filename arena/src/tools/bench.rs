@@ -41,6 +41,15 @@ pub struct Report {
     pub arena_version: String,
     /// Whether rapier's enhanced determinism is compiled in.
     pub enhanced_determinism: bool,
+    /// Simulated degrees of freedom per humanoid (carriage included, frozen joints excluded).
+    pub live_dofs: usize,
+    /// Rigid bodies per humanoid that rapier simulates (links after merging).
+    pub bodies_per_humanoid: usize,
+    /// How joints are servoed.
+    pub joint_servo: crate::config::JointServo,
+    /// Where an arena physics step's time goes (microseconds of one thread per physics step),
+    /// from one extra repetition with phase timing on (not part of the rates above).
+    pub phase_us_per_physics_step: crate::arena::PhaseTimes,
 }
 
 /// The median (0 for none).
@@ -112,6 +121,14 @@ pub fn run(
         }
         arena_rates.push(rate);
     }
+    let phases = profile_phases(&mut batch, &mut players, rep_s.min(2.0))?;
+    let live_dofs = batch.arenas.first().map_or(0, |a| a.live_dofs());
+    let bodies_per_humanoid = batch.arenas.first().map_or(0, |a| {
+        let mut b: Vec<_> = a.world.humanoids[0].links.iter().map(|l| l.body).collect();
+        b.sort_by_key(|h| h.into_raw_parts());
+        b.dedup();
+        b.len()
+    });
     drop(batch);
 
     let pool = rayon::ThreadPoolBuilder::new()
@@ -156,8 +173,17 @@ pub fn run(
         config_hash: cfg.hash(),
         arena_version: crate::ARENA_VERSION.to_string(),
         enhanced_determinism: crate::arena::ENHANCED_DETERMINISM,
+        live_dofs,
+        bodies_per_humanoid,
+        joint_servo: cfg.physics.joint_servo,
+        phase_us_per_physics_step: phases,
     };
     if progress {
+        let p = &report.phase_us_per_physics_step;
+        eprintln!(
+            "phases (us per physics step, one thread): rapier {:.1}, forces {:.1}, referee {:.1}, mocap {:.1}, observe {:.1}; {} live dofs per humanoid",
+            p.rapier_s, p.forces_s, p.referee_s, p.mocap_s, p.observe_s, report.live_dofs
+        );
         eprintln!(
             "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3}",
             report.robot,
@@ -171,4 +197,61 @@ pub fn run(
         );
     }
     Ok(report)
+}
+
+/// Steps the batch for `secs` with phase timing on; microseconds per physics step per phase.
+fn profile_phases(
+    batch: &mut ArenaBatch,
+    players: &mut [[Tracker; 2]],
+    secs: f64,
+) -> Result<crate::arena::PhaseTimes, ArenaError> {
+    for a in &mut batch.arenas {
+        a.set_profiling(true);
+    }
+    let steps0: u64 = batch.arenas.iter().map(|a| a.physics_steps()).sum();
+    let start = Instant::now();
+    let mut finished = crate::arena::PhaseTimes::default();
+    let mut finished_steps = 0u64;
+    while start.elapsed().as_secs_f64() < secs {
+        batch.step_with(players, |p, arena| {
+            let o = arena.output();
+            [
+                p[0].act(&o.obs[0], &o.mocap[0]),
+                p[1].act(&o.obs[1], &o.mocap[1]),
+            ]
+        });
+        for (i, r) in batch.results.iter_mut().enumerate() {
+            if r.is_err() {
+                let a = &mut batch.arenas[i];
+                add_phases(&mut finished, &a.phase_times());
+                finished_steps += a.physics_steps();
+                a.reset(2_000_000 + i as u64 + finished_steps)?;
+                a.set_profiling(true);
+                *r = Ok(());
+            }
+        }
+    }
+    let mut total = finished;
+    let mut steps = finished_steps;
+    for a in &mut batch.arenas {
+        add_phases(&mut total, &a.phase_times());
+        steps += a.physics_steps();
+        a.set_profiling(false);
+    }
+    let n = steps.saturating_sub(steps0).max(1) as f64 * 1e-6;
+    Ok(crate::arena::PhaseTimes {
+        rapier_s: total.rapier_s / n,
+        forces_s: total.forces_s / n,
+        referee_s: total.referee_s / n,
+        mocap_s: total.mocap_s / n,
+        observe_s: total.observe_s / n,
+    })
+}
+
+fn add_phases(acc: &mut crate::arena::PhaseTimes, t: &crate::arena::PhaseTimes) {
+    acc.rapier_s += t.rapier_s;
+    acc.forces_s += t.forces_s;
+    acc.referee_s += t.referee_s;
+    acc.mocap_s += t.mocap_s;
+    acc.observe_s += t.observe_s;
 }

@@ -230,8 +230,8 @@ fn fast_balls_never_pass_through_a_swinging_paddle() {
             arena.step(&a).unwrap();
         }
         let h = &arena.world.humanoids[1];
-        let body = &arena.world.bodies[h.paddle_body];
-        let (c, vel, rot) = (body.translation(), body.linvel(), body.rotation());
+        let (pose, vel, _) = h.blade_state(&arena.world.bodies);
+        let (c, rot) = (pose.translation, pose.rotation);
         speeds.push(vel.length());
         let n = rot * rapier3d::math::Vector::X;
         let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };

@@ -5,6 +5,7 @@ mod ball;
 mod determinism;
 mod humanoid;
 mod scenarios;
+mod swing;
 
 use arena::obs::Action;
 use arena::{Arena, ArenaConfig};

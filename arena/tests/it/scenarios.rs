@@ -20,7 +20,7 @@ fn point_of(kinds: &[EventKind]) -> Option<(Side, PointReason)> {
 /// at about `speed_out` m/s.
 fn aim_at_paddle(arena: &mut Arena, side: Side, speed_out: f64) {
     let h = &arena.world.humanoids[side.index()];
-    let pose = *arena.world.bodies[h.paddle_body].position();
+    let pose = h.blade_pose(&arena.world.bodies);
     let c = pose.translation;
     let mut n = pose.rotation * rapier3d::math::Vector::X;
     let toward = if side == Side::A { 1.0 } else { -1.0 };
