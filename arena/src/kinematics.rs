@@ -18,6 +18,9 @@ struct ChainJoint {
     joint: Option<usize>,
 }
 
+/// Most actuated joints a paddle chain may have (the g1 arm and waist: 10).
+pub const CHAIN_JOINTS_MAX: usize = 16;
+
 /// The kinematic chain from the carriage through the base link to the paddle link.
 #[derive(Debug, Clone)]
 pub struct PaddleChain {
@@ -64,11 +67,47 @@ impl PaddleChain {
             link = j.parent.link.clone();
         }
         elems.reverse();
-        let joints = elems.iter().filter_map(|e| e.joint).collect();
+        let joints: Vec<usize> = elems.iter().filter_map(|e| e.joint).collect();
+        assert!(
+            joints.len() <= CHAIN_JOINTS_MAX,
+            "a paddle chain of {} joints exceeds CHAIN_JOINTS_MAX",
+            joints.len()
+        );
         Self {
             elems,
             joints,
             base_height_m,
+        }
+    }
+
+    /// Paddle pose for joint angles `q` (robot order) and carriage `(x, y, yaw)`, with each
+    /// chain joint's world axis and a point on it written to `axes` (chain order, as many as
+    /// fit): what the analytic jacobian needs.
+    fn forward_axes(
+        &self,
+        q: &[f64],
+        base: [f64; 3],
+        axes: &mut [(Vector3<f64>, Vector3<f64>)],
+    ) -> PaddlePose {
+        let mut t = Isometry3::from_parts(
+            Translation3::new(base[0], base[1], self.base_height_m),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), base[2]),
+        );
+        let mut k = 0;
+        for e in &self.elems {
+            t *= e.origin;
+            if let (Some(axis), Some(j)) = (e.axis, e.joint) {
+                if let Some(slot) = axes.get_mut(k) {
+                    *slot = (t.rotation * axis, t.translation.vector);
+                }
+                k += 1;
+                let axis = nalgebra::Unit::new_normalize(axis);
+                t *= UnitQuaternion::from_axis_angle(&axis, q[j]);
+            }
+        }
+        PaddlePose {
+            pos: t.translation.vector,
+            normal: t.rotation * Vector3::x(),
         }
     }
 
@@ -167,10 +206,10 @@ impl PaddleChain {
         let n = n_joints + if base_limits.is_some() { 3 } else { 0 };
         let rows = if normal.is_some() { 6 } else { 3 };
         let damping = 0.05;
-        let eps = 1e-5;
         let mut err = f64::INFINITY;
         for _ in 0..iterations {
-            let p = self.forward(q, *base);
+            let mut axes = [(Vector3::zeros(), Vector3::zeros()); CHAIN_JOINTS_MAX];
+            let p = self.forward_axes(q, *base, &mut axes);
             let mut e = DVector::zeros(rows);
             let dp = target - p.pos;
             e.fixed_rows_mut::<3>(0).copy_from(&dp);
@@ -182,25 +221,28 @@ impl PaddleChain {
             if e.norm() < 1e-4 {
                 break;
             }
+            // The analytic jacobian: a revolute joint with world axis `a` through `c` moves the
+            // blade centre by `a x (pos - c)` and turns its normal by `a x normal`; the carriage
+            // translates along its own x and y and turns about z through its centre.
             let mut jac = DMatrix::zeros(rows, n);
             for c in 0..n {
-                let p2 = if c < n_joints {
-                    let j = self.joints[c];
-                    let saved = q[j];
-                    q[j] = saved + eps;
-                    let p2 = self.forward(q, *base);
-                    q[j] = saved;
-                    p2
+                let (dpos, dn) = if c < n_joints {
+                    let (a, at) = axes[c];
+                    (a.cross(&(p.pos - at)), a.cross(&p.normal))
                 } else {
-                    let mut b2 = *base;
-                    b2[c - n_joints] += eps;
-                    self.forward(q, b2)
+                    let centre = Vector3::new(base[0], base[1], self.base_height_m);
+                    match c - n_joints {
+                        0 => (Vector3::new(1.0, 0.0, 0.0), Vector3::zeros()),
+                        1 => (Vector3::new(0.0, 1.0, 0.0), Vector3::zeros()),
+                        _ => {
+                            let z = Vector3::z();
+                            (z.cross(&(p.pos - centre)), z.cross(&p.normal))
+                        }
+                    }
                 };
-                let dpos = (p2.pos - p.pos) / eps;
                 jac.fixed_view_mut::<3, 1>(0, c).copy_from(&dpos);
                 if rows == 6 {
-                    let dn = (p2.normal - p.normal) / eps * normal_weight;
-                    jac.fixed_view_mut::<3, 1>(3, c).copy_from(&dn);
+                    jac.fixed_view_mut::<3, 1>(3, c).copy_from(&(dn * normal_weight));
                 }
             }
             let jt = jac.transpose();
@@ -217,5 +259,40 @@ impl PaddleChain {
             }
         }
         err
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let robot = RobotModel::load("g1").unwrap();
+        let chain = PaddleChain::new(&robot, robot.spec.carriage_height_m);
+        let mut q: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
+        for (k, &j) in chain.joints.iter().enumerate() {
+            q[j] += 0.1 * (k as f64 + 1.0).sin();
+        }
+        let base = [0.1, -0.2, 0.3];
+        let mut axes = [(Vector3::zeros(), Vector3::zeros()); CHAIN_JOINTS_MAX];
+        let p = chain.forward_axes(&q, base, &mut axes);
+        let eps = 1e-6;
+        for (c, &j) in chain.joints.iter().enumerate() {
+            let mut q2 = q.clone();
+            q2[j] += eps;
+            let p2 = chain.forward(&q2, base);
+            let (a, at) = axes[c];
+            let fd = (p2.pos - p.pos) / eps;
+            assert!((fd - a.cross(&(p.pos - at))).norm() < 1e-5, "joint {j}");
+            let fdn = (p2.normal - p.normal) / eps;
+            assert!((fdn - a.cross(&p.normal)).norm() < 1e-5, "joint {j} normal");
+        }
+        // IK reaches a reachable target.
+        let target = chain.forward(&q, base).pos;
+        let mut q0: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
+        let (lo, hi): (Vec<f64>, Vec<f64>) = robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
+        let err = chain.solve(&mut q0, base, target, None, 0.0, &lo, &hi, 30);
+        assert!(err < 1e-3, "IK error {err}");
     }
 }

@@ -251,6 +251,24 @@ impl RobotModel {
                 .collect()
         };
         index(&spec.frozen_joints, "frozen_joints")?;
+        let mut chain = 0;
+        let mut link = spec.paddle_link.as_str();
+        while let Some(j) = urdf.joints.iter().find(|j| j.child.link == link) {
+            chain += usize::from(j.joint_type == urdf_rs::JointType::Revolute);
+            link = &j.parent.link;
+        }
+        if link != spec.base_link {
+            return Err(ArenaError::Robot(format!(
+                "the paddle link '{}' does not hang below base_link '{}'",
+                spec.paddle_link, spec.base_link
+            )));
+        }
+        if chain > crate::kinematics::CHAIN_JOINTS_MAX {
+            return Err(ArenaError::Robot(format!(
+                "the paddle chain has {chain} joints; at most {} are supported",
+                crate::kinematics::CHAIN_JOINTS_MAX
+            )));
+        }
         if spec
             .frozen_joints
             .iter()

@@ -6,11 +6,29 @@ use arena::scripted::{Controller, Tracker};
 use arena::{Action, Arena, ArenaError, Event};
 
 fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {
-    let cfg = ArenaConfig::default();
+    run_with(seed, control_steps, &ArenaConfig::default(), true).0
+}
+
+/// Tracker vs tracker; with `sparse` false, the stock dense mass-matrix assembly of rapier
+/// (`Multibody::set_sparse_mass_matrix`). Also returns the state bits after every step.
+#[allow(clippy::type_complexity)]
+fn run_with(
+    seed: u64,
+    control_steps: usize,
+    cfg: &ArenaConfig,
+    sparse: bool,
+) -> ((Vec<Event>, Vec<u32>), Vec<Vec<u32>>) {
     let mut arena = Arena::new(cfg.clone(), seed).unwrap();
-    let robot = arena.robot().clone();
-    let mut p = [Tracker::new(&robot, &cfg), Tracker::new(&robot, &cfg)];
+    for side in arena::Side::BOTH {
+        let mb = arena.world.humanoids[side.index()].multibody;
+        if let Some(m) = arena.world.multibody_joints.get_multibody_mut(mb) {
+            m.set_sparse_mass_matrix(sparse);
+        }
+    }
+    let mut trace = vec![];
     let mut events = vec![];
+    let robot = arena.robot().clone();
+    let mut p = [Tracker::new(&robot, cfg), Tracker::new(&robot, cfg)];
     for _ in 0..control_steps {
         let o = arena.output();
         let a = [
@@ -18,8 +36,29 @@ fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {
             p[1].act(&o.obs[1], &o.mocap[1]),
         ];
         events.extend_from_slice(&arena.step(&a).unwrap().events);
+        trace.push(state_bits(&arena));
     }
-    (events, state_bits(&arena))
+    ((events, state_bits(&arena)), trace)
+}
+
+#[test]
+fn sparse_mass_matrix_is_bit_identical_to_rapiers_dense_one() {
+    // The vendored rapier's one change (vendor/README.md) against its stock code path, on the
+    // frozen world and on the whole robot, in carriage and floating mode: every step's state
+    // has the same bits.
+    let mut whole = ArenaConfig::default();
+    whole.robot.freeze_joints = false;
+    let mut floating = ArenaConfig::default();
+    floating.robot.base_mode = arena::config::BaseMode::Floating;
+    for cfg in [ArenaConfig::default(), whole, floating] {
+        let (a, ta) = run_with(5, 120, &cfg, true);
+        let (b, tb) = run_with(5, 120, &cfg, false);
+        assert!(!a.0.is_empty());
+        assert_eq!(a, b);
+        for (k, (x, y)) in ta.iter().zip(&tb).enumerate() {
+            assert_eq!(x, y, "state differs after control step {k}");
+        }
+    }
 }
 
 fn state_bits(arena: &Arena) -> Vec<u32> {
