@@ -567,6 +567,7 @@ impl Arena {
         self.world.step_physics();
         self.lap(Phase::Rapier);
         for side in Side::BOTH {
+            self.world.correct_servo_forces(side, &self.servos);
             self.world.enforce_limits(side, &self.robot.joints);
         }
         probe(false);

@@ -242,7 +242,8 @@ impl PaddleChain {
                 };
                 jac.fixed_view_mut::<3, 1>(0, c).copy_from(&dpos);
                 if rows == 6 {
-                    jac.fixed_view_mut::<3, 1>(3, c).copy_from(&(dn * normal_weight));
+                    jac.fixed_view_mut::<3, 1>(3, c)
+                        .copy_from(&(dn * normal_weight));
                 }
             }
             let jt = jac.transpose();
@@ -291,7 +292,8 @@ mod tests {
         // IK reaches a reachable target.
         let target = chain.forward(&q, base).pos;
         let mut q0: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
-        let (lo, hi): (Vec<f64>, Vec<f64>) = robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
+        let (lo, hi): (Vec<f64>, Vec<f64>) =
+            robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
         let err = chain.solve(&mut q0, base, target, None, 0.0, &lo, &hi, 30);
         assert!(err < 1e-3, "IK error {err}");
     }

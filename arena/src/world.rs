@@ -476,6 +476,9 @@ pub struct ServoMemory {
     pub qd: f32,
     /// The spring command of the last step; `None` before the first.
     pub cmd: Option<SpringCommand>,
+    /// The velocity rapier's step reached, before the arena's corrections, limits and caps
+    /// (which are no force of the body's); `None` if not recorded.
+    pub qd_reached: Option<f32>,
 }
 
 impl ServoMemory {
@@ -483,6 +486,7 @@ impl ServoMemory {
     /// it reached: the observed one less what the servo's own force explains. Then remembers
     /// this step's state and command.
     pub fn a_free(&self, qd: f32, dt: f32, inv_m: f32) -> f32 {
+        let qd = self.qd_reached.unwrap_or(qd);
         match self.cmd {
             Some(c) => {
                 let f_servo = c.stiffness * (c.rest - self.q - dt * qd) - c.damping * qd;
@@ -630,6 +634,7 @@ impl World {
                 q,
                 qd,
                 cmd: Some(cmd),
+                qd_reached: None,
             };
             l.joint.set_spring(REVOLUTE_AXIS, cmd.stiffness, cmd.rest);
             m.damping_mut()[dof] = damping0 + cmd.damping;
@@ -720,6 +725,7 @@ impl World {
                         q,
                         qd: qd[k],
                         cmd: Some(cmds[k]),
+                        qd_reached: None,
                     };
                     link.joint
                         .set_spring(CARRIAGE_SPATIAL[k], cmds[k].stiffness, cmds[k].rest);
@@ -729,6 +735,75 @@ impl World {
         if self.servo == JointServo::Spring {
             for (k, cmd) in cmds.iter().enumerate() {
                 m.damping_mut()[dof + k] = h.carriage_damping0[k] + cmd.damping;
+            }
+        }
+    }
+
+    /// After a physics step under the spring servo: where a joint's spring applied a force that
+    /// differs from the capped PD law at the velocity the step reached (a swing's first step, when
+    /// the other joints' torques accelerate this one more than the last step predicted), the
+    /// generalized impulse along the joint that makes up the difference, spread through the
+    /// inverse mass matrix as a motor row's impulse is. One pass over the joints, in order.
+    /// Also records the velocity each axis reached for the next step's `a_free` estimate, before
+    /// the limits and velocity caps change it (they are no force of the body's: counting them
+    /// once made every capped swing's next step mispredict its saturation).
+    pub fn correct_servo_forces(&mut self, side: Side, servos: &[Servo]) {
+        if self.servo != JointServo::Spring {
+            return;
+        }
+        let dt = self.params.dt;
+        let h = &mut self.humanoids[side.index()];
+        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+            return;
+        };
+        for (mem, &v) in h
+            .servo_memory
+            .iter_mut()
+            .zip(m.generalized_velocity().iter())
+        {
+            mem.qd_reached = Some(v);
+        }
+        for ((j, &target), servo) in h.joints.iter().zip(&h.targets).zip(servos) {
+            let JointRef::Live { dof, .. } = *j else {
+                continue;
+            };
+            let mem = h.servo_memory[dof];
+            let Some(cmd) = mem.cmd else {
+                continue;
+            };
+            let v = m.generalized_velocity()[dof];
+            let c = servo.kp * dt + servo.kd;
+            // The motor's law at the reached velocity, and what the spring applied.
+            let f_pd = servo.kp * (target - mem.q - dt * v) - servo.kd * v;
+            let f_cap = f_pd.clamp(-servo.effort, servo.effort);
+            let x_self = {
+                let x = &mut h.impulse_response;
+                x.fill(0.0);
+                x[dof] = 1.0;
+                if !m.inv_augmented_mass().solve_mut(x) || x[dof] <= 0.0 {
+                    continue;
+                }
+                x[dof]
+            };
+            let impulse = if cmd.stiffness == servo.kp {
+                // The spring was the PD law itself: only an excess over the cap needs removing.
+                (f_cap - f_pd) * dt
+            } else {
+                // The soft spring applied the cap; the law may want less once the step is known.
+                let applied = servo.effort.copysign(cmd.rest - mem.q);
+                if f_cap == applied {
+                    0.0
+                } else {
+                    (f_pd - applied) * dt / (1.0 + c * x_self * dt)
+                }
+            };
+            if impulse == 0.0 || !impulse.is_finite() {
+                continue;
+            }
+            let x = &h.impulse_response;
+            let mut gv = m.generalized_velocity_mut();
+            for (g, r) in gv.iter_mut().zip(x.iter()) {
+                *g += r * impulse;
             }
         }
     }
