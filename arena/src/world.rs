@@ -776,26 +776,24 @@ impl World {
             // The motor's law at the reached velocity, and what the spring applied.
             let f_pd = servo.kp * (target - mem.q - dt * v) - servo.kd * v;
             let f_cap = f_pd.clamp(-servo.effort, servo.effort);
-            let x_self = {
-                let x = &mut h.impulse_response;
-                x.fill(0.0);
-                x[dof] = 1.0;
-                if !m.inv_augmented_mass().solve_mut(x) || x[dof] <= 0.0 {
-                    continue;
-                }
-                x[dof]
-            };
-            let impulse = if cmd.stiffness == servo.kp {
-                // The spring was the PD law itself: only an excess over the cap needs removing.
+            let pd_spring = cmd.stiffness == servo.kp;
+            let applied = servo.effort.copysign(cmd.rest - mem.q);
+            if (pd_spring && f_cap == f_pd) || (!pd_spring && f_cap == applied) {
+                continue; // the common case: nothing to make up, no solve.
+            }
+            // The response to a unit impulse along `dof`: column `dof` of A^-1.
+            let x = &mut h.impulse_response;
+            x.fill(0.0);
+            x[dof] = 1.0;
+            if !m.inv_augmented_mass().solve_mut(x) || x[dof] <= 0.0 {
+                continue;
+            }
+            let impulse = if pd_spring {
+                // The spring was the PD law itself: remove the excess over the cap.
                 (f_cap - f_pd) * dt
             } else {
-                // The soft spring applied the cap; the law may want less once the step is known.
-                let applied = servo.effort.copysign(cmd.rest - mem.q);
-                if f_cap == applied {
-                    0.0
-                } else {
-                    (f_pd - applied) * dt / (1.0 + c * x_self * dt)
-                }
+                // The soft spring applied the cap; the law wants less once the step is known.
+                (f_pd - applied) * dt / (1.0 + c * x[dof] * dt)
             };
             if impulse == 0.0 || !impulse.is_finite() {
                 continue;

@@ -1,7 +1,9 @@
 //! `arena bench`: agent control steps per second for [`ArenaBatch`] on all cores, tracker vs
-//! tracker with every motor and limit on, against the same world (same builder, same parameters,
-//! same threads) stepped by rapier alone, so `overhead_ratio` shows the arena's own cost.
+//! tracker with every servo and limit on, against the same world (same builder, same parameters,
+//! same threads) stepped by rapier alone, so `overhead_ratio` shows the arena's own cost (the
+//! trackers' time is measured and taken out of it; `overhead_ratio_with_controllers` keeps it).
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -19,12 +21,17 @@ use crate::world::World;
 pub struct Report {
     /// Agent control steps per second (two agents per arena control step), median of the reps.
     pub agent_steps_per_s: f64,
-    /// Physics steps per second of the full arena, median.
+    /// Physics steps per second of the full arena, median (controllers included).
     pub arena_physics_steps_per_s: f64,
     /// Physics steps per second of the same world stepped by rapier alone, median.
     pub bare_physics_steps_per_s: f64,
-    /// bare / arena: the arena's own cost factor.
+    /// bare / arena, the arena's rate counted without the controllers' time (each thread's
+    /// wall time less the time its trackers spent choosing actions): the arena's own cost factor.
     pub overhead_ratio: f64,
+    /// bare / arena with the controllers' time included (what a user of these controllers sees).
+    pub overhead_ratio_with_controllers: f64,
+    /// The trackers' time per control step of one arena (both players, one thread, us).
+    pub controller_us_per_control_step: f64,
     /// Robot.
     pub robot: String,
     /// Threads.
@@ -88,38 +95,33 @@ pub fn run(
     let mut players: Vec<[Tracker; 2]> = (0..n)
         .map(|_| [Tracker::new(&robot, cfg), Tracker::new(&robot, cfg)])
         .collect();
-    let mut arena_rates = Vec::new();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ArenaError::Config(format!("thread pool: {e}")))?;
+    let mut worlds = (0..n)
+        .map(|_| World::build(cfg, &robot))
+        .collect::<Result<Vec<_>, _>>()?;
+    // Arena and bare repetitions alternate, so a shared machine's drift lands on both sides of
+    // each pair; the ratios are per pair, then their median.
+    let (mut arena_rates, mut bare_rates, mut controller_us) = (vec![], vec![], vec![]);
+    let (mut own_ratios, mut all_ratios) = (vec![], vec![]);
     for rep in 0..reps {
-        let start = Instant::now();
-        let mut control_steps = 0u64;
-        while start.elapsed().as_secs_f64() < rep_s {
-            batch.step_with(&mut players, |p, arena| {
-                let o = arena.output();
-                [
-                    p[0].act(&o.obs[0], &o.mocap[0]),
-                    p[1].act(&o.obs[1], &o.mocap[1]),
-                ]
-            });
-            for (i, r) in batch.results.iter_mut().enumerate() {
-                if r.is_err() {
-                    // A finished match: start a new one so the batch keeps its size.
-                    batch.arenas[i].reset(1_000 + i as u64 + control_steps)?;
-                    *r = Ok(());
-                }
-            }
-            control_steps += n as u64;
-        }
-        let secs = start.elapsed().as_secs_f64();
-        let rate = control_steps as f64 * substeps / secs;
+        let (rate, own_rate, ctrl_us) =
+            arena_rep(&mut batch, &mut players, rep_s, threads, substeps)?;
+        let bare = bare_rep(&pool, &mut worlds, rep_s, cfg.physics.substeps);
         if progress {
             eprintln!(
-                "arena rep {}/{reps}: {:.0} physics steps/s, {:.0} agent steps/s",
+                "rep {}/{reps}: arena {rate:.0} physics steps/s ({:.0} agent steps/s), bare {bare:.0}",
                 rep + 1,
-                rate,
                 2.0 * rate / substeps
             );
         }
         arena_rates.push(rate);
+        bare_rates.push(bare);
+        controller_us.push(ctrl_us);
+        own_ratios.push(bare / own_rate);
+        all_ratios.push(bare / rate);
     }
     let phases = profile_phases(&mut batch, &mut players, rep_s.min(2.0))?;
     let live_dofs = batch.arenas.first().map_or(0, |a| a.live_dofs());
@@ -129,42 +131,15 @@ pub fn run(
         b.dedup();
         b.len()
     });
-    drop(batch);
-
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| ArenaError::Config(format!("thread pool: {e}")))?;
-    let mut worlds = (0..n)
-        .map(|_| World::build(cfg, &robot))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut bare_rates = Vec::new();
-    for rep in 0..reps {
-        let start = Instant::now();
-        let mut steps = 0u64;
-        while start.elapsed().as_secs_f64() < rep_s {
-            pool.install(|| {
-                worlds.par_iter_mut().for_each(|w| {
-                    for _ in 0..cfg.physics.substeps {
-                        w.step_physics();
-                    }
-                })
-            });
-            steps += n as u64 * cfg.physics.substeps as u64;
-        }
-        let rate = steps as f64 / start.elapsed().as_secs_f64();
-        if progress {
-            eprintln!("bare  rep {}/{reps}: {:.0} physics steps/s", rep + 1, rate);
-        }
-        bare_rates.push(rate);
-    }
     let arena_physics = median(arena_rates);
     let bare = median(bare_rates);
     let report = Report {
         agent_steps_per_s: 2.0 * arena_physics / substeps,
         arena_physics_steps_per_s: arena_physics,
         bare_physics_steps_per_s: bare,
-        overhead_ratio: bare / arena_physics,
+        overhead_ratio: median(own_ratios),
+        overhead_ratio_with_controllers: median(all_ratios),
+        controller_us_per_control_step: median(controller_us),
         robot: cfg.robot.name.clone(),
         threads,
         arenas: n,
@@ -185,7 +160,7 @@ pub fn run(
             p.rapier_s, p.forces_s, p.referee_s, p.mocap_s, p.observe_s, report.live_dofs
         );
         eprintln!(
-            "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3}",
+            "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3} ({:.3} with the trackers' {:.1} us per control step)",
             report.robot,
             report.config_hash,
             threads,
@@ -193,10 +168,72 @@ pub fn run(
             report.agent_steps_per_s,
             arena_physics,
             bare,
-            report.overhead_ratio
+            report.overhead_ratio,
+            report.overhead_ratio_with_controllers,
+            report.controller_us_per_control_step
         );
     }
     Ok(report)
+}
+
+/// One arena repetition: physics steps per second, the same without the controllers' time, and
+/// the controllers' microseconds per control step of one arena.
+fn arena_rep(
+    batch: &mut ArenaBatch,
+    players: &mut [[Tracker; 2]],
+    rep_s: f64,
+    threads: usize,
+    substeps: f64,
+) -> Result<(f64, f64, f64), ArenaError> {
+    let n = batch.arenas.len();
+    let start = Instant::now();
+    let mut control_steps = 0u64;
+    let controller_ns = AtomicU64::new(0);
+    while start.elapsed().as_secs_f64() < rep_s {
+        batch.step_with(players, |p, arena| {
+            let t = Instant::now();
+            let o = arena.output();
+            let a = [
+                p[0].act(&o.obs[0], &o.mocap[0]),
+                p[1].act(&o.obs[1], &o.mocap[1]),
+            ];
+            controller_ns.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            a
+        });
+        for (i, r) in batch.results.iter_mut().enumerate() {
+            if r.is_err() {
+                // A finished match: start a new one so the batch keeps its size.
+                batch.arenas[i].reset(1_000 + i as u64 + control_steps)?;
+                *r = Ok(());
+            }
+        }
+        control_steps += n as u64;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let ctrl_s = controller_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+    let steps = control_steps as f64 * substeps;
+    Ok((
+        steps / secs,
+        steps / (secs - ctrl_s / threads as f64),
+        ctrl_s * 1e6 / control_steps.max(1) as f64,
+    ))
+}
+
+/// One bare repetition: the same worlds stepped by rapier alone; physics steps per second.
+fn bare_rep(pool: &rayon::ThreadPool, worlds: &mut [World], rep_s: f64, substeps: u32) -> f64 {
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed().as_secs_f64() < rep_s {
+        pool.install(|| {
+            worlds.par_iter_mut().for_each(|w| {
+                for _ in 0..substeps {
+                    w.step_physics();
+                }
+            })
+        });
+        steps += worlds.len() as u64 * substeps as u64;
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
 }
 
 /// Steps the batch for `secs` with phase timing on; microseconds per physics step per phase.
