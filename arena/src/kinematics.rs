@@ -226,8 +226,7 @@ impl PaddleChain {
             // translates along its own x and y and turns about z through its centre.
             let mut jac = DMatrix::zeros(rows, n);
             for c in 0..n {
-                let (dpos, dn) = if c < n_joints {
-                    let (a, at) = axes[c];
+                let (dpos, dn) = if let Some(&(a, at)) = axes.get(c).filter(|_| c < n_joints) {
                     (a.cross(&(p.pos - at)), a.cross(&p.normal))
                 } else {
                     let centre = Vector3::new(base[0], base[1], self.base_height_m);

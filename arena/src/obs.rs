@@ -8,7 +8,10 @@ use crate::mocap::MocapSample;
 use crate::referee::{RallyOutcome, Score};
 
 /// One player's action: position targets for every actuated joint (rad, robot order) and the
-/// carriage target `(x, y, yaw)` relative to its anchor (own frame). Ignored in floating mode.
+/// carriage target `(x, y, yaw)` relative to its anchor (own frame; ignored in floating mode).
+/// The layout is the same in every mode: in carriage mode, targets for the robot's frozen joints
+/// (legs, free arm, head: `RobotSpec::frozen_joints`, flagged false in
+/// `Observation::joint_live`) are validated like any other and then ignored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Action {
     /// Joint position targets (rad), one per actuated joint.

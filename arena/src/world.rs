@@ -599,16 +599,21 @@ impl World {
         }
     }
 
+    /// Under the spring servo: the physics step, a humanoid and its multibody.
+    fn spring_parts(&mut self, side: Side) -> Option<(f32, &mut Humanoid, &mut Multibody)> {
+        if self.servo != JointServo::Spring {
+            return None;
+        }
+        let h = &mut self.humanoids[side.index()];
+        let m = self.multibody_joints.get_multibody_mut(h.multibody)?;
+        Some((self.params.dt, h, m))
+    }
+
     /// Spring servo: moves every live joint's spring rest point so that the spring applies the
     /// effort-capped PD torque toward its target at the current state (call before each physics
     /// step). The motor servo needs nothing here: rapier's motor constraint does it.
     pub fn drive_joint_springs(&mut self, side: Side, servos: &[Servo]) {
-        if self.servo != JointServo::Spring {
-            return;
-        }
-        let dt = self.params.dt;
-        let h = &mut self.humanoids[side.index()];
-        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+        let Some((dt, h, m)) = self.spring_parts(side) else {
             return;
         };
         for ((j, &target), servo) in h.joints.iter().zip(&h.targets).zip(servos) {
@@ -748,12 +753,7 @@ impl World {
     /// the limits and velocity caps change it (they are no force of the body's: counting them
     /// once made every capped swing's next step mispredict its saturation).
     pub fn correct_servo_forces(&mut self, side: Side, servos: &[Servo]) {
-        if self.servo != JointServo::Spring {
-            return;
-        }
-        let dt = self.params.dt;
-        let h = &mut self.humanoids[side.index()];
-        let Some(m) = self.multibody_joints.get_multibody_mut(h.multibody) else {
+        let Some((dt, h, m)) = self.spring_parts(side) else {
             return;
         };
         for (mem, &v) in h
