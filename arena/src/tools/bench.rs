@@ -56,7 +56,23 @@ pub struct Report {
     pub joint_servo: crate::config::JointServo,
     /// Where an arena physics step's time goes (microseconds of one thread per physics step),
     /// from one extra repetition with phase timing on (not part of the rates above).
-    pub phase_us_per_physics_step: crate::arena::PhaseTimes,
+    pub phase_us_per_physics_step: PhaseMicros,
+}
+
+/// Microseconds of one thread per physics step in each phase (see
+/// [`crate::arena::PhaseTimes`] for what each covers).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PhaseMicros {
+    /// Rapier's pipeline step.
+    pub rapier_us: f64,
+    /// The arena's forces and hooks.
+    pub forces_us: f64,
+    /// Contacts, referee, sensors, ground truth.
+    pub referee_us: f64,
+    /// Motion capture.
+    pub mocap_us: f64,
+    /// Actions, targets, observations.
+    pub observe_us: f64,
 }
 
 /// The median (0 for none).
@@ -157,7 +173,7 @@ pub fn run(
         let p = &report.phase_us_per_physics_step;
         eprintln!(
             "phases (us per physics step, one thread): rapier {:.1}, forces {:.1}, referee {:.1}, mocap {:.1}, observe {:.1}; {} live dofs per humanoid",
-            p.rapier_s, p.forces_s, p.referee_s, p.mocap_s, p.observe_s, report.live_dofs
+            p.rapier_us, p.forces_us, p.referee_us, p.mocap_us, p.observe_us, report.live_dofs
         );
         eprintln!(
             "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3} ({:.3} with the trackers' {:.1} us per control step)",
@@ -241,7 +257,7 @@ fn profile_phases(
     batch: &mut ArenaBatch,
     players: &mut [[Tracker; 2]],
     secs: f64,
-) -> Result<crate::arena::PhaseTimes, ArenaError> {
+) -> Result<PhaseMicros, ArenaError> {
     for a in &mut batch.arenas {
         a.set_profiling(true);
     }
@@ -276,12 +292,12 @@ fn profile_phases(
         a.set_profiling(false);
     }
     let n = steps.saturating_sub(steps0).max(1) as f64 * 1e-6;
-    Ok(crate::arena::PhaseTimes {
-        rapier_s: total.rapier_s / n,
-        forces_s: total.forces_s / n,
-        referee_s: total.referee_s / n,
-        mocap_s: total.mocap_s / n,
-        observe_s: total.observe_s / n,
+    Ok(PhaseMicros {
+        rapier_us: total.rapier_s / n,
+        forces_us: total.forces_s / n,
+        referee_us: total.referee_s / n,
+        mocap_us: total.mocap_s / n,
+        observe_us: total.observe_s / n,
     })
 }
 
