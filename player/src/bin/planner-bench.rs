@@ -9,9 +9,11 @@ use clap::Parser;
 use player::bench;
 
 /// Measures HITTER's planner and the scripted striker in the arena (motion-capture noise and delay
-/// on, the arena's physics as ground truth).
+/// on, the arena's physics as ground truth): ball-prediction and strike-timing errors at horizons
+/// before impact, contact and valid-return rates against the serve machine, planner-vs-planner
+/// rallies and the re-plan time, for both ball estimators (EKF, QuadFit).
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Cli {
     /// Robot: g1 (the reference) or k1.
     #[arg(long, default_value = "g1")]

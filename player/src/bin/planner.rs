@@ -8,9 +8,11 @@ use clap::{Parser, Subcommand};
 use player::calibrate;
 use player::striker::PlannerConfig;
 
-/// Tools for HITTER's model-based planner.
+/// Tools for HITTER's model-based planner: `calibrate` fits its physical constants (drag, Magnus,
+/// table and paddle restitution and friction) by least squares from recorded planner-vs-planner
+/// play.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
