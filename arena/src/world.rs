@@ -810,7 +810,8 @@ impl World {
     /// carriage axis beyond its range gets the generalized impulse along that axis that stops it
     /// at the limit within a step (`limit_velocity`), spread over the whole multibody through its
     /// inverse mass matrix as a limit constraint's impulse is; then every live joint's velocity
-    /// is capped at its URDF limit (both servos).
+    /// is capped at its URDF limit (both servos), and the blade's and pelvis's bodies get the
+    /// velocities of the coordinates (what observations and ground truth read).
     pub fn enforce_limits(&mut self, side: Side, joints: &[crate::robot::JointInfo]) {
         let dt = self.params.dt;
         let spring = self.servo == JointServo::Spring;
@@ -880,6 +881,51 @@ impl World {
                 let mut gv = m.generalized_velocity_mut();
                 gv[dof] = gv[dof].clamp(-v_max, v_max);
             }
+        }
+        sync_body_velocities(m, &mut self.bodies, Some(&[h.paddle_body, h.base_body]));
+    }
+
+    /// Sets every link body of a humanoid to the velocity of its coordinates (the arena itself
+    /// keeps only the blade's and the pelvis's in step: see [`World::enforce_limits`]).
+    pub fn sync_link_velocities(&mut self, side: Side) {
+        let h = &self.humanoids[side.index()];
+        if let Some(m) = self.multibody_joints.get_multibody(h.multibody) {
+            sync_body_velocities(m, &mut self.bodies, None);
+        }
+    }
+}
+
+/// Sets every link body's velocity from the multibody's generalized velocities (`v = J qd`, with
+/// the jacobians of the configuration the step reached). After rapier's step the link bodies hold
+/// velocities that are not those of the final generalized velocities (measured: a waist joint's
+/// relative body velocity 3.99 rad/s against its 4.25 rad/s coordinate velocity in a swing), and
+/// the arena's corrections, limits and caps change the coordinates after that; without this the
+/// blade velocity in observations and ground truth would disagree with the joints'. Rapier
+/// recomputes the bodies' velocities from the coordinates at the start of its next step.
+fn sync_body_velocities(
+    m: &Multibody,
+    bodies: &mut RigidBodySet,
+    only: Option<&[RigidBodyHandle]>,
+) {
+    let qd = m.generalized_velocity();
+    for i in 0..m.num_links() {
+        let Some(link) = m.link(i) else {
+            continue;
+        };
+        let handle = link.rigid_body_handle();
+        if only.is_some_and(|o| !o.contains(&handle)) {
+            continue;
+        }
+        let j = m.body_jacobian(i);
+        let mut v = [0.0f32; 6];
+        for (column, &q) in j.column_iter().zip(qd.iter()) {
+            for (out, &x) in v.iter_mut().zip(column.iter()) {
+                *out += x * q;
+            }
+        }
+        if let Some(rb) = bodies.get_mut(handle) {
+            rb.set_linvel(Vector::new(v[0], v[1], v[2]), false);
+            rb.set_angvel(Vector::new(v[3], v[4], v[5]), false);
         }
     }
 }

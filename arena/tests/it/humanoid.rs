@@ -1,5 +1,6 @@
 //! Robots load, hold their stance, stand in floating mode.
 
+use arena::Side;
 use arena::config::{ArenaConfig, BaseMode};
 use arena::{Arena, Observation};
 
@@ -64,4 +65,116 @@ fn floating_humanoid_stays_upright_for_a_second() {
             o.base_pos[2]
         );
     }
+}
+
+#[test]
+fn frozen_joints_hold_the_stance_and_ignore_their_targets() {
+    let mut cfg = ArenaConfig::default();
+    cfg.serve.first_delay_s = 100.0;
+    let mut arena = Arena::new(cfg.clone(), 0).unwrap();
+    let robot = arena.robot().clone();
+    let live = arena.output().obs[0].joint_live.clone();
+    assert_eq!(live.len(), robot.num_joints());
+    for (j, info) in robot.joints.iter().enumerate() {
+        assert_eq!(
+            live[j],
+            !robot.spec.frozen_joints.contains(&info.name),
+            "{}",
+            info.name
+        );
+    }
+    assert_eq!(
+        live.iter().filter(|&&l| l).count(),
+        10,
+        "g1: waist 3 + paddle arm 7"
+    );
+    // Targets far from the stance: frozen joints stay put, live ones move.
+    let stance = robot.stance();
+    let mut a = crate::hold(&arena);
+    for (j, info) in robot.joints.iter().enumerate() {
+        a[0].joint_targets[j] = (stance[j] as f64 + 0.4).min(info.upper) as f32;
+    }
+    for _ in 0..25 {
+        arena.step(&a).unwrap();
+    }
+    let o = &arena.output().obs[0];
+    for (j, info) in robot.joints.iter().enumerate() {
+        if live[j] {
+            assert!(
+                (o.joint_pos[j] - stance[j]).abs() > 0.1,
+                "{} did not move",
+                info.name
+            );
+        } else {
+            assert_eq!(o.joint_pos[j], stance[j], "{}", info.name);
+            assert_eq!(o.joint_vel[j], 0.0, "{}", info.name);
+        }
+    }
+    // Floating mode simulates every joint.
+    cfg.robot.base_mode = BaseMode::Floating;
+    let arena = Arena::new(cfg, 0).unwrap();
+    assert!(arena.output().obs[0].joint_live.iter().all(|&l| l));
+}
+
+#[test]
+fn observed_velocities_are_the_observed_joints_and_carriage() {
+    // Each live joint's observed velocity is the relative angular velocity of its child and
+    // parent bodies about its axis, and the carriage's is the pelvis frame's velocity in the own
+    // frame: computed from the bodies, independently of the DoF indexing (stale indices once
+    // made every observed velocity another coordinate's).
+    use arena::rapier3d::math::Vector;
+    use arena::world::JointRef;
+    let mut cfg = ArenaConfig::default();
+    cfg.serve.first_delay_s = 100.0;
+    let mut arena = Arena::new(cfg, 0).unwrap();
+    let robot = arena.robot().clone();
+    let mut a = crate::hold(&arena);
+    for &k in robot.right_arm.iter().chain(&robot.waist) {
+        a[0].joint_targets[k] += 0.3;
+    }
+    a[0].base_target = [0.2, 0.3, 0.2];
+    let mut moving = 0;
+    for _ in 0..25 {
+        arena.step(&a).unwrap();
+        let o = arena.output().obs[0].clone();
+        let blade_before = arena.world.humanoids[0].blade_state(&arena.world.bodies).1;
+        arena.world.sync_link_velocities(Side::A);
+        let w = &arena.world;
+        // The arena keeps the blade's body in step with the coordinates.
+        let blade = w.humanoids[0].blade_state(&w.bodies).1;
+        assert!((blade - blade_before).length() < 1e-4 * (1.0 + blade.length()));
+        let h = &w.humanoids[0];
+        let mb = w.multibody_joints.get_multibody(h.multibody).unwrap();
+        for (k, j) in h.joints.iter().enumerate() {
+            let JointRef::Live { link, .. } = *j else {
+                continue;
+            };
+            let l = mb.link(link).unwrap();
+            let parent = mb.link(l.parent_id().unwrap()).unwrap();
+            let (c, p) = (
+                &w.bodies[l.rigid_body_handle()],
+                &w.bodies[parent.rigid_body_handle()],
+            );
+            let axis = (c.position().rotation * l.joint().data.local_frame2.rotation) * Vector::X;
+            let rel = (c.angvel() - p.angvel()).dot(axis);
+            assert!(
+                (rel - o.joint_vel[k]).abs() < 1e-3 + 1e-3 * rel.abs(),
+                "{}: bodies say {rel}, observed {}",
+                robot.joints[k].name,
+                o.joint_vel[k]
+            );
+            moving += usize::from(rel.abs() > 0.5);
+        }
+        let pelvis = &w.bodies[h.base_body];
+        let v = h.frame.rotation.inverse() * pelvis.velocity_at_point(pelvis.translation());
+        let yaw_rate = pelvis.angvel().z;
+        for (k, body) in [v.x, v.y, yaw_rate].into_iter().enumerate() {
+            assert!(
+                (body - o.carriage_vel[k]).abs() < 1e-3 + 1e-3 * body.abs(),
+                "carriage {k}: bodies say {body}, observed {}",
+                o.carriage_vel[k]
+            );
+        }
+    }
+    assert!(moving > 20, "the arm moved: {moving} fast samples");
 }
