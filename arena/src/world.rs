@@ -130,9 +130,7 @@ pub const CARRIAGE_AXES: [JointAxis; 3] = [JointAxis::LinX, JointAxis::LinY, Joi
 pub enum JointRef {
     /// A simulated joint of the humanoid's multibody (reduced coordinates).
     Live {
-        /// The multibody.
-        mb: MultibodyIndex,
-        /// The child link's id in it.
+        /// The child link's id in the humanoid's multibody.
         link: usize,
         /// The joint's generalized-coordinate index.
         dof: usize,
@@ -567,14 +565,14 @@ impl World {
     /// Sets an actuated joint's PD target (rad) with its gains. A frozen joint ignores it.
     pub fn set_joint_target(&mut self, side: Side, k: usize, q: f32, kp: f32, kd: f32) {
         let h = &mut self.humanoids[side.index()];
-        let JointRef::Live { mb, link, .. } = h.joints[k] else {
+        let JointRef::Live { link, .. } = h.joints[k] else {
             return;
         };
         h.targets[k] = q;
         if self.servo == JointServo::Motor
             && let Some(l) = self
                 .multibody_joints
-                .get_multibody_mut(mb)
+                .get_multibody_mut(h.multibody)
                 .and_then(|m| m.link_mut(link))
         {
             l.joint.data.set_motor(JointAxis::AngX, q, 0.0, kp, kd);
@@ -584,8 +582,9 @@ impl World {
     /// An actuated joint's position (rad) and velocity (rad/s); a frozen joint's angle and 0.
     pub fn joint_state(&self, side: Side, k: usize) -> (f32, f32) {
         match self.humanoids[side.index()].joints[k] {
-            JointRef::Live { mb, link, dof, .. } => {
-                let Some(m) = self.multibody_joints.get_multibody(mb) else {
+            JointRef::Live { link, dof, .. } => {
+                let h = &self.humanoids[side.index()];
+                let Some(m) = self.multibody_joints.get_multibody(h.multibody) else {
                     return (0.0, 0.0);
                 };
                 let q = m
@@ -1061,7 +1060,7 @@ fn insert_humanoid(
     ]
     .map(|r| [r[0] as f32, r[1] as f32]);
     if !floating {
-        attach_carriage(cfg, frame, base_pose, base_body, bodies, multibody_joints)?;
+        attach_carriage(cfg, base_pose, base_body, bodies, multibody_joints)?;
     }
     let link_id = *multibody_joints
         .rigid_body_link(base_body)
@@ -1079,7 +1078,7 @@ fn insert_humanoid(
         let dof = mb.link(link_id.id).map(|l| l.assembly_id()).unwrap_or(0);
         Some((link_id.id, dof))
     };
-    let joints = resolve_joints(cfg, robot, &loaded, merged, multibody_joints)?;
+    let joints = resolve_joints(cfg, robot, &loaded, merged, mb_index, multibody_joints)?;
     let mb = multibody_joints
         .get_multibody_mut(mb_index)
         .ok_or_else(|| ArenaError::Robot("the humanoid's multibody vanished".into()))?;
@@ -1170,7 +1169,6 @@ fn set_surfaces(
 /// The planar carriage: a fixed anchor under the pelvis and a 3-DoF (x, y, yaw) joint.
 fn attach_carriage(
     cfg: &ArenaConfig,
-    frame: Pose,
     base_pose: Pose,
     base_body: RigidBodyHandle,
     bodies: &mut RigidBodySet,
@@ -1178,7 +1176,6 @@ fn attach_carriage(
 ) -> Result<(), ArenaError> {
     let rc = &cfg.robot;
     let anchor = bodies.insert(RigidBodyBuilder::fixed().pose(base_pose));
-    debug_assert_eq!(base_pose.translation.x, frame.translation.x);
     let mut builder = GenericJointBuilder::new(
         JointAxesMask::LIN_Z | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
     );
@@ -1229,6 +1226,7 @@ fn resolve_joints(
     robot: &RobotModel,
     loaded: &Loaded,
     merged: &MergedUrdf,
+    multibody: MultibodyIndex,
     multibody_joints: &mut MultibodyJointSet,
 ) -> Result<Vec<JointRef>, ArenaError> {
     let frozen = robot.frozen_angles(&cfg.robot);
@@ -1247,6 +1245,12 @@ fn resolve_joints(
         let l = *multibody_joints.rigid_body_link(child).ok_or_else(|| {
             ArenaError::Robot(format!("joint '{}' is not in a multibody", j.name))
         })?;
+        if l.multibody != multibody {
+            return Err(ArenaError::Robot(format!(
+                "joint '{}' is not in the humanoid's multibody",
+                j.name
+            )));
+        }
         let mb = multibody_joints
             .get_multibody_mut(l.multibody)
             .ok_or_else(|| ArenaError::Robot("multibody vanished".into()))?;
@@ -1277,7 +1281,6 @@ fn resolve_joints(
             }
         }
         joints.push(JointRef::Live {
-            mb: l.multibody,
             link: l.id,
             dof,
             damping0,

@@ -192,20 +192,22 @@ pub fn run(
     Ok(report)
 }
 
-/// One arena repetition: physics steps per second, the same without the controllers' time, and
-/// the controllers' microseconds per control step of one arena.
-fn arena_rep(
+/// Steps the batch with the trackers for `secs`, timing the trackers into `controller_ns`; a
+/// finished match is handed to `on_finish` and replaced by a new one (seeded from `seed_base`),
+/// with phase timing on again if `profile`. Returns the control steps taken (all arenas).
+fn run_batch(
     batch: &mut ArenaBatch,
     players: &mut [[Tracker; 2]],
-    rep_s: f64,
-    threads: usize,
-    substeps: f64,
-) -> Result<(f64, f64, f64), ArenaError> {
-    let n = batch.arenas.len();
+    secs: f64,
+    seed_base: u64,
+    profile: bool,
+    controller_ns: &AtomicU64,
+    on_finish: &mut dyn FnMut(&crate::Arena),
+) -> Result<u64, ArenaError> {
+    let n = batch.arenas.len() as u64;
     let start = Instant::now();
     let mut control_steps = 0u64;
-    let controller_ns = AtomicU64::new(0);
-    while start.elapsed().as_secs_f64() < rep_s {
+    while start.elapsed().as_secs_f64() < secs {
         batch.step_with(players, |p, arena| {
             let t = Instant::now();
             let o = arena.output();
@@ -219,12 +221,38 @@ fn arena_rep(
         for (i, r) in batch.results.iter_mut().enumerate() {
             if r.is_err() {
                 // A finished match: start a new one so the batch keeps its size.
-                batch.arenas[i].reset(1_000 + i as u64 + control_steps)?;
+                let a = &mut batch.arenas[i];
+                on_finish(a);
+                a.reset(seed_base + i as u64 + control_steps)?;
+                a.set_profiling(profile);
                 *r = Ok(());
             }
         }
-        control_steps += n as u64;
+        control_steps += n;
     }
+    Ok(control_steps)
+}
+
+/// One arena repetition: physics steps per second, the same without the controllers' time, and
+/// the controllers' microseconds per control step of one arena.
+fn arena_rep(
+    batch: &mut ArenaBatch,
+    players: &mut [[Tracker; 2]],
+    rep_s: f64,
+    threads: usize,
+    substeps: f64,
+) -> Result<(f64, f64, f64), ArenaError> {
+    let start = Instant::now();
+    let controller_ns = AtomicU64::new(0);
+    let control_steps = run_batch(
+        batch,
+        players,
+        rep_s,
+        1_000,
+        false,
+        &controller_ns,
+        &mut |_| {},
+    )?;
     let secs = start.elapsed().as_secs_f64();
     let ctrl_s = controller_ns.load(Ordering::Relaxed) as f64 * 1e-9;
     let steps = control_steps as f64 * substeps;
@@ -262,28 +290,20 @@ fn profile_phases(
         a.set_profiling(true);
     }
     let steps0: u64 = batch.arenas.iter().map(|a| a.physics_steps()).sum();
-    let start = Instant::now();
     let mut finished = crate::arena::PhaseTimes::default();
     let mut finished_steps = 0u64;
-    while start.elapsed().as_secs_f64() < secs {
-        batch.step_with(players, |p, arena| {
-            let o = arena.output();
-            [
-                p[0].act(&o.obs[0], &o.mocap[0]),
-                p[1].act(&o.obs[1], &o.mocap[1]),
-            ]
-        });
-        for (i, r) in batch.results.iter_mut().enumerate() {
-            if r.is_err() {
-                let a = &mut batch.arenas[i];
-                add_phases(&mut finished, &a.phase_times());
-                finished_steps += a.physics_steps();
-                a.reset(2_000_000 + i as u64 + finished_steps)?;
-                a.set_profiling(true);
-                *r = Ok(());
-            }
-        }
-    }
+    run_batch(
+        batch,
+        players,
+        secs,
+        2_000_000,
+        true,
+        &AtomicU64::new(0),
+        &mut |a| {
+            add_phases(&mut finished, &a.phase_times());
+            finished_steps += a.physics_steps();
+        },
+    )?;
     let mut total = finished;
     let mut steps = finished_steps;
     for a in &mut batch.arenas {
