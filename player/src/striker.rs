@@ -60,6 +60,12 @@ pub struct PlannerConfig {
     pub whole_chain_ik: bool,
     /// Largest carriage yaw the whole-chain IK may use (rad, within the arena's carriage range).
     pub carriage_yaw_rad_max: f64,
+    /// Velocity feed-forward through the position servo: each joint's target runs ahead of the
+    /// IK reference by `velocity_feedforward * kd / kp * qd_ref`, so the servo's torque
+    /// `kp (q_t - q) - kd qd` becomes `kp (q_ref - q) + kd (qd_ref - qd)` and every joint follows
+    /// the swing with the same (zero) lag; without it each joint lags by its own `kd / kp`
+    /// (g1: 13-25 ms), which turns the blade off its planned normal in a fast swing.
+    pub velocity_feedforward: f64,
 }
 
 impl Default for PlannerConfig {
@@ -78,9 +84,13 @@ impl Default for PlannerConfig {
             ik_normal_weight: 1.0,
             whole_chain_ik: false,
             carriage_yaw_rad_max: 0.0,
+            velocity_feedforward: 1.0,
         }
     }
 }
+
+/// Step along the blade path over which the feed-forward's joint velocity is differenced (s).
+pub const FEEDFORWARD_STEP_S: f64 = 0.005;
 
 /// The planner-driven striker (player kind `planner`).
 pub struct Striker {
@@ -91,6 +101,10 @@ pub struct Striker {
     chain: PaddleChain,
     lower: Vec<f64>,
     upper: Vec<f64>,
+    /// Per joint `kd / kp` (s): the position servo's lag behind a moving target.
+    servo_lag_s: Vec<f64>,
+    /// IK solution one control step ahead on the blade path (scratch, warm-started).
+    q_ahead: Vec<f64>,
     stance: Vec<f32>,
     q: Vec<f64>,
     carriage_x: [f64; 2],
@@ -147,6 +161,12 @@ impl Striker {
             estimator,
             lower: robot.joints.iter().map(|j| j.lower).collect(),
             upper: robot.joints.iter().map(|j| j.upper).collect(),
+            servo_lag_s: robot
+                .joints
+                .iter()
+                .map(|j| if j.kp > 0.0 { j.kd / j.kp } else { 0.0 })
+                .collect(),
+            q_ahead: q.clone(),
             chain,
             stance,
             q_strike: q.clone(),
@@ -301,18 +321,21 @@ impl Controller for Striker {
             .approach_s
             .min(2.0 * self.cfg.approach_m_max / speed);
         let lead_tau = tau - self.cfg.servo_lead_s;
-        let target = if lead_tau >= approach {
-            p_hit - v_r * (approach / 2.0)
-        } else if lead_tau >= 0.0 {
-            p_hit - v_r * lead_tau + v_r * (lead_tau * lead_tau / (2.0 * approach))
-        } else {
-            let u = (-lead_tau).min(self.cfg.follow_s);
-            p_hit + v_r * u - v_r * (u * u / (2.0 * self.cfg.follow_s))
+        let follow_s = self.cfg.follow_s;
+        let path = |lead_tau: f64| {
+            if lead_tau >= approach {
+                p_hit - v_r * (approach / 2.0)
+            } else if lead_tau >= 0.0 {
+                p_hit - v_r * lead_tau + v_r * (lead_tau * lead_tau / (2.0 * approach))
+            } else {
+                let u = (-lead_tau).min(follow_s);
+                p_hit + v_r * u - v_r * (u * u / (2.0 * follow_s))
+            }
         };
         self.chain.solve(
             &mut self.q,
             base_now,
-            target,
+            path(lead_tau),
             Some(normal),
             self.normal_weight,
             &self.lower,
@@ -321,6 +344,26 @@ impl Controller for Striker {
         );
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
+        }
+        if self.cfg.velocity_feedforward > 0.0 {
+            // The reference's joint velocity: the IK solution one step ahead on the path.
+            let h = FEEDFORWARD_STEP_S;
+            self.q_ahead.clone_from(&self.q);
+            self.chain.solve(
+                &mut self.q_ahead,
+                base_now,
+                path(lead_tau - h),
+                Some(normal),
+                self.normal_weight,
+                &self.lower,
+                &self.upper,
+                self.cfg.ik_iterations,
+            );
+            for &j in &self.chain.joints {
+                let qd = (self.q_ahead[j] - self.q[j]) / h;
+                let q = self.q[j] + self.cfg.velocity_feedforward * self.servo_lag_s[j] * qd;
+                action.joint_targets[j] = q.clamp(self.lower[j], self.upper[j]) as f32;
+            }
         }
         // Reference swing offsets, timed on the same clock.
         let (swing, idx) = &self.swings[usize::from(!plan.forehand)];

@@ -3,24 +3,34 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use arena::config::ArenaConfig;
 use clap::Parser;
 use player::bench;
+use player::estimate::EstimatorKind;
+use player::striker::PlannerConfig;
 
 /// Measures HITTER's planner and the scripted striker in the arena (motion-capture noise and delay
 /// on, the arena's physics as ground truth): ball-prediction and strike-timing errors at horizons
 /// before impact, contact and valid-return rates against the serve machine, planner-vs-planner
-/// rallies and the re-plan time, for both ball estimators (EKF, QuadFit).
+/// rallies (per ball index: serve, 2nd, 3rd, later balls, with landing and outgoing-velocity
+/// errors and how points were lost), the rally-length histogram and the re-plan time, for each
+/// ball estimator (EKF, QuadFit).
 #[derive(Parser, Debug)]
 #[command(version)]
 struct Cli {
     /// Robot: g1 (the reference) or k1.
     #[arg(long, default_value = "g1")]
     robot: String,
-    /// Serves per estimator.
+    /// Points (rallies) per estimator.
     #[arg(long, default_value_t = 1000)]
     serves: usize,
+    /// Estimators to run, the first is the JSON summary's (ekf, quad_fit; default both).
+    #[arg(long, value_delimiter = ',', default_value = "ekf,quad_fit", value_parser = parse_estimator)]
+    estimator: Vec<EstimatorKind>,
+    /// Planner config (TOML, as `planner calibrate` writes); default: the built-in one.
+    #[arg(long)]
+    planner_config: Option<PathBuf>,
     /// Threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -30,9 +40,20 @@ struct Cli {
     /// Write the prediction-error plot here (PNG).
     #[arg(long, default_value = "out/planner-bench.png")]
     plot: PathBuf,
+    /// Write the rally-length histogram here (PNG).
+    #[arg(long, default_value = "out/planner-bench-rallies.png")]
+    hist: PathBuf,
     /// Print one JSON object as the last line.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
+    match s {
+        "ekf" => Ok(EstimatorKind::Ekf),
+        "quad_fit" | "quadfit" => Ok(EstimatorKind::QuadFit),
+        _ => Err(format!("unknown estimator {s:?} (ekf, quad_fit)")),
+    }
 }
 
 fn main() -> Result<()> {
@@ -40,6 +61,13 @@ fn main() -> Result<()> {
     let mut cfg = ArenaConfig::default();
     cfg.robot.name = cli.robot.clone();
     cfg.validate()?;
+    let planner: PlannerConfig = match &cli.planner_config {
+        Some(p) => toml::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("parsing {}", p.display()))?,
+        None => PlannerConfig::default(),
+    };
     let threads = if cli.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -50,13 +78,17 @@ fn main() -> Result<()> {
         "planner-bench: robot {}, {serves} serves per estimator, {threads} threads",
         cfg.robot.name
     );
-    let report = bench::run(&cfg, serves, threads, true).map_err(|e| anyhow!(e))?;
+    let report = bench::run(&cfg, &planner, &cli.estimator, serves, threads, true)
+        .map_err(|e| anyhow!(e))?;
     print!("{}", bench::markdown(&report));
-    if let Some(dir) = cli.plot.parent() {
-        std::fs::create_dir_all(dir)?;
+    for path in [&cli.plot, &cli.hist] {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
     }
     bench::plot(&report, &cli.plot).map_err(|e| anyhow!(e))?;
-    println!("plot: {}", cli.plot.display());
+    bench::plot_hist(&report, &cli.hist).map_err(|e| anyhow!(e))?;
+    println!("plots: {}, {}", cli.plot.display(), cli.hist.display());
     if cli.json {
         println!("{}", serde_json::to_string(&bench::summary(&report))?);
     }

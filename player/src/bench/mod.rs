@@ -6,6 +6,8 @@
 //! state (position, velocity, spin) at the last control step before the crossing, integrated with
 //! the arena's own flight and bounce models at 0.1 ms.
 
+pub mod rally;
+
 use std::time::Instant;
 
 use arena::ball::{BounceModel, FlightModel, V3};
@@ -93,6 +95,10 @@ pub struct EstimatorResult {
     pub rally_len_max: u32,
     /// Rallies behind the rally statistics.
     pub rallies: usize,
+    /// Rally-length histogram: counts per bin of [`rally::HIST_EDGES`].
+    pub rally_len_hist: Vec<usize>,
+    /// Per ball index in the rally (serve, 2nd, 3rd, later).
+    pub balls: Vec<rally::BallRow>,
     /// Full re-plan cost (predict + plan) from recorded fresh estimates (us).
     pub plan_us: Stats,
     /// p99 of the same (us).
@@ -257,6 +263,10 @@ pub fn run_one(
             outcomes: vec![],
         })
         .collect();
+    let mut rally_recs: Vec<rally::RallyRecorder> = (0..arenas)
+        .map(|_| rally::RallyRecorder::default())
+        .collect();
+    let table = TableGeometry::from_arena(cfg);
     let per_arena = serves.div_ceil(arenas);
     let started = Instant::now();
     let mut last_report = Instant::now();
@@ -286,6 +296,7 @@ pub fn run_one(
         for i in 0..arenas {
             if recs[i].outcomes.len() < per_arena {
                 recs[i].observe(&batch.arenas[i], &strikers[i], plane_x);
+                rally_recs[i].observe(&batch.arenas[i], &strikers[i], &table);
             }
         }
         if progress && last_report.elapsed().as_secs_f64() > 5.0 {
@@ -303,7 +314,6 @@ pub fn run_one(
     // Prediction accuracy.
     let truth_flight = FlightModel::from_config(&cfg.ball, cfg.physics.gravity_mps2);
     let truth_bounce = BounceModel::table(&cfg.table, &cfg.ball);
-    let table = TableGeometry::from_arena(cfg);
     let mut per_h: Vec<(usize, usize, Vec<f64>, Vec<f64>)> =
         HORIZONS_S.iter().map(|_| (0, 0, vec![], vec![])).collect();
     for rec in &recs {
@@ -413,21 +423,25 @@ pub fn run_one(
         },
         rally_len_max: points.iter().copied().max().unwrap_or(0),
         rallies: points.len(),
+        rally_len_hist: rally::histogram(&points),
+        balls: rally::rows(&rally_recs),
         plan_us: stats(times),
         plan_us_p99: p99,
     })
 }
 
-/// Runs both estimators.
+/// Runs the planner `base` once per estimator of `estimators` (the first is the summary's).
 pub fn run(
     cfg: &ArenaConfig,
+    base: &PlannerConfig,
+    estimators: &[EstimatorKind],
     serves: usize,
     threads: usize,
     progress: bool,
 ) -> Result<Report, String> {
     let mut results = vec![];
-    for kind in [EstimatorKind::Ekf, EstimatorKind::QuadFit] {
-        let mut p = PlannerConfig::default();
+    for &kind in estimators {
+        let mut p = base.clone();
         p.estimator.kind = kind;
         results.push(run_one(cfg, &p, serves, threads, progress)?);
     }
@@ -477,6 +491,57 @@ pub fn markdown(r: &Report) -> String {
             e.plan_us.median,
             e.plan_us_p99
         );
+        s += &balls_markdown(&e.balls);
+        s += &format!(
+            "\nrally lengths (valid returns per point): {}\n\n",
+            rally::HIST_EDGES
+                .iter()
+                .zip(&e.rally_len_hist)
+                .map(|(edge, n)| format!("{edge}+: {n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    s
+}
+
+/// The per-ball-index table.
+pub fn balls_markdown(rows: &[rally::BallRow]) -> String {
+    let mut s = String::from(
+        "| ball | n | contact | valid | landing err x (m) p10/med/p90 | y (m) | contact time err (ms) | out speed ratio | out yaw err (deg) | elev err (deg) | blade yaw err (deg) | blade elev err (deg) | blade speed ratio | valid \\|y\\|<=0.3 / wider | failures |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let sp = |x: &rally::Spread, k: f64, d: usize| {
+        format!(
+            "{:.d$} / {:.d$} / {:.d$}",
+            k * x.p10,
+            k * x.median,
+            k * x.p90
+        )
+    };
+    for r in rows {
+        s += &format!(
+            "| {} | {} | {:.1} % | {:.1} % | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} % / {:.0} % | {} |\n",
+            r.bucket,
+            r.balls,
+            100.0 * r.contact_rate,
+            100.0 * r.valid_return_rate,
+            sp(&r.landing_err_x_m, 1.0, 2),
+            sp(&r.landing_err_y_m, 1.0, 2),
+            sp(&r.contact_time_err_s, 1000.0, 0),
+            sp(&r.out_speed_ratio, 1.0, 2),
+            sp(&r.out_yaw_err_deg, 1.0, 1),
+            sp(&r.out_elevation_err_deg, 1.0, 1),
+            sp(&r.blade_yaw_err_deg, 1.0, 1),
+            sp(&r.blade_elevation_err_deg, 1.0, 1),
+            sp(&r.blade_speed_ratio, 1.0, 2),
+            100.0 * r.valid_return_rate_central,
+            100.0 * r.valid_return_rate_wide,
+            r.failures
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     s
 }
@@ -506,6 +571,8 @@ pub fn summary(r: &Report) -> serde_json::Value {
         "valid_return_rate": d.valid_return_rate,
         "rally_len_mean": d.rally_len_mean,
         "rally_len_max": d.rally_len_max,
+        "valid_return_rate_by_ball": d.balls.iter().map(|b| (b.bucket.clone(), b.valid_return_rate)).collect::<std::collections::BTreeMap<_, _>>(),
+        "rally_len_hist": d.rally_len_hist,
         "plan_us_median": d.plan_us.median,
         "plan_us_p99": d.plan_us_p99,
         "config_hash": r.config_hash,
@@ -578,6 +645,58 @@ pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
                 true,
             );
         }
+    }
+    img.save(path)
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Draws the rally-length histogram of the first result: one bar per bin of
+/// [`rally::HIST_EDGES`] (labelled with its lower edge), height the share of points (0-100 %,
+/// grid every 20 %), blue for the first estimator, red beside it for the second.
+pub fn plot_hist(r: &Report, path: &std::path::Path) -> Result<(), String> {
+    use image::{Rgb, RgbImage};
+    let (w, h) = (640u32, 400u32);
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    let (x0, x1, y0, y1) = (60u32, 620u32, 360u32, 20u32);
+    let bins = rally::HIST_EDGES.len() as u32;
+    let slot = (x1 - x0) / bins;
+    let black = Rgb([0, 0, 0]);
+    let grey = Rgb([210, 210, 210]);
+    for k in 0..=5u32 {
+        let y = y0 - k * (y0 - y1) / 5;
+        for x in x0..x1 {
+            img.put_pixel(x, y, if k == 0 { black } else { grey });
+        }
+        text(
+            &mut img,
+            &format!("{}", 20 * k),
+            10,
+            y.saturating_sub(7),
+            black,
+        );
+    }
+    let colours = [Rgb([30, 80, 220]), Rgb([220, 50, 40])];
+    for (i, (e, c)) in r.results.iter().zip(colours).enumerate() {
+        let total = e.rally_len_hist.iter().sum::<usize>().max(1) as f64;
+        for (b, &n) in e.rally_len_hist.iter().enumerate() {
+            let frac = n as f64 / total;
+            let top = y0 - (frac * (y0 - y1) as f64).round() as u32;
+            let left = x0 + b as u32 * slot + 4 + i as u32 * (slot - 8) / 2;
+            for x in left..left + (slot - 8) / 2 {
+                for y in top..y0 {
+                    img.put_pixel(x, y, c);
+                }
+            }
+        }
+    }
+    for (b, edge) in rally::HIST_EDGES.iter().enumerate() {
+        text(
+            &mut img,
+            &format!("{edge}"),
+            x0 + b as u32 * slot + 6,
+            y0 + 12,
+            black,
+        );
     }
     img.save(path)
         .map_err(|e| format!("{}: {e}", path.display()))

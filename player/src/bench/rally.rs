@@ -1,0 +1,383 @@
+//! Per-ball statistics of planner-vs-planner rallies: every incoming ball (the serve, the return
+//! of the serve, ...) is logged for its receiver, with what the receiver's plan wanted and what the
+//! arena's physics did (true contact time, outgoing velocity, landing point), so failures can be
+//! told apart by ball index and by cause.
+
+use std::collections::BTreeMap;
+
+use arena::ball::V3;
+use arena::referee::PointReason;
+use arena::{Arena, EventKind, Side};
+use serde::Serialize;
+
+use crate::model::TableGeometry;
+use crate::plan::StrikePlan;
+use crate::striker::Striker;
+
+/// Ball-index buckets reported: the serve, the 2nd and 3rd balls, and every later one.
+pub const BUCKETS: [&str; 4] = ["serve", "2nd", "3rd", "later"];
+
+/// A signed quantity's spread.
+#[derive(Debug, Clone, Copy, Serialize, Default, PartialEq)]
+pub struct Spread {
+    /// Values.
+    pub n: usize,
+    /// 10th percentile.
+    pub p10: f64,
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+}
+
+/// The spread of a set of values.
+pub fn spread(mut v: Vec<f64>) -> Spread {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return Spread::default();
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    Spread {
+        n: v.len(),
+        p10: q(0.1),
+        median: q(0.5),
+        p90: q(0.9),
+    }
+}
+
+/// One incoming ball, in its receiver's own frame.
+#[derive(Debug, Clone)]
+struct BallLog {
+    index: u32,
+    receiver: Side,
+    contact: bool,
+    valid: bool,
+    /// The receiver's plan at its first contact.
+    plan: Option<StrikePlan>,
+    /// Carriage `(x, y, yaw)` at the contact.
+    carriage: [f64; 3],
+    t_contact_s: f64,
+    /// Physics step of the contact; the outgoing velocity is read two steps later.
+    contact_step: Option<u64>,
+    v_out: Option<V3>,
+    /// True blade normal and velocity at the contact step.
+    blade: Option<(V3, V3)>,
+    /// Where the return first bounced, or reached table height beside the table.
+    landing: Option<V3>,
+    prev_z: f64,
+    /// The ball's latest position (own frame) after the contact.
+    last_pos: V3,
+    /// Why the rally ended on this ball with its receiver losing it.
+    failure: Option<PointReason>,
+}
+
+impl BallLog {
+    fn new(index: u32, receiver: Side) -> Self {
+        Self {
+            index,
+            receiver,
+            contact: false,
+            valid: false,
+            plan: None,
+            carriage: [0.0; 3],
+            t_contact_s: 0.0,
+            contact_step: None,
+            v_out: None,
+            blade: None,
+            landing: None,
+            prev_z: f64::NAN,
+            last_pos: [0.0; 3],
+            failure: None,
+        }
+    }
+}
+
+/// Logs every incoming ball of one arena.
+#[derive(Debug, Default)]
+pub struct RallyRecorder {
+    current: Option<BallLog>,
+    done: Vec<BallLog>,
+}
+
+fn own_point(arena: &Arena, side: Side, p: V3) -> V3 {
+    let f = arena.world.humanoids[side.index()].frame;
+    let q = f.inverse_transform_point(vec3(p));
+    [q.x as f64, q.y as f64, q.z as f64]
+}
+fn own_vec(arena: &Arena, side: Side, v: V3) -> V3 {
+    let f = arena.world.humanoids[side.index()].frame;
+    let q = f.rotation.inverse() * vec3(v);
+    [q.x as f64, q.y as f64, q.z as f64]
+}
+fn vec3(p: V3) -> arena::rapier3d::math::Vector {
+    arena::rapier3d::math::Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
+}
+
+impl RallyRecorder {
+    /// Reads one control step's output.
+    pub fn observe(&mut self, arena: &Arena, strikers: &[Striker; 2], table: &TableGeometry) {
+        let out = arena.output();
+        let surface = table.height_m + arena.config().ball.radius_m;
+        let mut events = out.events.iter().peekable();
+        for s in &out.truth {
+            if let Some(b) = self.current.as_mut()
+                && b.contact
+            {
+                let p = own_point(arena, b.receiver, s.ball[0]);
+                if b.contact_step.is_some_and(|c| s.step == c + 1) && b.blade.is_none() {
+                    let [_, n, v] = s.paddle[b.receiver.index()].map(|x| x.map(|c| c as f64));
+                    b.blade = Some((own_vec(arena, b.receiver, n), own_vec(arena, b.receiver, v)));
+                }
+                if b.contact_step.is_some_and(|c| s.step >= c + 2) && b.v_out.is_none() {
+                    b.v_out = Some(own_vec(arena, b.receiver, s.ball[1]));
+                }
+                let after = b.contact_step.is_some_and(|c| s.step > c);
+                if after
+                    && b.landing.is_none()
+                    && b.prev_z > surface
+                    && p[2] <= surface
+                    && !s.parked
+                {
+                    b.landing = Some(p);
+                }
+                if after {
+                    b.prev_z = p[2];
+                    b.last_pos = p;
+                }
+            }
+            while let Some(e) = events.next_if(|e| e.step <= s.step) {
+                self.event(e, arena, strikers);
+            }
+        }
+        for e in events {
+            self.event(e, arena, strikers);
+        }
+    }
+
+    fn event(&mut self, e: &arena::Event, arena: &Arena, strikers: &[Striker; 2]) {
+        match e.kind {
+            EventKind::Serve { server, .. } => {
+                self.finish();
+                self.current = Some(BallLog::new(0, server.other()));
+            }
+            EventKind::Contact { player, .. } => {
+                if let Some(b) = self.current.as_mut()
+                    && b.receiver == player
+                    && !b.contact
+                {
+                    let o = &arena.output().obs[player.index()];
+                    b.contact = true;
+                    b.plan = strikers[player.index()].plan().copied();
+                    b.carriage = o.carriage.map(|x| x as f64);
+                    b.t_contact_s = e.t_s;
+                    b.contact_step = Some(e.step);
+                    b.prev_z = f64::NAN;
+                }
+            }
+            EventKind::Bounce { .. } => {
+                // The table contact holds the centre about a radius above the surface, so the
+                // height crossing above only catches balls that miss the table.
+                if let Some(b) = self.current.as_mut()
+                    && b.contact
+                    && b.landing.is_none()
+                {
+                    b.landing = Some(b.last_pos);
+                }
+            }
+            EventKind::ValidReturn { player } => {
+                if let Some(b) = self.current.as_mut()
+                    && b.receiver == player
+                {
+                    b.valid = true;
+                    let next = BallLog::new(b.index + 1, player.other());
+                    self.finish();
+                    self.current = Some(next);
+                }
+            }
+            EventKind::Point { winner, reason } => {
+                if let Some(b) = self.current.as_mut()
+                    && b.receiver == winner.other()
+                {
+                    b.failure = Some(reason);
+                }
+                self.finish();
+            }
+            EventKind::Let { .. } => self.current = None,
+            _ => {}
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(b) = self.current.take() {
+            self.done.push(b);
+        }
+    }
+}
+
+/// What one ball-index bucket measured.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct BallRow {
+    /// Bucket name (see [`BUCKETS`]).
+    pub bucket: String,
+    /// Incoming balls.
+    pub balls: usize,
+    /// Receiver's paddle touched the ball.
+    pub contact_rate: f64,
+    /// Valid return.
+    pub valid_return_rate: f64,
+    /// Landing point minus the plan's target along the table (m; + is long), over contacts.
+    pub landing_err_x_m: Spread,
+    /// The same across the table (m; + is to the hitter's left).
+    pub landing_err_y_m: Spread,
+    /// Contact time minus the planned strike time (s).
+    pub contact_time_err_s: Spread,
+    /// True outgoing speed over the planned one.
+    pub out_speed_ratio: Spread,
+    /// True outgoing direction minus the planned one, in yaw (deg; + is to the hitter's left).
+    pub out_yaw_err_deg: Spread,
+    /// The same in elevation (deg; + is higher).
+    pub out_elevation_err_deg: Spread,
+    /// True blade normal minus the planned one at the contact, in yaw (deg).
+    pub blade_yaw_err_deg: Spread,
+    /// The same in elevation (deg).
+    pub blade_elevation_err_deg: Spread,
+    /// True blade speed along the planned normal over the planned racket speed.
+    pub blade_speed_ratio: Spread,
+    /// |y| of the planned strike point (m).
+    pub strike_abs_y_m: Spread,
+    /// Carriage yaw at the contact (deg).
+    pub carriage_yaw_deg: Spread,
+    /// Valid returns among balls whose planned strike was within 0.3 m of the centre line.
+    pub valid_return_rate_central: f64,
+    /// Valid returns among the others.
+    pub valid_return_rate_wide: f64,
+    /// How the rallies that ended on this ball were lost by its receiver.
+    pub failures: BTreeMap<String, usize>,
+}
+
+/// The rows of all buckets from every arena's recorder.
+pub fn rows(recs: &[RallyRecorder]) -> Vec<BallRow> {
+    let balls: Vec<&BallLog> = recs.iter().flat_map(|r| r.done.iter()).collect();
+    BUCKETS
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let mine: Vec<&&BallLog> = balls
+                .iter()
+                .filter(|b| (b.index as usize).min(BUCKETS.len() - 1) == k)
+                .collect();
+            row(name, &mine)
+        })
+        .collect()
+}
+
+fn deg(x: f64) -> f64 {
+    x.to_degrees()
+}
+
+fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
+    let n = balls.len().max(1) as f64;
+    let frac = |f: &dyn Fn(&BallLog) -> bool| balls.iter().filter(|b| f(b)).count() as f64 / n;
+    let with_plan: Vec<(&BallLog, &StrikePlan)> = balls
+        .iter()
+        .filter_map(|b| b.plan.as_ref().map(|p| (**b, p)))
+        .collect();
+    let of = |f: &dyn Fn(&BallLog, &StrikePlan) -> Option<f64>| {
+        spread(with_plan.iter().filter_map(|(b, p)| f(b, p)).collect())
+    };
+    let yaw = |v: V3| v[1].atan2(v[0]);
+    let elev = |v: V3| v[2].atan2(v[0].hypot(v[1]));
+    let norm = |v: V3| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let wrap = |a: f64| {
+        (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
+    let planned: Vec<&BallLog> = balls
+        .iter()
+        .map(|b| **b)
+        .filter(|b| b.plan.is_some())
+        .collect();
+    let rate_where = |f: &dyn Fn(&StrikePlan) -> bool| {
+        let sel: Vec<&&BallLog> = planned
+            .iter()
+            .filter(|b| f(b.plan.as_ref().unwrap()))
+            .collect();
+        if sel.is_empty() {
+            0.0
+        } else {
+            sel.iter().filter(|b| b.valid).count() as f64 / sel.len() as f64
+        }
+    };
+    let mut failures = BTreeMap::new();
+    for b in balls {
+        if let Some(r) = b.failure {
+            let key = serde_json::to_value(r)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_else(|| format!("{r:?}"));
+            *failures.entry(key).or_insert(0) += 1;
+        }
+    }
+    BallRow {
+        bucket: name.to_owned(),
+        balls: balls.len(),
+        contact_rate: frac(&|b| b.contact),
+        valid_return_rate: frac(&|b| b.valid),
+        landing_err_x_m: of(&|b, p| b.landing.map(|l| l[0] - p.target[0])),
+        landing_err_y_m: of(&|b, p| b.landing.map(|l| l[1] - p.target[1])),
+        contact_time_err_s: of(&|b, p| Some(b.t_contact_s - p.t_strike_s)),
+        out_speed_ratio: of(&|b, p| b.v_out.map(|v| norm(v) / norm(p.ball_vel_out))),
+        out_yaw_err_deg: of(&|b, p| b.v_out.map(|v| deg(wrap(yaw(v) - yaw(p.ball_vel_out))))),
+        out_elevation_err_deg: of(&|b, p| b.v_out.map(|v| deg(elev(v) - elev(p.ball_vel_out)))),
+        blade_yaw_err_deg: of(&|b, p| {
+            b.blade
+                .map(|(n, _)| deg(wrap(yaw(n) - yaw(p.paddle_normal))))
+        }),
+        blade_elevation_err_deg: of(&|b, p| {
+            b.blade.map(|(n, _)| deg(elev(n) - elev(p.paddle_normal)))
+        }),
+        blade_speed_ratio: of(&|b, p| {
+            let planned = norm(p.paddle_vel);
+            b.blade.filter(|_| planned > 1e-6).map(|(_, v)| {
+                let n = p.paddle_normal;
+                (v[0] * n[0] + v[1] * n[1] + v[2] * n[2]) / planned
+            })
+        }),
+        strike_abs_y_m: of(&|_, p| Some(p.ball_pos[1].abs())),
+        carriage_yaw_deg: of(&|b, _| Some(deg(b.carriage[2]))),
+        valid_return_rate_central: rate_where(&|p| p.ball_pos[1].abs() <= 0.3),
+        valid_return_rate_wide: rate_where(&|p| p.ball_pos[1].abs() > 0.3),
+        failures,
+    }
+}
+
+/// Rally-length histogram bins (valid returns per rally, both players): lower edges.
+pub const HIST_EDGES: [u32; 10] = [0, 1, 2, 3, 5, 10, 20, 50, 100, 300];
+
+/// Counts per bin of [`HIST_EDGES`] (the last bin is open).
+pub fn histogram(lengths: &[u32]) -> Vec<usize> {
+    let mut h = vec![0; HIST_EDGES.len()];
+    for &l in lengths {
+        let k = HIST_EDGES.iter().rposition(|&e| l >= e).unwrap_or(0);
+        h[k] += 1;
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_bins_by_lower_edge() {
+        let h = histogram(&[0, 0, 1, 2, 4, 5, 9, 10, 49, 50, 299, 300, 1000]);
+        assert_eq!(h, vec![2, 1, 1, 1, 2, 1, 1, 1, 1, 2]);
+        assert_eq!(h.iter().sum::<usize>(), 13);
+    }
+
+    #[test]
+    fn spread_ignores_non_finite() {
+        let s = spread(vec![3.0, f64::NAN, 1.0, 2.0]);
+        assert_eq!((s.n, s.median), (3, 2.0));
+    }
+}
