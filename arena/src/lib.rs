@@ -17,6 +17,7 @@
 pub mod arena;
 pub mod ball;
 pub mod batch;
+pub mod conditions;
 pub mod config;
 pub mod error;
 pub mod freeze;

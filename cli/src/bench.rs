@@ -204,9 +204,15 @@ async fn start(
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let url = format!("http://{}", listener.local_addr()?);
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-    let h = tokio::spawn(crate::serve::serve_on(listener, cfg, spec, async {
-        let _ = rx.await;
-    }));
+    let h = tokio::spawn(crate::serve::serve_on(
+        listener,
+        cfg,
+        spec,
+        Default::default(),
+        async {
+            let _ = rx.await;
+        },
+    ));
     // Ready once the league answers (the store is open and the first fit done).
     for _ in 0..1_200 {
         if let Ok(mut c) = connect(&url).await

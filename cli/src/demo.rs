@@ -95,7 +95,7 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let server_cfg = cfg.clone();
     let server = tokio::spawn(async move {
-        crate::serve::serve_on(listener, server_cfg, arena, async {
+        crate::serve::serve_on(listener, server_cfg, arena, Default::default(), async {
             let _ = stop_rx.await;
         })
         .await

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use league::stats::{Z95, wilson};
 use player::PlayerSpec;
 use serde_json::json;
-use worker::eval::{Counts, condition, evaluate};
+use worker::eval::{Counts, condition_in, evaluate};
 
 /// `league eval` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -30,10 +30,19 @@ pub struct EvalArgs {
     /// Serves per player.
     #[arg(long, default_value_t = 1_000)]
     pub serves: u32,
-    /// Evaluation condition: original (TTRL's difficult serves), narrowed (the curriculum's
-    /// start) or faster (10 % faster than original).
+    /// Evaluation condition: a name of `arena/conditions.toml` (original: the arena config's own
+    /// serves; narrowed: the curriculum's start; faster: 10 % faster than original) or of
+    /// --conditions. With --coordinator, one the league offers.
     #[arg(long, default_value = "original")]
     pub condition: String,
+    /// More conditions (TOML, the format of `arena/conditions.toml`), added to the built-in ones
+    /// (local evaluation; a league offers those it was started with).
+    #[arg(long)]
+    pub conditions: Option<PathBuf>,
+    /// Arena config the condition is laid over (TOML; default: the arena's defaults), for a
+    /// one-off local evaluation.
+    #[arg(long)]
+    pub arena_config: Option<PathBuf>,
     /// Seed of the serve stream (the same for every player).
     #[arg(long, default_value_t = 20_261_215)]
     pub seed: u64,
@@ -50,9 +59,16 @@ fn rate(k: u64, n: u64) -> serde_json::Value {
     json!({"rate": if n == 0 { 0.0 } else { k as f64 / n as f64 }, "ci95": ci})
 }
 
+/// The arena config a local evaluation runs under.
+fn local_config(a: &EvalArgs) -> Result<arena::ArenaConfig> {
+    let conditions = crate::conditions_file(a.conditions.as_deref())?;
+    let base = crate::arena_config(a.arena_config.as_deref())?;
+    Ok(condition_in(&conditions, &base, &a.condition)?)
+}
+
 /// Evaluates each player locally: (name, counts).
 fn local(a: &EvalArgs) -> Result<Vec<(String, Counts)>> {
-    let cfg = condition(&a.condition)?;
+    let cfg = local_config(a)?;
     let mut out = Vec::new();
     for name in a
         .players
@@ -77,6 +93,12 @@ async fn remote(a: &EvalArgs, url: &str) -> Result<(Vec<(String, Counts)>, Strin
         .admin_token
         .as_deref()
         .context("--coordinator needs the admin token (--admin-token or LEAGUE_ADMIN_TOKEN)")?;
+    if a.conditions.is_some() || a.arena_config.is_some() {
+        anyhow::bail!(
+            "--conditions and --arena-config are for local evaluations; a league evaluates under \
+             the conditions it was started with (league serve --conditions)"
+        );
+    }
     let mut c = crate::query::connect(url).await?;
     let players = c
         .list_players(proto::v1::ListPlayersRequest {
@@ -157,7 +179,7 @@ async fn remote(a: &EvalArgs, url: &str) -> Result<(Vec<(String, Counts)>, Strin
 pub fn run(a: &EvalArgs) -> Result<()> {
     let (evaluated, arena_version, config_hash) = match &a.coordinator {
         None => {
-            let cfg = condition(&a.condition)?;
+            let cfg = local_config(a)?;
             (local(a)?, arena::ARENA_VERSION.to_string(), cfg.hash())
         }
         Some(url) => tokio::runtime::Builder::new_current_thread()

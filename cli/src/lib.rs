@@ -23,6 +23,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use arena::ArenaConfig;
+use arena::conditions::Conditions;
 use league::core::ArenaSpec;
 
 /// The arena spec of a config file (or the arena's defaults): version, TOML and hash.
@@ -52,20 +53,37 @@ pub fn spec_of(cfg: &ArenaConfig) -> ArenaSpec {
     }
 }
 
-/// The evaluation conditions a league on `arena` offers, each derived from its config.
-pub fn conditions(arena: &ArenaSpec) -> Result<std::collections::BTreeMap<String, ArenaSpec>> {
+/// The evaluation conditions a league on `arena` offers: each of `conditions` laid over its
+/// config.
+pub fn conditions(
+    arena: &ArenaSpec,
+    conditions: &Conditions,
+) -> Result<std::collections::BTreeMap<String, ArenaSpec>> {
     let base = if arena.config_toml.trim().is_empty() {
         ArenaConfig::default()
     } else {
         ArenaConfig::from_toml(&arena.config_toml)?
     };
-    worker::eval::CONDITIONS
-        .iter()
+    conditions
+        .names()
+        .into_iter()
         .map(|name| {
-            let cfg = worker::eval::condition_of(&base, name)?;
+            let cfg = worker::eval::condition_in(conditions, &base, name)?;
             Ok((name.to_string(), spec_of(&cfg)))
         })
         .collect()
+}
+
+/// The built-in evaluation conditions, with those of the TOML file at `path` added.
+pub fn conditions_file(path: Option<&Path>) -> Result<Conditions> {
+    Ok(match path {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Conditions::builtin_and(&text).with_context(|| format!("conditions {}", p.display()))?
+        }
+        None => Conditions::builtin(),
+    })
 }
 
 /// A checkpoint file: its bytes and SHA-256, refused unless it loads as a policy.

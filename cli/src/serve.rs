@@ -32,6 +32,10 @@ pub struct ServeArgs {
     /// Arena config every match is played under (TOML; default: the arena's defaults).
     #[arg(long, env = "LEAGUE_ARENA_CONFIG")]
     pub arena_config: Option<PathBuf>,
+    /// Evaluation conditions to offer besides the built-in ones (TOML, the format of
+    /// `arena/conditions.toml`), each laid over the arena config.
+    #[arg(long, env = "LEAGUE_CONDITIONS")]
+    pub conditions: Option<PathBuf>,
     /// Log JSON lines.
     #[arg(long)]
     pub log_json: bool,
@@ -75,12 +79,13 @@ impl ServeArgs {
 pub async fn serve(args: &ServeArgs) -> Result<()> {
     let cfg = args.league_config()?;
     let arena = crate::arena_spec(args.arena_config.as_deref())?;
+    let conditions = crate::conditions_file(args.conditions.as_deref())?;
     let listener = tokio::net::TcpListener::bind(&cfg.listen)
         .await
         .with_context(|| format!("binding {}", cfg.listen))?;
     // One line on stdout for scripts (the port, when --listen asked for port 0).
     println!("league listening on {}", listener.local_addr()?);
-    serve_on(listener, cfg, arena, shutdown_signal()).await
+    serve_on(listener, cfg, arena, conditions, shutdown_signal()).await
 }
 
 /// Serves a configuration on a bound listener until `shutdown` resolves.
@@ -88,13 +93,14 @@ pub async fn serve_on(
     listener: tokio::net::TcpListener,
     cfg: LeagueConfig,
     arena: league::core::ArenaSpec,
+    conditions: arena::conditions::Conditions,
     shutdown: impl std::future::Future<Output = ()> + Send,
 ) -> Result<()> {
     let store = storage::Store::open(&cfg.db)
         .await
         .with_context(|| format!("opening {}", cfg.db.display()))?;
     tracing::info!(db = %cfg.db.display(), "store open");
-    let conditions = crate::conditions(&arena)?;
+    let conditions = crate::conditions(&arena, &conditions)?;
     let league: Arc<League> = League::with_conditions(store, cfg, arena, conditions);
     league::service::run(listener, league, shutdown)
         .await

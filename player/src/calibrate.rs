@@ -6,7 +6,9 @@
 //! - table restitution and friction from the velocities just before and after each bounce;
 //! - Magnus from flights after a bounce, with the spin the (fitted) bounce model predicts;
 //! - paddle restitution and tangential retention from the relative velocities before and after
-//!   each paddle contact (closed-form least squares).
+//!   each paddle contact (closed-form least squares);
+//! - the striker's aim correction ([`AimCorrection`]) from each shot's commanded and true
+//!   outgoing velocity (medians of the direction and speed errors).
 
 use arena::ball::{BounceModel, FlightModel, V3};
 use arena::config::ArenaConfig;
@@ -16,6 +18,7 @@ use arena::{Arena, EventKind};
 use serde::Serialize;
 
 use crate::model::BallModelConfig;
+use crate::plan::AimCorrection;
 use crate::striker::{PlannerConfig, Striker};
 
 /// What started a free flight.
@@ -38,13 +41,29 @@ pub struct Recording {
     pub bounces: Vec<(V3, V3, V3)>,
     /// Paddle contacts: ball velocity before and after, blade normal and velocity.
     pub contacts: Vec<(V3, V3, V3, V3)>,
+    /// Shots: the outgoing velocity the striker planned its racket for and the true one
+    /// [`SHOT_SETTLE_STEPS`] physics steps after the contact, in the hitter's own frame.
+    pub shots: Vec<(V3, V3)>,
 }
 
-/// Plays planner-vs-planner matches for `sim_s` simulated seconds and records the truth.
-pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, String> {
+/// Physics steps after a contact at which a shot's true outgoing velocity is read (the contact
+/// is resolved by then).
+pub const SHOT_SETTLE_STEPS: u64 = 2;
+
+/// Plays matches of the planner `pc` against itself for `sim_s` simulated seconds and records
+/// the truth.
+pub fn record(
+    cfg: &ArenaConfig,
+    pc: &PlannerConfig,
+    seed: u64,
+    sim_s: f64,
+) -> Result<Recording, String> {
     let mut arena = Arena::new(cfg.clone(), seed).map_err(|e| e.to_string())?;
     let robot = arena.robot().clone();
-    let pc = PlannerConfig::default();
+    let pc = pc.clone();
+    let mut pending_shot: Option<(usize, V3, u64)> = None;
+    // Each player's frame is fixed by its anchor (resets keep it).
+    let frames = [0, 1].map(|i| arena.world.humanoids[i].frame);
     let mut players = [
         Striker::new(pc.clone(), &robot, cfg, seed),
         Striker::new(pc, &robot, cfg, seed + 1),
@@ -72,6 +91,17 @@ pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, Str
             }
         };
         for s in &out.truth {
+            if let Some((i, cmd, step)) = pending_shot
+                && s.step >= step + SHOT_SETTLE_STEPS
+            {
+                pending_shot = None;
+                if !s.parked {
+                    let v = s.ball[1];
+                    let q = frames[i].rotation.inverse()
+                        * arena::rapier3d::math::Vector::new(v[0] as f32, v[1] as f32, v[2] as f32);
+                    rec.shots.push((cmd, [q.x as f64, q.y as f64, q.z as f64]));
+                }
+            }
             let touched: Vec<&EventKind> = out
                 .events
                 .iter()
@@ -108,6 +138,10 @@ pub fn record(cfg: &ArenaConfig, seed: u64, sim_s: f64) -> Result<Recording, Str
                                 origin = Origin::Bounce(p.ball[1], p.ball[2]);
                             }
                             EventKind::Contact { player, .. } => {
+                                if let Some(plan) = players[player.index()].plan() {
+                                    pending_shot =
+                                        Some((player.index(), plan.ball_vel_cmd, s.step));
+                                }
                                 let pd = p.paddle[player.index()];
                                 let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
                                 rec.contacts
@@ -185,6 +219,10 @@ pub struct Calibration {
     pub contacts: usize,
     /// RMS position residual of the fitted flight model over the spinless flights (m).
     pub flight_rms_m: f64,
+    /// The striker's aim correction (None without recorded shots).
+    pub aim: Option<AimCorrection>,
+    /// Shots behind it.
+    pub shots: usize,
 }
 
 /// Fits the constants, starting from `start` (brackets are +-60 % around it).
@@ -297,5 +335,7 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
         bounces: rec.bounces.len(),
         contacts: rec.contacts.len(),
         flight_rms_m,
+        aim: AimCorrection::fit(&rec.shots),
+        shots: rec.shots.len(),
     }
 }

@@ -28,6 +28,113 @@ pub struct PlanConfig {
     pub flight_time_step_s: f64,
     /// Racket speed above which a plan is refused (m/s; what the arm can swing).
     pub racket_speed_mps_max: f64,
+    /// Smallest clearance over the player's own end of the table for a ball struck below the
+    /// playing surface behind it (m).
+    pub own_end_margin_m: f64,
+    /// The executed shot's systematic error, inverted when planning (fitted by `planner
+    /// calibrate` from recorded contacts).
+    pub aim: AimCorrection,
+}
+
+/// How the outgoing ball velocity the striker produces differs, systematically, from the one it
+/// planned the racket for: `v_true = speed_ratio * rotate(v_cmd, yaw_rad, elevation_rad)`, where
+/// the rotation adds `yaw_rad` to the direction's azimuth (about +z, + to the hitter's left) and
+/// `elevation_rad` to its elevation. The planner plans the racket for the command that this
+/// model maps onto the outgoing velocity it wants.
+///
+/// The defaults are what `planner calibrate --robot g1 --sim-s 600` fits from the g1 striker's
+/// shots (medians over 531 recorded shots, arena `+physics.2`, second pass started from the
+/// first pass's output; `docs/results/planner.md`): the blade leaves the ball 3.4 deg right of
+/// and 1.5 deg above the planned direction at 0.986 of the planned speed. Other robots, or other
+/// striker settings, should be calibrated for themselves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AimCorrection {
+    /// Azimuth of the outgoing direction above the commanded one (rad).
+    pub yaw_rad: f64,
+    /// Elevation above the commanded one (rad).
+    pub elevation_rad: f64,
+    /// Outgoing speed over the commanded one.
+    pub speed_ratio: f64,
+}
+
+impl Default for AimCorrection {
+    fn default() -> Self {
+        Self {
+            yaw_rad: -0.0599,
+            elevation_rad: 0.0269,
+            speed_ratio: 0.986,
+        }
+    }
+}
+
+fn azimuth_elevation(v: V3) -> (f64, f64, f64) {
+    let speed = dot(v, v).sqrt();
+    (v[1].atan2(v[0]), v[2].atan2(v[0].hypot(v[1])), speed)
+}
+
+fn from_azimuth_elevation(az: f64, el: f64, speed: f64) -> V3 {
+    [
+        speed * el.cos() * az.cos(),
+        speed * el.cos() * az.sin(),
+        speed * el.sin(),
+    ]
+}
+
+impl AimCorrection {
+    /// No correction.
+    pub const NONE: Self = Self {
+        yaw_rad: 0.0,
+        elevation_rad: 0.0,
+        speed_ratio: 1.0,
+    };
+
+    /// The outgoing velocity a command produces under this model.
+    pub fn apply(&self, v_cmd: V3) -> V3 {
+        let (az, el, speed) = azimuth_elevation(v_cmd);
+        from_azimuth_elevation(
+            az + self.yaw_rad,
+            el + self.elevation_rad,
+            speed * self.speed_ratio,
+        )
+    }
+
+    /// The command that produces `v_want` under this model.
+    pub fn command_for(&self, v_want: V3) -> V3 {
+        let (az, el, speed) = azimuth_elevation(v_want);
+        from_azimuth_elevation(
+            az - self.yaw_rad,
+            el - self.elevation_rad,
+            speed / self.speed_ratio.max(1e-3),
+        )
+    }
+
+    /// Fits the model from `(commanded, true)` outgoing velocities: the medians of the azimuth
+    /// and elevation differences and of the speed ratio (medians, since a mishit is an outlier
+    /// and not a bias). None without pairs.
+    pub fn fit(pairs: &[(V3, V3)]) -> Option<Self> {
+        let median = |mut v: Vec<f64>| -> Option<f64> {
+            v.retain(|x| x.is_finite());
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_by(|a, b| a.total_cmp(b));
+            Some(v[v.len() / 2])
+        };
+        let wrap = |a: f64| {
+            (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        };
+        let ae: Vec<((f64, f64, f64), (f64, f64, f64))> = pairs
+            .iter()
+            .map(|(c, t)| (azimuth_elevation(*c), azimuth_elevation(*t)))
+            .filter(|(c, _)| c.2 > 1e-6)
+            .collect();
+        Some(Self {
+            yaw_rad: median(ae.iter().map(|(c, t)| wrap(t.0 - c.0)).collect())?,
+            elevation_rad: median(ae.iter().map(|(c, t)| t.1 - c.1).collect())?,
+            speed_ratio: median(ae.iter().map(|(c, t)| t.2 / c.2).collect())?,
+        })
+    }
 }
 
 impl Default for PlanConfig {
@@ -40,6 +147,8 @@ impl Default for PlanConfig {
             flight_time_s: [0.35, 1.0],
             flight_time_step_s: 0.05,
             racket_speed_mps_max: 6.0,
+            own_end_margin_m: 0.03,
+            aim: AimCorrection::default(),
         }
     }
 }
@@ -53,8 +162,11 @@ pub struct StrikePlan {
     pub ball_pos: V3,
     /// Incoming ball velocity.
     pub ball_vel_in: V3,
-    /// Planned outgoing ball velocity.
+    /// Planned outgoing ball velocity (what lands on the target).
     pub ball_vel_out: V3,
+    /// The outgoing velocity the racket is planned for: `ball_vel_out` through the inverse of
+    /// [`PlanConfig::aim`].
+    pub ball_vel_cmd: V3,
     /// Blade centre at the strike.
     pub paddle_pos: V3,
     /// Blade normal (unit, pointing at the ball).
@@ -99,6 +211,27 @@ fn fly(model: &BallModel, p: V3, v: V3, t: f64, net_x: f64) -> (V3, Option<f64>)
     (p, z_net)
 }
 
+/// The height at which a ball struck at `(p, v)` crosses the player's own end line (None if it
+/// comes down first or never gets there within [`CARRY_STEPS_MAX`] steps).
+fn own_end_height(model: &BallModel, table: &TableGeometry, p: V3, v: V3) -> Option<f64> {
+    let near = table.near_end_x_m;
+    let (mut p, mut v) = (p, v);
+    for _ in 0..CARRY_STEPS_MAX {
+        let (p1, v1) = model.step(p, v, SHOT_DT_S);
+        if p[0] < near && p1[0] >= near {
+            return Some(p[2] + (near - p[0]) / (p1[0] - p[0]) * (p1[2] - p[2]));
+        }
+        if p1[2] < 0.0 {
+            return None;
+        }
+        (p, v) = (p1, v1);
+    }
+    None
+}
+
+/// Longest flight simulated when checking the own-end clearance (steps of [`SHOT_DT_S`]).
+pub const CARRY_STEPS_MAX: usize = 100;
+
 /// Solves the velocity from `p` that reaches `target` after `t` seconds under the drag model:
 /// Newton with the drag-free Jacobian `t I` (exact without drag, within ~15 % with it, so each
 /// iteration shrinks the error about tenfold). Returns the velocity and the net-crossing height.
@@ -133,6 +266,11 @@ pub fn solve_shot(
 pub const SHOT_ITERATIONS_MAX: usize = 12;
 
 /// The plan for a predicted hit, or None if no return within the limits exists.
+///
+/// Flight times of the config's range are tried shortest first (HITTER's fast, flat returns);
+/// the first whose outgoing velocity clears the net by `net_margin_m` (and, for a ball struck
+/// below the playing surface behind the table, the player's own end by `own_end_margin_m`)
+/// within the racket-speed limit is kept.
 pub fn plan_strike(
     hit: &HitPrediction,
     model: &BallModel,
@@ -150,6 +288,8 @@ pub fn plan_strike(
     let e = model.paddle_restitution;
     let mut t = cfg.flight_time_s[0];
     let mut guess: Option<V3> = None;
+    let surface = table.height_m + model.radius_m;
+    let struck_low = hit.pos[2] < surface && hit.pos[0] < table.near_end_x_m;
     while t <= cfg.flight_time_s[1] + 1e-9 {
         let solved = solve_shot(model, hit.pos, target, t, table.net_x_m(), guess);
         // Warm start the next flight time: the drag-free change of velocity with flight time.
@@ -162,32 +302,45 @@ pub fn plan_strike(
                 v[2] + 0.5 * g * dt,
             ]
         });
-        if let Some((v_out, z_net)) = solved {
-            let clears = z_net.is_some_and(|z| z >= net_top + cfg.net_margin_m);
-            let k = model.paddle_tangential;
-            let d = [0, 1, 2].map(|i| v_out[i] - k * hit.vel[i]);
-            let dn = dot(d, d).sqrt();
-            if clears && dn > 1e-6 {
-                let n = [d[0] / dn, d[1] / dn, d[2] / dn];
-                let vrn = (dot(v_out, n) + e * dot(hit.vel, n)) / (1.0 + e);
-                if vrn.abs() <= cfg.racket_speed_mps_max {
-                    let off = model.radius_m + half_thickness_m;
-                    return Some(StrikePlan {
-                        t_strike_s: hit.t_hit_s,
-                        ball_pos: hit.pos,
-                        ball_vel_in: hit.vel,
-                        ball_vel_out: v_out,
-                        paddle_pos: [0, 1, 2].map(|k| hit.pos[k] - n[k] * off),
-                        paddle_normal: n,
-                        paddle_vel: n.map(|x| x * vrn),
-                        forehand: hit.pos[1] <= base_y_m + 0.05,
-                        target,
-                        base_target: None,
-                    });
-                }
-            }
-        }
         t += cfg.flight_time_step_s;
+        let Some((v_out, z_net)) = solved else {
+            continue;
+        };
+        if !z_net.is_some_and(|z| z >= net_top + cfg.net_margin_m) {
+            continue;
+        }
+        let k = model.paddle_tangential;
+        let v_cmd = cfg.aim.command_for(v_out);
+        let d = [0, 1, 2].map(|i| v_cmd[i] - k * hit.vel[i]);
+        let dn = dot(d, d).sqrt();
+        if dn <= 1e-6 {
+            continue;
+        }
+        let n = [d[0] / dn, d[1] / dn, d[2] / dn];
+        let vrn = (dot(v_cmd, n) + e * dot(hit.vel, n)) / (1.0 + e);
+        if vrn.abs() > cfg.racket_speed_mps_max {
+            continue;
+        }
+        if struck_low
+            && !own_end_height(model, table, hit.pos, v_out)
+                .is_some_and(|z| z >= surface + cfg.own_end_margin_m)
+        {
+            continue;
+        }
+        let off = model.radius_m + half_thickness_m;
+        return Some(StrikePlan {
+            t_strike_s: hit.t_hit_s,
+            ball_pos: hit.pos,
+            ball_vel_in: hit.vel,
+            ball_vel_out: v_out,
+            ball_vel_cmd: v_cmd,
+            paddle_pos: [0, 1, 2].map(|k| hit.pos[k] - n[k] * off),
+            paddle_normal: n,
+            paddle_vel: n.map(|x| x * vrn),
+            forehand: hit.pos[1] <= base_y_m + 0.05,
+            target,
+            base_target: None,
+        });
     }
     None
 }
@@ -217,7 +370,17 @@ mod tests {
             vel: [-4.0, 0.3, 1.2],
             own_bounces: 1,
         };
-        let plan = plan_strike(&hit, &model, &table, &PlanConfig::default(), 0.006, 0.0).unwrap();
+        let cfg = PlanConfig {
+            aim: AimCorrection::NONE,
+            ..PlanConfig::default()
+        };
+        let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
+        for k in 0..3 {
+            assert!(
+                (plan.ball_vel_cmd[k] - plan.ball_vel_out[k]).abs() < 1e-9,
+                "no correction"
+            );
+        }
         let out = rebound(
             hit.vel,
             plan.paddle_normal,
@@ -227,7 +390,7 @@ mod tests {
         );
         for k in 0..3 {
             assert!(
-                (out[k] - plan.ball_vel_out[k]).abs() < 1e-9,
+                (out[k] - plan.ball_vel_cmd[k]).abs() < 1e-9,
                 "{out:?} vs {:?}",
                 plan.ball_vel_out
             );
@@ -247,5 +410,69 @@ mod tests {
             t += 0.05;
         }
         panic!("never lands on the target");
+    }
+
+    #[test]
+    fn aim_correction_inverts_and_the_fit_recovers_an_injected_bias() {
+        let bias = AimCorrection {
+            yaw_rad: -0.08,
+            elevation_rad: 0.05,
+            speed_ratio: 0.93,
+        };
+        let v = [5.0, -0.4, 1.5];
+        let back = bias.apply(bias.command_for(v));
+        for k in 0..3 {
+            assert!((back[k] - v[k]).abs() < 1e-9, "{back:?}");
+        }
+        // Recorded shots: varied commands, the biased outcome with scatter and 10 % mishits.
+        let mut seed = 12345u64;
+        let mut uniform = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let pairs: Vec<(V3, V3)> = (0..400)
+            .map(|i| {
+                let cmd = [4.0 + 2.0 * uniform(), uniform(), 1.0 + uniform()];
+                let scatter = AimCorrection {
+                    yaw_rad: bias.yaw_rad + 0.04 * uniform(),
+                    elevation_rad: bias.elevation_rad + 0.04 * uniform(),
+                    speed_ratio: bias.speed_ratio * (1.0 + 0.1 * uniform()),
+                };
+                let out = if i % 10 == 0 {
+                    [-1.0, 3.0, 0.0] // a mishit
+                } else {
+                    scatter.apply(cmd)
+                };
+                (cmd, out)
+            })
+            .collect();
+        let fit = AimCorrection::fit(&pairs).unwrap();
+        assert!((fit.yaw_rad - bias.yaw_rad).abs() < 0.005, "{fit:?}");
+        assert!(
+            (fit.elevation_rad - bias.elevation_rad).abs() < 0.005,
+            "{fit:?}"
+        );
+        assert!((fit.speed_ratio - bias.speed_ratio).abs() < 0.01, "{fit:?}");
+        assert!(AimCorrection::fit(&[]).is_none());
+        // Planning through the fitted model lands the modelled outcome on the target.
+        let model = BallModel::new(&BallModelConfig::default());
+        let table = TableGeometry::default();
+        let hit = HitPrediction {
+            t_hit_s: 1.0,
+            pos: [0.35, -0.2, 1.0],
+            vel: [-4.0, 0.3, 1.2],
+            own_bounces: 1,
+        };
+        let cfg = PlanConfig {
+            aim: bias,
+            ..PlanConfig::default()
+        };
+        let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
+        let produced = bias.apply(plan.ball_vel_cmd);
+        for k in 0..3 {
+            assert!((produced[k] - plan.ball_vel_out[k]).abs() < 1e-9);
+        }
     }
 }

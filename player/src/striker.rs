@@ -46,7 +46,9 @@ pub struct PlannerConfig {
     pub approach_m_max: f64,
     /// Follow-through after the strike (s).
     pub follow_s: f64,
-    /// Weight of the reference swing's joint offsets.
+    /// Weight of the reference swing's joint offsets. 0 by default: the offsets vanish at
+    /// contact but the servos still carry part of them there, turning the blade off its plan
+    /// (planner-bench, g1, 300 points: serve valid returns 82.9 % at 0 against 75.3 % at 0.3).
     pub swing_blend: f64,
     /// IK iterations per control step (warm-started).
     pub ik_iterations: usize,
@@ -54,9 +56,11 @@ pub struct PlannerConfig {
     /// shorter chain cannot place and orient the blade at once (k1's 4-joint arm), so the weight
     /// shrinks to `ik_normal_weight * (joints - 3) / 3 / 4`, favouring the position.
     pub ik_normal_weight: f64,
-    /// Solve the carriage target by IK over the whole chain (warm-started) instead of the reach
-    /// heuristic. Off by default: measured over 200 serves (planner-bench, g1), 36 % valid
-    /// returns against the heuristic's 46 %, since minimal-norm steps leave the arm extended.
+    /// Solve the carriage target by IK over the whole chain (carriage, waist, arm, wrist) at the
+    /// strike pose, warm-started, instead of the reach heuristic (the stance's blade offset
+    /// behind the strike point, which sends the carriage across the table to forehand a ball on
+    /// the backhand side). On by default: planner-bench, g1, 300 points, second balls returned
+    /// validly 70.8 % against 36.2 % with the heuristic.
     pub whole_chain_ik: bool,
     /// Largest carriage yaw the whole-chain IK may use (rad, within the arena's carriage range).
     pub carriage_yaw_rad_max: f64,
@@ -79,10 +83,10 @@ impl Default for PlannerConfig {
             approach_s: 0.2,
             approach_m_max: 0.35,
             follow_s: 0.1,
-            swing_blend: 0.3,
+            swing_blend: 0.0,
             ik_iterations: 8,
             ik_normal_weight: 1.0,
-            whole_chain_ik: false,
+            whole_chain_ik: true,
             carriage_yaw_rad_max: 0.0,
             velocity_feedforward: 1.0,
         }

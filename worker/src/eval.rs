@@ -11,7 +11,8 @@
 
 use std::collections::BTreeMap;
 
-use arena::config::{MatchFormat, ServeConfig};
+use arena::conditions::Conditions;
+use arena::config::MatchFormat;
 use arena::referee::PointReason;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult, Side};
 use player::PlayerSpec;
@@ -19,38 +20,24 @@ use proto::v1;
 
 use crate::PlayError;
 
-/// The named evaluation conditions.
-pub const CONDITIONS: [&str; 3] = ["original", "narrowed", "faster"];
-
-/// The arena config of a named condition, over the league's arena config `base` (its robot,
-/// physics and control rates); the condition sets the serve distribution and a match format
-/// that never ends before the serves are played.
-pub fn condition_of(base: &ArenaConfig, name: &str) -> Result<ArenaConfig, PlayError> {
-    let serve = match name {
-        "original" => ServeConfig::default(),
-        "narrowed" => ServeConfig::narrowed(),
-        "faster" => {
-            let base = ServeConfig::default();
-            ServeConfig {
-                vx_mps: [base.vx_mps[0] * 1.1, base.vx_mps[1] * 1.1],
-                ..base
-            }
-        }
-        other => {
-            return Err(PlayError::Spec(format!(
-                "unknown condition '{other}' ({})",
-                CONDITIONS.join(", ")
-            )));
-        }
-    };
-    let mut cfg = ArenaConfig {
-        serve,
-        ..base.clone()
-    };
+/// The arena config of condition `name` of `conditions` over the league's arena config `base`
+/// (its robot, physics and control rates, and whatever the condition does not set), with a match
+/// format that never ends before the serves are played.
+pub fn condition_in(
+    conditions: &Conditions,
+    base: &ArenaConfig,
+    name: &str,
+) -> Result<ArenaConfig, PlayError> {
+    let mut cfg = conditions.apply(base, name)?;
     // One long match per arena: serves keep coming until the count is reached.
     cfg.rules.format = MatchFormat::FirstTo { points: 1_000_000 };
     cfg.rules.max_consecutive_lets = 1_000_000;
     Ok(cfg)
+}
+
+/// [`condition_in`] of the built-in conditions (`arena/conditions.toml`).
+pub fn condition_of(base: &ArenaConfig, name: &str) -> Result<ArenaConfig, PlayError> {
+    condition_in(&Conditions::builtin(), base, name)
 }
 
 /// [`condition_of`] over the default arena.

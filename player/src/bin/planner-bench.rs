@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
+use arena::conditions::Conditions;
 use arena::config::ArenaConfig;
 use clap::Parser;
 use player::bench;
@@ -31,6 +32,13 @@ struct Cli {
     /// Planner config (TOML, as `planner calibrate` writes); default: the built-in one.
     #[arg(long)]
     planner_config: Option<PathBuf>,
+    /// Serve condition: a name of `arena/conditions.toml` (original, narrowed, faster) or of
+    /// --conditions, laid over the default arena config of the robot.
+    #[arg(long, default_value = "original")]
+    condition: String,
+    /// More conditions (TOML, the format of `arena/conditions.toml`).
+    #[arg(long)]
+    conditions: Option<PathBuf>,
     /// Threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -58,9 +66,17 @@ fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    let mut cfg = ArenaConfig::default();
-    cfg.robot.name = cli.robot.clone();
-    cfg.validate()?;
+    let mut base = ArenaConfig::default();
+    base.robot.name = cli.robot.clone();
+    base.validate()?;
+    let conditions = match &cli.conditions {
+        Some(p) => Conditions::builtin_and(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .with_context(|| format!("conditions {}", p.display()))?,
+        None => Conditions::builtin(),
+    };
+    let cfg = conditions.apply(&base, &cli.condition)?;
     let planner: PlannerConfig = match &cli.planner_config {
         Some(p) => toml::from_str(
             &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
@@ -75,8 +91,8 @@ fn main() -> Result<()> {
     };
     let serves = if cli.quick { 60 } else { cli.serves };
     eprintln!(
-        "planner-bench: robot {}, {serves} serves per estimator, {threads} threads",
-        cfg.robot.name
+        "planner-bench: robot {}, condition {}, {serves} serves per estimator, {threads} threads",
+        cfg.robot.name, cli.condition
     );
     let report = bench::run(&cfg, &planner, &cli.estimator, serves, threads, true)
         .map_err(|e| anyhow!(e))?;
@@ -90,7 +106,9 @@ fn main() -> Result<()> {
     bench::plot_hist(&report, &cli.hist).map_err(|e| anyhow!(e))?;
     println!("plots: {}, {}", cli.plot.display(), cli.hist.display());
     if cli.json {
-        println!("{}", serde_json::to_string(&bench::summary(&report))?);
+        let mut summary = bench::summary(&report);
+        summary["condition"] = cli.condition.clone().into();
+        println!("{}", serde_json::to_string(&summary)?);
     }
     Ok(())
 }

@@ -9,7 +9,8 @@ use player::calibrate;
 use player::striker::PlannerConfig;
 
 /// Tools for HITTER's model-based planner: `calibrate` fits its physical constants (drag, Magnus,
-/// table and paddle restitution and friction) by least squares from recorded planner-vs-planner
+/// table and paddle restitution and friction) by least squares, and the striker's aim correction
+/// (the systematic direction and speed error of its shots), from recorded planner-vs-planner
 /// play.
 #[derive(Parser, Debug)]
 #[command(version)]
@@ -21,8 +22,12 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Record planner-vs-planner play in the arena and fit the planner's drag, table-bounce,
-    /// Magnus and paddle constants by least squares; write a planner config TOML.
+    /// Magnus and paddle constants by least squares and its aim correction from the recorded
+    /// shots; write a planner config TOML.
     Calibrate {
+        /// Planner config to record with and start from (TOML); default: the built-in one.
+        #[arg(long)]
+        planner_config: Option<PathBuf>,
         /// Output planner config (TOML).
         #[arg(long, default_value = "out/planner.toml")]
         out: PathBuf,
@@ -41,6 +46,7 @@ enum Cmd {
 fn main() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Calibrate {
+            planner_config,
             out,
             sim_s,
             robot,
@@ -49,9 +55,16 @@ fn main() -> Result<()> {
             let mut cfg = ArenaConfig::default();
             cfg.robot.name = robot;
             cfg.validate()?;
+            let mut planner: PlannerConfig = match &planner_config {
+                Some(p) => toml::from_str(
+                    &std::fs::read_to_string(p)
+                        .with_context(|| format!("reading {}", p.display()))?,
+                )
+                .with_context(|| format!("parsing {}", p.display()))?,
+                None => PlannerConfig::default(),
+            };
             eprintln!("recording {sim_s} s of planner-vs-planner play ...");
-            let rec = calibrate::record(&cfg, seed, sim_s).map_err(anyhow::Error::msg)?;
-            let mut planner = PlannerConfig::default();
+            let rec = calibrate::record(&cfg, &planner, seed, sim_s).map_err(anyhow::Error::msg)?;
             let cal = calibrate::fit(&rec, &planner.model);
             println!(
                 "{} flights, {} bounces, {} paddle contacts; flight RMS residual {:.2} mm",
@@ -62,6 +75,16 @@ fn main() -> Result<()> {
             );
             println!("{}", toml::to_string(&cal.model)?);
             planner.model = cal.model;
+            if let Some(aim) = cal.aim {
+                println!(
+                    "aim over {} shots: yaw {:+.2} deg, elevation {:+.2} deg, speed ratio {:.3}",
+                    cal.shots,
+                    aim.yaw_rad.to_degrees(),
+                    aim.elevation_rad.to_degrees(),
+                    aim.speed_ratio
+                );
+                planner.plan.aim = aim;
+            }
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
             }

@@ -6,6 +6,7 @@ use player::calibrate;
 use player::estimate::BallEstimate;
 use player::model::{BallModel, BallModelConfig, TableGeometry};
 use player::predict::{NoHit, predict_hit};
+use player::striker::PlannerConfig;
 
 fn perturbed(sign: f64) -> BallModelConfig {
     let d = BallModelConfig::default();
@@ -23,7 +24,7 @@ fn perturbed(sign: f64) -> BallModelConfig {
 #[test]
 fn calibration_recovers_the_arena_constants_from_perturbed_starts() {
     let cfg = ArenaConfig::default();
-    let rec = calibrate::record(&cfg, 3, 40.0).unwrap();
+    let rec = calibrate::record(&cfg, &PlannerConfig::default(), 3, 40.0).unwrap();
     assert!(
         rec.bounces.len() > 5 && rec.contacts.len() > 5,
         "enough data recorded"
@@ -131,7 +132,7 @@ fn crossing(
 #[test]
 fn calibrated_prediction_matches_the_arena_at_the_hitting_plane() {
     let cfg = ArenaConfig::default();
-    let rec = calibrate::record(&cfg, 5, 30.0).unwrap();
+    let rec = calibrate::record(&cfg, &PlannerConfig::default(), 5, 30.0).unwrap();
     let model = BallModel::new(&calibrate::fit(&rec, &perturbed(1.0)).model);
     // World frame: A's anchor is at x = -1.92; its plane at world x = -1.57.
     // A direct ball from above the far half, flying over A's end without touching the table.
