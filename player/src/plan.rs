@@ -68,7 +68,10 @@ impl Default for AimCorrection {
     }
 }
 
-fn azimuth_elevation(v: V3) -> (f64, f64, f64) {
+/// Azimuth (rad), elevation (rad) and speed of a velocity.
+type Spherical = (f64, f64, f64);
+
+fn azimuth_elevation(v: V3) -> Spherical {
     let speed = dot(v, v).sqrt();
     (v[1].atan2(v[0]), v[2].atan2(v[0].hypot(v[1])), speed)
 }
@@ -124,7 +127,7 @@ impl AimCorrection {
         let wrap = |a: f64| {
             (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
         };
-        let ae: Vec<((f64, f64, f64), (f64, f64, f64))> = pairs
+        let ae: Vec<(Spherical, Spherical)> = pairs
             .iter()
             .map(|(c, t)| (azimuth_elevation(*c), azimuth_elevation(*t)))
             .filter(|(c, _)| c.2 > 1e-6)
@@ -471,8 +474,8 @@ mod tests {
         };
         let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
         let produced = bias.apply(plan.ball_vel_cmd);
-        for k in 0..3 {
-            assert!((produced[k] - plan.ball_vel_out[k]).abs() < 1e-9);
+        for (p, want) in produced.iter().zip(plan.ball_vel_out) {
+            assert!((p - want).abs() < 1e-9);
         }
     }
 }
