@@ -135,12 +135,14 @@ struct Recorder {
     outcomes: Vec<arena::RallyOutcome>,
 }
 
-fn own(arena: &Arena, side: Side, p: V3) -> V3 {
+/// A world point in `side`'s own frame.
+pub(crate) fn own(arena: &Arena, side: Side, p: V3) -> V3 {
     let f = arena.world.humanoids[side.index()].frame;
     let q = f.inverse_transform_point(rapier3d_vec(p));
     [q.x as f64, q.y as f64, q.z as f64]
 }
-fn own_vec(arena: &Arena, side: Side, v: V3) -> V3 {
+/// A world vector in `side`'s own frame.
+pub(crate) fn own_vec(arena: &Arena, side: Side, v: V3) -> V3 {
     let f = arena.world.humanoids[side.index()].frame;
     let q = f.rotation.inverse() * rapier3d_vec(v);
     [q.x as f64, q.y as f64, q.z as f64]

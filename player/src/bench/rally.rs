@@ -10,6 +10,7 @@ use arena::referee::PointReason;
 use arena::{Arena, EventKind, Side};
 use serde::Serialize;
 
+use super::{own, own_vec};
 use crate::model::TableGeometry;
 use crate::plan::StrikePlan;
 use crate::striker::Striker;
@@ -100,20 +101,6 @@ pub struct RallyRecorder {
     done: Vec<BallLog>,
 }
 
-fn own_point(arena: &Arena, side: Side, p: V3) -> V3 {
-    let f = arena.world.humanoids[side.index()].frame;
-    let q = f.inverse_transform_point(vec3(p));
-    [q.x as f64, q.y as f64, q.z as f64]
-}
-fn own_vec(arena: &Arena, side: Side, v: V3) -> V3 {
-    let f = arena.world.humanoids[side.index()].frame;
-    let q = f.rotation.inverse() * vec3(v);
-    [q.x as f64, q.y as f64, q.z as f64]
-}
-fn vec3(p: V3) -> arena::rapier3d::math::Vector {
-    arena::rapier3d::math::Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
-}
-
 impl RallyRecorder {
     /// Reads one control step's output.
     pub fn observe(&mut self, arena: &Arena, strikers: &[Striker; 2], table: &TableGeometry) {
@@ -124,7 +111,7 @@ impl RallyRecorder {
             if let Some(b) = self.current.as_mut()
                 && b.contact
             {
-                let p = own_point(arena, b.receiver, s.ball[0]);
+                let p = own(arena, b.receiver, s.ball[0]);
                 if b.contact_step.is_some_and(|c| s.step == c + 1) && b.blade.is_none() {
                     let [_, n, v] = s.paddle[b.receiver.index()].map(|x| x.map(|c| c as f64));
                     b.blade = Some((own_vec(arena, b.receiver, n), own_vec(arena, b.receiver, v)));
