@@ -336,16 +336,21 @@ impl Controller for Striker {
                 p_hit + v_r * u - v_r * (u * u / (2.0 * follow_s))
             }
         };
-        self.chain.solve(
-            &mut self.q,
-            base_now,
-            path(lead_tau),
-            Some(normal),
-            self.normal_weight,
-            &self.lower,
-            &self.upper,
-            self.cfg.ik_iterations,
-        );
+        let (chain, lower, upper) = (&self.chain, &self.lower, &self.upper);
+        let (weight, iterations) = (self.normal_weight, self.cfg.ik_iterations);
+        let solve = |q: &mut [f64], target: Vector3<f64>| {
+            chain.solve(
+                q,
+                base_now,
+                target,
+                Some(normal),
+                weight,
+                lower,
+                upper,
+                iterations,
+            );
+        };
+        solve(&mut self.q, path(lead_tau));
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
         }
@@ -353,16 +358,7 @@ impl Controller for Striker {
             // The reference's joint velocity: the IK solution one step ahead on the path.
             let h = FEEDFORWARD_STEP_S;
             self.q_ahead.clone_from(&self.q);
-            self.chain.solve(
-                &mut self.q_ahead,
-                base_now,
-                path(lead_tau - h),
-                Some(normal),
-                self.normal_weight,
-                &self.lower,
-                &self.upper,
-                self.cfg.ik_iterations,
-            );
+            solve(&mut self.q_ahead, path(lead_tau - h));
             for &j in &self.chain.joints {
                 let qd = (self.q_ahead[j] - self.q[j]) / h;
                 let q = self.q[j] + self.cfg.velocity_feedforward * self.servo_lag_s[j] * qd;

@@ -39,12 +39,17 @@ pub struct Stats {
     pub mean: f64,
 }
 
+/// The value at fraction `f` of sorted, non-empty `v` (nearest rank).
+pub(crate) fn quantile(v: &[f64], f: f64) -> f64 {
+    v[((v.len() - 1) as f64 * f).round() as usize]
+}
+
 fn stats(mut v: Vec<f64>) -> Stats {
     if v.is_empty() {
         return Stats::default();
     }
     v.sort_by(|a, b| a.total_cmp(b));
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let q = |f: f64| quantile(&v, f);
     Stats {
         n: v.len(),
         median: q(0.5),

@@ -10,7 +10,7 @@ use arena::referee::PointReason;
 use arena::{Arena, EventKind, Side};
 use serde::Serialize;
 
-use super::{own, own_vec};
+use super::{own, own_vec, quantile};
 use crate::model::TableGeometry;
 use crate::plan::StrikePlan;
 use crate::striker::Striker;
@@ -38,7 +38,7 @@ pub fn spread(mut v: Vec<f64>) -> Spread {
         return Spread::default();
     }
     v.sort_by(|a, b| a.total_cmp(b));
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let q = |f: f64| quantile(&v, f);
     Spread {
         n: v.len(),
         p10: q(0.1),
