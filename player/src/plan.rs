@@ -15,7 +15,20 @@ use crate::predict::HitPrediction;
 #[serde(default, deny_unknown_fields)]
 pub struct PlanConfig {
     /// Hitting plane behind the own end line (m): HITTER plans strikes on a fixed virtual plane.
+    /// With [`Self::strike_front_behind_end_m`] smaller, it is the back of the strike window.
     pub plane_behind_end_m: f64,
+    /// Front of the strike window behind the own end line (m): the ball is struck at the top
+    /// of its bounce when that falls between this plane and `plane_behind_end_m`, at this plane
+    /// if it is already falling there, at the back plane if it still rises there. Equal to
+    /// `plane_behind_end_m`: HITTER's fixed plane. Default 0.05: planner-bench, g1, EKF, 1,000
+    /// points, mean rally 4.04 against 2.89 on the fixed plane (0.1: 3.52), later balls
+    /// returned 74.8 % against 63.3 %, serves 83.0 % against 86.6 % (docs/results/planner.md).
+    pub strike_front_behind_end_m: f64,
+    /// Time before the strike from which the strike plane chosen in the window is kept for the
+    /// rest of the ball (s; the default 10 keeps the first prediction's): the apex's x moves a
+    /// lot with a small change of the estimated vertical velocity. Chasing it (0) returned 2.09
+    /// per rally, locking at 0.3 s 3.53, at the first prediction 3.98 (400 points each).
+    pub strike_lock_s: f64,
     /// Landing target as a fraction of the opponent's half length from the net (0.5 = centre).
     pub target_depth: f64,
     /// Landing target y (m).
@@ -144,6 +157,8 @@ impl Default for PlanConfig {
     fn default() -> Self {
         Self {
             plane_behind_end_m: 0.2,
+            strike_front_behind_end_m: 0.05,
+            strike_lock_s: 10.0,
             target_depth: 0.5,
             target_y_m: 0.0,
             net_margin_m: 0.08,

@@ -1,5 +1,8 @@
-//! Hybrid prediction: flight plus table bounce until the ball reaches the virtual hitting plane
-//! `x = x_h` (own frame), or the reason it never will.
+//! Hybrid prediction: flight plus table bounce until the ball reaches the strike point (own
+//! frame), or the reason it never will. The strike point is where the path is highest inside a
+//! window of hitting planes behind the end line (HITTER's fixed virtual plane when the window is
+//! a single plane): the top of the bounce when it falls inside the window, else the window's edge
+//! nearer to it.
 
 use arena::ball::V3;
 use serde::Serialize;
@@ -54,9 +57,29 @@ pub fn predict_hit(
     plane_x_m: f64,
     require_bounce: bool,
 ) -> Result<HitPrediction, NoHit> {
-    if !(est.pos.iter().chain(&est.vel).all(|x| x.is_finite()) && plane_x_m.is_finite()) {
+    predict_strike(est, model, table, [plane_x_m, plane_x_m], require_bounce)
+}
+
+/// Predicts the strike point inside the window of planes `window_x_m = [front, back]` (own
+/// frame, `front >= back`; the ball moves toward decreasing x): from the crossing of `front`,
+/// the first point where the ball stops rising (its apex), or the crossing of `back` if it
+/// rises all the way. A ball already falling at `front` is struck there. `require_bounce` as in
+/// [`predict_hit`], checked at `front`.
+pub fn predict_strike(
+    est: &BallEstimate,
+    model: &BallModel,
+    table: &TableGeometry,
+    window_x_m: [f64; 2],
+    require_bounce: bool,
+) -> Result<HitPrediction, NoHit> {
+    let [front_x, plane_x_m] = window_x_m;
+    if !(est.pos.iter().chain(&est.vel).all(|x| x.is_finite())
+        && front_x.is_finite()
+        && plane_x_m.is_finite())
+    {
         return Err(NoHit::Invalid);
     }
+    let front_x = front_x.max(plane_x_m);
     if est.vel[0] >= -0.05 {
         return Err(NoHit::MovingAway);
     }
@@ -69,8 +92,38 @@ pub fn predict_hit(
     // A bounce already seen on the player's half counts.
     let mut own = u32::from(est.bounced && est.pos[0] < net_x);
     let steps = (HORIZON_S_MAX / PREDICT_DT_S) as usize;
+    let mut in_window = p[0] <= front_x;
     for _ in 0..steps {
         let (p1, v1) = model.step_spin(p, v, w, PREDICT_DT_S);
+        // Inside the window: strike at the apex, or at the front if already falling there.
+        if front_x > plane_x_m && p1[0] <= front_x && p1[0] > plane_x_m {
+            if !in_window && own == 0 && require_bounce {
+                return Err(NoHit::BeforeBounce);
+            }
+            let entering = !in_window;
+            in_window = true;
+            let a = if entering && p[0] > front_x {
+                // The front crossing, if the ball is already falling there.
+                let a = (p[0] - front_x) / (p[0] - p1[0]);
+                (v[2] + a * (v1[2] - v[2]) <= 0.0).then_some(a)
+            } else if v[2] > 0.0 && v1[2] <= 0.0 {
+                // The apex: vertical velocity through zero.
+                Some(v[2] / (v[2] - v1[2]))
+            } else if entering && v[2] <= 0.0 {
+                Some(0.0)
+            } else {
+                None
+            };
+            if let Some(a) = a {
+                let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
+                return Ok(HitPrediction {
+                    t_hit_s: t + a * PREDICT_DT_S,
+                    pos: lerp(p, p1),
+                    vel: lerp(v, v1),
+                    own_bounces: own,
+                });
+            }
+        }
         // The net: crossing its plane below its top.
         if (p[0] - net_x) * (p1[0] - net_x) <= 0.0 && p[0] != p1[0] {
             let a = (p[0] - net_x) / (p[0] - p1[0]);

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::estimate::{self, BallEstimator, EstimatorConfig};
 use crate::model::{BallModel, BallModelConfig, TableGeometry};
 use crate::plan::{PlanConfig, StrikePlan, plan_strike};
-use crate::predict::{HitPrediction, predict_hit};
+use crate::predict::{HitPrediction, predict_strike};
 use crate::swing::Swing;
 
 /// Everything the planner player is configured by.
@@ -127,6 +127,8 @@ pub struct Striker {
     noise: Option<[f64; 5]>,
     plan: Option<StrikePlan>,
     last_hit: Option<HitPrediction>,
+    /// The strike plane chosen for the current incoming ball, once locked.
+    strike_x: Option<f64>,
 }
 
 impl std::fmt::Debug for Striker {
@@ -186,6 +188,7 @@ impl Striker {
             noise: None,
             plan: None,
             last_hit: None,
+            strike_x: None,
             cfg,
         }
     }
@@ -202,9 +205,19 @@ impl Striker {
     pub fn estimate(&self) -> Option<estimate::BallEstimate> {
         self.estimator.estimate()
     }
-    /// The hitting plane's x (own frame).
+    /// The hitting plane's x (own frame): the back of the strike window.
     pub fn plane_x_m(&self) -> f64 {
         self.table.near_end_x_m - self.cfg.plan.plane_behind_end_m
+    }
+    /// The strike window's `[front, back]` planes (own frame x; see
+    /// [`PlanConfig::strike_front_behind_end_m`]).
+    pub fn strike_window_x_m(&self) -> [f64; 2] {
+        let front = self
+            .cfg
+            .plan
+            .strike_front_behind_end_m
+            .min(self.cfg.plan.plane_behind_end_m);
+        [self.table.near_end_x_m - front, self.plane_x_m()]
     }
 
     fn replan(&mut self, base_y: f64) {
@@ -212,8 +225,14 @@ impl Striker {
             self.last_hit = None;
             return;
         };
-        match predict_hit(&est, &self.model, &self.table, self.plane_x_m(), true) {
+        let window = self
+            .strike_x
+            .map_or_else(|| self.strike_window_x_m(), |x| [x, x]);
+        match predict_strike(&est, &self.model, &self.table, window, true) {
             Ok(mut hit) => {
+                if self.strike_x.is_none() && hit.t_hit_s - est.t_s <= self.cfg.plan.strike_lock_s {
+                    self.strike_x = Some(hit.pos[0]);
+                }
                 if self.cfg.skill_noise > 0.0 {
                     let s = self.cfg.skill_noise;
                     let noise = *self.noise.get_or_insert_with(|| {
@@ -261,6 +280,7 @@ impl Controller for Striker {
             self.estimator.reset();
             self.plan = None;
             self.noise = None;
+            self.strike_x = None;
             self.last_hit = None;
             for (q, &s) in self.q.iter_mut().zip(&self.stance) {
                 *q = s as f64;
@@ -285,6 +305,7 @@ impl Controller for Striker {
         if tau < -self.cfg.follow_s {
             self.plan = None;
             self.noise = None;
+            self.strike_x = None;
             return action;
         }
         let p_hit = Vector3::from(plan.paddle_pos);

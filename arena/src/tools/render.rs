@@ -1,5 +1,6 @@
 //! `arena render`: one rally drawn as top (x-y) and side (x-z) views: the table, the net, the
-//! ball's path so far and both humanoids as stick figures, as PNG frames or an animated GIF.
+//! ball's recent path ([`TRAIL_S`]) and both humanoids as stick figures, as PNG frames or an
+//! animated GIF.
 
 use std::path::Path;
 
@@ -16,6 +17,8 @@ pub const FRAME_H_PX: u32 = 360;
 /// Most frames rendered (a GIF of a long rally stays small).
 pub const FRAMES_MAX: usize = 1_000;
 const SCALE_PX_PER_M: f32 = 62.0;
+/// The ball's trail drawn behind it (s): its last shot or two, so a long rally stays readable.
+pub const TRAIL_S: f64 = 1.2;
 
 /// Draws a one-pixel line from `a` to `b` (pixels), clipped to the image.
 pub fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
@@ -114,7 +117,8 @@ pub fn frame(rec: &Recording, cfg: &ArenaConfig, k: usize) -> RgbImage {
         }
     }
     let orange = Rgb([240, 140, 0]);
-    for w in rec.rows[..=k].windows(2) {
+    let first = rec.rows[..=k].partition_point(|r| r.t_s < rec.rows[k].t_s - TRAIL_S);
+    for w in rec.rows[first..=k].windows(2) {
         let (a, b) = (
             w[0].ball_pos.map(|x| x as f32),
             w[1].ball_pos.map(|x| x as f32),

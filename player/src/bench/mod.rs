@@ -20,7 +20,7 @@ use serde::Serialize;
 use crate::estimate::{BallEstimate, EstimatorKind};
 use crate::model::{BallModel, TableGeometry};
 use crate::plan::plan_strike;
-use crate::predict::predict_hit;
+use crate::predict::predict_strike;
 use crate::striker::{PlannerConfig, Striker};
 
 /// Horizons before impact at which prediction error is reported (s).
@@ -108,6 +108,9 @@ pub struct EstimatorResult {
     pub plan_us: Stats,
     /// p99 of the same (us).
     pub plan_us_p99: f64,
+    /// Every incoming ball as recorded (written by `--balls-jsonl`, not part of the summary).
+    #[serde(skip)]
+    pub ball_records: Vec<rally::BallRecord>,
 }
 
 /// The whole report.
@@ -157,7 +160,9 @@ fn rapier3d_vec(p: V3) -> arena::rapier3d::math::Vector {
 }
 
 impl Recorder {
-    fn observe(&mut self, arena: &Arena, strikers: &[Striker; 2], plane_x: f64) {
+    /// `front_x`: the front of the strike window (own frame); the truth state kept is the
+    /// latest before the ball reaches it.
+    fn observe(&mut self, arena: &Arena, strikers: &[Striker; 2], front_x: f64) {
         let out = arena.output();
         for e in &out.events {
             if let EventKind::Serve { server, .. } = e.kind {
@@ -183,9 +188,9 @@ impl Recorder {
                 own_vec(arena, recv, v),
                 own_vec(arena, recv, w),
             );
-            if po[0] > plane_x && vo[0] < 0.0 {
+            if po[0] > front_x && vo[0] < 0.0 {
                 self.current.truth = Some((arena.time_s(), po, vo, wo));
-            } else if po[0] <= plane_x {
+            } else if po[0] <= front_x {
                 self.current.crossed = true;
             }
         }
@@ -206,24 +211,22 @@ impl Recorder {
 /// Recorded estimates timed for the planning cost.
 pub const ESTIMATES_TIMED_MAX: usize = 5_000;
 
-/// The true crossing of `x = plane` from a true own-frame state, with the arena's models.
-fn truth_crossing(
+/// The true path from a true own-frame state, with the arena's models, sampled every 0.1 ms
+/// until it passes `x = plane` (or leaves play): `(t, p)` with x decreasing.
+fn truth_path(
     state: (f64, V3, V3, V3),
     flight: &FlightModel,
     bounce: &BounceModel,
     table: &TableGeometry,
     r: f64,
     plane: f64,
-) -> Option<(f64, V3)> {
+) -> Vec<(f64, V3)> {
     let (mut t, mut p, mut v, mut w) = state;
     let dt = 1e-4;
     let surface = table.height_m + r;
+    let mut path = vec![(t, p)];
     for _ in 0..20_000 {
         let (p1, v1) = flight.rk4(p, v, w, dt);
-        if p1[0] <= plane {
-            let a = (p[0] - plane) / (p[0] - p1[0]);
-            return Some((t + a * dt, [0, 1, 2].map(|k| p[k] + a * (p1[k] - p[k]))));
-        }
         if p1[2] < surface && v1[2] < 0.0 && table.over_table(p1[0], p1[1]) {
             let (vb, wb) = bounce.apply(v1, w);
             p = [p1[0], p1[1], 2.0 * surface - p1[2]];
@@ -233,12 +236,30 @@ fn truth_crossing(
             p = p1;
             v = v1;
         }
-        if p[2] < 0.0 {
-            return None;
-        }
         t += dt;
+        if p[2] < 0.0 || v[0] >= 0.0 {
+            break;
+        }
+        path.push((t, p));
+        if p[0] <= plane {
+            break;
+        }
     }
-    None
+    path
+}
+
+/// Where and when a path from [`truth_path`] crosses `x` (None if it does not).
+fn crossing(path: &[(f64, V3)], x: f64) -> Option<(f64, V3)> {
+    let k = path.partition_point(|(_, p)| p[0] > x);
+    if k == 0 || k == path.len() {
+        return None;
+    }
+    let ((t0, p0), (t1, p1)) = (path[k - 1], path[k]);
+    let a = (p0[0] - x) / (p0[0] - p1[0]);
+    Some((
+        t0 + a * (t1 - t0),
+        [0, 1, 2].map(|i| p0[i] + a * (p1[i] - p0[i])),
+    ))
 }
 
 /// Runs the benchmark for one estimator.
@@ -261,7 +282,7 @@ pub fn run_one(
             ]
         })
         .collect();
-    let plane_x = strikers[0][0].plane_x_m();
+    let [front_x, plane_x] = strikers[0][0].strike_window_x_m();
     let mut recs: Vec<Recorder> = (0..arenas)
         .map(|_| Recorder {
             current: ServeLog::default(),
@@ -302,7 +323,7 @@ pub fn run_one(
         }
         for i in 0..arenas {
             if recs[i].outcomes.len() < per_arena {
-                recs[i].observe(&batch.arenas[i], &strikers[i], plane_x);
+                recs[i].observe(&batch.arenas[i], &strikers[i], front_x);
                 rally_recs[i].observe(&batch.arenas[i], &strikers[i], &table);
             }
         }
@@ -326,25 +347,36 @@ pub fn run_one(
     for rec in &recs {
         for log in &rec.done {
             let Some(state) = log.truth else { continue };
-            let Some((t_true, p_true)) = truth_crossing(
+            // Each prediction is scored against the true crossing of its own strike plane (the
+            // strike point moves inside the window until it is locked), at the horizon to that
+            // crossing.
+            let path = truth_path(
                 state,
                 &truth_flight,
                 &truth_bounce,
                 &table,
                 cfg.ball.radius_m,
                 plane_x,
-            ) else {
+            );
+            if crossing(&path, plane_x).is_none() {
                 continue;
-            };
+            }
+            let scored: Vec<(f64, f64, V3, f64, V3)> = log
+                .preds
+                .iter()
+                .filter_map(|&(t_now, pred)| {
+                    let (t_hit, p) = pred?;
+                    let (t_true, p_true) = crossing(&path, p[0])?;
+                    Some((t_true - t_now, t_hit, p, t_true, p_true))
+                })
+                .collect();
             for (h, acc) in HORIZONS_S.iter().zip(per_h.iter_mut()) {
                 acc.0 += 1;
-                let best = log.preds.iter().min_by(|a, b| {
-                    ((t_true - a.0) - h)
-                        .abs()
-                        .total_cmp(&((t_true - b.0) - h).abs())
-                });
-                if let Some((t_now, Some((t_hit, p)))) = best
-                    && ((t_true - t_now) - h).abs() <= 0.0101
+                let best = scored
+                    .iter()
+                    .min_by(|a, b| (a.0 - h).abs().total_cmp(&(b.0 - h).abs()));
+                if let Some(&(horizon, t_hit, p, t_true, p_true)) = best
+                    && (horizon - h).abs() <= 0.0101
                 {
                     acc.1 += 1;
                     let d = ((p[0] - p_true[0]).powi(2)
@@ -398,11 +430,12 @@ pub fn run_one(
         .flat_map(|r| r.estimates.iter())
         .take(ESTIMATES_TIMED_MAX)
     {
-        if predict_hit(e, &model, &table, plane_x, true).is_err() {
+        let window = [front_x, plane_x];
+        if predict_strike(e, &model, &table, window, true).is_err() {
             continue;
         }
         let t0 = Instant::now();
-        if let Ok(hit) = predict_hit(e, &model, &table, plane_x, true) {
+        if let Ok(hit) = predict_strike(e, &model, &table, window, true) {
             std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006, 0.0));
         }
         times.push(t0.elapsed().as_secs_f64() * 1e6);
@@ -434,6 +467,7 @@ pub fn run_one(
         balls: rally::rows(&rally_recs),
         plan_us: stats(times),
         plan_us_p99: p99,
+        ball_records: rally::records(&rally_recs),
     })
 }
 

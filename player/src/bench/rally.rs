@@ -6,14 +6,17 @@
 use std::collections::BTreeMap;
 
 use arena::ball::V3;
+use arena::config::ArenaConfig;
 use arena::referee::PointReason;
+use arena::robot::RobotModel;
+use arena::scripted::Controller;
 use arena::{Arena, EventKind, Side};
 use serde::Serialize;
 
 use super::{own, own_vec, quantile};
 use crate::model::TableGeometry;
 use crate::plan::StrikePlan;
-use crate::striker::Striker;
+use crate::striker::{PlannerConfig, Striker};
 
 /// Ball-index buckets reported: the serve, the 2nd and 3rd balls, and every later one.
 pub const BUCKETS: [&str; 4] = ["serve", "2nd", "3rd", "later"];
@@ -64,6 +67,15 @@ struct BallLog {
     v_out: Option<V3>,
     /// True blade normal and velocity at the contact step.
     blade: Option<(V3, V3)>,
+    /// Ball centre minus blade centre at the contact step.
+    blade_offset: Option<V3>,
+    /// The ball's true velocity on the step before the contact.
+    vel_in: V3,
+    /// The ball's latest true velocity before the contact.
+    vel_last: V3,
+    /// Its true spin on the step before the contact, and the latest before it.
+    spin_in: V3,
+    spin_last: V3,
     /// Where the return first bounced, or reached table height beside the table.
     landing: Option<V3>,
     prev_z: f64,
@@ -86,6 +98,11 @@ impl BallLog {
             contact_step: None,
             v_out: None,
             blade: None,
+            blade_offset: None,
+            vel_in: [0.0; 3],
+            vel_last: [0.0; 3],
+            spin_in: [0.0; 3],
+            spin_last: [0.0; 3],
             landing: None,
             prev_z: f64::NAN,
             last_pos: [0.0; 3],
@@ -109,12 +126,25 @@ impl RallyRecorder {
         let mut events = out.events.iter().peekable();
         for s in &out.truth {
             if let Some(b) = self.current.as_mut()
+                && !b.contact
+                && !s.parked
+            {
+                // Events of a step are read after its sample, so the step before the contact's
+                // is the one kept when the contact arrives.
+                b.vel_in = b.vel_last;
+                b.vel_last = own_vec(arena, b.receiver, s.ball[1]);
+                b.spin_in = b.spin_last;
+                b.spin_last = own_vec(arena, b.receiver, s.ball[2]);
+            }
+            if let Some(b) = self.current.as_mut()
                 && b.contact
             {
                 let p = own(arena, b.receiver, s.ball[0]);
                 if b.contact_step.is_some_and(|c| s.step == c + 1) && b.blade.is_none() {
-                    let [_, n, v] = s.paddle[b.receiver.index()].map(|x| x.map(|c| c as f64));
+                    let [c, n, v] = s.paddle[b.receiver.index()].map(|x| x.map(|c| c as f64));
                     b.blade = Some((own_vec(arena, b.receiver, n), own_vec(arena, b.receiver, v)));
+                    let c = own(arena, b.receiver, c);
+                    b.blade_offset = Some([p[0] - c[0], p[1] - c[1], p[2] - c[2]]);
                 }
                 if b.contact_step.is_some_and(|c| s.step >= c + 2) && b.v_out.is_none() {
                     b.v_out = Some(own_vec(arena, b.receiver, s.ball[1]));
@@ -200,6 +230,67 @@ impl RallyRecorder {
             self.done.push(b);
         }
     }
+}
+
+/// One incoming ball as recorded, for analysis outside the bench (`planner-bench
+/// --balls-jsonl`). Vectors are in the receiver's own frame (m, m/s).
+#[derive(Debug, Clone, Serialize)]
+pub struct BallRecord {
+    /// 0 for the serve, 1 for its return, ...
+    pub index: u32,
+    /// The receiver's paddle touched it.
+    pub contact: bool,
+    /// The receiver returned it validly.
+    pub valid: bool,
+    /// How the receiver lost the point on this ball, if it did.
+    pub failure: Option<PointReason>,
+    /// The receiver's plan at its first contact.
+    pub plan: Option<StrikePlan>,
+    /// Contact time minus the plan's strike time (s).
+    pub contact_time_err_s: Option<f64>,
+    /// Carriage `(x, y, yaw)` at the contact.
+    pub carriage: [f64; 3],
+    /// True ball velocity on the step before the contact.
+    pub vel_in: V3,
+    /// True ball spin on the step before the contact (rad/s).
+    pub spin_in: V3,
+    /// True ball velocity two steps after the contact.
+    pub vel_out: Option<V3>,
+    /// True blade normal at the contact.
+    pub blade_normal: Option<V3>,
+    /// True blade velocity at the contact.
+    pub blade_vel: Option<V3>,
+    /// Ball centre minus blade centre one step after the contact.
+    pub blade_offset: Option<V3>,
+    /// Where the return first bounced (or reached table height beside the table).
+    pub landing: Option<V3>,
+}
+
+/// Every ball of every recorder, in order.
+pub fn records(recs: &[RallyRecorder]) -> Vec<BallRecord> {
+    recs.iter()
+        .flat_map(|r| r.done.iter())
+        .map(|b| BallRecord {
+            index: b.index,
+            contact: b.contact,
+            valid: b.valid,
+            failure: b.failure,
+            plan: b.plan,
+            contact_time_err_s: b
+                .plan
+                .as_ref()
+                .filter(|_| b.contact)
+                .map(|p| b.t_contact_s - p.t_strike_s),
+            carriage: b.carriage,
+            vel_in: b.vel_in,
+            spin_in: b.spin_in,
+            vel_out: b.v_out,
+            blade_normal: b.blade.map(|x| x.0),
+            blade_vel: b.blade.map(|x| x.1),
+            blade_offset: b.blade_offset,
+            landing: b.landing,
+        })
+        .collect()
 }
 
 /// What one ball-index bucket measured.
@@ -336,6 +427,72 @@ fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
         valid_return_rate_wide: rate_where(&|p| p.ball_pos[1].abs() > 0.3),
         failures,
     }
+}
+
+/// A rally found by [`find_long_rally`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FoundRally {
+    /// Arena seed of the match it belongs to.
+    pub seed: u64,
+    /// Its serve index in that match (what `arena::tools::export::record_with` takes).
+    pub serve_index: u32,
+    /// Valid returns in it (both players).
+    pub returns: u32,
+}
+
+/// The planner strikers of a planner-vs-planner match (skill-noise seeds 1 and 2, as
+/// [`find_long_rally`] plays them).
+pub fn match_strikers(
+    cfg: &ArenaConfig,
+    planner: &PlannerConfig,
+    robot: &RobotModel,
+) -> [Striker; 2] {
+    [1, 2].map(|s| Striker::new(planner.clone(), robot, cfg, s))
+}
+
+/// Plays planner-vs-planner matches from seed `first_seed` on (each to its end, or `sim_s`
+/// simulated seconds) until one has a rally of at least `min_returns` valid returns, or
+/// `seeds` matches were played; returns the first such rally, else the longest seen. `progress`
+/// gets (matches played, longest so far).
+pub fn find_long_rally(
+    cfg: &ArenaConfig,
+    planner: &PlannerConfig,
+    first_seed: u64,
+    seeds: u64,
+    min_returns: u32,
+    sim_s: f64,
+    mut progress: impl FnMut(u64, Option<FoundRally>),
+) -> Result<Option<FoundRally>, arena::ArenaError> {
+    let mut best: Option<FoundRally> = None;
+    for (k, seed) in (first_seed..first_seed.saturating_add(seeds)).enumerate() {
+        let mut arena = Arena::new(cfg.clone(), seed)?;
+        let robot = arena.robot().clone();
+        let mut p = match_strikers(cfg, planner, &robot);
+        while arena.time_s() < sim_s && !arena.output().done {
+            let o = arena.output();
+            let a = [
+                p[0].act(&o.obs[0], &o.mocap[0]),
+                p[1].act(&o.obs[1], &o.mocap[1]),
+            ];
+            let out = arena.step(&a)?;
+            for r in &out.rallies {
+                let returns = r.valid_returns[0] + r.valid_returns[1];
+                if best.is_none_or(|b| returns > b.returns) {
+                    best = Some(FoundRally {
+                        seed,
+                        serve_index: r.serve_index,
+                        returns,
+                    });
+                }
+            }
+            if best.is_some_and(|b| b.returns >= min_returns) {
+                progress(k as u64 + 1, best);
+                return Ok(best);
+            }
+        }
+        progress(k as u64 + 1, best);
+    }
+    Ok(best)
 }
 
 /// Rally-length histogram bins (valid returns per rally, both players): lower edges.

@@ -51,6 +51,10 @@ struct Cli {
     /// Write the rally-length histogram here (PNG).
     #[arg(long, default_value = "out/planner-bench-rallies.png")]
     hist: PathBuf,
+    /// Also write every incoming ball (plan, true contact, outgoing velocity, landing) as JSON
+    /// lines here, one per ball, with its estimator.
+    #[arg(long)]
+    balls_jsonl: Option<PathBuf>,
     /// Print one JSON object as the last line.
     #[arg(long)]
     json: bool,
@@ -105,6 +109,19 @@ fn main() -> Result<()> {
     bench::plot(&report, &cli.plot).map_err(|e| anyhow!(e))?;
     bench::plot_hist(&report, &cli.hist).map_err(|e| anyhow!(e))?;
     println!("plots: {}, {}", cli.plot.display(), cli.hist.display());
+    if let Some(path) = &cli.balls_jsonl {
+        let mut out = String::new();
+        for r in &report.results {
+            for b in &r.ball_records {
+                let mut v = serde_json::to_value(b)?;
+                v["estimator"] = serde_json::to_value(r.estimator)?;
+                out.push_str(&v.to_string());
+                out.push('\n');
+            }
+        }
+        std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))?;
+        println!("balls: {}", path.display());
+    }
     if cli.json {
         let mut summary = bench::summary(&report);
         summary["condition"] = cli.condition.clone().into();

@@ -5,7 +5,7 @@ use arena::scripted::Controller;
 use arena::{Arena, Event, RallyOutcome};
 use player::estimate::BallEstimate;
 use player::model::{BallModel, TableGeometry};
-use player::predict::{NoHit, predict_hit};
+use player::predict::{NoHit, predict_hit, predict_strike};
 use player::striker::{PlannerConfig, Striker};
 
 fn play(seed: u64, serves: usize) -> (Vec<Event>, Vec<RallyOutcome>) {
@@ -53,6 +53,46 @@ fn the_striker_meets_and_returns_default_serves() {
     // The rates themselves belong to planner-bench; this checks the striker plays at all well.
     assert!(contact >= 0.8, "contact rate {contact}");
     assert!(valid >= 0.25, "valid-return rate {valid}");
+}
+
+#[test]
+fn the_strike_window_takes_the_top_of_the_bounce_or_its_nearer_edge() {
+    let model = BallModel::new(&Default::default());
+    let table = TableGeometry::default();
+    let (front, back) = (table.near_end_x_m - 0.05, table.near_end_x_m - 0.2);
+    // After the bounce on the receiver's half, near its end line.
+    let ball = |z: f64, vz: f64| BallEstimate {
+        t_s: 1.0,
+        pos: [table.near_end_x_m + 0.35, 0.1, z],
+        vel: [-3.0, 0.0, vz],
+        acc: [0.0; 3],
+        spin: [0.0; 3],
+        bounced: true,
+    };
+    let hit = |e: &BallEstimate| predict_strike(e, &model, &table, [front, back], true).unwrap();
+    // Rising into the window, topping out inside it: the apex.
+    let apex = hit(&ball(0.8, 1.6));
+    assert!(apex.pos[0] < front && apex.pos[0] > back, "{apex:?}");
+    assert!(apex.vel[2].abs() < 0.05, "{apex:?}");
+    // Already falling at the front: the front.
+    let falling = hit(&ball(0.95, 0.0));
+    assert!((falling.pos[0] - front).abs() < 1e-9, "{falling:?}");
+    assert!(falling.vel[2] < 0.0);
+    // Still rising at the back: the back, as the fixed plane would.
+    let rising = hit(&ball(0.8, 2.5));
+    assert!((rising.pos[0] - back).abs() < 1e-9, "{rising:?}");
+    assert!(rising.vel[2] > 0.0);
+    assert_eq!(
+        Ok(rising),
+        predict_hit(&ball(0.8, 2.5), &model, &table, back, true)
+    );
+    // A one-plane window is the fixed plane.
+    for e in [ball(0.8, 1.6), ball(0.95, 0.0)] {
+        assert_eq!(
+            predict_strike(&e, &model, &table, [back, back], true),
+            predict_hit(&e, &model, &table, back, true)
+        );
+    }
 }
 
 #[test]
