@@ -39,11 +39,26 @@ pub struct Recording {
     pub flights: Vec<(Vec<TruthSample>, Origin)>,
     /// Bounces: (velocity, spin) before and velocity after.
     pub bounces: Vec<(V3, V3, V3)>,
-    /// Paddle contacts: ball velocity before and after, blade normal and velocity.
-    pub contacts: Vec<(V3, V3, V3, V3)>,
+    /// Paddle contacts.
+    pub contacts: Vec<PaddleContact>,
     /// Shots: the outgoing velocity the striker planned its racket for and the true one
     /// [`SHOT_SETTLE_STEPS`] physics steps after the contact, in the hitter's own frame.
     pub shots: Vec<(V3, V3)>,
+}
+
+/// One paddle contact as the physics resolved it (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaddleContact {
+    /// Ball velocity on the step before the contact.
+    pub vel_in: V3,
+    /// Ball spin then.
+    pub spin_in: V3,
+    /// Ball velocity on the contact's step.
+    pub vel_out: V3,
+    /// Blade normal.
+    pub normal: V3,
+    /// Blade velocity.
+    pub blade_vel: V3,
 }
 
 /// Physics steps after a contact at which a shot's true outgoing velocity is read (the contact
@@ -144,8 +159,13 @@ pub fn record(
                                 }
                                 let pd = p.paddle[player.index()];
                                 let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
-                                rec.contacts
-                                    .push((p.ball[1], s.ball[1], f(pd[1]), f(pd[2])));
+                                rec.contacts.push(PaddleContact {
+                                    vel_in: p.ball[1],
+                                    spin_in: p.ball[2],
+                                    vel_out: s.ball[1],
+                                    normal: f(pd[1]),
+                                    blade_vel: f(pd[2]),
+                                });
                             }
                             _ => {}
                         }
@@ -307,26 +327,35 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
                 .sum()
         });
     }
-    // Paddle: relative normal velocity reversed and scaled by e, tangential scaled by k.
+    // Paddle (the model of `plan::rebound`): the relative normal velocity reversed and scaled
+    // by e; the relative tangential velocity loses 1 - k of the contact point's slip (the
+    // centre's tangential velocity plus the spin's `w x (-r n)`).
     if !rec.contacts.is_empty() {
+        let r = m.ball_radius_m;
         let (mut nn, mut nd, mut tn, mut td) = (0.0, 0.0, 0.0, 0.0);
-        for (vi, vo, n, vr) in &rec.contacts {
-            let ri = [vi[0] - vr[0], vi[1] - vr[1], vi[2] - vr[2]];
-            let ro = [vo[0] - vr[0], vo[1] - vr[1], vo[2] - vr[2]];
+        for c in &rec.contacts {
+            let (vr, n, w) = (c.blade_vel, c.normal, c.spin_in);
+            let ri = [0, 1, 2].map(|i| c.vel_in[i] - vr[i]);
+            let ro = [0, 1, 2].map(|i| c.vel_out[i] - vr[i]);
             let d = |a: V3| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
             let (rin, ron) = (d(ri), d(ro));
             nn += -ron * rin;
             nd += rin * rin;
-            let rit = [ri[0] - rin * n[0], ri[1] - rin * n[1], ri[2] - rin * n[2]];
-            let rot = [ro[0] - ron * n[0], ro[1] - ron * n[1], ro[2] - ron * n[2]];
-            tn += rit[0] * rot[0] + rit[1] * rot[1] + rit[2] * rot[2];
-            td += rit[0] * rit[0] + rit[1] * rit[1] + rit[2] * rit[2];
+            let spin_t = [
+                -r * (w[1] * n[2] - w[2] * n[1]),
+                -r * (w[2] * n[0] - w[0] * n[2]),
+                -r * (w[0] * n[1] - w[1] * n[0]),
+            ];
+            let slip = [0, 1, 2].map(|i| ri[i] - rin * n[i] + spin_t[i]);
+            let lost = [0, 1, 2].map(|i| (ro[i] - ron * n[i]) - (ri[i] - rin * n[i]));
+            tn += -(lost[0] * slip[0] + lost[1] * slip[1] + lost[2] * slip[2]);
+            td += slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2];
         }
         if nd > 0.0 {
             m.paddle_restitution = (nn / nd).clamp(0.0, 1.0);
         }
         if td > 0.0 {
-            m.paddle_tangential_retention = (tn / td).clamp(0.0, 1.0);
+            m.paddle_tangential_retention = (1.0 - tn / td).clamp(0.0, 1.0);
         }
     }
     Calibration {

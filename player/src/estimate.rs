@@ -2,13 +2,16 @@
 //!
 //! - [`QuadFit`]: HITTER's estimator, a least-squares quadratic fit over the latest samples
 //!   (31 at 360 Hz), cleared when a bounce or hit breaks the arc.
-//! - [`Ekf`]: the default, an extended Kalman filter on (position, velocity) whose process model
-//!   is the planner's drag flight plus table bounce, so it keeps its memory across a bounce.
+//! - [`Ekf`]: the default, an extended Kalman filter on (position, velocity, spin) whose process
+//!   model is the planner's drag and Magnus flight plus table bounce, so it keeps its memory
+//!   across a bounce. Spin is observed only through its Magnus curve and what a bounce does to
+//!   it; with `spin_sigma_radps = 0` it is not estimated, only carried through bounces by the
+//!   model from zero at each hit.
 //!
 //! Both allocate nothing after construction and reject non-finite samples.
 
 use arena::ball::V3;
-use nalgebra::{Matrix3, Matrix3x6, Matrix6, Matrix6x3, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{BallModel, TableGeometry};
@@ -24,8 +27,9 @@ pub struct BallEstimate {
     pub vel: V3,
     /// Acceleration (m/s^2): fitted (QuadFit) or from the model (Ekf).
     pub acc: V3,
-    /// Spin (rad/s) as the planner's bounce model predicts it after the last table bounce seen
-    /// (motion capture does not observe spin; zero before any bounce).
+    /// Spin (rad/s): the EKF's estimate (from the Magnus curve and the bounces seen, starting
+    /// from zero at a hit), or, without spin estimation, what the planner's bounce model
+    /// predicts after the last table bounce seen (zero before any).
     pub spin: V3,
     /// Whether a table bounce was seen since the estimator was reset or the arc restarted
     /// after a hit.
@@ -67,10 +71,19 @@ pub struct EstimatorConfig {
     pub break_gate_m: f64,
     /// Measurement noise assumed (m, per axis; the arena's default 2 mm).
     pub noise_sigma_m: f64,
-    /// EKF process noise: white acceleration (m/s^2) absorbing model error (spin, drag).
+    /// EKF process noise: white acceleration (m/s^2) absorbing model error. 0.3 by default:
+    /// with spin in the state, a larger one takes the Magnus curve for noise (planner-bench,
+    /// g1, 600 points: returns' topspin estimate correlates 0.64 with the truth at 0.5, 0.90 at
+    /// 0.3, 0.95 at 0.15; mean rally 4.95, 4.99, 4.97; at 1.0 the spin hardly moves).
     pub accel_noise_mps2: f64,
     /// EKF: velocity uncertainty added at a predicted bounce (m/s).
     pub bounce_vel_sigma_mps: f64,
+    /// EKF: prior spread of each spin component after a hit (rad/s); 0 turns spin estimation
+    /// off (spin is then only carried through bounces by the model, from zero at each hit).
+    /// Returns in the arena carry 20-60 rad/s (planner-bench, g1); 40 by default.
+    pub spin_sigma_radps: f64,
+    /// EKF: spin random walk (rad/s per sqrt(s)), for the spin decay the model omits.
+    pub spin_noise_radps: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -81,8 +94,10 @@ impl Default for EstimatorConfig {
             min_samples: 6,
             break_gate_m: 0.015,
             noise_sigma_m: 0.002,
-            accel_noise_mps2: 1.0,
+            accel_noise_mps2: 0.3,
             bounce_vel_sigma_mps: 0.15,
+            spin_sigma_radps: 40.0,
+            spin_noise_radps: 1.0,
         }
     }
 }
@@ -225,8 +240,12 @@ impl BallEstimator for QuadFit {
 }
 
 type Vec3d = [f64; 3];
+/// The EKF's state: position, velocity, spin.
+type State = SVector<f64, 9>;
+type Cov = SMatrix<f64, 9, 9>;
 
-/// Extended Kalman filter over (position, velocity) with the planner's flight and bounce model.
+/// Extended Kalman filter over (position, velocity, spin) with the planner's flight and bounce
+/// model.
 #[derive(Debug, Clone)]
 pub struct Ekf {
     model: BallModel,
@@ -234,12 +253,15 @@ pub struct Ekf {
     r_m2: f64,
     q_accel: f64,
     bounce_var: f64,
+    spin_var: f64,
+    q_spin: f64,
     gate_m: f64,
-    x: Vector6<f64>,
-    cov: Matrix6<f64>,
+    x: State,
+    cov: Cov,
     t: f64,
     live: bool,
-    spin: V3,
+    /// Spin (and its variance per component) the next arc starts with.
+    spin0: (V3, f64),
     bounced: bool,
     init: [(f64, V3); 3],
     init_len: usize,
@@ -251,30 +273,37 @@ const EKF_DT_S_MAX: f64 = 0.002;
 impl Ekf {
     /// From settings and the planner's model.
     pub fn new(cfg: &EstimatorConfig, model: BallModel, table: TableGeometry) -> Self {
+        let spin_var = cfg.spin_sigma_radps.powi(2);
         Self {
             model,
             table,
             r_m2: cfg.noise_sigma_m.powi(2).max(1e-10),
             q_accel: cfg.accel_noise_mps2.powi(2),
             bounce_var: cfg.bounce_vel_sigma_mps.powi(2),
+            spin_var,
+            q_spin: if spin_var > 0.0 {
+                cfg.spin_noise_radps.powi(2)
+            } else {
+                0.0
+            },
             gate_m: cfg.break_gate_m,
-            x: Vector6::zeros(),
-            cov: Matrix6::identity(),
+            x: State::zeros(),
+            cov: Cov::identity(),
             t: 0.0,
             live: false,
-            spin: [0.0; 3],
+            spin0: ([0.0; 3], spin_var),
             bounced: false,
             init: [(0.0, [0.0; 3]); 3],
             init_len: 0,
         }
     }
 
-    /// Propagates a state over `dt` with the hybrid model; returns the state, whether it
-    /// bounced on the table, and the spin after.
-    fn propagate(&self, x: &Vector6<f64>, dt: f64) -> (Vector6<f64>, bool, V3) {
+    /// Propagates a state over `dt` with the hybrid model; returns the state (spin changed by
+    /// any bounce) and whether it bounced on the table.
+    fn propagate(&self, x: &State, dt: f64) -> (State, bool) {
         let mut p = [x[0], x[1], x[2]];
         let mut v = [x[3], x[4], x[5]];
-        let mut w = self.spin;
+        let mut w = [x[6], x[7], x[8]];
         let n = (dt / EKF_DT_S_MAX).ceil().max(1.0) as usize;
         let h = dt / n as f64;
         let mut bounced = false;
@@ -296,7 +325,13 @@ impl Ekf {
                 v = v1;
             }
         }
-        (Vector6::new(p[0], p[1], p[2], v[0], v[1], v[2]), bounced, w)
+        let mut out = State::zeros();
+        for k in 0..3 {
+            out[k] = p[k];
+            out[k + 3] = v[k];
+            out[k + 6] = w[k];
+        }
+        (out, bounced)
     }
 
     fn start(&mut self) {
@@ -326,10 +361,13 @@ impl Ekf {
         }
         let span = self.init[self.init_len - 1].0 - self.init[0].0;
         let var_v = 2.0 * self.r_m2 / (span * span) + 0.25;
-        self.x = Vector6::new(p_last[0], p_last[1], p_last[2], v[0], v[1], v[2]);
-        self.cov = Matrix6::from_diagonal(&Vector6::new(
-            self.r_m2, self.r_m2, self.r_m2, var_v, var_v, var_v,
-        ));
+        let (w, var_w) = self.spin0;
+        self.x = State::from_column_slice(&[
+            p_last[0], p_last[1], p_last[2], v[0], v[1], v[2], w[0], w[1], w[2],
+        ]);
+        self.cov = Cov::from_diagonal(&State::from_column_slice(&[
+            self.r_m2, self.r_m2, self.r_m2, var_v, var_v, var_v, var_w, var_w, var_w,
+        ]));
         self.t = t_last;
         self.live = true;
     }
@@ -339,7 +377,7 @@ impl BallEstimator for Ekf {
     fn reset(&mut self) {
         self.live = false;
         self.init_len = 0;
-        self.spin = [0.0; 3];
+        self.spin0 = ([0.0; 3], self.spin_var);
         self.bounced = false;
     }
 
@@ -367,23 +405,30 @@ impl BallEstimator for Ekf {
         if dt <= 0.0 {
             return;
         }
-        // Predict, with a finite-difference Jacobian of the hybrid flow.
-        let (xp, bounced, spin_after) = self.propagate(&self.x, dt);
-        let mut f = Matrix6::<f64>::zeros();
-        for j in 0..6 {
-            let eps = if j < 3 { 1e-5 } else { 1e-4 };
+        // Predict, with a finite-difference Jacobian of the hybrid flow (spin columns only when
+        // spin is estimated).
+        let (xp, bounced) = self.propagate(&self.x, dt);
+        let mut f = Cov::identity();
+        let columns = if self.spin_var > 0.0 { 9 } else { 6 };
+        for j in 0..columns {
+            let eps = match j {
+                0..3 => 1e-5,
+                3..6 => 1e-4,
+                _ => 1e-2,
+            };
             let mut xj = self.x;
             xj[j] += eps;
-            let (xpj, _, _) = self.propagate(&xj, dt);
+            let (xpj, _) = self.propagate(&xj, dt);
             f.set_column(j, &((xpj - xp) / eps));
         }
         let q = self.q_accel;
-        let mut qm = Matrix6::<f64>::zeros();
+        let mut qm = Cov::zeros();
         for k in 0..3 {
             qm[(k, k)] = q * dt.powi(3) / 3.0;
             qm[(k, k + 3)] = q * dt.powi(2) / 2.0;
             qm[(k + 3, k)] = q * dt.powi(2) / 2.0;
             qm[(k + 3, k + 3)] = q * dt + if bounced { self.bounce_var } else { 0.0 };
+            qm[(k + 6, k + 6)] = self.q_spin * dt;
         }
         let cov_p = f * self.cov * f.transpose() + qm;
         // Gate: a sample far off the prediction means a hit (or a missed bounce): restart.
@@ -392,31 +437,31 @@ impl BallEstimator for Ekf {
             // A hit, or a bounce the model placed wrongly: restart the arc, keeping what a bounce
             // at table height implies.
             let v = [self.x[3], self.x[4], self.x[5]];
+            let w = [self.x[6], self.x[7], self.x[8]];
             let at_table =
                 (z[2] - self.table.height_m - self.model.radius_m).abs() < 0.05 && v[2] < 0.0;
-            let (spin, bounced) = if at_table {
-                (self.model.bounce.apply(v, self.spin).1, true)
+            let (spin0, bounced) = if at_table {
+                let var = (0..3).map(|k| self.cov[(k + 6, k + 6)]).fold(0.0, f64::max);
+                ((self.model.bounce.apply(v, w).1, var), true)
             } else {
-                ([0.0; 3], false)
+                (([0.0; 3], self.spin_var), false)
             };
             self.reset();
-            self.spin = spin;
+            self.spin0 = spin0;
             self.bounced = bounced;
             self.push(t_s, pos);
             return;
         }
-        self.spin = spin_after;
         self.bounced |= bounced;
-        let h = Matrix3x6::<f64>::new(
-            1.0, 0.0, 0.0, 0.0, 0.0, 0.0, //
-            0.0, 1.0, 0.0, 0.0, 0.0, 0.0, //
-            0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
-        );
+        let mut h = SMatrix::<f64, 3, 9>::zeros();
+        for k in 0..3 {
+            h[(k, k)] = 1.0;
+        }
         let s = h * cov_p * h.transpose() + Matrix3::identity() * self.r_m2;
         let Some(s_inv) = s.try_inverse() else { return };
-        let k: Matrix6x3<f64> = cov_p * h.transpose() * s_inv;
+        let k: SMatrix<f64, 9, 3> = cov_p * h.transpose() * s_inv;
         self.x = xp + k * innov;
-        self.cov = (Matrix6::identity() - k * h) * cov_p;
+        self.cov = (Cov::identity() - k * h) * cov_p;
         self.t = t_s;
     }
 
@@ -425,12 +470,13 @@ impl BallEstimator for Ekf {
             return None;
         }
         let v = [self.x[3], self.x[4], self.x[5]];
+        let w = [self.x[6], self.x[7], self.x[8]];
         Some(BallEstimate {
             t_s: self.t,
             pos: [self.x[0], self.x[1], self.x[2]],
             vel: v,
-            acc: self.model.flight.accel(v, self.spin),
-            spin: self.spin,
+            acc: self.model.flight.accel(v, w),
+            spin: w,
             bounced: self.bounced,
         })
     }
@@ -479,6 +525,42 @@ mod tests {
             );
             assert!((e.acc[k] - a[k]).abs() < 0.2, "acc {k}: {}", e.acc[k]);
         }
+    }
+
+    #[test]
+    fn the_ekf_estimates_spin_from_the_magnus_curve() {
+        let model = BallModel::new(&Default::default());
+        let table = TableGeometry::default();
+        // A return's flight over the table, noise-free at 360 Hz, with and without topspin.
+        let flight = |w: V3| {
+            let mut ekf = Ekf::new(&EstimatorConfig::default(), model, table.clone());
+            let (mut p, mut v) = ([2.8, 0.1, 1.05], [-5.5, 0.2, 1.2]);
+            let dt = 1.0 / 360.0;
+            for i in 0..120 {
+                ekf.push(i as f64 * dt, [p[0] as f32, p[1] as f32, p[2] as f32]);
+                let sub = dt / 4.0;
+                for _ in 0..4 {
+                    (p, v) = model.step_spin(p, v, w, sub);
+                }
+            }
+            ekf.estimate().unwrap().spin
+        };
+        let top = flight([0.0, -60.0, 0.0]);
+        assert!((top[1] + 60.0).abs() < 15.0, "topspin {top:?}");
+        let none = flight([0.0; 3]);
+        assert!(none[1].abs() < 10.0, "spinless {none:?}");
+        // Off, it stays at the model's zero.
+        let cfg = EstimatorConfig {
+            spin_sigma_radps: 0.0,
+            ..EstimatorConfig::default()
+        };
+        let mut ekf = Ekf::new(&cfg, model, table.clone());
+        let (mut p, v) = ([2.8, 0.1, 1.05], [-5.5, 0.2, 0.8]);
+        for i in 0..40 {
+            ekf.push(i as f64 / 360.0, [p[0] as f32, p[1] as f32, p[2] as f32]);
+            p = model.step_spin(p, v, [0.0, -60.0, 0.0], 1.0 / 360.0).0;
+        }
+        assert_eq!(ekf.estimate().map(|e| e.spin), Some([0.0; 3]));
     }
 
     #[test]

@@ -24,16 +24,17 @@ pub struct BallModelConfig {
     pub bounce_restitution: f64,
     /// Table bounce friction (sets the horizontal retention, PHYSICS.md ~0.7-0.85).
     pub bounce_friction: f64,
-    /// Paddle restitution along the face normal (PHYSICS.md: MPI CRR 0.78; the default 0.764 is
+    /// Paddle restitution along the face normal (PHYSICS.md: MPI CRR 0.78; the default 0.770 is
     /// what `planner calibrate --sim-s 600` fits from g1 arena contacts (arena `+physics.2`,
-    /// second pass, see `docs/results/planner.md`), where the blade's friction also takes normal
-    /// energy).
+    /// see `docs/results/planner.md`), where the blade's friction also takes normal energy).
     pub paddle_restitution: f64,
-    /// Share of the ball's tangential velocity relative to the blade that survives the contact.
-    /// 1 is HITTER's frictionless model; grippy rubber brings a thin-shell ball to rolling, which
-    /// keeps 1 - 1/(1 + m r^2/I) = 0.6 of it (I = 2/3 m r^2); the default 0.694 is what
-    /// `planner calibrate --sim-s 600` fits from g1 arena contacts (second pass; incoming spin
-    /// shifts it).
+    /// Share of the contact point's slip (the ball surface's velocity relative to the blade,
+    /// centre velocity plus spin, along the face) that survives the contact; see
+    /// `plan::rebound`. 1 is HITTER's frictionless model; grippy rubber brings a thin-shell
+    /// ball to rolling, which keeps 1 - 1/(1 + m r^2/I) = 0.6 of it (I = 2/3 m r^2); the default
+    /// 0.635 is what `planner calibrate --sim-s 600` fits from g1 arena contacts. With the
+    /// spin in the slip, the model's outgoing velocity is 0.125 m/s (median) from the true one,
+    /// against 0.306 m/s without it (g1, 2,780 contacts of planner-bench, 600 points).
     pub paddle_tangential_retention: f64,
     /// Ball radius (m).
     pub ball_radius_m: f64,
@@ -47,8 +48,8 @@ impl Default for BallModelConfig {
             magnus: 0.0056,
             bounce_restitution: 0.9,
             bounce_friction: 0.2,
-            paddle_restitution: 0.764,
-            paddle_tangential_retention: 0.694,
+            paddle_restitution: 0.7696,
+            paddle_tangential_retention: 0.6349,
             ball_radius_m: 0.02,
         }
     }

@@ -56,10 +56,11 @@ pub struct PlanConfig {
 /// model maps onto the outgoing velocity it wants.
 ///
 /// The defaults are what `planner calibrate --robot g1 --sim-s 600` fits from the g1 striker's
-/// shots (medians over 531 recorded shots, arena `+physics.2`, second pass started from the
-/// first pass's output; `docs/results/planner.md`): the blade leaves the ball 3.4 deg right of
-/// and 1.5 deg above the planned direction at 0.986 of the planned speed. Other robots, or other
-/// striker settings, should be calibrated for themselves.
+/// shots with the spin-aware contact model (medians over 459 recorded shots, arena
+/// `+physics.2`; `docs/results/planner.md`): the ball leaves 3.1 deg right of, 2.0 deg below
+/// and at 0.965 of the commanded velocity. (A second pass, started from the first's output,
+/// fitted -2.9 / -2.7 deg / 0.952 and played no better: 3.88 returns per rally against 4.09 over
+/// 1,000 points.) Other robots, or other striker settings, should be calibrated for themselves.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AimCorrection {
@@ -74,9 +75,9 @@ pub struct AimCorrection {
 impl Default for AimCorrection {
     fn default() -> Self {
         Self {
-            yaw_rad: -0.0599,
-            elevation_rad: 0.0269,
-            speed_ratio: 0.986,
+            yaw_rad: -0.05358,
+            elevation_rad: -0.03421,
+            speed_ratio: 0.965,
         }
     }
 }
@@ -180,6 +181,8 @@ pub struct StrikePlan {
     pub ball_pos: V3,
     /// Incoming ball velocity.
     pub ball_vel_in: V3,
+    /// Incoming ball spin as predicted (rad/s).
+    pub ball_spin_in: V3,
     /// Planned outgoing ball velocity (what lands on the target).
     pub ball_vel_out: V3,
     /// The outgoing velocity the racket is planned for: `ball_vel_out` through the inverse of
@@ -280,6 +283,9 @@ pub fn solve_shot(
     None
 }
 
+/// Fixed-point iterations of the blade normal for a spinning ball (none without spin).
+pub const SPIN_ITERATIONS: usize = 3;
+
 /// Most Newton iterations of the shot solver.
 pub const SHOT_ITERATIONS_MAX: usize = 12;
 
@@ -329,12 +335,26 @@ pub fn plan_strike(
         }
         let k = model.paddle_tangential;
         let v_cmd = cfg.aim.command_for(v_out);
-        let d = [0, 1, 2].map(|i| v_cmd[i] - k * hit.vel[i]);
-        let dn = dot(d, d).sqrt();
-        if dn <= 1e-6 {
+        // With the racket moving along its normal, the outgoing tangential velocity is
+        // `k v_in_t - (1 - k) slip(n)` (see [`rebound`]), so `n` is along
+        // `v_cmd - k v_in + (1 - k) slip(n)`: a fixed point, started spinless; the slip is a few
+        // percent of the velocities, so a few iterations converge.
+        let mut n = [0.0; 3];
+        let mut slip = [0.0; 3];
+        let mut ok = true;
+        for _ in 0..SPIN_ITERATIONS {
+            let d = [0, 1, 2].map(|i| v_cmd[i] - k * hit.vel[i] + (1.0 - k) * slip[i]);
+            let dn = dot(d, d).sqrt();
+            if dn <= 1e-6 {
+                ok = false;
+                break;
+            }
+            n = [d[0] / dn, d[1] / dn, d[2] / dn];
+            slip = spin_slip(hit.spin, n, model.radius_m);
+        }
+        if !ok {
             continue;
         }
-        let n = [d[0] / dn, d[1] / dn, d[2] / dn];
         let vrn = (dot(v_cmd, n) + e * dot(hit.vel, n)) / (1.0 + e);
         if vrn.abs() > cfg.racket_speed_mps_max {
             continue;
@@ -350,6 +370,7 @@ pub fn plan_strike(
             t_strike_s: hit.t_hit_s,
             ball_pos: hit.pos,
             ball_vel_in: hit.vel,
+            ball_spin_in: hit.spin,
             ball_vel_out: v_out,
             ball_vel_cmd: v_cmd,
             paddle_pos: [0, 1, 2].map(|k| hit.pos[k] - n[k] * off),
@@ -363,14 +384,31 @@ pub fn plan_strike(
     None
 }
 
-/// The outgoing velocity the contact model gives for racket velocity `v_r`, normal `n`, incoming
-/// `v_in`: relative normal velocity reversed and scaled by `e`, relative tangential velocity
-/// scaled by `k`.
-pub fn rebound(v_in: V3, n: V3, v_r: V3, e: f64, k: f64) -> V3 {
+/// The outgoing velocity the contact model gives for racket velocity `v_r`, normal `n` (unit,
+/// toward the ball), incoming velocity `v_in` and spin `w_in` of a ball of radius `r`: the
+/// relative normal velocity reversed and scaled by `e`; the relative tangential velocity loses
+/// `1 - k` of the contact point's slip, the slip being the tangential velocity of the ball's
+/// surface where it touches the blade (`v_in + w_in x (-r n)` relative to the blade). Without
+/// spin this is the centre's tangential velocity scaled by `k` (HITTER's frictionless blade at
+/// `k = 1`); with it, a ball with topspin leaves higher and backspin lower (fitted against the
+/// arena's contacts, `docs/results/planner.md`).
+pub fn rebound(v_in: V3, w_in: V3, n: V3, v_r: V3, e: f64, k: f64, r: f64) -> V3 {
     let rel = sub(v_in, v_r);
     let rn = dot(rel, n);
     let rel_t = [0, 1, 2].map(|i| rel[i] - rn * n[i]);
-    [0, 1, 2].map(|i| v_r[i] - e * rn * n[i] + k * rel_t[i])
+    let slip = spin_slip(w_in, n, r);
+    [0, 1, 2].map(|i| v_r[i] - e * rn * n[i] + rel_t[i] - (1.0 - k) * (rel_t[i] + slip[i]))
+}
+
+/// The spin's share of the contact point's tangential velocity, `w x (-r n)` (perpendicular to
+/// `n`).
+fn spin_slip(w: V3, n: V3, r: f64) -> V3 {
+    let c = [
+        w[1] * n[2] - w[2] * n[1],
+        w[2] * n[0] - w[0] * n[2],
+        w[0] * n[1] - w[1] * n[0],
+    ];
+    c.map(|x| -r * x)
 }
 
 #[cfg(test)]
@@ -382,52 +420,67 @@ mod tests {
     fn planned_racket_velocity_gives_the_planned_outgoing_velocity() {
         let model = BallModel::new(&BallModelConfig::default());
         let table = TableGeometry::default();
-        let hit = HitPrediction {
-            t_hit_s: 1.0,
-            pos: [0.35, -0.2, 1.0],
-            vel: [-4.0, 0.3, 1.2],
-            own_bounces: 1,
-        };
         let cfg = PlanConfig {
             aim: AimCorrection::NONE,
             ..PlanConfig::default()
         };
-        let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
-        for k in 0..3 {
-            assert!(
-                (plan.ball_vel_cmd[k] - plan.ball_vel_out[k]).abs() < 1e-9,
-                "no correction"
-            );
-        }
-        let out = rebound(
-            hit.vel,
-            plan.paddle_normal,
-            plan.paddle_vel,
-            model.paddle_restitution,
-            model.paddle_tangential,
-        );
-        for k in 0..3 {
-            assert!(
-                (out[k] - plan.ball_vel_cmd[k]).abs() < 1e-9,
-                "{out:?} vs {:?}",
-                plan.ball_vel_out
-            );
-        }
-        // And that velocity lands on the target, clearing the net.
-        let mut t = 0.3;
-        while t < 1.05 {
-            let (land, z_net) = fly(&model, hit.pos, plan.ball_vel_out, t, table.net_x_m());
-            if (land[0] - plan.target[0]).abs() < 1e-3 {
-                assert!((land[2] - plan.target[2]).abs() < 1e-3, "lands on target");
+        let mut normals = vec![];
+        // Spinless, then topspin as a return carries it (the blade's fixed point converges to
+        // well under a millimetre per second).
+        for (spin, tol) in [([0.0; 3], 1e-9), ([5.0, -60.0, 10.0], 1e-3)] {
+            let hit = HitPrediction {
+                t_hit_s: 1.0,
+                pos: [0.35, -0.2, 1.0],
+                vel: [-4.0, 0.3, 1.2],
+                spin,
+                own_bounces: 1,
+            };
+            let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
+            for k in 0..3 {
                 assert!(
-                    z_net.unwrap() > table.height_m + table.net_height_m,
-                    "clears the net"
+                    (plan.ball_vel_cmd[k] - plan.ball_vel_out[k]).abs() < 1e-9,
+                    "no correction"
                 );
-                return;
             }
-            t += 0.05;
+            let out = rebound(
+                hit.vel,
+                hit.spin,
+                plan.paddle_normal,
+                plan.paddle_vel,
+                model.paddle_restitution,
+                model.paddle_tangential,
+                model.radius_m,
+            );
+            for k in 0..3 {
+                assert!(
+                    (out[k] - plan.ball_vel_cmd[k]).abs() < tol,
+                    "{out:?} vs {:?}",
+                    plan.ball_vel_out
+                );
+            }
+            // And that velocity lands on the target, clearing the net.
+            let mut t = 0.3;
+            let landed = loop {
+                let (land, z_net) = fly(&model, hit.pos, plan.ball_vel_out, t, table.net_x_m());
+                if (land[0] - plan.target[0]).abs() < 1e-3 {
+                    assert!((land[2] - plan.target[2]).abs() < 1e-3, "lands on target");
+                    assert!(
+                        z_net.unwrap() > table.height_m + table.net_height_m,
+                        "clears the net"
+                    );
+                    break true;
+                }
+                t += 0.05;
+                if t > 1.05 {
+                    break false;
+                }
+            };
+            assert!(landed, "never lands on the target");
+            normals.push(plan.paddle_normal);
         }
-        panic!("never lands on the target");
+        // The spin turns the blade: the plan does use it.
+        let turned = dot(normals[0], normals[1]).clamp(-1.0, 1.0).acos();
+        assert!(turned > 0.01, "{turned} rad");
     }
 
     #[test]
@@ -481,6 +534,7 @@ mod tests {
             t_hit_s: 1.0,
             pos: [0.35, -0.2, 1.0],
             vel: [-4.0, 0.3, 1.2],
+            spin: [0.0; 3],
             own_bounces: 1,
         };
         let cfg = PlanConfig {

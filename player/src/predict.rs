@@ -24,6 +24,9 @@ pub struct HitPrediction {
     pub pos: V3,
     /// Ball velocity there (m/s).
     pub vel: V3,
+    /// Ball spin there (rad/s): the estimate's, carried through the predicted bounce by the
+    /// bounce model (the estimator itself assumes none in flight).
+    pub spin: V3,
     /// Bounces on the player's own half before the crossing.
     pub own_bounces: u32,
 }
@@ -120,6 +123,7 @@ pub fn predict_strike(
                     t_hit_s: t + a * PREDICT_DT_S,
                     pos: lerp(p, p1),
                     vel: lerp(v, v1),
+                    spin: w,
                     own_bounces: own,
                 });
             }
@@ -144,6 +148,7 @@ pub fn predict_strike(
                 t_hit_s: t + a * PREDICT_DT_S,
                 pos: lerp(p, p1),
                 vel: lerp(v, v1),
+                spin: w,
                 own_bounces: own,
             });
         }

@@ -549,7 +549,7 @@ pub fn markdown(r: &Report) -> String {
 /// The per-ball-index table.
 pub fn balls_markdown(rows: &[rally::BallRow]) -> String {
     let mut s = String::from(
-        "| ball | n | contact | valid | landing err x (m) p10/med/p90 | y (m) | contact time err (ms) | out speed ratio | out yaw err (deg) | elev err (deg) | blade yaw err (deg) | blade elev err (deg) | blade speed ratio | valid \\|y\\|<=0.3 / wider | failures |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| ball | n | contact | valid | landing err x (m) p10/med/p90 | y (m) | contact time err (ms) | out speed ratio | out yaw err (deg) | elev err (deg) | blade yaw err (deg) | blade elev err (deg) | blade speed ratio | spin err y (rad/s) | valid \\|y\\|<=0.3 / wider | failures |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let sp = |x: &rally::Spread, k: f64, d: usize| {
         format!(
@@ -561,7 +561,7 @@ pub fn balls_markdown(rows: &[rally::BallRow]) -> String {
     };
     for r in rows {
         s += &format!(
-            "| {} | {} | {:.1} % | {:.1} % | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} % / {:.0} % | {} |\n",
+            "| {} | {} | {:.1} % | {:.1} % | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} % / {:.0} % | {} |\n",
             r.bucket,
             r.balls,
             100.0 * r.contact_rate,
@@ -575,6 +575,7 @@ pub fn balls_markdown(rows: &[rally::BallRow]) -> String {
             sp(&r.blade_yaw_err_deg, 1.0, 1),
             sp(&r.blade_elevation_err_deg, 1.0, 1),
             sp(&r.blade_speed_ratio, 1.0, 2),
+            sp(&r.spin_err_y_radps, 1.0, 0),
             100.0 * r.valid_return_rate_central,
             100.0 * r.valid_return_rate_wide,
             r.failures

@@ -322,6 +322,9 @@ pub struct BallRow {
     pub blade_elevation_err_deg: Spread,
     /// True blade speed along the planned normal over the planned racket speed.
     pub blade_speed_ratio: Spread,
+    /// The plan's predicted incoming spin minus the true spin at the contact, about the
+    /// hitter's y axis (top- or backspin; rad/s).
+    pub spin_err_y_radps: Spread,
     /// |y| of the planned strike point (m).
     pub strike_abs_y_m: Spread,
     /// Carriage yaw at the contact (deg).
@@ -421,6 +424,7 @@ fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
                 (v[0] * n[0] + v[1] * n[1] + v[2] * n[2]) / planned
             })
         }),
+        spin_err_y_radps: of(&|b, p| b.contact.then(|| p.ball_spin_in[1] - b.spin_in[1])),
         strike_abs_y_m: of(&|_, p| Some(p.ball_pos[1].abs())),
         carriage_yaw_deg: of(&|b, _| Some(deg(b.carriage[2]))),
         valid_return_rate_central: rate_where(&|p| p.ball_pos[1].abs() <= 0.3),
