@@ -29,6 +29,14 @@ pub struct PlanConfig {
     /// lot with a small change of the estimated vertical velocity. Chasing it (0) returned 2.09
     /// per rally, locking at 0.3 s 3.53, at the first prediction 3.98 (400 points each).
     pub strike_lock_s: f64,
+    /// How far over the table, in front of the own end line, the blade reaches for a short ball
+    /// (m): one that would bounce twice before the strike window is struck on its way down
+    /// after its first bounce, at the last point `short_ball_height_m` above the surface within
+    /// this reach. 0 turns it off (the ball is let go).
+    pub short_ball_reach_m: f64,
+    /// Lowest height of the ball's centre above the playing surface for a short ball's strike
+    /// (m).
+    pub short_ball_height_m: f64,
     /// Landing target as a fraction of the opponent's half length from the net (0.5 = centre).
     pub target_depth: f64,
     /// Landing target y (m).
@@ -160,6 +168,8 @@ impl Default for PlanConfig {
             plane_behind_end_m: 0.2,
             strike_front_behind_end_m: 0.05,
             strike_lock_s: 10.0,
+            short_ball_reach_m: 0.0,
+            short_ball_height_m: 0.06,
             target_depth: 0.5,
             target_y_m: 0.0,
             net_margin_m: 0.08,

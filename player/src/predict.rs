@@ -50,6 +50,17 @@ pub enum NoHit {
     NeverReaches,
 }
 
+/// Where a short ball, one that would bounce a second time on the player's half before the
+/// strike window, is struck instead: over the table, on its way down after the first bounce, at
+/// the last point at least `z_min_m` high, if that point lies at `x <= x_max_m` (own frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ShortBall {
+    /// Farthest x the blade reaches over the table (m).
+    pub x_max_m: f64,
+    /// Lowest ball-centre height to strike at (m).
+    pub z_min_m: f64,
+}
+
 /// Predicts the crossing of `x = plane_x_m`, moving toward the player (decreasing x). With
 /// `require_bounce` (a legal strike) a crossing before a bounce on the player's half is
 /// [`NoHit::BeforeBounce`]; without it any crossing counts (calibration, volleys).
@@ -60,19 +71,28 @@ pub fn predict_hit(
     plane_x_m: f64,
     require_bounce: bool,
 ) -> Result<HitPrediction, NoHit> {
-    predict_strike(est, model, table, [plane_x_m, plane_x_m], require_bounce)
+    predict_strike(
+        est,
+        model,
+        table,
+        [plane_x_m, plane_x_m],
+        None,
+        require_bounce,
+    )
 }
 
 /// Predicts the strike point inside the window of planes `window_x_m = [front, back]` (own
 /// frame, `front >= back`; the ball moves toward decreasing x): from the crossing of `front`,
 /// the first point where the ball stops rising (its apex), or the crossing of `back` if it
 /// rises all the way. A ball already falling at `front` is struck there. `require_bounce` as in
-/// [`predict_hit`], checked at `front`.
+/// [`predict_hit`], checked at `front`. With `short`, a ball that would bounce twice first is
+/// struck as [`ShortBall`] says instead of being [`NoHit::DoubleBounce`].
 pub fn predict_strike(
     est: &BallEstimate,
     model: &BallModel,
     table: &TableGeometry,
     window_x_m: [f64; 2],
+    short: Option<ShortBall>,
     require_bounce: bool,
 ) -> Result<HitPrediction, NoHit> {
     let [front_x, plane_x_m] = window_x_m;
@@ -96,8 +116,24 @@ pub fn predict_strike(
     let mut own = u32::from(est.bounced && est.pos[0] < net_x);
     let steps = (HORIZON_S_MAX / PREDICT_DT_S) as usize;
     let mut in_window = p[0] <= front_x;
+    // The latest point of the path after the first own bounce that is high enough for a short
+    // ball's strike.
+    let mut high: Option<HitPrediction> = None;
     for _ in 0..steps {
         let (p1, v1) = model.step_spin(p, v, w, PREDICT_DT_S);
+        if let Some(sb) = short
+            && own == 1
+            && p[2] >= sb.z_min_m
+            && p[0] <= sb.x_max_m
+        {
+            high = Some(HitPrediction {
+                t_hit_s: t,
+                pos: p,
+                vel: v,
+                spin: w,
+                own_bounces: own,
+            });
+        }
         // Inside the window: strike at the apex, or at the front if already falling there.
         if front_x > plane_x_m && p1[0] <= front_x && p1[0] > plane_x_m {
             if !in_window && own == 0 && require_bounce {
@@ -158,7 +194,7 @@ pub fn predict_strike(
                 if p1[0] < net_x {
                     own += 1;
                     if own > 1 {
-                        return Err(NoHit::DoubleBounce);
+                        return high.ok_or(NoHit::DoubleBounce);
                     }
                 }
                 let (vb, wb) = model.bounce.apply(v1, w);

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::estimate::{self, BallEstimator, EstimatorConfig};
 use crate::model::{BallModel, BallModelConfig, TableGeometry};
 use crate::plan::{PlanConfig, StrikePlan, plan_strike};
-use crate::predict::{HitPrediction, predict_strike};
+use crate::predict::{HitPrediction, NoHit, ShortBall, predict_strike};
 use crate::swing::Swing;
 
 /// Everything the planner player is configured by.
@@ -129,6 +129,8 @@ pub struct Striker {
     last_hit: Option<HitPrediction>,
     /// The strike plane chosen for the current incoming ball, once locked.
     strike_x: Option<f64>,
+    /// Why the latest prediction found nothing to hit, if it did not.
+    last_no_hit: Option<NoHit>,
 }
 
 impl std::fmt::Debug for Striker {
@@ -189,6 +191,7 @@ impl Striker {
             plan: None,
             last_hit: None,
             strike_x: None,
+            last_no_hit: None,
             cfg,
         }
     }
@@ -201,6 +204,10 @@ impl Striker {
     pub fn last_prediction(&self) -> Option<&HitPrediction> {
         self.last_hit.as_ref()
     }
+    /// Why the latest prediction found nothing to hit (None while it finds a hit).
+    pub fn last_no_hit(&self) -> Option<NoHit> {
+        self.last_no_hit
+    }
     /// The estimator's current estimate.
     pub fn estimate(&self) -> Option<estimate::BallEstimate> {
         self.estimator.estimate()
@@ -208,6 +215,14 @@ impl Striker {
     /// The hitting plane's x (own frame): the back of the strike window.
     pub fn plane_x_m(&self) -> f64 {
         self.table.near_end_x_m - self.cfg.plan.plane_behind_end_m
+    }
+    /// Where short balls are struck (see [`PlanConfig::short_ball_reach_m`]); None when off.
+    pub fn short_ball(&self) -> Option<ShortBall> {
+        let p = &self.cfg.plan;
+        (p.short_ball_reach_m > 0.0).then_some(ShortBall {
+            x_max_m: self.table.near_end_x_m + p.short_ball_reach_m,
+            z_min_m: self.table.height_m + p.short_ball_height_m,
+        })
     }
     /// The strike window's `[front, back]` planes (own frame x; see
     /// [`PlanConfig::strike_front_behind_end_m`]).
@@ -228,8 +243,10 @@ impl Striker {
         let window = self
             .strike_x
             .map_or_else(|| self.strike_window_x_m(), |x| [x, x]);
-        match predict_strike(&est, &self.model, &self.table, window, true) {
+        let short = self.short_ball();
+        match predict_strike(&est, &self.model, &self.table, window, short, true) {
             Ok(mut hit) => {
+                self.last_no_hit = None;
                 if self.strike_x.is_none() && hit.t_hit_s - est.t_s <= self.cfg.plan.strike_lock_s {
                     self.strike_x = Some(hit.pos[0]);
                 }
@@ -265,8 +282,9 @@ impl Striker {
                     self.plan = Some(plan);
                 }
             }
-            Err(_) => {
+            Err(why) => {
                 self.last_hit = None;
+                self.last_no_hit = Some(why);
                 // Keep an existing plan through its follow-through; drop it afterwards.
             }
         }

@@ -283,6 +283,7 @@ pub fn run_one(
         })
         .collect();
     let [front_x, plane_x] = strikers[0][0].strike_window_x_m();
+    let short = strikers[0][0].short_ball();
     let mut recs: Vec<Recorder> = (0..arenas)
         .map(|_| Recorder {
             current: ServeLog::default(),
@@ -431,11 +432,11 @@ pub fn run_one(
         .take(ESTIMATES_TIMED_MAX)
     {
         let window = [front_x, plane_x];
-        if predict_strike(e, &model, &table, window, true).is_err() {
+        if predict_strike(e, &model, &table, window, short, true).is_err() {
             continue;
         }
         let t0 = Instant::now();
-        if let Ok(hit) = predict_strike(e, &model, &table, window, true) {
+        if let Ok(hit) = predict_strike(e, &model, &table, window, short, true) {
             std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006, 0.0));
         }
         times.push(t0.elapsed().as_secs_f64() * 1e6);

@@ -16,6 +16,7 @@ use serde::Serialize;
 use super::{own, own_vec, quantile};
 use crate::model::TableGeometry;
 use crate::plan::StrikePlan;
+use crate::predict::NoHit;
 use crate::striker::{PlannerConfig, Striker};
 
 /// Ball-index buckets reported: the serve, the 2nd and 3rd balls, and every later one.
@@ -59,6 +60,9 @@ struct BallLog {
     valid: bool,
     /// The receiver's plan at its first contact.
     plan: Option<StrikePlan>,
+    /// Its latest plan before any contact, and why its latest prediction found no hit.
+    last_plan: Option<StrikePlan>,
+    last_no_hit: Option<NoHit>,
     /// Carriage `(x, y, yaw)` at the contact.
     carriage: [f64; 3],
     t_contact_s: f64,
@@ -93,6 +97,8 @@ impl BallLog {
             contact: false,
             valid: false,
             plan: None,
+            last_plan: None,
+            last_no_hit: None,
             carriage: [0.0; 3],
             t_contact_s: 0.0,
             contact_step: None,
@@ -170,6 +176,15 @@ impl RallyRecorder {
         for e in events {
             self.event(e, arena, strikers);
         }
+        if let Some(b) = self.current.as_mut()
+            && !b.contact
+        {
+            let s = &strikers[b.receiver.index()];
+            if let Some(p) = s.plan() {
+                b.last_plan = Some(*p);
+            }
+            b.last_no_hit = s.last_no_hit();
+        }
     }
 
     fn event(&mut self, e: &arena::Event, arena: &Arena, strikers: &[Striker; 2]) {
@@ -246,6 +261,10 @@ pub struct BallRecord {
     pub failure: Option<PointReason>,
     /// The receiver's plan at its first contact.
     pub plan: Option<StrikePlan>,
+    /// Without a contact: its latest plan for this ball.
+    pub last_plan: Option<StrikePlan>,
+    /// Why its latest prediction for this ball found nothing to hit, if so.
+    pub last_no_hit: Option<NoHit>,
     /// Contact time minus the plan's strike time (s).
     pub contact_time_err_s: Option<f64>,
     /// Carriage `(x, y, yaw)` at the contact.
@@ -276,6 +295,8 @@ pub fn records(recs: &[RallyRecorder]) -> Vec<BallRecord> {
             valid: b.valid,
             failure: b.failure,
             plan: b.plan,
+            last_plan: b.last_plan,
+            last_no_hit: b.last_no_hit,
             contact_time_err_s: b
                 .plan
                 .as_ref()

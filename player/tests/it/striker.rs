@@ -5,7 +5,7 @@ use arena::scripted::Controller;
 use arena::{Arena, Event, RallyOutcome};
 use player::estimate::BallEstimate;
 use player::model::{BallModel, TableGeometry};
-use player::predict::{NoHit, predict_hit, predict_strike};
+use player::predict::{NoHit, ShortBall, predict_hit, predict_strike};
 use player::striker::{PlannerConfig, Striker};
 
 fn play(seed: u64, serves: usize) -> (Vec<Event>, Vec<RallyOutcome>) {
@@ -69,7 +69,8 @@ fn the_strike_window_takes_the_top_of_the_bounce_or_its_nearer_edge() {
         spin: [0.0; 3],
         bounced: true,
     };
-    let hit = |e: &BallEstimate| predict_strike(e, &model, &table, [front, back], true).unwrap();
+    let hit =
+        |e: &BallEstimate| predict_strike(e, &model, &table, [front, back], None, true).unwrap();
     // Rising into the window, topping out inside it: the apex.
     let apex = hit(&ball(0.8, 1.6));
     assert!(apex.pos[0] < front && apex.pos[0] > back, "{apex:?}");
@@ -86,10 +87,31 @@ fn the_strike_window_takes_the_top_of_the_bounce_or_its_nearer_edge() {
         Ok(rising),
         predict_hit(&ball(0.8, 2.5), &model, &table, back, true)
     );
+    // A short ball, bouncing twice before the window: let go, or struck over the table on its
+    // way down when a short-ball reach is given.
+    let short = BallEstimate {
+        pos: [table.near_end_x_m + 1.0, 0.0, 0.8],
+        vel: [-1.5, 0.0, 1.0],
+        ..ball(0.8, 1.0)
+    };
+    assert_eq!(
+        predict_strike(&short, &model, &table, [front, back], None, true),
+        Err(NoHit::DoubleBounce)
+    );
+    let reach = ShortBall {
+        x_max_m: table.near_end_x_m + 0.9,
+        z_min_m: table.height_m + 0.03,
+    };
+    let s = predict_strike(&short, &model, &table, [front, back], Some(reach), true).unwrap();
+    assert!(
+        s.pos[0] <= reach.x_max_m && s.pos[2] >= reach.z_min_m,
+        "{s:?}"
+    );
+    assert!(s.vel[2] < 0.0 && s.own_bounces == 1, "{s:?}");
     // A one-plane window is the fixed plane.
     for e in [ball(0.8, 1.6), ball(0.95, 0.0)] {
         assert_eq!(
-            predict_strike(&e, &model, &table, [back, back], true),
+            predict_strike(&e, &model, &table, [back, back], None, true),
             predict_hit(&e, &model, &table, back, true)
         );
     }
