@@ -363,6 +363,9 @@ pub async fn run(
                 contact_tau_m: cfg.rewards.contact_tau_m,
                 stage: 0,
                 kl: stats.kl,
+                kl_max: stats.kl_max,
+                epochs: stats.epochs,
+                lr_used: stats.lr_used,
                 clip_fraction: stats.clip_fraction,
                 explained_variance: stats.explained_variance,
                 entropy: stats.entropy,
@@ -418,7 +421,7 @@ pub fn progress_line(l: &LeagueUpdateLog) -> String {
     let u = &l.update;
     let pct = |x: u64| 100.0 * x as f64 / u.rallies.max(1) as f64;
     format!(
-        "[learner] update {:>4}  v{}{}  samples {:>6} {:?}  reward {:>7.3}  received {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4}  ev {:>5.2}  lr {:.1e}  dropped stale {} foreign {}  wait {:.0} s update {:.1} s",
+        "[learner] update {:>4}  v{}{}  samples {:>6} {:?}  reward {:>7.3}  received {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4} (max {:.4})  ev {:>5.2}  lr {:.1e}  dropped stale {} foreign {}  wait {:.0} s update {:.1} s",
         u.update,
         l.version,
         l.published.map_or(String::new(), |v| format!(" -> v{v}")),
@@ -429,8 +432,9 @@ pub fn progress_line(l: &LeagueUpdateLog) -> String {
         pct(u.contacts),
         pct(u.valid_returns),
         u.kl,
+        u.kl_max,
         u.explained_variance,
-        u.lr,
+        u.lr_used,
         l.dropped_stale_chunks,
         l.dropped_foreign_chunks,
         u.rollout_s,

@@ -6,15 +6,19 @@
 //! 2. [`gae`]: generalised advantage estimation with `gamma` and `lambda`; a step cut by a time
 //!    limit (not a terminal state) is bootstrapped: its reward gains `gamma * V(s_final)` and the
 //!    trace stops there, as rsl_rl does.
-//! 3. [`Ppo::update`]: `epochs x minibatches` passes over the shuffled rollout, each minimising
-//!    the clipped surrogate, plus `value_coef` times the clipped value loss, minus `entropy_coef`
-//!    times the entropy; gradients are clipped by norm and applied with Adam; after each
-//!    minibatch the KL divergence from the rollout's policy sets the next learning rate (down
-//!    by 1.5 above twice the target, up by 1.5 below half of it).
+//! 3. [`Ppo::update`]: advantages normalised over the whole batch, then `epochs x minibatches`
+//!    passes over the shuffled rollout, each minimising the clipped surrogate, plus `value_coef`
+//!    times the clipped value loss, minus `entropy_coef` times the entropy; the gradient is
+//!    clipped by its global norm over all parameters (PyTorch's `clip_grad_norm_`) and applied
+//!    with Adam at a rate held fixed through the update. After every epoch the KL divergence of
+//!    the current policy from the rollout's is measured over the whole batch (an optional early
+//!    stop ends the update when it passes `kl_stop` times the target, as Stable-Baselines3
+//!    does); the KL at the end of the update sets the next update's rate (down by 1.5 above
+//!    twice the target, up by 1.5 below half of it).
 //!
 //! Every hyperparameter is a field of [`PpoConfig`] with its source.
 
-use burn::grad_clipping::GradientClippingConfig;
+use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use player::policy::ActorCritic;
@@ -49,8 +53,16 @@ pub struct PpoConfig {
     pub epochs: usize,
     /// Minibatches per pass (rsl_rl: 4).
     pub minibatches: usize,
-    /// Gradient-norm clip (rsl_rl: 1.0). Applied per parameter tensor by burn's optimiser.
+    /// Clip of the gradient's global norm over all parameters (rsl_rl: 1.0, with PyTorch's
+    /// `clip_grad_norm_`).
     pub max_grad_norm: f32,
+    /// Adam's epsilon (PyTorch's and rsl_rl's 1e-8; burn's default 1e-5 damps the small
+    /// gradients of the actor's 1 %-scale output layer).
+    pub adam_epsilon: f32,
+    /// End the update's remaining epochs once the whole-batch KL passes this multiple of
+    /// `kl_target` (Stable-Baselines3's `target_kl` stops at 1.5 times its value); None runs
+    /// every epoch.
+    pub kl_stop: Option<f32>,
     /// Seed of the minibatch shuffles.
     pub seed: u64,
 }
@@ -70,6 +82,8 @@ impl Default for PpoConfig {
             epochs: 5,
             minibatches: 4,
             max_grad_norm: 1.0,
+            adam_epsilon: 1e-8,
+            kl_stop: None,
             seed: 0,
         }
     }
@@ -419,7 +433,7 @@ pub fn clipped_surrogate(ratio: f32, advantage: f32, eps: f32) -> f32 {
     (ratio * advantage).min(ratio.clamp(1.0 - eps, 1.0 + eps) * advantage)
 }
 
-/// What one update did, averaged over its minibatches.
+/// What one update did: losses averaged over its minibatches, KL measured over the whole batch.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct UpdateStats {
     /// Surrogate loss (negated objective).
@@ -428,12 +442,21 @@ pub struct UpdateStats {
     pub value_loss: f32,
     /// Policy entropy.
     pub entropy: f32,
-    /// KL divergence from the rollout's policy.
+    /// KL divergence of the policy at the end of the update from the rollout's policy, over
+    /// the whole batch.
     pub kl: f32,
+    /// The largest of the per-epoch KLs (the same measure).
+    pub kl_max: f32,
     /// Fraction of samples whose ratio left `[1 - clip, 1 + clip]`.
     pub clip_fraction: f32,
-    /// Learning rate after the update.
+    /// Learning rate the update's steps used.
+    pub lr_used: f64,
+    /// Learning rate the next update will use.
     pub lr: f64,
+    /// Epochs run (fewer than configured after an early stop).
+    pub epochs: usize,
+    /// Mean global gradient norm before clipping.
+    pub grad_norm: f32,
     /// Explained variance of the returns by the rollout's values.
     pub explained_variance: f32,
     /// Samples in the rollout.
@@ -479,9 +502,7 @@ fn gather(src: &[f32], idx: &[usize], width: usize) -> Vec<f32> {
 impl Ppo {
     /// A fresh optimiser.
     pub fn new(cfg: PpoConfig) -> Self {
-        let optim = AdamConfig::new()
-            .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.max_grad_norm)))
-            .init();
+        let optim = AdamConfig::new().with_epsilon(cfg.adam_epsilon).init();
         Self {
             lr: cfg.lr,
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
@@ -543,11 +564,18 @@ impl Ppo {
         let (od, ad) = (batch.obs_dim, batch.act_dim);
         // The acting policies' variances, once per update.
         let old_vars: Vec<f32> = batch.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
+        // Advantages normalised over the whole batch.
+        let adv_norm: Vec<f32> = {
+            let m = adv.iter().sum::<f32>() / n as f32;
+            let sd = (adv.iter().map(|x| (x - m).powi(2)).sum::<f32>() / n as f32).sqrt();
+            adv.iter().map(|x| (x - m) / (sd + 1e-8)).collect()
+        };
         let mb = (n / c.minibatches.max(1)).max(1);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats {
             samples: n,
             explained_variance,
+            lr_used: self.lr,
             ..UpdateStats::default()
         };
         let mut batches = 0.0f32;
@@ -557,21 +585,14 @@ impl Ppo {
                 let b = idx.len();
                 let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
                 let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
-                let old_mean = tensor2(gather(&batch.means, idx, ad), b, ad, device);
-                let old_log_std = tensor2(gather(&batch.log_stds, idx, ad), b, ad, device);
-                let old_var = tensor2(gather(&old_vars, idx, ad), b, ad, device);
                 let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
                 let old_logp = pick(&batch.log_probs);
                 let old_v = pick(&batch.values);
                 let ret_b = pick(ret);
-                // Advantages normalised per minibatch.
-                let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
-                let am = a.iter().sum::<f32>() / b as f32;
-                let asd = (a.iter().map(|x| (x - am).powi(2)).sum::<f32>() / b as f32).sqrt();
-                let adv_b = tensor1(a.iter().map(|x| (x - am) / (asd + 1e-8)).collect(), device);
+                let adv_b = pick(&adv_norm);
 
                 let mean = model.mean(obs.clone());
-                let logp = model.log_prob(mean.clone(), act);
+                let logp = model.log_prob(mean, act);
                 let ratio = (logp - old_logp).exp();
                 let surrogate = (ratio.clone() * adv_b.clone())
                     .min_pair(ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * adv_b);
@@ -590,49 +611,181 @@ impl Ppo {
                 if !loss_value.is_finite() {
                     return Err(PpoError::Diverged { epoch, minibatch });
                 }
-                // KL(old || new) of diagonal Gaussians, averaged over the minibatch.
-                let log_std = model.log_std().unsqueeze_dim::<2>(0);
-                let kl = (log_std.clone() - old_log_std
-                    + (old_var + (old_mean - mean).powi_scalar(2)) / ((log_std * 2.0).exp() * 2.0)
-                    - 0.5)
-                    .sum_dim(1)
-                    .mean();
-                let kl: f32 = kl.detach().into_scalar();
                 let clipped: f32 = (ratio.detach() - 1.0)
                     .abs()
                     .greater_elem(c.clip)
                     .float()
                     .mean()
                     .into_scalar();
-                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+                stats.grad_norm += clip_global_norm(&model, &mut grads, c.max_grad_norm);
                 model = self.optim.step(self.lr, model, grads);
-                // The adaptive learning rate on the KL target (rsl_rl's schedule).
-                if kl > 2.0 * c.kl_target {
-                    self.lr = (self.lr / 1.5).max(c.lr_bounds[0]);
-                } else if kl < 0.5 * c.kl_target && kl > 0.0 {
-                    self.lr = (self.lr * 1.5).min(c.lr_bounds[1]);
-                }
                 stats.policy_loss += policy_loss.into_scalar::<f32>();
                 stats.value_loss += value_loss.into_scalar::<f32>();
                 stats.entropy += entropy.into_scalar::<f32>();
-                stats.kl += kl;
                 stats.clip_fraction += clipped;
                 batches += 1.0;
+            }
+            stats.epochs = epoch + 1;
+            let kl = batch_kl(&model, batch, &old_vars, device);
+            stats.kl = kl;
+            stats.kl_max = stats.kl_max.max(kl);
+            if c.kl_stop.is_some_and(|k| kl > k * c.kl_target) {
+                break;
             }
         }
         stats.policy_loss /= batches;
         stats.value_loss /= batches;
         stats.entropy /= batches;
-        stats.kl /= batches;
         stats.clip_fraction /= batches;
+        stats.grad_norm /= batches;
+        // The adaptive rate (rsl_rl's factors and band), from the update's own KL over the whole
+        // batch, for the next update.
+        if stats.kl > 2.0 * c.kl_target {
+            self.lr = (self.lr / 1.5).max(c.lr_bounds[0]);
+        } else if stats.kl < 0.5 * c.kl_target {
+            self.lr = (self.lr * 1.5).min(c.lr_bounds[1]);
+        }
         stats.lr = self.lr;
         Ok((model, stats))
     }
 }
 
+/// Samples per forward pass when the KL is measured over a whole batch.
+pub const KL_CHUNK_SAMPLES: usize = 4096;
+
+/// `KL(old || new)` of the diagonal Gaussians, averaged over every sample of `batch`.
+fn batch_kl(model: &ActorCritic, batch: &Batch, old_vars: &[f32], device: &Device) -> f32 {
+    let (od, ad, n) = (batch.obs_dim, batch.act_dim, batch.len());
+    let log_std: Vec<f32> = model
+        .log_std()
+        .detach()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap_or_default();
+    let var: Vec<f32> = log_std.iter().map(|l| (2.0 * l).exp()).collect();
+    let mut total = 0.0f64;
+    for start in (0..n).step_by(KL_CHUNK_SAMPLES) {
+        let end = (start + KL_CHUNK_SAMPLES).min(n);
+        let obs = tensor2(
+            batch.obs[start * od..end * od].to_vec(),
+            end - start,
+            od,
+            device,
+        );
+        let mean: Vec<f32> = model
+            .mean(obs)
+            .detach()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        for (k, m) in mean.iter().enumerate() {
+            let i = start * ad + k;
+            let j = k % ad;
+            let d = batch.means[i] - m;
+            total += (log_std[j] - batch.log_stds[i] + (old_vars[i] + d * d) / (2.0 * var[j]) - 0.5)
+                as f64;
+        }
+    }
+    (total / n.max(1) as f64) as f32
+}
+
+/// Scales every gradient so their global norm is at most `max_norm` (PyTorch's
+/// `clip_grad_norm_`); returns the norm before clipping.
+fn clip_global_norm(model: &ActorCritic, grads: &mut GradientsParams, max_norm: f32) -> f32 {
+    struct SumSquares<'a> {
+        grads: &'a GradientsParams,
+        total: f64,
+    }
+    impl ModuleVisitor for SumSquares<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(g) = self.grads.get::<D>(param.id) {
+                self.total += g.powi_scalar(2).sum().into_scalar::<f32>() as f64;
+            }
+        }
+    }
+    struct Scale<'a> {
+        grads: &'a mut GradientsParams,
+        by: f32,
+    }
+    impl ModuleVisitor for Scale<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(g) = self.grads.remove::<D>(param.id) {
+                self.grads.register(param.id, g.mul_scalar(self.by));
+            }
+        }
+    }
+    let mut sum = SumSquares { grads, total: 0.0 };
+    model.visit(&mut sum);
+    let norm = sum.total.sqrt() as f32;
+    if norm.is_finite() && norm > max_norm {
+        model.visit(&mut Scale {
+            grads,
+            by: max_norm / (norm + 1e-6),
+        });
+    }
+    norm
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gradients_are_clipped_by_their_global_norm_keeping_their_direction() {
+        use player::policy::ActorCriticConfig;
+        let device = Device::default().autodiff();
+        let model = ActorCriticConfig::new(6, 2)
+            .with_hidden(vec![16])
+            .init(&device);
+        let obs = tensor2((0..24).map(|i| i as f32 / 10.0).collect(), 4, 6, &device);
+        let loss = (model.value(obs.clone()).sum() + model.mean(obs).sum()).mul_scalar(1000.0);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let mut clipped = GradientsParams::from_grads(
+            {
+                let obs = tensor2((0..24).map(|i| i as f32 / 10.0).collect(), 4, 6, &device);
+                (model.value(obs.clone()).sum() + model.mean(obs).sum())
+                    .mul_scalar(1000.0)
+                    .backward()
+            },
+            &model,
+        );
+        let before = clip_global_norm(&model, &mut clipped, 1.0);
+        assert!(before > 10.0, "{before}");
+        let mut again = clipped;
+        let after = clip_global_norm(&model, &mut again, f32::MAX);
+        assert!(
+            (after - 1.0).abs() < 1e-3,
+            "global norm after clipping {after}"
+        );
+        // Every tensor scaled by the same factor.
+        struct Ratios<'a> {
+            a: &'a GradientsParams,
+            b: &'a GradientsParams,
+            out: Vec<f32>,
+        }
+        impl ModuleVisitor for Ratios<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                if let (Some(a), Some(b)) = (self.a.get::<D>(p.id), self.b.get::<D>(p.id)) {
+                    let na: f32 = a.powi_scalar(2).sum().sqrt().into_scalar();
+                    let nb: f32 = b.powi_scalar(2).sum().sqrt().into_scalar();
+                    if na > 1e-3 {
+                        self.out.push(nb / na);
+                    }
+                }
+            }
+        }
+        let mut r = Ratios {
+            a: &grads,
+            b: &again,
+            out: vec![],
+        };
+        model.visit(&mut r);
+        assert!(r.out.len() > 2);
+        for x in &r.out {
+            assert!((x - 1.0 / before).abs() < 1e-3 / before, "{:?}", r.out);
+        }
+    }
 
     #[test]
     fn gae_matches_values_computed_by_hand() {

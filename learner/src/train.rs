@@ -177,15 +177,24 @@ pub struct UpdateLog {
     pub contact_tau_m: f32,
     /// Curriculum stage (from 0).
     pub stage: usize,
-    /// PPO statistics.
+    /// KL of the policy at the end of the update from the rollout's, over the whole batch.
     pub kl: f32,
+    /// The largest per-epoch KL of the update (same measure).
+    #[serde(default)]
+    pub kl_max: f32,
+    /// Epochs the update ran (fewer after a KL early stop).
+    #[serde(default)]
+    pub epochs: usize,
+    /// Learning rate the update's steps used.
+    #[serde(default)]
+    pub lr_used: f64,
     /// Fraction of clipped ratios.
     pub clip_fraction: f32,
     /// Explained variance of the returns.
     pub explained_variance: f32,
     /// Policy entropy.
     pub entropy: f32,
-    /// Learning rate after the update.
+    /// Learning rate of the next update.
     pub lr: f64,
     /// Rollout samples per second of wall time (rollout and update).
     pub samples_per_s: f64,
@@ -506,6 +515,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             contact_tau_m: tau_now,
             stage: curriculum.stage,
             kl: stats.kl,
+            kl_max: stats.kl_max,
+            epochs: stats.epochs,
+            lr_used: stats.lr_used,
             clip_fraction: stats.clip_fraction,
             explained_variance: stats.explained_variance,
             entropy: stats.entropy,

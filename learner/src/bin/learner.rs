@@ -218,7 +218,7 @@ fn train(a: &TrainArgs) -> Result<()> {
     let mut lines = Vec::new();
     let bytes = learner::train::train(&cfg, |l| {
         eprintln!(
-            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  stage {} tau {:.2} m  kl {:.4}  clip {:.2}  ev {:>5.2}  lr {:.1e}{}  {:.0} samples/s  ({:.0} s)",
+            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  stage {} tau {:.2} m  kl {:.4} (max {:.4}, {} epochs)  clip {:.2}  ev {:>5.2}  lr {:.1e}{}  {:.0} samples/s  ({:.0} s)",
             l.update,
             cfg.updates,
             l.env_steps,
@@ -229,9 +229,11 @@ fn train(a: &TrainArgs) -> Result<()> {
             l.stage,
             l.contact_tau_m,
             l.kl,
+            l.kl_max,
+            l.epochs,
             l.clip_fraction,
             l.explained_variance,
-            l.lr,
+            l.lr_used,
             l.predictor_mse
                 .map_or(String::new(), |m| format!("  predictor mse {m:.4} m^2")),
             l.samples_per_s,
