@@ -30,7 +30,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
-use player::learned::{Checkpoint, sha256_hex};
+use player::learned::{Checkpoint, ValueNorm, sha256_hex};
 use player::signals::{SIGNALS_DIM, StepSignals};
 use proto::v1::{self, learner_service_client::LearnerServiceClient};
 use serde::Serialize;
@@ -45,6 +45,9 @@ use crate::train::UpdateLog;
 pub const PUBLISH_CHUNK_BYTES: usize = 1 << 20;
 /// Largest message the learner decodes (a trajectory chunk of 2,048 steps is about 2 MB).
 pub const MESSAGE_BYTES_MAX: usize = 16 << 20;
+/// How many returns a resumed checkpoint's critic scale counts as in the running statistics
+/// (so the first batches refine it rather than replace it).
+pub const RESUMED_RETURNS: f64 = 10_000.0;
 
 /// League training settings.
 #[derive(Debug, Clone)]
@@ -258,6 +261,10 @@ pub async fn run(
         .map_err(|s| anyhow::anyhow!("subscribing: {}", s.message()))?
         .into_inner();
     let mut ppo = Ppo::new(cfg.ppo.clone());
+    if ckpt.value_norm != ValueNorm::default() {
+        // The checkpoint's critic already predicts in its learner's units: keep them.
+        ppo.resume_value_norm(ckpt.value_norm, RESUMED_RETURNS);
+    }
     let mut log = std::fs::File::create(cfg.out.join("league.jsonl"))?;
     let mut summary = LeagueRunSummary {
         updates: 0,
@@ -329,6 +336,7 @@ pub async fn run(
         let (model, stats) =
             tokio::task::block_in_place(|| ppo.update_batch(ckpt.model.clone(), &batch, &device))?;
         ckpt.model = model;
+        ckpt.value_norm = stats.value_norm;
         let update_s = t1.elapsed().as_secs_f64();
         update += 1;
         env_steps += batch.len() as u64;

@@ -21,6 +21,7 @@
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
+use player::learned::ValueNorm;
 use player::policy::ActorCritic;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -37,8 +38,15 @@ pub struct PpoConfig {
     pub lambda: f32,
     /// Surrogate clip range epsilon (rsl_rl: 0.2).
     pub clip: f32,
-    /// Value clip range around the rollout's values (rsl_rl: 0.2, `use_clipped_value_loss`).
-    pub value_clip: f32,
+    /// Value clip range around the rollout's values, in the critic's units (normalised returns
+    /// with `normalize_returns`; rsl_rl: 0.2, `use_clipped_value_loss`); None turns the
+    /// clipping off (Stable-Baselines3's default).
+    pub value_clip: Option<f32>,
+    /// The critic predicts returns normalised by their running mean and standard deviation
+    /// (over every return the learner has seen), de-normalised for GAE through the
+    /// checkpoint's [`ValueNorm`]: event rewards of 100-150 would otherwise leave a clipped
+    /// value loss unable to follow them.
+    pub normalize_returns: bool,
     /// Weight of the value loss (rsl_rl: 1.0).
     pub value_coef: f32,
     /// Weight of the entropy bonus (TTRL: 0.006).
@@ -73,7 +81,8 @@ impl Default for PpoConfig {
             gamma: 0.95,
             lambda: 0.95,
             clip: 0.2,
-            value_clip: 0.2,
+            value_clip: Some(0.2),
+            normalize_returns: true,
             value_coef: 1.0,
             entropy_coef: 0.006,
             lr: 1e-3,
@@ -457,6 +466,8 @@ pub struct UpdateStats {
     pub epochs: usize,
     /// Mean global gradient norm before clipping.
     pub grad_norm: f32,
+    /// The critic's scale after the update: the checkpoint's value normaliser from now on.
+    pub value_norm: ValueNorm,
     /// Explained variance of the returns by the rollout's values.
     pub explained_variance: f32,
     /// Samples in the rollout.
@@ -469,6 +480,8 @@ pub struct Ppo {
     pub cfg: PpoConfig,
     /// Current learning rate.
     pub lr: f64,
+    /// Running statistics of the returns: count, mean, sum of squared deviations.
+    returns: (f64, f64, f64),
     optim: ModuleOptimizer,
     rng: ChaCha8Rng,
 }
@@ -505,10 +518,30 @@ impl Ppo {
         let optim = AdamConfig::new().with_epsilon(cfg.adam_epsilon).init();
         Self {
             lr: cfg.lr,
+            returns: (0.0, 0.0, 0.0),
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
             optim,
         }
+    }
+
+    /// The critic's scale: the running mean and standard deviation of the returns seen (the
+    /// identity before any, or without `normalize_returns`).
+    pub fn value_norm(&self) -> ValueNorm {
+        let (n, mean, m2) = self.returns;
+        if !self.cfg.normalize_returns || n < 2.0 {
+            return ValueNorm::default();
+        }
+        ValueNorm {
+            mean: mean as f32,
+            std: ((m2 / n).sqrt() as f32).max(VALUE_STD_MIN),
+        }
+    }
+
+    /// Starts the running return statistics from a checkpoint's scale, as if from `count`
+    /// returns (a learner resuming a checkpoint).
+    pub fn resume_value_norm(&mut self, v: ValueNorm, count: f64) {
+        self.returns = (count, v.mean as f64, (v.std as f64).powi(2) * count);
     }
 
     /// One PPO update of `model` (on an autodiff device) from `rollout`; returns the new
@@ -561,6 +594,20 @@ impl Ppo {
                 0.0
             }
         };
+        // The critic's units: the running return statistics including this batch (Welford).
+        if c.normalize_returns {
+            for &r in ret {
+                let (n, mean, m2) = &mut self.returns;
+                *n += 1.0;
+                let d = r as f64 - *mean;
+                *mean += d / *n;
+                *m2 += d * (r as f64 - *mean);
+            }
+        }
+        let vn = self.value_norm();
+        let to_units =
+            |x: &[f32]| -> Vec<f32> { x.iter().map(|v| (v - vn.mean) / vn.std).collect() };
+        let (ret_units, old_v_units) = (to_units(ret), to_units(&batch.values));
         let (od, ad) = (batch.obs_dim, batch.act_dim);
         // The acting policies' variances, once per update.
         let old_vars: Vec<f32> = batch.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
@@ -575,6 +622,7 @@ impl Ppo {
         let mut stats = UpdateStats {
             samples: n,
             explained_variance,
+            value_norm: vn,
             lr_used: self.lr,
             ..UpdateStats::default()
         };
@@ -587,8 +635,8 @@ impl Ppo {
                 let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
                 let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
                 let old_logp = pick(&batch.log_probs);
-                let old_v = pick(&batch.values);
-                let ret_b = pick(ret);
+                let old_v = pick(&old_v_units);
+                let ret_b = pick(&ret_units);
                 let adv_b = pick(&adv_norm);
 
                 let mean = model.mean(obs.clone());
@@ -598,12 +646,16 @@ impl Ppo {
                     .min_pair(ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * adv_b);
                 let policy_loss = surrogate.mean().neg();
                 let v = model.value(obs);
-                let v_clipped =
-                    old_v.clone() + (v.clone() - old_v).clamp(-c.value_clip, c.value_clip);
-                let value_loss = (v - ret_b.clone())
-                    .powi_scalar(2)
-                    .max_pair((v_clipped - ret_b).powi_scalar(2))
-                    .mean();
+                let value_loss = match c.value_clip {
+                    Some(clip) => {
+                        let v_clipped = old_v.clone() + (v.clone() - old_v).clamp(-clip, clip);
+                        (v - ret_b.clone())
+                            .powi_scalar(2)
+                            .max_pair((v_clipped - ret_b).powi_scalar(2))
+                            .mean()
+                    }
+                    None => (v - ret_b).powi_scalar(2).mean(),
+                };
                 let entropy = model.entropy();
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
                     - entropy.clone().mul_scalar(c.entropy_coef);
@@ -650,6 +702,9 @@ impl Ppo {
         Ok((model, stats))
     }
 }
+
+/// Smallest standard deviation the critic's scale takes (return units).
+pub const VALUE_STD_MIN: f32 = 1e-2;
 
 /// Samples per forward pass when the KL is measured over a whole batch.
 pub const KL_CHUNK_SAMPLES: usize = 4096;

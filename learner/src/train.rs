@@ -403,7 +403,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             let x = normalised(&ckpt, raw);
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
             let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
-            let value: Vec<f32> = values(ckpt.model.value(input));
+            let value: Vec<f32> = values(ckpt.value(input));
             let act: Vec<f32> = mean
                 .iter()
                 .enumerate()
@@ -485,11 +485,12 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         let pred = predict(&slots, &predictor);
         let x = normalised(&ckpt, gather(&slots, &pred));
         let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
-        rollout.last_values = values(ckpt.model.value(input));
+        rollout.last_values = values(ckpt.value(input));
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let (model, stats) = ppo.update(ckpt.model.clone(), &rollout, &device)?;
         ckpt.model = model;
+        ckpt.value_norm = stats.value_norm;
         let predictor_mse = match &mut predictor {
             Some(p) => {
                 let mse = p.fit(PREDICTOR_EPOCHS, &device);

@@ -102,7 +102,7 @@ fn serve(ckpt: &Checkpoint, rx: &mpsc::Receiver<Request>, stats: &BatchStats) {
         let input = Tensor::<2>::from_data(TensorData::new(x, [n, od]), &device);
         let read = |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec().unwrap_or_default() };
         let values = if batch.iter().any(|r| r.value) {
-            read(ckpt.model.value(input.clone()).unsqueeze_dim(1))
+            read(ckpt.value(input.clone()).unsqueeze_dim(1))
         } else {
             vec![0.0; n]
         };

@@ -334,8 +334,30 @@ pub struct Checkpoint {
     pub spec: PolicySpec,
     /// Observation statistics.
     pub norm: ObsNorm,
+    /// The scale of the critic's output: its head predicts normalised returns.
+    pub value_norm: ValueNorm,
     /// The network.
     pub model: ActorCritic,
+}
+
+/// The critic's output scale: the head predicts `(return - mean) / std`, so [`Checkpoint::value`]
+/// is `mean + std * head` (running return statistics kept by the learner; identity for a
+/// checkpoint saved without them).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ValueNorm {
+    /// Mean of the returns.
+    pub mean: f32,
+    /// Their standard deviation.
+    pub std: f32,
+}
+
+impl Default for ValueNorm {
+    fn default() -> Self {
+        Self {
+            mean: 0.0,
+            std: 1.0,
+        }
+    }
 }
 
 /// SHA-256 of bytes, lowercase hex.
@@ -379,9 +401,18 @@ impl Checkpoint {
             .init(device);
         Self {
             norm: ObsNorm::new(spec.obs_dim),
+            value_norm: ValueNorm::default(),
             spec,
             model,
         }
+    }
+
+    /// State values in return units, `[batch]`: the critic's head de-normalised.
+    pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
+        self.model
+            .value(obs)
+            .mul_scalar(self.value_norm.std)
+            .add_scalar(self.value_norm.mean)
     }
 
     /// The safetensors bytes, with the spec and normaliser as metadata.
@@ -390,9 +421,12 @@ impl Checkpoint {
             .map_err(|e| CheckpointError::Format(e.to_string()))?;
         let norm = serde_json::to_string(&self.norm)
             .map_err(|e| CheckpointError::Format(e.to_string()))?;
+        let value_norm = serde_json::to_string(&self.value_norm)
+            .map_err(|e| CheckpointError::Format(e.to_string()))?;
         let mut store = SafetensorsStore::from_bytes(None)
             .metadata("tt_policy_spec", spec)
-            .metadata("tt_obs_norm", norm);
+            .metadata("tt_obs_norm", norm)
+            .metadata("tt_value_norm", value_norm);
         self.model
             .save_into(&mut store)
             .map_err(|e| CheckpointError::Format(e.to_string()))?;
@@ -426,6 +460,17 @@ impl Checkpoint {
             .map_err(|e| CheckpointError::Format(format!("policy spec: {e}")))?;
         let norm: ObsNorm = serde_json::from_str(field("tt_obs_norm")?)
             .map_err(|e| CheckpointError::Format(format!("observation normaliser: {e}")))?;
+        // Absent in checkpoints saved before the critic was normalised: the identity.
+        let value_norm: ValueNorm = match meta.get("tt_value_norm").and_then(|v| v.as_str()) {
+            Some(s) => serde_json::from_str(s)
+                .map_err(|e| CheckpointError::Format(format!("value normaliser: {e}")))?,
+            None => ValueNorm::default(),
+        };
+        if !(value_norm.mean.is_finite() && value_norm.std.is_finite() && value_norm.std > 0.0) {
+            return Err(CheckpointError::Format(format!(
+                "value normaliser {value_norm:?} is not finite and positive"
+            )));
+        }
         if norm.mean.len() != spec.obs_dim || norm.var.len() != spec.obs_dim {
             return Err(CheckpointError::Mismatch(format!(
                 "normaliser of {} features for a {}-feature policy",
@@ -444,7 +489,12 @@ impl Checkpoint {
                 applied.missing, applied.unused, applied.errors
             )));
         }
-        Ok(Self { spec, norm, model })
+        Ok(Self {
+            spec,
+            norm,
+            value_norm,
+            model,
+        })
     }
 }
 
@@ -571,7 +621,7 @@ impl PolicyPlayer {
                 let read =
                     |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec().unwrap_or_default() };
                 let v = if value {
-                    read(self.ckpt.model.value(input.clone()).unsqueeze_dim(1))
+                    read(self.ckpt.value(input.clone()).unsqueeze_dim(1))
                         .first()
                         .copied()?
                 } else {
@@ -751,8 +801,32 @@ mod tests {
         );
         let x = Tensor::<2>::ones([2, spec.obs_dim], &device);
         let a: Vec<f32> = ckpt.model.mean(x.clone()).into_data().try_to_vec().unwrap();
-        let b: Vec<f32> = back.model.mean(x).into_data().try_to_vec().unwrap();
+        let b: Vec<f32> = back.model.mean(x.clone()).into_data().try_to_vec().unwrap();
         assert_eq!(a, b);
+        // The critic's scale travels with it: values in return units.
+        assert_eq!(back.value_norm, ValueNorm::default(), "identity by default");
+        ckpt.value_norm = ValueNorm {
+            mean: 120.0,
+            std: 35.0,
+        };
+        let scaled = Checkpoint::from_bytes(&ckpt.to_bytes().unwrap(), None, &device).unwrap();
+        assert_eq!(scaled.value_norm, ckpt.value_norm);
+        let head: Vec<f32> = ckpt
+            .model
+            .value(x.clone())
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        let v: Vec<f32> = scaled.value(x).into_data().try_to_vec().unwrap();
+        for (h, v) in head.iter().zip(&v) {
+            assert!((120.0 + 35.0 * h - v).abs() < 1e-3, "{h} -> {v}");
+        }
+        ckpt.value_norm.std = -1.0;
+        assert!(matches!(
+            Checkpoint::from_bytes(&ckpt.to_bytes().unwrap(), None, &device),
+            Err(CheckpointError::Format(_))
+        ));
+        ckpt.value_norm = ValueNorm::default();
         // Wrong hash, flipped bytes, garbage and another shape are refused.
         assert!(matches!(
             Checkpoint::from_bytes(&bytes, Some(&"0".repeat(64)), &device),
