@@ -152,6 +152,7 @@ impl WorkerApi {
             .chain(&c.means)
             .chain(&c.log_std)
             .chain(&c.signals)
+            .chain(&c.bootstrap_value)
             .all(|x| x.is_finite());
         if !finite {
             return Err(Status::invalid_argument(

@@ -33,6 +33,7 @@ fn chunk(match_id: &str, player: &str, steps: usize) -> v1::TrajectoryChunk {
         log_std: vec![-1.0; 2],
         signals_dim: 4,
         signals: vec![0.0; steps * 4],
+        bootstrap_value: None,
     }
 }
 
@@ -191,7 +192,10 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     nan_signal.signals[5] = f32::INFINITY;
     let mut bad_log_std = chunk("t1", &p.player_id, 3);
     bad_log_std.log_std.push(0.0);
+    let mut nan_bootstrap = chunk("t1", &p.player_id, 3);
+    nan_bootstrap.bootstrap_value = Some(f32::NAN);
     for (c, code) in [
+        (nan_bootstrap, tonic::Code::InvalidArgument),
         (bad, tonic::Code::InvalidArgument),
         (nan, tonic::Code::InvalidArgument),
         (short_signals, tonic::Code::InvalidArgument),

@@ -316,7 +316,12 @@ pub async fn run(
                 values: &c.values,
                 rewards: &p.rewards,
                 dones: &c.dones,
-                last_value: c.values.last().copied().unwrap_or(0.0),
+                // The value of the observation after the chunk (sent by the worker when the
+                // rally went on); a chunk without one falls back to its own last value.
+                last_value: c
+                    .bootstrap_value
+                    .or_else(|| c.values.last().copied())
+                    .unwrap_or(0.0),
             };
             if let Err(e) = batch.push_segment(&seg, cfg.ppo.gamma, cfg.ppo.lambda) {
                 tracing::warn!(error = %e, match_id = %c.match_id, "chunk refused");

@@ -67,6 +67,11 @@ pub struct PpoConfig {
     /// Adam's epsilon (PyTorch's and rsl_rl's 1e-8; burn's default 1e-5 damps the small
     /// gradients of the actor's 1 %-scale output layer).
     pub adam_epsilon: f32,
+    /// Decoupled PPO (Hilton et al. 2021): the clipped ratio is taken against the proximal
+    /// policy, the one the update starts from, and each sample is weighted by its importance
+    /// weight from the behaviour policy that drew it, truncated at this value (IMPALA's
+    /// `rho_bar` 1.0). On-policy data has weights of 1, so this is plain PPO there.
+    pub behaviour_weight_max: f32,
     /// End the update's remaining epochs once the whole-batch KL passes this multiple of
     /// `kl_target` (Stable-Baselines3's `target_kl` stops at 1.5 times its value); None runs
     /// every epoch.
@@ -92,6 +97,7 @@ impl Default for PpoConfig {
             minibatches: 4,
             max_grad_norm: 1.0,
             adam_epsilon: 1e-8,
+            behaviour_weight_max: 1.0,
             kl_stop: None,
             seed: 0,
         }
@@ -360,6 +366,13 @@ impl Batch {
                 return Err(PpoError::NonFinite { what, step, env: 0 });
             }
         }
+        if !s.last_value.is_finite() {
+            return Err(PpoError::NonFinite {
+                what: "bootstrap value",
+                step: n,
+                env: 0,
+            });
+        }
         let last = if s.dones.last().copied().unwrap_or(true) {
             0.0
         } else {
@@ -564,9 +577,12 @@ impl Ppo {
         )
     }
 
-    /// One PPO update from a prepared batch (advantages computed). Samples drawn by an older
-    /// policy version enter through the same clipped ratio against the log-probability they
-    /// were drawn with: the clipped importance weight of the data's own policy.
+    /// One PPO update from a prepared batch (advantages computed), as decoupled PPO: the
+    /// proximal policy is `model` as the update starts (its means recomputed on the batch),
+    /// the clipped ratio is against it, each sample is weighted by
+    /// `min(pi_prox / pi_behaviour, behaviour_weight_max)` (samples drawn by an older policy
+    /// version), and the KL schedule measures the update's own movement from the proximal
+    /// policy.
     pub fn update_batch(
         &mut self,
         mut model: ActorCritic,
@@ -609,8 +625,9 @@ impl Ppo {
             |x: &[f32]| -> Vec<f32> { x.iter().map(|v| (v - vn.mean) / vn.std).collect() };
         let (ret_units, old_v_units) = (to_units(ret), to_units(&batch.values));
         let (od, ad) = (batch.obs_dim, batch.act_dim);
-        // The acting policies' variances, once per update.
-        let old_vars: Vec<f32> = batch.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
+        // The proximal policy: the model as the update starts, on every sample.
+        let prox = proximal(&model, batch, c.behaviour_weight_max, device);
+        let old_vars: Vec<f32> = prox.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
         // Advantages normalised over the whole batch.
         let adv_norm: Vec<f32> = {
             let m = adv.iter().sum::<f32>() / n as f32;
@@ -634,7 +651,8 @@ impl Ppo {
                 let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
                 let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
                 let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
-                let old_logp = pick(&batch.log_probs);
+                let old_logp = pick(&prox.log_probs);
+                let weight = pick(&prox.weights);
                 let old_v = pick(&old_v_units);
                 let ret_b = pick(&ret_units);
                 let adv_b = pick(&adv_norm);
@@ -644,7 +662,7 @@ impl Ppo {
                 let ratio = (logp - old_logp).exp();
                 let surrogate = (ratio.clone() * adv_b.clone())
                     .min_pair(ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * adv_b);
-                let policy_loss = surrogate.mean().neg();
+                let policy_loss = (surrogate * weight).mean().neg();
                 let v = model.value(obs);
                 let value_loss = match c.value_clip {
                     Some(clip) => {
@@ -679,7 +697,7 @@ impl Ppo {
                 batches += 1.0;
             }
             stats.epochs = epoch + 1;
-            let kl = batch_kl(&model, batch, &old_vars, device);
+            let kl = batch_kl(&model, batch, &prox, &old_vars, device);
             stats.kl = kl;
             stats.kl_max = stats.kl_max.max(kl);
             if c.kl_stop.is_some_and(|k| kl > k * c.kl_target) {
@@ -709,17 +727,27 @@ pub const VALUE_STD_MIN: f32 = 1e-2;
 /// Samples per forward pass when the KL is measured over a whole batch.
 pub const KL_CHUNK_SAMPLES: usize = 4096;
 
-/// `KL(old || new)` of the diagonal Gaussians, averaged over every sample of `batch`.
-fn batch_kl(model: &ActorCritic, batch: &Batch, old_vars: &[f32], device: &Device) -> f32 {
-    let (od, ad, n) = (batch.obs_dim, batch.act_dim, batch.len());
-    let log_std: Vec<f32> = model
-        .log_std()
-        .detach()
-        .into_data()
-        .try_to_vec::<f32>()
-        .unwrap_or_default();
-    let var: Vec<f32> = log_std.iter().map(|l| (2.0 * l).exp()).collect();
-    let mut total = 0.0f64;
+/// The proximal policy of an update on every sample of a batch, and each sample's truncated
+/// importance weight from the policy that drew it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Proximal {
+    /// Means `[n x act_dim]`.
+    pub means: Vec<f32>,
+    /// Log standard deviations `[n x act_dim]`.
+    pub log_stds: Vec<f32>,
+    /// Log-probabilities of the batch's actions.
+    pub log_probs: Vec<f32>,
+    /// `min(pi_prox(a|s) / pi_behaviour(a|s), weight_max)`.
+    pub weights: Vec<f32>,
+}
+
+/// `model`'s means on every sample of `batch` (forward passes of [`KL_CHUNK_SAMPLES`]) and its
+/// log standard deviation.
+fn policy_on(model: &ActorCritic, batch: &Batch, device: &Device) -> (Vec<f32>, Vec<f32>) {
+    let (od, n) = (batch.obs_dim, batch.len());
+    let read = |t: Tensor<1>| t.detach().into_data().try_to_vec::<f32>();
+    let log_std = read(model.log_std()).unwrap_or_default();
+    let mut means = Vec::with_capacity(n * batch.act_dim);
     for start in (0..n).step_by(KL_CHUNK_SAMPLES) {
         let end = (start + KL_CHUNK_SAMPLES).min(n);
         let obs = tensor2(
@@ -728,21 +756,61 @@ fn batch_kl(model: &ActorCritic, batch: &Batch, old_vars: &[f32], device: &Devic
             od,
             device,
         );
-        let mean: Vec<f32> = model
-            .mean(obs)
-            .detach()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
-        for (k, m) in mean.iter().enumerate() {
-            let i = start * ad + k;
-            let j = k % ad;
-            let d = batch.means[i] - m;
-            total += (log_std[j] - batch.log_stds[i] + (old_vars[i] + d * d) / (2.0 * var[j]) - 0.5)
-                as f64;
-        }
+        let m = model.mean(obs).detach().into_data().try_to_vec::<f32>();
+        means.extend(m.unwrap_or_default());
     }
-    (total / n.max(1) as f64) as f32
+    (means, log_std)
+}
+
+/// `model`'s policy on every sample of `batch`, with the importance weights from the
+/// behaviour policies truncated at `weight_max`.
+pub fn proximal(model: &ActorCritic, batch: &Batch, weight_max: f32, device: &Device) -> Proximal {
+    let (ad, n) = (batch.act_dim, batch.len());
+    let (means, log_std) = policy_on(model, batch, device);
+    let log_probs: Vec<f32> = (0..n)
+        .map(|i| {
+            player::policy::gaussian_log_prob(
+                &batch.actions[i * ad..(i + 1) * ad],
+                &means[i * ad..(i + 1) * ad],
+                &log_std,
+            )
+        })
+        .collect();
+    let weights = log_probs
+        .iter()
+        .zip(&batch.log_probs)
+        .map(|(p, b)| (p - b).exp().min(weight_max))
+        .collect();
+    Proximal {
+        means,
+        log_stds: log_std.repeat(n),
+        log_probs,
+        weights,
+    }
+}
+
+/// `KL(prox || model)` of the diagonal Gaussians, averaged over every sample of `batch`
+/// (`prox_vars`: the proximal variances per sample and dimension).
+fn batch_kl(
+    model: &ActorCritic,
+    batch: &Batch,
+    prox: &Proximal,
+    prox_vars: &[f32],
+    device: &Device,
+) -> f32 {
+    let ad = batch.act_dim;
+    let (means, log_std) = policy_on(model, batch, device);
+    let var: Vec<f32> = log_std.iter().map(|l| (2.0 * l).exp()).collect();
+    let total: f64 = means
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let j = i % ad;
+            let d = prox.means[i] - m;
+            (log_std[j] - prox.log_stds[i] + (prox_vars[i] + d * d) / (2.0 * var[j]) - 0.5) as f64
+        })
+        .sum();
+    (total / batch.len().max(1) as f64) as f32
 }
 
 /// Scales every gradient so their global norm is at most `max_norm` (PyTorch's
@@ -839,6 +907,57 @@ mod tests {
         assert!(r.out.len() > 2);
         for x in &r.out {
             assert!((x - 1.0 / before).abs() < 1e-3 / before, "{:?}", r.out);
+        }
+    }
+
+    #[test]
+    fn decoupled_weights_are_the_truncated_ratio_of_the_proximal_to_the_behaviour_policy() {
+        use player::policy::{ActorCriticConfig, gaussian_log_prob};
+        let device = Device::default();
+        let model = ActorCriticConfig::new(3, 2)
+            .with_hidden(vec![8])
+            .with_init_log_std(-0.5)
+            .init(&device);
+        let obs: Vec<f32> = vec![0.1, -0.2, 0.3, 0.5, 0.0, -0.4, -0.3, 0.2, 0.1];
+        let actions: Vec<f32> = vec![0.2, -0.1, 0.0, 0.3, -0.4, 0.1];
+        let x = tensor2(obs.clone(), 3, 3, &device);
+        let means: Vec<f32> = model.mean(x).into_data().try_to_vec().unwrap();
+        let log_std = vec![-0.5f32; 2];
+        let prox: Vec<f32> = (0..3)
+            .map(|i| {
+                gaussian_log_prob(
+                    &actions[2 * i..2 * i + 2],
+                    &means[2 * i..2 * i + 2],
+                    &log_std,
+                )
+            })
+            .collect();
+        // Behaviour: the same policy, twice as likely, a quarter as likely.
+        let ln2 = std::f32::consts::LN_2;
+        let behaviour = vec![prox[0], prox[1] + ln2, prox[2] - 2.0 * ln2];
+        let batch = Batch {
+            obs_dim: 3,
+            act_dim: 2,
+            obs,
+            actions,
+            means: means.clone(),
+            log_stds: log_std.repeat(3),
+            log_probs: behaviour,
+            values: vec![0.0; 3],
+            advantages: vec![0.0; 3],
+            returns: vec![0.0; 3],
+        };
+        for (cap, want) in [(1.0, [1.0, 0.5, 1.0]), (2.0, [1.0, 0.5, 2.0])] {
+            let p = proximal(&model, &batch, cap, &device);
+            for k in 0..3 {
+                assert!((p.log_probs[k] - prox[k]).abs() < 1e-4, "{:?}", p.log_probs);
+                assert!(
+                    (p.weights[k] - want[k]).abs() < 1e-3,
+                    "cap {cap}: {:?}",
+                    p.weights
+                );
+            }
+            assert_eq!(p.means.len(), 6);
         }
     }
 

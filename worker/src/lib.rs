@@ -104,8 +104,9 @@ pub fn player_spec_in(
 /// humanoid, well under the league's 4 MiB message limit.
 pub const TRAJECTORY_CHUNK_STEPS: usize = 2_048;
 
-/// A chunk is cut at the first rally end after this many steps, so every chunk but one cut by
-/// [`TRAJECTORY_CHUNK_STEPS`] ends with an episode end and needs no bootstrap value.
+/// A chunk is cut at the first rally end after this many steps, so most chunks end with an
+/// episode end; one cut by [`TRAJECTORY_CHUNK_STEPS`] mid-rally carries the value of the
+/// observation after it (`bootstrap_value`).
 pub const TRAJECTORY_CHUNK_STEPS_MIN: usize = TRAJECTORY_CHUNK_STEPS / 2;
 
 /// A seat of a match: a policy that explores and records what it did (a learner's side of a
@@ -149,14 +150,25 @@ struct Recorder {
     obs_dim: usize,
     act_dim: usize,
     log_std: Vec<f32>,
+    /// Most steps per chunk; a chunk is cut at the first rally end after half as many.
+    chunk_steps: usize,
     template: v1::TrajectoryChunk,
     chunk: v1::TrajectoryChunk,
+    /// A full chunk cut mid-rally, waiting for the next step's value to bootstrap with.
+    pending: Option<v1::TrajectoryChunk>,
     chunks: Vec<v1::TrajectoryChunk>,
     scratch: Vec<f32>,
 }
 
 impl Recorder {
-    fn new(match_id: &str, side: usize, s: &v1::MatchSide, seat: &Seat, n_joints: usize) -> Self {
+    fn new(
+        match_id: &str,
+        side: usize,
+        s: &v1::MatchSide,
+        seat: &Seat,
+        n_joints: usize,
+        chunk_steps: usize,
+    ) -> Self {
         let (obs_dim, act_dim, log_std) = match seat.policy() {
             Some(p) => (p.spec().obs_dim, p.spec().act_dim, p.log_std()),
             None => (arena::Observation::flat_len(n_joints), n_joints + 3, vec![]),
@@ -176,8 +188,10 @@ impl Recorder {
             obs_dim,
             act_dim,
             log_std,
+            chunk_steps: chunk_steps.max(2),
             chunk: template.clone(),
             template,
+            pending: None,
             chunks: vec![],
             scratch: vec![0.0; obs_dim],
         }
@@ -196,6 +210,10 @@ impl Recorder {
             Some(p) => {
                 // A step the policy did not drive (a non-finite input) is left out.
                 let Some(st) = p.last_step() else { return };
+                if let Some(mut prev) = self.pending.take() {
+                    prev.bootstrap_value = Some(st.value);
+                    self.chunks.push(prev);
+                }
                 c.observations.extend_from_slice(&st.obs);
                 c.actions.extend_from_slice(&st.action);
                 c.means.extend_from_slice(&st.mean);
@@ -215,7 +233,9 @@ impl Recorder {
         c.dones.push(signals.rally_end);
         c.signals.extend_from_slice(&signals.to_row());
         let n = c.log_probs.len();
-        if n >= TRAJECTORY_CHUNK_STEPS || (n >= TRAJECTORY_CHUNK_STEPS_MIN && signals.rally_end) {
+        // With the default size: TRAJECTORY_CHUNK_STEPS, cut at a rally end from
+        // TRAJECTORY_CHUNK_STEPS_MIN on.
+        if n >= self.chunk_steps || (n >= self.chunk_steps / 2 && signals.rally_end) {
             self.flush();
         }
     }
@@ -233,8 +253,25 @@ impl Recorder {
             self.chunk.log_probs.len() * self.act_dim
         );
         debug_assert!(self.log_std.is_empty() || self.log_std.len() == self.act_dim);
-        self.chunks
-            .push(std::mem::replace(&mut self.chunk, self.template.clone()));
+        if let Some(prev) = self.pending.take() {
+            self.chunks.push(prev);
+        }
+        let full = std::mem::replace(&mut self.chunk, self.template.clone());
+        if full.dones.last() == Some(&false) && !self.log_std.is_empty() {
+            // Cut mid-rally: the next step's value bootstraps it.
+            self.pending = Some(full);
+        } else {
+            self.chunks.push(full);
+        }
+    }
+
+    /// Flushes the last chunk and any chunk still waiting for a bootstrap value (the match
+    /// stopped after it).
+    fn finish(&mut self) {
+        self.flush();
+        if let Some(prev) = self.pending.take() {
+            self.chunks.push(prev);
+        }
     }
 }
 
@@ -306,6 +343,16 @@ pub fn play_match_served(
     cache: &checkpoints::CheckpointCache,
     nets: &PolicyNets,
 ) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
+    play_match_chunked(spec, cache, nets, TRAJECTORY_CHUNK_STEPS)
+}
+
+/// [`play_match_served`] with trajectory chunks of at most `chunk_steps` steps.
+fn play_match_chunked(
+    spec: &v1::MatchSpec,
+    cache: &checkpoints::CheckpointCache,
+    nets: &PolicyNets,
+    chunk_steps: usize,
+) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
     let cfg = config_of(spec)?;
     if spec.sides.len() != 2 {
         return Err(PlayError::Spec(format!(
@@ -347,6 +394,7 @@ pub fn play_match_served(
                 &spec.sides[i],
                 &players[i],
                 robot.num_joints(),
+                chunk_steps,
             )
         })
         .collect();
@@ -400,7 +448,7 @@ pub fn play_match_served(
     }
     let mut chunks = Vec::new();
     for mut rec in recorders {
-        rec.flush();
+        rec.finish();
         chunks.append(&mut rec.chunks);
     }
     let score = arena.output().score;
@@ -549,6 +597,26 @@ mod tests {
         // does a replay whose forward passes are batched with another match's.
         let (again, chunks2) = play_match_recorded_in(&s, &cache).unwrap();
         assert_eq!((&outcome, &chunks), (&again, &chunks2));
+        // Chunks cut mid-rally carry the value of the observation after them: the next
+        // chunk's first value. Chunks that end a rally carry none.
+        let (_, short) = play_match_chunked(&s, &cache, &PolicyNets::new(), 40).unwrap();
+        let cut = short
+            .windows(2)
+            .filter(|w| w[0].dones.last() == Some(&false));
+        let mut n_cut = 0;
+        for w in cut {
+            assert_eq!(w[0].bootstrap_value, Some(w[1].values[0]));
+            n_cut += 1;
+        }
+        assert!(n_cut > 0, "some chunks were cut mid-rally");
+        assert!(
+            short
+                .iter()
+                .filter(|c| c.dones.last() == Some(&true))
+                .all(|c| c.bootstrap_value.is_none())
+        );
+        let steps = |c: &[v1::TrajectoryChunk]| c.iter().map(|c| c.log_probs.len()).sum::<usize>();
+        assert_eq!(steps(&short), steps(&chunks), "the same steps, cut finer");
         let mut other = s.clone();
         other.seed = 4;
         let nets = policy_nets(&[s.clone(), other.clone()], &cache);
