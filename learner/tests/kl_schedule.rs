@@ -42,14 +42,19 @@ fn rollout(model: &player::policy::ActorCritic, device: &Device) -> Rollout {
     r
 }
 
-#[test]
-fn the_kl_is_zero_for_an_unmoved_policy_and_a_small_kl_raises_the_rate() {
-    let device = Device::default().autodiff();
-    let model = ActorCriticConfig::new(20, 4)
+/// The synthetic problem's policy: small outputs, std e^-1.
+fn net(device: &Device) -> player::policy::ActorCritic {
+    ActorCriticConfig::new(20, 4)
         .with_hidden(vec![64, 64])
         .with_init_log_std(-1.0)
         .with_actor_out_scale(0.01)
-        .init(&device);
+        .init(device)
+}
+
+#[test]
+fn the_kl_is_zero_for_an_unmoved_policy_and_a_small_kl_raises_the_rate() {
+    let device = Device::default().autodiff();
+    let model = net(&device);
     let r = rollout(&model, &device);
     let mut still = Ppo::new(PpoConfig {
         lr: 1e-12,
@@ -81,11 +86,7 @@ fn kl_at_fixed_rate(model: &player::policy::ActorCritic, lr: f64, device: &Devic
 #[test]
 fn the_rate_settles_near_the_fixed_rate_that_meets_the_kl_target_and_stays_off_the_floor() {
     let device = Device::default().autodiff();
-    let model = ActorCriticConfig::new(20, 4)
-        .with_hidden(vec![64, 64])
-        .with_init_log_std(-1.0)
-        .with_actor_out_scale(0.01)
-        .init(&device);
+    let model = net(&device);
     let cfg = PpoConfig::default();
     // 30 adaptive updates, each from a fresh rollout of the current policy.
     let mut ppo = Ppo::new(cfg.clone());
@@ -134,11 +135,7 @@ fn the_rate_settles_near_the_fixed_rate_that_meets_the_kl_target_and_stays_off_t
 #[test]
 fn an_early_stop_ends_the_update_when_the_kl_passes_its_multiple() {
     let device = Device::default().autodiff();
-    let model = ActorCriticConfig::new(20, 4)
-        .with_hidden(vec![64, 64])
-        .with_init_log_std(-1.0)
-        .with_actor_out_scale(0.01)
-        .init(&device);
+    let model = net(&device);
     let r = rollout(&model, &device);
     // A rate far too high: the first epoch already passes 1.5 times the target.
     let mut ppo = Ppo::new(PpoConfig {

@@ -61,6 +61,26 @@ pub struct ShortBall {
     pub z_min_m: f64,
 }
 
+/// The strike a fraction `a` of the way through the integration step from `(p, v)` at `t` to
+/// `(p1, v1)`.
+fn between(
+    t: f64,
+    a: f64,
+    (p, v): (V3, V3),
+    (p1, v1): (V3, V3),
+    spin: V3,
+    own: u32,
+) -> HitPrediction {
+    let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
+    HitPrediction {
+        t_hit_s: t + a * PREDICT_DT_S,
+        pos: lerp(p, p1),
+        vel: lerp(v, v1),
+        spin,
+        own_bounces: own,
+    }
+}
+
 /// Predicts the crossing of `x = plane_x_m`, moving toward the player (decreasing x). With
 /// `require_bounce` (a legal strike) a crossing before a bounce on the player's half is
 /// [`NoHit::BeforeBounce`]; without it any crossing counts (calibration, volleys).
@@ -154,14 +174,7 @@ pub fn predict_strike(
                 None
             };
             if let Some(a) = a {
-                let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
-                return Ok(HitPrediction {
-                    t_hit_s: t + a * PREDICT_DT_S,
-                    pos: lerp(p, p1),
-                    vel: lerp(v, v1),
-                    spin: w,
-                    own_bounces: own,
-                });
+                return Ok(between(t, a, (p, v), (p1, v1), w, own));
             }
         }
         // The net: crossing its plane below its top.
@@ -179,14 +192,7 @@ pub fn predict_strike(
             if own == 0 && require_bounce {
                 return Err(NoHit::BeforeBounce);
             }
-            let lerp = |x: V3, y: V3| [0, 1, 2].map(|k| x[k] + a * (y[k] - x[k]));
-            return Ok(HitPrediction {
-                t_hit_s: t + a * PREDICT_DT_S,
-                pos: lerp(p, p1),
-                vel: lerp(v, v1),
-                spin: w,
-                own_bounces: own,
-            });
+            return Ok(between(t, a, (p, v), (p1, v1), w, own));
         }
         // The table surface.
         if p1[2] < surface && v1[2] < 0.0 {
