@@ -431,6 +431,10 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                             .filter(|_| cfg.predictive_shaping && s.history[k].latest().is_some())
                             .map(|p| touch_error_m(out.obs[k].paddle_pos, p[2 * i + k]));
                         let t = rw.terms(&sig, r, &s.prev[k], dt, future);
+                        if !t.total().is_finite() {
+                            // The rollout refuses the step and the run stops; say what made it.
+                            tracing::error!(arena = i, side = k, terms = ?t, signals = ?sig, "non-finite reward");
+                        }
                         let counts = sig.received_counts(rw.contact_tau_m);
                         s.prev[k].copy_from_slice(r);
                         res[k] = EnvStep {
