@@ -71,6 +71,14 @@ enum Cmd {
     },
 }
 
+/// The default arena config with `robot` in it, checked.
+fn arena_for(robot: String) -> Result<ArenaConfig> {
+    let mut cfg = ArenaConfig::default();
+    cfg.robot.name = robot;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
 fn load_planner(path: &Option<PathBuf>) -> Result<PlannerConfig> {
     Ok(match path {
         Some(p) => toml::from_str(
@@ -90,9 +98,7 @@ fn main() -> Result<()> {
             robot,
             seed,
         } => {
-            let mut cfg = ArenaConfig::default();
-            cfg.robot.name = robot;
-            cfg.validate()?;
+            let cfg = arena_for(robot)?;
             let mut planner = load_planner(&planner_config)?;
             eprintln!("recording {sim_s} s of planner-vs-planner play ...");
             let rec = calibrate::record(&cfg, &planner, seed, sim_s).map_err(anyhow::Error::msg)?;
@@ -132,9 +138,7 @@ fn main() -> Result<()> {
             fps,
             robot,
         } => {
-            let mut cfg = ArenaConfig::default();
-            cfg.robot.name = robot;
-            cfg.validate()?;
+            let cfg = arena_for(robot)?;
             let planner = load_planner(&path)?;
             eprintln!(
                 "looking for a rally of {min_returns}+ returns in up to {seeds} matches from seed \
