@@ -63,6 +63,9 @@ struct BallLog {
     /// Its latest plan before any contact, and why its latest prediction found no hit.
     last_plan: Option<StrikePlan>,
     last_no_hit: Option<NoHit>,
+    /// Carriage `(x, y, yaw)` and its target at the first control step at or after the latest
+    /// plan's strike time, without a contact by then.
+    carriage_at_strike: Option<([f64; 3], [f64; 3])>,
     /// Carriage `(x, y, yaw)` at the contact.
     carriage: [f64; 3],
     t_contact_s: f64,
@@ -99,6 +102,7 @@ impl BallLog {
             plan: None,
             last_plan: None,
             last_no_hit: None,
+            carriage_at_strike: None,
             carriage: [0.0; 3],
             t_contact_s: 0.0,
             contact_step: None,
@@ -184,6 +188,16 @@ impl RallyRecorder {
                 b.last_plan = Some(*p);
             }
             b.last_no_hit = s.last_no_hit();
+            if let Some(p) = b.last_plan
+                && b.carriage_at_strike.is_none()
+                && arena.time_s() >= p.t_strike_s
+            {
+                let o = &out.obs[b.receiver.index()];
+                b.carriage_at_strike = Some((
+                    o.carriage.map(|x| x as f64),
+                    p.base_target.unwrap_or([0.0; 3]),
+                ));
+            }
         }
     }
 
@@ -265,6 +279,9 @@ pub struct BallRecord {
     pub last_plan: Option<StrikePlan>,
     /// Why its latest prediction for this ball found nothing to hit, if so.
     pub last_no_hit: Option<NoHit>,
+    /// Without a contact by its latest plan's strike time: the carriage `(x, y, yaw)` and its
+    /// target then.
+    pub carriage_at_strike: Option<([f64; 3], [f64; 3])>,
     /// Contact time minus the plan's strike time (s).
     pub contact_time_err_s: Option<f64>,
     /// Carriage `(x, y, yaw)` at the contact.
@@ -297,6 +314,7 @@ pub fn records(recs: &[RallyRecorder]) -> Vec<BallRecord> {
             plan: b.plan,
             last_plan: b.last_plan,
             last_no_hit: b.last_no_hit,
+            carriage_at_strike: b.carriage_at_strike,
             contact_time_err_s: b
                 .plan
                 .as_ref()
