@@ -66,6 +66,8 @@ struct BallLog {
     /// Carriage `(x, y, yaw)` and its target at the first control step at or after the latest
     /// plan's strike time, without a contact by then.
     carriage_at_strike: Option<([f64; 3], [f64; 3])>,
+    /// Then: the true ball centre and the blade centre (own frame).
+    ball_blade_at_strike: Option<(V3, V3)>,
     /// Carriage `(x, y, yaw)` at the contact.
     carriage: [f64; 3],
     t_contact_s: f64,
@@ -103,6 +105,7 @@ impl BallLog {
             last_plan: None,
             last_no_hit: None,
             carriage_at_strike: None,
+            ball_blade_at_strike: None,
             carriage: [0.0; 3],
             t_contact_s: 0.0,
             contact_step: None,
@@ -197,6 +200,13 @@ impl RallyRecorder {
                     o.carriage.map(|x| x as f64),
                     p.base_target.unwrap_or([0.0; 3]),
                 ));
+                if let Some(t) = out.truth.last() {
+                    let blade = t.paddle[b.receiver.index()][0].map(|x| x as f64);
+                    b.ball_blade_at_strike = Some((
+                        own(arena, b.receiver, t.ball[0]),
+                        own(arena, b.receiver, blade),
+                    ));
+                }
             }
         }
     }
@@ -282,6 +292,8 @@ pub struct BallRecord {
     /// Without a contact by its latest plan's strike time: the carriage `(x, y, yaw)` and its
     /// target then.
     pub carriage_at_strike: Option<([f64; 3], [f64; 3])>,
+    /// And the true ball centre and blade centre then (own frame).
+    pub ball_blade_at_strike: Option<(V3, V3)>,
     /// Contact time minus the plan's strike time (s).
     pub contact_time_err_s: Option<f64>,
     /// Carriage `(x, y, yaw)` at the contact.
@@ -315,6 +327,7 @@ pub fn records(recs: &[RallyRecorder]) -> Vec<BallRecord> {
             last_plan: b.last_plan,
             last_no_hit: b.last_no_hit,
             carriage_at_strike: b.carriage_at_strike,
+            ball_blade_at_strike: b.ball_blade_at_strike,
             contact_time_err_s: b
                 .plan
                 .as_ref()
