@@ -66,7 +66,8 @@ struct BallLog {
     /// Carriage `(x, y, yaw)` and its target at the first control step at or after the latest
     /// plan's strike time, without a contact by then.
     carriage_at_strike: Option<([f64; 3], [f64; 3])>,
-    /// Then: the true ball centre and the blade centre (own frame).
+    /// The true ball centre and blade centre (own frame) at the first physics step at or after
+    /// that strike time.
     ball_blade_at_strike: Option<(V3, V3)>,
     /// Carriage `(x, y, yaw)` at the contact.
     carriage: [f64; 3],
@@ -200,7 +201,13 @@ impl RallyRecorder {
                     o.carriage.map(|x| x as f64),
                     p.base_target.unwrap_or([0.0; 3]),
                 ));
-                if let Some(t) = out.truth.last() {
+                // The physics step at the strike time (truth holds every step).
+                if let Some(t) = out
+                    .truth
+                    .iter()
+                    .find(|t| t.t_s >= p.t_strike_s)
+                    .or(out.truth.last())
+                {
                     let blade = t.paddle[b.receiver.index()][0].map(|x| x as f64);
                     b.ball_blade_at_strike = Some((
                         own(arena, b.receiver, t.ball[0]),
