@@ -21,7 +21,7 @@
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use player::learned::ValueNorm;
+use player::learned::{ObsNorm, ValueNorm};
 use player::policy::ActorCritic;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -493,8 +493,8 @@ pub struct Ppo {
     pub cfg: PpoConfig,
     /// Current learning rate.
     pub lr: f64,
-    /// Running statistics of the returns: count, mean, sum of squared deviations.
-    returns: (f64, f64, f64),
+    /// Running statistics of the returns (one feature).
+    returns: ObsNorm,
     optim: ModuleOptimizer,
     rng: ChaCha8Rng,
 }
@@ -531,7 +531,7 @@ impl Ppo {
         let optim = AdamConfig::new().with_epsilon(cfg.adam_epsilon).init();
         Self {
             lr: cfg.lr,
-            returns: (0.0, 0.0, 0.0),
+            returns: ObsNorm::new(1),
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
             optim,
@@ -541,20 +541,24 @@ impl Ppo {
     /// The critic's scale: the running mean and standard deviation of the returns seen (the
     /// identity before any, or without `normalize_returns`).
     pub fn value_norm(&self) -> ValueNorm {
-        let (n, mean, m2) = self.returns;
-        if !self.cfg.normalize_returns || n < 2.0 {
+        let r = &self.returns;
+        if !self.cfg.normalize_returns || r.count < 2.0 {
             return ValueNorm::default();
         }
         ValueNorm {
-            mean: mean as f32,
-            std: ((m2 / n).sqrt() as f32).max(VALUE_STD_MIN),
+            mean: r.mean[0] as f32,
+            std: (r.var[0].sqrt() as f32).max(VALUE_STD_MIN),
         }
     }
 
     /// Starts the running return statistics from a checkpoint's scale, as if from `count`
     /// returns (a learner resuming a checkpoint).
     pub fn resume_value_norm(&mut self, v: ValueNorm, count: f64) {
-        self.returns = (count, v.mean as f64, (v.std as f64).powi(2) * count);
+        self.returns = ObsNorm {
+            count,
+            mean: vec![f64::from(v.mean)],
+            var: vec![f64::from(v.std).powi(2)],
+        };
     }
 
     /// One PPO update of `model` (on an autodiff device) from `rollout`; returns the new
@@ -610,15 +614,9 @@ impl Ppo {
                 0.0
             }
         };
-        // The critic's units: the running return statistics including this batch (Welford).
+        // The critic's units: the running return statistics including this batch.
         if c.normalize_returns {
-            for &r in ret {
-                let (n, mean, m2) = &mut self.returns;
-                *n += 1.0;
-                let d = r as f64 - *mean;
-                *mean += d / *n;
-                *m2 += d * (r as f64 - *mean);
-            }
+            self.returns.update(ret);
         }
         let vn = self.value_norm();
         let to_units =
@@ -627,7 +625,6 @@ impl Ppo {
         let (od, ad) = (batch.obs_dim, batch.act_dim);
         // The proximal policy: the model as the update starts, on every sample.
         let prox = proximal(&model, batch, c.behaviour_weight_max, device);
-        let old_vars: Vec<f32> = prox.log_stds.iter().map(|l| (2.0 * l).exp()).collect();
         // Advantages normalised over the whole batch.
         let adv_norm: Vec<f32> = {
             let m = adv.iter().sum::<f32>() / n as f32;
@@ -697,7 +694,7 @@ impl Ppo {
                 batches += 1.0;
             }
             stats.epochs = epoch + 1;
-            let kl = batch_kl(&model, batch, &prox, &old_vars, device);
+            let kl = batch_kl(&model, batch, &prox, device);
             stats.kl = kl;
             stats.kl_max = stats.kl_max.max(kl);
             if c.kl_stop.is_some_and(|k| kl > k * c.kl_target) {
@@ -733,8 +730,8 @@ pub const KL_CHUNK_SAMPLES: usize = 4096;
 pub struct Proximal {
     /// Means `[n x act_dim]`.
     pub means: Vec<f32>,
-    /// Log standard deviations `[n x act_dim]`.
-    pub log_stds: Vec<f32>,
+    /// Log standard deviation `[act_dim]` (the same for every sample).
+    pub log_std: Vec<f32>,
     /// Log-probabilities of the batch's actions.
     pub log_probs: Vec<f32>,
     /// `min(pi_prox(a|s) / pi_behaviour(a|s), weight_max)`.
@@ -783,31 +780,25 @@ pub fn proximal(model: &ActorCritic, batch: &Batch, weight_max: f32, device: &De
         .collect();
     Proximal {
         means,
-        log_stds: log_std.repeat(n),
+        log_std,
         log_probs,
         weights,
     }
 }
 
-/// `KL(prox || model)` of the diagonal Gaussians, averaged over every sample of `batch`
-/// (`prox_vars`: the proximal variances per sample and dimension).
-fn batch_kl(
-    model: &ActorCritic,
-    batch: &Batch,
-    prox: &Proximal,
-    prox_vars: &[f32],
-    device: &Device,
-) -> f32 {
+/// `KL(prox || model)` of the diagonal Gaussians, averaged over every sample of `batch`.
+fn batch_kl(model: &ActorCritic, batch: &Batch, prox: &Proximal, device: &Device) -> f32 {
     let ad = batch.act_dim;
     let (means, log_std) = policy_on(model, batch, device);
     let var: Vec<f32> = log_std.iter().map(|l| (2.0 * l).exp()).collect();
+    let prox_var: Vec<f32> = prox.log_std.iter().map(|l| (2.0 * l).exp()).collect();
     let total: f64 = means
         .iter()
         .enumerate()
         .map(|(i, m)| {
             let j = i % ad;
             let d = prox.means[i] - m;
-            (log_std[j] - prox.log_stds[i] + (prox_vars[i] + d * d) / (2.0 * var[j]) - 0.5) as f64
+            (log_std[j] - prox.log_std[j] + (prox_var[j] + d * d) / (2.0 * var[j]) - 0.5) as f64
         })
         .sum();
     (total / batch.len().max(1) as f64) as f32

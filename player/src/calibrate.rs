@@ -18,7 +18,7 @@ use arena::{Arena, EventKind};
 use serde::Serialize;
 
 use crate::model::BallModelConfig;
-use crate::plan::AimCorrection;
+use crate::plan::{AimCorrection, spin_slip};
 use crate::striker::{PlannerConfig, Striker};
 
 /// What started a free flight.
@@ -341,11 +341,7 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
             let (rin, ron) = (d(ri), d(ro));
             nn += -ron * rin;
             nd += rin * rin;
-            let spin_t = [
-                -r * (w[1] * n[2] - w[2] * n[1]),
-                -r * (w[2] * n[0] - w[0] * n[2]),
-                -r * (w[0] * n[1] - w[1] * n[0]),
-            ];
+            let spin_t = spin_slip(w, n, r);
             let slip = [0, 1, 2].map(|i| ri[i] - rin * n[i] + spin_t[i]);
             let lost = [0, 1, 2].map(|i| (ro[i] - ron * n[i]) - (ri[i] - rin * n[i]));
             tn += -(lost[0] * slip[0] + lost[1] * slip[1] + lost[2] * slip[2]);

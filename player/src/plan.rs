@@ -412,7 +412,7 @@ pub fn rebound(v_in: V3, w_in: V3, n: V3, v_r: V3, e: f64, k: f64, r: f64) -> V3
 
 /// The spin's share of the contact point's tangential velocity, `w x (-r n)` (perpendicular to
 /// `n`).
-fn spin_slip(w: V3, n: V3, r: f64) -> V3 {
+pub fn spin_slip(w: V3, n: V3, r: f64) -> V3 {
     let c = [
         w[1] * n[2] - w[2] * n[1],
         w[2] * n[0] - w[0] * n[2],

@@ -51,51 +51,63 @@ pub fn spread(mut v: Vec<f64>) -> Spread {
     }
 }
 
-/// One incoming ball, in its receiver's own frame.
-#[derive(Debug, Clone)]
-struct BallLog {
-    index: u32,
-    receiver: Side,
-    contact: bool,
-    valid: bool,
+/// One incoming ball, in its receiver's own frame (m, m/s, rad/s): what [`records`] returns and
+/// `planner-bench --balls-jsonl` writes.
+#[derive(Debug, Clone, Serialize)]
+pub struct BallRecord {
+    /// 0 for the serve, 1 for its return, ...
+    pub index: u32,
+    /// Who received it.
+    pub receiver: Side,
+    /// The receiver's paddle touched it.
+    pub contact: bool,
+    /// The receiver returned it validly.
+    pub valid: bool,
     /// The receiver's plan at its first contact.
-    plan: Option<StrikePlan>,
-    /// Its latest plan before any contact, and why its latest prediction found no hit.
-    last_plan: Option<StrikePlan>,
-    last_no_hit: Option<NoHit>,
-    /// Carriage `(x, y, yaw)` and its target at the first control step at or after the latest
-    /// plan's strike time, without a contact by then.
-    carriage_at_strike: Option<([f64; 3], [f64; 3])>,
-    /// The true ball centre and blade centre (own frame) at the first physics step at or after
-    /// that strike time.
-    ball_blade_at_strike: Option<(V3, V3)>,
+    pub plan: Option<StrikePlan>,
+    /// Its latest plan before any contact.
+    pub last_plan: Option<StrikePlan>,
+    /// Why its latest prediction for this ball found nothing to hit, if so.
+    pub last_no_hit: Option<NoHit>,
+    /// Without a contact by its latest plan's strike time: the carriage `(x, y, yaw)` and its
+    /// target at the first control step at or after it.
+    pub carriage_at_strike: Option<([f64; 3], [f64; 3])>,
+    /// And the true ball centre and blade centre at the first physics step at or after it.
+    pub ball_blade_at_strike: Option<(V3, V3)>,
     /// Carriage `(x, y, yaw)` at the contact.
-    carriage: [f64; 3],
-    t_contact_s: f64,
+    pub carriage: [f64; 3],
+    /// Time of the contact (s, arena clock).
+    pub t_contact_s: f64,
     /// Physics step of the contact; the outgoing velocity is read two steps later.
+    #[serde(skip)]
     contact_step: Option<u64>,
-    v_out: Option<V3>,
-    /// True blade normal and velocity at the contact step.
-    blade: Option<(V3, V3)>,
-    /// Ball centre minus blade centre at the contact step.
-    blade_offset: Option<V3>,
-    /// The ball's true velocity on the step before the contact.
-    vel_in: V3,
-    /// The ball's latest true velocity before the contact.
+    /// True ball velocity two steps after the contact.
+    pub vel_out: Option<V3>,
+    /// True blade normal and velocity at the contact.
+    pub blade: Option<(V3, V3)>,
+    /// Ball centre minus blade centre one step after the contact.
+    pub blade_offset: Option<V3>,
+    /// True ball velocity on the step before the contact.
+    pub vel_in: V3,
+    /// True ball spin on the step before the contact.
+    pub spin_in: V3,
+    /// The latest true velocity and spin before the contact (scratch).
+    #[serde(skip)]
     vel_last: V3,
-    /// Its true spin on the step before the contact, and the latest before it.
-    spin_in: V3,
+    #[serde(skip)]
     spin_last: V3,
     /// Where the return first bounced, or reached table height beside the table.
-    landing: Option<V3>,
+    pub landing: Option<V3>,
+    #[serde(skip)]
     prev_z: f64,
-    /// The ball's latest position (own frame) after the contact.
+    /// The ball's latest position after the contact (scratch).
+    #[serde(skip)]
     last_pos: V3,
-    /// Why the rally ended on this ball with its receiver losing it.
-    failure: Option<PointReason>,
+    /// How the receiver lost the point on this ball, if it did.
+    pub failure: Option<PointReason>,
 }
 
-impl BallLog {
+impl BallRecord {
     fn new(index: u32, receiver: Side) -> Self {
         Self {
             index,
@@ -110,7 +122,7 @@ impl BallLog {
             carriage: [0.0; 3],
             t_contact_s: 0.0,
             contact_step: None,
-            v_out: None,
+            vel_out: None,
             blade: None,
             blade_offset: None,
             vel_in: [0.0; 3],
@@ -128,8 +140,8 @@ impl BallLog {
 /// Logs every incoming ball of one arena.
 #[derive(Debug, Default)]
 pub struct RallyRecorder {
-    current: Option<BallLog>,
-    done: Vec<BallLog>,
+    current: Option<BallRecord>,
+    done: Vec<BallRecord>,
 }
 
 impl RallyRecorder {
@@ -160,8 +172,8 @@ impl RallyRecorder {
                     let c = own(arena, b.receiver, c);
                     b.blade_offset = Some([p[0] - c[0], p[1] - c[1], p[2] - c[2]]);
                 }
-                if b.contact_step.is_some_and(|c| s.step >= c + 2) && b.v_out.is_none() {
-                    b.v_out = Some(own_vec(arena, b.receiver, s.ball[1]));
+                if b.contact_step.is_some_and(|c| s.step >= c + 2) && b.vel_out.is_none() {
+                    b.vel_out = Some(own_vec(arena, b.receiver, s.ball[1]));
                 }
                 let after = b.contact_step.is_some_and(|c| s.step > c);
                 if after
@@ -222,7 +234,7 @@ impl RallyRecorder {
         match e.kind {
             EventKind::Serve { server, .. } => {
                 self.finish();
-                self.current = Some(BallLog::new(0, server.other()));
+                self.current = Some(BallRecord::new(0, server.other()));
             }
             EventKind::Contact { player, .. } => {
                 if let Some(b) = self.current.as_mut()
@@ -253,7 +265,7 @@ impl RallyRecorder {
                     && b.receiver == player
                 {
                     b.valid = true;
-                    let next = BallLog::new(b.index + 1, player.other());
+                    let next = BallRecord::new(b.index + 1, player.other());
                     self.finish();
                     self.current = Some(next);
                 }
@@ -278,78 +290,9 @@ impl RallyRecorder {
     }
 }
 
-/// One incoming ball as recorded, for analysis outside the bench (`planner-bench
-/// --balls-jsonl`). Vectors are in the receiver's own frame (m, m/s).
-#[derive(Debug, Clone, Serialize)]
-pub struct BallRecord {
-    /// 0 for the serve, 1 for its return, ...
-    pub index: u32,
-    /// The receiver's paddle touched it.
-    pub contact: bool,
-    /// The receiver returned it validly.
-    pub valid: bool,
-    /// How the receiver lost the point on this ball, if it did.
-    pub failure: Option<PointReason>,
-    /// The receiver's plan at its first contact.
-    pub plan: Option<StrikePlan>,
-    /// Without a contact: its latest plan for this ball.
-    pub last_plan: Option<StrikePlan>,
-    /// Why its latest prediction for this ball found nothing to hit, if so.
-    pub last_no_hit: Option<NoHit>,
-    /// Without a contact by its latest plan's strike time: the carriage `(x, y, yaw)` and its
-    /// target then.
-    pub carriage_at_strike: Option<([f64; 3], [f64; 3])>,
-    /// And the true ball centre and blade centre then (own frame).
-    pub ball_blade_at_strike: Option<(V3, V3)>,
-    /// Contact time minus the plan's strike time (s).
-    pub contact_time_err_s: Option<f64>,
-    /// Carriage `(x, y, yaw)` at the contact.
-    pub carriage: [f64; 3],
-    /// True ball velocity on the step before the contact.
-    pub vel_in: V3,
-    /// True ball spin on the step before the contact (rad/s).
-    pub spin_in: V3,
-    /// True ball velocity two steps after the contact.
-    pub vel_out: Option<V3>,
-    /// True blade normal at the contact.
-    pub blade_normal: Option<V3>,
-    /// True blade velocity at the contact.
-    pub blade_vel: Option<V3>,
-    /// Ball centre minus blade centre one step after the contact.
-    pub blade_offset: Option<V3>,
-    /// Where the return first bounced (or reached table height beside the table).
-    pub landing: Option<V3>,
-}
-
 /// Every ball of every recorder, in order.
 pub fn records(recs: &[RallyRecorder]) -> Vec<BallRecord> {
-    recs.iter()
-        .flat_map(|r| r.done.iter())
-        .map(|b| BallRecord {
-            index: b.index,
-            contact: b.contact,
-            valid: b.valid,
-            failure: b.failure,
-            plan: b.plan,
-            last_plan: b.last_plan,
-            last_no_hit: b.last_no_hit,
-            carriage_at_strike: b.carriage_at_strike,
-            ball_blade_at_strike: b.ball_blade_at_strike,
-            contact_time_err_s: b
-                .plan
-                .as_ref()
-                .filter(|_| b.contact)
-                .map(|p| b.t_contact_s - p.t_strike_s),
-            carriage: b.carriage,
-            vel_in: b.vel_in,
-            spin_in: b.spin_in,
-            vel_out: b.v_out,
-            blade_normal: b.blade.map(|x| x.0),
-            blade_vel: b.blade.map(|x| x.1),
-            blade_offset: b.blade_offset,
-            landing: b.landing,
-        })
-        .collect()
+    recs.iter().flat_map(|r| r.done.iter().cloned()).collect()
 }
 
 /// What one ball-index bucket measured.
@@ -398,12 +341,12 @@ pub struct BallRow {
 
 /// The rows of all buckets from every arena's recorder.
 pub fn rows(recs: &[RallyRecorder]) -> Vec<BallRow> {
-    let balls: Vec<&BallLog> = recs.iter().flat_map(|r| r.done.iter()).collect();
+    let balls: Vec<&BallRecord> = recs.iter().flat_map(|r| r.done.iter()).collect();
     BUCKETS
         .iter()
         .enumerate()
         .map(|(k, name)| {
-            let mine: Vec<&&BallLog> = balls
+            let mine: Vec<&&BallRecord> = balls
                 .iter()
                 .filter(|b| (b.index as usize).min(BUCKETS.len() - 1) == k)
                 .collect();
@@ -416,14 +359,14 @@ fn deg(x: f64) -> f64 {
     x.to_degrees()
 }
 
-fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
+fn row(name: &str, balls: &[&&BallRecord]) -> BallRow {
     let n = balls.len().max(1) as f64;
-    let frac = |f: &dyn Fn(&BallLog) -> bool| balls.iter().filter(|b| f(b)).count() as f64 / n;
-    let with_plan: Vec<(&BallLog, &StrikePlan)> = balls
+    let frac = |f: &dyn Fn(&BallRecord) -> bool| balls.iter().filter(|b| f(b)).count() as f64 / n;
+    let with_plan: Vec<(&BallRecord, &StrikePlan)> = balls
         .iter()
         .filter_map(|b| b.plan.as_ref().map(|p| (**b, p)))
         .collect();
-    let of = |f: &dyn Fn(&BallLog, &StrikePlan) -> Option<f64>| {
+    let of = |f: &dyn Fn(&BallRecord, &StrikePlan) -> Option<f64>| {
         spread(with_plan.iter().filter_map(|(b, p)| f(b, p)).collect())
     };
     let yaw = |v: V3| v[1].atan2(v[0]);
@@ -432,13 +375,13 @@ fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
     let wrap = |a: f64| {
         (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
     };
-    let planned: Vec<&BallLog> = balls
+    let planned: Vec<&BallRecord> = balls
         .iter()
         .map(|b| **b)
         .filter(|b| b.plan.is_some())
         .collect();
     let rate_where = |f: &dyn Fn(&StrikePlan) -> bool| {
-        let sel: Vec<&&BallLog> = planned
+        let sel: Vec<&&BallRecord> = planned
             .iter()
             .filter(|b| f(b.plan.as_ref().unwrap()))
             .collect();
@@ -466,9 +409,9 @@ fn row(name: &str, balls: &[&&BallLog]) -> BallRow {
         landing_err_x_m: of(&|b, p| b.landing.map(|l| l[0] - p.target[0])),
         landing_err_y_m: of(&|b, p| b.landing.map(|l| l[1] - p.target[1])),
         contact_time_err_s: of(&|b, p| Some(b.t_contact_s - p.t_strike_s)),
-        out_speed_ratio: of(&|b, p| b.v_out.map(|v| norm(v) / norm(p.ball_vel_out))),
-        out_yaw_err_deg: of(&|b, p| b.v_out.map(|v| deg(wrap(yaw(v) - yaw(p.ball_vel_out))))),
-        out_elevation_err_deg: of(&|b, p| b.v_out.map(|v| deg(elev(v) - elev(p.ball_vel_out)))),
+        out_speed_ratio: of(&|b, p| b.vel_out.map(|v| norm(v) / norm(p.ball_vel_out))),
+        out_yaw_err_deg: of(&|b, p| b.vel_out.map(|v| deg(wrap(yaw(v) - yaw(p.ball_vel_out))))),
+        out_elevation_err_deg: of(&|b, p| b.vel_out.map(|v| deg(elev(v) - elev(p.ball_vel_out)))),
         blade_yaw_err_deg: of(&|b, p| {
             b.blade
                 .map(|(n, _)| deg(wrap(yaw(n) - yaw(p.paddle_normal))))
