@@ -67,6 +67,25 @@ pub struct League {
     pub closing: tokio::sync::watch::Sender<bool>,
     /// Feeds [`League::fresh_id`].
     ids: std::sync::atomic::AtomicU64,
+    /// Drawn from the OS at start-up: what makes [`League::fresh_id`] differ across restarts.
+    id_nonce: u128,
+}
+
+/// 128 bits from the OS's random source; if that fails (no entropy source), the clock and the
+/// process id, with a warning.
+pub fn os_nonce() -> u128 {
+    use rand::TryRngCore;
+    let mut os = rand::rngs::OsRng;
+    match (os.try_next_u64(), os.try_next_u64()) {
+        (Ok(a), Ok(b)) => (u128::from(a) << 64) | u128::from(b),
+        (Err(e), _) | (_, Err(e)) => {
+            tracing::warn!(error = %e, "no OS randomness; ids are salted by the clock and pid");
+            let t = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos());
+            t ^ (u128::from(std::process::id()) << 96)
+        }
+    }
 }
 
 impl League {
@@ -100,15 +119,19 @@ impl League {
             learners,
             closing: tokio::sync::watch::channel(false).0,
             ids: std::sync::atomic::AtomicU64::new(0),
+            id_nonce: os_nonce(),
             cfg,
         })
     }
 
-    /// A new id `PREFIX-<16 hex>` (workers, leases, learners), unique within this process and,
-    /// through the clock and `salt`, across restarts.
+    /// A new id `PREFIX-<16 hex>` (matches, workers, leases, learners): unique within this
+    /// process through a counter and across restarts through a 128-bit nonce the OS draws for
+    /// each process (never the config's seed, which a restart would replay, nor the clock, which
+    /// can step back). Two ids collide with
+    /// probability about `n^2 / 2^65` for `n` ids ever issued.
     pub fn fresh_id(&self, prefix: &str, salt: &str) -> String {
         let n = self.ids.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let h = storage::sha256_hex(format!("{salt}/{}/{n}", now_ms()).as_bytes());
+        let h = storage::sha256_hex(format!("{:032x}/{salt}/{n}", self.id_nonce).as_bytes());
         format!("{prefix}-{}", &h[..16])
     }
 

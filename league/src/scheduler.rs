@@ -40,9 +40,33 @@ struct Entity {
     elo: f64,
 }
 
+/// The scheduler's random stream for a store that already holds `matches_stored` matches: the
+/// config's seed on a fresh store (a league run from scratch is reproducible), and a different
+/// stream after every restart that finds more matches stored, so a restarted coordinator does not
+/// draw the match seeds it drew before. Match ids never come from this stream
+/// ([`League::fresh_id`]).
+pub fn scheduler_rng(seed: u64, matches_stored: u64) -> ChaCha8Rng {
+    // SplitMix64's increment and finaliser: nearby counts give unrelated seeds.
+    let mut z = seed ^ matches_stored.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ChaCha8Rng::seed_from_u64(if matches_stored == 0 {
+        seed
+    } else {
+        z ^ (z >> 31)
+    })
+}
+
 /// Runs ticks until the process stops.
 pub async fn run(league: Arc<League>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(league.cfg.scheduler.seed);
+    let stored = match league.store.status(0).await {
+        Ok(c) => c.pending + c.leased + c.done + c.failed,
+        Err(e) => {
+            tracing::warn!(error = %e, "scheduler: cannot count the stored matches; seeding from the OS");
+            crate::core::os_nonce() as u64
+        }
+    };
+    let mut rng = scheduler_rng(league.cfg.scheduler.seed, stored);
     let every = Duration::from_millis(league.cfg.scheduler.tick_ms as u64);
     let mut ticker = tokio::time::interval(every);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -179,9 +203,8 @@ pub async fn plan(
             (other, me)
         };
         let seed: u64 = rng.random::<u64>() >> 1;
-        let id: u64 = rng.random();
         out.push(NewMatch {
-            match_id: format!("m-{id:016x}"),
+            match_id: league.fresh_id("m", "match"),
             a: (a.player_id.clone(), a.version),
             b: (b.player_id.clone(), b.version),
             seed,

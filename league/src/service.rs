@@ -5,7 +5,7 @@
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use proto::v1::league_service_server::{LeagueService, LeagueServiceServer};
 use proto::v1::{self, player_kind::Kind};
@@ -587,8 +587,68 @@ impl LeagueService for LeagueApi {
     }
 }
 
+/// How often the store's write probe runs while it can write (ms).
+pub const WRITE_PROBE_HEALTHY_MS: u64 = 1_000;
+/// How often it runs while it cannot (ms): how soon health returns after space is freed.
+pub const WRITE_PROBE_FAILING_MS: u64 = 250;
+
+/// Sets the health of the server as a whole (`""`) and of each of its services.
+async fn set_health(
+    reporter: &tonic_health::server::HealthReporter,
+    status: tonic_health::ServingStatus,
+) {
+    use proto::v1::learner_service_server::LearnerServiceServer;
+    use proto::v1::worker_service_server::WorkerServiceServer;
+    use tonic::server::NamedService;
+    reporter.set_service_status("", status).await;
+    for name in [
+        <LeagueServiceServer<LeagueApi> as NamedService>::NAME,
+        <WorkerServiceServer<crate::workers::WorkerApi> as NamedService>::NAME,
+        <LearnerServiceServer<crate::learners::LearnerApi> as NamedService>::NAME,
+    ] {
+        reporter.set_service_status(name, status).await;
+    }
+}
+
+/// Keeps gRPC health in step with whether the store can write ([`storage::Store::probe_write`]):
+/// every service, and the server as a whole (`""`), is NOT_SERVING while the probe fails (a
+/// full disk, an I/O error) and SERVING again from the first probe that succeeds.
+async fn write_health(league: Arc<League>, reporter: tonic_health::server::HealthReporter) {
+    use tonic_health::ServingStatus;
+    let mut serving = true;
+    loop {
+        let ok = match league.store.probe_write().await {
+            Ok(()) => true,
+            Err(e) => {
+                if serving {
+                    tracing::error!(error = %e, "the store cannot write; health is NOT_SERVING until it can");
+                }
+                false
+            }
+        };
+        if ok != serving {
+            serving = ok;
+            if ok {
+                tracing::info!("the store writes again; health is SERVING");
+            }
+        }
+        let status = if ok {
+            ServingStatus::Serving
+        } else {
+            ServingStatus::NotServing
+        };
+        set_health(&reporter, status).await;
+        let wait = if ok {
+            WRITE_PROBE_HEALTHY_MS
+        } else {
+            WRITE_PROBE_FAILING_MS
+        };
+        tokio::time::sleep(Duration::from_millis(wait)).await;
+    }
+}
+
 /// Serves the league on `listener` until `shutdown` resolves: LeagueService, WorkerService and
-/// LearnerService with their message limits, gRPC health (reporting SERVING) and server
+/// LearnerService with their message limits, gRPC health (SERVING while the store can write) and server
 /// reflection (v1), all on one port; and, beside them, the scheduler and the background
 /// Bradley-Terry fit.
 pub async fn run(
@@ -600,9 +660,7 @@ pub async fn run(
     use proto::v1::worker_service_server::WorkerServiceServer;
     let limit = league.cfg.limits.message_bytes_max;
     let (reporter, health) = tonic_health::server::health_reporter();
-    reporter
-        .set_serving::<LeagueServiceServer<LeagueApi>>()
-        .await;
+    set_health(&reporter, tonic_health::ServingStatus::Serving).await;
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
@@ -621,6 +679,7 @@ pub async fn run(
     league.results_arrived.notify_one();
     let scheduler = tokio::spawn(crate::scheduler::run(Arc::clone(&league)));
     let fitter = tokio::spawn(Arc::clone(&league).bt_loop());
+    let prober = tokio::spawn(write_health(Arc::clone(&league), reporter));
     tracing::info!(
         addr = %listener.local_addr()?,
         arena_version = %league.arena.version,
@@ -653,6 +712,7 @@ pub async fn run(
         .await;
     scheduler.abort();
     fitter.abort();
+    prober.abort();
     league.store.close().await;
     served?;
     Ok(())

@@ -418,3 +418,99 @@ async fn workers_register_lease_and_report_once() {
     stop.send(()).unwrap();
     handle.await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_full_disk_turns_health_not_serving_until_space_is_freed() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = storage::Store::open_with(
+        &db,
+        storage::StoreOptions {
+            page_count_max: Some(64),
+        },
+    )
+    .await
+    .unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}", listener.local_addr().unwrap());
+    let (stop, rx) = oneshot::channel::<()>();
+    let league = League::new(store.clone(), config(&db), arena());
+    let handle = tokio::spawn(async move {
+        service::run(listener, league, async {
+            let _ = rx.await;
+        })
+        .await
+        .unwrap();
+    });
+    let channel = tonic::transport::Endpoint::from_shared(url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let health = tonic_health::pb::health_client::HealthClient::new(channel.clone());
+    let status = |mut h: tonic_health::pb::health_client::HealthClient<_>| async move {
+        h.check(tonic_health::pb::HealthCheckRequest {
+            service: "tt.league.v1.WorkerService".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status()
+    };
+    let wait_for = |want: ServingStatus| {
+        let h = health.clone();
+        async move {
+            let t0 = std::time::Instant::now();
+            while status(h.clone()).await != want {
+                assert!(t0.elapsed().as_secs() < 20, "health never became {want:?}");
+                tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+            }
+            t0.elapsed()
+        }
+    };
+    wait_for(ServingStatus::Serving).await;
+    // Fill the quota with players (each write its own transaction) until a write fails.
+    let mut c = LeagueServiceClient::new(channel);
+    let mut k = 0;
+    loop {
+        assert!(k < 10_000, "the quota never filled");
+        let mut req = planner(&format!("filler-{k:05}-{}", "x".repeat(100)));
+        req.role = "main".into();
+        match c.add_player(with_token(req, Some("a-token"))).await {
+            Ok(_) => k += 1,
+            Err(s) => {
+                assert_ne!(s.code(), tonic::Code::InvalidArgument, "{s:?}");
+                break;
+            }
+        }
+    }
+    assert!(k > 0);
+    wait_for(ServingStatus::NotServing).await;
+    // Space freed: health returns by itself and writes succeed again.
+    store.set_page_count_max(None).await.unwrap();
+    let back = wait_for(ServingStatus::Serving).await;
+    eprintln!(
+        "health SERVING {} ms after space was freed",
+        back.as_millis()
+    );
+    c.add_player(with_token(
+        planner("after-the-disk-filled"),
+        Some("a-token"),
+    ))
+    .await
+    .unwrap();
+    let listed = c
+        .list_players(with_token(
+            v1::ListPlayersRequest::default(),
+            Some("a-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner()
+        .players
+        .len();
+    assert_eq!(listed, k + 1, "a failed write lost or added a player");
+    let _ = stop.send(());
+    handle.await.unwrap();
+}

@@ -344,12 +344,33 @@ pub enum ReportOutcome {
 /// queue in the process instead of contending for SQLite's lock, and each write transaction
 /// starts `IMMEDIATE` (a second process writing the same file waits for the busy timeout
 /// instead of failing on a lock upgrade).
+///
+/// A failed write never wedges the writer: when SQLite has rolled a transaction back itself (a
+/// full disk, an I/O error), sqlx's own ROLLBACK fails and its connection still counts itself
+/// inside a transaction, so every later `BEGIN` would fail. The writer pool checks each
+/// connection before handing it out (after any rollback still queued on it) and replaces one
+/// that is still inside a transaction; [`Store::probe_write`] tells whether the store can write
+/// now.
 #[derive(Debug, Clone)]
 pub struct Store {
     pool: SqlitePool,
     writer: SqlitePool,
     reports: ReportQueue,
+    /// The page cap applied to every writer connection (0: SQLite's own limit).
+    page_count_max: std::sync::Arc<std::sync::atomic::AtomicU32>,
 }
+
+/// How a store is opened.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StoreOptions {
+    /// Largest database size in pages (SQLite's `max_page_count`; a page is 4 KiB): a quota,
+    /// past which writes fail as on a full disk. `None`: SQLite's own limit.
+    pub page_count_max: Option<u32>,
+}
+
+/// Bytes the write probe inserts and deletes: enough to need a fresh page when the database is
+/// full (one SQLite page, 4 KiB by default).
+pub const WRITE_PROBE_BYTES: usize = 4096;
 
 /// SHA-256 of bytes, lowercase hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -362,14 +383,48 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 impl Store {
     /// Opens (creating if needed) the SQLite file at `path` and applies the migrations.
     pub async fn open(path: &Path) -> Result<Self, StoreError> {
+        Self::open_with(path, StoreOptions::default()).await
+    }
+
+    /// [`Store::open`] with options.
+    pub async fn open_with(path: &Path, options: StoreOptions) -> Result<Self, StoreError> {
         let url = format!("sqlite://{}", path.display());
         let opts = SqliteConnectOptions::from_str(&url)?
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             .foreign_keys(true)
             .busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS));
+        let page_count_max = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(
+            options.page_count_max.unwrap_or(0),
+        ));
+        let cap = page_count_max.clone();
         let writer = SqlitePoolOptions::new()
             .max_connections(1)
+            .after_connect(move |conn, _| {
+                let cap = cap.load(std::sync::atomic::Ordering::Relaxed);
+                Box::pin(async move {
+                    if cap > 0 {
+                        use sqlx::Executor;
+                        conn.execute(format!("PRAGMA max_page_count = {cap}").as_str())
+                            .await?;
+                    }
+                    Ok(())
+                })
+            })
+            .before_acquire(|conn, _| {
+                Box::pin(async move {
+                    use sqlx::Connection;
+                    // The ping runs after any ROLLBACK a dropped transaction queued on this
+                    // connection; if that ROLLBACK failed, the connection still counts itself
+                    // inside a transaction and is replaced.
+                    conn.ping().await?;
+                    if conn.is_in_transaction() {
+                        tracing::warn!("the writer connection was left inside a failed transaction; replacing it");
+                        return Ok(false);
+                    }
+                    Ok(true)
+                })
+            })
             .connect_with(opts.clone())
             .await?;
         sqlx::migrate!("./migrations").run(&writer).await?;
@@ -382,7 +437,38 @@ impl Store {
             pool,
             writer,
             reports,
+            page_count_max,
         })
+    }
+
+    /// Changes the page cap of [`StoreOptions::page_count_max`] (`None`: SQLite's own limit) on
+    /// the writer and on every writer connection opened later.
+    pub async fn set_page_count_max(&self, pages: Option<u32>) -> Result<(), StoreError> {
+        let cap = pages.unwrap_or(0);
+        self.page_count_max
+            .store(cap, std::sync::atomic::Ordering::Relaxed);
+        // SQLite's own default limit (SQLITE_MAX_PAGE_COUNT).
+        let pragma = if cap > 0 { cap } else { 0xFFFF_FFFE };
+        sqlx::query(&format!("PRAGMA max_page_count = {pragma}"))
+            .execute(&self.writer)
+            .await?;
+        Ok(())
+    }
+
+    /// Whether the store can write now: one write transaction that stores and deletes
+    /// [`WRITE_PROBE_BYTES`] (so a full disk or a full quota fails it), rolled back by SQLite or
+    /// committed with no change left.
+    pub async fn probe_write(&self) -> Result<(), StoreError> {
+        let mut tx = self.write_tx().await?;
+        sqlx::query("INSERT INTO write_probe (b) VALUES (zeroblob(?1))")
+            .bind(WRITE_PROBE_BYTES as i64)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM write_probe")
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
     }
 
     async fn write_tx(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, sqlx::Error> {
