@@ -302,6 +302,13 @@ pub struct LimitsConfig {
     pub upload_chunks_max: u32,
     /// Trajectory chunks queued per learner before uploads are refused (RESOURCE_EXHAUSTED).
     pub learner_queue_chunks: usize,
+    /// Most cores one worker may register (the scheduler queues `queue_per_core` matches per
+    /// core, so an absurd count would flood the queue). 1,024: above the hardware threads of
+    /// today's largest two-socket servers.
+    pub worker_cores_max: u32,
+    /// Most lease ids one Heartbeat may name (each is one UPDATE inside the writer's
+    /// transaction). 1,024: a worker holds at most one lease per match slot.
+    pub heartbeat_leases_max: usize,
 }
 
 impl Default for LimitsConfig {
@@ -311,6 +318,8 @@ impl Default for LimitsConfig {
             trajectory_chunk_steps_max: 4_096,
             upload_chunks_max: 1_024,
             learner_queue_chunks: 256,
+            worker_cores_max: 1_024,
+            heartbeat_leases_max: 1_024,
         }
     }
 }

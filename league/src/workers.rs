@@ -178,6 +178,11 @@ impl WorkerApi {
     }
 }
 
+/// Longest hostname a worker may register (bytes): a DNS name's limit (RFC 1035).
+pub const HOSTNAME_BYTES_MAX: usize = 253;
+/// Longest worker or lease id a request may carry (bytes): the league issues 18-byte ids.
+pub const ID_BYTES_MAX: usize = 64;
+
 type ChunkStream = Pin<Box<dyn Stream<Item = Result<v1::CheckpointChunk, Status>> + Send>>;
 
 #[tonic::async_trait]
@@ -199,6 +204,19 @@ impl WorkerService for WorkerApi {
                 "hostname and cores >= 1 are required",
             ));
         }
+        let limits = &self.league.cfg.limits;
+        if r.cores > limits.worker_cores_max {
+            return Err(Status::invalid_argument(format!(
+                "cores {} exceeds limits.worker_cores_max = {}",
+                r.cores, limits.worker_cores_max
+            )));
+        }
+        if r.hostname.len() > HOSTNAME_BYTES_MAX {
+            return Err(Status::invalid_argument(format!(
+                "hostname of {} bytes exceeds {HOSTNAME_BYTES_MAX} bytes",
+                r.hostname.len()
+            )));
+        }
         let worker_id = self.league.fresh_id("w", &r.hostname);
         self.league
             .store
@@ -219,6 +237,24 @@ impl WorkerService for WorkerApi {
     ) -> Result<Response<v1::HeartbeatResponse>, Status> {
         self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
+        let limit = self.league.cfg.limits.heartbeat_leases_max;
+        if r.lease_ids.len() > limit {
+            return Err(Status::invalid_argument(format!(
+                "{} lease ids exceed limits.heartbeat_leases_max = {limit}",
+                r.lease_ids.len()
+            )));
+        }
+        if let Some(id) = r
+            .lease_ids
+            .iter()
+            .chain([&r.worker_id])
+            .find(|id| id.len() > ID_BYTES_MAX)
+        {
+            return Err(Status::invalid_argument(format!(
+                "an id of {} bytes exceeds {ID_BYTES_MAX} bytes",
+                id.len()
+            )));
+        }
         let now = now_ms();
         let extended = self
             .league

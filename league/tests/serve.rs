@@ -514,3 +514,74 @@ async fn a_full_disk_turns_health_not_serving_until_space_is_freed() {
     let _ = stop.send(());
     handle.await.unwrap();
 }
+
+#[tokio::test]
+async fn absurd_worker_sizes_are_refused_before_any_work_with_the_limit_named() {
+    use proto::v1::worker_service_client::WorkerServiceClient;
+    let (dir, url, stop, handle) = start().await;
+    let channel = tonic::transport::Endpoint::from_shared(url)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut w = WorkerServiceClient::new(channel);
+    let reg = |hostname: String, cores: u32| v1::RegisterRequest {
+        hostname,
+        cores,
+        arena_version: "arena-test".into(),
+    };
+    let refused = |s: tonic::Status, what: &str| {
+        assert_eq!(s.code(), tonic::Code::InvalidArgument, "{s:?}");
+        assert!(s.message().contains(what), "{s:?}");
+    };
+    let e = w
+        .register(with_token(reg("h".into(), u32::MAX), Some("w-token")))
+        .await
+        .unwrap_err();
+    refused(e, "worker_cores_max = 1024");
+    let e = w
+        .register(with_token(reg("h".repeat(300), 2), Some("w-token")))
+        .await
+        .unwrap_err();
+    refused(e, "253 bytes");
+    let ok = w
+        .register(with_token(reg("h".into(), 1024), Some("w-token")))
+        .await
+        .unwrap()
+        .into_inner();
+    let beat = |ids: Vec<String>, worker_id: String| v1::HeartbeatRequest {
+        worker_id,
+        lease_ids: ids,
+    };
+    let many: Vec<String> = (0..1025).map(|k| format!("l-{k}")).collect();
+    let e = w
+        .heartbeat(with_token(
+            beat(many, ok.worker_id.clone()),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    refused(e, "heartbeat_leases_max = 1024");
+    let e = w
+        .heartbeat(with_token(
+            beat(vec!["l".repeat(65)], ok.worker_id.clone()),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    refused(e, "64 bytes");
+    w.heartbeat(with_token(
+        beat(vec!["l-unknown".into()], ok.worker_id.clone()),
+        Some("w-token"),
+    ))
+    .await
+    .unwrap();
+    // Only the one worker within the limits was stored.
+    let store = storage::Store::open(&dir.path().join("league.sqlite"))
+        .await
+        .unwrap();
+    let c = store.status(0).await.unwrap();
+    assert_eq!((c.workers_alive, c.cores_alive), (1, 1024));
+    let _ = stop.send(());
+    handle.await.unwrap();
+}
