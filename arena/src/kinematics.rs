@@ -27,6 +27,10 @@ pub struct PaddleChain {
     elems: Vec<ChainJoint>,
     /// Actuated joints on the chain (robot indices), base to paddle.
     pub joints: Vec<usize>,
+    /// Per chain joint (chain order), how freely the IK moves it: the solver takes the
+    /// weighted least-norm step `W J^T (J W J^T + l^2 I)^-1 e`, so a joint of weight 0 stays where
+    /// it is and one of weight 0.1 takes a tenth of the share it would at 1 (the default).
+    weights: Vec<f64>,
     base_height_m: f64,
 }
 
@@ -73,11 +77,28 @@ impl PaddleChain {
             "a paddle chain of {} joints exceeds CHAIN_JOINTS_MAX",
             joints.len()
         );
+        let weights = vec![1.0; joints.len()];
         Self {
             elems,
             joints,
+            weights,
             base_height_m,
         }
+    }
+
+    /// Sets the IK weight of the chain joints among `joints` (robot indices) to `weight`
+    /// (clamped to [0, 1]); see [`PaddleChain::weights`].
+    pub fn set_joint_weight(&mut self, joints: &[usize], weight: f64) {
+        for (c, j) in self.joints.iter().enumerate() {
+            if joints.contains(j) {
+                self.weights[c] = weight.clamp(0.0, 1.0);
+            }
+        }
+    }
+
+    /// The IK weight of each chain joint (chain order).
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
     }
 
     /// Paddle pose for joint angles `q` (robot order) and carriage `(x, y, yaw)`, with each
@@ -245,7 +266,10 @@ impl PaddleChain {
                         .copy_from(&(dn * normal_weight));
                 }
             }
-            let jt = jac.transpose();
+            let mut jt = jac.transpose();
+            for (c, &w) in self.weights.iter().enumerate() {
+                jt.row_mut(c).scale_mut(w);
+            }
             let a = &jac * &jt + DMatrix::identity(rows, rows) * (damping * damping);
             let Some(chol) = a.cholesky() else { break };
             let dq = &jt * chol.solve(&e);
@@ -295,5 +319,38 @@ mod tests {
             robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
         let err = chain.solve(&mut q0, base, target, None, 0.0, &lo, &hi, 30);
         assert!(err < 1e-3, "IK error {err}");
+    }
+
+    #[test]
+    fn a_joint_of_weight_zero_stays_and_small_weights_move_less() {
+        let robot = RobotModel::load("g1").unwrap();
+        let (lo, hi): (Vec<f64>, Vec<f64>) =
+            robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
+        let stance: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
+        let base = [0.0; 3];
+        let target = PaddleChain::new(&robot, robot.spec.carriage_height_m)
+            .forward(&stance, base)
+            .pos
+            + Vector3::new(0.10, -0.08, 0.06);
+        let waist_motion = |weight: f64| {
+            let mut chain = PaddleChain::new(&robot, robot.spec.carriage_height_m);
+            chain.set_joint_weight(&robot.waist, weight);
+            let mut q = stance.clone();
+            let err = chain.solve(&mut q, base, target, None, 0.0, &lo, &hi, 40);
+            let moved: f64 = robot.waist.iter().map(|&j| (q[j] - stance[j]).abs()).sum();
+            (err, moved)
+        };
+        let (err1, moved1) = waist_motion(1.0);
+        let (err02, moved02) = waist_motion(0.2);
+        let (err0, moved0) = waist_motion(0.0);
+        assert!(
+            err1 < 1e-3 && err02 < 1e-3 && err0 < 1e-3,
+            "{err1} {err02} {err0}"
+        );
+        assert_eq!(moved0, 0.0);
+        assert!(
+            moved02 < 0.5 * moved1,
+            "waist moved {moved02} at 0.2, {moved1} at 1"
+        );
     }
 }

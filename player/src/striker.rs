@@ -70,6 +70,13 @@ pub struct PlannerConfig {
     /// the swing with the same (zero) lag; without it each joint lags by its own `kd / kp`
     /// (g1: 13-25 ms), which turns the blade off its planned normal in a fast swing.
     pub velocity_feedforward: f64,
+    /// IK weight of the waist joints (the robot spec's `waist`) against the arm's 1: how much
+    /// of a blade motion the IK gives the torso. At 1 the g1's waist roll and pitch take a large
+    /// share of each swing and do not follow it (balls missed: waist roll 0.22 rad from its
+    /// reference at the strike, the blade 12 cm from where the reference puts it); planner-bench,
+    /// g1, EKF, 1,000 points, mean rally at 1: 5.14, 0.5: 6.25, 0.3: 6.40, 0.2: 6.96, 0.15: 6.70;
+    /// at 0 (arm only) 0.81 (600 points).
+    pub ik_waist_weight: f64,
 }
 
 impl Default for PlannerConfig {
@@ -89,6 +96,7 @@ impl Default for PlannerConfig {
             whole_chain_ik: true,
             carriage_yaw_rad_max: 0.0,
             velocity_feedforward: 1.0,
+            ik_waist_weight: 0.2,
         }
     }
 }
@@ -131,6 +139,9 @@ pub struct Striker {
     strike_x: Option<f64>,
     /// Why the latest prediction found nothing to hit, if it did not.
     last_no_hit: Option<NoHit>,
+    /// Where the latest IK reference puts the blade centre (own frame, m), at the carriage's
+    /// measured pose, before the velocity feed-forward and swing offsets.
+    reference_blade: Option<[f64; 3]>,
 }
 
 impl std::fmt::Debug for Striker {
@@ -145,7 +156,8 @@ impl Striker {
         let model = BallModel::new(&cfg.model);
         let table = TableGeometry::from_arena(arena);
         let estimator = estimate::build(&cfg.estimator, model, table.clone());
-        let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+        let mut chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+        chain.set_joint_weight(&robot.waist, cfg.ik_waist_weight);
         let n_chain = chain.joints.len() as f64;
         let normal_weight = if n_chain >= 6.0 {
             cfg.ik_normal_weight
@@ -192,6 +204,7 @@ impl Striker {
             last_hit: None,
             strike_x: None,
             last_no_hit: None,
+            reference_blade: None,
             cfg,
         }
     }
@@ -207,6 +220,26 @@ impl Striker {
     /// Why the latest prediction found nothing to hit (None while it finds a hit).
     pub fn last_no_hit(&self) -> Option<NoHit> {
         self.last_no_hit
+    }
+
+    /// Where the latest control step's IK reference puts the blade centre (own frame, m), at the
+    /// carriage's measured pose: the reference the joint servos follow, before the velocity
+    /// feed-forward and the swing offsets.
+    pub fn reference_blade(&self) -> Option<[f64; 3]> {
+        self.reference_blade
+    }
+
+    /// The latest control step's IK reference angles of the blade chain's joints (robot index,
+    /// rad).
+    pub fn reference_joints(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.chain.joints.iter().map(|&j| (j, self.q[j]))
+    }
+
+    /// Where joint angles `q` (robot order) put the blade centre with the carriage at `base`
+    /// `(x, y, yaw)` (own frame, m), by the planner's kinematic model.
+    pub fn blade_at(&self, q: &[f64], base: [f64; 3]) -> [f64; 3] {
+        let p = self.chain.forward(q, base).pos;
+        [p.x, p.y, p.z]
     }
     /// The estimator's current estimate.
     pub fn estimate(&self) -> Option<estimate::BallEstimate> {
@@ -390,6 +423,8 @@ impl Controller for Striker {
             );
         };
         solve(&mut self.q, path(lead_tau));
+        let r = self.chain.forward(&self.q, base_now).pos;
+        self.reference_blade = Some([r.x, r.y, r.z]);
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
         }

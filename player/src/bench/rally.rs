@@ -74,6 +74,12 @@ pub struct BallRecord {
     pub carriage_at_strike: Option<([f64; 3], [f64; 3])>,
     /// And the true ball centre and blade centre at the first physics step at or after it.
     pub ball_blade_at_strike: Option<(V3, V3)>,
+    /// And the arm at that control step, by the planner's kinematic model.
+    pub arm_at_strike: Option<ArmAtStrike>,
+    /// For a ball the receiver never touched: every control step's plan and arm, from its first
+    /// plan to the point's end.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub arm_trace: Vec<ArmStep>,
     /// Carriage `(x, y, yaw)` at the contact.
     pub carriage: [f64; 3],
     /// Time of the contact (s, arena clock).
@@ -119,6 +125,8 @@ impl BallRecord {
             last_no_hit: None,
             carriage_at_strike: None,
             ball_blade_at_strike: None,
+            arm_at_strike: None,
+            arm_trace: Vec::new(),
             carriage: [0.0; 3],
             t_contact_s: 0.0,
             contact_step: None,
@@ -135,6 +143,34 @@ impl BallRecord {
             failure: None,
         }
     }
+}
+
+/// Where the arm holds the blade at a missed ball's planned strike time (own frame, m): tells an
+/// IK reference that does not reach the plan from joints that do not follow their reference.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ArmAtStrike {
+    /// The blade centre of the IK reference the servos follow.
+    pub reference: V3,
+    /// The blade centre of the measured joint angles at the measured carriage pose.
+    pub measured: V3,
+}
+
+/// One control step of a missed ball's [`BallRecord::arm_trace`] (own frame, s, m).
+#[derive(Debug, Clone, Serialize)]
+pub struct ArmStep {
+    /// Arena time.
+    pub t_s: f64,
+    /// The plan's strike time.
+    pub t_strike_s: f64,
+    /// The plan's blade centre at the strike.
+    pub plan: V3,
+    /// The IK reference's blade centre.
+    pub reference: V3,
+    /// The measured joints' blade centre.
+    pub measured: V3,
+    /// Per blade-chain joint: robot index, reference angle and measured angle (rad) and measured
+    /// velocity (rad/s).
+    pub joints: Vec<(usize, f64, f64, f64)>,
 }
 
 /// Logs every incoming ball of one arena.
@@ -202,6 +238,21 @@ impl RallyRecorder {
             let s = &strikers[b.receiver.index()];
             if let Some(p) = s.plan() {
                 b.last_plan = Some(*p);
+                if let Some(reference) = s.reference_blade() {
+                    let o = &out.obs[b.receiver.index()];
+                    let q: Vec<f64> = o.joint_pos.iter().map(|&x| x as f64).collect();
+                    b.arm_trace.push(ArmStep {
+                        t_s: arena.time_s(),
+                        t_strike_s: p.t_strike_s,
+                        plan: p.paddle_pos,
+                        reference,
+                        measured: s.blade_at(&q, o.carriage.map(|x| x as f64)),
+                        joints: s
+                            .reference_joints()
+                            .map(|(j, r)| (j, r, q[j], o.joint_vel[j] as f64))
+                            .collect(),
+                    });
+                }
             }
             b.last_no_hit = s.last_no_hit();
             if let Some(p) = b.last_plan
@@ -213,6 +264,13 @@ impl RallyRecorder {
                     o.carriage.map(|x| x as f64),
                     p.base_target.unwrap_or([0.0; 3]),
                 ));
+                if let Some(reference) = s.reference_blade() {
+                    let q: Vec<f64> = o.joint_pos.iter().map(|&x| x as f64).collect();
+                    b.arm_at_strike = Some(ArmAtStrike {
+                        reference,
+                        measured: s.blade_at(&q, o.carriage.map(|x| x as f64)),
+                    });
+                }
                 // The physics step at the strike time (truth holds every step).
                 if let Some(t) = out
                     .truth
@@ -243,6 +301,7 @@ impl RallyRecorder {
                 {
                     let o = &arena.output().obs[player.index()];
                     b.contact = true;
+                    b.arm_trace = Vec::new();
                     b.plan = strikers[player.index()].plan().copied();
                     b.carriage = o.carriage.map(|x| x as f64);
                     b.t_contact_s = e.t_s;
