@@ -33,10 +33,19 @@ async fn start() -> (
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let store = storage::Store::open(&db).await.unwrap();
+    let (url, tx, h) = serve(store, &db).await;
+    (dir, url, tx, h)
+}
+
+/// Serves a league on `store` (its file `db`) on 127.0.0.1:0 until the sender fires.
+async fn serve(
+    store: storage::Store,
+    db: &std::path::Path,
+) -> (String, oneshot::Sender<()>, tokio::task::JoinHandle<()>) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
     let (tx, rx) = oneshot::channel::<()>();
-    let league = League::new(store, config(&db), arena());
+    let league = League::new(store, config(db), arena());
     let h = tokio::spawn(async move {
         service::run(listener, league, async {
             let _ = rx.await;
@@ -44,7 +53,16 @@ async fn start() -> (
         .await
         .unwrap();
     });
-    (dir, url, tx, h)
+    (url, tx, h)
+}
+
+/// A channel to the server at `url`.
+async fn connect(url: impl Into<String>) -> tonic::transport::Channel {
+    tonic::transport::Endpoint::from_shared(url.into())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap()
 }
 
 fn with_token<T>(msg: T, token: Option<&str>) -> Request<T> {
@@ -227,11 +245,7 @@ async fn health_reflection_tokens_and_players() {
 async fn workers_register_lease_and_report_once() {
     use proto::v1::worker_service_client::WorkerServiceClient;
     let (dir, url, stop, handle) = start().await;
-    let channel = tonic::transport::Endpoint::from_shared(url)
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = connect(url).await;
     let mut league = LeagueServiceClient::new(channel.clone());
     let a = league
         .add_player(with_token(planner("a"), Some("a-token")))
@@ -432,17 +446,7 @@ async fn a_full_disk_turns_health_not_serving_until_space_is_freed() {
     )
     .await
     .unwrap();
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let (stop, rx) = oneshot::channel::<()>();
-    let league = League::new(store.clone(), config(&db), arena());
-    let handle = tokio::spawn(async move {
-        service::run(listener, league, async {
-            let _ = rx.await;
-        })
-        .await
-        .unwrap();
-    });
+    let (url, stop, handle) = serve(store.clone(), &db).await;
     let channel = tonic::transport::Endpoint::from_shared(url.clone())
         .unwrap()
         .connect()
@@ -519,11 +523,7 @@ async fn a_full_disk_turns_health_not_serving_until_space_is_freed() {
 async fn absurd_worker_sizes_are_refused_before_any_work_with_the_limit_named() {
     use proto::v1::worker_service_client::WorkerServiceClient;
     let (dir, url, stop, handle) = start().await;
-    let channel = tonic::transport::Endpoint::from_shared(url)
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = connect(url).await;
     let mut w = WorkerServiceClient::new(channel);
     let reg = |hostname: String, cores: u32| v1::RegisterRequest {
         hostname,

@@ -1,6 +1,6 @@
 //! The store on real SQLite files in temporary folders.
 
-use storage::{MatchResult, NewMatch, NewPlayer, ReportOutcome, Store, StoreError};
+use storage::{MatchResult, NewMatch, NewPlayer, ReportOutcome, Store, StoreError, StoreOptions};
 
 fn player(id: &str) -> NewPlayer {
     NewPlayer {
@@ -700,4 +700,75 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         store.report_result("m1", "l2", &counted(1), 10).await,
         Err(StoreError::InvalidArgument(_))
     ));
+}
+
+/// A match with bulk, so a page cap fills in a few dozen inserts.
+fn bulky(id: &str) -> NewMatch {
+    NewMatch {
+        config_toml: "x".repeat(3000),
+        ..new_match(id)
+    }
+}
+
+/// A full disk (SQLite's page cap, the same SQLITE_FULL a full file system gives) fails writes
+/// cleanly, loses nothing committed, and the store writes again as soon as space is freed.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_full_disk_fails_writes_and_the_store_recovers_when_space_is_freed() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = Store::open(&db).await.unwrap();
+    store.add_player(&player("p1"), 1).await.unwrap();
+    store.add_player(&player("p2"), 1).await.unwrap();
+    store.close().await;
+
+    let pages: u32 = 64;
+    let store = Store::open_with(
+        &db,
+        StoreOptions {
+            page_count_max: Some(pages),
+        },
+    )
+    .await
+    .unwrap();
+    store.probe_write().await.unwrap();
+    let mut stored = 0;
+    let full = loop {
+        assert!(stored < 10_000, "the page cap never filled");
+        match store
+            .insert_match(&new_match(&format!("m{stored}")), 2)
+            .await
+        {
+            Ok(()) => stored += 1,
+            Err(e) => break e,
+        }
+    };
+    assert!(matches!(full, StoreError::Database(_)), "{full}");
+    assert!(full.to_string().contains("full"), "{full}");
+    assert!(stored > 0);
+    // Full: every write fails the same clear way, the probe included, and nothing is lost.
+    for k in 0..3 {
+        let e = store
+            .insert_match(&bulky(&format!("again{k}")), 3)
+            .await
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("full"),
+            "write {k} after the disk filled: {e}"
+        );
+    }
+    assert!(store.probe_write().await.is_err());
+    let count = store.status(0).await.unwrap().pending;
+    assert_eq!(count, stored, "a failed write lost or added rows");
+
+    // Space freed: the next write succeeds, on the same store, without a restart.
+    store.set_page_count_max(None).await.unwrap();
+    store.probe_write().await.unwrap();
+    store.insert_match(&bulky("after"), 4).await.unwrap();
+    assert_eq!(store.status(0).await.unwrap().pending, stored + 1);
+    store.close().await;
+
+    // And the file is sound: reopened without a cap, every committed match is there.
+    let store = Store::open(&db).await.unwrap();
+    assert_eq!(store.status(0).await.unwrap().pending, stored + 1);
+    store.probe_write().await.unwrap();
 }

@@ -252,7 +252,11 @@ async fn session(
             .into_iter()
             .map(|spec| {
                 let (cache, nets) = (cache.clone(), nets.clone());
-                tokio::task::spawn_blocking(move || (play(&spec, &cache, &nets), spec))
+                let id = spec.match_id.clone();
+                (
+                    id,
+                    tokio::task::spawn_blocking(move || (play(&spec, &cache, &nets), spec)),
+                )
             })
             .collect();
         drop(nets);
@@ -279,10 +283,16 @@ async fn session(
             })
         };
         let mut lost: Option<Status> = None;
-        for t in tasks {
-            let (outcome, spec) = t
-                .await
-                .map_err(|e| Status::internal(format!("match task: {e}")))?;
+        for (match_id, t) in tasks {
+            // One match's panic is that match's failure, not the round's: the others still
+            // report, and its lease expires so the league replays it (up to its attempts).
+            let (outcome, spec) = match t.await {
+                Ok(done) => done,
+                Err(e) => {
+                    tracing::error!(%match_id, error = %e, "match task failed; its lease will expire and the league replay it");
+                    continue;
+                }
+            };
             match outcome {
                 Ok(played) => {
                     let mut req = v1::ReportResultRequest {
