@@ -78,7 +78,8 @@ impl LeagueConfig {
         toml::from_str(text).map_err(|e| e.to_string())
     }
 
-    /// Checks ranges and that the three tokens are set and differ.
+    /// Checks ranges and that the three tokens are set, differ, are at least
+    /// [`TOKEN_BYTES_MIN`] long and are not the shipped examples ([`EXAMPLE_TOKENS`]).
     pub fn validate(&self) -> Result<(), String> {
         let t = &self.tokens;
         if t.worker.is_empty() || t.learner.is_empty() || t.admin.is_empty() {
@@ -86,6 +87,26 @@ impl LeagueConfig {
         }
         if t.worker == t.admin || t.learner == t.admin || t.worker == t.learner {
             return Err("the worker, learner and admin tokens must differ".into());
+        }
+        for (name, token) in [
+            ("worker", &t.worker),
+            ("learner", &t.learner),
+            ("admin", &t.admin),
+        ] {
+            if EXAMPLE_TOKENS.contains(&token.as_str()) {
+                return Err(format!(
+                    "tokens.{name} is the shipped example '{token}': set a secret of your own \
+                     (LEAGUE_{}_TOKEN, or the config file)",
+                    name.to_uppercase()
+                ));
+            }
+            if token.len() < TOKEN_BYTES_MIN {
+                return Err(format!(
+                    "tokens.{name} has {} bytes; tokens need at least {TOKEN_BYTES_MIN} \
+                     (e.g. `openssl rand -hex 16`)",
+                    token.len()
+                ));
+            }
         }
         let l = &self.leases;
         if l.lease_duration_ms == 0 || l.heartbeat_interval_ms == 0 || l.attempts_max == 0 {
@@ -126,6 +147,11 @@ impl LeagueConfig {
         Ok(())
     }
 }
+
+/// Shortest token `validate` accepts (bytes): 16 random bytes' worth of guessing, as hex 32.
+pub const TOKEN_BYTES_MIN: usize = 16;
+/// The tokens of `deploy/league.toml`, refused so the example never guards a real league.
+pub const EXAMPLE_TOKENS: [&str; 3] = ["change-me-worker", "change-me-learner", "change-me-admin"];
 
 /// Bearer tokens per role.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -394,8 +420,20 @@ mod tests {
     #[test]
     fn the_documented_example_parses_and_bad_values_are_refused() {
         let text = include_str!("../../deploy/league.toml");
-        let cfg = LeagueConfig::from_toml(text).expect("deploy/league.toml parses");
+        let mut cfg = LeagueConfig::parse_toml(text).expect("deploy/league.toml parses");
         assert_eq!(cfg.leases, LeaseConfig::default());
+        // Its example tokens are refused until replaced.
+        let e = cfg.validate().unwrap_err();
+        assert!(
+            e.contains("shipped example") && e.contains("LEAGUE_WORKER_TOKEN"),
+            "{e}"
+        );
+        cfg.tokens.worker = "0123456789abcdef-worker".into();
+        cfg.tokens.learner = "0123456789abcdef-learner".into();
+        cfg.tokens.admin = "0123456789abcdef-admin".into();
+        cfg.validate().unwrap();
+        cfg.tokens.admin = "short-admin".into();
+        assert!(cfg.validate().unwrap_err().contains("at least 16"));
         assert!(LeagueConfig::from_toml("bogus = 1").is_err());
         let same = "[tokens]\nworker = \"x\"\nlearner = \"x\"\nadmin = \"y\"";
         assert!(

@@ -85,11 +85,17 @@ impl Tokens {
             .ok()
             .and_then(|v| v.strip_prefix("Bearer "))
             .ok_or_else(|| Status::unauthenticated("malformed authorization header"))?;
-        let held = if token == self.admin {
+        // Every token is compared, each in time independent of where the bytes differ.
+        let (admin, worker, learner) = (
+            ct_eq(token, &self.admin),
+            ct_eq(token, &self.worker),
+            ct_eq(token, &self.learner),
+        );
+        let held = if admin {
             Role::Admin
-        } else if token == self.worker {
+        } else if worker {
             Role::Worker
-        } else if token == self.learner {
+        } else if learner {
             Role::Learner
         } else {
             return Err(Status::unauthenticated("unknown token"));
@@ -102,6 +108,18 @@ impl Tokens {
             )))
         }
     }
+}
+
+/// Whether `a` equals `b`, in time that depends on their lengths only, not on where they
+/// differ (a token check that stops at the first wrong byte tells an attacker how many are
+/// right).
+pub fn ct_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let mut diff = u8::from(a.len() != b.len());
+    for (x, y) in a.iter().zip(b) {
+        diff |= x ^ y;
+    }
+    std::hint::black_box(diff) == 0
 }
 
 /// Wall-clock time in Unix milliseconds.
@@ -716,4 +734,18 @@ pub async fn run(
     league.store.close().await;
     served?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ct_eq;
+
+    #[test]
+    fn constant_time_equality_is_equality() {
+        assert!(ct_eq("0123456789abcdef", "0123456789abcdef"));
+        assert!(!ct_eq("0123456789abcdef", "0123456789abcdeF"));
+        assert!(!ct_eq("0123456789abcdef", "0123456789abcde"));
+        assert!(!ct_eq("", "x"));
+        assert!(ct_eq("", ""));
+    }
 }

@@ -368,9 +368,12 @@ pub struct StoreOptions {
     pub page_count_max: Option<u32>,
 }
 
-/// Bytes the write probe inserts and deletes: enough to need a fresh page when the database is
-/// full (one SQLite page, 4 KiB by default).
-pub const WRITE_PROBE_BYTES: usize = 4096;
+/// Bytes the write probe inserts and deletes: 64 KiB, 16 SQLite pages, more than any of the
+/// league's writes needs except a checkpoint's (a match row with its indexes takes a few
+/// pages), so a store too full for those always fails the probe; health then turns NOT_SERVING
+/// with up to this much room left. (At one page, a probe could still fit where a match did
+/// not.) A checkpoint larger than the room left fails on its own, with the probe passing.
+pub const WRITE_PROBE_BYTES: usize = 64 * 1024;
 
 /// SHA-256 of bytes, lowercase hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {

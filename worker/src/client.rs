@@ -40,7 +40,7 @@ pub struct WorkerArgs {
     )]
     pub coordinator: String,
     /// Worker bearer token.
-    #[arg(long, env = "LEAGUE_WORKER_TOKEN")]
+    #[arg(long, env = "LEAGUE_WORKER_TOKEN", hide_env_values = true)]
     pub token: String,
     /// Matches at once (0 = all cores).
     #[arg(long, default_value_t = 0)]
@@ -410,5 +410,20 @@ async fn upload(
             tracing::debug!(%match_id, chunks = n, steps = r.into_inner().steps_accepted, "trajectories uploaded")
         }
         Err(e) => tracing::warn!(%match_id, error = %e, "trajectories dropped"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::{Args, Command};
+
+    #[test]
+    fn help_never_shows_the_token_from_the_environment() {
+        let cmd = super::WorkerArgs::augment_args(Command::new("worker"));
+        let token = cmd
+            .get_arguments()
+            .find(|a| a.get_id() == "token")
+            .expect("a --token argument");
+        assert!(token.is_hide_env_values_set());
     }
 }
