@@ -87,18 +87,13 @@ impl PaddleChain {
     }
 
     /// Sets the IK weight of the chain joints among `joints` (robot indices) to `weight`
-    /// (clamped to [0, 1]); see [`PaddleChain::weights`].
+    /// (clamped to [0, 1]): see the `weights` field.
     pub fn set_joint_weight(&mut self, joints: &[usize], weight: f64) {
         for (c, j) in self.joints.iter().enumerate() {
             if joints.contains(j) {
                 self.weights[c] = weight.clamp(0.0, 1.0);
             }
         }
-    }
-
-    /// The IK weight of each chain joint (chain order).
-    pub fn weights(&self) -> &[f64] {
-        &self.weights
     }
 
     /// Paddle pose for joint angles `q` (robot order) and carriage `(x, y, yaw)`, with each

@@ -148,7 +148,8 @@ impl LeagueConfig {
     }
 }
 
-/// Shortest token `validate` accepts (bytes): 16 random bytes' worth of guessing, as hex 32.
+/// Shortest token `validate` accepts (bytes). `openssl rand -hex 16` gives 32 bytes (128 random
+/// bits); 16 is the floor below which a token is refused as too guessable.
 pub const TOKEN_BYTES_MIN: usize = 16;
 /// The tokens of `deploy/league.toml`, refused so the example never guards a real league.
 pub const EXAMPLE_TOKENS: [&str; 3] = ["change-me-worker", "change-me-learner", "change-me-admin"];

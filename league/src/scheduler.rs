@@ -46,15 +46,14 @@ struct Entity {
 /// draw the match seeds it drew before. Match ids never come from this stream
 /// ([`League::fresh_id`]).
 pub fn scheduler_rng(seed: u64, matches_stored: u64) -> ChaCha8Rng {
+    if matches_stored == 0 {
+        return ChaCha8Rng::seed_from_u64(seed);
+    }
     // SplitMix64's increment and finaliser: nearby counts give unrelated seeds.
     let mut z = seed ^ matches_stored.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ChaCha8Rng::seed_from_u64(if matches_stored == 0 {
-        seed
-    } else {
-        z ^ (z >> 31)
-    })
+    ChaCha8Rng::seed_from_u64(z ^ (z >> 31))
 }
 
 /// Runs ticks until the process stops.

@@ -635,21 +635,16 @@ async fn write_health(league: Arc<League>, reporter: tonic_health::server::Healt
     use tonic_health::ServingStatus;
     let mut serving = true;
     loop {
-        let ok = match league.store.probe_write().await {
-            Ok(()) => true,
-            Err(e) => {
-                if serving {
-                    tracing::error!(error = %e, "the store cannot write; health is NOT_SERVING until it can");
-                }
-                false
+        let probe = league.store.probe_write().await;
+        let ok = probe.is_ok();
+        match probe {
+            Err(e) if serving => {
+                tracing::error!(error = %e, "the store cannot write; health is NOT_SERVING until it can")
             }
-        };
-        if ok != serving {
-            serving = ok;
-            if ok {
-                tracing::info!("the store writes again; health is SERVING");
-            }
+            Ok(()) if !serving => tracing::info!("the store writes again; health is SERVING"),
+            _ => {}
         }
+        serving = ok;
         let status = if ok {
             ServingStatus::Serving
         } else {

@@ -139,9 +139,9 @@ pub struct Striker {
     strike_x: Option<f64>,
     /// Why the latest prediction found nothing to hit, if it did not.
     last_no_hit: Option<NoHit>,
-    /// Where the latest IK reference puts the blade centre (own frame, m), at the carriage's
-    /// measured pose, before the velocity feed-forward and swing offsets.
-    reference_blade: Option<[f64; 3]>,
+    /// The carriage's measured `(x, y, yaw)` at the latest control step that followed a plan
+    /// (what [`Striker::reference_blade`] places the IK reference at).
+    base_now: Option<[f64; 3]>,
 }
 
 impl std::fmt::Debug for Striker {
@@ -204,7 +204,7 @@ impl Striker {
             last_hit: None,
             strike_x: None,
             last_no_hit: None,
-            reference_blade: None,
+            base_now: None,
             cfg,
         }
     }
@@ -226,7 +226,7 @@ impl Striker {
     /// carriage's measured pose: the reference the joint servos follow, before the velocity
     /// feed-forward and the swing offsets.
     pub fn reference_blade(&self) -> Option<[f64; 3]> {
-        self.reference_blade
+        self.base_now.map(|base| self.blade_at(&self.q, base))
     }
 
     /// The latest control step's IK reference angles of the blade chain's joints (robot index,
@@ -333,6 +333,7 @@ impl Controller for Striker {
             self.noise = None;
             self.strike_x = None;
             self.last_hit = None;
+            self.base_now = None;
             for (q, &s) in self.q.iter_mut().zip(&self.stance) {
                 *q = s as f64;
             }
@@ -423,8 +424,7 @@ impl Controller for Striker {
             );
         };
         solve(&mut self.q, path(lead_tau));
-        let r = self.chain.forward(&self.q, base_now).pos;
-        self.reference_blade = Some([r.x, r.y, r.z]);
+        self.base_now = Some(base_now);
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
         }

@@ -368,6 +368,10 @@ pub struct StoreOptions {
     pub page_count_max: Option<u32>,
 }
 
+/// SQLite's own page limit (`SQLITE_MAX_PAGE_COUNT`, sqlite.org/limits.html): what
+/// `max_page_count` returns to when a store's cap is lifted.
+const SQLITE_PAGE_COUNT_MAX: u32 = 0xFFFF_FFFE;
+
 /// Bytes the write probe inserts and deletes: 64 KiB, 16 SQLite pages, more than any of the
 /// league's writes needs except a checkpoint's (a match row with its indexes takes a few
 /// pages), so a store too full for those always fails the probe; health then turns NOT_SERVING
@@ -450,8 +454,7 @@ impl Store {
         let cap = pages.unwrap_or(0);
         self.page_count_max
             .store(cap, std::sync::atomic::Ordering::Relaxed);
-        // SQLite's own default limit (SQLITE_MAX_PAGE_COUNT).
-        let pragma = if cap > 0 { cap } else { 0xFFFF_FFFE };
+        let pragma = if cap > 0 { cap } else { SQLITE_PAGE_COUNT_MAX };
         sqlx::query(&format!("PRAGMA max_page_count = {pragma}"))
             .execute(&self.writer)
             .await?;

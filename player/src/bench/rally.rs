@@ -75,7 +75,7 @@ pub struct BallRecord {
     /// And the true ball centre and blade centre at the first physics step at or after it.
     pub ball_blade_at_strike: Option<(V3, V3)>,
     /// And the arm at that control step, by the planner's kinematic model.
-    pub arm_at_strike: Option<ArmAtStrike>,
+    pub arm_at_strike: Option<ArmStep>,
     /// For a ball the receiver never touched: every control step's plan and arm, from its first
     /// plan to the point's end.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -145,17 +145,9 @@ impl BallRecord {
     }
 }
 
-/// Where the arm holds the blade at a missed ball's planned strike time (own frame, m): tells an
-/// IK reference that does not reach the plan from joints that do not follow their reference.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct ArmAtStrike {
-    /// The blade centre of the IK reference the servos follow.
-    pub reference: V3,
-    /// The blade centre of the measured joint angles at the measured carriage pose.
-    pub measured: V3,
-}
-
-/// One control step of a missed ball's [`BallRecord::arm_trace`] (own frame, s, m).
+/// Where the arm holds the blade at one control step of a missed ball (own frame, s, m): tells
+/// an IK reference that does not reach the plan from joints that do not follow their reference.
+/// The steps of [`BallRecord::arm_trace`], and [`BallRecord::arm_at_strike`].
 #[derive(Debug, Clone, Serialize)]
 pub struct ArmStep {
     /// Arena time.
@@ -236,41 +228,38 @@ impl RallyRecorder {
             && !b.contact
         {
             let s = &strikers[b.receiver.index()];
+            let o = &out.obs[b.receiver.index()];
             if let Some(p) = s.plan() {
                 b.last_plan = Some(*p);
-                if let Some(reference) = s.reference_blade() {
-                    let o = &out.obs[b.receiver.index()];
-                    let q: Vec<f64> = o.joint_pos.iter().map(|&x| x as f64).collect();
-                    b.arm_trace.push(ArmStep {
-                        t_s: arena.time_s(),
-                        t_strike_s: p.t_strike_s,
-                        plan: p.paddle_pos,
-                        reference,
-                        measured: s.blade_at(&q, o.carriage.map(|x| x as f64)),
-                        joints: s
-                            .reference_joints()
-                            .map(|(j, r)| (j, r, q[j], o.joint_vel[j] as f64))
-                            .collect(),
-                    });
-                }
+            }
+            let arm = |p: &StrikePlan| {
+                let reference = s.reference_blade()?;
+                let q: Vec<f64> = o.joint_pos.iter().map(|&x| x as f64).collect();
+                Some(ArmStep {
+                    t_s: arena.time_s(),
+                    t_strike_s: p.t_strike_s,
+                    plan: p.paddle_pos,
+                    reference,
+                    measured: s.blade_at(&q, o.carriage.map(|x| x as f64)),
+                    joints: s
+                        .reference_joints()
+                        .map(|(j, r)| (j, r, q[j], o.joint_vel[j] as f64))
+                        .collect(),
+                })
+            };
+            if let Some(step) = s.plan().and_then(arm) {
+                b.arm_trace.push(step);
             }
             b.last_no_hit = s.last_no_hit();
             if let Some(p) = b.last_plan
                 && b.carriage_at_strike.is_none()
                 && arena.time_s() >= p.t_strike_s
             {
-                let o = &out.obs[b.receiver.index()];
                 b.carriage_at_strike = Some((
                     o.carriage.map(|x| x as f64),
                     p.base_target.unwrap_or([0.0; 3]),
                 ));
-                if let Some(reference) = s.reference_blade() {
-                    let q: Vec<f64> = o.joint_pos.iter().map(|&x| x as f64).collect();
-                    b.arm_at_strike = Some(ArmAtStrike {
-                        reference,
-                        measured: s.blade_at(&q, o.carriage.map(|x| x as f64)),
-                    });
-                }
+                b.arm_at_strike = arm(&p);
                 // The physics step at the strike time (truth holds every step).
                 if let Some(t) = out
                     .truth
