@@ -41,8 +41,16 @@ pub fn kind_text(k: Option<&v1::PlayerKind>) -> String {
     match k.and_then(|k| k.kind.as_ref()) {
         Some(Kind::Idle(_)) => "idle".into(),
         Some(Kind::Tracker(_)) => "tracker".into(),
-        Some(Kind::Planner(p)) if p.skill_noise == 0.0 => "planner".into(),
-        Some(Kind::Planner(p)) => format!("planner:{}", p.skill_noise),
+        Some(Kind::Planner(p)) => {
+            let mut text = "planner".to_string();
+            if p.skill_noise != 0.0 {
+                text.push_str(&format!(":{}", p.skill_noise));
+            }
+            if p.shots == v1::ShotPolicy::Placed as i32 {
+                text.push_str("+placed");
+            }
+            text
+        }
         Some(Kind::Policy(p)) => format!(
             "policy:{}",
             &p.checkpoint_sha256[..12.min(p.checkpoint_sha256.len())]
@@ -51,21 +59,24 @@ pub fn kind_text(k: Option<&v1::PlayerKind>) -> String {
     }
 }
 
-/// The player kind of `idle`, `tracker`, `planner[:NOISE]` or `policy:SHA256`.
+/// The player kind of `idle`, `tracker`, `planner[:NOISE][+placed]` or `policy:SHA256`.
 pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
     let kind = match s.split_once(':') {
-        None if s == "idle" => Kind::Idle(v1::Empty {}),
-        None if s == "tracker" => Kind::Tracker(v1::Empty {}),
-        None if s == "planner" => Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
-        Some(("planner", n)) => Kind::Planner(v1::PlannerParams {
-            skill_noise: n.parse().with_context(|| format!("skill noise '{n}'"))?,
-        }),
         Some(("policy", sha)) => Kind::Policy(v1::PolicyParams {
             checkpoint_sha256: sha.to_string(),
         }),
-        _ => anyhow::bail!(
-            "unknown player kind '{s}' (idle, tracker, planner[:NOISE], policy:SHA256)"
-        ),
+        _ => match player::PlayerSpec::parse(s).map_err(|e| anyhow::anyhow!("{e}"))? {
+            player::PlayerSpec::Idle => Kind::Idle(v1::Empty {}),
+            player::PlayerSpec::Tracker => Kind::Tracker(v1::Empty {}),
+            player::PlayerSpec::Planner(c) => Kind::Planner(v1::PlannerParams {
+                skill_noise: c.skill_noise,
+                shots: match c.plan.shots.policy {
+                    player::plan::ShotPolicy::Centre => v1::ShotPolicy::Centre,
+                    player::plan::ShotPolicy::Placed => v1::ShotPolicy::Placed,
+                } as i32,
+            }),
+            player::PlayerSpec::Policy(_) => unreachable!("policy: is matched above"),
+        },
     };
     Ok(v1::PlayerKind { kind: Some(kind) })
 }

@@ -139,7 +139,16 @@ pub fn kind_to_json(kind: &v1::PlayerKind) -> Result<String, Status> {
             if !(p.skill_noise.is_finite() && p.skill_noise >= 0.0) {
                 return Err(Status::invalid_argument("planner skill_noise must be >= 0"));
             }
-            serde_json::json!({"kind": "planner", "skill_noise": p.skill_noise})
+            match v1::ShotPolicy::try_from(p.shots) {
+                // The centre policy's JSON is the one stored before shot policies existed.
+                Ok(v1::ShotPolicy::Centre) => {
+                    serde_json::json!({"kind": "planner", "skill_noise": p.skill_noise})
+                }
+                Ok(v1::ShotPolicy::Placed) => serde_json::json!(
+                    {"kind": "planner", "skill_noise": p.skill_noise, "shots": "placed"}
+                ),
+                Err(_) => return Err(Status::invalid_argument("unknown planner shot policy")),
+            }
         }
         Some(Kind::Policy(p)) => {
             if !proto::is_sha256_hex(&p.checkpoint_sha256) {
@@ -162,6 +171,11 @@ pub fn kind_from_json(s: &str) -> Option<v1::PlayerKind> {
         "tracker" => Kind::Tracker(v1::Empty {}),
         "planner" => Kind::Planner(v1::PlannerParams {
             skill_noise: v.get("skill_noise").and_then(|x| x.as_f64()).unwrap_or(0.0),
+            shots: match v.get("shots").and_then(|x| x.as_str()) {
+                None | Some("centre") => v1::ShotPolicy::Centre,
+                Some("placed") => v1::ShotPolicy::Placed,
+                Some(_) => return None,
+            } as i32,
         }),
         "policy" => Kind::Policy(v1::PolicyParams {
             checkpoint_sha256: v.get("checkpoint_sha256")?.as_str()?.to_string(),

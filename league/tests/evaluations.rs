@@ -155,7 +155,10 @@ async fn an_evaluation_runs_as_jobs_and_sums_their_counts_once() {
     let p = add(
         &mut s,
         "planner",
-        Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+        Kind::Planner(v1::PlannerParams {
+            skill_noise: 0.0,
+            ..Default::default()
+        }),
     )
     .await;
     let mut events = s
@@ -397,7 +400,10 @@ async fn a_published_version_replaces_the_followed_one_only_when_the_sprt_accept
     let p = add(
         &mut s,
         "student",
-        Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+        Kind::Planner(v1::PlannerParams {
+            skill_noise: 0.0,
+            ..Default::default()
+        }),
     )
     .await;
     let w = register(&mut s, 4).await;

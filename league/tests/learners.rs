@@ -78,7 +78,10 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
                 name: "student".into(),
                 role: "main".into(),
                 kind: Some(v1::PlayerKind {
-                    kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: 0.0 })),
+                    kind: Some(Kind::Planner(v1::PlannerParams {
+                        skill_noise: 0.0,
+                        ..Default::default()
+                    })),
                 }),
                 checkpoint: vec![],
             },

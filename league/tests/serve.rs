@@ -81,7 +81,10 @@ fn planner(name: &str) -> v1::AddPlayerRequest {
         name: name.into(),
         role: "anchor".into(),
         kind: Some(v1::PlayerKind {
-            kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: 0.0 })),
+            kind: Some(Kind::Planner(v1::PlannerParams {
+                skill_noise: 0.0,
+                ..Default::default()
+            })),
         }),
         checkpoint: vec![],
     }
@@ -181,7 +184,10 @@ async fn health_reflection_tokens_and_players() {
     );
     let mut neg = planner("y");
     neg.kind = Some(v1::PlayerKind {
-        kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: -1.0 })),
+        kind: Some(Kind::Planner(v1::PlannerParams {
+            skill_noise: -1.0,
+            ..Default::default()
+        })),
     });
     assert_eq!(
         c.add_player(with_token(neg, Some("a-token")))
@@ -190,6 +196,31 @@ async fn health_reflection_tokens_and_players() {
             .code(),
         tonic::Code::InvalidArgument
     );
+    let mut wild = planner("z");
+    wild.kind = Some(v1::PlayerKind {
+        kind: Some(Kind::Planner(v1::PlannerParams {
+            skill_noise: 0.0,
+            shots: 7,
+        })),
+    });
+    assert_eq!(
+        c.add_player(with_token(wild, Some("a-token")))
+            .await
+            .unwrap_err()
+            .code(),
+        tonic::Code::InvalidArgument
+    );
+    // A placed-shot planner is stored and listed as one.
+    let mut placed = planner("placed");
+    placed.kind = Some(v1::PlayerKind {
+        kind: Some(Kind::Planner(v1::PlannerParams {
+            skill_noise: 0.25,
+            shots: v1::ShotPolicy::Placed as i32,
+        })),
+    });
+    c.add_player(with_token(placed.clone(), Some("a-token")))
+        .await
+        .unwrap();
     let listed = c
         .list_players(v1::ListPlayersRequest {
             include_retired: true,
@@ -197,8 +228,16 @@ async fn health_reflection_tokens_and_players() {
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(listed.players.len(), 1);
-    assert_eq!(listed.players[0].kind, p.kind);
+    assert_eq!(listed.players.len(), 2);
+    let kind_of = |name: &str| {
+        listed
+            .players
+            .iter()
+            .find(|x| x.name == name)
+            .and_then(|x| x.kind.clone())
+    };
+    assert_eq!(kind_of(&p.name), p.kind);
+    assert_eq!(kind_of("placed"), placed.kind);
     // Unknown match: NOT_FOUND; a malformed page token: INVALID_ARGUMENT.
     let m = c
         .get_match(v1::GetMatchRequest {

@@ -10,7 +10,7 @@ pub enum PlayerError {
     Config(String),
     /// An unknown player kind.
     #[error(
-        "unknown player kind '{0}' (expected idle, tracker, planner, planner:NOISE or policy:FILE)"
+        "unknown player kind '{0}' (expected idle, tracker, planner[:NOISE][+placed] or policy:FILE)"
     )]
     UnknownKind(String),
 }

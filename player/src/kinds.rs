@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use crate::error::PlayerError;
 use crate::learned::{Checkpoint, PolicyPlayer};
+use crate::plan::ShotPolicy;
 use crate::striker::{PlannerConfig, Striker};
 
 /// A player: its kind and parameters.
@@ -71,7 +72,8 @@ impl std::fmt::Debug for PolicyRef {
 }
 
 impl PlayerSpec {
-    /// Parses `idle`, `tracker`, `planner`, `planner:NOISE` (skill noise, e.g. `planner:0.5`)
+    /// Parses `idle`, `tracker`, `planner`, `planner:NOISE` (skill noise, e.g. `planner:0.5`),
+    /// either planner with `+placed` (placed shots, e.g. `planner+placed`, `planner:0.5+placed`)
     /// or `policy:FILE` (a checkpoint file, loaded and hashed).
     pub fn parse(s: &str) -> Result<Self, PlayerError> {
         if let Some(path) = s.strip_prefix("policy:") {
@@ -79,34 +81,53 @@ impl PlayerSpec {
                 .map_err(|e| PlayerError::Config(format!("reading checkpoint {path}: {e}")))?;
             return Self::policy(&bytes, None);
         }
-        match s.split_once(':') {
-            None => match s {
-                "idle" => Ok(Self::Idle),
-                "tracker" => Ok(Self::Tracker),
-                "planner" => Ok(Self::Planner(Box::default())),
-                other => Err(PlayerError::UnknownKind(other.into())),
+        let (base, shots) = match s.split_once('+') {
+            Some((base, shots)) => (
+                base,
+                ShotPolicy::parse(shots).ok_or_else(|| {
+                    PlayerError::Config(format!("unknown shot policy '{shots}' (centre, placed)"))
+                })?,
+            ),
+            None => (s, ShotPolicy::Centre),
+        };
+        let noise = match base.split_once(':') {
+            None => match base {
+                "idle" | "tracker" if shots != ShotPolicy::Centre || base != s => {
+                    return Err(PlayerError::Config(format!(
+                        "'{base}' takes no shot policy"
+                    )));
+                }
+                "idle" => return Ok(Self::Idle),
+                "tracker" => return Ok(Self::Tracker),
+                "planner" => 0.0,
+                other => return Err(PlayerError::UnknownKind(other.into())),
             },
-            Some(("planner", noise)) => {
-                let n: f64 = noise.parse().map_err(|_| {
-                    PlayerError::Config(format!("planner skill noise '{noise}' is not a number"))
-                })?;
-                Self::planner(n)
-            }
-            Some((kind, _)) => Err(PlayerError::UnknownKind(kind.into())),
-        }
+            Some(("planner", noise)) => noise.parse().map_err(|_| {
+                PlayerError::Config(format!("planner skill noise '{noise}' is not a number"))
+            })?,
+            Some((kind, _)) => return Err(PlayerError::UnknownKind(kind.into())),
+        };
+        Self::planner_with(noise, shots)
     }
 
     /// The planner with skill noise `noise` (>= 0; 0 is the rating anchor).
     pub fn planner(noise: f64) -> Result<Self, PlayerError> {
+        Self::planner_with(noise, ShotPolicy::Centre)
+    }
+
+    /// The planner with skill noise `noise` and shot policy `shots`.
+    pub fn planner_with(noise: f64, shots: ShotPolicy) -> Result<Self, PlayerError> {
         if !(noise.is_finite() && noise >= 0.0) {
             return Err(PlayerError::Config(format!(
                 "skill noise must be >= 0, got {noise}"
             )));
         }
-        Ok(Self::Planner(Box::new(PlannerConfig {
+        let mut cfg = PlannerConfig {
             skill_noise: noise,
             ..PlannerConfig::default()
-        })))
+        };
+        cfg.plan.shots.policy = shots;
+        Ok(Self::Planner(Box::new(cfg)))
     }
 
     /// A policy from checkpoint bytes, checked against `sha256` when given, loaded for
@@ -126,8 +147,16 @@ impl PlayerSpec {
         match self {
             Self::Idle => "idle".into(),
             Self::Tracker => "tracker".into(),
-            Self::Planner(c) if c.skill_noise == 0.0 => "planner".into(),
-            Self::Planner(c) => format!("planner:{}", c.skill_noise),
+            Self::Planner(c) => {
+                let mut name = "planner".to_string();
+                if c.skill_noise != 0.0 {
+                    name.push_str(&format!(":{}", c.skill_noise));
+                }
+                if c.plan.shots.policy != ShotPolicy::Centre {
+                    name.push_str(&format!("+{}", c.plan.shots.policy.as_str()));
+                }
+                name
+            }
             Self::Policy(p) => format!("policy:{}", &p.sha256[..12.min(p.sha256.len())]),
         }
     }
@@ -155,7 +184,14 @@ mod tests {
 
     #[test]
     fn specs_parse_and_name_themselves() {
-        for s in ["idle", "tracker", "planner", "planner:0.5"] {
+        for s in [
+            "idle",
+            "tracker",
+            "planner",
+            "planner:0.5",
+            "planner+placed",
+            "planner:0.5+placed",
+        ] {
             assert_eq!(PlayerSpec::parse(s).unwrap().name(), s);
         }
         for bad in [
@@ -165,6 +201,9 @@ mod tests {
             "planner:-1",
             "planner:nan",
             "idle:1",
+            "idle+placed",
+            "planner+wild",
+            "planner:0.5+",
         ] {
             assert!(PlayerSpec::parse(bad).is_err(), "{bad}");
         }

@@ -55,6 +55,159 @@ pub struct PlanConfig {
     /// The executed shot's systematic error, inverted when planning (fitted by `planner
     /// calibrate` from recorded contacts).
     pub aim: AimCorrection,
+    /// Where each return is aimed: always the target above, or placed per ball.
+    pub shots: ShotSelection,
+}
+
+/// How a player picks where its returns land.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShotPolicy {
+    /// Every return to [`PlanConfig::target_depth`] / [`PlanConfig::target_y_m`] over
+    /// [`PlanConfig::net_margin_m`]: the ball the opponent finds easiest, so the rally default
+    /// (planner against planner it keeps rallies longest, `docs/results/planner.md`).
+    #[default]
+    Centre,
+    /// A landing point and arc drawn per incoming ball within [`ShotSelection`]'s ranges, and
+    /// drawn back toward the centre target the harder the incoming ball is to return.
+    Placed,
+}
+
+impl ShotPolicy {
+    /// The policy's name in configs and player kinds (`centre`, `placed`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Centre => "centre",
+            Self::Placed => "placed",
+        }
+    }
+
+    /// Parses [`ShotPolicy::as_str`]'s names.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "centre" => Some(Self::Centre),
+            "placed" => Some(Self::Placed),
+            _ => None,
+        }
+    }
+}
+
+/// Shot selection: where a placed return may land and how high it may pass the net, and which
+/// incoming balls leave room to place it.
+///
+/// The ranges cover what a serve puts on a receiver's half (the arena's serve machine, g1
+/// receiver, 320 serves: bounce 0.34-0.83 m from the end line, p10-p90, i.e. a depth of
+/// 0.39-0.75 of the half from the net; crossing the hitting plane at y -0.38 to +0.16 m), so a
+/// placed ball stays one the receiving striker was built for. How freely a ball is placed
+/// follows what the striker returns reliably (fixed plane, 600 points): 91 % of balls struck
+/// within 0.5 m/s of their apex, 60 % of those falling faster than 1.5 m/s; 91 % of balls
+/// struck with their centre at 0.95-1.0 m (0.17-0.22 m above a ball resting on the table), 49 %
+/// below 0.8 m (0.02 m above it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ShotSelection {
+    /// Centre (the default) or placed.
+    pub policy: ShotPolicy,
+    /// Landing depth range, as fractions of the opponent's half from the net.
+    pub depth: [f64; 2],
+    /// Largest landing |y| (m; the table's half width is 0.7625).
+    pub side_m_max: f64,
+    /// Largest clearance over the net a placed ball is given (m; the smallest is
+    /// [`PlanConfig::net_margin_m`]): a higher arc is slower and bounces higher.
+    pub net_margin_m_max: f64,
+    /// Vertical speed at the strike up to which a ball counts as easy (m/s).
+    pub easy_vz_mps: f64,
+    /// Vertical speed at the strike from which it counts as hard: played to the centre (m/s).
+    pub hard_vz_mps: f64,
+    /// Height of the ball's centre at the strike above a ball resting on the table from which
+    /// it counts as easy (m).
+    pub easy_height_m: f64,
+    /// That height at or below which it counts as hard (m).
+    pub hard_height_m: f64,
+}
+
+impl Default for ShotSelection {
+    fn default() -> Self {
+        Self {
+            policy: ShotPolicy::Centre,
+            depth: [0.39, 0.75],
+            side_m_max: 0.45,
+            net_margin_m_max: 0.25,
+            easy_vz_mps: 0.5,
+            hard_vz_mps: 1.5,
+            easy_height_m: 0.17,
+            hard_height_m: 0.02,
+        }
+    }
+}
+
+/// One incoming ball's draw for a placed shot: where in the ranges it aims (each in `[0, 1]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ShotDraw {
+    /// Along [`ShotSelection::depth`].
+    pub depth: f64,
+    /// Across `[-side_m_max, side_m_max]`.
+    pub side: f64,
+    /// Along `[net_margin_m, net_margin_m_max]`.
+    pub arc: f64,
+}
+
+impl ShotSelection {
+    /// How freely a ball struck as `hit` predicts can be placed: 1 for an easy ball (near its
+    /// apex, high), 0 for a hard one (falling or rising fast, low), linear between; the lesser
+    /// of the two.
+    pub fn freedom(&self, hit: &HitPrediction, table: &TableGeometry, radius_m: f64) -> f64 {
+        // 1 at or below `easy_vz_mps`, 0 at or above `hard_vz_mps`, linear between.
+        let vz = hit.vel[2].abs();
+        let by_vz = if self.hard_vz_mps > self.easy_vz_mps {
+            ((self.hard_vz_mps - vz) / (self.hard_vz_mps - self.easy_vz_mps)).clamp(0.0, 1.0)
+        } else {
+            f64::from(u8::from(vz <= self.easy_vz_mps))
+        };
+        // 1 at or above `easy_height_m`, 0 at or below `hard_height_m`.
+        let h = hit.pos[2] - (table.height_m + radius_m);
+        let by_height = if self.easy_height_m > self.hard_height_m {
+            ((h - self.hard_height_m) / (self.easy_height_m - self.hard_height_m)).clamp(0.0, 1.0)
+        } else {
+            f64::from(u8::from(h >= self.easy_height_m))
+        };
+        by_vz.min(by_height)
+    }
+
+    /// The landing target and net clearance of a ball: the centre target for
+    /// [`ShotPolicy::Centre`] or without a draw; else the draw's point within the ranges, moved
+    /// toward the centre target by the ball's lack of [`ShotSelection::freedom`].
+    pub fn aim(
+        &self,
+        cfg: &PlanConfig,
+        table: &TableGeometry,
+        radius_m: f64,
+        hit: &HitPrediction,
+        draw: Option<ShotDraw>,
+    ) -> (V3, f64) {
+        let centre = (cfg.target_depth, cfg.target_y_m, cfg.net_margin_m);
+        let (depth, y, margin) = match (self.policy, draw) {
+            (ShotPolicy::Placed, Some(d)) => {
+                let f = self.freedom(hit, table, radius_m);
+                let lerp = |a: f64, b: f64, u: f64| a + (b - a) * u.clamp(0.0, 1.0);
+                let depth = lerp(self.depth[0], self.depth[1], d.depth);
+                let y = lerp(-self.side_m_max, self.side_m_max, d.side);
+                let margin = lerp(cfg.net_margin_m, self.net_margin_m_max, d.arc);
+                (
+                    lerp(centre.0, depth, f),
+                    lerp(centre.1, y, f),
+                    lerp(centre.2, margin, f),
+                )
+            }
+            _ => centre,
+        };
+        let target = [
+            table.net_x_m() + depth * table.length_m / 2.0,
+            y,
+            table.height_m + radius_m,
+        ];
+        (target, margin)
+    }
 }
 
 /// How the outgoing ball velocity the striker produces differs, systematically, from the one it
@@ -178,6 +331,7 @@ impl Default for PlanConfig {
             racket_speed_mps_max: 6.0,
             own_end_margin_m: 0.03,
             aim: AimCorrection::default(),
+            shots: ShotSelection::default(),
         }
     }
 }
@@ -313,11 +467,32 @@ pub fn plan_strike(
     half_thickness_m: f64,
     base_y_m: f64,
 ) -> Option<StrikePlan> {
-    let target = [
-        table.net_x_m() + cfg.target_depth * table.length_m / 2.0,
-        cfg.target_y_m,
-        table.height_m + model.radius_m,
-    ];
+    let (target, margin) = cfg.shots.aim(cfg, table, model.radius_m, hit, None);
+    plan_strike_to(
+        hit,
+        model,
+        table,
+        cfg,
+        half_thickness_m,
+        base_y_m,
+        target,
+        margin,
+    )
+}
+
+/// [`plan_strike`] to a given landing target over a given net clearance (m), as
+/// [`ShotSelection::aim`] chooses them.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_strike_to(
+    hit: &HitPrediction,
+    model: &BallModel,
+    table: &TableGeometry,
+    cfg: &PlanConfig,
+    half_thickness_m: f64,
+    base_y_m: f64,
+    target: V3,
+    net_margin_m: f64,
+) -> Option<StrikePlan> {
     let net_top = table.height_m + table.net_height_m + model.radius_m;
     let e = model.paddle_restitution;
     let mut t = cfg.flight_time_s[0];
@@ -340,7 +515,7 @@ pub fn plan_strike(
         let Some((v_out, z_net)) = solved else {
             continue;
         };
-        if !z_net.is_some_and(|z| z >= net_top + cfg.net_margin_m) {
+        if !z_net.is_some_and(|z| z >= net_top + net_margin_m) {
             continue;
         }
         let k = model.paddle_tangential;
@@ -555,6 +730,84 @@ mod tests {
         let produced = bias.apply(plan.ball_vel_cmd);
         for (p, want) in produced.iter().zip(plan.ball_vel_out) {
             assert!((p - want).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn placed_shots_stay_in_their_ranges_and_play_hard_balls_to_the_centre() {
+        let model = BallModel::new(&BallModelConfig::default());
+        let table = TableGeometry::default();
+        let r = model.radius_m;
+        let mut cfg = PlanConfig {
+            aim: AimCorrection::NONE,
+            ..PlanConfig::default()
+        };
+        let centre = cfg.shots.aim(&cfg, &table, r, &easy_hit(), None);
+        let draw = ShotDraw {
+            depth: 1.0,
+            side: 0.0,
+            arc: 1.0,
+        };
+        // The centre policy ignores a draw.
+        assert_eq!(
+            cfg.shots.aim(&cfg, &table, r, &easy_hit(), Some(draw)),
+            centre
+        );
+        cfg.shots.policy = ShotPolicy::Placed;
+        let (target, margin) = cfg.shots.aim(&cfg, &table, r, &easy_hit(), Some(draw));
+        let deep = table.net_x_m() + cfg.shots.depth[1] * table.length_m / 2.0;
+        assert!((target[0] - deep).abs() < 1e-9, "{target:?}");
+        assert!(
+            (target[1] + cfg.shots.side_m_max).abs() < 1e-9,
+            "{target:?}"
+        );
+        assert!((margin - cfg.shots.net_margin_m_max).abs() < 1e-9);
+        // A ball falling fast at the strike is played to the centre; one half-way is half-way.
+        let mut hard = easy_hit();
+        hard.vel[2] = -cfg.shots.hard_vz_mps - 0.1;
+        assert_eq!(cfg.shots.aim(&cfg, &table, r, &hard, Some(draw)), centre);
+        let mut half = easy_hit();
+        half.vel[2] = -0.5 * (cfg.shots.easy_vz_mps + cfg.shots.hard_vz_mps);
+        let (t_half, _) = cfg.shots.aim(&cfg, &table, r, &half, Some(draw));
+        assert!((t_half[1] - 0.5 * (centre.0[1] + target[1])).abs() < 1e-9);
+        // So is a low one.
+        let mut low = easy_hit();
+        low.pos[2] = table.height_m + r + cfg.shots.hard_height_m - 0.01;
+        assert_eq!(cfg.shots.aim(&cfg, &table, r, &low, Some(draw)), centre);
+        // And the plan to the placed target lands there, over the higher arc.
+        let plan = plan_strike_to(
+            &easy_hit(),
+            &model,
+            &table,
+            &cfg,
+            0.006,
+            0.0,
+            target,
+            margin,
+        )
+        .unwrap();
+        assert_eq!(plan.target, target);
+        let mut t = 0.3;
+        while t < 1.05 {
+            let (land, z_net) = fly(&model, plan.ball_pos, plan.ball_vel_out, t, table.net_x_m());
+            if (land[0] - target[0]).abs() < 2e-3 {
+                assert!((land[1] - target[1]).abs() < 2e-3, "{land:?}");
+                let top = table.height_m + table.net_height_m + r;
+                assert!(z_net.unwrap() >= top + margin - 1e-3, "{z_net:?}");
+                return;
+            }
+            t += 0.01;
+        }
+        panic!("the placed shot never reaches its target");
+    }
+
+    fn easy_hit() -> HitPrediction {
+        HitPrediction {
+            t_hit_s: 1.0,
+            pos: [0.35, -0.2, 0.97],
+            vel: [-4.0, 0.3, 0.1],
+            spin: [0.0; 3],
+            own_bounces: 1,
         }
     }
 }

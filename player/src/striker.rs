@@ -13,14 +13,14 @@ use arena::obs::{Action, Observation};
 use arena::robot::RobotModel;
 use arena::scripted::Controller;
 use nalgebra::Vector3;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::estimate::{self, BallEstimator, EstimatorConfig};
 use crate::model::{BallModel, BallModelConfig, TableGeometry};
-use crate::plan::{PlanConfig, StrikePlan, plan_strike};
+use crate::plan::{PlanConfig, ShotDraw, ShotPolicy, StrikePlan, plan_strike, plan_strike_to};
 use crate::predict::{HitPrediction, NoHit, ShortBall, predict_strike};
 use crate::swing::Swing;
 
@@ -133,6 +133,8 @@ pub struct Striker {
     rng: ChaCha8Rng,
     /// Skill-noise draw for the current incoming ball: (dx, dy, dz, dt, speed factor).
     noise: Option<[f64; 5]>,
+    /// Shot-selection draw for the current incoming ball (placed shots only).
+    shot: Option<ShotDraw>,
     plan: Option<StrikePlan>,
     last_hit: Option<HitPrediction>,
     /// The strike plane chosen for the current incoming ball, once locked.
@@ -200,6 +202,7 @@ impl Striker {
             offsets: vec![0.0; 8],
             rng: ChaCha8Rng::seed_from_u64(seed),
             noise: None,
+            shot: None,
             plan: None,
             last_hit: None,
             strike_x: None,
@@ -301,14 +304,37 @@ impl Striker {
                     hit.t_hit_s += noise[3];
                 }
                 self.last_hit = Some(hit);
-                if let Some(mut plan) = plan_strike(
+                let plan_cfg = &self.cfg.plan;
+                if plan_cfg.shots.policy == ShotPolicy::Placed && self.shot.is_none() {
+                    let mut u = || -> f64 { self.rng.random::<f64>() };
+                    self.shot = Some(ShotDraw {
+                        depth: u(),
+                        side: u(),
+                        arc: u(),
+                    });
+                }
+                let (target, margin) =
+                    plan_cfg
+                        .shots
+                        .aim(plan_cfg, &self.table, self.model.radius_m, &hit, self.shot);
+                let ht = self.half_thickness_m;
+                // A placed shot the limits refuse falls back to the centre target.
+                let planned = plan_strike_to(
                     &hit,
                     &self.model,
                     &self.table,
-                    &self.cfg.plan,
-                    self.half_thickness_m,
+                    plan_cfg,
+                    ht,
                     base_y,
-                ) {
+                    target,
+                    margin,
+                )
+                .or_else(|| {
+                    self.shot.and_then(|_| {
+                        plan_strike(&hit, &self.model, &self.table, plan_cfg, ht, base_y)
+                    })
+                });
+                if let Some(mut plan) = planned {
                     if let Some(n) = self.noise {
                         plan.paddle_vel = plan.paddle_vel.map(|v| v * (1.0 + n[4]));
                     }
@@ -331,6 +357,7 @@ impl Controller for Striker {
             self.estimator.reset();
             self.plan = None;
             self.noise = None;
+            self.shot = None;
             self.strike_x = None;
             self.last_hit = None;
             self.base_now = None;
@@ -357,6 +384,7 @@ impl Controller for Striker {
         if tau < -self.cfg.follow_s {
             self.plan = None;
             self.noise = None;
+            self.shot = None;
             self.strike_x = None;
             return action;
         }

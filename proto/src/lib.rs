@@ -34,6 +34,7 @@ mod tests {
                 kind: Some(v1::PlayerKind {
                     kind: Some(v1::player_kind::Kind::Planner(v1::PlannerParams {
                         skill_noise: 0.5,
+                        shots: v1::ShotPolicy::Placed as i32,
                     })),
                 }),
             }],

@@ -19,6 +19,7 @@ use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::batched::BatchedNet;
 use player::learned::PolicyPlayer;
+use player::plan::ShotPolicy;
 use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
 use player::{PlayerError, PlayerSpec};
 use proto::v1::{self, player_kind::Kind};
@@ -87,7 +88,13 @@ pub fn player_spec_in(
         Some(Kind::Idle(_)) => Ok(PlayerSpec::Idle),
         Some(Kind::Tracker(_)) => Ok(PlayerSpec::Tracker),
         Some(Kind::Planner(p)) => {
-            PlayerSpec::planner(p.skill_noise).map_err(|e| PlayError::Spec(e.to_string()))
+            let shots = match v1::ShotPolicy::try_from(p.shots) {
+                Ok(v1::ShotPolicy::Centre) => ShotPolicy::Centre,
+                Ok(v1::ShotPolicy::Placed) => ShotPolicy::Placed,
+                Err(_) => return Err(PlayError::Spec(format!("unknown shot policy {}", p.shots))),
+            };
+            PlayerSpec::planner_with(p.skill_noise, shots)
+                .map_err(|e| PlayError::Spec(e.to_string()))
         }
         Some(Kind::Policy(p)) => {
             let bytes = cache.local(&p.checkpoint_sha256).ok_or_else(|| {
@@ -514,7 +521,10 @@ mod tests {
     #[test]
     fn planner_beats_idle_and_replays_identically() {
         let s = spec(
-            Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+            Kind::Planner(v1::PlannerParams {
+                skill_noise: 0.0,
+                ..Default::default()
+            }),
             Kind::Idle(v1::Empty {}),
             4,
         );
@@ -528,7 +538,10 @@ mod tests {
     #[test]
     fn trajectories_are_recorded_for_the_sides_asked_for() {
         let mut s = spec(
-            Kind::Planner(v1::PlannerParams { skill_noise: 0.0 }),
+            Kind::Planner(v1::PlannerParams {
+                skill_noise: 0.0,
+                ..Default::default()
+            }),
             Kind::Idle(v1::Empty {}),
             6,
         );

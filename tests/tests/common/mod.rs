@@ -199,7 +199,10 @@ pub fn authed<T>(msg: T, token: &str) -> tonic::Request<T> {
 
 pub fn planner(noise: f64) -> v1::PlayerKind {
     v1::PlayerKind {
-        kind: Some(Kind::Planner(v1::PlannerParams { skill_noise: noise })),
+        kind: Some(Kind::Planner(v1::PlannerParams {
+            skill_noise: noise,
+            ..Default::default()
+        })),
     }
 }
 
