@@ -23,7 +23,7 @@ pub struct Target {
 
 /// A LeagueService client.
 pub async fn connect(url: &str) -> Result<LeagueServiceClient<Channel>> {
-    let ch = tonic::transport::Endpoint::from_shared(url.to_string())
+    let ch = proto::endpoint(url)
         .with_context(|| format!("coordinator URL {url}"))?
         .connect()
         .await

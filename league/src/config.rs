@@ -141,6 +141,21 @@ impl LeagueConfig {
         if !(rate_ok(p.alpha) && rate_ok(p.beta) && p.elo1 > p.elo0 && p.pairs_max > 0) {
             return Err("promotion: alpha and beta in (0, 0.5), elo1 > elo0, pairs_max > 0".into());
         }
+        let lim = &self.limits;
+        for (name, v) in [
+            (
+                "connection_streams_max",
+                u64::from(lim.connection_streams_max),
+            ),
+            ("connection_calls_max", lim.connection_calls_max as u64),
+            ("call_timeout_ms", lim.call_timeout_ms),
+            ("keepalive_interval_ms", lim.keepalive_interval_ms),
+            ("keepalive_timeout_ms", lim.keepalive_timeout_ms),
+        ] {
+            if v == 0 {
+                return Err(format!("limits.{name} must be > 0"));
+            }
+        }
         if self.limits.message_bytes_max < 64 * 1024 {
             return Err("limits.message_bytes_max must be at least 64 KiB".into());
         }
@@ -336,6 +351,22 @@ pub struct LimitsConfig {
     /// Most lease ids one Heartbeat may name (each is one UPDATE inside the writer's
     /// transaction). 1,024: a worker holds at most one lease per match slot.
     pub heartbeat_leases_max: usize,
+    /// Most concurrent HTTP/2 streams (calls) one connection may open: 100, the smallest value
+    /// RFC 9113 (section 6.5.2) recommends a peer allow.
+    pub connection_streams_max: u32,
+    /// Most calls of one connection handled at once (more wait): 64. A worker runs one call
+    /// at a time per loop and a learner a handful; 64 leaves a dashboard or script room.
+    pub connection_calls_max: usize,
+    /// Longest a call may take before the server answers DEADLINE_EXCEEDED (ms), counted until
+    /// its response starts, so a client stream's upload is within it and a server stream's
+    /// reply is not: 60,000, enough for a 64 MiB AddPlayer over a 10 Mbit/s link.
+    pub call_timeout_ms: u64,
+    /// Interval of the HTTP/2 pings that find dead peers on idle connections (ms): 20,000, as
+    /// gRPC's keepalive guidance (gRFC A8) suggests for servers that want to notice them.
+    pub keepalive_interval_ms: u64,
+    /// How long a ping may go unanswered before the connection is dropped (ms): 20,000 (gRPC's
+    /// default keepalive timeout).
+    pub keepalive_timeout_ms: u64,
 }
 
 impl Default for LimitsConfig {
@@ -347,6 +378,11 @@ impl Default for LimitsConfig {
             learner_queue_chunks: 256,
             worker_cores_max: 1_024,
             heartbeat_leases_max: 1_024,
+            connection_streams_max: 100,
+            connection_calls_max: 64,
+            call_timeout_ms: 60_000,
+            keepalive_interval_ms: 20_000,
+            keepalive_timeout_ms: 20_000,
         }
     }
 }

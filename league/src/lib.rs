@@ -17,6 +17,7 @@
 pub mod config;
 pub mod core;
 pub mod evaluations;
+pub mod gate;
 pub mod learners;
 pub mod matchmaking;
 pub mod promotion;

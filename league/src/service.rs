@@ -77,7 +77,12 @@ impl Tokens {
     /// Checks the request's `authorization: Bearer <token>` for `role`: none or unknown is
     /// UNAUTHENTICATED, another role's token is PERMISSION_DENIED.
     pub fn check<T>(&self, req: &Request<T>, role: Role) -> Result<(), Status> {
-        let Some(value) = req.metadata().get("authorization") else {
+        self.check_headers(req.metadata().as_ref(), role)
+    }
+
+    /// [`Tokens::check`] on a call's HTTP headers (what [`crate::gate`] reads before the body).
+    pub fn check_headers(&self, headers: &http::HeaderMap, role: Role) -> Result<(), Status> {
+        let Some(value) = headers.get("authorization") else {
             return Err(Status::unauthenticated("missing bearer token"));
         };
         let token = value
@@ -718,7 +723,18 @@ pub async fn run(
         shutdown.await;
         closer.close_streams();
     };
+    let limits = &league.cfg.limits;
+    let ms = std::time::Duration::from_millis;
     let served = tonic::transport::Server::builder()
+        .max_concurrent_streams(limits.connection_streams_max)
+        .concurrency_limit_per_connection(limits.connection_calls_max)
+        .timeout(ms(limits.call_timeout_ms))
+        .http2_keepalive_interval(Some(ms(limits.keepalive_interval_ms)))
+        .http2_keepalive_timeout(Some(ms(limits.keepalive_timeout_ms)))
+        .layer(crate::gate::GateLayer::new(
+            Arc::new(league.tokens.clone()),
+            limit,
+        ))
         .add_service(health)
         .add_service(reflection)
         .add_service(users)

@@ -624,3 +624,63 @@ async fn absurd_worker_sizes_are_refused_before_any_work_with_the_limit_named() 
     let _ = stop.send(());
     handle.await.unwrap();
 }
+
+#[tokio::test]
+async fn tokens_are_checked_before_bodies_and_open_calls_are_held_to_the_message_limit() {
+    use proto::v1::learner_service_client::LearnerServiceClient;
+    let (_dir, url, stop, handle) = start().await;
+    let channel = connect(url).await;
+    let mut c = LeagueServiceClient::new(channel.clone())
+        .max_encoding_message_size(usize::MAX)
+        .max_decoding_message_size(64 * 1024 * 1024);
+    // 8 MiB of checkpoint without a token, or with another role's: refused by the token alone.
+    let big = v1::AddPlayerRequest {
+        checkpoint: vec![7u8; 8 * 1024 * 1024],
+        ..planner("big")
+    };
+    let e = c
+        .add_player(with_token(big.clone(), None))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::Unauthenticated, "{e:?}");
+    let e = c
+        .add_player(with_token(big.clone(), Some("w-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::PermissionDenied, "{e:?}");
+    // The admin's 8 MiB request is decoded (and refused for what it says: a planner takes no
+    // checkpoint, or is stored); it never meets the 4 MiB limit of open calls.
+    match c.add_player(with_token(big, Some("a-token"))).await {
+        Ok(_) => {}
+        Err(e) => assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}"),
+    }
+    // A read needs no token but may send no more than the message limit (4 MiB): a 5 MiB page
+    // token never reaches the handler, which would have answered INVALID_ARGUMENT.
+    let e = c
+        .get_ratings(v1::GetRatingsRequest {
+            page_size: 10,
+            page_token: "x".repeat(5 * 1024 * 1024),
+        })
+        .await
+        .unwrap_err();
+    assert_ne!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    assert_ne!(e.code(), tonic::Code::Ok, "{e:?}");
+    let e = c
+        .get_ratings(v1::GetRatingsRequest {
+            page_size: 10,
+            page_token: "x".repeat(1024),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    // A learner's call without a token is refused at the gate as at the handler.
+    let mut l = LearnerServiceClient::new(channel);
+    let e = l.attach(v1::AttachRequest::default()).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::Unauthenticated, "{e:?}");
+    // The server still serves.
+    c.get_ratings(v1::GetRatingsRequest::default())
+        .await
+        .unwrap();
+    let _ = stop.send(());
+    handle.await.unwrap();
+}

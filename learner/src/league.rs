@@ -34,7 +34,6 @@ use player::learned::{Checkpoint, ValueNorm, sha256_hex};
 use player::signals::{SIGNALS_DIM, StepSignals};
 use proto::v1::{self, learner_service_client::LearnerServiceClient};
 use serde::Serialize;
-use tonic::transport::Endpoint;
 use worker::client::authed;
 
 use crate::ppo::{Batch, Ppo, PpoConfig, Segment};
@@ -218,7 +217,7 @@ pub async fn run(
     mut progress: impl FnMut(&LeagueUpdateLog),
 ) -> Result<LeagueRunSummary> {
     std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
-    let channel = Endpoint::from_shared(cfg.coordinator.clone())?
+    let channel = proto::endpoint(&cfg.coordinator)?
         .connect()
         .await
         .with_context(|| format!("connecting to {}", cfg.coordinator))?;

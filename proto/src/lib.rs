@@ -14,6 +14,37 @@ pub mod v1 {
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/league_descriptor.bin"));
 
+/// Longest a client waits for a TCP and HTTP/2 connection to the coordinator (ms).
+pub const CONNECT_TIMEOUT_MS: u64 = 10_000;
+
+/// Longest a worker or learner waits for a call's response to start (ms): the coordinator's
+/// own default call timeout (`limits.call_timeout_ms`), so a call the server still works on is
+/// not given up first. A server stream (trajectories, checkpoint chunks) is not cut by it once
+/// its response has started.
+pub const CALL_TIMEOUT_MS: u64 = 60_000;
+
+/// Interval of a client's HTTP/2 pings, also while idle (ms): a peer that stops answering (a
+/// half-open connection, a dead coordinator) is noticed within this plus
+/// [`KEEPALIVE_TIMEOUT_MS`] instead of never.
+pub const KEEPALIVE_INTERVAL_MS: u64 = 20_000;
+
+/// How long a ping may go unanswered before the client drops the connection (ms).
+pub const KEEPALIVE_TIMEOUT_MS: u64 = 20_000;
+
+/// The endpoint every client of the coordinator connects through: connect and call timeouts
+/// and HTTP/2 keepalive as above, no Nagle delay.
+pub fn endpoint(url: &str) -> Result<tonic::transport::Endpoint, tonic::transport::Error> {
+    use std::time::Duration;
+    let ms = Duration::from_millis;
+    Ok(tonic::transport::Endpoint::from_shared(url.to_string())?
+        .connect_timeout(ms(CONNECT_TIMEOUT_MS))
+        .timeout(ms(CALL_TIMEOUT_MS))
+        .http2_keep_alive_interval(ms(KEEPALIVE_INTERVAL_MS))
+        .keep_alive_timeout(ms(KEEPALIVE_TIMEOUT_MS))
+        .keep_alive_while_idle(true)
+        .tcp_nodelay(true))
+}
+
 /// Whether `s` has the API's checkpoint-hash form: a SHA-256 in 64 lowercase hex digits.
 pub fn is_sha256_hex(s: &str) -> bool {
     s.len() == 64 && s.bytes().all(|c| matches!(c, b'0'..=b'9' | b'a'..=b'f'))

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use proto::v1::{self, worker_service_client::WorkerServiceClient};
 use tonic::metadata::MetadataValue;
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::Channel;
 use tonic::{Request, Status};
 
 /// Worker settings.
@@ -136,7 +136,7 @@ async fn connect(url: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Option
         if *stop.borrow() {
             return None;
         }
-        match Endpoint::from_shared(url.to_string()).ok()?.connect().await {
+        match proto::endpoint(url).ok()?.connect().await {
             Ok(c) => return Some(c),
             Err(e) => {
                 tracing::warn!(error = %e, wait_ms = wait, "coordinator unreachable, retrying");
@@ -154,7 +154,10 @@ pub const REPORT_ATTEMPTS_MAX: u32 = 6;
 fn transient(s: &Status) -> bool {
     matches!(
         s.code(),
-        tonic::Code::Unavailable | tonic::Code::Unknown | tonic::Code::Cancelled
+        tonic::Code::Unavailable
+            | tonic::Code::Unknown
+            | tonic::Code::Cancelled
+            | tonic::Code::DeadlineExceeded
     )
 }
 
