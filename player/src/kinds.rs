@@ -122,12 +122,11 @@ impl PlayerSpec {
                 "skill noise must be >= 0, got {noise}"
             )));
         }
-        let mut cfg = PlannerConfig {
-            skill_noise: noise,
-            ..PlannerConfig::default()
-        };
-        cfg.plan.shots.policy = shots;
-        Ok(Self::Planner(Box::new(cfg)))
+        Ok(Self::Planner(Box::new(kind_config(
+            PlannerConfig::default(),
+            noise,
+            shots,
+        ))))
     }
 
     /// A policy from checkpoint bytes, checked against `sha256` when given, loaded for
@@ -172,10 +171,26 @@ impl PlayerSpec {
         Ok(match self {
             Self::Idle => Box::new(Idle::new(robot)),
             Self::Tracker => Box::new(Tracker::new(robot, arena)),
-            Self::Planner(c) => Box::new(Striker::new((**c).clone(), robot, arena, seed)),
+            Self::Planner(c) => {
+                // A planner kind (no config of its own) plays with its robot's defaults.
+                let (noise, shots) = (c.skill_noise, c.plan.shots.policy);
+                let cfg = if **c == kind_config(PlannerConfig::default(), noise, shots) {
+                    kind_config(PlannerConfig::for_robot(&robot.spec.name), noise, shots)
+                } else {
+                    (**c).clone()
+                };
+                Box::new(Striker::new(cfg, robot, arena, seed))
+            }
             Self::Policy(p) => Box::new(p.player(robot, arena, seed)?),
         })
     }
+}
+
+/// `cfg` with a kind's skill noise and shot policy.
+fn kind_config(mut cfg: PlannerConfig, noise: f64, shots: ShotPolicy) -> PlannerConfig {
+    cfg.skill_noise = noise;
+    cfg.plan.shots.policy = shots;
+    cfg
 }
 
 #[cfg(test)]

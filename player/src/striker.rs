@@ -101,6 +101,31 @@ impl Default for PlannerConfig {
     }
 }
 
+impl PlannerConfig {
+    /// The defaults for a robot by name: the g1's ([`Default`]) for every robot but the k1.
+    ///
+    /// The k1 (kid-size, a 4-joint arm without a wrist, no waist, pelvis at 0.56 m) cannot
+    /// reach the g1's strike points: serves struck in the g1's window 0.05-0.2 m behind the end
+    /// are at 0.96 m (median), and the k1's IK reference ends 12.6 cm below them with the
+    /// carriage at its forward limit; the arm touches the table on 234 of 304 serves and returns
+    /// none. Its defaults strike on a fixed plane 0.5 m behind the end (the ball lower: 0.90 m
+    /// median), let the carriage yaw up to 0.6 rad to orient the blade the arm cannot, and play
+    /// slower returns (flight 0.75-1.3 s) that its short, slow swing can give: planner-bench,
+    /// k1, EKF, 304 serves, valid returns 0 % with the g1's defaults, 16.4 % with the plane at
+    /// 0.45 m, 22.7 % with the yaw too, 37.8 % with the slower flights
+    /// (`docs/results/planner.md`).
+    pub fn for_robot(robot: &str) -> Self {
+        let mut cfg = Self::default();
+        if robot == "k1" {
+            cfg.carriage_yaw_rad_max = 0.6;
+            cfg.plan.plane_behind_end_m = 0.5;
+            cfg.plan.strike_front_behind_end_m = 0.5;
+            cfg.plan.flight_time_s = [0.75, 1.3];
+        }
+        cfg
+    }
+}
+
 /// Step along the blade path over which the feed-forward's joint velocity is differenced (s).
 pub const FEEDFORWARD_STEP_S: f64 = 0.005;
 

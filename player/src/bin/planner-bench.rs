@@ -29,7 +29,8 @@ struct Cli {
     /// Estimators to run, the first is the JSON summary's (ekf, quad_fit; default both).
     #[arg(long, value_delimiter = ',', default_value = "ekf,quad_fit", value_parser = parse_estimator)]
     estimator: Vec<EstimatorKind>,
-    /// Planner config (TOML, as `planner calibrate` writes); default: the built-in one.
+    /// Planner config (TOML, as `planner calibrate` writes); default: the robot's built-in one
+    /// (`PlannerConfig::for_robot`).
     #[arg(long)]
     planner_config: Option<PathBuf>,
     /// Serve condition: a name of `arena/conditions.toml` (original, narrowed, faster) or of
@@ -86,7 +87,7 @@ fn main() -> Result<()> {
             &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
         )
         .with_context(|| format!("parsing {}", p.display()))?,
-        None => PlannerConfig::default(),
+        None => PlannerConfig::for_robot(&cfg.robot.name),
     };
     let threads = if cli.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())

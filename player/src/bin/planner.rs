@@ -79,13 +79,14 @@ fn arena_for(robot: String) -> Result<ArenaConfig> {
     Ok(cfg)
 }
 
-fn load_planner(path: &Option<PathBuf>) -> Result<PlannerConfig> {
+/// The planner config in `path`, or the robot's built-in one.
+fn load_planner(path: &Option<PathBuf>, robot: &str) -> Result<PlannerConfig> {
     Ok(match path {
         Some(p) => toml::from_str(
             &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
         )
         .with_context(|| format!("parsing {}", p.display()))?,
-        None => PlannerConfig::default(),
+        None => PlannerConfig::for_robot(robot),
     })
 }
 
@@ -99,7 +100,7 @@ fn main() -> Result<()> {
             seed,
         } => {
             let cfg = arena_for(robot)?;
-            let mut planner = load_planner(&planner_config)?;
+            let mut planner = load_planner(&planner_config, &cfg.robot.name)?;
             eprintln!("recording {sim_s} s of planner-vs-planner play ...");
             let rec = calibrate::record(&cfg, &planner, seed, sim_s).map_err(anyhow::Error::msg)?;
             let cal = calibrate::fit(&rec, &planner.model);
@@ -139,7 +140,7 @@ fn main() -> Result<()> {
             robot,
         } => {
             let cfg = arena_for(robot)?;
-            let planner = load_planner(&path)?;
+            let planner = load_planner(&path, &cfg.robot.name)?;
             eprintln!(
                 "looking for a rally of {min_returns}+ returns in up to {seeds} matches from seed \
                  {seed} ..."
