@@ -100,14 +100,7 @@ async fn remote(a: &EvalArgs, url: &str) -> Result<(Vec<(String, Counts)>, Strin
         );
     }
     let mut c = crate::query::connect(url).await?;
-    let players = c
-        .list_players(proto::v1::ListPlayersRequest {
-            include_retired: true,
-        })
-        .await
-        .map_err(crate::query::status_err)?
-        .into_inner()
-        .players;
+    let players = crate::query::all_players(&mut c, true).await?.players;
     let mut started = Vec::new();
     for item in a
         .players

@@ -103,6 +103,81 @@ pub async fn all_ratings(
     }
 }
 
+/// Every player (and every version of each), across pages.
+pub async fn all_players(
+    c: &mut LeagueServiceClient<Channel>,
+    include_retired: bool,
+) -> Result<v1::ListPlayersResponse> {
+    let mut out = v1::ListPlayersResponse::default();
+    loop {
+        let r = c
+            .list_players(v1::ListPlayersRequest {
+                include_retired,
+                page_size: 1000,
+                page_token: std::mem::take(&mut out.next_page_token),
+            })
+            .await
+            .map_err(status_err)?
+            .into_inner();
+        out.players.extend(r.players);
+        out.versions.extend(r.versions);
+        if r.next_page_token.is_empty() {
+            return Ok(out);
+        }
+        out.next_page_token = r.next_page_token;
+    }
+}
+
+/// Every stored evaluation of a player (empty: all) and version (0: all), across pages.
+pub async fn all_evaluations(
+    c: &mut LeagueServiceClient<Channel>,
+    player_id: String,
+    version: u32,
+) -> Result<Vec<v1::Evaluation>> {
+    let (mut out, mut token) = (Vec::new(), String::new());
+    loop {
+        let r = c
+            .list_evaluations(v1::ListEvaluationsRequest {
+                player_id: player_id.clone(),
+                version,
+                page_size: 1000,
+                page_token: token,
+            })
+            .await
+            .map_err(status_err)?
+            .into_inner();
+        out.extend(r.evaluations);
+        if r.next_page_token.is_empty() {
+            return Ok(out);
+        }
+        token = r.next_page_token;
+    }
+}
+
+/// Every promotion test of a player (empty: all), across pages.
+pub async fn all_promotions(
+    c: &mut LeagueServiceClient<Channel>,
+    player_id: String,
+) -> Result<Vec<v1::Promotion>> {
+    let (mut out, mut token) = (Vec::new(), String::new());
+    loop {
+        let r = c
+            .list_promotions(v1::ListPromotionsRequest {
+                player_id: player_id.clone(),
+                page_size: 1000,
+                page_token: token,
+            })
+            .await
+            .map_err(status_err)?
+            .into_inner();
+        out.extend(r.promotions);
+        if r.next_page_token.is_empty() {
+            return Ok(out);
+        }
+        token = r.next_page_token;
+    }
+}
+
 /// The leaderboard as a table.
 pub fn ratings_table(rs: &[v1::Rating]) -> String {
     let mut s = format!(
@@ -157,11 +232,7 @@ pub async fn ratings(t: &Target) -> Result<()> {
 /// `league players`.
 pub async fn players(t: &Target, include_retired: bool) -> Result<()> {
     let mut c = connect(&t.coordinator).await?;
-    let r = c
-        .list_players(v1::ListPlayersRequest { include_retired })
-        .await
-        .map_err(status_err)?
-        .into_inner();
+    let r = all_players(&mut c, include_retired).await?;
     if t.json {
         let ps: Vec<_> = r
             .players
@@ -381,15 +452,7 @@ fn rate_of<'a>(e: &'a v1::Evaluation, metric: &str) -> Option<&'a v1::EvalRate> 
 /// `league evaluations`: the evaluations stored per player version, newest first.
 pub async fn evaluations(t: &Target, player: Option<String>, version: u32) -> Result<()> {
     let mut c = connect(&t.coordinator).await?;
-    let es = c
-        .list_evaluations(v1::ListEvaluationsRequest {
-            player_id: player.unwrap_or_default(),
-            version,
-        })
-        .await
-        .map_err(status_err)?
-        .into_inner()
-        .evaluations;
+    let es = all_evaluations(&mut c, player.unwrap_or_default(), version).await?;
     if t.json {
         let rows: Vec<_> = es
             .iter()
@@ -445,14 +508,7 @@ pub async fn evaluations(t: &Target, player: Option<String>, version: u32) -> Re
 /// `league promotions`: promotion tests of published versions, newest first.
 pub async fn promotions(t: &Target, player: Option<String>) -> Result<()> {
     let mut c = connect(&t.coordinator).await?;
-    let ps = c
-        .list_promotions(v1::ListPromotionsRequest {
-            player_id: player.unwrap_or_default(),
-        })
-        .await
-        .map_err(status_err)?
-        .into_inner()
-        .promotions;
+    let ps = all_promotions(&mut c, player.unwrap_or_default()).await?;
     if t.json {
         let rows: Vec<_> = ps
             .iter()

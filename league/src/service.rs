@@ -276,6 +276,34 @@ pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
     }
 }
 
+/// ListPlayers, ListEvaluations and ListPromotions page size when the request names none, and
+/// the largest page.
+pub const LIST_PAGE: [u32; 2] = [500, 1000];
+
+/// One page of `items` (in their order) from the offset in `token`, of `size` items (0: `sizes[0]`,
+/// at most `sizes[1]`), with the next page's token (empty on the last page).
+fn page_of<T>(
+    items: Vec<T>,
+    size: u32,
+    token: &str,
+    sizes: [u32; 2],
+) -> Result<(Vec<T>, String), Status> {
+    let size = match size {
+        0 => sizes[0],
+        n => n.min(sizes[1]),
+    } as usize;
+    let start = page_start(token)?.unwrap_or(0).max(0) as usize;
+    let total = items.len();
+    let page: Vec<T> = items.into_iter().skip(start).take(size).collect();
+    let next = start + page.len();
+    let token = if next < total {
+        next.to_string()
+    } else {
+        String::new()
+    };
+    Ok((page, token))
+}
+
 fn page_start(token: &str) -> Result<Option<i64>, Status> {
     if token.is_empty() {
         return Ok(None);
@@ -307,13 +335,14 @@ impl LeagueService for LeagueApi {
         &self,
         req: Request<v1::ListPlayersRequest>,
     ) -> Result<Response<v1::ListPlayersResponse>, Status> {
-        let include_retired = req.get_ref().include_retired;
+        let r = req.into_inner();
         let store = &self.league.store;
         let players = store.list_players().await.map_err(status_of)?;
         let shown: Vec<&PlayerRow> = players
             .iter()
-            .filter(|p| include_retired || !p.retired)
+            .filter(|p| r.include_retired || !p.retired)
             .collect();
+        let (shown, next_page_token) = page_of(shown, r.page_size, &r.page_token, LIST_PAGE)?;
         let versions = store
             .list_versions()
             .await
@@ -330,6 +359,7 @@ impl LeagueService for LeagueApi {
         Ok(Response::new(v1::ListPlayersResponse {
             players: shown.into_iter().map(player_msg).collect(),
             versions,
+            next_page_token,
         }))
     }
 
@@ -338,11 +368,8 @@ impl LeagueService for LeagueApi {
         req: Request<v1::GetRatingsRequest>,
     ) -> Result<Response<v1::GetRatingsResponse>, Status> {
         let r = req.into_inner();
-        let page = match r.page_size {
-            0 => RATINGS_PAGE_DEFAULT,
-            n => n.min(RATINGS_PAGE_MAX),
-        } as usize;
-        let start = page_start(&r.page_token)?.unwrap_or(0).max(0) as usize;
+        // A malformed token is refused before any work.
+        page_start(&r.page_token)?;
         let rows = self.league.store.list_ratings().await.map_err(status_of)?;
         // Bradley-Terry comes from the background fit; it never runs on this path.
         let bt = self
@@ -365,16 +392,15 @@ impl LeagueService for LeagueApi {
         {
             all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
         }
-        let total = all.len();
-        let ratings: Vec<v1::Rating> = all.into_iter().skip(start).take(page).collect();
-        let next = start + ratings.len();
+        let (ratings, next_page_token) = page_of(
+            all,
+            r.page_size,
+            &r.page_token,
+            [RATINGS_PAGE_DEFAULT, RATINGS_PAGE_MAX],
+        )?;
         Ok(Response::new(v1::GetRatingsResponse {
             ratings,
-            next_page_token: if next < total {
-                next.to_string()
-            } else {
-                String::new()
-            },
+            next_page_token,
             bt_computed_ms: bt.computed_ms,
             bt_matches: bt.matches,
         }))
@@ -599,11 +625,13 @@ impl LeagueService for LeagueApi {
             )
             .await
             .map_err(status_of)?;
+        let (rows, next_page_token) = page_of(rows, r.page_size, &r.page_token, LIST_PAGE)?;
         Ok(Response::new(v1::ListEvaluationsResponse {
             evaluations: rows
                 .iter()
                 .map(crate::evaluations::evaluation_msg)
                 .collect(),
+            next_page_token,
         }))
     }
 
@@ -618,8 +646,10 @@ impl LeagueService for LeagueApi {
             .list_promotions(Some(r.player_id.as_str()).filter(|p| !p.is_empty()), None)
             .await
             .map_err(status_of)?;
+        let (rows, next_page_token) = page_of(rows, r.page_size, &r.page_token, LIST_PAGE)?;
         Ok(Response::new(v1::ListPromotionsResponse {
             promotions: rows.iter().map(crate::promotion::promotion_msg).collect(),
+            next_page_token,
         }))
     }
 }

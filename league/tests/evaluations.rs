@@ -304,6 +304,7 @@ async fn an_evaluation_runs_as_jobs_and_sums_their_counts_once() {
         let r = v1::ListEvaluationsRequest {
             player_id: p.player_id.clone(),
             version,
+            ..Default::default()
         };
         users
             .list_evaluations(r)
@@ -469,6 +470,7 @@ async fn a_published_version_replaces_the_followed_one_only_when_the_sprt_accept
         .users
         .list_promotions(v1::ListPromotionsRequest {
             player_id: p.player_id.clone(),
+            ..Default::default()
         })
         .await
         .unwrap()

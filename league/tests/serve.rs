@@ -224,6 +224,7 @@ async fn health_reflection_tokens_and_players() {
     let listed = c
         .list_players(v1::ListPlayersRequest {
             include_retired: true,
+            ..Default::default()
         })
         .await
         .unwrap()
@@ -238,6 +239,43 @@ async fn health_reflection_tokens_and_players() {
     };
     assert_eq!(kind_of(&p.name), p.kind);
     assert_eq!(kind_of("placed"), placed.kind);
+    // Pages of one: the two players in order, then no token; a malformed token is refused.
+    let page = |token: &str| v1::ListPlayersRequest {
+        include_retired: true,
+        page_size: 1,
+        page_token: token.into(),
+    };
+    let first = c.list_players(page("")).await.unwrap().into_inner();
+    assert_eq!(first.players.len(), 1);
+    assert!(!first.next_page_token.is_empty());
+    let second = c
+        .list_players(page(&first.next_page_token))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(second.players.len(), 1);
+    assert!(second.next_page_token.is_empty());
+    let mut names = vec![
+        first.players[0].name.clone(),
+        second.players[0].name.clone(),
+    ];
+    names.sort();
+    let mut want = vec!["placed".to_string(), p.name.clone()];
+    want.sort();
+    assert_eq!(names, want);
+    for v in first.versions.iter().chain(&second.versions) {
+        let owner = if first.versions.contains(v) {
+            &first
+        } else {
+            &second
+        };
+        assert_eq!(
+            owner.players[0].player_id, v.player_id,
+            "a version of its page's player"
+        );
+    }
+    let bad = c.list_players(page("x")).await.unwrap_err();
+    assert_eq!(bad.code(), tonic::Code::InvalidArgument);
     // Unknown match: NOT_FOUND; a malformed page token: INVALID_ARGUMENT.
     let m = c
         .get_match(v1::GetMatchRequest {

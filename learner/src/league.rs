@@ -410,16 +410,27 @@ pub async fn run(
 
 /// The id of the league player named or identified by `name_or_id`.
 pub async fn resolve_player(coordinator: &str, name_or_id: &str) -> Result<String> {
-    let mut c =
-        proto::v1::league_service_client::LeagueServiceClient::connect(coordinator.to_string())
-            .await
-            .with_context(|| format!("connecting to {coordinator}"))?;
-    let players = c
-        .list_players(v1::ListPlayersRequest::default())
+    let channel = proto::endpoint(coordinator)?
+        .connect()
         .await
-        .map_err(|s| anyhow::anyhow!("listing players: {}", s.message()))?
-        .into_inner()
-        .players;
+        .with_context(|| format!("connecting to {coordinator}"))?;
+    let mut c = proto::v1::league_service_client::LeagueServiceClient::new(channel);
+    let (mut players, mut token) = (Vec::new(), String::new());
+    loop {
+        let r = c
+            .list_players(v1::ListPlayersRequest {
+                page_token: token,
+                ..Default::default()
+            })
+            .await
+            .map_err(|s| anyhow::anyhow!("listing players: {}", s.message()))?
+            .into_inner();
+        players.extend(r.players);
+        if r.next_page_token.is_empty() {
+            break;
+        }
+        token = r.next_page_token;
+    }
     players
         .iter()
         .find(|p| p.player_id == name_or_id)

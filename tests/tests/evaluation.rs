@@ -95,6 +95,7 @@ async fn an_evaluation_on_the_workers_equals_the_local_one_and_is_stored_per_ver
         .list_evaluations(v1::ListEvaluationsRequest {
             player_id: planner.clone(),
             version: 1,
+            ..Default::default()
         })
         .await
         .unwrap()
