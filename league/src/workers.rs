@@ -404,7 +404,7 @@ impl WorkerService for WorkerApi {
         let mut stream = req.into_inner();
         let max_chunks = self.league.cfg.limits.upload_chunks_max;
         let (mut chunks, mut steps) = (0u32, 0u64);
-        let mut spec: Option<storage::NewMatch> = None;
+        let mut spec: Option<(storage::NewMatch, String)> = None;
         while let Some(c) = stream.message().await? {
             chunks += 1;
             if chunks > max_chunks {
@@ -412,18 +412,30 @@ impl WorkerService for WorkerApi {
                     "an upload holds at most {max_chunks} chunks"
                 )));
             }
-            if spec.as_ref().is_none_or(|s| s.match_id != c.match_id) {
-                spec = Some(
-                    self.league
-                        .store
-                        .match_spec(&c.match_id)
-                        .await
-                        .map_err(status_of)?,
-                );
+            if spec.as_ref().is_none_or(|(s, _)| s.match_id != c.match_id) {
+                let store = &self.league.store;
+                let s = store.match_spec(&c.match_id).await.map_err(status_of)?;
+                if !store
+                    .lease_live(&c.match_id, &c.lease_id)
+                    .await
+                    .map_err(status_of)?
+                {
+                    return Err(Status::failed_precondition(format!(
+                        "lease '{}' of match {} is not live (expired, reported or handed on): \
+                         its trajectories are refused",
+                        c.lease_id, c.match_id
+                    )));
+                }
+                spec = Some((s, c.lease_id.clone()));
             }
-            let Some(s) = spec.as_ref() else {
+            let Some((s, lease_id)) = spec.as_ref() else {
                 continue;
             };
+            if *lease_id != c.lease_id {
+                return Err(Status::invalid_argument(
+                    "the chunks of one match name different leases",
+                ));
+            }
             steps += self.check_chunk(&c, s)?;
             self.league.learners.deliver(c)?;
         }

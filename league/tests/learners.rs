@@ -16,8 +16,9 @@ fn authed<T>(msg: T, token: &str) -> Request<T> {
     r
 }
 
-fn chunk(match_id: &str, player: &str, steps: usize) -> v1::TrajectoryChunk {
+fn chunk(match_id: &str, player: &str, steps: usize, lease: &str) -> v1::TrajectoryChunk {
     v1::TrajectoryChunk {
+        lease_id: lease.into(),
         match_id: match_id.into(),
         player_id: player.into(),
         version: 1,
@@ -111,6 +112,34 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
             .await
             .unwrap();
     }
+    // A worker leases both; its chunks name that lease.
+    let reg = worker
+        .register(authed(
+            v1::RegisterRequest {
+                hostname: "h".into(),
+                cores: 2,
+                arena_version: "arena-test".into(),
+            },
+            "w",
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    let leased = worker
+        .lease_matches(authed(
+            v1::LeaseRequest {
+                worker_id: reg.worker_id.clone(),
+                max_matches: 2,
+            },
+            "w",
+        ))
+        .await
+        .unwrap()
+        .into_inner()
+        .matches;
+    assert_eq!(leased.len(), 2);
+    let lease = leased[0].lease_id.clone();
+    assert!(leased.iter().all(|m| m.lease_id == lease));
     // Roles: a worker token cannot attach; a learner token cannot upload.
     let denied = learner
         .attach(authed(
@@ -124,7 +153,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     assert_eq!(denied.code(), tonic::Code::PermissionDenied);
     let denied = worker
         .upload_trajectories(authed(
-            tokio_stream::iter([chunk("t1", &p.player_id, 2)]),
+            tokio_stream::iter([chunk("t1", &p.player_id, 2, &lease)]),
             "l",
         ))
         .await
@@ -133,7 +162,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     // No learner yet: uploads are refused, not queued.
     let none = worker
         .upload_trajectories(authed(
-            tokio_stream::iter([chunk("t1", &p.player_id, 2)]),
+            tokio_stream::iter([chunk("t1", &p.player_id, 2, &lease)]),
             "w",
         ))
         .await
@@ -173,7 +202,10 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     assert_eq!(twice.code(), tonic::Code::FailedPrecondition);
     let ok = worker
         .upload_trajectories(authed(
-            tokio_stream::iter([chunk("t1", &p.player_id, 5), chunk("t1", &p.player_id, 7)]),
+            tokio_stream::iter([
+                chunk("t1", &p.player_id, 5, &lease),
+                chunk("t1", &p.player_id, 7, &lease),
+            ]),
             "w",
         ))
         .await
@@ -185,17 +217,17 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     assert_eq!(sub.message().await.unwrap().unwrap().log_probs.len(), 7);
     // Bad chunks: inconsistent arrays (actions, signals, log-std), NaN or infinite values, a match that does not stream this player, and
     // a message over the 4 MiB limit.
-    let mut bad = chunk("t1", &p.player_id, 3);
+    let mut bad = chunk("t1", &p.player_id, 3, &lease);
     bad.actions.pop();
-    let mut nan = chunk("t1", &p.player_id, 3);
+    let mut nan = chunk("t1", &p.player_id, 3, &lease);
     nan.rewards[1] = f32::NAN;
-    let mut short_signals = chunk("t1", &p.player_id, 3);
+    let mut short_signals = chunk("t1", &p.player_id, 3, &lease);
     short_signals.signals.pop();
-    let mut nan_signal = chunk("t1", &p.player_id, 3);
+    let mut nan_signal = chunk("t1", &p.player_id, 3, &lease);
     nan_signal.signals[5] = f32::INFINITY;
-    let mut bad_log_std = chunk("t1", &p.player_id, 3);
+    let mut bad_log_std = chunk("t1", &p.player_id, 3, &lease);
     bad_log_std.log_std.push(0.0);
-    let mut nan_bootstrap = chunk("t1", &p.player_id, 3);
+    let mut nan_bootstrap = chunk("t1", &p.player_id, 3, &lease);
     nan_bootstrap.bootstrap_value = Some(f32::NAN);
     for (c, code) in [
         (nan_bootstrap, tonic::Code::InvalidArgument),
@@ -205,10 +237,18 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
         (nan_signal, tonic::Code::InvalidArgument),
         (bad_log_std, tonic::Code::InvalidArgument),
         (
-            chunk("t2", &p.player_id, 3),
+            chunk("t2", &p.player_id, 3, &lease),
             tonic::Code::FailedPrecondition,
         ),
-        (chunk("nope", &p.player_id, 3), tonic::Code::NotFound),
+        (
+            chunk("nope", &p.player_id, 3, &lease),
+            tonic::Code::NotFound,
+        ),
+        // A lease that is not the match's live one (expired and handed on, or never).
+        (
+            chunk("t1", &p.player_id, 3, "stale-lease"),
+            tonic::Code::FailedPrecondition,
+        ),
     ] {
         let e = worker
             .upload_trajectories(authed(tokio_stream::iter([c]), "w"))
@@ -216,7 +256,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
             .unwrap_err();
         assert_eq!(e.code(), code, "{e:?}");
     }
-    let mut huge = chunk("t1", &p.player_id, 4_000);
+    let mut huge = chunk("t1", &p.player_id, 4_000, &lease);
     huge.observations = vec![0.0; 4_000 * 300];
     huge.obs_dim = 300;
     let e = worker
@@ -231,7 +271,9 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
         "{e:?}"
     );
     // A full queue (4 chunks) refuses more instead of growing.
-    let five: Vec<_> = (0..5).map(|_| chunk("t1", &p.player_id, 1)).collect();
+    let five: Vec<_> = (0..5)
+        .map(|_| chunk("t1", &p.player_id, 1, &lease))
+        .collect();
     let full = worker
         .upload_trajectories(authed(tokio_stream::iter(five), "w"))
         .await
@@ -298,7 +340,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     for _ in 0..50 {
         let r = worker
             .upload_trajectories(authed(
-                tokio_stream::iter([chunk("t1", &p.player_id, 1)]),
+                tokio_stream::iter([chunk("t1", &p.player_id, 1, &lease)]),
                 "w",
             ))
             .await;

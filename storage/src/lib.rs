@@ -830,6 +830,19 @@ impl Store {
         Ok((m.status, m.score))
     }
 
+    /// Whether `lease_id` is the live lease of `match_id` (leased under it, not yet reported,
+    /// expired or handed on).
+    pub async fn lease_live(&self, match_id: &str, lease_id: &str) -> Result<bool, StoreError> {
+        let row = sqlx::query(
+            "SELECT 1 FROM matches WHERE match_id = ?1 AND lease_id = ?2 AND status = 'leased'",
+        )
+        .bind(match_id)
+        .bind(lease_id)
+        .fetch_optional(&self.pool)
+        .await?;
+        Ok(row.is_some())
+    }
+
     /// A queued match's spec.
     pub async fn match_spec(&self, match_id: &str) -> Result<NewMatch, StoreError> {
         Ok(self.get_match(match_id).await?.spec)

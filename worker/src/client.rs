@@ -309,7 +309,14 @@ async fn session(
                     let what = match played {
                         Played::Match(o, chunks) => {
                             if !chunks.is_empty() {
-                                upload(&mut client, &cfg.token, &spec.match_id, chunks).await;
+                                upload(
+                                    &mut client,
+                                    &cfg.token,
+                                    &spec.match_id,
+                                    &spec.lease_id,
+                                    chunks,
+                                )
+                                .await;
                             }
                             let what = format!("score {:?}", o.score);
                             req.score = o.score.to_vec();
@@ -392,14 +399,18 @@ async fn report(
     }
 }
 
-/// Streams a match's trajectory chunks; a refusal (no learner, or one that is behind) drops
+/// Streams a match's trajectory chunks under the lease it was played on; a refusal (no learner, or one that is behind) drops
 /// them: the match's result is reported either way.
 async fn upload(
     client: &mut WorkerServiceClient<Channel>,
     token: &str,
     match_id: &str,
-    chunks: Vec<v1::TrajectoryChunk>,
+    lease_id: &str,
+    mut chunks: Vec<v1::TrajectoryChunk>,
 ) {
+    for c in &mut chunks {
+        c.lease_id = lease_id.to_string();
+    }
     let n = chunks.len();
     let req = match authed(tokio_stream::iter(chunks), token) {
         Ok(r) => r,
