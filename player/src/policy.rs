@@ -71,7 +71,7 @@ pub struct Mlp {
 /// ELU (alpha 1) as `relu(x) + exp(-relu(-x)) - 1`: the same function as `burn::nn::Elu`, built
 /// from vectorised element-wise ops. Burn's own (`mask_where` over `exp(x) - 1`) spends most
 /// of its time in a scalar, branching select on this CPU backend; measured by
-/// `learner bench-vs-torch` (README).
+/// `learner bench-vs-torch` (`docs/learner.md`).
 pub fn elu(x: Tensor<2>) -> Tensor<2> {
     let neg_part = burn::tensor::activation::relu(x.clone().neg()).neg();
     burn::tensor::activation::relu(x) + neg_part.exp().sub_scalar(1.0)

@@ -316,7 +316,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         .with_context(|| format!("running {} {script}", a.python))?;
     if !out.status.success() {
         bail!(
-            "the PyTorch side failed (is torch installed? see the README):\n{}",
+            "the PyTorch side failed (is torch installed? see docs/learner.md):\n{}",
             String::from_utf8_lossy(&out.stderr)
         );
     }
