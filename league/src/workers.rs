@@ -57,6 +57,30 @@ impl WorkerApi {
 
     /// Stores an evaluation job's counts (once, as any result), and tells watchers when the
     /// evaluation it belongs to is complete.
+    /// A worker could not play a match: marked failed at once, with its reason.
+    async fn report_failure(
+        &self,
+        r: &v1::ReportResultRequest,
+    ) -> Result<Response<v1::ReportResultResponse>, Status> {
+        if r.failure.len() > proto::FAILURE_BYTES_MAX {
+            return Err(Status::invalid_argument(format!(
+                "a failure reason is at most {} bytes",
+                proto::FAILURE_BYTES_MAX
+            )));
+        }
+        let outcome = self
+            .league
+            .store
+            .fail_leased(&r.match_id, &r.lease_id, &r.failure, now_ms())
+            .await
+            .map_err(status_of)?;
+        tracing::warn!(match_id = %r.match_id, worker_id = %r.worker_id, reason = %r.failure, "match failed on its worker");
+        Ok(Response::new(v1::ReportResultResponse {
+            accepted: true,
+            duplicate: outcome == ReportOutcome::Duplicate,
+        }))
+    }
+
     async fn report_eval(
         &self,
         r: &v1::ReportResultRequest,
@@ -339,6 +363,9 @@ impl WorkerService for WorkerApi {
     ) -> Result<Response<v1::ReportResultResponse>, Status> {
         self.league.tokens.check(&req, Role::Worker)?;
         let r = req.into_inner();
+        if !r.failure.is_empty() {
+            return self.report_failure(&r).await;
+        }
         if let Some(c) = &r.eval_counts {
             return self.report_eval(&r, c).await;
         }

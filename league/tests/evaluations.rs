@@ -376,6 +376,7 @@ async fn play_until_decided(
                 arena_version: "arena-test".into(),
                 config_hash: m.config_hash.clone(),
                 eval_counts: None,
+                failure: String::new(),
             };
             s.worker.report_result(authed(r, "w")).await.unwrap();
         }

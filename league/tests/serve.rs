@@ -422,6 +422,7 @@ async fn workers_register_lease_and_report_once() {
         arena_version: "arena-test".into(),
         config_hash: "h".into(),
         eval_counts: None,
+        failure: String::new(),
     };
     let first = w
         .report_result(with_token(
@@ -474,6 +475,90 @@ async fn workers_register_lease_and_report_once() {
         store.rating(&b.player_id, 1).await.unwrap(),
         Some((1000.0, [1, 0, 1]))
     );
+
+    // A match its worker cannot play is failed at once with the worker's reason, under its live
+    // lease only, once.
+    store
+        .insert_match(
+            &storage::NewMatch {
+                match_id: "m2".into(),
+                a: (a.player_id.clone(), 1),
+                b: (b.player_id.clone(), 1),
+                seed: 10,
+                arena_version: "arena-test".into(),
+                config_hash: "h".into(),
+                ..Default::default()
+            },
+            2,
+        )
+        .await
+        .unwrap();
+    let lease2 = w
+        .lease_matches(with_token(
+            v1::LeaseRequest {
+                worker_id: id.clone(),
+                max_matches: 4,
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(lease2.matches.len(), 1);
+    let fail = |lease: &str, why: String| v1::ReportResultRequest {
+        worker_id: id.clone(),
+        match_id: "m2".into(),
+        lease_id: lease.into(),
+        failure: why,
+        ..Default::default()
+    };
+    let l2 = lease2.matches[0].lease_id.clone();
+    let e = w
+        .report_result(with_token(fail(&l2, "x".repeat(1025)), Some("w-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    let e = w
+        .report_result(with_token(
+            fail("l-foreign", "boom".into()),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
+    let first = w
+        .report_result(with_token(
+            fail(&l2, "the match panicked: boom".into()),
+            Some("w-token"),
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(first.accepted && !first.duplicate);
+    let again = w
+        .report_result(with_token(fail(&l2, "boom".into()), Some("w-token")))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(again.accepted && again.duplicate);
+    let m2 = store.get_match("m2").await.unwrap();
+    assert_eq!(
+        (m2.status.as_str(), m2.failure.as_deref()),
+        ("failed", Some("worker: the match panicked: boom"))
+    );
+    // A failure report cannot undo a result either.
+    let e = w
+        .report_result(with_token(
+            v1::ReportResultRequest {
+                match_id: "m1".into(),
+                ..fail(&spec.lease_id, "late".into())
+            },
+            Some("w-token"),
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
+    assert_eq!(store.match_status("m1").await.unwrap().0, "done");
 
     // Checkpoints stream back verified; an unknown hash is NOT_FOUND.
     let sha = store

@@ -14,6 +14,9 @@ pub mod v1 {
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/league_descriptor.bin"));
 
+/// Longest failure reason a worker's report may carry (`ReportResultRequest.failure`, bytes).
+pub const FAILURE_BYTES_MAX: usize = 1024;
+
 /// Longest a client waits for a TCP and HTTP/2 connection to the coordinator (ms).
 pub const CONNECT_TIMEOUT_MS: u64 = 10_000;
 

@@ -920,6 +920,51 @@ impl Store {
         Ok((requeued, failed))
     }
 
+    /// Marks a match failed at once because the worker holding its live lease could not play
+    /// it (`reason`: why, as the worker says). Fenced like a result: only under the match's
+    /// live lease; the same lease reporting again is a duplicate; any other lease is
+    /// FAILED_PRECONDITION, an unknown match NOT_FOUND.
+    pub async fn fail_leased(
+        &self,
+        match_id: &str,
+        lease_id: &str,
+        reason: &str,
+        now_ms: i64,
+    ) -> Result<ReportOutcome, StoreError> {
+        let mut tx = self.write_tx().await?;
+        let failed = sqlx::query(
+            "UPDATE matches SET status = 'failed', failure = ?3, result_lease_id = ?2, \
+             finished_ms = ?4 WHERE match_id = ?1 AND lease_id = ?2 AND status = 'leased'",
+        )
+        .bind(match_id)
+        .bind(lease_id)
+        .bind(format!("worker: {reason}"))
+        .bind(now_ms)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if failed > 0 {
+            bump(&mut tx, "matches_failed_by_workers", 1).await?;
+            tx.commit().await?;
+            return Ok(ReportOutcome::Accepted);
+        }
+        let row = sqlx::query("SELECT status, result_lease_id FROM matches WHERE match_id = ?1")
+            .bind(match_id)
+            .fetch_optional(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        let Some(row) = row else {
+            return Err(StoreError::NotFound(format!("match {match_id}")));
+        };
+        let (status, by): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
+        if status == "failed" && by.as_deref() == Some(lease_id) {
+            return Ok(ReportOutcome::Duplicate);
+        }
+        Err(StoreError::FailedPrecondition(format!(
+            "lease {lease_id} of match {match_id} is not live (the match is {status})"
+        )))
+    }
+
     /// Queues many matches in one transaction (all or none).
     pub async fn insert_matches(&self, ms: &[NewMatch], now_ms: i64) -> Result<(), StoreError> {
         let mut tx = self.write_tx().await?;

@@ -255,9 +255,9 @@ async fn session(
             .into_iter()
             .map(|spec| {
                 let (cache, nets) = (cache.clone(), nets.clone());
-                let id = spec.match_id.clone();
+                let ids = (spec.match_id.clone(), spec.lease_id.clone());
                 (
-                    id,
+                    ids,
                     tokio::task::spawn_blocking(move || (play(&spec, &cache, &nets), spec)),
                 )
             })
@@ -286,13 +286,24 @@ async fn session(
             })
         };
         let mut lost: Option<Status> = None;
-        for (match_id, t) in tasks {
+        for ((match_id, lease_id), t) in tasks {
             // One match's panic is that match's failure, not the round's: the others still
-            // report, and its lease expires so the league replays it (up to its attempts).
+            // report, and the league is told, so it marks the match failed rather than
+            // replaying a deterministic panic on every worker.
             let (outcome, spec) = match t.await {
                 Ok(done) => done,
                 Err(e) => {
-                    tracing::error!(%match_id, error = %e, "match task failed; its lease will expire and the league replay it");
+                    let why = match e.try_into_panic() {
+                        Ok(p) => format!("the match panicked: {}", panic_text(p.as_ref())),
+                        Err(e) => format!("the match task ended: {e}"),
+                    };
+                    tracing::error!(%match_id, reason = %why, "match failed");
+                    let r = fail_report(&reg.worker_id, &match_id, &lease_id, &why);
+                    if let Err(e) = report(&mut client, &cfg.token, r).await
+                        && transient(&e)
+                    {
+                        lost = Some(e);
+                    }
                     continue;
                 }
             };
@@ -342,9 +353,24 @@ async fn session(
                         }
                     }
                 }
-                // The lease expires and the match goes back to the queue.
+                // Deterministic: the league marks it failed. A checkpoint that could not be
+                // fetched: the lease expires and the match goes back to the queue.
+                Err(e) if e.is_deterministic() => {
+                    tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; reported failed");
+                    let r = fail_report(
+                        &reg.worker_id,
+                        &spec.match_id,
+                        &spec.lease_id,
+                        &e.to_string(),
+                    );
+                    if let Err(e) = report(&mut client, &cfg.token, r).await
+                        && transient(&e)
+                    {
+                        lost = Some(e);
+                    }
+                }
                 Err(e) => {
-                    tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played")
+                    tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; its lease will expire")
                 }
             }
         }
@@ -355,6 +381,36 @@ async fn session(
         }
     }
     Ok(())
+}
+
+/// A report that a match could not be played, with its reason cut to
+/// [`proto::FAILURE_BYTES_MAX`].
+fn fail_report(
+    worker_id: &str,
+    match_id: &str,
+    lease_id: &str,
+    why: &str,
+) -> v1::ReportResultRequest {
+    let mut end = why.len().min(proto::FAILURE_BYTES_MAX);
+    while !why.is_char_boundary(end) {
+        end -= 1;
+    }
+    v1::ReportResultRequest {
+        worker_id: worker_id.into(),
+        match_id: match_id.into(),
+        lease_id: lease_id.into(),
+        arena_version: arena::ARENA_VERSION.into(),
+        failure: why[..end].to_string(),
+        ..Default::default()
+    }
+}
+
+/// A panic's message, where it is text.
+fn panic_text(p: &(dyn std::any::Any + Send)) -> &str {
+    p.downcast_ref::<&str>()
+        .copied()
+        .or_else(|| p.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("(no message)")
 }
 
 /// What a leased spec turned into.

@@ -50,6 +50,17 @@ pub enum PlayError {
     /// It did not finish within [`MATCH_SIM_S_MAX`].
     #[error("the match did not finish within {0} s of simulated time")]
     TooLong(f64),
+    /// A checkpoint it needs is not in the cache (its fetch failed: worth another try).
+    #[error("checkpoint {0} is not cached")]
+    CheckpointMissing(String),
+}
+
+impl PlayError {
+    /// Whether another worker would fail the same way (the arena is deterministic): everything
+    /// but a checkpoint that could not be fetched.
+    pub fn is_deterministic(&self) -> bool {
+        !matches!(self, Self::CheckpointMissing(_))
+    }
 }
 
 /// A played match, ready to report.
@@ -97,9 +108,9 @@ pub fn player_spec_in(
                 .map_err(|e| PlayError::Spec(e.to_string()))
         }
         Some(Kind::Policy(p)) => {
-            let bytes = cache.local(&p.checkpoint_sha256).ok_or_else(|| {
-                PlayError::Spec(format!("checkpoint {} is not cached", p.checkpoint_sha256))
-            })?;
+            let bytes = cache
+                .local(&p.checkpoint_sha256)
+                .ok_or_else(|| PlayError::CheckpointMissing(p.checkpoint_sha256.clone()))?;
             PlayerSpec::policy(&bytes, Some(&p.checkpoint_sha256))
                 .map_err(|e| PlayError::Spec(e.to_string()))
         }

@@ -97,3 +97,54 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     assert!(ratings[0].bt_lo95 <= ratings[0].bt && ratings[0].bt <= ratings[0].bt_hi95);
     coord.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = Store::open(&db).await.unwrap();
+    // A stored kind no worker can build (negative skill noise: written past the league's
+    // validation, as a damaged or foreign row would be).
+    for (id, kind) in [
+        ("broken", r#"{"kind":"planner","skill_noise":-1.0}"#),
+        ("idle", r#"{"kind":"idle"}"#),
+    ] {
+        let p = NewPlayer {
+            player_id: id.into(),
+            name: id.into(),
+            role: "main".into(),
+            kind_json: kind.into(),
+            checkpoint_sha256: None,
+        };
+        store.add_player(&p, 1).await.unwrap();
+    }
+    let cfg = ArenaConfig::default();
+    store
+        .insert_match(&queued("bad", "broken", "idle", 7, &cfg), 2)
+        .await
+        .unwrap();
+    let coord = Coordinator::start(&store, &db, &cfg).await;
+    let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_worker"))
+        .args(["--coordinator", &coord.url, "--token", "w", "--slots", "1"])
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    // Failed on its first lease (attempts 1), not after its lease expired attempts_max times.
+    let mut m = store.get_match("bad").await.unwrap();
+    for _ in 0..300 {
+        if m.status == "failed" {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        m = store.get_match("bad").await.unwrap();
+    }
+    let _ = child.kill().await;
+    assert_eq!(m.status, "failed");
+    assert_eq!(m.attempts, 1);
+    let why = m.failure.unwrap_or_default();
+    assert!(
+        why.starts_with("worker: invalid match spec") && why.contains("skill noise"),
+        "{why}"
+    );
+    coord.stop().await;
+}
