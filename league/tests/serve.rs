@@ -90,6 +90,16 @@ fn planner(name: &str) -> v1::AddPlayerRequest {
     }
 }
 
+/// [`planner`] with skill noise and a shot policy (by its wire value).
+fn planner_with(name: &str, skill_noise: f64, shots: i32) -> v1::AddPlayerRequest {
+    v1::AddPlayerRequest {
+        kind: Some(v1::PlayerKind {
+            kind: Some(Kind::Planner(v1::PlannerParams { skill_noise, shots })),
+        }),
+        ..planner(name)
+    }
+}
+
 #[tokio::test]
 async fn health_reflection_tokens_and_players() {
     let (_dir, url, stop, handle) = start().await;
@@ -182,42 +192,16 @@ async fn health_reflection_tokens_and_players() {
             .code(),
         tonic::Code::InvalidArgument
     );
-    let mut neg = planner("y");
-    neg.kind = Some(v1::PlayerKind {
-        kind: Some(Kind::Planner(v1::PlannerParams {
-            skill_noise: -1.0,
-            ..Default::default()
-        })),
-    });
-    assert_eq!(
-        c.add_player(with_token(neg, Some("a-token")))
+    // Negative skill noise, an unknown shot policy.
+    for bad in [planner_with("y", -1.0, 0), planner_with("z", 0.0, 7)] {
+        let e = c
+            .add_player(with_token(bad, Some("a-token")))
             .await
-            .unwrap_err()
-            .code(),
-        tonic::Code::InvalidArgument
-    );
-    let mut wild = planner("z");
-    wild.kind = Some(v1::PlayerKind {
-        kind: Some(Kind::Planner(v1::PlannerParams {
-            skill_noise: 0.0,
-            shots: 7,
-        })),
-    });
-    assert_eq!(
-        c.add_player(with_token(wild, Some("a-token")))
-            .await
-            .unwrap_err()
-            .code(),
-        tonic::Code::InvalidArgument
-    );
+            .unwrap_err();
+        assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    }
     // A placed-shot planner is stored and listed as one.
-    let mut placed = planner("placed");
-    placed.kind = Some(v1::PlayerKind {
-        kind: Some(Kind::Planner(v1::PlannerParams {
-            skill_noise: 0.25,
-            shots: v1::ShotPolicy::Placed as i32,
-        })),
-    });
+    let placed = planner_with("placed", 0.25, v1::ShotPolicy::Placed as i32);
     c.add_player(with_token(placed.clone(), Some("a-token")))
         .await
         .unwrap();

@@ -9,24 +9,33 @@ use storage::{NewPlayer, Store};
 
 mod common;
 
+/// Stores main players by id (also their name) and kind JSON.
+async fn add_players(store: &Store, players: &[(&str, &str)]) {
+    for (id, kind) in players {
+        let p = NewPlayer {
+            player_id: (*id).into(),
+            name: (*id).into(),
+            role: "main".into(),
+            kind_json: (*kind).into(),
+            checkpoint_sha256: None,
+        };
+        store.add_player(&p, 1).await.unwrap();
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_worker_process_plays_and_reports_queued_matches() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let store = Store::open(&db).await.unwrap();
-    for (id, kind) in [
-        ("planner", r#"{"kind":"planner","skill_noise":0.0}"#),
-        ("idle", r#"{"kind":"idle"}"#),
-    ] {
-        let p = NewPlayer {
-            player_id: id.into(),
-            name: id.into(),
-            role: "main".into(),
-            kind_json: kind.into(),
-            checkpoint_sha256: None,
-        };
-        store.add_player(&p, 1).await.unwrap();
-    }
+    add_players(
+        &store,
+        &[
+            ("planner", r#"{"kind":"planner","skill_noise":0.0}"#),
+            ("idle", r#"{"kind":"idle"}"#),
+        ],
+    )
+    .await;
     let mut cfg = ArenaConfig::default();
     cfg.rules.format = MatchFormat::FirstTo { points: 3 };
     for (i, (a, b)) in [("planner", "idle"), ("idle", "planner")]
@@ -105,19 +114,14 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
     let store = Store::open(&db).await.unwrap();
     // A stored kind no worker can build (negative skill noise: written past the league's
     // validation, as a damaged or foreign row would be).
-    for (id, kind) in [
-        ("broken", r#"{"kind":"planner","skill_noise":-1.0}"#),
-        ("idle", r#"{"kind":"idle"}"#),
-    ] {
-        let p = NewPlayer {
-            player_id: id.into(),
-            name: id.into(),
-            role: "main".into(),
-            kind_json: kind.into(),
-            checkpoint_sha256: None,
-        };
-        store.add_player(&p, 1).await.unwrap();
-    }
+    add_players(
+        &store,
+        &[
+            ("broken", r#"{"kind":"planner","skill_noise":-1.0}"#),
+            ("idle", r#"{"kind":"idle"}"#),
+        ],
+    )
+    .await;
     let cfg = ArenaConfig::default();
     store
         .insert_match(&queued("bad", "broken", "idle", 7, &cfg), 2)
