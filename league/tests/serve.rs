@@ -322,24 +322,17 @@ async fn workers_register_lease_and_report_once() {
     let store = storage::Store::open(&dir.path().join("league.sqlite"))
         .await
         .unwrap();
-    store
-        .insert_match(
-            &storage::NewMatch {
-                match_id: "m1".into(),
-                a: (a.player_id.clone(), 1),
-                b: (b.player_id.clone(), 1),
-                seed: 9,
-                arena_version: "arena-test".into(),
-                config_hash: "h".into(),
-                config_toml: String::new(),
-                code_revision: "r".into(),
-                trajectories: vec![],
-                ..Default::default()
-            },
-            1,
-        )
-        .await
-        .unwrap();
+    let queue = |match_id: &str, seed: u64| storage::NewMatch {
+        match_id: match_id.into(),
+        a: (a.player_id.clone(), 1),
+        b: (b.player_id.clone(), 1),
+        seed,
+        arena_version: "arena-test".into(),
+        config_hash: "h".into(),
+        code_revision: "r".into(),
+        ..Default::default()
+    };
+    store.insert_match(&queue("m1", 9), 1).await.unwrap();
 
     let mut w = WorkerServiceClient::new(channel);
     let reg = |v: &str| v1::RegisterRequest {
@@ -364,17 +357,16 @@ async fn workers_register_lease_and_report_once() {
         .into_inner()
         .worker_id;
 
-    let lease = w
-        .lease_matches(with_token(
+    let lease_req = || {
+        with_token(
             v1::LeaseRequest {
                 worker_id: id.clone(),
                 max_matches: 4,
             },
             Some("w-token"),
-        ))
-        .await
-        .unwrap()
-        .into_inner();
+        )
+    };
+    let lease = w.lease_matches(lease_req()).await.unwrap().into_inner();
     assert_eq!(lease.matches.len(), 1);
     let spec = &lease.matches[0];
     assert_eq!(spec.seed, 9);
@@ -462,32 +454,8 @@ async fn workers_register_lease_and_report_once() {
 
     // A match its worker cannot play is failed at once with the worker's reason, under its live
     // lease only, once.
-    store
-        .insert_match(
-            &storage::NewMatch {
-                match_id: "m2".into(),
-                a: (a.player_id.clone(), 1),
-                b: (b.player_id.clone(), 1),
-                seed: 10,
-                arena_version: "arena-test".into(),
-                config_hash: "h".into(),
-                ..Default::default()
-            },
-            2,
-        )
-        .await
-        .unwrap();
-    let lease2 = w
-        .lease_matches(with_token(
-            v1::LeaseRequest {
-                worker_id: id.clone(),
-                max_matches: 4,
-            },
-            Some("w-token"),
-        ))
-        .await
-        .unwrap()
-        .into_inner();
+    store.insert_match(&queue("m2", 10), 2).await.unwrap();
+    let lease2 = w.lease_matches(lease_req()).await.unwrap().into_inner();
     assert_eq!(lease2.matches.len(), 1);
     let fail = |lease: &str, why: String| v1::ReportResultRequest {
         worker_id: id.clone(),
