@@ -30,8 +30,29 @@ pub struct LeagueConfig {
     pub evaluation: EvaluationConfig,
     /// Promotion of published versions by sequential test.
     pub promotion: PromotionConfig,
+    /// TLS on the gRPC port (off: plaintext, for loopback or a trusted network).
+    pub tls: TlsConfig,
     /// Log as JSON lines instead of text.
     pub log_json: bool,
+}
+
+/// TLS for the coordinator's port: a certificate chain and its private key, both PEM files.
+/// Both empty (the default) serves plaintext; clients then use `http://` URLs, and `https://`
+/// ones with TLS (trusting the public roots, or the CA in `LEAGUE_TLS_CA`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TlsConfig {
+    /// The server's certificate chain (PEM), leaf first.
+    pub cert_pem: PathBuf,
+    /// Its private key (PEM).
+    pub key_pem: PathBuf,
+}
+
+impl TlsConfig {
+    /// Whether TLS is on.
+    pub fn enabled(&self) -> bool {
+        !self.cert_pem.as_os_str().is_empty()
+    }
 }
 
 impl Default for LeagueConfig {
@@ -46,6 +67,7 @@ impl Default for LeagueConfig {
             limits: LimitsConfig::default(),
             evaluation: EvaluationConfig::default(),
             promotion: PromotionConfig::default(),
+            tls: TlsConfig::default(),
             log_json: false,
         }
     }
@@ -140,6 +162,10 @@ impl LeagueConfig {
         let rate_ok = |x: f64| x > 0.0 && x < 0.5;
         if !(rate_ok(p.alpha) && rate_ok(p.beta) && p.elo1 > p.elo0 && p.pairs_max > 0) {
             return Err("promotion: alpha and beta in (0, 0.5), elo1 > elo0, pairs_max > 0".into());
+        }
+        let tls = &self.tls;
+        if tls.cert_pem.as_os_str().is_empty() != tls.key_pem.as_os_str().is_empty() {
+            return Err("tls.cert_pem and tls.key_pem are set together or not at all".into());
         }
         let lim = &self.limits;
         for (name, v) in [

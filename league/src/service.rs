@@ -785,7 +785,19 @@ pub async fn run(
     };
     let limits = &league.cfg.limits;
     let ms = std::time::Duration::from_millis;
-    let served = tonic::transport::Server::builder()
+    let mut builder = tonic::transport::Server::builder();
+    let tls = &league.cfg.tls;
+    if tls.enabled() {
+        let read = |p: &std::path::Path| {
+            std::fs::read(p).map_err(|e| format!("reading {}: {e}", p.display()))
+        };
+        let identity =
+            tonic::transport::Identity::from_pem(read(&tls.cert_pem)?, read(&tls.key_pem)?);
+        builder =
+            builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))?;
+        tracing::info!(cert = %tls.cert_pem.display(), "TLS on");
+    }
+    let served = builder
         .max_concurrent_streams(limits.connection_streams_max)
         .concurrency_limit_per_connection(limits.connection_calls_max)
         .timeout(ms(limits.call_timeout_ms))

@@ -34,18 +34,79 @@ pub const KEEPALIVE_INTERVAL_MS: u64 = 20_000;
 /// How long a ping may go unanswered before the client drops the connection (ms).
 pub const KEEPALIVE_TIMEOUT_MS: u64 = 20_000;
 
+/// The environment variable naming a PEM file of CA certificates that clients trust for
+/// `https://` coordinator URLs, besides the public web roots (a league's private CA).
+pub const TLS_CA_ENV: &str = "LEAGUE_TLS_CA";
+
 /// The endpoint every client of the coordinator connects through: connect and call timeouts
-/// and HTTP/2 keepalive as above, no Nagle delay.
-pub fn endpoint(url: &str) -> Result<tonic::transport::Endpoint, tonic::transport::Error> {
+/// and HTTP/2 keepalive as above, no Nagle delay; for an `https://` URL, TLS trusting the public
+/// web roots and the CA file named by [`TLS_CA_ENV`], if set.
+pub fn endpoint(url: &str) -> Result<tonic::transport::Endpoint, EndpointError> {
+    let ca = match std::env::var_os(TLS_CA_ENV) {
+        Some(p) => Some(std::fs::read(&p).map_err(|e| {
+            EndpointError::Ca(format!("{TLS_CA_ENV}={}: {e}", p.to_string_lossy()))
+        })?),
+        None => None,
+    };
+    Ok(endpoint_with_ca(url, ca.as_deref())?)
+}
+
+/// Why [`endpoint`] could not build an endpoint.
+#[derive(Debug)]
+pub enum EndpointError {
+    /// The URL or the TLS settings were refused.
+    Transport(tonic::transport::Error),
+    /// The CA file of [`TLS_CA_ENV`] could not be read.
+    Ca(String),
+}
+
+impl std::fmt::Display for EndpointError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Transport(e) => write!(f, "{e}"),
+            Self::Ca(e) => write!(f, "reading the TLS CA: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for EndpointError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Transport(e) => Some(e),
+            Self::Ca(_) => None,
+        }
+    }
+}
+
+impl From<tonic::transport::Error> for EndpointError {
+    fn from(e: tonic::transport::Error) -> Self {
+        Self::Transport(e)
+    }
+}
+
+/// [`endpoint`] trusting `ca_pem` (PEM CA certificates) for `https://` URLs instead of reading
+/// [`TLS_CA_ENV`].
+pub fn endpoint_with_ca(
+    url: &str,
+    ca_pem: Option<&[u8]>,
+) -> Result<tonic::transport::Endpoint, tonic::transport::Error> {
     use std::time::Duration;
     let ms = Duration::from_millis;
-    Ok(tonic::transport::Endpoint::from_shared(url.to_string())?
+    let mut e = tonic::transport::Endpoint::from_shared(url.to_string())?
         .connect_timeout(ms(CONNECT_TIMEOUT_MS))
         .timeout(ms(CALL_TIMEOUT_MS))
         .http2_keep_alive_interval(ms(KEEPALIVE_INTERVAL_MS))
         .keep_alive_timeout(ms(KEEPALIVE_TIMEOUT_MS))
         .keep_alive_while_idle(true)
-        .tcp_nodelay(true))
+        .tcp_nodelay(true);
+    if url.starts_with("https://") {
+        let mut tls = tonic::transport::ClientTlsConfig::new().with_webpki_roots();
+        if let Some(pem) = ca_pem {
+            tls = tls.ca_certificate(tonic::transport::Certificate::from_pem(pem));
+        }
+        e = e.tls_config(tls)?;
+    }
+    Ok(e)
 }
 
 /// Whether `s` has the API's checkpoint-hash form: a SHA-256 in 64 lowercase hex digits.

@@ -132,11 +132,18 @@ pub fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
 
 async fn connect(url: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Option<Channel> {
     let mut wait = BACKOFF_MS[0];
+    let endpoint = match proto::endpoint(url) {
+        Ok(e) => e,
+        Err(e) => {
+            tracing::error!(%url, error = %e, "no endpoint for the coordinator");
+            return None;
+        }
+    };
     loop {
         if *stop.borrow() {
             return None;
         }
-        match proto::endpoint(url).ok()?.connect().await {
+        match endpoint.connect().await {
             Ok(c) => return Some(c),
             Err(e) => {
                 tracing::warn!(error = %e, wait_ms = wait, "coordinator unreachable, retrying");
