@@ -182,6 +182,60 @@ async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
+async fn a_frozen_workers_late_result_is_refused_and_the_match_counted_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let arena = arena_config(5);
+    let leases = "[leases]\nlease_duration_ms = 2000\nheartbeat_interval_ms = 500\n\
+                  worker_silent_ms = 2000\n[scheduler]\nenabled = false\n";
+    let coord = Coordinator::start(dir.path(), &db, &arena, leases);
+    let mut c = client(&coord.url).await;
+    let a = add(&mut c, "planner-a", "main", planner(0.0)).await;
+    let b = add(&mut c, "planner-b", "main", planner(0.5)).await;
+    let store = storage::Store::open(&db).await.unwrap();
+    store
+        .insert_match(&queued("m1", &a.player_id, &b.player_id, 11, &arena), 1)
+        .await
+        .unwrap();
+    // The first worker leases the match and is frozen mid-match (SIGSTOP: alive, silent).
+    let log1 = dir.path().join("w1.log");
+    let first = Worker::start(&coord.url, "frozen", 1, &[], &log1);
+    let frozen = match_when(&c, "m1", "leased", MINUTES).await.worker_id;
+    signal(first.child.id(), libc::SIGSTOP);
+    // Its lease expires; another worker plays the match.
+    let mut second = Worker::start(&coord.url, "rescuer", 1, &[], &dir.path().join("w2.log"));
+    let m = match_when(&c, "m1", "done", MINUTES).await;
+    assert_ne!(m.worker_id, frozen, "finished by the other worker");
+    assert!(second.stop().success());
+    // Thawed, the first finishes its copy and reports under its dead lease: refused.
+    signal(first.child.id(), libc::SIGCONT);
+    wait_for(MINUTES, "the frozen worker's late report", || {
+        let log1 = log1.clone();
+        async move {
+            std::fs::read_to_string(&log1)
+                .unwrap_or_default()
+                .contains("report refused")
+                .then_some(())
+        }
+    })
+    .await;
+    let after = store.get_match("m1").await.unwrap();
+    assert_eq!(
+        after.score.map(|s| s.to_vec()),
+        Some(m.score.clone()),
+        "the result stored is the rescuer's"
+    );
+    for p in [&a, &b] {
+        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
+        assert_eq!(record[0], 1, "{} games", p.name);
+        assert_eq!(
+            store.rating_history(&p.player_id, 1).await.unwrap().len(),
+            1
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
 async fn an_acknowledged_result_survives_killing_the_coordinator() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");

@@ -171,11 +171,16 @@ impl Drop for Worker {
     }
 }
 
-#[allow(unsafe_code)]
 pub fn terminate(pid: u32) {
+    signal(pid, libc::SIGTERM);
+}
+
+/// Sends `sig` to process `pid` (SIGTERM, SIGSTOP, SIGCONT, ...).
+#[allow(unsafe_code)]
+pub fn signal(pid: u32, sig: libc::c_int) {
     // SAFETY: kill(2) takes plain integers and touches no memory of this process.
     unsafe {
-        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+        libc::kill(pid as libc::pid_t, sig);
     }
 }
 
