@@ -5,7 +5,9 @@
 #![allow(missing_debug_implementations)] // generated code
 #![allow(clippy::all)] // generated code
 
-/// Generated messages and services, package `tt.league.v1`.
+/// Generated messages and services, package `tt.league.v1` (documented by the comments of
+/// `league.proto`, which prost copies where it can).
+#[allow(missing_docs)]
 pub mod v1 {
     tonic::include_proto!("tt.league.v1");
 }
