@@ -566,10 +566,14 @@ fn empty_stats(server: Side) -> RallyOutcome {
 }
 
 fn push(events: &mut Vec<Event>, t_s: f64, step: u64, kind: EventKind) {
-    // The arena reserves room for every event one control step can produce; never grow here.
-    if events.len() < events.capacity() {
-        events.push(Event { t_s, step, kind });
-    }
+    // The arena reserves room for every event one control step can produce, so this does not
+    // allocate; were the reservation ever short, the event is still kept (an event dropped
+    // would change the match's events hash), and debug builds say so.
+    debug_assert!(
+        events.len() < events.capacity(),
+        "the referee's event buffer is full: reserve more per control step"
+    );
+    events.push(Event { t_s, step, kind });
 }
 
 #[cfg(test)]

@@ -29,6 +29,32 @@ pub struct ArenaSpec {
     pub config_hash: String,
 }
 
+/// Why a Bradley-Terry refit failed (the ratings served stay those of the last fit).
+#[derive(Debug)]
+pub enum FitError {
+    /// Reading the log failed.
+    Store(storage::StoreError),
+    /// The fit's blocking task panicked or was cancelled.
+    Task(String),
+}
+
+impl std::fmt::Display for FitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Store(e) => write!(f, "{e}"),
+            Self::Task(e) => write!(f, "the fit task failed: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for FitError {}
+
+impl From<storage::StoreError> for FitError {
+    fn from(e: storage::StoreError) -> Self {
+        Self::Store(e)
+    }
+}
+
 /// A Bradley-Terry fit as GetRatings serves it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BtCache {
@@ -150,8 +176,8 @@ impl League {
         });
     }
 
-    /// Refits Bradley-Terry over the whole log now (blocking the calling thread for the fit).
-    pub async fn refit_bt(&self) -> Result<(), storage::StoreError> {
+    /// Refits Bradley-Terry over the whole log now (the fit runs on a blocking thread).
+    pub async fn refit_bt(&self) -> Result<(), FitError> {
         let rows = self.store.list_ratings().await?;
         let log = self.store.results_log().await?;
         let players = self.store.list_players().await?;
@@ -185,7 +211,7 @@ impl League {
         let matches = games.len() as u64;
         let fit = tokio::task::spawn_blocking(move || bt_fit(n, &games, &cfg, anchor, initial))
             .await
-            .map_err(|e| storage::StoreError::InvalidArgument(format!("fit task: {e}")))?;
+            .map_err(|e| FitError::Task(e.to_string()))?;
         let ratings = keys
             .into_iter()
             .enumerate()

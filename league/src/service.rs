@@ -19,6 +19,16 @@ use crate::core::League;
 /// Largest AddPlayer message (bytes): it may carry a checkpoint.
 pub const ADD_PLAYER_BYTES_MAX: usize = 64 * 1024 * 1024;
 
+/// Longest player name (bytes).
+pub const PLAYER_NAME_BYTES_MAX: usize = 128;
+
+/// The window GetStatus counts finished matches over for `matches_per_minute` (ms).
+pub const STATUS_RATE_WINDOW_MS: i64 = 60_000;
+
+/// Events queued per WatchEvents stream between the league's bus and the client (a slower
+/// client misses events; the coordinator logs how many).
+pub const WATCH_QUEUE_EVENTS: usize = 16;
+
 /// ListMatches page size when the request names none, and the largest page.
 pub const MATCHES_PAGE: [u32; 2] = [50, 500];
 
@@ -482,8 +492,10 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<v1::Player>, Status> {
         self.league.tokens.check(&req, Role::Admin)?;
         let r = req.into_inner();
-        if r.name.trim().is_empty() || r.name.len() > 128 {
-            return Err(Status::invalid_argument("name must be 1-128 characters"));
+        if r.name.trim().is_empty() || r.name.len() > PLAYER_NAME_BYTES_MAX {
+            return Err(Status::invalid_argument(format!(
+                "name must be 1-{PLAYER_NAME_BYTES_MAX} bytes"
+            )));
         }
         let kind = r
             .kind
@@ -566,7 +578,7 @@ impl LeagueService for LeagueApi {
         let st = self
             .league
             .store
-            .status(now_ms() - 60_000)
+            .status(now_ms() - STATUS_RATE_WINDOW_MS)
             .await
             .map_err(status_of)?;
         Ok(Response::new(v1::LeagueStatus {
@@ -592,7 +604,7 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<Self::WatchEventsStream>, Status> {
         let mut bus = self.league.events.subscribe();
         let mut closing = self.league.closing.subscribe();
-        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        let (tx, rx) = tokio::sync::mpsc::channel(WATCH_QUEUE_EVENTS);
         // Forward until the watcher leaves or the server shuts down.
         tokio::spawn(async move {
             loop {

@@ -450,9 +450,19 @@ pub fn gae(
 }
 
 /// The clipped surrogate objective of one sample (to maximise):
-/// `min(r * A, clip(r, 1 - eps, 1 + eps) * A)` with `r` the probability ratio.
+/// `min(r * A, clip(r, 1 - eps, 1 + eps) * A)` with `r` the probability ratio. The reference
+/// of [`clipped_surrogate_t`], which the update uses.
 pub fn clipped_surrogate(ratio: f32, advantage: f32, eps: f32) -> f32 {
     (ratio * advantage).min(ratio.clamp(1.0 - eps, 1.0 + eps) * advantage)
+}
+
+/// [`clipped_surrogate`] per element of a batch.
+pub fn clipped_surrogate_t<const D: usize>(
+    ratio: Tensor<D>,
+    advantage: Tensor<D>,
+    eps: f32,
+) -> Tensor<D> {
+    (ratio.clone() * advantage.clone()).min_pair(ratio.clamp(1.0 - eps, 1.0 + eps) * advantage)
 }
 
 /// What one update did: losses averaged over its minibatches, KL measured over the whole batch.
@@ -657,8 +667,7 @@ impl Ppo {
                 let mean = model.mean(obs.clone());
                 let logp = model.log_prob(mean, act);
                 let ratio = (logp - old_logp).exp();
-                let surrogate = (ratio.clone() * adv_b.clone())
-                    .min_pair(ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * adv_b);
+                let surrogate = clipped_surrogate_t(ratio.clone(), adv_b, c.clip);
                 let policy_loss = (surrogate * weight).mean().neg();
                 let v = model.value(obs);
                 let value_loss = match c.value_clip {
@@ -1027,6 +1036,29 @@ mod tests {
         assert_eq!(clipped_surrogate(0.5, -2.0, 0.2), 0.8 * -2.0);
         assert_eq!(clipped_surrogate(1.5, -2.0, 0.2), 1.5 * -2.0);
         assert_eq!(clipped_surrogate(1.1, 3.0, 0.2), 1.1 * 3.0);
+        // The batch form the update uses agrees with it everywhere on a grid.
+        let (mut ratios, mut advs) = (vec![], vec![]);
+        for i in 0..21 {
+            for j in 0..9 {
+                ratios.push(0.5 + 0.05 * i as f32);
+                advs.push(-2.0 + 0.5 * j as f32);
+            }
+        }
+        let device = Device::default();
+        let got = clipped_surrogate_t(
+            tensor1(ratios.clone(), &device),
+            tensor1(advs.clone(), &device),
+            0.2,
+        )
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+        for ((r, a), g) in ratios.iter().zip(&advs).zip(got) {
+            assert!(
+                (g - clipped_surrogate(*r, *a, 0.2)).abs() < 1e-6,
+                "{r} {a}: {g}"
+            );
+        }
     }
 
     #[test]
