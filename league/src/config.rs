@@ -55,6 +55,25 @@ impl TlsConfig {
     }
 }
 
+/// Why a league config was refused.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ConfigError {
+    /// The TOML does not parse into the config (a syntax error, an unknown field, a wrong type).
+    Parse(String),
+    /// It parses, but a value is out of range or a required one is missing.
+    Invalid(String),
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Parse(e) | Self::Invalid(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
 impl Default for LeagueConfig {
     fn default() -> Self {
         Self {
@@ -88,7 +107,7 @@ impl LeagueConfig {
     }
 
     /// Parses and validates TOML (unknown fields are errors, missing ones take their defaults).
-    pub fn from_toml(text: &str) -> Result<Self, String> {
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let cfg = Self::parse_toml(text)?;
         cfg.validate()?;
         Ok(cfg)
@@ -96,13 +115,17 @@ impl LeagueConfig {
 
     /// Parses TOML without validating, for callers that override fields (tokens from the
     /// environment) and validate afterwards.
-    pub fn parse_toml(text: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| e.to_string())
+    pub fn parse_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
     }
 
     /// Checks ranges and that the three tokens are set, differ, are at least
     /// [`TOKEN_BYTES_MIN`] long and are not the shipped examples ([`EXAMPLE_TOKENS`]).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check().map_err(ConfigError::Invalid)
+    }
+
+    fn check(&self) -> Result<(), String> {
         let t = &self.tokens;
         if t.worker.is_empty() || t.learner.is_empty() || t.admin.is_empty() {
             return Err("tokens.worker, tokens.learner and tokens.admin must be set".into());
@@ -486,7 +509,7 @@ mod tests {
         let mut cfg = LeagueConfig::parse_toml(text).expect("deploy/league.toml parses");
         assert_eq!(cfg.leases, LeaseConfig::default());
         // Its example tokens are refused until replaced.
-        let e = cfg.validate().unwrap_err();
+        let e = cfg.validate().unwrap_err().to_string();
         assert!(
             e.contains("shipped example") && e.contains("LEAGUE_WORKER_TOKEN"),
             "{e}"
@@ -496,12 +519,21 @@ mod tests {
         cfg.tokens.admin = "0123456789abcdef-admin".into();
         cfg.validate().unwrap();
         cfg.tokens.admin = "short-admin".into();
-        assert!(cfg.validate().unwrap_err().contains("at least 16"));
-        assert!(LeagueConfig::from_toml("bogus = 1").is_err());
+        assert!(
+            cfg.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("at least 16")
+        );
+        assert!(matches!(
+            LeagueConfig::from_toml("bogus = 1"),
+            Err(ConfigError::Parse(_))
+        ));
         let same = "[tokens]\nworker = \"x\"\nlearner = \"x\"\nadmin = \"y\"";
         assert!(
             LeagueConfig::from_toml(same)
                 .unwrap_err()
+                .to_string()
                 .contains("differ")
         );
         let slow = "[tokens]\nworker = \"w\"\nlearner = \"l\"\nadmin = \"a\"\n\

@@ -32,7 +32,7 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
     let mut cfg = LeagueConfig::with_tokens(&db, w, l, a);
     cfg.scheduler.enabled = false;
     cfg.tls.cert_pem = cert_pem.clone();
-    let e = cfg.validate().unwrap_err();
+    let e = cfg.validate().unwrap_err().to_string();
     assert!(e.contains("tls.cert_pem and tls.key_pem"), "{e}");
     cfg.tls.key_pem = key_pem;
     cfg.validate().unwrap();

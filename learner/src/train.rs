@@ -297,8 +297,7 @@ pub fn fresh_checkpoint(
     seed: u64,
 ) -> anyhow::Result<Checkpoint> {
     let robot = Arena::new(arena.clone(), seed)?.robot().clone();
-    let spec = PolicySpec::for_family(family, &arena.robot.name, robot.num_joints(), hidden)
-        .map_err(anyhow::Error::msg)?;
+    let spec = PolicySpec::for_family(family, &arena.robot.name, robot.num_joints(), hidden)?;
     let mut ckpt = Checkpoint::init(spec.clone(), &Device::default());
     let mut slots = make_slots(&spec, &robot, arena, arenas, seed)?;
     for _ in 0..steps {
@@ -325,8 +324,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let device = Device::default().autodiff();
     let robot = Arena::new(cfg.arena.clone(), cfg.seed)?.robot().clone();
     let n = robot.num_joints();
-    let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
-        .map_err(anyhow::Error::msg)?;
+    let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())?;
     let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
     let limits = ActionLimits::of(&robot, &cfg.arena);
     let probe = SignalProbe::new(&robot, &cfg.arena);

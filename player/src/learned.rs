@@ -207,14 +207,14 @@ impl PolicySpec {
         robot: &str,
         n_joints: usize,
         hidden: Vec<usize>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, crate::PlayerError> {
         match family {
             "hierarchical" => Ok(Self::hierarchical(robot, n_joints, hidden)),
             "flat-reactive" => Ok(Self::flat_reactive(robot, n_joints, hidden)),
             "flat-predictive" => Ok(Self::flat_predictive(robot, n_joints, hidden)),
-            other => Err(format!(
+            other => Err(crate::PlayerError::Config(format!(
                 "unknown policy family '{other}' (hierarchical, flat-reactive, flat-predictive)"
-            )),
+            ))),
         }
     }
 
