@@ -136,14 +136,21 @@ async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
     );
 }
 
-#[tokio::test(flavor = "multi_thread")]
-async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("league.sqlite");
+/// A coordinator with 2 s leases and its scheduler off, two planners, and match `m1` between
+/// them queued (first to 5).
+async fn one_queued_match(
+    dir: &std::path::Path,
+) -> (
+    Coordinator,
+    proto::v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    storage::Store,
+    [v1::Player; 2],
+) {
+    let db = dir.join("league.sqlite");
     let arena = arena_config(5);
     let leases = "[leases]\nlease_duration_ms = 2000\nheartbeat_interval_ms = 500\n\
                   worker_silent_ms = 2000\n[scheduler]\nenabled = false\n";
-    let coord = Coordinator::start(dir.path(), &db, &arena, leases);
+    let coord = Coordinator::start(dir, &db, &arena, leases);
     let mut c = client(&coord.url).await;
     let a = add(&mut c, "planner-a", "main", planner(0.0)).await;
     let b = add(&mut c, "planner-b", "main", planner(0.5)).await;
@@ -152,6 +159,25 @@ async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
         .insert_match(&queued("m1", &a.player_id, &b.player_id, 11, &arena), 1)
         .await
         .unwrap();
+    (coord, c, store, [a, b])
+}
+
+/// Exactly one result: each side has one game and one history entry for it.
+async fn counted_once(store: &storage::Store, sides: &[v1::Player; 2]) {
+    for p in sides {
+        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
+        assert_eq!(record[0], 1, "{} games", p.name);
+        assert_eq!(
+            store.rating_history(&p.player_id, 1).await.unwrap().len(),
+            1
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coord, mut c, store, sides) = one_queued_match(dir.path()).await;
     let mut first = Worker::start(&coord.url, "doomed", 1, &[], &dir.path().join("w1.log"));
     let doomed = match_when(&c, "m1", "leased", MINUTES).await.worker_id;
     tokio::time::sleep(Duration::from_millis(300)).await;
@@ -169,34 +195,14 @@ async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
         status.leases_expired >= 1 && status.workers_gone >= 1,
         "{status:?}"
     );
-    // Exactly one result: each side has one game and one history entry for it.
-    for p in [&a, &b] {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
-        assert_eq!(record[0], 1, "{} games", p.name);
-        assert_eq!(
-            store.rating_history(&p.player_id, 1).await.unwrap().len(),
-            1
-        );
-    }
+    counted_once(&store, &sides).await;
     assert!(second.stop().success());
 }
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_frozen_workers_late_result_is_refused_and_the_match_counted_once() {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("league.sqlite");
-    let arena = arena_config(5);
-    let leases = "[leases]\nlease_duration_ms = 2000\nheartbeat_interval_ms = 500\n\
-                  worker_silent_ms = 2000\n[scheduler]\nenabled = false\n";
-    let coord = Coordinator::start(dir.path(), &db, &arena, leases);
-    let mut c = client(&coord.url).await;
-    let a = add(&mut c, "planner-a", "main", planner(0.0)).await;
-    let b = add(&mut c, "planner-b", "main", planner(0.5)).await;
-    let store = storage::Store::open(&db).await.unwrap();
-    store
-        .insert_match(&queued("m1", &a.player_id, &b.player_id, 11, &arena), 1)
-        .await
-        .unwrap();
+    let (coord, c, store, sides) = one_queued_match(dir.path()).await;
     // The first worker leases the match and is frozen mid-match (SIGSTOP: alive, silent).
     let log1 = dir.path().join("w1.log");
     let first = Worker::start(&coord.url, "frozen", 1, &[], &log1);
@@ -225,14 +231,7 @@ async fn a_frozen_workers_late_result_is_refused_and_the_match_counted_once() {
         Some(m.score.clone()),
         "the result stored is the rescuer's"
     );
-    for p in [&a, &b] {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
-        assert_eq!(record[0], 1, "{} games", p.name);
-        assert_eq!(
-            store.rating_history(&p.player_id, 1).await.unwrap().len(),
-            1
-        );
-    }
+    counted_once(&store, &sides).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
