@@ -108,24 +108,9 @@ pub async fn all_players(
     c: &mut LeagueServiceClient<Channel>,
     include_retired: bool,
 ) -> Result<v1::ListPlayersResponse> {
-    let mut out = v1::ListPlayersResponse::default();
-    loop {
-        let r = c
-            .list_players(v1::ListPlayersRequest {
-                include_retired,
-                page_size: 1000,
-                page_token: std::mem::take(&mut out.next_page_token),
-            })
-            .await
-            .map_err(status_err)?
-            .into_inner();
-        out.players.extend(r.players);
-        out.versions.extend(r.versions);
-        if r.next_page_token.is_empty() {
-            return Ok(out);
-        }
-        out.next_page_token = r.next_page_token;
-    }
+    proto::all_players(c, include_retired)
+        .await
+        .map_err(status_err)
 }
 
 /// Every stored evaluation of a player (empty: all) and version (0: all), across pages.

@@ -56,23 +56,15 @@ impl TlsConfig {
 }
 
 /// Why a league config was refused.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ConfigError {
     /// The TOML does not parse into the config (a syntax error, an unknown field, a wrong type).
+    #[error("{0}")]
     Parse(String),
     /// It parses, but a value is out of range or a required one is missing.
+    #[error("{0}")]
     Invalid(String),
 }
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Parse(e) | Self::Invalid(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 impl Default for LeagueConfig {
     fn default() -> Self {

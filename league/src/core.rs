@@ -30,29 +30,14 @@ pub struct ArenaSpec {
 }
 
 /// Why a Bradley-Terry refit failed (the ratings served stay those of the last fit).
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum FitError {
     /// Reading the log failed.
-    Store(storage::StoreError),
+    #[error(transparent)]
+    Store(#[from] storage::StoreError),
     /// The fit's blocking task panicked or was cancelled.
+    #[error("the fit task failed: {0}")]
     Task(String),
-}
-
-impl std::fmt::Display for FitError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Store(e) => write!(f, "{e}"),
-            Self::Task(e) => write!(f, "the fit task failed: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for FitError {}
-
-impl From<storage::StoreError> for FitError {
-    fn from(e: storage::StoreError) -> Self {
-        Self::Store(e)
-    }
 }
 
 /// A Bradley-Terry fit as GetRatings serves it.

@@ -55,8 +55,6 @@ impl WorkerApi {
         Self { league }
     }
 
-    /// Stores an evaluation job's counts (once, as any result), and tells watchers when the
-    /// evaluation it belongs to is complete.
     /// A worker could not play a match: marked failed at once, with its reason.
     async fn report_failure(
         &self,
@@ -81,6 +79,8 @@ impl WorkerApi {
         }))
     }
 
+    /// Stores an evaluation job's counts (once, as any result), and tells watchers when the
+    /// evaluation it belongs to is complete.
     async fn report_eval(
         &self,
         r: &v1::ReportResultRequest,

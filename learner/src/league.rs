@@ -415,22 +415,10 @@ pub async fn resolve_player(coordinator: &str, name_or_id: &str) -> Result<Strin
         .await
         .with_context(|| format!("connecting to {coordinator}"))?;
     let mut c = proto::v1::league_service_client::LeagueServiceClient::new(channel);
-    let (mut players, mut token) = (Vec::new(), String::new());
-    loop {
-        let r = c
-            .list_players(v1::ListPlayersRequest {
-                page_token: token,
-                ..Default::default()
-            })
-            .await
-            .map_err(|s| anyhow::anyhow!("listing players: {}", s.message()))?
-            .into_inner();
-        players.extend(r.players);
-        if r.next_page_token.is_empty() {
-            break;
-        }
-        token = r.next_page_token;
-    }
+    let players = proto::all_players(&mut c, false)
+        .await
+        .map_err(|s| anyhow::anyhow!("listing players: {}", s.message()))?
+        .players;
     players
         .iter()
         .find(|p| p.player_id == name_or_id)

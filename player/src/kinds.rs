@@ -92,7 +92,8 @@ impl PlayerSpec {
         };
         let noise = match base.split_once(':') {
             None => match base {
-                "idle" | "tracker" if shots != ShotPolicy::Centre || base != s => {
+                // A shot policy was given (`base` is `s` without its `+...`).
+                "idle" | "tracker" if base != s => {
                     return Err(PlayerError::Config(format!(
                         "'{base}' takes no shot policy"
                     )));

@@ -173,26 +173,30 @@ impl ShotSelection {
         };
         by_vz.min(by_height)
     }
+}
 
-    /// The landing target and net clearance of a ball: the centre target for
-    /// [`ShotPolicy::Centre`] or without a draw; else the draw's point within the ranges, moved
-    /// toward the centre target by the ball's lack of [`ShotSelection::freedom`].
-    pub fn aim(
+impl PlanConfig {
+    /// The landing target and net clearance of a ball: the centre target
+    /// ([`PlanConfig::target_depth`], [`PlanConfig::target_y_m`], [`PlanConfig::net_margin_m`])
+    /// for [`ShotPolicy::Centre`] or without a draw; else the draw's point within
+    /// [`PlanConfig::shots`]' ranges, moved toward the centre target by the ball's lack of
+    /// [`ShotSelection::freedom`].
+    pub fn shot_target(
         &self,
-        cfg: &PlanConfig,
         table: &TableGeometry,
         radius_m: f64,
         hit: &HitPrediction,
         draw: Option<ShotDraw>,
     ) -> (V3, f64) {
-        let centre = (cfg.target_depth, cfg.target_y_m, cfg.net_margin_m);
-        let (depth, y, margin) = match (self.policy, draw) {
+        let shots = &self.shots;
+        let centre = (self.target_depth, self.target_y_m, self.net_margin_m);
+        let (depth, y, margin) = match (shots.policy, draw) {
             (ShotPolicy::Placed, Some(d)) => {
-                let f = self.freedom(hit, table, radius_m);
+                let f = shots.freedom(hit, table, radius_m);
                 let lerp = |a: f64, b: f64, u: f64| a + (b - a) * u.clamp(0.0, 1.0);
-                let depth = lerp(self.depth[0], self.depth[1], d.depth);
-                let y = lerp(-self.side_m_max, self.side_m_max, d.side);
-                let margin = lerp(cfg.net_margin_m, self.net_margin_m_max, d.arc);
+                let depth = lerp(shots.depth[0], shots.depth[1], d.depth);
+                let y = lerp(-shots.side_m_max, shots.side_m_max, d.side);
+                let margin = lerp(self.net_margin_m, shots.net_margin_m_max, d.arc);
                 (
                     lerp(centre.0, depth, f),
                     lerp(centre.1, y, f),
@@ -467,7 +471,7 @@ pub fn plan_strike(
     half_thickness_m: f64,
     base_y_m: f64,
 ) -> Option<StrikePlan> {
-    let (target, margin) = cfg.shots.aim(cfg, table, model.radius_m, hit, None);
+    let (target, margin) = cfg.shot_target(table, model.radius_m, hit, None);
     plan_strike_to(
         hit,
         model,
@@ -481,7 +485,7 @@ pub fn plan_strike(
 }
 
 /// [`plan_strike`] to a given landing target over a given net clearance (m), as
-/// [`ShotSelection::aim`] chooses them.
+/// [`PlanConfig::shot_target`] chooses them.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_strike_to(
     hit: &HitPrediction,
@@ -742,19 +746,16 @@ mod tests {
             aim: AimCorrection::NONE,
             ..PlanConfig::default()
         };
-        let centre = cfg.shots.aim(&cfg, &table, r, &easy_hit(), None);
+        let centre = cfg.shot_target(&table, r, &easy_hit(), None);
         let draw = ShotDraw {
             depth: 1.0,
             side: 0.0,
             arc: 1.0,
         };
         // The centre policy ignores a draw.
-        assert_eq!(
-            cfg.shots.aim(&cfg, &table, r, &easy_hit(), Some(draw)),
-            centre
-        );
+        assert_eq!(cfg.shot_target(&table, r, &easy_hit(), Some(draw)), centre);
         cfg.shots.policy = ShotPolicy::Placed;
-        let (target, margin) = cfg.shots.aim(&cfg, &table, r, &easy_hit(), Some(draw));
+        let (target, margin) = cfg.shot_target(&table, r, &easy_hit(), Some(draw));
         let deep = table.net_x_m() + cfg.shots.depth[1] * table.length_m / 2.0;
         assert!((target[0] - deep).abs() < 1e-9, "{target:?}");
         assert!(
@@ -765,15 +766,15 @@ mod tests {
         // A ball falling fast at the strike is played to the centre; one half-way is half-way.
         let mut hard = easy_hit();
         hard.vel[2] = -cfg.shots.hard_vz_mps - 0.1;
-        assert_eq!(cfg.shots.aim(&cfg, &table, r, &hard, Some(draw)), centre);
+        assert_eq!(cfg.shot_target(&table, r, &hard, Some(draw)), centre);
         let mut half = easy_hit();
         half.vel[2] = -0.5 * (cfg.shots.easy_vz_mps + cfg.shots.hard_vz_mps);
-        let (t_half, _) = cfg.shots.aim(&cfg, &table, r, &half, Some(draw));
+        let (t_half, _) = cfg.shot_target(&table, r, &half, Some(draw));
         assert!((t_half[1] - 0.5 * (centre.0[1] + target[1])).abs() < 1e-9);
         // So is a low one.
         let mut low = easy_hit();
         low.pos[2] = table.height_m + r + cfg.shots.hard_height_m - 0.01;
-        assert_eq!(cfg.shots.aim(&cfg, &table, r, &low, Some(draw)), centre);
+        assert_eq!(cfg.shot_target(&table, r, &low, Some(draw)), centre);
         // And the plan to the placed target lands there, over the higher arc.
         let plan = plan_strike_to(
             &easy_hit(),

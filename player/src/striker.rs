@@ -339,9 +339,7 @@ impl Striker {
                     });
                 }
                 let (target, margin) =
-                    plan_cfg
-                        .shots
-                        .aim(plan_cfg, &self.table, self.model.radius_m, &hit, self.shot);
+                    plan_cfg.shot_target(&self.table, self.model.radius_m, &hit, self.shot);
                 let ht = self.half_thickness_m;
                 // A placed shot the limits refuse falls back to the centre target.
                 let planned = plan_strike_to(

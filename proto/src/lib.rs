@@ -12,6 +12,30 @@ pub mod v1 {
     tonic::include_proto!("tt.league.v1");
 }
 
+/// Every player of a league (with every version of each), reading ListPlayers page by page.
+pub async fn all_players(
+    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    include_retired: bool,
+) -> Result<v1::ListPlayersResponse, tonic::Status> {
+    let mut out = v1::ListPlayersResponse::default();
+    loop {
+        let r = c
+            .list_players(v1::ListPlayersRequest {
+                include_retired,
+                page_size: 1000,
+                page_token: std::mem::take(&mut out.next_page_token),
+            })
+            .await?
+            .into_inner();
+        out.players.extend(r.players);
+        out.versions.extend(r.versions);
+        if r.next_page_token.is_empty() {
+            return Ok(out);
+        }
+        out.next_page_token = r.next_page_token;
+    }
+}
+
 /// The encoded file descriptor set, for gRPC server reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/league_descriptor.bin"));
@@ -54,36 +78,14 @@ pub fn endpoint(url: &str) -> Result<tonic::transport::Endpoint, EndpointError> 
 }
 
 /// Why [`endpoint`] could not build an endpoint.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum EndpointError {
     /// The URL or the TLS settings were refused.
-    Transport(tonic::transport::Error),
+    #[error(transparent)]
+    Transport(#[from] tonic::transport::Error),
     /// The CA file of [`TLS_CA_ENV`] could not be read.
+    #[error("reading the TLS CA: {0}")]
     Ca(String),
-}
-
-impl std::fmt::Display for EndpointError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Transport(e) => write!(f, "{e}"),
-            Self::Ca(e) => write!(f, "reading the TLS CA: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for EndpointError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Transport(e) => Some(e),
-            Self::Ca(_) => None,
-        }
-    }
-}
-
-impl From<tonic::transport::Error> for EndpointError {
-    fn from(e: tonic::transport::Error) -> Self {
-        Self::Transport(e)
-    }
 }
 
 /// [`endpoint`] trusting `ca_pem` (PEM CA certificates) for `https://` URLs instead of reading

@@ -944,7 +944,6 @@ impl Store {
         .await?
         .rows_affected();
         if failed > 0 {
-            bump(&mut tx, "matches_failed_by_workers", 1).await?;
             tx.commit().await?;
             return Ok(ReportOutcome::Accepted);
         }

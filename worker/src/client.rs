@@ -306,11 +306,7 @@ async fn session(
                     };
                     tracing::error!(%match_id, reason = %why, "match failed");
                     let r = fail_report(&reg.worker_id, &match_id, &lease_id, &why);
-                    if let Err(e) = report(&mut client, &cfg.token, r).await
-                        && transient(&e)
-                    {
-                        lost = Some(e);
-                    }
+                    lost = report_failure(&mut client, &cfg.token, r).await.or(lost);
                     continue;
                 }
             };
@@ -370,11 +366,7 @@ async fn session(
                         &spec.lease_id,
                         &e.to_string(),
                     );
-                    if let Err(e) = report(&mut client, &cfg.token, r).await
-                        && transient(&e)
-                    {
-                        lost = Some(e);
-                    }
+                    lost = report_failure(&mut client, &cfg.token, r).await.or(lost);
                 }
                 Err(e) => {
                     tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; its lease will expire")
@@ -409,6 +401,24 @@ fn fail_report(
         arena_version: arena::ARENA_VERSION.into(),
         failure: why[..end].to_string(),
         ..Default::default()
+    }
+}
+
+/// Reports a match as failed; returns the error if the coordinator was unreachable (the round's
+/// caller reconnects), logs a refusal.
+async fn report_failure(
+    client: &mut WorkerServiceClient<Channel>,
+    token: &str,
+    req: v1::ReportResultRequest,
+) -> Option<Status> {
+    let match_id = req.match_id.clone();
+    match report(client, token, req).await {
+        Ok(()) => None,
+        Err(e) if transient(&e) => Some(e),
+        Err(e) => {
+            tracing::warn!(%match_id, error = %e, "failure report refused");
+            None
+        }
     }
 }
 
