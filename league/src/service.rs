@@ -45,6 +45,7 @@ pub fn status_of(e: StoreError) -> Status {
         StoreError::FailedPrecondition(m) => Status::failed_precondition(m),
         StoreError::InvalidArgument(m) => Status::invalid_argument(m),
         StoreError::Corrupt(m) => Status::data_loss(format!("checkpoint {m} failed verification")),
+        e @ StoreError::CorruptColumn { .. } => Status::data_loss(e.to_string()),
         // Internals stay inside: the log has the details.
         StoreError::Database(e) => {
             tracing::error!(error = %e, "database error");

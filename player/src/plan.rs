@@ -362,7 +362,8 @@ pub struct StrikePlan {
     pub paddle_normal: V3,
     /// Blade velocity at the strike.
     pub paddle_vel: V3,
-    /// Forehand (the ball on the racket side of the body) or backhand.
+    /// Forehand (the blade on the racket side of the body) or backhand: true out of
+    /// [`plan_strike`]; the striker's footwork chooses (see `FootworkConfig`).
     pub forehand: bool,
     /// Landing target.
     pub target: V3,
@@ -469,19 +470,9 @@ pub fn plan_strike(
     table: &TableGeometry,
     cfg: &PlanConfig,
     half_thickness_m: f64,
-    base_y_m: f64,
 ) -> Option<StrikePlan> {
     let (target, margin) = cfg.shot_target(table, model.radius_m, hit, None);
-    plan_strike_to(
-        hit,
-        model,
-        table,
-        cfg,
-        half_thickness_m,
-        base_y_m,
-        target,
-        margin,
-    )
+    plan_strike_to(hit, model, table, cfg, half_thickness_m, target, margin)
 }
 
 /// [`plan_strike`] to a given landing target over a given net clearance (m), as
@@ -493,7 +484,6 @@ pub fn plan_strike_to(
     table: &TableGeometry,
     cfg: &PlanConfig,
     half_thickness_m: f64,
-    base_y_m: f64,
     target: V3,
     net_margin_m: f64,
 ) -> Option<StrikePlan> {
@@ -565,7 +555,7 @@ pub fn plan_strike_to(
             paddle_pos: [0, 1, 2].map(|k| hit.pos[k] - n[k] * off),
             paddle_normal: n,
             paddle_vel: n.map(|x| x * vrn),
-            forehand: hit.pos[1] <= base_y_m + 0.05,
+            forehand: true,
             target,
             base_target: None,
         });
@@ -624,7 +614,7 @@ mod tests {
                 spin,
                 own_bounces: 1,
             };
-            let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
+            let plan = plan_strike(&hit, &model, &table, &cfg, 0.006).unwrap();
             for k in 0..3 {
                 assert!(
                     (plan.ball_vel_cmd[k] - plan.ball_vel_out[k]).abs() < 1e-9,
@@ -730,7 +720,7 @@ mod tests {
             aim: bias,
             ..PlanConfig::default()
         };
-        let plan = plan_strike(&hit, &model, &table, &cfg, 0.006, 0.0).unwrap();
+        let plan = plan_strike(&hit, &model, &table, &cfg, 0.006).unwrap();
         let produced = bias.apply(plan.ball_vel_cmd);
         for (p, want) in produced.iter().zip(plan.ball_vel_out) {
             assert!((p - want).abs() < 1e-9);
@@ -782,7 +772,6 @@ mod tests {
             &table,
             &cfg,
             0.006,
-            0.0,
             target,
             margin,
         )

@@ -77,6 +77,70 @@ pub struct PlannerConfig {
     /// g1, EKF, 1,000 points, mean rally at 1: 5.14, 0.5: 6.25, 0.3: 6.40, 0.2: 6.96, 0.15: 6.70;
     /// at 0 (arm only) 0.81 (600 points).
     pub ik_waist_weight: f64,
+    /// Where the carriage waits between shots and which side of the ball it takes.
+    pub footwork: FootworkConfig,
+}
+
+/// Footwork: the carriage's ready position between shots and the choice of forehand or
+/// backhand per incoming ball.
+///
+/// Every re-plan estimates, for each hand, the carriage's move to the strike pose as the
+/// time a rest-to-rest move at the arena's carriage speed and acceleration limits takes
+/// (`RobotConfig::carriage_speed_mps_max`, `carriage_accel_mps2_max`), and how late that move
+/// would arrive. The hand whose move is least late (the backhand paying `backhand_penalty_s`
+/// more) is played; once chosen, a ball's hand changes only when the other is better by
+/// `hand_switch_s`, so a prediction that wavers near the boundary does not flip the arm
+/// between two poses. Where the carriage's range makes a ball unreachable either way, the
+/// whole-chain IK places the blade as near the plan as the range allows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FootworkConfig {
+    /// Carriage `(x, y)` target between shots (m, own frame, from its anchor).
+    pub ready_m: [f64; 2],
+    /// Play backhands at all. Off by default (see `docs/results/planner.md`, Footwork).
+    pub backhand: bool,
+    /// In a backhand, the carriage stays at least this far on the forehand side of the
+    /// strike point (m, along y), so the whole-chain IK solves a pose with the blade across
+    /// the body rather than sliding back to a forehand.
+    pub backhand_blade_y_m: f64,
+    /// How much later (s) a backhand may arrive than a forehand before the forehand is still
+    /// preferred.
+    pub backhand_penalty_s: f64,
+    /// Hysteresis (s): a ball's hand changes only when the other hand's lateness is this much
+    /// smaller.
+    pub hand_switch_s: f64,
+}
+
+impl Default for FootworkConfig {
+    fn default() -> Self {
+        Self {
+            ready_m: [0.0, 0.0],
+            backhand: false,
+            backhand_blade_y_m: 0.1,
+            backhand_penalty_s: 0.05,
+            hand_switch_s: 0.05,
+        }
+    }
+}
+
+/// Which side of the body the blade strikes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Hand {
+    /// The blade on the racket arm's side.
+    Forehand,
+    /// The blade across the body.
+    Backhand,
+}
+
+/// Time a rest-to-rest move of `d_m` takes at speed limit `v_max` and acceleration limit `a_max`
+/// (s): a triangular profile when the move is too short to reach `v_max`, a trapezoid otherwise.
+pub fn move_time_s(d_m: f64, v_max: f64, a_max: f64) -> f64 {
+    let d = d_m.abs();
+    if d * a_max <= v_max * v_max {
+        2.0 * (d / a_max).sqrt()
+    } else {
+        d / v_max + v_max / a_max
+    }
 }
 
 impl Default for PlannerConfig {
@@ -97,6 +161,7 @@ impl Default for PlannerConfig {
             carriage_yaw_rad_max: 0.0,
             velocity_feedforward: 1.0,
             ik_waist_weight: 0.2,
+            footwork: FootworkConfig::default(),
         }
     }
 }
@@ -146,6 +211,12 @@ pub struct Striker {
     q: Vec<f64>,
     carriage_x: [f64; 2],
     carriage_y: [f64; 2],
+    /// The carriage's speed (m/s) and acceleration (m/s^2) limits.
+    carriage_limits: [f64; 2],
+    /// The hand chosen for the current incoming ball.
+    hand: Option<Hand>,
+    /// The hand `q_strike` was last solved for (None from the stance).
+    ik_hand: Option<Hand>,
     /// The whole-chain IK solution at the strike pose (joints), warm-started.
     q_strike: Vec<f64>,
     /// Blade position relative to the carriage in the stance (own frame).
@@ -220,6 +291,12 @@ impl Striker {
             q,
             carriage_x: arena.robot.carriage_x_m,
             carriage_y: arena.robot.carriage_y_m,
+            carriage_limits: [
+                arena.robot.carriage_speed_mps_max,
+                arena.robot.carriage_accel_mps2_max,
+            ],
+            hand: None,
+            ik_hand: None,
             rest_offset: rest.pos,
             half_thickness_m: robot.spec.paddle_half_thickness_m,
             normal_weight,
@@ -296,7 +373,51 @@ impl Striker {
         [self.table.near_end_x_m - front, self.plane_x_m()]
     }
 
-    fn replan(&mut self, base_y: f64) {
+    /// Where a hand's stance puts the blade across the table relative to the carriage (m).
+    fn hand_reach_y(&self, hand: Hand) -> f64 {
+        match hand {
+            Hand::Forehand => self.rest_offset.y,
+            Hand::Backhand => self.cfg.footwork.backhand_blade_y_m,
+        }
+    }
+
+    /// The hand for the current ball, blade strike point at `strike_y_m`, carriage at
+    /// `carriage_y_m`, `tau_s` before the strike (see [`FootworkConfig`]).
+    fn choose_hand(&mut self, strike_y_m: f64, carriage_y_m: f64, tau_s: f64) -> Hand {
+        let fw = &self.cfg.footwork;
+        if !fw.backhand {
+            return Hand::Forehand;
+        }
+        let [v, a] = self.carriage_limits;
+        let [lo, hi] = self.carriage_y;
+        // Lateness of the move, plus what the range leaves short, at the carriage's speed.
+        let late = |hand: Hand| {
+            let y = strike_y_m - self.hand_reach_y(hand);
+            let reachable = y.clamp(lo, hi);
+            (move_time_s(reachable - carriage_y_m, v, a) - tau_s).max(0.0)
+                + (y - reachable).abs() / v
+        };
+        let fore = late(Hand::Forehand);
+        let back = late(Hand::Backhand) + fw.backhand_penalty_s;
+        let hand = match self.hand {
+            None if back < fore => Hand::Backhand,
+            None => Hand::Forehand,
+            Some(Hand::Forehand) if back + fw.hand_switch_s < fore => Hand::Backhand,
+            Some(Hand::Backhand) if fore + fw.hand_switch_s < back => Hand::Forehand,
+            Some(h) => h,
+        };
+        if self.ik_hand.is_some_and(|h| h != hand) {
+            // The other hand's pose is far from this one's: start its IK from the stance.
+            for (q, &s) in self.q_strike.iter_mut().zip(&self.stance) {
+                *q = s as f64;
+            }
+        }
+        self.hand = Some(hand);
+        self.ik_hand = Some(hand);
+        hand
+    }
+
+    fn replan(&mut self) {
         let Some(est) = self.estimator.estimate() else {
             self.last_hit = None;
             return;
@@ -348,13 +469,12 @@ impl Striker {
                     &self.table,
                     plan_cfg,
                     ht,
-                    base_y,
                     target,
                     margin,
                 )
                 .or_else(|| {
                     self.shot.and_then(|_| {
-                        plan_strike(&hit, &self.model, &self.table, plan_cfg, ht, base_y)
+                        plan_strike(&hit, &self.model, &self.table, plan_cfg, ht)
                     })
                 });
                 if let Some(mut plan) = planned {
@@ -376,11 +496,18 @@ impl Striker {
 impl Controller for Striker {
     fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
         let mut action = Action::hold(&self.stance);
+        let ready = self.cfg.footwork.ready_m;
+        action.base_target = [
+            ready[0].clamp(self.carriage_x[0], self.carriage_x[1]) as f32,
+            ready[1].clamp(self.carriage_y[0], self.carriage_y[1]) as f32,
+            0.0,
+        ];
         if !obs.in_play {
             self.estimator.reset();
             self.plan = None;
             self.noise = None;
             self.shot = None;
+            self.hand = None;
             self.strike_x = None;
             self.last_hit = None;
             self.base_now = None;
@@ -388,6 +515,7 @@ impl Controller for Striker {
                 *q = s as f64;
             }
             self.q_strike.clone_from(&self.q);
+            self.ik_hand = None;
             return action;
         }
         for s in mocap {
@@ -398,7 +526,7 @@ impl Controller for Striker {
             obs.carriage[1] as f64,
             obs.carriage[2] as f64,
         ];
-        self.replan(base_now[1]);
+        self.replan();
         let t = obs.t_s;
         let Some(plan) = self.plan else {
             return action;
@@ -408,18 +536,25 @@ impl Controller for Striker {
             self.plan = None;
             self.noise = None;
             self.shot = None;
+            self.hand = None;
             self.strike_x = None;
             return action;
         }
         let p_hit = Vector3::from(plan.paddle_pos);
         let v_r = Vector3::from(plan.paddle_vel);
         let normal = Vector3::from(plan.paddle_normal);
-        // Carriage: the rest blade position behind the strike point (the reach heuristic), or,
-        // with `whole_chain_ik`, IK over the whole chain (carriage, waist, arm, wrist) at the
-        // strike pose started from it.
+        let hand = self.choose_hand(p_hit.y, base_now[1], tau);
+        // Carriage: the rest blade position behind the strike point (the reach heuristic; for a
+        // backhand, `backhand_blade_y_m` to the forehand side of it), or, with
+        // `whole_chain_ik`, IK over the whole chain (carriage, waist, arm, wrist) at the strike
+        // pose started from it; a backhand keeps the carriage on the forehand side.
+        let [y_lo, mut y_hi] = self.carriage_y;
+        if hand == Hand::Backhand {
+            y_hi = (p_hit.y - self.cfg.footwork.backhand_blade_y_m).clamp(y_lo, y_hi);
+        }
         let mut base = [
             (p_hit.x - self.rest_offset.x).clamp(self.carriage_x[0], self.carriage_x[1]),
-            (p_hit.y - self.rest_offset.y).clamp(self.carriage_y[0], self.carriage_y[1]),
+            (p_hit.y - self.hand_reach_y(hand)).clamp(y_lo, y_hi),
             0.0,
         ];
         if self.cfg.whole_chain_ik {
@@ -427,8 +562,8 @@ impl Controller for Striker {
             self.chain.solve_with_base(
                 &mut self.q_strike,
                 &mut base,
-                [self.carriage_x[0], self.carriage_y[0], -yaw],
-                [self.carriage_x[1], self.carriage_y[1], yaw],
+                [self.carriage_x[0], y_lo, -yaw],
+                [self.carriage_x[1], y_hi, yaw],
                 p_hit,
                 Some(normal),
                 self.normal_weight,
@@ -439,6 +574,7 @@ impl Controller for Striker {
         }
         if let Some(p) = self.plan.as_mut() {
             p.base_target = Some(base);
+            p.forehand = hand == Hand::Forehand;
         }
         action.base_target = [base[0] as f32, base[1] as f32, base[2] as f32];
         // Blade path: along the racket velocity through the strike point, accelerating uniformly
@@ -491,7 +627,7 @@ impl Controller for Striker {
             }
         }
         // Reference swing offsets, timed on the same clock.
-        let (swing, idx) = &self.swings[usize::from(!plan.forehand)];
+        let (swing, idx) = &self.swings[usize::from(hand == Hand::Backhand)];
         let phase = swing.contact_phase - lead_tau / swing.duration_s;
         self.offsets.resize(swing.joints.len(), 0.0);
         swing.offsets_at(phase, &mut self.offsets);
@@ -502,5 +638,82 @@ impl Controller for Striker {
             }
         }
         action
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arena::Arena;
+
+    fn striker(footwork: FootworkConfig) -> Striker {
+        let cfg = ArenaConfig::default();
+        let arena = Arena::new(cfg.clone(), 1).unwrap();
+        let planner = PlannerConfig {
+            footwork,
+            ..PlannerConfig::default()
+        };
+        Striker::new(planner, arena.robot(), &cfg, 0)
+    }
+
+    #[test]
+    fn carriage_moves_are_triangular_then_trapezoidal() {
+        // At 1.9 m/s and 4.7 m/s^2 the speed limit is reached on moves over 1.9^2/4.7 m.
+        let (v, a) = (1.9, 4.7);
+        assert!((move_time_s(0.47, v, a) - 2.0 * 0.1f64.sqrt()).abs() < 1e-12);
+        assert!((move_time_s(-1.9, v, a) - (1.0 + v / a)).abs() < 1e-12);
+        let knee = v * v / a;
+        assert!((move_time_s(knee, v, a) - 2.0 * v / a).abs() < 1e-12);
+        assert_eq!(move_time_s(0.0, v, a), 0.0);
+    }
+
+    #[test]
+    fn the_hand_follows_what_arrives_and_changes_only_past_the_hysteresis() {
+        let wide = 0.4;
+        // Off: always a forehand.
+        let mut s = striker(FootworkConfig::default());
+        assert_eq!(s.choose_hand(wide, 0.0, 0.3), Hand::Forehand);
+        // On: a ball the forehand's carriage cannot reach in time goes to the backhand; a
+        // centre ball with time to spare stays on the forehand.
+        let on = FootworkConfig {
+            backhand: true,
+            hand_switch_s: 10.0,
+            ..FootworkConfig::default()
+        };
+        let mut s = striker(on.clone());
+        assert!(s.rest_offset.y < 0.0, "the g1's blade rests on its -y side");
+        assert_eq!(s.choose_hand(wide, 0.0, 0.3), Hand::Backhand);
+        assert_eq!(s.choose_hand(wide, 0.0, 0.3), Hand::Backhand);
+        // With a large hysteresis the hand holds when the ball moves to the centre with time
+        // for a forehand ...
+        assert_eq!(s.choose_hand(0.0, 0.0, 1.0), Hand::Backhand);
+        // ... and with none it changes.
+        let mut s = striker(FootworkConfig {
+            hand_switch_s: 0.0,
+            ..on.clone()
+        });
+        assert_eq!(s.choose_hand(wide, 0.0, 0.3), Hand::Backhand);
+        assert_eq!(s.choose_hand(0.0, 0.0, 1.0), Hand::Forehand);
+        let mut s = striker(on);
+        assert_eq!(s.choose_hand(0.0, 0.0, 1.0), Hand::Forehand);
+    }
+
+    #[test]
+    fn between_shots_the_carriage_waits_at_the_ready_position() {
+        let mut s = striker(FootworkConfig {
+            ready_m: [-0.1, 0.2],
+            ..FootworkConfig::default()
+        });
+        let cfg = ArenaConfig::default();
+        let arena = Arena::new(cfg, 1).unwrap();
+        let obs = arena.output().obs[0].clone();
+        assert_eq!(s.act(&obs, &[]).base_target, [-0.1, 0.2, 0.0]);
+        // A ready position outside the carriage's range is clamped into it.
+        let mut s = striker(FootworkConfig {
+            ready_m: [0.0, 5.0],
+            ..FootworkConfig::default()
+        });
+        let y_max = ArenaConfig::default().robot.carriage_y_m[1] as f32;
+        assert_eq!(s.act(&obs, &[]).base_target, [0.0, y_max, 0.0]);
     }
 }

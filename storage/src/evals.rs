@@ -130,9 +130,11 @@ fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreErr
     let jobs = r.try_get::<i64, _>(8)? as u32;
     let jobs_done = r.try_get::<i64, _>(10)? as u32;
     let counts: String = r.try_get(14)?;
+    let evaluation_id: String = r.try_get(0)?;
     Ok(EvaluationRow {
+        job_counts: crate::json_column("evaluation", &evaluation_id, "job_counts", &counts)?,
         eval: NewEvaluation {
-            evaluation_id: r.try_get(0)?,
+            evaluation_id,
             player: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
             condition: r.try_get(3)?,
             serves: r.try_get::<i64, _>(4)? as u32,
@@ -150,7 +152,6 @@ fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreErr
         } else {
             None
         },
-        job_counts: serde_json::from_str(&counts).unwrap_or_default(),
     })
 }
 
@@ -160,14 +161,12 @@ const PROMOTION_COLUMNS: &str = "SELECT promotion_id, player_id, candidate, incu
 
 fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError> {
     let penta: String = r.try_get(13)?;
-    let penta: Vec<u64> = serde_json::from_str(&penta).unwrap_or_default();
-    let mut pentanomial = [0u64; 5];
-    for (k, v) in penta.into_iter().take(5).enumerate() {
-        pentanomial[k] = v;
-    }
+    let promotion_id: String = r.try_get(0)?;
+    let pentanomial: [u64; 5] =
+        crate::json_column("promotion", &promotion_id, "pentanomial", &penta)?;
     Ok(PromotionRow {
         test: PromotionTest {
-            promotion_id: r.try_get(0)?,
+            promotion_id,
             elo0: r.try_get(5)?,
             elo1: r.try_get(6)?,
             alpha: r.try_get(7)?,

@@ -59,6 +59,34 @@ pub enum StoreError {
     /// The batch a result was stored with failed (nothing of it was stored).
     #[error("result batch failed: {0}")]
     Batch(String),
+    /// A stored column does not decode (edited or damaged outside the league); the row is
+    /// reported, never read back as a default.
+    #[error("{table} {id}: column {column} does not decode: {reason}")]
+    CorruptColumn {
+        /// Table.
+        table: &'static str,
+        /// The row's id.
+        id: String,
+        /// Column.
+        column: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// Decodes a JSON column of row `id`, or says which column of which row does not decode.
+fn json_column<T: serde::de::DeserializeOwned>(
+    table: &'static str,
+    id: &str,
+    column: &'static str,
+    text: &str,
+) -> Result<T, StoreError> {
+    serde_json::from_str(text).map_err(|e| StoreError::CorruptColumn {
+        table,
+        id: id.to_string(),
+        column,
+        reason: e.to_string(),
+    })
 }
 
 /// A new player and its first version.
@@ -274,9 +302,12 @@ fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
 fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
     let a: Option<i64> = r.try_get(12)?;
     let b: Option<i64> = r.try_get(13)?;
+    let match_id: String = r.try_get(0)?;
+    let trajectories = r.try_get::<String, _>(10)?;
     Ok(MatchRow {
         spec: NewMatch {
-            match_id: r.try_get(0)?,
+            trajectories: json_column("match", &match_id, "trajectories", &trajectories)?,
+            match_id,
             a: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
             b: (r.try_get(3)?, r.try_get::<i64, _>(4)? as u32),
             seed: r.try_get::<i64, _>(5)? as u64,
@@ -284,7 +315,6 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
             config_hash: r.try_get(7)?,
             config_toml: r.try_get(8)?,
             code_revision: r.try_get(9)?,
-            trajectories: serde_json::from_str(&r.try_get::<String, _>(10)?).unwrap_or_default(),
             purpose: match (
                 r.try_get::<Option<String>, _>(24)?,
                 r.try_get::<Option<String>, _>(26)?,

@@ -181,6 +181,37 @@ async fn checkpoints_are_verified_on_read() {
     ));
 }
 
+/// Runs `sql` on the league file behind the store's back.
+async fn tamper(path: &std::path::Path, sql: &str) {
+    use sqlx::Connection;
+    let mut c = sqlx::SqliteConnection::connect(&format!("sqlite://{}", path.display()))
+        .await
+        .unwrap();
+    sqlx::query(sql).execute(&mut c).await.unwrap();
+    c.close().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
+    let (dir, store) = fresh().await;
+    store.insert_match(&new_match("m1"), 10).await.unwrap();
+    store.insert_match(&new_match("m2"), 10).await.unwrap();
+    store.close().await;
+    let path = dir.path().join("league.sqlite");
+    tamper(&path, "UPDATE matches SET trajectories = '[0, 1' WHERE match_id = 'm1'").await;
+    let again = Store::open(&path).await.unwrap();
+    let err = again.get_match("m1").await.unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            StoreError::CorruptColumn { table: "match", id, column: "trajectories", .. } if id == "m1"
+        ),
+        "{err}"
+    );
+    // The undamaged row still reads.
+    assert_eq!(again.get_match("m2").await.unwrap().spec.match_id, "m2");
+}
+
 #[tokio::test]
 async fn expired_leases_are_requeued_then_failed() {
     let (_dir, store) = fresh().await;

@@ -437,7 +437,7 @@ pub fn run_one(
         }
         let t0 = Instant::now();
         if let Ok(hit) = predict_strike(e, &model, &table, window, short, true) {
-            std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006, 0.0));
+            std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006));
         }
         times.push(t0.elapsed().as_secs_f64() * 1e6);
     }
