@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod league;
+pub mod pendulum;
 pub mod ppo;
 pub mod predictor;
 pub mod reward;

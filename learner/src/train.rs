@@ -322,6 +322,8 @@ pub fn fresh_checkpoint(
 pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
     std::fs::create_dir_all(&cfg.out)?;
     let device = Device::default().autodiff();
+    // The initial weights come from the backend's generator: seeded, a run repeats.
+    device.seed(cfg.seed);
     let robot = Arena::new(cfg.arena.clone(), cfg.seed)?.robot().clone();
     let n = robot.num_joints();
     let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())?;

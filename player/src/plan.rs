@@ -766,16 +766,8 @@ mod tests {
         low.pos[2] = table.height_m + r + cfg.shots.hard_height_m - 0.01;
         assert_eq!(cfg.shot_target(&table, r, &low, Some(draw)), centre);
         // And the plan to the placed target lands there, over the higher arc.
-        let plan = plan_strike_to(
-            &easy_hit(),
-            &model,
-            &table,
-            &cfg,
-            0.006,
-            target,
-            margin,
-        )
-        .unwrap();
+        let plan =
+            plan_strike_to(&easy_hit(), &model, &table, &cfg, 0.006, target, margin).unwrap();
         assert_eq!(plan.target, target);
         let mut t = 0.3;
         while t < 1.05 {

@@ -463,20 +463,13 @@ impl Striker {
                     plan_cfg.shot_target(&self.table, self.model.radius_m, &hit, self.shot);
                 let ht = self.half_thickness_m;
                 // A placed shot the limits refuse falls back to the centre target.
-                let planned = plan_strike_to(
-                    &hit,
-                    &self.model,
-                    &self.table,
-                    plan_cfg,
-                    ht,
-                    target,
-                    margin,
-                )
-                .or_else(|| {
-                    self.shot.and_then(|_| {
-                        plan_strike(&hit, &self.model, &self.table, plan_cfg, ht)
-                    })
-                });
+                let planned =
+                    plan_strike_to(&hit, &self.model, &self.table, plan_cfg, ht, target, margin)
+                        .or_else(|| {
+                            self.shot.and_then(|_| {
+                                plan_strike(&hit, &self.model, &self.table, plan_cfg, ht)
+                            })
+                        });
                 if let Some(mut plan) = planned {
                     if let Some(n) = self.noise {
                         plan.paddle_vel = plan.paddle_vel.map(|v| v * (1.0 + n[4]));

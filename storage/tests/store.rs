@@ -198,7 +198,11 @@ async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
     store.insert_match(&new_match("m2"), 10).await.unwrap();
     store.close().await;
     let path = dir.path().join("league.sqlite");
-    tamper(&path, "UPDATE matches SET trajectories = '[0, 1' WHERE match_id = 'm1'").await;
+    tamper(
+        &path,
+        "UPDATE matches SET trajectories = '[0, 1' WHERE match_id = 'm1'",
+    )
+    .await;
     let again = Store::open(&path).await.unwrap();
     let err = again.get_match("m1").await.unwrap_err();
     assert!(

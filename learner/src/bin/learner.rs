@@ -118,6 +118,20 @@ enum Cmd {
     BenchVsTorch(BenchArgs),
     /// Train a policy locally: vectorised arenas in this process, no league.
     Train(TrainArgs),
+    /// This PPO on gymnasium's Pendulum-v1 (written in Rust), with the hyperparameters,
+    /// network and budget that `learner/bench/sb3_pendulum.py` gives Stable-Baselines3: an
+    /// independent reference for the update (`docs/results/ppo.md`).
+    Pendulum {
+        /// Seeds 0..N, one run each.
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+        /// Environment steps per run.
+        #[arg(long, default_value_t = 100_000)]
+        timesteps: u64,
+        /// JSON lines: one per update and one final evaluation per seed.
+        #[arg(long, default_value = "out/pendulum/burn.jsonl")]
+        out: std::path::PathBuf,
+    },
     /// Draw the learning curves of a run's train.jsonl as a PNG.
     Plot {
         /// The run's log.
@@ -362,6 +376,54 @@ fn bench(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// `learner pendulum`: one run per seed, every update logged, the final returns summarised.
+fn pendulum(seeds: u64, timesteps: u64, out: &std::path::Path) -> Result<()> {
+    use learner::pendulum::{PendulumRun, train};
+    use std::io::Write;
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut file =
+        std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    let run = PendulumRun {
+        timesteps,
+        ..PendulumRun::default()
+    };
+    let mut finals = Vec::new();
+    for seed in 0..seeds {
+        let mut lines = Vec::new();
+        let result = train(&run, seed, |l| {
+            eprintln!(
+                "seed {seed} update {:>3}  steps {:>7}  return {:>8}  kl {:.4}  ev {:.3}  std {:.3}  {:.1} s",
+                l.update,
+                l.timesteps,
+                l.ep_return_mean
+                    .map_or("-".to_string(), |r| format!("{r:.1}")),
+                l.kl,
+                l.explained_variance,
+                l.std,
+                l.wall_s
+            );
+            lines.push(serde_json::to_string(l));
+        })?;
+        for l in lines {
+            writeln!(file, "{}", l?)?;
+        }
+        writeln!(file, "{}", serde_json::to_string(&result)?)?;
+        println!("seed {seed}: final return {:.1}", result.final_return);
+        finals.push(result.final_return);
+    }
+    let (mean, half) = learner::pendulum::mean_interval95(&finals);
+    println!(
+        "final return over {} seeds: {mean:.1} [{:.1}, {:.1}] (95 %, t); log in {}",
+        finals.len(),
+        mean - half,
+        mean + half,
+        out.display()
+    );
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> Result<()> {
     let cli = Cli::parse();
@@ -377,6 +439,11 @@ async fn main() -> Result<()> {
     match cmd {
         Cmd::BenchVsTorch(a) => tokio::task::block_in_place(|| bench(&a)),
         Cmd::Train(a) => tokio::task::block_in_place(|| train(&a)),
+        Cmd::Pendulum {
+            seeds,
+            timesteps,
+            out,
+        } => tokio::task::block_in_place(|| pendulum(seeds, timesteps, &out)),
         Cmd::Plot { log, out } => {
             let text = std::fs::read_to_string(&log)
                 .with_context(|| format!("reading {}", log.display()))?;
