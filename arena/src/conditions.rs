@@ -121,7 +121,26 @@ impl Conditions {
             .map_err(|e| ArenaError::Config(format!("condition '{name}': {e}")))?;
         Ok(cfg)
     }
+
+    /// [`Conditions::apply`] for an evaluation against the serve machine: a match format
+    /// that never ends before the evaluation's serves are played (one long match per arena).
+    pub fn for_evaluation(
+        &self,
+        base: &ArenaConfig,
+        name: &str,
+    ) -> Result<ArenaConfig, ArenaError> {
+        let mut cfg = self.apply(base, name)?;
+        cfg.rules.format = crate::config::MatchFormat::FirstTo {
+            points: EVALUATION_POINTS,
+        };
+        cfg.rules.max_consecutive_lets = EVALUATION_POINTS;
+        Ok(cfg)
+    }
 }
+
+/// Points (and consecutive lets) an evaluation arena's match allows: more than any evaluation
+/// serves, so the serves, not the match format, end it.
+pub const EVALUATION_POINTS: u32 = 1_000_000;
 
 #[cfg(test)]
 mod tests {

@@ -10,7 +10,7 @@
 //! - [`robot`], [`kinematics`]: robot descriptions and a kinematic model of the paddle chain;
 //!   [`freeze`]: the URDF rewrite that holds frozen joints and merges rigid links.
 //! - [`scripted`]: two reference controllers (`idle`, `tracker`) for tools and benchmarks.
-//! - [`tools`]: the `arena` command's play, export, render and bench.
+//! - `tools` (cargo feature `tools`): the `arena` command's play, export, render and bench.
 //!
 //! Pure: no async runtime, no network, no database, no neural-network crate.
 
@@ -27,6 +27,7 @@ pub mod obs;
 pub mod referee;
 pub mod robot;
 pub mod scripted;
+#[cfg(feature = "tools")]
 pub mod tools;
 pub mod world;
 

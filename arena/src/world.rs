@@ -263,6 +263,21 @@ impl std::fmt::Debug for World {
     }
 }
 
+/// Thickness of the table's slab collider (m): its top face is the playing surface.
+pub const TABLE_SLAB_M: f32 = 0.015;
+
+/// Rapier friction of the table collider. 0: on the ball's first step of contact the arena
+/// replaces its velocity and spin by its own bounce model (`ball::BounceModel`, with
+/// `TableConfig::bounce_friction`), so rapier's friction must not act on it too.
+pub const TABLE_FRICTION: f32 = 0.0;
+
+/// Rapier friction of the net collider: the net grips a ball that touches it (the combine rule
+/// takes the larger coefficient; the ball's is 0).
+pub const NET_FRICTION: f32 = 1.0;
+
+/// Rapier friction of the floor, on which the humanoids stand in floating-base mode.
+pub const FLOOR_FRICTION: f32 = 0.9;
+
 /// Where the ball waits between rallies: high above the floor, far from everything.
 pub const BALL_PARK: Vector = Vector::new(0.0, 3.0, 4.0);
 
@@ -294,14 +309,14 @@ impl World {
             t.half_width_m() as f32,
             t.height_m as f32,
         );
-        let slab = 0.015_f32;
+        let slab = TABLE_SLAB_M;
         let table_body =
             bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h - slab)));
         colliders.insert_with_parent(
             ColliderBuilder::cuboid(hl, hw, slab)
                 .restitution(t.bounce_restitution as f32)
                 .restitution_combine_rule(CoefficientCombineRule::Max)
-                .friction(0.0)
+                .friction(TABLE_FRICTION)
                 .friction_combine_rule(CoefficientCombineRule::Min)
                 .collision_groups(groups(G_TABLE, G_BALL))
                 .user_data(Surface::Table.code()),
@@ -328,7 +343,7 @@ impl World {
             ColliderBuilder::cuboid(0.002, net_half_len, net_half_h)
                 .restitution(t.net_restitution as f32)
                 .restitution_combine_rule(CoefficientCombineRule::Min)
-                .friction(1.0)
+                .friction(NET_FRICTION)
                 .friction_combine_rule(CoefficientCombineRule::Max)
                 .collision_groups(groups(G_NET, G_BALL))
                 .user_data(Surface::Net.code()),
@@ -346,7 +361,7 @@ impl World {
         colliders.insert_with_parent(
             ColliderBuilder::cuboid(20.0, 20.0, 0.05)
                 .restitution(t.floor_restitution as f32)
-                .friction(0.9)
+                .friction(FLOOR_FRICTION)
                 .collision_groups(groups(G_FLOOR, floor_filter))
                 .user_data(Surface::Floor.code()),
             floor_body,

@@ -109,6 +109,6 @@ pub async fn serve_on(
 
 /// Resolves on Ctrl-C or SIGTERM.
 pub async fn shutdown_signal() {
-    worker::client::stop_signal().await;
+    proto::stop_signal().await;
     tracing::info!("shutting down");
 }

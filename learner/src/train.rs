@@ -133,7 +133,7 @@ pub struct TrainConfig {
     pub updates: usize,
     /// Hidden layers (TTRL: [512, 512, 128]).
     pub hidden: Vec<usize>,
-    /// Serve condition (`worker::eval` names; the curriculum's start is "narrowed").
+    /// Serve condition (`arena::conditions` names; the curriculum's start is "narrowed").
     pub arena: ArenaConfig,
     /// Rewards.
     pub rewards: RewardConfig,
@@ -318,6 +318,12 @@ pub fn fresh_checkpoint(
     Ok(ckpt)
 }
 
+/// Mixed into a run's seed for its exploration noise, so it is not the arenas' stream.
+pub const ACTION_NOISE_SEED_SALT: u64 = 0x5eed;
+
+/// Mixed into a run's seed for the online ball predictor's minibatches.
+pub const PREDICTOR_SEED_SALT: u64 = 0x9e3d;
+
 /// Trains; returns the final checkpoint's bytes.
 pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
     std::fs::create_dir_all(&cfg.out)?;
@@ -340,7 +346,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let envs = 2 * cfg.arenas;
     let (od, ad) = (spec.obs_dim, spec.act_dim);
     let mut ppo = Ppo::new(cfg.ppo.clone());
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ ACTION_NOISE_SEED_SALT);
     let mut log = std::fs::File::create(cfg.out.join("train.jsonl"))?;
     let dt = cfg.arena.physics.control_dt_s() as f32;
     let mut rw = cfg.rewards.clone();
@@ -354,7 +360,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             ckpt.model.predictor().cloned().unwrap_or_else(|| {
                 Mlp::new(PREDICTOR_IN, &PREDICTOR_HIDDEN, PREDICTOR_OUT, &device)
             });
-        OnlinePredictor::new(m, envs, cfg.seed ^ 0x9e3d)
+        OnlinePredictor::new(m, envs, cfg.seed ^ PREDICTOR_SEED_SALT)
     });
     // With a predictor: every environment's predicted ball position (own frame), which the
     // predictive family observes and predictive shaping rewards.

@@ -8,7 +8,9 @@ use player::PlayerSpec;
 #[test]
 fn a_tiny_training_run_writes_a_playable_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
-    let arena = worker::eval::condition("narrowed").unwrap();
+    let arena = arena::conditions::Conditions::builtin()
+        .for_evaluation(&arena::ArenaConfig::default(), "narrowed")
+        .unwrap();
     let cfg = TrainConfig {
         family: "hierarchical".into(),
         curriculum: None,
@@ -53,7 +55,9 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
 #[test]
 fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
     let dir = tempfile::tempdir().unwrap();
-    let arena = worker::eval::condition("narrowed").unwrap();
+    let arena = arena::conditions::Conditions::builtin()
+        .for_evaluation(&arena::ArenaConfig::default(), "narrowed")
+        .unwrap();
     let cfg = TrainConfig {
         family: "flat-predictive".into(),
         // A basin wide enough that the untrained predictor's target is inside it.

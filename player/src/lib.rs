@@ -12,9 +12,10 @@
 //!   and net clearance, torque and joint-limit load), the input of every reward;
 //! - [`batched`]: one policy network answering every arena of a worker in batched forward passes;
 //! - [`kinds`]: the player factory (`idle`, `tracker`, `planner[:noise]`);
-//! - [`bench`]: the `planner-bench` measurements.
+//! - `bench` (cargo feature `tools`, on by default): the `planner-bench` measurements.
 
 pub mod batched;
+#[cfg(feature = "tools")]
 pub mod bench;
 pub mod calibrate;
 pub mod error;

@@ -36,6 +36,32 @@ pub async fn all_players(
     }
 }
 
+/// A request carrying `authorization: Bearer <token>`, as every authenticated call sends it.
+pub fn authed<T>(msg: T, token: &str) -> Result<tonic::Request<T>, tonic::Status> {
+    let mut r = tonic::Request::new(msg);
+    let v = tonic::metadata::MetadataValue::try_from(format!("Bearer {token}"))
+        .map_err(|_| tonic::Status::invalid_argument("token is not a valid header value"))?;
+    r.metadata_mut().insert("authorization", v);
+    Ok(r)
+}
+
+/// Resolves on Ctrl-C or SIGTERM: when a worker, learner or server begins its graceful stop.
+pub async fn stop_signal() {
+    let term = async {
+        #[cfg(unix)]
+        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        {
+            s.recv().await;
+            return;
+        }
+        std::future::pending::<()>().await
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {},
+        _ = term => {},
+    }
+}
+
 /// The encoded file descriptor set, for gRPC server reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] =
     include_bytes!(concat!(env!("OUT_DIR"), "/league_descriptor.bin"));

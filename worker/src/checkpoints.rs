@@ -90,7 +90,7 @@ impl CheckpointCache {
         if let Some(b) = self.local(sha) {
             return Ok(b);
         }
-        let req = crate::client::authed(
+        let req = proto::authed(
             v1::FetchCheckpointRequest {
                 checkpoint_sha256: sha.to_string(),
             },

@@ -4,9 +4,9 @@
 use std::time::Duration;
 
 use proto::v1::{self, worker_service_client::WorkerServiceClient};
-use tonic::metadata::MetadataValue;
+use proto::{authed, stop_signal};
+use tonic::Status;
 use tonic::transport::Channel;
-use tonic::{Request, Status};
 
 /// Worker settings.
 #[derive(Debug, Clone)]
@@ -101,34 +101,8 @@ pub async fn run_until_signal(args: &WorkerArgs) -> Result<u64, Status> {
     run(args.config(), rx).await
 }
 
-/// Resolves on Ctrl-C or SIGTERM.
-pub async fn stop_signal() {
-    let term = async {
-        #[cfg(unix)]
-        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        {
-            s.recv().await;
-            return;
-        }
-        std::future::pending::<()>().await
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {},
-        _ = term => {},
-    }
-}
-
 /// Reconnect backoff bounds (ms).
 pub const BACKOFF_MS: [u64; 2] = [200, 5_000];
-
-/// A request carrying `authorization: Bearer <token>`.
-pub fn authed<T>(msg: T, token: &str) -> Result<Request<T>, Status> {
-    let mut r = Request::new(msg);
-    let v = MetadataValue::try_from(format!("Bearer {token}"))
-        .map_err(|_| Status::invalid_argument("token is not a valid header value"))?;
-    r.metadata_mut().insert("authorization", v);
-    Ok(r)
-}
 
 async fn connect(url: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Option<Channel> {
     let mut wait = BACKOFF_MS[0];

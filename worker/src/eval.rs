@@ -12,7 +12,6 @@
 use std::collections::BTreeMap;
 
 use arena::conditions::Conditions;
-use arena::config::MatchFormat;
 use arena::referee::PointReason;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult, Side};
 use player::PlayerSpec;
@@ -28,11 +27,7 @@ pub fn condition_in(
     base: &ArenaConfig,
     name: &str,
 ) -> Result<ArenaConfig, PlayError> {
-    let mut cfg = conditions.apply(base, name)?;
-    // One long match per arena: serves keep coming until the count is reached.
-    cfg.rules.format = MatchFormat::FirstTo { points: 1_000_000 };
-    cfg.rules.max_consecutive_lets = 1_000_000;
-    Ok(cfg)
+    Ok(conditions.for_evaluation(base, name)?)
 }
 
 /// [`condition_in`] of the built-in conditions (`arena/conditions.toml`).

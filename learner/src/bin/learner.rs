@@ -90,7 +90,7 @@ async fn league_learn(a: &LeagueArgs) -> Result<()> {
     };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     tokio::spawn(async move {
-        worker::client::stop_signal().await;
+        proto::stop_signal().await;
         let _ = stop_tx.send(true);
     });
     let mut lines = Vec::new();
@@ -196,7 +196,8 @@ fn train(a: &TrainArgs) -> Result<()> {
                 .context("--hidden takes widths like 512,512,128")
         })
         .collect::<Result<_>>()?;
-    let arena = worker::eval::condition(&a.condition).map_err(|e| anyhow::anyhow!(e))?;
+    let arena = arena::conditions::Conditions::builtin()
+        .for_evaluation(&arena::ArenaConfig::default(), &a.condition)?;
     let out = a
         .out
         .clone()
