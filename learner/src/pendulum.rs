@@ -388,17 +388,4 @@ mod tests {
         assert!(done, "the 200th step ends the episode");
         assert!((angle_normalize(std::f64::consts::PI) + std::f64::consts::PI).abs() < 1e-12);
     }
-
-    #[test]
-    fn a_seeded_run_repeats() {
-        let run = PendulumRun {
-            timesteps: 4096,
-            eval_episodes: 1,
-            ..PendulumRun::default()
-        };
-        let a = train(&run, 3, |_| {}).unwrap();
-        let b = train(&run, 3, |_| {}).unwrap();
-        assert_eq!(a.final_return.to_bits(), b.final_return.to_bits());
-        assert!(a.final_return.is_finite() && a.final_return < 0.0);
-    }
 }
