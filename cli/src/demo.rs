@@ -80,7 +80,7 @@ pub const DEMO_PLAYERS: [(&str, &str, &str); 4] = [
 /// Runs the demo.
 pub async fn run(a: &DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let stamp = league::service::now_ms();
+    let stamp = league::clock::now_ms();
     let db = a.out.join(format!("league-{stamp}.sqlite"));
     let (w, l, ad) = (
         crate::random_token(),

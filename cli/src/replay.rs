@@ -62,7 +62,7 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
         .with_context(|| format!("match {match_id}"))?;
     let players = store.list_players().await?;
     store.close().await;
-    let msg = league::service::match_msg(&m, &players);
+    let msg = league::convert::match_msg(&m, &players);
     let spec = v1::MatchSpec {
         match_id: m.spec.match_id.clone(),
         sides: msg.sides,

@@ -102,7 +102,7 @@ pub async fn serve_on(
     tracing::info!(db = %cfg.db.display(), "store open");
     let conditions = crate::conditions(&arena, &conditions)?;
     let league: Arc<League> = League::with_conditions(store, cfg, arena, conditions);
-    league::service::run(listener, league, shutdown)
+    league::server::run(listener, league, shutdown)
         .await
         .map_err(|e| anyhow::anyhow!(e))
 }

@@ -9,10 +9,11 @@ use proto::v1;
 use storage::Store;
 use tokio::sync::{Notify, broadcast};
 
+use crate::auth::Tokens;
+use crate::clock::now_ms;
 use crate::config::LeagueConfig;
-use crate::learners::Learners;
 use crate::ratings::{BtConfig, Game, bt_fit};
-use crate::service::{Tokens, now_ms};
+use crate::routing::Learners;
 
 /// League events buffered per watcher before the slowest one starts missing events.
 pub const EVENT_BUFFER: usize = 1_024;

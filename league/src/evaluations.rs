@@ -14,8 +14,9 @@ use storage::evals::{EvaluationRow, NewEvaluation};
 use storage::{NewMatch, Purpose};
 use tonic::Status;
 
+use crate::clock::now_ms;
+use crate::convert::status_of;
 use crate::core::League;
-use crate::service::{now_ms, status_of};
 use crate::stats::{Z95, wilson};
 
 /// The condition used when a request names none.

@@ -11,7 +11,7 @@ use std::task::{Context, Poll};
 
 use tonic::body::Body;
 
-use crate::service::{Role, Tokens};
+use crate::auth::{Role, Tokens};
 
 /// The role a gRPC method (its request path) needs, or None for the calls anyone may make
 /// (LeagueService's reads, health, reflection).

@@ -19,8 +19,8 @@ use rand_chacha::ChaCha8Rng;
 use storage::evals::{PromotionRow, PromotionTest};
 use storage::{NewMatch, Purpose, StoreError};
 
+use crate::clock::now_ms;
 use crate::core::League;
-use crate::service::now_ms;
 use crate::stats::{Pentanomial, SprtState, llr, sprt_bounds, sprt_state};
 
 /// The test a new publication starts, from the league's configuration.

@@ -20,9 +20,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use storage::{NewMatch, Purpose, StoreError};
 
+use crate::clock::now_ms;
 use crate::core::League;
 use crate::matchmaking::{Pick, pick};
-use crate::service::now_ms;
 
 /// Most matches queued in one tick.
 pub const MATCHES_PER_TICK_MAX: u64 = 512;

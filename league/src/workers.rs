@@ -11,8 +11,10 @@ use storage::{MatchResult, ReportOutcome};
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status, Streaming};
 
+use crate::auth::Role;
+use crate::clock::now_ms;
+use crate::convert::status_of;
 use crate::core::League;
-use crate::service::{Role, now_ms, status_of};
 
 /// Checkpoint bytes per streamed chunk.
 pub const CHECKPOINT_CHUNK_BYTES: usize = 1024 * 1024;
@@ -33,7 +35,7 @@ impl WorkerApi {
         };
         let players = store.list_players().await.unwrap_or_default();
         self.league
-            .emit(Event::MatchFinished(crate::service::match_msg(
+            .emit(Event::MatchFinished(crate::convert::match_msg(
                 &m, &players,
             )));
         let Ok(rows) = store.list_ratings().await else {
@@ -45,7 +47,7 @@ impl WorkerApi {
                 .find(|x| (&x.player_id, x.version) == (&side.0, side.1))
             {
                 self.league
-                    .emit(Event::RatingChanged(crate::service::rating_msg(row, None)));
+                    .emit(Event::RatingChanged(crate::convert::rating_msg(row, None)));
             }
         }
     }
@@ -341,7 +343,7 @@ impl WorkerService for WorkerApi {
                 }),
                 _ => None,
             };
-            let msg = crate::service::match_msg(&m, &players);
+            let msg = crate::convert::match_msg(&m, &players);
             matches.push(v1::MatchSpec {
                 match_id: m.spec.match_id,
                 lease_id: lease_id.clone(),

@@ -80,7 +80,7 @@ async fn a_silent_learner_is_dropped_by_keepalive_and_its_player_freed() {
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::service::run(listener, league, async {
+    let server = tokio::spawn(league::server::run(listener, league, async {
         let _ = rx.await;
     }));
     let direct: Channel = Endpoint::from_shared(format!("http://{addr}"))

@@ -57,7 +57,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
     let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::service::run(listener, league, async {
+    let server = tokio::spawn(league::server::run(listener, league, async {
         let _ = rx.await;
     }));
     let ch: Channel = tonic::transport::Endpoint::from_shared(url)

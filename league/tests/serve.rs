@@ -2,7 +2,7 @@
 
 use league::config::LeagueConfig;
 use league::core::{ArenaSpec, League};
-use league::service;
+use league::server;
 use proto::v1::league_service_client::LeagueServiceClient;
 use proto::v1::{self, player_kind::Kind};
 use tokio::sync::oneshot;
@@ -47,7 +47,7 @@ async fn serve(
     let (tx, rx) = oneshot::channel::<()>();
     let league = League::new(store, config(db), arena());
     let h = tokio::spawn(async move {
-        service::run(listener, league, async {
+        server::run(listener, league, async {
             let _ = rx.await;
         })
         .await

@@ -46,7 +46,7 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let port = listener.local_addr().unwrap().port();
     let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::service::run(listener, league, async {
+    let server = tokio::spawn(league::server::run(listener, league, async {
         let _ = rx.await;
     }));
 

@@ -24,7 +24,7 @@ async fn checkpoints_are_fetched_once_verified_and_refetched_when_corrupt() {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let url = format!("http://{}", listener.local_addr().unwrap());
     let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::service::run(listener, league, async {
+    let server = tokio::spawn(league::server::run(listener, league, async {
         let _ = rx.await;
     }));
     let mut client = WorkerServiceClient::connect(url).await.unwrap();

@@ -47,7 +47,7 @@ impl Coordinator {
         };
         let league = League::new(store.clone(), lc, spec);
         let (stop, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(league::service::run(listener, league, async {
+        let server = tokio::spawn(league::server::run(listener, league, async {
             let _ = stop_rx.await;
         }));
         Self { url, stop, server }
