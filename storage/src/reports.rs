@@ -97,6 +97,8 @@ impl ReportQueue {
     }
 }
 
+/// A match as a batch judges it: what the store holds, updated as the batch accepts reports.
+#[derive(Debug, Clone, PartialEq)]
 struct MatchState {
     status: String,
     lease: Option<String>,
@@ -107,7 +109,8 @@ struct MatchState {
     evaluation: bool,
 }
 
-#[derive(Default)]
+/// What a batch adds to one player version's rating row.
+#[derive(Debug, Default, Clone, PartialEq)]
 struct RatingDelta {
     elo: f64,
     games: i64,
@@ -116,107 +119,74 @@ struct RatingDelta {
     points_lost: i64,
 }
 
-async fn store_batch(
-    writer: &SqlitePool,
-    reports: Vec<Report>,
-) -> Result<Vec<Result<ReportOutcome, StoreError>>, StoreError> {
-    let mut tx = writer.begin_with("BEGIN IMMEDIATE").await?;
-    let ids: Vec<&str> = reports.iter().map(|r| r.match_id.as_str()).collect();
-    let rows = sqlx::query(
-        "SELECT m.match_id, m.status, m.lease_id, m.result_lease_id, m.player_a, m.version_a, \
-         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor', \
-         m.evaluation_id IS NOT NULL FROM matches m \
-         JOIN players pa ON pa.player_id = m.player_a \
-         JOIN players pb ON pb.player_id = m.player_b \
-         WHERE m.match_id IN (SELECT value FROM json_each(?1))",
-    )
-    .bind(json!(ids).to_string())
-    .fetch_all(&mut *tx)
-    .await?;
-    let mut state: HashMap<String, MatchState> = HashMap::with_capacity(rows.len());
-    for r in rows {
-        state.insert(
-            r.try_get(0)?,
-            MatchState {
-                status: r.try_get(1)?,
-                lease: r.try_get(2)?,
-                result_lease: r.try_get(3)?,
-                sides: [
-                    (r.try_get(4)?, r.try_get(5)?),
-                    (r.try_get(6)?, r.try_get(7)?),
-                ],
-                anchors: [r.try_get(8)?, r.try_get(9)?],
-                evaluation: r.try_get(10)?,
-            },
-        );
+/// One report judged against its match (updated when accepted), as if it came alone: a result
+/// that contradicts itself or its match's kind is INVALID_ARGUMENT; the first report of a
+/// leased match under its lease is accepted, the same match and lease again is a duplicate,
+/// anything else is FAILED_PRECONDITION.
+fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> {
+    let r = &rep.result;
+    let w = usize::from(r.winner);
+    let refusal = match (m.evaluation, &r.eval_counts_json) {
+        (true, None) => Some("an evaluation job reports its counts".to_string()),
+        (false, Some(_)) => Some(format!("match {} is not an evaluation job", rep.match_id)),
+        (false, None) if r.winner > 1 || r.score[w] <= r.score[1 - w] => Some(format!(
+            "winner {} does not match score {:?}",
+            r.winner, r.score
+        )),
+        _ => None,
+    };
+    if let Some(why) = refusal {
+        return Err(StoreError::InvalidArgument(why));
     }
-    // Judge each report in order.
-    let mut outcomes = Vec::with_capacity(reports.len());
-    let mut accepted: Vec<Report> = Vec::new();
-    for rep in reports {
-        let r = &rep.result;
-        let Some(m) = state.get_mut(&rep.match_id) else {
-            outcomes.push(Err(StoreError::NotFound(format!("match {}", rep.match_id))));
-            continue;
-        };
-        let w = usize::from(r.winner);
-        let refusal = match (m.evaluation, &r.eval_counts_json) {
-            (true, None) => Some("an evaluation job reports its counts".to_string()),
-            (false, Some(_)) => Some(format!("match {} is not an evaluation job", rep.match_id)),
-            (false, None) if r.winner > 1 || r.score[w] <= r.score[1 - w] => Some(format!(
-                "winner {} does not match score {:?}",
-                r.winner, r.score
-            )),
-            _ => None,
-        };
-        if let Some(why) = refusal {
-            outcomes.push(Err(StoreError::InvalidArgument(why)));
-            continue;
+    match m.status.as_str() {
+        "done" if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
+            Ok(ReportOutcome::Duplicate)
         }
-        let outcome = match m.status.as_str() {
-            "done" if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
-                Ok(ReportOutcome::Duplicate)
-            }
-            "leased" if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
-                m.status = "done".into();
-                m.result_lease = Some(rep.lease_id.clone());
-                Ok(ReportOutcome::Accepted)
-            }
-            _ => Err(StoreError::FailedPrecondition(format!(
-                "lease {} does not hold match {} (status {})",
-                rep.lease_id, rep.match_id, m.status
-            ))),
+        "leased" if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
+            m.status = "done".into();
+            m.result_lease = Some(rep.lease_id.clone());
+            Ok(ReportOutcome::Accepted)
+        }
+        _ => Err(StoreError::FailedPrecondition(format!(
+            "lease {} does not hold match {} (status {})",
+            rep.lease_id, rep.match_id, m.status
+        ))),
+    }
+}
+
+/// Every report of a batch judged in arrival order; the accepted ones, in order.
+fn judge_all(
+    state: &mut HashMap<String, MatchState>,
+    reports: Vec<Report>,
+) -> (Vec<Result<ReportOutcome, StoreError>>, Vec<Report>) {
+    let mut outcomes = Vec::with_capacity(reports.len());
+    let mut accepted = Vec::new();
+    for rep in reports {
+        let outcome = match state.get_mut(&rep.match_id) {
+            None => Err(StoreError::NotFound(format!("match {}", rep.match_id))),
+            Some(m) => judge(m, &rep),
         };
         if matches!(outcome, Ok(ReportOutcome::Accepted)) {
             accepted.push(rep);
         }
         outcomes.push(outcome);
     }
-    if accepted.is_empty() {
-        tx.commit().await?;
-        return Ok(outcomes);
-    }
-    // Current ratings of everyone rated in this batch.
-    let keys: Vec<serde_json::Value> = accepted
-        .iter()
-        .filter(|r| r.rating.is_some())
-        .flat_map(|r| state[&r.match_id].sides.clone())
-        .map(|(p, v)| json!({"p": p, "v": v}))
-        .collect();
+    (outcomes, accepted)
+}
+
+/// What the accepted reports write: a row per finished match (JSON for the batch's UPDATE),
+/// the rating deltas by player version, and one rating-history row per side rated. Elo updates
+/// apply in order from `known` (the stored ratings), so a version in two results sees both.
+fn rate_accepted(
+    state: &HashMap<String, MatchState>,
+    accepted: Vec<Report>,
+    known: &HashMap<(String, i64), f64>,
+) -> (
+    Vec<serde_json::Value>,
+    HashMap<(String, i64), RatingDelta>,
+    Vec<serde_json::Value>,
+) {
     let mut ratings: HashMap<(String, i64), RatingDelta> = HashMap::new();
-    let mut known: HashMap<(String, i64), f64> = HashMap::new();
-    if !keys.is_empty() {
-        let rows = sqlx::query(
-            "SELECT r.player_id, r.version, r.elo FROM ratings r JOIN json_each(?1) j \
-             ON r.player_id = j.value ->> 'p' AND r.version = j.value ->> 'v'",
-        )
-        .bind(serde_json::Value::Array(keys).to_string())
-        .fetch_all(&mut *tx)
-        .await?;
-        for r in rows {
-            known.insert((r.try_get(0)?, r.try_get(1)?), r.try_get(2)?);
-        }
-    }
     let mut finished = Vec::with_capacity(accepted.len());
     let mut history = Vec::new();
     for rep in accepted {
@@ -264,6 +234,89 @@ async fn store_batch(
             }));
         }
     }
+    (finished, ratings, history)
+}
+
+type Tx<'a> = sqlx::Transaction<'a, sqlx::Sqlite>;
+
+/// The stored state of matches `ids`.
+async fn load_states(
+    tx: &mut Tx<'_>,
+    ids: Vec<String>,
+) -> Result<HashMap<String, MatchState>, StoreError> {
+    let rows = sqlx::query(
+        "SELECT m.match_id, m.status, m.lease_id, m.result_lease_id, m.player_a, m.version_a, \
+         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor', \
+         m.evaluation_id IS NOT NULL FROM matches m \
+         JOIN players pa ON pa.player_id = m.player_a \
+         JOIN players pb ON pb.player_id = m.player_b \
+         WHERE m.match_id IN (SELECT value FROM json_each(?1))",
+    )
+    .bind(json!(ids).to_string())
+    .fetch_all(&mut **tx)
+    .await?;
+    let mut state = HashMap::with_capacity(rows.len());
+    for r in rows {
+        state.insert(
+            r.try_get(0)?,
+            MatchState {
+                status: r.try_get(1)?,
+                lease: r.try_get(2)?,
+                result_lease: r.try_get(3)?,
+                sides: [
+                    (r.try_get(4)?, r.try_get(5)?),
+                    (r.try_get(6)?, r.try_get(7)?),
+                ],
+                anchors: [r.try_get(8)?, r.try_get(9)?],
+                evaluation: r.try_get(10)?,
+            },
+        );
+    }
+    Ok(state)
+}
+
+/// The player versions the accepted, rated reports involve.
+fn rated_versions(state: &HashMap<String, MatchState>, accepted: &[Report]) -> Vec<(String, i64)> {
+    accepted
+        .iter()
+        .filter(|r| r.rating.is_some())
+        .flat_map(|r| state[&r.match_id].sides.clone())
+        .collect()
+}
+
+/// The stored Elo of player versions `keys`.
+async fn load_ratings(
+    tx: &mut Tx<'_>,
+    keys: Vec<(String, i64)>,
+) -> Result<HashMap<(String, i64), f64>, StoreError> {
+    let keys: Vec<serde_json::Value> = keys
+        .into_iter()
+        .map(|(p, v)| json!({"p": p, "v": v}))
+        .collect();
+    let mut known = HashMap::new();
+    if keys.is_empty() {
+        return Ok(known);
+    }
+    let rows = sqlx::query(
+        "SELECT r.player_id, r.version, r.elo FROM ratings r JOIN json_each(?1) j \
+         ON r.player_id = j.value ->> 'p' AND r.version = j.value ->> 'v'",
+    )
+    .bind(serde_json::Value::Array(keys).to_string())
+    .fetch_all(&mut **tx)
+    .await?;
+    for r in rows {
+        known.insert((r.try_get(0)?, r.try_get(1)?), r.try_get(2)?);
+    }
+    Ok(known)
+}
+
+/// Writes the finished matches, the rating deltas and the rating history.
+async fn write_accepted(
+    tx: &mut Tx<'_>,
+    finished: Vec<serde_json::Value>,
+    ratings: &HashMap<(String, i64), RatingDelta>,
+    history: Vec<serde_json::Value>,
+) -> Result<(), StoreError> {
     sqlx::query(
         "UPDATE matches SET status = 'done', score_a = j.value ->> 'sa', \
          score_b = j.value ->> 'sb', winner = j.value ->> 'w', events_json = j.value ->> 'ev', \
@@ -273,38 +326,178 @@ async fn store_batch(
          FROM json_each(?1) AS j WHERE matches.match_id = j.value ->> 'id'",
     )
     .bind(serde_json::Value::Array(finished).to_string())
-    .execute(&mut *tx)
+    .execute(&mut **tx)
     .await?;
-    if !ratings.is_empty() {
-        let rows: Vec<serde_json::Value> = ratings
-            .iter()
-            .map(|((p, v), d)| {
-                json!({"p": p, "v": v, "e": d.elo, "g": d.games, "w": d.wins,
-                       "pw": d.points_won, "pl": d.points_lost})
-            })
-            .collect();
-        sqlx::query(
-            "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
-             points_lost) SELECT value ->> 'p', value ->> 'v', value ->> 'e', value ->> 'g', \
-             value ->> 'w', (value ->> 'g') - (value ->> 'w'), value ->> 'pw', value ->> 'pl' \
-             FROM json_each(?1) WHERE true \
-             ON CONFLICT (player_id, version) DO UPDATE SET elo = excluded.elo, \
-             games = games + excluded.games, wins = wins + excluded.wins, \
-             losses = losses + excluded.losses, points_won = points_won + excluded.points_won, \
-             points_lost = points_lost + excluded.points_lost",
-        )
-        .bind(serde_json::Value::Array(rows).to_string())
-        .execute(&mut *tx)
-        .await?;
-        sqlx::query(
-            "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) \
-             SELECT value ->> 'p', value ->> 'v', value ->> 'm', value ->> 'e', value ->> 't' \
-             FROM json_each(?1) ORDER BY key",
-        )
-        .bind(serde_json::Value::Array(history).to_string())
-        .execute(&mut *tx)
-        .await?;
+    if ratings.is_empty() {
+        return Ok(());
+    }
+    let rows: Vec<serde_json::Value> = ratings
+        .iter()
+        .map(|((p, v), d)| {
+            json!({"p": p, "v": v, "e": d.elo, "g": d.games, "w": d.wins,
+                   "pw": d.points_won, "pl": d.points_lost})
+        })
+        .collect();
+    sqlx::query(
+        "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
+         points_lost) SELECT value ->> 'p', value ->> 'v', value ->> 'e', value ->> 'g', \
+         value ->> 'w', (value ->> 'g') - (value ->> 'w'), value ->> 'pw', value ->> 'pl' \
+         FROM json_each(?1) WHERE true \
+         ON CONFLICT (player_id, version) DO UPDATE SET elo = excluded.elo, \
+         games = games + excluded.games, wins = wins + excluded.wins, \
+         losses = losses + excluded.losses, points_won = points_won + excluded.points_won, \
+         points_lost = points_lost + excluded.points_lost",
+    )
+    .bind(serde_json::Value::Array(rows).to_string())
+    .execute(&mut **tx)
+    .await?;
+    sqlx::query(
+        "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) \
+         SELECT value ->> 'p', value ->> 'v', value ->> 'm', value ->> 'e', value ->> 't' \
+         FROM json_each(?1) ORDER BY key",
+    )
+    .bind(serde_json::Value::Array(history).to_string())
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+/// Stores a batch in one write transaction: the matches' state read, every report judged in
+/// order ([`judge_all`]), the accepted ones rated ([`rate_accepted`]) and written.
+async fn store_batch(
+    writer: &SqlitePool,
+    reports: Vec<Report>,
+) -> Result<Vec<Result<ReportOutcome, StoreError>>, StoreError> {
+    let mut tx = writer.begin_with("BEGIN IMMEDIATE").await?;
+    let ids = reports.iter().map(|r| r.match_id.clone()).collect();
+    let mut state = load_states(&mut tx, ids).await?;
+    let (outcomes, accepted) = judge_all(&mut state, reports);
+    if !accepted.is_empty() {
+        let keys = rated_versions(&state, &accepted);
+        let known = load_ratings(&mut tx, keys).await?;
+        let (finished, ratings, history) = rate_accepted(&state, accepted, &known);
+        write_accepted(&mut tx, finished, &ratings, history).await?;
     }
     tx.commit().await?;
     Ok(outcomes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(status: &str, lease: Option<&str>, evaluation: bool) -> MatchState {
+        MatchState {
+            status: status.into(),
+            lease: lease.map(Into::into),
+            result_lease: None,
+            sides: [("a".into(), 1), ("b".into(), 1)],
+            anchors: [false, false],
+            evaluation,
+        }
+    }
+
+    fn report(match_id: &str, lease: &str, score: [u32; 2], winner: u8) -> Report {
+        Report {
+            match_id: match_id.into(),
+            lease_id: lease.into(),
+            result: MatchResult {
+                score,
+                winner,
+                events_json: "{}".into(),
+                events_sha256: "e".repeat(64),
+                sim_duration_s: 1.0,
+                eval_counts_json: None,
+            },
+            now_ms: 5,
+            rating: None,
+        }
+    }
+
+    #[test]
+    fn reports_are_judged_in_order_as_if_they_came_alone() {
+        let mut s = HashMap::from([
+            ("m1".to_string(), state("leased", Some("l1"), false)),
+            ("m2".to_string(), state("queued", None, false)),
+            ("e1".to_string(), state("leased", Some("l9"), true)),
+        ]);
+        let (outcomes, accepted) = judge_all(
+            &mut s,
+            vec![
+                report("m1", "l2", [11, 3], 0), // another lease
+                report("m1", "l1", [3, 11], 0), // winner against the score
+                report("m1", "l1", [11, 3], 0), // accepted
+                report("m1", "l1", [11, 3], 0), // the same again: a duplicate
+                report("m2", "l1", [11, 3], 0), // not leased
+                report("zz", "l1", [11, 3], 0), // unknown
+                report("e1", "l9", [0, 0], 0),  // an evaluation job without counts
+            ],
+        );
+        let kinds: Vec<String> = outcomes
+            .iter()
+            .map(|o| match o {
+                Ok(ReportOutcome::Accepted) => "accepted".into(),
+                Ok(ReportOutcome::Duplicate) => "duplicate".into(),
+                Err(StoreError::FailedPrecondition(_)) => "precondition".into(),
+                Err(StoreError::InvalidArgument(_)) => "invalid".into(),
+                Err(StoreError::NotFound(_)) => "not found".into(),
+                Err(e) => format!("{e}"),
+            })
+            .collect();
+        assert_eq!(
+            kinds,
+            [
+                "precondition",
+                "invalid",
+                "accepted",
+                "duplicate",
+                "precondition",
+                "not found",
+                "invalid"
+            ]
+        );
+        assert_eq!(accepted.len(), 1);
+        assert_eq!(s["m1"].status, "done");
+        assert_eq!(s["m1"].result_lease.as_deref(), Some("l1"));
+        assert_eq!(s["m2"], state("queued", None, false));
+    }
+
+    #[test]
+    fn a_version_in_two_results_of_a_batch_is_rated_from_the_first() {
+        let s = HashMap::from([
+            ("m1".to_string(), state("done", Some("l1"), false)),
+            ("m2".to_string(), state("done", Some("l2"), false)),
+        ]);
+        // A toy update: the winner takes 10 from the loser.
+        let rated = |id: &str, lease: &str, winner: u8| Report {
+            rating: Some((
+                1000.0,
+                Box::new(|cur: [f64; 2], _: [bool; 2], w: u8| {
+                    let w = usize::from(w);
+                    let mut n = cur;
+                    n[w] += 10.0;
+                    n[1 - w] -= 10.0;
+                    n
+                }) as RateFn,
+            )),
+            ..report(
+                id,
+                lease,
+                if winner == 0 { [11, 4] } else { [4, 11] },
+                winner,
+            )
+        };
+        let known = HashMap::from([(("a".to_string(), 1), 1200.0)]);
+        let (finished, ratings, history) =
+            rate_accepted(&s, vec![rated("m1", "l1", 0), rated("m2", "l2", 0)], &known);
+        assert_eq!(finished.len(), 2);
+        // a starts from its stored 1200, b from the initial 1000; the second result sees the
+        // first's.
+        let a = &ratings[&("a".to_string(), 1)];
+        let b = &ratings[&("b".to_string(), 1)];
+        assert_eq!((a.elo, a.games, a.wins, a.points_won), (1220.0, 2, 2, 22));
+        assert_eq!((b.elo, b.games, b.wins, b.points_lost), (980.0, 2, 0, 22));
+        assert_eq!(history.len(), 4);
+        assert_eq!(history[2]["e"], 1220.0);
+    }
 }
