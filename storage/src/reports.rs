@@ -174,18 +174,24 @@ fn judge_all(
     (outcomes, accepted)
 }
 
-/// What the accepted reports write: a row per finished match (JSON for the batch's UPDATE),
-/// the rating deltas by player version, and one rating-history row per side rated. Elo updates
-/// apply in order from `known` (the stored ratings), so a version in two results sees both.
+/// What a batch's accepted reports write.
+#[derive(Debug, Default)]
+struct Rated {
+    /// A row per finished match (JSON for the batch's UPDATE).
+    finished: Vec<serde_json::Value>,
+    /// The rating deltas by player version.
+    ratings: HashMap<(String, i64), RatingDelta>,
+    /// One rating-history row per side rated, in order.
+    history: Vec<serde_json::Value>,
+}
+
+/// What the accepted reports write ([`Rated`]). Elo updates apply in order from `known` (the
+/// stored ratings), so a version in two results sees both.
 fn rate_accepted(
     state: &HashMap<String, MatchState>,
     accepted: Vec<Report>,
     known: &HashMap<(String, i64), f64>,
-) -> (
-    Vec<serde_json::Value>,
-    HashMap<(String, i64), RatingDelta>,
-    Vec<serde_json::Value>,
-) {
+) -> Rated {
     let mut ratings: HashMap<(String, i64), RatingDelta> = HashMap::new();
     let mut finished = Vec::with_capacity(accepted.len());
     let mut history = Vec::new();
@@ -234,7 +240,11 @@ fn rate_accepted(
             }));
         }
     }
-    (finished, ratings, history)
+    Rated {
+        finished,
+        ratings,
+        history,
+    }
 }
 
 type Tx<'a> = sqlx::Transaction<'a, sqlx::Sqlite>;
@@ -311,12 +321,12 @@ async fn load_ratings(
 }
 
 /// Writes the finished matches, the rating deltas and the rating history.
-async fn write_accepted(
-    tx: &mut Tx<'_>,
-    finished: Vec<serde_json::Value>,
-    ratings: &HashMap<(String, i64), RatingDelta>,
-    history: Vec<serde_json::Value>,
-) -> Result<(), StoreError> {
+async fn write_accepted(tx: &mut Tx<'_>, rated: Rated) -> Result<(), StoreError> {
+    let Rated {
+        finished,
+        ratings,
+        history,
+    } = rated;
     sqlx::query(
         "UPDATE matches SET status = 'done', score_a = j.value ->> 'sa', \
          score_b = j.value ->> 'sb', winner = j.value ->> 'w', events_json = j.value ->> 'ev', \
@@ -375,8 +385,7 @@ async fn store_batch(
     if !accepted.is_empty() {
         let keys = rated_versions(&state, &accepted);
         let known = load_ratings(&mut tx, keys).await?;
-        let (finished, ratings, history) = rate_accepted(&state, accepted, &known);
-        write_accepted(&mut tx, finished, &ratings, history).await?;
+        write_accepted(&mut tx, rate_accepted(&state, accepted, &known)).await?;
     }
     tx.commit().await?;
     Ok(outcomes)
@@ -488,8 +497,11 @@ mod tests {
             )
         };
         let known = HashMap::from([(("a".to_string(), 1), 1200.0)]);
-        let (finished, ratings, history) =
-            rate_accepted(&s, vec![rated("m1", "l1", 0), rated("m2", "l2", 0)], &known);
+        let Rated {
+            finished,
+            ratings,
+            history,
+        } = rate_accepted(&s, vec![rated("m1", "l1", 0), rated("m2", "l2", 0)], &known);
         assert_eq!(finished.len(), 2);
         // a starts from its stored 1200, b from the initial 1000; the second result sees the
         // first's.
