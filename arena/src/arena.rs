@@ -18,7 +18,7 @@ use crate::config::{ArenaConfig, BaseMode};
 use crate::error::ArenaError;
 use crate::mocap::Mocap;
 use crate::obs::{Action, BallObs, StepFlags, StepOutput};
-use crate::referee::{Referee, Touch};
+use crate::referee::{RallyOutcome, Referee, Touch};
 use crate::robot::RobotModel;
 use crate::world::{BALL_PARK, Servo, Side, Surface, World};
 
@@ -72,17 +72,37 @@ struct BallState {
 
 /// Surfaces tracked for contact starts, indexed by [`surface_slot`].
 const SLOTS: usize = 7;
+
+/// The surfaces whose contacts with the ball the arena tracks, by slot (the index of a step's
+/// `touching` and of `in_contact`).
+const CONTACT_SURFACES: [Surface; SLOTS] = [
+    Surface::Table,
+    Surface::Net,
+    Surface::Floor,
+    Surface::Paddle(Side::A),
+    Surface::Paddle(Side::B),
+    Surface::Body(Side::A),
+    Surface::Body(Side::B),
+];
+
+/// The table's slot in [`CONTACT_SURFACES`].
+const TABLE_SLOT: usize = 0;
+
+/// The order in which contacts that start in the same physics step reach the referee: the
+/// paddles, the bodies, the net, the table, the floor. The first that ends the rally decides
+/// it; the order is fixed so a match replays identically.
+const TOUCH_ORDER: [Surface; SLOTS] = [
+    Surface::Paddle(Side::A),
+    Surface::Paddle(Side::B),
+    Surface::Body(Side::A),
+    Surface::Body(Side::B),
+    Surface::Net,
+    Surface::Table,
+    Surface::Floor,
+];
+
 fn surface_slot(s: Surface) -> Option<usize> {
-    Some(match s {
-        Surface::Table => 0,
-        Surface::Net => 1,
-        Surface::Floor => 2,
-        Surface::Paddle(Side::A) => 3,
-        Surface::Paddle(Side::B) => 4,
-        Surface::Body(Side::A) => 5,
-        Surface::Body(Side::B) => 6,
-        _ => return None,
-    })
+    CONTACT_SURFACES.iter().position(|&c| c == s)
 }
 
 /// Deterministic RNG streams of an arena: each one is a pure function of the seed.
@@ -523,17 +543,67 @@ impl Arena {
         self.lap(Phase::Observe);
         let dt = self.cfg.physics.dt_s;
         let t0 = self.t_s;
-        let mut launched = false;
-        if let Some(server) = self
+        let launched = self.poll_serve(t0, probe);
+        let (p0, v0) = (self.ball.p, self.ball.v);
+        let v1 = self.step_bodies(dt, probe);
+        self.t_s = t0 + dt;
+        self.step_index += 1;
+        let t = self.t_s;
+        let touching = self.ball_contacts();
+        let p_after = self.settle_ball(&touching, v0, v1);
+        // The half of a bounce is the side of the contact point.
+        let table_side = Side::of_x(p_after[0]);
+        let in_play = self.referee.in_play() && !launched;
+        let mut ended = if in_play {
+            self.referee_touches(&touching, table_side, dt, t)
+        } else {
+            None
+        };
+        self.in_contact = touching;
+        if ended.is_none() {
+            ended = self.humanoids_on_table(t);
+        }
+        self.measure_paddles();
+        if ended.is_none() {
+            ended = self
+                .referee
+                .poll_timeout(t, self.step_index, &mut self.output.events);
+        }
+        let visible = !self.ball.parked && !launched;
+        self.lap(Phase::Referee);
+        self.mocap
+            .capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
+        self.lap(Phase::Mocap);
+        self.record_truth();
+        if let Some(outcome) = ended {
+            if self.output.rallies.len() < self.output.rallies.capacity() {
+                self.output.rallies.push(outcome);
+            }
+            probe(true);
+            self.park_ball();
+            probe(false);
+        }
+    }
+
+    /// Launches a serve if the referee calls for one at `t0`; whether it did.
+    fn poll_serve(&mut self, t0: f64, probe: &mut dyn FnMut(bool)) -> bool {
+        let Some(server) = self
             .referee
             .poll_launch(t0, self.step_index, &mut self.output.events)
-        {
-            probe(true);
-            self.launch_serve(server);
-            probe(false);
-            launched = true;
-        }
-        // Ball: RK4 over the step, handed to rapier as the chord velocity.
+        else {
+            return false;
+        };
+        probe(true);
+        self.launch_serve(server);
+        probe(false);
+        true
+    }
+
+    /// One step of the bodies: the ball's RK4 flight handed to rapier as the chord velocity,
+    /// the carriages and joint servos driven, rapier's step, the servo corrections and joint
+    /// limits. Returns the ball's RK4 velocity at the step's end (what it keeps if nothing
+    /// touched it).
+    fn step_bodies(&mut self, dt: f64, probe: &mut dyn FnMut(bool)) -> V3 {
         let p0 = self.ball.p;
         let v0 = self.ball.v;
         let (p1, v1) = if self.ball.parked {
@@ -572,32 +642,36 @@ impl Arena {
         }
         probe(false);
         self.lap(Phase::Forces);
+        v1
+    }
 
-        self.t_s = t0 + dt;
-        self.step_index += 1;
-        let t = self.t_s;
-
-        // Contacts with a non-zero impulse this step.
+    /// The ball's contacts with a non-zero impulse this step, by slot.
+    fn ball_contacts(&self) -> [bool; SLOTS] {
         let mut touching = [false; SLOTS];
-        {
-            let ball_c = self.world.ball_collider;
-            for pair in self.world.narrow_phase.contact_pairs_with(ball_c) {
-                if pair.total_impulse_magnitude() <= 0.0 {
-                    continue;
-                }
-                let other = if pair.collider1 == ball_c {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                let Some(co) = self.world.colliders.get(other) else {
-                    continue;
-                };
-                if let Some(slot) = Surface::from_code(co.user_data).and_then(surface_slot) {
-                    touching[slot] = true;
-                }
+        let ball_c = self.world.ball_collider;
+        for pair in self.world.narrow_phase.contact_pairs_with(ball_c) {
+            if pair.total_impulse_magnitude() <= 0.0 {
+                continue;
+            }
+            let other = if pair.collider1 == ball_c {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            let Some(co) = self.world.colliders.get(other) else {
+                continue;
+            };
+            if let Some(slot) = Surface::from_code(co.user_data).and_then(surface_slot) {
+                touching[slot] = true;
             }
         }
+        touching
+    }
+
+    /// The ball's state after the step: rapier's where it touched something (the table's
+    /// first step of contact replaced by the bounce model applied to `v0`, the velocity before
+    /// the step), the RK4 flight's `v1` otherwise. Returns the ball body's position.
+    fn settle_ball(&mut self, touching: &[bool; SLOTS], v0: V3, v1: V3) -> V3 {
         let rb = &self.world.bodies[self.world.ball_body];
         let pos = rb.translation();
         let p_after = [pos.x as f64, pos.y as f64, pos.z as f64];
@@ -607,7 +681,7 @@ impl Arena {
                 let av = rb.angvel();
                 self.ball.v = [lv.x as f64, lv.y as f64, lv.z as f64];
                 self.ball.w = [av.x as f64, av.y as f64, av.z as f64];
-                if touching[0] && !self.in_contact[0] {
+                if touching[TABLE_SLOT] && !self.in_contact[TABLE_SLOT] {
                     let (v, w) = self.bounce.apply(v0, self.ball.w);
                     self.ball.v = v;
                     self.ball.w = w;
@@ -617,92 +691,100 @@ impl Arena {
             }
             self.ball.p = p_after;
         }
-        // The half of a bounce is the side of the contact point.
-        let table_side = Side::of_x(p_after[0]);
+        p_after
+    }
 
-        // Contact starts become touches, in a fixed order.
-        let in_play = self.referee.in_play() && !launched;
-        let mut ended = None;
-        if in_play {
-            if touching[0] {
-                self.table_contact_s += dt;
-            } else {
-                self.table_contact_s = 0.0;
-            }
-            let rolling = self.table_contact_s >= self.cfg.rules.rolling_as_bounce_s;
-            for slot in [3, 4, 5, 6, 1, 0, 2] {
-                let started = touching[slot] && !self.in_contact[slot];
-                let touch = match slot {
-                    0 if started || rolling => {
-                        if rolling {
-                            self.table_contact_s = 0.0;
-                        }
-                        Touch::Table(table_side)
+    /// Contacts that started this step become touches for the referee, in [`TOUCH_ORDER`]
+    /// (a ball resting on the table for `rules.rolling_as_bounce_s` counts as a bounce too);
+    /// the outcome if one ended the rally.
+    fn referee_touches(
+        &mut self,
+        touching: &[bool; SLOTS],
+        table_side: Side,
+        dt: f64,
+        t: f64,
+    ) -> Option<RallyOutcome> {
+        if touching[TABLE_SLOT] {
+            self.table_contact_s += dt;
+        } else {
+            self.table_contact_s = 0.0;
+        }
+        let rolling = self.table_contact_s >= self.cfg.rules.rolling_as_bounce_s;
+        for surface in TOUCH_ORDER {
+            let slot = surface_slot(surface).expect("every touch surface has a slot");
+            let started = touching[slot] && !self.in_contact[slot];
+            let touch = match surface {
+                Surface::Table if started || rolling => {
+                    if rolling {
+                        self.table_contact_s = 0.0;
                     }
-                    1 if started => Touch::Net,
-                    2 if started => Touch::Floor,
-                    3 if started => Touch::Paddle(Side::A),
-                    4 if started => Touch::Paddle(Side::B),
-                    5 if started => Touch::Body(Side::A),
-                    6 if started => Touch::Body(Side::B),
-                    _ => continue,
-                };
-                if let Touch::Paddle(p) = touch {
-                    self.output.flags[p.index()].contact = true;
+                    Touch::Table(table_side)
                 }
-                let n_before = self.output.events.len();
-                let out = self
-                    .referee
-                    .touch(touch, t, self.step_index, &mut self.output.events);
-                self.mark_valid_returns(n_before);
-                if out.is_some() {
-                    ended = out;
-                    break;
-                }
+                Surface::Net if started => Touch::Net,
+                Surface::Floor if started => Touch::Floor,
+                Surface::Paddle(p) if started => Touch::Paddle(p),
+                Surface::Body(p) if started => Touch::Body(p),
+                _ => continue,
+            };
+            if let Touch::Paddle(p) = touch {
+                self.output.flags[p.index()].contact = true;
+            }
+            let n_before = self.output.events.len();
+            let out = self
+                .referee
+                .touch(touch, t, self.step_index, &mut self.output.events);
+            self.mark_valid_returns(n_before);
+            if out.is_some() {
+                return out;
             }
         }
-        self.in_contact = touching;
+        None
+    }
 
-        // A humanoid touching the table.
-        if ended.is_none() {
-            let mut on_table = [false; 2];
-            for (c1, c2, hit) in self
+    /// A humanoid that starts touching the table's sensor while the ball is in play; the
+    /// outcome if that ended the rally.
+    fn humanoids_on_table(&mut self, t: f64) -> Option<RallyOutcome> {
+        let mut on_table = [false; 2];
+        for (c1, c2, hit) in self
+            .world
+            .narrow_phase
+            .intersection_pairs_with(self.world.table_sensor)
+        {
+            if !hit {
+                continue;
+            }
+            let other = if c1 == self.world.table_sensor {
+                c2
+            } else {
+                c1
+            };
+            if let Some(Surface::Body(p)) = self
                 .world
-                .narrow_phase
-                .intersection_pairs_with(self.world.table_sensor)
+                .colliders
+                .get(other)
+                .and_then(|c| Surface::from_code(c.user_data))
             {
-                if !hit {
-                    continue;
-                }
-                let other = if c1 == self.world.table_sensor {
-                    c2
-                } else {
-                    c1
-                };
-                if let Some(Surface::Body(p)) = self
-                    .world
-                    .colliders
-                    .get(other)
-                    .and_then(|c| Surface::from_code(c.user_data))
-                {
-                    on_table[p.index()] = true;
-                }
+                on_table[p.index()] = true;
             }
-            for side in Side::BOTH {
-                let i = side.index();
-                if on_table[i] && !self.on_table[i] && self.referee.in_play() && ended.is_none() {
-                    ended = self.referee.touch(
-                        Touch::HumanoidOnTable(side),
-                        t,
-                        self.step_index,
-                        &mut self.output.events,
-                    );
-                }
-            }
-            self.on_table = on_table;
         }
+        let mut ended = None;
+        for side in Side::BOTH {
+            let i = side.index();
+            if on_table[i] && !self.on_table[i] && self.referee.in_play() && ended.is_none() {
+                ended = self.referee.touch(
+                    Touch::HumanoidOnTable(side),
+                    t,
+                    self.step_index,
+                    &mut self.output.events,
+                );
+            }
+        }
+        self.on_table = on_table;
+        ended
+    }
 
-        // Paddle distances (hit@tau) and the timeout.
+    /// Each paddle's distance to the ball (hit@tau), and the serve receiver's closest approach.
+    fn measure_paddles(&mut self) {
         for side in Side::BOTH {
             let d = self.paddle_ball_distance(side);
             let f = &mut self.output.flags[side.index()];
@@ -711,25 +793,6 @@ impl Arena {
             if self.referee.receiving_serve() && side == self.referee.striker() {
                 self.referee.observe_receiver_distance(d);
             }
-        }
-        if ended.is_none() {
-            ended = self
-                .referee
-                .poll_timeout(t, self.step_index, &mut self.output.events);
-        }
-        let visible = !self.ball.parked && !launched;
-        self.lap(Phase::Referee);
-        self.mocap
-            .capture(t0, t, p0, self.ball.p, visible, &mut self.noise_rng);
-        self.lap(Phase::Mocap);
-        self.record_truth();
-        if let Some(outcome) = ended {
-            if self.output.rallies.len() < self.output.rallies.capacity() {
-                self.output.rallies.push(outcome);
-            }
-            probe(true);
-            self.park_ball();
-            probe(false);
         }
     }
 
