@@ -9,6 +9,7 @@
 //! - [`obs`]: observations, actions, step outputs (each player in its own frame).
 //! - [`robot`], [`kinematics`]: robot descriptions and a kinematic model of the paddle chain;
 //!   [`freeze`]: the URDF rewrite that holds frozen joints and merges rigid links.
+//! - [`fuzz`]: seeded byte mutations, for the robustness tests of the parsers.
 //! - [`scripted`]: two reference controllers (`idle`, `tracker`) for tools and benchmarks.
 //! - `tools` (cargo feature `tools`): the `arena` command's play, export, render and bench.
 //!
@@ -21,6 +22,7 @@ pub mod conditions;
 pub mod config;
 pub mod error;
 pub mod freeze;
+pub mod fuzz;
 pub mod kinematics;
 pub mod mocap;
 pub mod obs;

@@ -471,6 +471,14 @@ impl Checkpoint {
                 "value normaliser {value_norm:?} is not finite and positive"
             )));
         }
+        if !(norm.count.is_finite()
+            && norm.mean.iter().all(|m| m.is_finite())
+            && norm.var.iter().all(|v| v.is_finite() && *v >= 0.0))
+        {
+            return Err(CheckpointError::Format(
+                "observation normaliser is not finite (or has a negative variance)".into(),
+            ));
+        }
         if norm.mean.len() != spec.obs_dim || norm.var.len() != spec.obs_dim {
             return Err(CheckpointError::Mismatch(format!(
                 "normaliser of {} features for a {}-feature policy",
@@ -488,6 +496,27 @@ impl Checkpoint {
                 "tensors missing {:?}, unused {:?}, errors {:?}",
                 applied.missing, applied.unused, applied.errors
             )));
+        }
+        // A non-finite weight anywhere reaches the outputs of a zero input (NaN * 0 is NaN).
+        let finite = |t: Tensor<2>| {
+            t.into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .is_ok_and(|v| v.iter().all(|x| x.is_finite()))
+        };
+        let zero = Tensor::<2>::zeros([1, spec.obs_dim], device);
+        let mut outputs = vec![
+            model.mean(zero.clone()),
+            model.value(zero).unsqueeze_dim(1),
+            model.log_std().unsqueeze_dim(0),
+        ];
+        if let Some(p) = model.predictor() {
+            outputs.push(p.forward(Tensor::<2>::zeros([1, p.input_dim()], device)));
+        }
+        if !outputs.into_iter().all(finite) {
+            return Err(CheckpointError::Format(
+                "the network has non-finite weights".into(),
+            ));
         }
         Ok(Self {
             spec,
@@ -850,6 +879,30 @@ mod tests {
         assert!(matches!(
             Checkpoint::from_bytes(&forged, None, &device),
             Err(CheckpointError::Mismatch(_))
+        ));
+    }
+
+    #[test]
+    fn a_checkpoint_with_a_non_finite_weight_or_statistic_is_refused() {
+        let device = Device::default();
+        let ckpt = Checkpoint::init(PolicySpec::hierarchical("g1", 4, vec![8, 16]), &device);
+        let bytes = ckpt.to_bytes().unwrap();
+        assert!(Checkpoint::from_bytes(&bytes, None, &device).is_ok());
+        // The file ends with a tensor's last f32: make it NaN, then infinite.
+        for bits in [f32::NAN.to_le_bytes(), f32::INFINITY.to_le_bytes()] {
+            let mut bad = bytes.clone();
+            let n = bad.len();
+            bad[n - 4..].copy_from_slice(&bits);
+            assert!(matches!(
+                Checkpoint::from_bytes(&bad, None, &device),
+                Err(CheckpointError::Format(m)) if m.contains("non-finite")
+            ));
+        }
+        let mut neg = ckpt.clone();
+        neg.norm.var[0] = -1.0;
+        assert!(matches!(
+            Checkpoint::from_bytes(&neg.to_bytes().unwrap(), None, &device),
+            Err(CheckpointError::Format(_))
         ));
     }
 }

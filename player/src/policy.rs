@@ -91,6 +91,11 @@ impl Mlp {
         }
     }
 
+    /// Input features.
+    pub fn input_dim(&self) -> usize {
+        self.layers[0].weight.val().dims()[0]
+    }
+
     /// `[batch, input]` to `[batch, output]`.
     pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
         let last = self.layers.len() - 1;
