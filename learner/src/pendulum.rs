@@ -10,13 +10,12 @@
 use std::time::Instant;
 
 use burn::prelude::*;
-use player::policy::{ActorCritic, ActorCriticConfig, gaussian_log_prob};
+use player::policy::{ActorCritic, ActorCriticConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
-use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
+use crate::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
 
 /// Gymnasium's pendulum constants (`PendulumEnv.__init__`, defaults).
 pub mod consts {
@@ -241,13 +240,7 @@ pub fn train(
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [run.envs, od]), &device);
             let mean = values(model.mean(input.clone()));
             let value = values(model.value(input));
-            let act: Vec<f32> = mean
-                .iter()
-                .map(|m| {
-                    let z: f32 = StandardNormal.sample(&mut rng);
-                    m + std * z
-                })
-                .collect();
+            let act = sample_actions(&mean, &[std], &mut rng);
             let mut next_obs = Vec::with_capacity(run.envs);
             let mut steps = Vec::with_capacity(run.envs);
             for (e, p) in envs.iter_mut().enumerate() {
@@ -285,18 +278,9 @@ pub fn train(
                         final_values[k - 1]
                     });
                     Transition {
-                        obs: &x[e * od..(e + 1) * od],
-                        action: &act[e * ad..(e + 1) * ad],
-                        mean: &mean[e * ad..(e + 1) * ad],
-                        log_prob: gaussian_log_prob(
-                            &act[e * ad..(e + 1) * ad],
-                            &mean[e * ad..(e + 1) * ad],
-                            &log_std,
-                        ),
-                        value: value[e],
-                        reward: steps[e],
                         done: timeout_value.is_some(),
                         timeout_value,
+                        ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], steps[e])
                     }
                 })
                 .collect();

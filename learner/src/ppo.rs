@@ -151,6 +151,49 @@ pub struct Transition<'a> {
     pub timeout_value: Option<f32>,
 }
 
+impl<'a> Transition<'a> {
+    /// Environment `e`'s transition out of one step's flat arrays (`obs`, `actions` and `means`
+    /// hold every environment's row in order; the action size is `log_std`'s), with its
+    /// log-probability under the Gaussian of `means` and `log_std`. Not done, no timeout value.
+    pub fn of_env(
+        e: usize,
+        obs: &'a [f32],
+        actions: &'a [f32],
+        means: &'a [f32],
+        log_std: &[f32],
+        value: f32,
+        reward: f32,
+    ) -> Self {
+        let ad = log_std.len();
+        let od = obs.len() / (actions.len() / ad.max(1)).max(1);
+        let (action, mean) = (&actions[e * ad..(e + 1) * ad], &means[e * ad..(e + 1) * ad]);
+        Self {
+            obs: &obs[e * od..(e + 1) * od],
+            action,
+            mean,
+            log_prob: player::policy::gaussian_log_prob(action, mean, log_std),
+            value,
+            reward,
+            done: false,
+            timeout_value: None,
+        }
+    }
+}
+
+/// Actions drawn around `means` (every environment's row in order) with per-dimension standard
+/// deviations `std` (row `i`'s element `k` gets `std[k]`).
+pub fn sample_actions(means: &[f32], std: &[f32], rng: &mut impl rand::Rng) -> Vec<f32> {
+    use rand_distr::{Distribution, StandardNormal};
+    means
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let z: f32 = StandardNormal.sample(rng);
+            m + std[i % std.len()] * z
+        })
+        .collect()
+}
+
 /// `steps x envs` transitions (index `t * envs + e`).
 #[derive(Debug, Clone, Default)]
 pub struct Rollout {

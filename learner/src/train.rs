@@ -21,7 +21,6 @@ use player::learned::{
     ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
-use player::policy::gaussian_log_prob;
 use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
 use player::signals::{SignalProbe, touch_error_m};
 
@@ -32,11 +31,11 @@ pub const PREDICTOR_EPOCHS: usize = 2;
 use player::striker::{PlannerConfig, Striker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
+use crate::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
 
 pub use crate::reward::{RewardConfig, RewardTerms};
 
@@ -410,14 +409,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
             let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
             let value: Vec<f32> = values(ckpt.value(input));
-            let act: Vec<f32> = mean
-                .iter()
-                .enumerate()
-                .map(|(i, m)| {
-                    let z: f32 = StandardNormal.sample(&mut rng);
-                    m + std[i % ad] * z
-                })
-                .collect();
+            let act = sample_actions(&mean, &std, &mut rng);
             // Step every arena in parallel; rewards per environment.
             let results: Vec<anyhow::Result<[EnvStep; 2]>> = slots
                 .par_iter_mut()
@@ -474,18 +466,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 valid += c[2];
                 hits += c[3];
                 step.push(Transition {
-                    obs: &x[e * od..(e + 1) * od],
-                    action: &act[e * ad..(e + 1) * ad],
-                    mean: &mean[e * ad..(e + 1) * ad],
-                    log_prob: gaussian_log_prob(
-                        &act[e * ad..(e + 1) * ad],
-                        &mean[e * ad..(e + 1) * ad],
-                        &log_std,
-                    ),
-                    value: value[e],
-                    reward: *reward,
                     done: *done,
-                    timeout_value: None,
+                    ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], *reward)
                 });
             }
             rollout.push_step(&step, cfg.ppo.gamma)?;

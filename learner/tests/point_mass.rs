@@ -3,7 +3,7 @@
 //! wide margin within a bounded number of updates.
 
 use burn::prelude::*;
-use learner::ppo::{Ppo, PpoConfig, Rollout, Transition};
+use learner::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
 use player::policy::{ActorCritic, ActorCriticConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -116,13 +116,7 @@ fn ppo_learns_to_reach_the_target_far_better_than_a_random_policy() {
             let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [ENVS, 2]), &device);
             let mean = rows(model.mean(x.clone()).detach());
             let value: Vec<f32> = model.value(x).detach().into_data().try_to_vec().unwrap();
-            let act: Vec<f32> = mean
-                .iter()
-                .map(|m| {
-                    let z: f32 = StandardNormal.sample(&mut rng);
-                    m + std * z
-                })
-                .collect();
+            let act = sample_actions(&mean, &[std], &mut rng);
             let (rewards, end) = env.step(&act);
             // The time limit is a cut, not a terminal state: bootstrap with V(final obs).
             let final_values: Vec<f32> = if end {
