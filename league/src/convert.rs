@@ -91,7 +91,7 @@ pub fn player_msg(p: &PlayerRow) -> v1::Player {
         player_id: p.player_id.clone(),
         name: p.name.clone(),
         role: p.role.clone(),
-        kind: kind_from_json(&p.kind_json),
+        kind: player_kind(p),
         current_version: p.current_version,
         retired: p.retired,
         created_ms: p.created_ms,
@@ -99,42 +99,87 @@ pub fn player_msg(p: &PlayerRow) -> v1::Player {
     }
 }
 
-/// The protobuf of a stored match; `players` gives the sides' kinds.
-pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::Match {
+/// A match's events summary as the store keeps it (`matches.events_json`): written from a
+/// worker's report and read back by the same struct, so a damaged column is an error, not
+/// zeros.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct StoredEvents {
+    /// Rallies played.
+    pub rallies: u32,
+    /// Lets.
+    pub lets: u32,
+    /// Paddle contacts per side.
+    pub contacts: Vec<u32>,
+    /// Valid returns per side.
+    pub valid_returns: Vec<u32>,
+}
+
+impl StoredEvents {
+    /// The stored form of a report's summary.
+    pub fn of(ev: &v1::EventsSummary) -> Self {
+        Self {
+            rallies: ev.rallies,
+            lets: ev.lets,
+            contacts: ev.contacts.clone(),
+            valid_returns: ev.valid_returns.clone(),
+        }
+    }
+
+    /// Its JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a struct of integers serialises")
+    }
+}
+
+/// The sides of a stored match; `players` gives their kinds (None for a kind this league does
+/// not know, which is logged).
+pub fn sides_msg(m: &MatchRow, players: &[PlayerRow]) -> Vec<v1::MatchSide> {
     let side = |(p, v): &(String, u32)| v1::MatchSide {
         player_id: p.clone(),
         version: *v,
         kind: players
             .iter()
             .find(|x| &x.player_id == p)
-            .and_then(|x| kind_from_json(&x.kind_json)),
+            .and_then(player_kind),
     };
-    let ev: serde_json::Value = m
-        .events_json
-        .as_deref()
-        .and_then(|j| serde_json::from_str(j).ok())
-        .unwrap_or_default();
-    let u32s = |k: &str| -> Vec<u32> {
-        ev.get(k)
-            .and_then(|x| x.as_array())
-            .map(|a| {
-                a.iter()
-                    .filter_map(|x| x.as_u64())
-                    .map(|x| x as u32)
-                    .collect()
-            })
-            .unwrap_or_default()
+    vec![side(&m.spec.a), side(&m.spec.b)]
+}
+
+/// A stored player's kind, or None (logged) when its stored JSON is not a kind.
+fn player_kind(p: &PlayerRow) -> Option<v1::PlayerKind> {
+    let kind = kind_from_json(&p.kind_json);
+    if kind.is_none() {
+        tracing::error!(player_id = %p.player_id, kind_json = %p.kind_json, "stored player kind does not decode");
+    }
+    kind
+}
+
+/// The protobuf of a stored match; `players` gives the sides' kinds. A stored events summary
+/// that does not decode is DATA_LOSS naming the match.
+pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Status> {
+    let stored: Option<StoredEvents> = match m.events_json.as_deref() {
+        None => None,
+        Some(j) => Some(serde_json::from_str(j).map_err(|e| {
+            Status::data_loss(format!(
+                "match {}: stored events summary does not decode: {e}",
+                m.spec.match_id
+            ))
+        })?),
     };
-    let events = m.events_sha256.as_ref().map(|sha| v1::EventsSummary {
-        rallies: ev.get("rallies").and_then(|x| x.as_u64()).unwrap_or(0) as u32,
-        lets: ev.get("lets").and_then(|x| x.as_u64()).unwrap_or(0) as u32,
-        contacts: u32s("contacts"),
-        valid_returns: u32s("valid_returns"),
-        events_sha256: sha.clone(),
+    let events = m.events_sha256.as_ref().map(|sha| {
+        let ev = stored.clone().unwrap_or_default();
+        v1::EventsSummary {
+            rallies: ev.rallies,
+            lets: ev.lets,
+            contacts: ev.contacts,
+            valid_returns: ev.valid_returns,
+            events_sha256: sha.clone(),
+        }
     });
-    v1::Match {
+    Ok(v1::Match {
         match_id: m.spec.match_id.clone(),
-        sides: vec![side(&m.spec.a), side(&m.spec.b)],
+        sides: sides_msg(m, players),
         seed: m.spec.seed,
         arena_version: m.spec.arena_version.clone(),
         config_hash: m.spec.config_hash.clone(),
@@ -150,7 +195,7 @@ pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::Match {
         finished_ms: m.finished_ms.unwrap_or(0),
         trajectory_player_ids: m.spec.trajectories.clone(),
         code_revision: m.spec.code_revision.clone(),
-    }
+    })
 }
 
 /// The protobuf of a rating row with its Bradley-Terry fit (zeros until one covers it).
@@ -210,4 +255,51 @@ pub fn page_start(token: &str) -> Result<Option<i64>, Status> {
         .parse()
         .map(Some)
         .map_err(|_| Status::invalid_argument("malformed page_token"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn done(events_json: &str) -> MatchRow {
+        MatchRow {
+            spec: storage::NewMatch {
+                match_id: "m-1".into(),
+                ..Default::default()
+            },
+            status: "done".into(),
+            score: Some([11, 7]),
+            winner: Some(0),
+            events_json: Some(events_json.into()),
+            events_sha256: Some("e".repeat(64)),
+            sim_duration_s: Some(30.0),
+            worker_id: None,
+            attempts: 1,
+            failure: None,
+            created_ms: 0,
+            finished_ms: Some(1),
+            cursor: 1,
+        }
+    }
+
+    #[test]
+    fn a_stored_events_summary_round_trips_and_a_damaged_one_is_data_loss() {
+        let ev = v1::EventsSummary {
+            rallies: 18,
+            lets: 2,
+            contacts: vec![20, 17],
+            valid_returns: vec![15, 12],
+            events_sha256: "e".repeat(64),
+        };
+        let msg = match_msg(&done(&StoredEvents::of(&ev).to_json()), &[]).unwrap();
+        assert_eq!(msg.events, Some(ev));
+        // An evaluation job's empty summary reads as zeros.
+        let empty = match_msg(&done("{}"), &[]).unwrap().events.unwrap();
+        assert_eq!((empty.rallies, empty.contacts.len()), (0, 0));
+        for damaged in ["{\"rallies\": -3}", "[1, 2", "{\"contacts\": \"x\"}"] {
+            let err = match_msg(&done(damaged), &[]).unwrap_err();
+            assert_eq!(err.code(), tonic::Code::DataLoss, "{damaged}");
+            assert!(err.message().contains("m-1"), "{}", err.message());
+        }
+    }
 }

@@ -141,7 +141,7 @@ impl LeagueService for LeagueApi {
         }
         let m = self.league.store.get_match(id).await.map_err(status_of)?;
         let players = self.league.store.list_players().await.map_err(status_of)?;
-        Ok(Response::new(match_msg(&m, &players)))
+        Ok(Response::new(match_msg(&m, &players)?))
     }
 
     async fn list_matches(
@@ -166,7 +166,10 @@ impl LeagueService for LeagueApi {
             _ => String::new(),
         };
         Ok(Response::new(v1::ListMatchesResponse {
-            matches: rows.iter().map(|m| match_msg(m, &players)).collect(),
+            matches: rows
+                .iter()
+                .map(|m| match_msg(m, &players))
+                .collect::<Result<_, _>>()?,
             next_page_token,
         }))
     }

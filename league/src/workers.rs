@@ -34,10 +34,10 @@ impl WorkerApi {
             return;
         };
         let players = store.list_players().await.unwrap_or_default();
-        self.league
-            .emit(Event::MatchFinished(crate::convert::match_msg(
-                &m, &players,
-            )));
+        match crate::convert::match_msg(&m, &players) {
+            Ok(msg) => self.league.emit(Event::MatchFinished(msg)),
+            Err(e) => tracing::error!(%match_id, error = %e, "finished match not announced"),
+        }
         let Ok(rows) = store.list_ratings().await else {
             return;
         };
@@ -115,7 +115,7 @@ impl WorkerApi {
         let result = MatchResult {
             score: [0, 0],
             winner: 0,
-            events_json: "{}".into(),
+            events_json: crate::convert::StoredEvents::default().to_json(),
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s.max(0.0),
             eval_counts_json: Some(crate::evaluations::counts_to_json(c)),
@@ -343,12 +343,12 @@ impl WorkerService for WorkerApi {
                 }),
                 _ => None,
             };
-            let msg = crate::convert::match_msg(&m, &players);
+            let sides = crate::convert::sides_msg(&m, &players);
             matches.push(v1::MatchSpec {
                 match_id: m.spec.match_id,
                 lease_id: lease_id.clone(),
                 lease_expires_ms: expires,
-                sides: msg.sides,
+                sides,
                 seed: m.spec.seed,
                 arena_config_toml: m.spec.config_toml,
                 config_hash: m.spec.config_hash,
@@ -388,11 +388,7 @@ impl WorkerService for WorkerApi {
         let result = MatchResult {
             score: [r.score[0], r.score[1]],
             winner: r.winner as u8,
-            events_json: serde_json::json!({
-                "rallies": ev.rallies, "lets": ev.lets,
-                "contacts": ev.contacts, "valid_returns": ev.valid_returns,
-            })
-            .to_string(),
+            events_json: crate::convert::StoredEvents::of(&ev).to_json(),
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s,
             eval_counts_json: None,
