@@ -38,7 +38,7 @@ use serde::Serialize;
 
 use crate::ppo::{Batch, Ppo, PpoConfig, Segment};
 use crate::reward::{RewardConfig, RewardTerms};
-use crate::train::UpdateLog;
+use crate::train::{RolloutSummary, UpdateLog};
 
 /// Bytes per PublishVersion chunk.
 pub const PUBLISH_CHUNK_BYTES: usize = 1 << 20;
@@ -363,30 +363,21 @@ pub async fn run(
         let n = batch.len() as f32;
         let mean_terms = terms.mean_over(n);
         let line = LeagueUpdateLog {
-            update: UpdateLog {
-                update,
-                env_steps,
-                mean_reward: mean_terms.total(),
-                terms: mean_terms,
-                rallies: counts[0],
-                contacts: counts[1],
-                valid_returns: counts[2],
-                hits_at_tau: counts[3],
-                contact_tau_m: cfg.rewards.contact_tau_m,
-                stage: 0,
-                kl: stats.kl,
-                kl_max: stats.kl_max,
-                epochs: stats.epochs,
-                lr_used: stats.lr_used,
-                clip_fraction: stats.clip_fraction,
-                explained_variance: stats.explained_variance,
-                entropy: stats.entropy,
-                lr: stats.lr,
-                samples_per_s: f64::from(n) / (rollout_s + update_s),
-                rollout_s,
-                update_s,
-                predictor_mse: None,
-            },
+            update: UpdateLog::new(
+                RolloutSummary {
+                    update,
+                    env_steps,
+                    terms: mean_terms,
+                    counts,
+                    contact_tau_m: cfg.rewards.contact_tau_m,
+                    stage: 0,
+                    samples: n,
+                    rollout_s,
+                    update_s,
+                    predictor_mse: None,
+                },
+                &stats,
+            ),
             version: at_version,
             samples_by_version: by_version,
             dropped_stale_chunks: stale,

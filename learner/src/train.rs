@@ -207,6 +207,61 @@ pub struct UpdateLog {
     pub predictor_mse: Option<f32>,
 }
 
+/// What a rollout gathered, for its update's [`UpdateLog`].
+#[derive(Debug, Clone)]
+pub struct RolloutSummary {
+    /// Update index (from 1).
+    pub update: usize,
+    /// Environment steps so far.
+    pub env_steps: u64,
+    /// Mean of each reward term per sample.
+    pub terms: RewardTerms,
+    /// Received serves' rallies, contacts, valid returns and hits at the contact tau.
+    pub counts: [u64; 4],
+    /// The contact shaping threshold (m).
+    pub contact_tau_m: f32,
+    /// Curriculum stage.
+    pub stage: usize,
+    /// Samples in the update.
+    pub samples: f32,
+    /// Seconds of the rollout and of the update.
+    pub rollout_s: f64,
+    /// Update seconds.
+    pub update_s: f64,
+    /// The ball predictor's mean squared error, when the run has one.
+    pub predictor_mse: Option<f32>,
+}
+
+impl UpdateLog {
+    /// The log line of an update from what its rollout gathered and what the update did.
+    pub fn new(r: RolloutSummary, s: &crate::ppo::UpdateStats) -> Self {
+        Self {
+            update: r.update,
+            env_steps: r.env_steps,
+            mean_reward: r.terms.total(),
+            terms: r.terms,
+            rallies: r.counts[0],
+            contacts: r.counts[1],
+            valid_returns: r.counts[2],
+            hits_at_tau: r.counts[3],
+            contact_tau_m: r.contact_tau_m,
+            stage: r.stage,
+            kl: s.kl,
+            kl_max: s.kl_max,
+            epochs: s.epochs,
+            lr_used: s.lr_used,
+            clip_fraction: s.clip_fraction,
+            explained_variance: s.explained_variance,
+            entropy: s.entropy,
+            lr: s.lr,
+            samples_per_s: f64::from(r.samples) / (r.rollout_s + r.update_s),
+            rollout_s: r.rollout_s,
+            update_s: r.update_s,
+            predictor_mse: r.predictor_mse,
+        }
+    }
+}
+
 /// One environment's step: its reward and terms, whether a rally ended, and the received
 /// serves' (rallies, contacts, valid returns, hits at the contact tau) that ended in it.
 #[derive(Debug, Clone, Copy, Default)]
@@ -496,30 +551,21 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         let update_s = t1.elapsed().as_secs_f64();
         let samples = rollout.len() as f32;
         let mean_terms = terms.mean_over(samples);
-        let line = UpdateLog {
-            update,
-            env_steps,
-            mean_reward: mean_terms.total(),
-            terms: mean_terms,
-            rallies,
-            contacts,
-            valid_returns: valid,
-            hits_at_tau: hits,
-            contact_tau_m: tau_now,
-            stage: curriculum.stage,
-            kl: stats.kl,
-            kl_max: stats.kl_max,
-            epochs: stats.epochs,
-            lr_used: stats.lr_used,
-            clip_fraction: stats.clip_fraction,
-            explained_variance: stats.explained_variance,
-            entropy: stats.entropy,
-            lr: stats.lr,
-            samples_per_s: f64::from(samples) / (rollout_s + update_s),
-            rollout_s,
-            update_s,
-            predictor_mse,
-        };
+        let line = UpdateLog::new(
+            RolloutSummary {
+                update,
+                env_steps,
+                terms: mean_terms,
+                counts: [rallies, contacts, valid, hits],
+                contact_tau_m: tau_now,
+                stage: curriculum.stage,
+                samples,
+                rollout_s,
+                update_s,
+                predictor_mse,
+            },
+            &stats,
+        );
         writeln!(log, "{}", serde_json::to_string(&line)?)?;
         if let Some(c) = &cfg.curriculum
             && let Some(tau) = curriculum.observe(c, rallies, hits)
