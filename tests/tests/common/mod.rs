@@ -26,6 +26,11 @@ pub fn learner_bin() -> PathBuf {
     workspace_bin("learner", "learner")
 }
 
+/// The `worker` binary of this build (built first if `cargo test` has not).
+pub fn worker_bin() -> PathBuf {
+    workspace_bin("worker", "worker")
+}
+
 /// Binary `name` of package `package`, next to this test's build directory.
 fn workspace_bin(name: &str, package: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();

@@ -1,0 +1,56 @@
+# The coordinator: one replica (one SQLite file), its database on a persistent volume, gRPC
+# health probes (SERVING while the store can write), and a SIGTERM drain within the grace period.
+apiVersion: v1
+kind: Service
+metadata:
+  name: tt-league
+spec:
+  selector: { app: tt-league-coordinator }
+  ports:
+    - { name: grpc, port: 50051, targetPort: 50051 }
+---
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: tt-league-coordinator
+spec:
+  serviceName: tt-league
+  replicas: 1
+  selector:
+    matchLabels: { app: tt-league-coordinator }
+  template:
+    metadata:
+      labels: { app: tt-league-coordinator }
+    spec:
+      terminationGracePeriodSeconds: 60
+      securityContext: { runAsUser: 10001, fsGroup: 10001 }
+      containers:
+        - name: coordinator
+          image: tt-league:latest
+          command: ["league", "serve", "--config", "/etc/tt-league/league.toml", "--listen", "0.0.0.0:50051", "--db", "/var/lib/tt-league/league.sqlite"]
+          ports:
+            - { name: grpc, containerPort: 50051 }
+          env:
+            - name: LEAGUE_WORKER_TOKEN
+              valueFrom: { secretKeyRef: { name: tt-league-tokens, key: worker } }
+            - name: LEAGUE_LEARNER_TOKEN
+              valueFrom: { secretKeyRef: { name: tt-league-tokens, key: learner } }
+            - name: LEAGUE_ADMIN_TOKEN
+              valueFrom: { secretKeyRef: { name: tt-league-tokens, key: admin } }
+          readinessProbe:
+            grpc: { port: 50051, service: tt.league.v1.LeagueService }
+            periodSeconds: 5
+          livenessProbe:
+            grpc: { port: 50051 }
+            periodSeconds: 20
+            failureThreshold: 6
+          resources:
+            requests: { cpu: "1", memory: 1Gi }
+          volumeMounts:
+            - { name: data, mountPath: /var/lib/tt-league }
+  volumeClaimTemplates:
+    - metadata: { name: data }
+      spec:
+        accessModes: [ReadWriteOnce]
+        resources:
+          requests: { storage: 20Gi }
