@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use proto::v1::league_service_server::LeagueService;
 use proto::v1::{self, player_kind::Kind};
-use storage::{NewPlayer, PlayerRow};
+use storage::NewPlayer;
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status};
 
@@ -62,18 +62,26 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<v1::ListPlayersResponse>, Status> {
         let r = req.into_inner();
         let store = &self.league.store;
-        let players = store.list_players().await.map_err(status_of)?;
-        let shown: Vec<&PlayerRow> = players
-            .iter()
-            .filter(|p| r.include_retired || !p.retired)
-            .collect();
-        let (shown, next_page_token) = page_of(shown, r.page_size, &r.page_token, LIST_PAGE)?;
+        let size = match r.page_size {
+            0 => LIST_PAGE[0],
+            n => n.min(LIST_PAGE[1]),
+        };
+        let start = page_start(&r.page_token)?.unwrap_or(0).max(0) as u64;
+        let (shown, more) = store
+            .players_page(r.include_retired, start, size)
+            .await
+            .map_err(status_of)?;
+        let next_page_token = if more {
+            (start + shown.len() as u64).to_string()
+        } else {
+            String::new()
+        };
+        let ids: Vec<&str> = shown.iter().map(|p| p.player_id.as_str()).collect();
         let versions = store
-            .list_versions()
+            .versions_of(&ids)
             .await
             .map_err(status_of)?
             .into_iter()
-            .filter(|v| shown.iter().any(|p| p.player_id == v.player_id))
             .map(|v| v1::PlayerVersion {
                 player_id: v.player_id,
                 version: v.version,
@@ -82,7 +90,7 @@ impl LeagueService for LeagueApi {
             })
             .collect();
         Ok(Response::new(v1::ListPlayersResponse {
-            players: shown.into_iter().map(player_msg).collect(),
+            players: shown.iter().map(player_msg).collect(),
             versions,
             next_page_token,
         }))

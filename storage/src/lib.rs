@@ -564,6 +564,51 @@ impl Store {
         rows.iter().map(player_row).collect()
     }
 
+    /// One page of players in [`Store::list_players`]'s order (retired ones only with
+    /// `include_retired`): up to `limit` from `offset`, and whether more follow. The page is
+    /// read by SQL (`LIMIT` / `OFFSET`), not cut from every row.
+    pub async fn players_page(
+        &self,
+        include_retired: bool,
+        offset: u64,
+        limit: u32,
+    ) -> Result<(Vec<PlayerRow>, bool), StoreError> {
+        let rows = sqlx::query(&format!(
+            "{PLAYER_COLUMNS} WHERE ?1 OR retired = 0 ORDER BY created_ms, player_id \
+             LIMIT ?2 OFFSET ?3"
+        ))
+        .bind(include_retired)
+        .bind(i64::from(limit) + 1)
+        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
+        .fetch_all(&self.pool)
+        .await?;
+        let mut page: Vec<PlayerRow> = rows.iter().map(player_row).collect::<Result<_, _>>()?;
+        let more = page.len() > limit as usize;
+        page.truncate(limit as usize);
+        Ok((page, more))
+    }
+
+    /// Every version of the players `ids`, by player and version.
+    pub async fn versions_of(&self, ids: &[&str]) -> Result<Vec<VersionRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT player_id, version, checkpoint, created_ms FROM versions \
+             WHERE player_id IN (SELECT value FROM json_each(?1)) ORDER BY player_id, version",
+        )
+        .bind(serde_json::json!(ids).to_string())
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok(VersionRow {
+                    player_id: r.try_get(0)?,
+                    version: r.try_get::<i64, _>(1)? as u32,
+                    checkpoint_sha256: r.try_get(2)?,
+                    created_ms: r.try_get(3)?,
+                })
+            })
+            .collect()
+    }
+
     /// Retires a player: no new matches, history kept.
     pub async fn retire_player(&self, player_id: &str) -> Result<(), StoreError> {
         let r = sqlx::query("UPDATE players SET retired = 1 WHERE player_id = ?1")

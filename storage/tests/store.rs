@@ -181,6 +181,31 @@ async fn checkpoints_are_verified_on_read() {
     ));
 }
 
+#[tokio::test]
+async fn players_are_paged_by_sql_in_creation_order() {
+    let (_dir, store) = fresh().await;
+    store.add_player(&player("p3"), 3).await.unwrap();
+    store.add_player(&player("p4"), 4).await.unwrap();
+    store.retire_player("p2").await.unwrap();
+    let ids = |rows: &[storage::PlayerRow]| -> Vec<String> {
+        rows.iter().map(|p| p.player_id.clone()).collect()
+    };
+    let (page, more) = store.players_page(false, 0, 2).await.unwrap();
+    assert_eq!((ids(&page), more), (vec!["p1".into(), "p3".into()], true));
+    let (page, more) = store.players_page(false, 2, 2).await.unwrap();
+    assert_eq!((ids(&page), more), (vec!["p4".into()], false));
+    let (page, more) = store.players_page(true, 0, 4).await.unwrap();
+    assert_eq!(ids(&page), ["p1", "p2", "p3", "p4"]);
+    assert!(!more);
+    assert!(store.players_page(true, 9, 4).await.unwrap().0.is_empty());
+    let versions = store.versions_of(&["p3", "p9"]).await.unwrap();
+    assert_eq!(versions.len(), 1);
+    assert_eq!(
+        (versions[0].player_id.as_str(), versions[0].version),
+        ("p3", 1)
+    );
+}
+
 /// Runs `sql` on the league file behind the store's back.
 async fn tamper(path: &std::path::Path, sql: &str) {
     use sqlx::Connection;
