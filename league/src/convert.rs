@@ -221,28 +221,28 @@ pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
 /// the largest page.
 pub const LIST_PAGE: [u32; 2] = [500, 1000];
 
-/// One page of `items` (in their order) from the offset in `token`, of `size` items (0: `sizes[0]`,
-/// at most `sizes[1]`), with the next page's token (empty on the last page).
-pub fn page_of<T>(
-    items: Vec<T>,
-    size: u32,
-    token: &str,
-    sizes: [u32; 2],
-) -> Result<(Vec<T>, String), Status> {
+/// What a page request asks for: the offset its token holds (0 for the first page) and its
+/// size (0: `sizes[0]`, at most `sizes[1]`). Read `size + 1` rows and pass them to
+/// [`page_reply`].
+pub fn page_request(size: u32, token: &str, sizes: [u32; 2]) -> Result<(u64, u32), Status> {
     let size = match size {
         0 => sizes[0],
         n => n.min(sizes[1]),
-    } as usize;
-    let start = page_start(token)?.unwrap_or(0).max(0) as usize;
-    let total = items.len();
-    let page: Vec<T> = items.into_iter().skip(start).take(size).collect();
-    let next = start + page.len();
-    let token = if next < total {
-        next.to_string()
+    };
+    Ok((page_start(token)?.unwrap_or(0).max(0) as u64, size))
+}
+
+/// The page of `rows` (read with a limit of `size + 1` from `offset`) and the next page's token
+/// (empty on the last page).
+pub fn page_reply<T>(mut rows: Vec<T>, offset: u64, size: u32) -> (Vec<T>, String) {
+    let more = rows.len() > size as usize;
+    rows.truncate(size as usize);
+    let token = if more {
+        (offset + rows.len() as u64).to_string()
     } else {
         String::new()
     };
-    Ok((page, token))
+    (rows, token)
 }
 
 /// The offset a page token holds (None for the first page); a token that is not one is

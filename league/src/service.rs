@@ -14,7 +14,8 @@ use tonic::{Request, Response, Status};
 use crate::auth::Role;
 use crate::clock::now_ms;
 use crate::convert::{
-    LIST_PAGE, kind_to_json, match_msg, page_of, page_start, player_msg, rating_msg, status_of,
+    LIST_PAGE, kind_to_json, match_msg, page_reply, page_request, page_start, player_msg,
+    rating_msg, status_of,
 };
 use crate::core::League;
 
@@ -62,20 +63,12 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<v1::ListPlayersResponse>, Status> {
         let r = req.into_inner();
         let store = &self.league.store;
-        let size = match r.page_size {
-            0 => LIST_PAGE[0],
-            n => n.min(LIST_PAGE[1]),
-        };
-        let start = page_start(&r.page_token)?.unwrap_or(0).max(0) as u64;
-        let (shown, more) = store
-            .players_page(r.include_retired, start, size)
+        let (offset, size) = page_request(r.page_size, &r.page_token, LIST_PAGE)?;
+        let rows = store
+            .players_page(r.include_retired, offset, size + 1)
             .await
             .map_err(status_of)?;
-        let next_page_token = if more {
-            (start + shown.len() as u64).to_string()
-        } else {
-            String::new()
-        };
+        let (shown, next_page_token) = page_reply(rows, offset, size);
         let ids: Vec<&str> = shown.iter().map(|p| p.player_id.as_str()).collect();
         let versions = store
             .versions_of(&ids)
@@ -125,12 +118,18 @@ impl LeagueService for LeagueApi {
         {
             all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
         }
-        let (ratings, next_page_token) = page_of(
-            all,
+        // The order comes from the fit, so this page is cut in memory.
+        let (offset, size) = page_request(
             r.page_size,
             &r.page_token,
             [RATINGS_PAGE_DEFAULT, RATINGS_PAGE_MAX],
         )?;
+        let window = all
+            .into_iter()
+            .skip(usize::try_from(offset).unwrap_or(usize::MAX))
+            .take(size as usize + 1)
+            .collect();
+        let (ratings, next_page_token) = page_reply(window, offset, size);
         Ok(Response::new(v1::GetRatingsResponse {
             ratings,
             next_page_token,
@@ -354,16 +353,19 @@ impl LeagueService for LeagueApi {
         req: Request<v1::ListEvaluationsRequest>,
     ) -> Result<Response<v1::ListEvaluationsResponse>, Status> {
         let r = req.into_inner();
+        let (offset, size) = page_request(r.page_size, &r.page_token, LIST_PAGE)?;
         let rows = self
             .league
             .store
-            .list_evaluations(
+            .evaluations_page(
                 Some(r.player_id.as_str()).filter(|p| !p.is_empty()),
                 Some(r.version).filter(|v| *v > 0),
+                offset,
+                size + 1,
             )
             .await
             .map_err(status_of)?;
-        let (rows, next_page_token) = page_of(rows, r.page_size, &r.page_token, LIST_PAGE)?;
+        let (rows, next_page_token) = page_reply(rows, offset, size);
         Ok(Response::new(v1::ListEvaluationsResponse {
             evaluations: rows
                 .iter()
@@ -378,13 +380,15 @@ impl LeagueService for LeagueApi {
         req: Request<v1::ListPromotionsRequest>,
     ) -> Result<Response<v1::ListPromotionsResponse>, Status> {
         let r = req.into_inner();
+        let (offset, size) = page_request(r.page_size, &r.page_token, LIST_PAGE)?;
+        let player = Some(r.player_id.as_str()).filter(|p| !p.is_empty());
         let rows = self
             .league
             .store
-            .list_promotions(Some(r.player_id.as_str()).filter(|p| !p.is_empty()), None)
+            .promotions_page(player, None, offset, size + 1)
             .await
             .map_err(status_of)?;
-        let (rows, next_page_token) = page_of(rows, r.page_size, &r.page_token, LIST_PAGE)?;
+        let (rows, next_page_token) = page_reply(rows, offset, size);
         Ok(Response::new(v1::ListPromotionsResponse {
             promotions: rows.iter().map(crate::promotion::promotion_msg).collect(),
             next_page_token,

@@ -305,12 +305,26 @@ impl Store {
         player_id: Option<&str>,
         version: Option<u32>,
     ) -> Result<Vec<EvaluationRow>, StoreError> {
+        self.evaluations_page(player_id, version, 0, u32::MAX).await
+    }
+
+    /// Up to `limit` of [`Store::list_evaluations`]' rows from `offset`, read by SQL.
+    pub async fn evaluations_page(
+        &self,
+        player_id: Option<&str>,
+        version: Option<u32>,
+        offset: u64,
+        limit: u32,
+    ) -> Result<Vec<EvaluationRow>, StoreError> {
         let rows = sqlx::query(&format!(
             "{EVALUATION_COLUMNS} WHERE (?1 IS NULL OR e.player_id = ?1) \
-             AND (?2 IS NULL OR e.version = ?2) ORDER BY e.created_ms DESC, e.evaluation_id"
+             AND (?2 IS NULL OR e.version = ?2) ORDER BY e.created_ms DESC, e.evaluation_id \
+             LIMIT ?3 OFFSET ?4"
         ))
         .bind(player_id)
         .bind(version.map(i64::from))
+        .bind(i64::from(limit))
+        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(evaluation_row).collect()
@@ -322,12 +336,26 @@ impl Store {
         player_id: Option<&str>,
         status: Option<&str>,
     ) -> Result<Vec<PromotionRow>, StoreError> {
+        self.promotions_page(player_id, status, 0, u32::MAX).await
+    }
+
+    /// Up to `limit` of [`Store::list_promotions`]' rows from `offset`, read by SQL.
+    pub async fn promotions_page(
+        &self,
+        player_id: Option<&str>,
+        status: Option<&str>,
+        offset: u64,
+        limit: u32,
+    ) -> Result<Vec<PromotionRow>, StoreError> {
         let rows = sqlx::query(&format!(
             "{PROMOTION_COLUMNS} WHERE (?1 IS NULL OR player_id = ?1) \
-             AND (?2 IS NULL OR status = ?2) ORDER BY created_ms DESC, promotion_id"
+             AND (?2 IS NULL OR status = ?2) ORDER BY created_ms DESC, promotion_id \
+             LIMIT ?3 OFFSET ?4"
         ))
         .bind(player_id)
         .bind(status)
+        .bind(i64::from(limit))
+        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(promotion_row).collect()

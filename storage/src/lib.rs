@@ -564,28 +564,24 @@ impl Store {
         rows.iter().map(player_row).collect()
     }
 
-    /// One page of players in [`Store::list_players`]'s order (retired ones only with
-    /// `include_retired`): up to `limit` from `offset`, and whether more follow. The page is
-    /// read by SQL (`LIMIT` / `OFFSET`), not cut from every row.
+    /// Up to `limit` players from `offset`, in [`Store::list_players`]' order (retired ones only
+    /// with `include_retired`), read by SQL.
     pub async fn players_page(
         &self,
         include_retired: bool,
         offset: u64,
         limit: u32,
-    ) -> Result<(Vec<PlayerRow>, bool), StoreError> {
+    ) -> Result<Vec<PlayerRow>, StoreError> {
         let rows = sqlx::query(&format!(
             "{PLAYER_COLUMNS} WHERE ?1 OR retired = 0 ORDER BY created_ms, player_id \
              LIMIT ?2 OFFSET ?3"
         ))
         .bind(include_retired)
-        .bind(i64::from(limit) + 1)
+        .bind(i64::from(limit))
         .bind(i64::try_from(offset).unwrap_or(i64::MAX))
         .fetch_all(&self.pool)
         .await?;
-        let mut page: Vec<PlayerRow> = rows.iter().map(player_row).collect::<Result<_, _>>()?;
-        let more = page.len() > limit as usize;
-        page.truncate(limit as usize);
-        Ok((page, more))
+        rows.iter().map(player_row).collect()
     }
 
     /// Every version of the players `ids`, by player and version.

@@ -190,14 +190,16 @@ async fn players_are_paged_by_sql_in_creation_order() {
     let ids = |rows: &[storage::PlayerRow]| -> Vec<String> {
         rows.iter().map(|p| p.player_id.clone()).collect()
     };
-    let (page, more) = store.players_page(false, 0, 2).await.unwrap();
-    assert_eq!((ids(&page), more), (vec!["p1".into(), "p3".into()], true));
-    let (page, more) = store.players_page(false, 2, 2).await.unwrap();
-    assert_eq!((ids(&page), more), (vec!["p4".into()], false));
-    let (page, more) = store.players_page(true, 0, 4).await.unwrap();
-    assert_eq!(ids(&page), ["p1", "p2", "p3", "p4"]);
-    assert!(!more);
-    assert!(store.players_page(true, 9, 4).await.unwrap().0.is_empty());
+    assert_eq!(
+        ids(&store.players_page(false, 0, 2).await.unwrap()),
+        ["p1", "p3"]
+    );
+    assert_eq!(ids(&store.players_page(false, 2, 2).await.unwrap()), ["p4"]);
+    assert_eq!(
+        ids(&store.players_page(true, 0, 9).await.unwrap()),
+        ["p1", "p2", "p3", "p4"]
+    );
+    assert!(store.players_page(true, 9, 4).await.unwrap().is_empty());
     let versions = store.versions_of(&["p3", "p9"]).await.unwrap();
     assert_eq!(versions.len(), 1);
     assert_eq!(
