@@ -286,6 +286,16 @@ const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, ver
     created_ms, finished_ms, rowid, evaluation_id, eval_serves, promotion_id, promotion_pair \
     FROM matches";
 
+/// A row of `SELECT player_id, version, checkpoint, created_ms FROM versions`.
+fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<VersionRow, StoreError> {
+    Ok(VersionRow {
+        player_id: r.try_get(0)?,
+        version: r.try_get::<i64, _>(1)? as u32,
+        checkpoint_sha256: r.try_get(2)?,
+        created_ms: r.try_get(3)?,
+    })
+}
+
 fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
     Ok(PlayerRow {
         player_id: r.try_get(0)?,
@@ -593,16 +603,7 @@ impl Store {
         .bind(serde_json::json!(ids).to_string())
         .fetch_all(&self.pool)
         .await?;
-        rows.into_iter()
-            .map(|r| {
-                Ok(VersionRow {
-                    player_id: r.try_get(0)?,
-                    version: r.try_get::<i64, _>(1)? as u32,
-                    checkpoint_sha256: r.try_get(2)?,
-                    created_ms: r.try_get(3)?,
-                })
-            })
-            .collect()
+        rows.iter().map(version_row).collect()
     }
 
     /// Retires a player: no new matches, history kept.
@@ -1120,16 +1121,7 @@ impl Store {
         )
         .fetch_all(&self.pool)
         .await?;
-        rows.into_iter()
-            .map(|r| {
-                Ok(VersionRow {
-                    player_id: r.try_get(0)?,
-                    version: r.try_get::<i64, _>(1)? as u32,
-                    checkpoint_sha256: r.try_get(2)?,
-                    created_ms: r.try_get(3)?,
-                })
-            })
-            .collect()
+        rows.iter().map(version_row).collect()
     }
 
     /// Makes a stored checkpoint the player's next version (numbered after its newest); the
