@@ -73,20 +73,27 @@ struct BallState {
 /// Surfaces tracked for contact starts, indexed by [`surface_slot`].
 const SLOTS: usize = 7;
 
-/// The surfaces whose contacts with the ball the arena tracks, by slot (the index of a step's
-/// `touching` and of `in_contact`).
-const CONTACT_SURFACES: [Surface; SLOTS] = [
-    Surface::Table,
-    Surface::Net,
-    Surface::Floor,
-    Surface::Paddle(Side::A),
-    Surface::Paddle(Side::B),
-    Surface::Body(Side::A),
-    Surface::Body(Side::B),
-];
+/// The slot of each surface whose contacts with the ball the arena tracks (the index of a
+/// step's `touching` and of `in_contact`); None for the others. The one mapping: a `match`, so
+/// the arena step pays no search for it.
+const fn surface_slot(s: Surface) -> Option<usize> {
+    Some(match s {
+        Surface::Table => 0,
+        Surface::Net => 1,
+        Surface::Floor => 2,
+        Surface::Paddle(Side::A) => 3,
+        Surface::Paddle(Side::B) => 4,
+        Surface::Body(Side::A) => 5,
+        Surface::Body(Side::B) => 6,
+        Surface::TableSensor | Surface::Ball => return None,
+    })
+}
 
-/// The table's slot in [`CONTACT_SURFACES`].
-const TABLE_SLOT: usize = 0;
+/// The table's slot.
+const TABLE_SLOT: usize = match surface_slot(Surface::Table) {
+    Some(slot) => slot,
+    None => panic!("the table has a slot"),
+};
 
 /// The order in which contacts that start in the same physics step reach the referee: the
 /// paddles, the bodies, the net, the table, the floor. The first that ends the rally decides
@@ -100,10 +107,6 @@ const TOUCH_ORDER: [Surface; SLOTS] = [
     Surface::Table,
     Surface::Floor,
 ];
-
-fn surface_slot(s: Surface) -> Option<usize> {
-    CONTACT_SURFACES.iter().position(|&c| c == s)
-}
 
 /// Deterministic RNG streams of an arena: each one is a pure function of the seed.
 mod stream {

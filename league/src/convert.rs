@@ -168,7 +168,7 @@ pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Statu
         })?),
     };
     let events = m.events_sha256.as_ref().map(|sha| {
-        let ev = stored.clone().unwrap_or_default();
+        let ev = stored.unwrap_or_default();
         v1::EventsSummary {
             rallies: ev.rallies,
             lets: ev.lets,

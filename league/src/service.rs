@@ -95,7 +95,11 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<v1::GetRatingsResponse>, Status> {
         let r = req.into_inner();
         // A malformed token is refused before any work.
-        page_start(&r.page_token)?;
+        let (offset, size) = page_request(
+            r.page_size,
+            &r.page_token,
+            [RATINGS_PAGE_DEFAULT, RATINGS_PAGE_MAX],
+        )?;
         let rows = self.league.store.list_ratings().await.map_err(status_of)?;
         // Bradley-Terry comes from the background fit; it never runs on this path.
         let bt = self
@@ -119,11 +123,6 @@ impl LeagueService for LeagueApi {
             all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
         }
         // The order comes from the fit, so this page is cut in memory.
-        let (offset, size) = page_request(
-            r.page_size,
-            &r.page_token,
-            [RATINGS_PAGE_DEFAULT, RATINGS_PAGE_MAX],
-        )?;
         let window = all
             .into_iter()
             .skip(usize::try_from(offset).unwrap_or(usize::MAX))

@@ -8,6 +8,7 @@
 
 use sqlx::Row;
 
+use crate::sql_offset;
 use crate::{NewMatch, Store, StoreError, insert_match_rows};
 
 /// An evaluation to queue.
@@ -324,7 +325,7 @@ impl Store {
         .bind(player_id)
         .bind(version.map(i64::from))
         .bind(i64::from(limit))
-        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
+        .bind(sql_offset(offset))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(evaluation_row).collect()
@@ -355,7 +356,7 @@ impl Store {
         .bind(player_id)
         .bind(status)
         .bind(i64::from(limit))
-        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
+        .bind(sql_offset(offset))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(promotion_row).collect()

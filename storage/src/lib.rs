@@ -286,6 +286,11 @@ const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, ver
     created_ms, finished_ms, rowid, evaluation_id, eval_serves, promotion_id, promotion_pair \
     FROM matches";
 
+/// A page offset as SQLite's `OFFSET` takes it (an offset past `i64::MAX` reads nothing).
+pub(crate) fn sql_offset(offset: u64) -> i64 {
+    i64::try_from(offset).unwrap_or(i64::MAX)
+}
+
 /// A row of `SELECT player_id, version, checkpoint, created_ms FROM versions`.
 fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<VersionRow, StoreError> {
     Ok(VersionRow {
@@ -588,7 +593,7 @@ impl Store {
         ))
         .bind(include_retired)
         .bind(i64::from(limit))
-        .bind(i64::try_from(offset).unwrap_or(i64::MAX))
+        .bind(sql_offset(offset))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(player_row).collect()
