@@ -12,6 +12,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.join("league_descriptor.bin"),
         prost::Message::encode_to_vec(&fds),
     )?;
-    tonic_prost_build::configure().compile_fds(fds)?;
+    // Every message serialises to JSON (the coordinator's dashboard API); oneofs and enums
+    // with snake_case names.
+    tonic_prost_build::configure()
+        .type_attribute(
+            ".tt.league.v1",
+            "#[derive(serde::Serialize)] #[serde(rename_all = \"snake_case\")]",
+        )
+        .compile_fds(fds)?;
     Ok(())
 }

@@ -206,6 +206,7 @@ async fn start(
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     let h = tokio::spawn(crate::serve::serve_on(
         listener,
+        None,
         cfg,
         spec,
         Default::default(),

@@ -35,6 +35,10 @@ pub struct DemoArgs {
     /// Arena config (TOML; default: the arena's, one game to 11).
     #[arg(long)]
     pub arena_config: Option<PathBuf>,
+    /// Serve the web dashboard here while the demo runs (empty: none). When the port is
+    /// taken, another free port is used; the URL is printed either way.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub http: String,
     /// Print the final leaderboard as one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
@@ -77,6 +81,25 @@ pub const DEMO_PLAYERS: [(&str, &str, &str); 4] = [
     ("planner-noisy", "planner:1", "main"),
 ];
 
+/// The dashboard's listener on `addr`, or on a free port of its host when that one is taken;
+/// none for an empty address.
+async fn dashboard_listener(addr: &str) -> Result<Option<tokio::net::TcpListener>> {
+    if addr.is_empty() {
+        return Ok(None);
+    }
+    match tokio::net::TcpListener::bind(addr).await {
+        Ok(l) => Ok(Some(l)),
+        Err(e) => {
+            let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+            tracing::warn!(addr, error = %e, "dashboard port taken; using a free one");
+            let l = tokio::net::TcpListener::bind((host, 0))
+                .await
+                .with_context(|| format!("binding the dashboard on {host}"))?;
+            Ok(Some(l))
+        }
+    }
+}
+
 /// Runs the demo.
 pub async fn run(a: &DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
@@ -87,20 +110,34 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         crate::random_token(),
         crate::random_token(),
     );
-    let cfg = LeagueConfig::with_tokens(&db, &w, &l, &ad);
+    let mut cfg = LeagueConfig::with_tokens(&db, &w, &l, &ad);
     cfg.validate().map_err(anyhow::Error::msg)?;
     let arena = crate::arena_spec(a.arena_config.as_deref())?;
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let url = format!("http://{}", listener.local_addr()?);
+    let http = dashboard_listener(&a.http).await?;
+    if let Some(h) = &http {
+        cfg.http.listen = h.local_addr()?.to_string();
+    }
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let server_cfg = cfg.clone();
     let server = tokio::spawn(async move {
-        crate::serve::serve_on(listener, server_cfg, arena, Default::default(), async {
-            let _ = stop_rx.await;
-        })
+        crate::serve::serve_on(
+            listener,
+            http,
+            server_cfg,
+            arena,
+            Default::default(),
+            async {
+                let _ = stop_rx.await;
+            },
+        )
         .await
     });
     println!("coordinator on {url}, league file {}", db.display());
+    if cfg.http.enabled() {
+        println!("dashboard on http://{}/", cfg.http.listen);
+    }
     let mut c = connect(&url).await?;
     for (name, kind, role) in DEMO_PLAYERS {
         c.add_player(admin(

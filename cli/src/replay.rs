@@ -164,3 +164,32 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// The dashboard's replayer: a stored match re-simulated by the worker's own loop into the
+/// viewer's track ([`worker::replay::Track`]), its policies' checkpoints from the league's store
+/// written into a cache folder of this process.
+#[derive(Debug)]
+pub struct TrackReplayer {
+    cache: worker::checkpoints::CheckpointCache,
+}
+
+impl TrackReplayer {
+    /// Caching checkpoints under `dir`.
+    pub fn new(dir: impl Into<std::path::PathBuf>) -> Self {
+        Self {
+            cache: worker::checkpoints::CheckpointCache::new(dir),
+        }
+    }
+}
+
+impl league::web::Replayer for TrackReplayer {
+    fn replay(&self, spec: v1::MatchSpec, checkpoints: Vec<Vec<u8>>) -> Result<Vec<u8>, String> {
+        for bytes in &checkpoints {
+            self.cache
+                .put(bytes)
+                .map_err(|e| format!("caching a checkpoint: {e}"))?;
+        }
+        let track = worker::replay::track(&spec, &self.cache).map_err(|e| e.to_string())?;
+        serde_json::to_vec(&track).map_err(|e| e.to_string())
+    }
+}

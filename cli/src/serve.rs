@@ -36,6 +36,10 @@ pub struct ServeArgs {
     /// `arena/conditions.toml`), each laid over the arena config.
     #[arg(long, env = "LEAGUE_CONDITIONS")]
     pub conditions: Option<PathBuf>,
+    /// Serve the read-only web dashboard, its JSON API and Prometheus /metrics on this
+    /// address (e.g. 127.0.0.1:8080; plain HTTP). Off unless set here or in `[http]`.
+    #[arg(long, env = "LEAGUE_HTTP")]
+    pub http: Option<String>,
     /// Log JSON lines.
     #[arg(long)]
     pub log_json: bool,
@@ -69,6 +73,9 @@ impl ServeArgs {
                 *slot = v.clone();
             }
         }
+        if let Some(h) = &self.http {
+            cfg.http.listen = h.clone();
+        }
         cfg.log_json |= self.log_json;
         cfg.validate().map_err(anyhow::Error::msg)?;
         Ok(cfg)
@@ -85,12 +92,29 @@ pub async fn serve(args: &ServeArgs) -> Result<()> {
         .with_context(|| format!("binding {}", cfg.listen))?;
     // One line on stdout for scripts (the port, when --listen asked for port 0).
     println!("league listening on {}", listener.local_addr()?);
-    serve_on(listener, cfg, arena, conditions, shutdown_signal()).await
+    let http = bind_http(&cfg).await?;
+    if let Some(h) = &http {
+        println!("dashboard on http://{}/", h.local_addr()?);
+    }
+    serve_on(listener, http, cfg, arena, conditions, shutdown_signal()).await
 }
 
-/// Serves a configuration on a bound listener until `shutdown` resolves.
+/// The dashboard's listener, when the config asks for one.
+pub async fn bind_http(cfg: &LeagueConfig) -> Result<Option<tokio::net::TcpListener>> {
+    if !cfg.http.enabled() {
+        return Ok(None);
+    }
+    let l = tokio::net::TcpListener::bind(&cfg.http.listen)
+        .await
+        .with_context(|| format!("binding the dashboard's {}", cfg.http.listen))?;
+    Ok(Some(l))
+}
+
+/// Serves a configuration on a bound listener (and the dashboard on `http`, if given) until
+/// `shutdown` resolves.
 pub async fn serve_on(
     listener: tokio::net::TcpListener,
+    http: Option<tokio::net::TcpListener>,
     cfg: LeagueConfig,
     arena: league::core::ArenaSpec,
     conditions: arena::conditions::Conditions,
@@ -102,6 +126,21 @@ pub async fn serve_on(
     tracing::info!(db = %cfg.db.display(), "store open");
     let conditions = crate::conditions(&arena, &conditions)?;
     let league: Arc<League> = League::with_conditions(store, cfg, arena, conditions);
+    if let Some(http) = http {
+        // Replays cache the checkpoints they play beside the database.
+        let cache = league.cfg.db.with_extension("replay-checkpoints");
+        let replayer: Arc<dyn league::web::Replayer> =
+            Arc::new(crate::replay::TrackReplayer::new(cache));
+        let mut closing = league.closing.subscribe();
+        let web = league::web::serve(http, Arc::clone(&league), Some(replayer), async move {
+            let _ = closing.wait_for(|c| *c).await;
+        });
+        tokio::spawn(async move {
+            if let Err(e) = web.await {
+                tracing::error!(error = %e, "the dashboard stopped");
+            }
+        });
+    }
     league::server::run(listener, league, shutdown)
         .await
         .map_err(|e| anyhow::anyhow!(e))

@@ -32,6 +32,8 @@ pub struct LeagueConfig {
     pub promotion: PromotionConfig,
     /// TLS on the gRPC port (off: plaintext, for loopback or a trusted network).
     pub tls: TlsConfig,
+    /// The read-only web dashboard and `/metrics` (off unless `http.listen` is set).
+    pub http: HttpConfig,
     /// Log as JSON lines instead of text.
     pub log_json: bool,
 }
@@ -52,6 +54,44 @@ impl TlsConfig {
     /// Whether TLS is on.
     pub fn enabled(&self) -> bool {
         !self.cert_pem.as_os_str().is_empty()
+    }
+}
+
+/// The dashboard's HTTP port: read-only pages, their JSON API, server-sent events and the
+/// Prometheus `/metrics`, served by [`crate::web`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HttpConfig {
+    /// Address to serve on; empty (the default) serves no HTTP. Plain HTTP: keep it on
+    /// loopback or behind a TLS proxy.
+    pub listen: String,
+    /// Whether reads need the admin token (`Authorization: Bearer`, or `?token=` from a
+    /// browser). Off by default, as LeagueService's reads need none.
+    pub reads_need_token: bool,
+    /// Match replays re-simulated at once; more wait (each takes a core for about a match's
+    /// simulated time divided by the arena's speed): 1, so a dashboard never takes a worker's
+    /// share of a small coordinator.
+    pub replays_concurrent_max: usize,
+    /// Replays kept in memory, most recently used first (each a few MB of JSON for a full
+    /// match).
+    pub replay_cache_matches: usize,
+}
+
+impl Default for HttpConfig {
+    fn default() -> Self {
+        Self {
+            listen: String::new(),
+            reads_need_token: false,
+            replays_concurrent_max: 1,
+            replay_cache_matches: 8,
+        }
+    }
+}
+
+impl HttpConfig {
+    /// Whether the dashboard is on.
+    pub fn enabled(&self) -> bool {
+        !self.listen.is_empty()
     }
 }
 
@@ -79,6 +119,7 @@ impl Default for LeagueConfig {
             evaluation: EvaluationConfig::default(),
             promotion: PromotionConfig::default(),
             tls: TlsConfig::default(),
+            http: HttpConfig::default(),
             log_json: false,
         }
     }
@@ -144,6 +185,10 @@ impl LeagueConfig {
                     token.len()
                 ));
             }
+        }
+        let h = &self.http;
+        if h.replays_concurrent_max == 0 {
+            return Err("http.replays_concurrent_max must be > 0".into());
         }
         let l = &self.leases;
         if l.lease_duration_ms == 0 || l.heartbeat_interval_ms == 0 || l.attempts_max == 0 {

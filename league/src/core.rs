@@ -75,6 +75,8 @@ pub struct League {
     pub results_arrived: Notify,
     /// Learners attached to players, and their trajectory queues.
     pub learners: Arc<Learners>,
+    /// Prometheus metrics.
+    pub metrics: Arc<crate::metrics::Metrics>,
     /// Turns true when the server shuts down, ending the long-lived streams.
     pub closing: tokio::sync::watch::Sender<bool>,
     /// Feeds [`League::fresh_id`].
@@ -119,6 +121,11 @@ impl League {
             admin: cfg.tokens.admin.clone(),
         };
         let learners = Arc::new(Learners::new(cfg.limits.learner_queue_chunks));
+        let metrics = Arc::new(crate::metrics::Metrics::new());
+        let observer = Arc::clone(&metrics);
+        if !store.observe_batches(Box::new(move |b| observer.observe_batch(b))) {
+            tracing::debug!("the store's result batches are already observed");
+        }
         Arc::new(Self {
             store,
             tokens,
@@ -129,6 +136,7 @@ impl League {
             bt: RwLock::new(BtCache::default()),
             results_arrived: Notify::new(),
             learners,
+            metrics,
             closing: tokio::sync::watch::channel(false).0,
             ids: std::sync::atomic::AtomicU64::new(0),
             id_nonce: os_nonce(),
@@ -224,6 +232,9 @@ impl League {
             if let Err(e) = self.refit_bt().await {
                 tracing::warn!(error = %e, "Bradley-Terry fit failed");
             }
+            self.metrics
+                .bt_fit_seconds
+                .observe(started.elapsed().as_secs_f64());
             let matches = self.bt.read().map(|b| b.matches).unwrap_or(0);
             tracing::info!(
                 matches,

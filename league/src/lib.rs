@@ -12,6 +12,8 @@
 //!   prior and bootstrap 95 % intervals. [`matchmaking`]: prioritized fictitious self-play.
 //! - [`evaluations`]: frozen-player evaluations run as jobs on the workers. [`promotion`]: a
 //!   published version replaces the followed one when a GSPRT on paired matches accepts it.
+//! - [`web`]: the read-only dashboard (pages, JSON API, live events, match replays) and
+//!   [`metrics`] for Prometheus, on their own HTTP port.
 //! - [`config`]: the documented TOML configuration.
 //! - [`stats`]: Wilson intervals and the GSPRT on paired games, for evaluation and promotion.
 //!
@@ -27,6 +29,7 @@ pub mod evaluations;
 pub mod gate;
 pub mod learners;
 pub mod matchmaking;
+pub mod metrics;
 pub mod promotion;
 pub mod ratings;
 pub mod routing;
@@ -34,4 +37,5 @@ pub mod scheduler;
 pub mod server;
 pub mod service;
 pub mod stats;
+pub mod web;
 pub mod workers;

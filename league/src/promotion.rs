@@ -36,24 +36,48 @@ pub fn test_of(league: &League, promotion_id: String) -> PromotionTest {
     }
 }
 
-/// The pentanomial of the pairs whose two games are done, in pair order, at most `pairs_max`.
-pub fn pentanomial(games: &[storage::evals::PromotionGame], pairs_max: u32) -> (Pentanomial, u32) {
+/// The candidate's wins (0, 1 or 2) in each pair whose two games are done, in pair order.
+fn pair_wins(games: &[storage::evals::PromotionGame]) -> Vec<usize> {
     let mut by_pair: std::collections::BTreeMap<u32, Vec<bool>> = Default::default();
     for g in games {
         by_pair.entry(g.pair).or_default().push(g.candidate_won);
     }
+    by_pair
+        .values()
+        .filter(|w| w.len() == 2)
+        .map(|w| w.iter().filter(|won| **won).count())
+        .collect()
+}
+
+/// The pentanomial of the pairs whose two games are done, in pair order, at most `pairs_max`.
+pub fn pentanomial(games: &[storage::evals::PromotionGame], pairs_max: u32) -> (Pentanomial, u32) {
     let mut p: Pentanomial = [0; 5];
     let mut n = 0;
-    for wins in by_pair.values().filter(|w| w.len() == 2) {
-        if n >= pairs_max {
-            break;
-        }
-        // Games have no draws: a pair scores 0, 1 or 2 wins, bins 0, 2 and 4 of 0..=2 by halves.
-        let k = wins.iter().filter(|w| **w).count();
+    // Games have no draws: a pair scores 0, 1 or 2 wins, bins 0, 2 and 4 of 0..=2 by halves.
+    for k in pair_wins(games).into_iter().take(pairs_max as usize) {
         p[2 * k] += 1;
         n += 1;
     }
     (p, n)
+}
+
+/// The LLR after each complete pair, in pair order (at most `pairs_max`): the trace a test
+/// followed to its decision.
+pub fn llr_trace(
+    games: &[storage::evals::PromotionGame],
+    pairs_max: u32,
+    elo0: f64,
+    elo1: f64,
+) -> Vec<f64> {
+    let mut p: Pentanomial = [0; 5];
+    pair_wins(games)
+        .into_iter()
+        .take(pairs_max as usize)
+        .map(|k| {
+            p[2 * k] += 1;
+            llr(&p, elo0, elo1)
+        })
+        .collect()
 }
 
 /// The protobuf of a stored test.
@@ -196,5 +220,11 @@ mod tests {
         ];
         assert_eq!(pentanomial(&games, 100), ([1, 0, 1, 0, 1], 3));
         assert_eq!(pentanomial(&games, 2), ([0, 0, 1, 0, 1], 2));
+        // The trace ends where the test's own LLR is, one point per complete pair.
+        let trace = llr_trace(&games, 100, 0.0, 30.0);
+        assert_eq!(trace.len(), 3);
+        assert_eq!(trace[2], llr(&pentanomial(&games, 100).0, 0.0, 30.0));
+        assert_eq!(trace[0], llr(&[0, 0, 0, 0, 1], 0.0, 30.0));
+        assert_eq!(llr_trace(&games, 1, 0.0, 30.0).len(), 1);
     }
 }

@@ -24,6 +24,21 @@ struct Slot {
     subscribed: bool,
 }
 
+/// An attached learner as the dashboard and metrics see it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct LearnerState {
+    /// The player it trains.
+    pub player_id: String,
+    /// Its id.
+    pub learner_id: String,
+    /// Whether its trajectory stream is open.
+    pub subscribed: bool,
+    /// Chunks waiting in its queue.
+    pub queued_chunks: usize,
+    /// The queue's capacity (chunks).
+    pub queue_chunks: usize,
+}
+
 /// Learners by the player they train.
 pub struct Learners {
     queue_chunks: usize,
@@ -71,6 +86,23 @@ impl Learners {
             },
         );
         Ok(learner_id)
+    }
+
+    /// Every attached learner, by player id.
+    pub fn snapshot(&self) -> Vec<LearnerState> {
+        let mut v: Vec<LearnerState> = self
+            .lock()
+            .iter()
+            .map(|(p, s)| LearnerState {
+                player_id: p.clone(),
+                learner_id: s.learner_id.clone(),
+                subscribed: s.subscribed,
+                queued_chunks: self.queue_chunks - s.tx.capacity(),
+                queue_chunks: self.queue_chunks,
+            })
+            .collect();
+        v.sort_by(|a, b| a.player_id.cmp(&b.player_id));
+        v
     }
 
     /// Detaches every learner; their subscriptions end once drained.

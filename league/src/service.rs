@@ -93,6 +93,7 @@ impl LeagueService for LeagueApi {
         &self,
         req: Request<v1::GetRatingsRequest>,
     ) -> Result<Response<v1::GetRatingsResponse>, Status> {
+        let started = std::time::Instant::now();
         let r = req.into_inner();
         // A malformed token is refused before any work.
         let (offset, size) = page_request(
@@ -129,12 +130,18 @@ impl LeagueService for LeagueApi {
             .take(size as usize + 1)
             .collect();
         let (ratings, next_page_token) = page_reply(window, offset, size);
-        Ok(Response::new(v1::GetRatingsResponse {
+        let reply = v1::GetRatingsResponse {
             ratings,
             next_page_token,
             bt_computed_ms: bt.computed_ms,
             bt_matches: bt.matches,
-        }))
+        };
+        drop(bt);
+        self.league
+            .metrics
+            .get_ratings_seconds
+            .observe(started.elapsed().as_secs_f64());
+        Ok(Response::new(reply))
     }
 
     async fn get_match(

@@ -75,6 +75,9 @@ impl WorkerApi {
             .await
             .map_err(status_of)?;
         tracing::warn!(match_id = %r.match_id, worker_id = %r.worker_id, reason = %r.failure, "match failed on its worker");
+        if outcome == ReportOutcome::Accepted {
+            self.league.metrics.matches_failed.inc();
+        }
         Ok(Response::new(v1::ReportResultResponse {
             accepted: true,
             duplicate: outcome == ReportOutcome::Duplicate,
@@ -124,6 +127,9 @@ impl WorkerApi {
             .report_result(&r.match_id, &r.lease_id, &result, now_ms())
             .await
             .map_err(status_of)?;
+        if outcome == ReportOutcome::Accepted {
+            self.league.metrics.eval_jobs_done.inc();
+        }
         if outcome == ReportOutcome::Accepted
             && let Ok(e) = store.get_evaluation(evaluation_id).await
             && e.status() != "running"
@@ -398,6 +404,7 @@ impl WorkerService for WorkerApi {
         let rate = move |cur, anchors, w| crate::ratings::elo_update(cur, anchors, w, k);
         let store = &self.league.store;
         // Acknowledged only after the store's transaction has committed.
+        let arrived = std::time::Instant::now();
         let outcome = store
             .report_result_rated(
                 &r.match_id,
@@ -409,7 +416,12 @@ impl WorkerService for WorkerApi {
             )
             .await
             .map_err(status_of)?;
+        self.league
+            .metrics
+            .result_commit_seconds
+            .observe(arrived.elapsed().as_secs_f64());
         if outcome == ReportOutcome::Accepted {
+            self.league.metrics.matches_done.inc();
             self.league.results_arrived.notify_one();
             if self.league.events.receiver_count() > 0 {
                 self.announce(&r.match_id).await;
@@ -462,7 +474,13 @@ impl WorkerService for WorkerApi {
                 ));
             }
             steps += self.check_chunk(&c, s)?;
-            self.league.learners.deliver(c)?;
+            let delivered = self.league.learners.deliver(c);
+            let m = &self.league.metrics;
+            match &delivered {
+                Ok(()) => m.learner_chunks_delivered.inc(),
+                Err(_) => m.learner_chunks_refused.inc(),
+            };
+            delivered?;
         }
         Ok(Response::new(v1::UploadTrajectoriesResponse {
             steps_accepted: steps,

@@ -22,6 +22,7 @@ use thiserror::Error;
 
 pub mod evals;
 pub mod reports;
+pub use reports::{BatchCommitted, BatchObserver};
 
 use reports::{Report, ReportQueue};
 
@@ -207,6 +208,36 @@ pub struct RatingRow {
     pub record: [u32; 3],
     /// Points won and lost.
     pub points: [u32; 2],
+}
+
+/// One point of a player's rating history: a version's Elo after one of its matches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RatingPoint {
+    /// Version.
+    pub version: u32,
+    /// The match after which the Elo was this.
+    pub match_id: String,
+    /// Online Elo after the match.
+    pub elo: f64,
+    /// When the result was committed (Unix ms).
+    pub time_ms: i64,
+}
+
+/// A worker as the league last saw it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkerRow {
+    /// Worker id.
+    pub worker_id: String,
+    /// Host name it registered with.
+    pub hostname: String,
+    /// Cores it offers.
+    pub cores: u32,
+    /// Arena version it simulates.
+    pub arena_version: String,
+    /// Its last register or heartbeat (Unix ms).
+    pub last_seen_ms: i64,
+    /// Marked gone (silent for longer than the league allows).
+    pub gone: bool,
 }
 
 /// A version of a player.
@@ -401,6 +432,8 @@ pub struct Store {
     pool: SqlitePool,
     writer: SqlitePool,
     reports: ReportQueue,
+    /// The result writer's observer.
+    batch_observer: reports::ObserverSlot,
     /// The page cap applied to every writer connection (0: SQLite's own limit).
     page_count_max: std::sync::Arc<std::sync::atomic::AtomicU32>,
 }
@@ -484,13 +517,21 @@ impl Store {
             .max_connections(POOL_CONNECTIONS_MAX)
             .connect_with(opts)
             .await?;
-        let reports = ReportQueue::start(writer.clone());
+        let batch_observer = reports::ObserverSlot::default();
+        let reports = ReportQueue::start(writer.clone(), batch_observer.clone());
         Ok(Self {
             pool,
             writer,
             reports,
+            batch_observer,
             page_count_max,
         })
+    }
+
+    /// Has the result writer call `observe` after every batch (its size and commit time).
+    /// Only the first observer set is kept; returns whether this one was.
+    pub fn observe_batches(&self, observe: reports::BatchObserver) -> bool {
+        self.batch_observer.set(observe)
     }
 
     /// Changes the page cap of [`StoreOptions::page_count_max`] (`None`: SQLite's own limit) on
@@ -845,6 +886,54 @@ impl Store {
         .await?;
         rows.into_iter()
             .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .collect()
+    }
+
+    /// A player's rating history over every version, oldest first, thinned to at most
+    /// `per_version_max` evenly spaced points per version (the newest point always kept).
+    pub async fn player_rating_history(
+        &self,
+        player_id: &str,
+        per_version_max: usize,
+    ) -> Result<Vec<RatingPoint>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT version, match_id, elo, time_ms FROM rating_history WHERE player_id = ?1 \
+             ORDER BY version, id",
+        )
+        .bind(player_id)
+        .fetch_all(&self.pool)
+        .await?;
+        let mut all = Vec::with_capacity(rows.len());
+        for r in rows {
+            all.push(RatingPoint {
+                version: u32::try_from(r.try_get::<i64, _>("version")?).unwrap_or(0),
+                match_id: r.try_get("match_id")?,
+                elo: r.try_get("elo")?,
+                time_ms: r.try_get("time_ms")?,
+            });
+        }
+        Ok(thin_per_version(all, per_version_max.max(1)))
+    }
+
+    /// Every worker that ever registered, live ones first, most recently seen first.
+    pub async fn list_workers(&self) -> Result<Vec<WorkerRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT worker_id, hostname, cores, arena_version, last_seen_ms, gone FROM workers \
+             ORDER BY gone, last_seen_ms DESC",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                Ok(WorkerRow {
+                    worker_id: r.try_get("worker_id")?,
+                    hostname: r.try_get("hostname")?,
+                    cores: u32::try_from(r.try_get::<i64, _>("cores")?).unwrap_or(0),
+                    arena_version: r.try_get("arena_version")?,
+                    last_seen_ms: r.try_get("last_seen_ms")?,
+                    gone: r.try_get::<i64, _>("gone")? != 0,
+                })
+            })
             .collect()
     }
 
@@ -1352,4 +1441,32 @@ pub(crate) async fn insert_match_rows(
         })?;
     }
     Ok(())
+}
+
+/// At most `max` points per version, evenly spaced, keeping each version's last point.
+fn thin_per_version(points: Vec<RatingPoint>, max: usize) -> Vec<RatingPoint> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < points.len() {
+        let v = points[start].version;
+        let end = start
+            + points[start..]
+                .iter()
+                .take_while(|p| p.version == v)
+                .count();
+        let n = end - start;
+        if n <= max {
+            out.extend_from_slice(&points[start..end]);
+        } else if max == 1 {
+            out.push(points[end - 1].clone());
+        } else {
+            // Indices round(i * (n - 1) / (max - 1)): the first and the last always.
+            let last = max - 1;
+            for i in 0..max {
+                out.push(points[start + (i * (n - 1) + last / 2) / last].clone());
+            }
+        }
+        start = end;
+    }
+    out
 }

@@ -52,6 +52,44 @@ impl std::fmt::Debug for Report {
 
 type Job = (Report, oneshot::Sender<Result<ReportOutcome, StoreError>>);
 
+/// What the result writer tells its observer after each batch (for metrics).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchCommitted {
+    /// Reports in the batch.
+    pub reports: usize,
+    /// Time from the batch's start to its commit (or failure).
+    pub elapsed: std::time::Duration,
+    /// Whether the transaction committed.
+    pub committed: bool,
+}
+
+/// Called by the result writer after each batch; set once with
+/// [`crate::Store::observe_batches`].
+pub type BatchObserver = Box<dyn Fn(BatchCommitted) + Send + Sync>;
+
+/// Where the writer finds its observer (unset: nobody observes).
+#[derive(Clone, Default)]
+pub(crate) struct ObserverSlot(std::sync::Arc<std::sync::OnceLock<BatchObserver>>);
+
+impl ObserverSlot {
+    pub(crate) fn get(&self) -> Option<&BatchObserver> {
+        self.0.get()
+    }
+    pub(crate) fn set(&self, observe: BatchObserver) -> bool {
+        self.0.set(observe).is_ok()
+    }
+}
+
+impl std::fmt::Debug for ObserverSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.get().is_some() {
+            "observed"
+        } else {
+            "unobserved"
+        })
+    }
+}
+
 /// The queue's sending end.
 #[derive(Debug, Clone)]
 pub(crate) struct ReportQueue {
@@ -60,13 +98,22 @@ pub(crate) struct ReportQueue {
 
 impl ReportQueue {
     /// Starts the writer task over the writer pool.
-    pub(crate) fn start(writer: SqlitePool) -> Self {
+    pub(crate) fn start(writer: SqlitePool, observer: ObserverSlot) -> Self {
         let (tx, mut rx) = mpsc::channel::<Job>(REPORT_QUEUE_MAX);
         tokio::spawn(async move {
             let mut jobs = Vec::with_capacity(REPORT_BATCH_MAX);
             while rx.recv_many(&mut jobs, REPORT_BATCH_MAX).await > 0 {
                 let (reports, replies): (Vec<Report>, Vec<_>) = jobs.drain(..).unzip();
-                match store_batch(&writer, reports).await {
+                let (n, started) = (reports.len(), std::time::Instant::now());
+                let stored = store_batch(&writer, reports).await;
+                if let Some(observe) = observer.get() {
+                    observe(BatchCommitted {
+                        reports: n,
+                        elapsed: started.elapsed(),
+                        committed: stored.is_ok(),
+                    });
+                }
+                match stored {
                     Ok(outcomes) => {
                         for (reply, o) in replies.into_iter().zip(outcomes) {
                             let _ = reply.send(o);

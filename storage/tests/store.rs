@@ -521,6 +521,23 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
     // History is in the order the updates were applied: p1 only ever wins, so it only rises.
     assert!(history.windows(2).all(|w| w[1].1 > w[0].1));
     assert_eq!(history.last().unwrap().1, e1);
+    // The dashboard's history: every point in full, or thinned evenly keeping both ends.
+    let full = store.player_rating_history("p1", 1000).await.unwrap();
+    assert_eq!(full.len(), 60);
+    assert!(
+        full.iter()
+            .zip(&history)
+            .all(|(p, h)| p.match_id == h.0 && p.elo == h.1)
+    );
+    let thin = store.player_rating_history("p1", 7).await.unwrap();
+    assert_eq!(thin.len(), 7);
+    assert_eq!((thin[0].elo, thin[6].elo), (history[0].1, e1));
+    // In the order applied (each report's own time may arrive out of order).
+    assert!(thin.windows(2).all(|w| w[1].elo > w[0].elo), "{thin:?}");
+    assert_eq!(
+        store.player_rating_history("p1", 1).await.unwrap()[0].elo,
+        e1
+    );
 }
 
 #[tokio::test]
@@ -540,6 +557,19 @@ async fn leasing_marks_the_worker_seen_and_needs_registration() {
     assert_eq!(rows.len(), 1);
     let s = store.status(0).await.unwrap();
     assert_eq!((s.workers_alive, s.workers_gone), (1, 0));
+    let workers = store.list_workers().await.unwrap();
+    assert_eq!(workers.len(), 1);
+    let w = &workers[0];
+    assert_eq!(
+        (
+            w.worker_id.as_str(),
+            w.hostname.as_str(),
+            w.cores,
+            w.last_seen_ms,
+            w.gone
+        ),
+        ("w1", "host", 2, 200, false)
+    );
     assert_eq!(
         store.mark_gone_workers(150).await.unwrap(),
         0,

@@ -14,6 +14,7 @@
 pub mod checkpoints;
 pub mod client;
 pub mod eval;
+pub mod replay;
 
 use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
@@ -361,15 +362,21 @@ pub fn play_match_served(
     cache: &checkpoints::CheckpointCache,
     nets: &PolicyNets,
 ) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
-    play_match_chunked(spec, cache, nets, TRAJECTORY_CHUNK_STEPS)
+    play_match_chunked(spec, cache, nets, TRAJECTORY_CHUNK_STEPS, None)
 }
 
-/// [`play_match_served`] with trajectory chunks of at most `chunk_steps` steps.
+/// Called after every control step of a match with the arena and that step's events (what
+/// [`replay::track`] records).
+pub type StepObserver<'a> = &'a mut dyn FnMut(&Arena, &[arena::Event]);
+
+/// [`play_match_served`] with trajectory chunks of at most `chunk_steps` steps, and an
+/// observer of every step.
 fn play_match_chunked(
     spec: &v1::MatchSpec,
     cache: &checkpoints::CheckpointCache,
     nets: &PolicyNets,
     chunk_steps: usize,
+    mut observe: Option<StepObserver<'_>>,
 ) -> Result<(MatchOutcome, Vec<v1::TrajectoryChunk>), PlayError> {
     let cfg = config_of(spec)?;
     if spec.sides.len() != 2 {
@@ -435,6 +442,7 @@ fn play_match_chunked(
             Some([o.obs[0].clone(), o.obs[1].clone()])
         };
         let out = arena.step(&a)?;
+        let observed = observe.is_some().then(|| out.events.clone());
         for e in &out.events {
             hasher.update(serde_json::to_string(e).unwrap_or_default().as_bytes());
             match e.kind {
@@ -462,6 +470,9 @@ fn play_match_chunked(
                 let signals = probe.signals(out, k, &a[k]);
                 rec.record(&obs[k], &a[k], &players[k], &signals, reward);
             }
+        }
+        if let (Some(f), Some(events)) = (observe.as_mut(), observed) {
+            f(&arena, &events);
         }
     }
     let mut chunks = Vec::new();
@@ -544,6 +555,56 @@ mod tests {
         assert_eq!(first.score[0], 5);
         let again = play_match(&s).unwrap();
         assert_eq!(first, again, "same spec, same events hash");
+        // The viewer's track is the same match: its hash and score, a frame every 40 ms of
+        // simulated time and at each point's end, a position per link and side in each frame, a score per point.
+        let t =
+            replay::track(&s, &checkpoints::CheckpointCache::new(std::env::temp_dir())).unwrap();
+        assert_eq!(
+            (t.events_sha256.as_str(), t.score),
+            (first.events.events_sha256.as_str(), first.score)
+        );
+        let frames = t.t_s.len();
+        let points = f64::from(first.score[0] + first.score[1]);
+        let expected = first.sim_duration_s / t.frame_dt_s;
+        assert!(
+            frames as f64 >= expected - 2.0 && frames as f64 <= expected + 2.0 + points,
+            "{frames} frames, {expected} + up to {points}"
+        );
+        assert_eq!(
+            *t.t_s.last().unwrap(),
+            first.sim_duration_s,
+            "the last frame ends the match"
+        );
+        assert!((t.frame_dt_s - 1.0 / replay::TRACK_FPS).abs() < 1e-9);
+        let links = t.link_names.len();
+        assert!(links > 10 && t.parents.len() == links);
+        assert_eq!(
+            t.parents.iter().filter(|p| p.is_none()).count(),
+            1,
+            "one root"
+        );
+        assert_eq!(
+            (t.ball_mm.len(), t.a_mm.len(), t.b_mm.len()),
+            (3 * frames, 3 * links * frames, 3 * links * frames)
+        );
+        assert!(t.t_s.windows(2).all(|w| w[1] > w[0]));
+        assert_eq!(t.scores.last().unwrap().1, first.score);
+        assert_eq!(t.scores.len() as u32, 1 + first.score[0] + first.score[1]);
+        assert!(!t.truncated);
+        // Side A stands at -x, side B at +x (mm), the ball starts above the table.
+        assert!(
+            t.a_mm[0] < 0 && t.b_mm[0] > 0,
+            "{} {}",
+            t.a_mm[0],
+            t.b_mm[0]
+        );
+        let json = serde_json::to_string(&t).unwrap();
+        // About 1 kB per frame of two 32-link humanoids at millimetres.
+        assert!(
+            json.len() < 1_200 * frames + 10_000,
+            "{} bytes for {frames} frames",
+            json.len()
+        );
     }
 
     #[test]
@@ -623,7 +684,7 @@ mod tests {
         assert_eq!((&outcome, &chunks), (&again, &chunks2));
         // Chunks cut mid-rally carry the value of the observation after them: the next
         // chunk's first value. Chunks that end a rally carry none.
-        let (_, short) = play_match_chunked(&s, &cache, &PolicyNets::new(), 40).unwrap();
+        let (_, short) = play_match_chunked(&s, &cache, &PolicyNets::new(), 40, None).unwrap();
         let cut = short
             .windows(2)
             .filter(|w| w[0].dones.last() == Some(&false));

@@ -58,12 +58,23 @@ pub struct Coordinator {
     pub child: Child,
     pub url: String,
     pub db: PathBuf,
+    /// The dashboard's address (host:port), when started with one.
+    pub http: Option<String>,
 }
 
 impl Coordinator {
     /// Starts `league serve` on `db` with `extra` appended to the league TOML (leases,
     /// scheduler) and matches of `arena`.
     pub fn start(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
+        Self::start_serving(dir, db, arena, extra, false)
+    }
+
+    /// [`Coordinator::start`] with the web dashboard on a free loopback port.
+    pub fn start_with_dashboard(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
+        Self::start_serving(dir, db, arena, extra, true)
+    }
+
+    fn start_serving(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str, http: bool) -> Self {
         let arena_path = dir.join("arena.toml");
         std::fs::write(&arena_path, arena.to_toml()).unwrap();
         let cfg_path = dir.join("league.toml");
@@ -88,6 +99,12 @@ impl Coordinator {
             .arg("--db")
             .arg(db)
             .args(["--listen", "127.0.0.1:0"])
+            .args(if http {
+                &["--http", "127.0.0.1:0"][..]
+            } else {
+                &[][..]
+            })
+            .env_remove("LEAGUE_HTTP")
             .env_remove("LEAGUE_WORKER_TOKEN")
             .env_remove("LEAGUE_ADMIN_TOKEN")
             .env_remove("LEAGUE_LEARNER_TOKEN")
@@ -95,18 +112,28 @@ impl Coordinator {
             .stderr(log)
             .spawn()
             .unwrap();
+        let mut out = BufReader::new(child.stdout.take().unwrap());
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
+        out.read_line(&mut line).unwrap();
         let addr = line
             .trim()
             .strip_prefix("league listening on ")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}; see coordinator.log"));
+            .unwrap_or_else(|| panic!("unexpected first line {line:?}; see coordinator.log"))
+            .to_string();
+        let http = http.then(|| {
+            let mut line = String::new();
+            out.read_line(&mut line).unwrap();
+            line.trim()
+                .strip_prefix("dashboard on http://")
+                .and_then(|a| a.strip_suffix('/'))
+                .unwrap_or_else(|| panic!("unexpected second line {line:?}"))
+                .to_string()
+        });
         Self {
             child,
             url: format!("http://{addr}"),
             db: db.to_path_buf(),
+            http,
         }
     }
 
@@ -300,4 +327,43 @@ pub async fn match_when(
         }
     })
     .await
+}
+
+/// A plain HTTP/1.1 GET of `path` from `addr` (host:port), with a bearer `token` if given:
+/// the status code and the body (chunked bodies decoded).
+pub fn http_get(addr: &str, path: &str, token: Option<&str>) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{auth}Connection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let text = String::from_utf8_lossy(&raw).to_string();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let code = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let chunked = head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked");
+    if !chunked {
+        return (code, body.to_string());
+    }
+    let (mut rest, mut out) = (body, String::new());
+    while let Some((size, tail)) = rest.split_once("\r\n") {
+        let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+        if n == 0 || tail.len() < n {
+            break;
+        }
+        out.push_str(&tail[..n]);
+        rest = tail[n..].trim_start_matches("\r\n");
+    }
+    (code, out)
 }

@@ -1,0 +1,468 @@
+//! The web dashboard, black-box: a coordinator process with `--http`, a worker playing real
+//! matches, the JSON API and `/metrics` read over HTTP, and every page loaded in headless
+//! Chromium through WebDriver (chromedriver), its DOM checked against the gRPC API and
+//! screenshots saved under `out/dashboard/`.
+//!
+//! The browser half needs Debian's `chromium` and `chromium-driver` (`.ci/run` installs them
+//! and sets `LEAGUE_BROWSER_TESTS=required`); elsewhere, without chromedriver on the PATH, it
+//! says so and checks the HTTP half only.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use fantoccini::{Client, ClientBuilder, Locator};
+use proto::v1;
+use serde_json::Value;
+
+const MINUTES: Duration = Duration::from_secs(240);
+
+fn out_dir() -> PathBuf {
+    let d = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../out/dashboard"));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json_get(addr: &str, path: &str) -> Value {
+    let (code, body) = http_get(addr, path, None);
+    assert_eq!(code, 200, "GET {path}: {body}");
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("GET {path}: {e}: {body}"))
+}
+
+/// The value of an un-labelled metric in Prometheus text.
+fn metric(text: &str, name: &str) -> f64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {name} in /metrics:\n{text}"))
+}
+
+async fn matches_done(
+    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+) -> u64 {
+    c.get_status(v1::GetStatusRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .matches_done
+}
+
+/// chromedriver on a free port, or None when it is not installed (and not required).
+fn chromedriver() -> Option<(Child, String)> {
+    let required = std::env::var("LEAGUE_BROWSER_TESTS").is_ok_and(|v| v == "required");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    match Command::new("chromedriver")
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+    {
+        Ok(child) => Some((child, format!("http://127.0.0.1:{port}"))),
+        Err(e) => {
+            assert!(
+                !required,
+                "chromedriver is required (LEAGUE_BROWSER_TESTS=required): {e}; \
+                 apt-get install chromium chromium-driver"
+            );
+            eprintln!(
+                "chromedriver not found ({e}): the browser half of this test is skipped; \
+                 `apt-get install chromium chromium-driver` (what .ci/run does) runs it"
+            );
+            None
+        }
+    }
+}
+
+async fn browser(webdriver: &str) -> Client {
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        serde_json::json!({"args": [
+            "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+            "--window-size=1300,1700", "--hide-scrollbars"
+        ]}),
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+        match ClientBuilder::new(connector)
+            .capabilities(caps.clone())
+            .connect(webdriver)
+            .await
+        {
+            Ok(c) => return c,
+            Err(e) if Instant::now() > deadline => panic!("starting Chromium: {e}"),
+            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+        }
+    }
+}
+
+/// Evaluates `js` (a function body returning a value) until it returns something truthy.
+async fn wait_js(c: &Client, what: &str, js: &str) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let v = c.execute(js, vec![]).await.unwrap_or(Value::Null);
+        let truthy = match &v {
+            Value::Null => false,
+            Value::Bool(b) => *b,
+            Value::Number(n) => n.as_f64().is_some_and(|x| x != 0.0),
+            Value::String(s) => !s.is_empty(),
+            _ => true,
+        };
+        if truthy {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+async fn screenshot(c: &Client, name: &str) {
+    let png = c.screenshot().await.unwrap();
+    std::fs::write(out_dir().join(format!("{name}.png")), png).unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
+    let dir = tempfile::tempdir().unwrap();
+    let arena = arena_config(3);
+    let coord =
+        Coordinator::start_with_dashboard(dir.path(), &dir.path().join("l.sqlite"), &arena, "");
+    let web = coord.http.clone().unwrap();
+    let mut c = client(&coord.url).await;
+    add(&mut c, "planner", "anchor", planner(0.0)).await;
+    let noisy = add(&mut c, "planner-noisy", "main", planner(0.5)).await;
+    add(&mut c, "idle", "main", idle()).await;
+    add(&mut c, "tracker", "main", tracker()).await;
+    let mut worker = Worker::start(&coord.url, "w0", 2, &[], &dir.path().join("w0.log"));
+    wait_for(MINUTES, "6 matches", || {
+        let mut c = c.clone();
+        async move { (matches_done(&mut c).await >= 6).then_some(()) }
+    })
+    .await;
+    // A quiet league to compare against: the worker finishes its matches in hand and leaves,
+    // and the background fit catches up with every result.
+    worker.stop();
+    let done = matches_done(&mut c).await;
+    let ratings = wait_for(MINUTES, "a fit over every result", || {
+        let mut c = c.clone();
+        async move {
+            let r = c
+                .get_ratings(v1::GetRatingsRequest::default())
+                .await
+                .ok()?
+                .into_inner();
+            (r.bt_matches == done).then_some(r)
+        }
+    })
+    .await;
+
+    // The JSON API is the gRPC API's view.
+    let (code, body) = http_get(&web, "/healthz", None);
+    assert_eq!((code, body.trim()), (200, "serving"));
+    let api = json_get(&web, "/api/ratings");
+    let api_rows: Vec<(String, u64)> = api["ratings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["player_id"].as_str().unwrap().to_string(),
+                r["version"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let grpc_rows: Vec<(String, u64)> = ratings
+        .ratings
+        .iter()
+        .map(|r| (r.player_id.clone(), u64::from(r.version)))
+        .collect();
+    assert_eq!(api_rows, grpc_rows);
+    let status = json_get(&web, "/api/status");
+    assert_eq!(status["status"]["matches_done"].as_u64(), Some(done));
+    let (code, metrics_before) = http_get(&web, "/metrics", None);
+    assert_eq!(code, 200);
+    assert_eq!(
+        metric(&metrics_before, "league_matches_done_total"),
+        done as f64
+    );
+    assert_eq!(
+        metric(&metrics_before, "league_matches_stored_done"),
+        done as f64
+    );
+    assert_eq!(
+        metric(&metrics_before, "league_result_commit_seconds_count"),
+        done as f64
+    );
+    assert!(metric(&metrics_before, "league_commit_batch_reports_count") >= 1.0);
+    assert!(metric(&metrics_before, "league_bt_fit_seconds_count") >= 1.0);
+    assert_eq!(metric(&metrics_before, "league_workers_alive"), 1.0);
+    let m = c
+        .list_matches(v1::ListMatchesRequest::default())
+        .await
+        .unwrap()
+        .into_inner()
+        .matches
+        .into_iter()
+        .find(|m| m.status == "done")
+        .unwrap();
+
+    let Some((mut driver, webdriver)) = chromedriver() else {
+        return;
+    };
+    let b = browser(&webdriver).await;
+    let base = format!("http://{web}/");
+
+    // The leaderboard: GetRatings' rows in GetRatings' order.
+    b.goto(&format!("{base}#/")).await.unwrap();
+    let n = grpc_rows.len();
+    wait_js(
+        &b,
+        "the leaderboard",
+        &format!("return document.querySelectorAll('#leaderboard tbody tr').length === {n}"),
+    )
+    .await;
+    let mut shown = Vec::new();
+    for row in b
+        .find_all(Locator::Css("#leaderboard tbody tr"))
+        .await
+        .unwrap()
+    {
+        let p = row.attr("data-player").await.unwrap().unwrap();
+        let v: u64 = row
+            .attr("data-version")
+            .await
+            .unwrap()
+            .unwrap()
+            .parse()
+            .unwrap();
+        shown.push((p, v));
+    }
+    assert_eq!(shown, grpc_rows, "leaderboard rows and order");
+    let first = b
+        .find(Locator::Css("#leaderboard tbody tr td:nth-child(2)"))
+        .await
+        .unwrap();
+    assert_eq!(first.text().await.unwrap(), ratings.ratings[0].name);
+    wait_js(
+        &b,
+        "the status cards",
+        "return document.querySelector('#card-done')?.textContent.includes('matches done')",
+    )
+    .await;
+    screenshot(&b, "leaderboard").await;
+
+    // A match: its score, and the replay re-simulated, drawn and advancing.
+    b.goto(&format!("{base}#/matches/{}", m.match_id))
+        .await
+        .unwrap();
+    let score = format!("{} – {}", m.score[0], m.score[1]);
+    wait_js(
+        &b,
+        "the match score",
+        &format!("return document.querySelector('#score')?.textContent === '{score}'"),
+    )
+    .await;
+    wait_js(
+        &b,
+        "the replay",
+        "return document.querySelector('#replay') !== null",
+    )
+    .await;
+    let frame = |v: Value| v.as_str().and_then(|s| s.parse::<u64>().ok()).unwrap_or(0);
+    let f0 = frame(
+        b.execute(
+            "return document.querySelector('#replay').dataset.frame",
+            vec![],
+        )
+        .await
+        .unwrap(),
+    );
+    tokio::time::sleep(Duration::from_millis(1_500)).await;
+    let f1 = frame(
+        b.execute(
+            "return document.querySelector('#replay').dataset.frame",
+            vec![],
+        )
+        .await
+        .unwrap(),
+    );
+    assert!(f1 > f0, "the replay advances: frame {f0} then {f1}");
+    let seed = b
+        .execute("return [...document.querySelectorAll('dt')].find(d => d.textContent === 'seed').nextSibling.textContent", vec![])
+        .await
+        .unwrap();
+    assert_eq!(
+        seed.as_str(),
+        Some(m.seed.to_string().as_str()),
+        "the seed, exactly"
+    );
+    let check = b
+        .find(Locator::Css("#replay-check"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(check.contains("equals the stored one"), "{check}");
+    // Something was drawn: the canvas is not blank.
+    let inked = b
+        .execute(
+            "const c = document.querySelector('#replay'); const d = c.getContext('2d')\
+             .getImageData(0, 0, c.width, c.height).data; let n = 0; \
+             for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n;",
+            vec![],
+        )
+        .await
+        .unwrap()
+        .as_u64()
+        .unwrap();
+    assert!(inked > 10_000, "{inked} pixels drawn");
+    // The scrubber jumps; the score shown follows the track.
+    b.execute(
+        "const s = document.querySelector('#scrub'); document.querySelector('#play').click(); \
+               s.value = s.max; s.dispatchEvent(new Event('input'));",
+        vec![],
+    )
+    .await
+    .unwrap();
+    wait_js(
+        &b,
+        "the final score in the viewer",
+        &format!("return document.querySelector('#replay-score').textContent === '{score}'"),
+    )
+    .await;
+    screenshot(&b, "match").await;
+
+    // A player's page: the rating history chart has its points; their match list.
+    b.goto(&format!("{base}#/players/{}", noisy.player_id))
+        .await
+        .unwrap();
+    wait_js(
+        &b,
+        "the history chart",
+        "return Number(document.querySelector('#history')?.dataset.points || 0) > 0",
+    )
+    .await;
+    wait_js(
+        &b,
+        "the player's matches",
+        "return document.querySelectorAll('#matches tbody tr').length > 0",
+    )
+    .await;
+    screenshot(&b, "player").await;
+
+    // The match list, filtered by player and status.
+    b.goto(&format!(
+        "{base}#/matches?player={}&status=done",
+        noisy.player_id
+    ))
+    .await
+    .unwrap();
+    let rows = wait_js(
+        &b,
+        "the filtered matches",
+        "return document.querySelectorAll('#matches tbody tr').length",
+    )
+    .await;
+    let all_done = b
+        .execute("return [...document.querySelectorAll('#matches tbody tr')].every(r => r.dataset.status === 'done' && r.textContent.includes('planner-noisy'))", vec![])
+        .await
+        .unwrap();
+    assert_eq!(all_done, Value::Bool(true), "{rows} rows");
+    screenshot(&b, "matches").await;
+
+    for (route, what) in [
+        (
+            "workers",
+            "return document.querySelectorAll('#workers tbody tr').length === 1",
+        ),
+        (
+            "evaluations",
+            "return document.querySelector('main h2')?.textContent === 'Evaluations'",
+        ),
+        (
+            "promotions",
+            "return document.querySelector('main h2')?.textContent === 'Promotions'",
+        ),
+    ] {
+        b.goto(&format!("{base}#/{route}")).await.unwrap();
+        wait_js(&b, route, what).await;
+        screenshot(&b, route).await;
+    }
+
+    // Live: a new result arrives on the open leaderboard without a reload.
+    b.goto(&format!("{base}#/")).await.unwrap();
+    wait_js(
+        &b,
+        "the live stream",
+        "return document.querySelector('#live').classList.contains('on')",
+    )
+    .await;
+    let _worker = Worker::start(&coord.url, "w1", 1, &[], &dir.path().join("w1.log"));
+    wait_js(&b, "a live match result", "return [...document.querySelectorAll('#feed li')].some(li => li.textContent.includes('match'))").await;
+    screenshot(&b, "live").await;
+    let (_, metrics_after) = http_get(&web, "/metrics", None);
+    assert!(metric(&metrics_after, "league_matches_done_total") > done as f64);
+    b.close().await.unwrap();
+    let _ = driver.kill();
+    let _ = driver.wait();
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn reads_need_the_admin_token_when_configured_and_bad_requests_get_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let coord = Coordinator::start_with_dashboard(
+        dir.path(),
+        &dir.path().join("l.sqlite"),
+        &arena_config(3),
+        "[scheduler]\nenabled = false\n[http]\nreads_need_token = true\n",
+    );
+    let web = coord.http.clone().unwrap();
+    let _ = client(&coord.url).await;
+    // The page itself holds no data and needs no token; the data does.
+    let (code, html) = http_get(&web, "/", None);
+    assert_eq!(code, 200);
+    assert!(html.contains("<title>Table-tennis league</title>"));
+    assert_eq!(http_get(&web, "/healthz", None).0, 200);
+    for path in ["/api/ratings", "/api/status", "/metrics", "/api/events"] {
+        assert_eq!(http_get(&web, path, None).0, 401, "{path} without a token");
+        assert_eq!(
+            http_get(&web, path, Some(WORKER)).0,
+            401,
+            "{path} with a worker token"
+        );
+    }
+    assert_eq!(http_get(&web, "/api/ratings", Some(ADMIN)).0, 200);
+    assert_eq!(
+        http_get(&web, &format!("/api/ratings?token={ADMIN}"), None).0,
+        200
+    );
+    // Unknown ids and malformed pages: a status and a JSON error naming the problem.
+    for (path, code, json) in [
+        ("/api/matches/m-none", 404, true),
+        ("/api/matches/m-none/replay", 404, true),
+        ("/api/players/p-none", 404, true),
+        ("/api/promotions/x/trace", 404, true),
+        ("/api/matches?page_token=garbage", 400, true),
+        ("/api/matches?page_size=-1", 400, false),
+        ("/api/nothing-here", 404, false),
+    ] {
+        let (got, body) = http_get(&web, path, Some(ADMIN));
+        assert_eq!(got, code, "{path}: {body}");
+        if json {
+            let v: Value =
+                serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"));
+            assert!(
+                !v["error"].as_str().unwrap_or("").is_empty(),
+                "{path}: {body}"
+            );
+        }
+    }
+}
