@@ -24,7 +24,6 @@
 //! scheduler pauses training matches until the learner catches up.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -264,7 +263,7 @@ pub async fn run(
         // The checkpoint's critic already predicts in its learner's units: keep them.
         ppo.resume_value_norm(ckpt.value_norm, RESUMED_RETURNS);
     }
-    let mut log = std::fs::File::create(cfg.out.join("league.jsonl"))?;
+    let mut log = crate::tensorboard::RunLog::create(&cfg.out, "league")?;
     let mut summary = LeagueRunSummary {
         updates: 0,
         published: vec![],
@@ -384,7 +383,7 @@ pub async fn run(
             dropped_foreign_chunks: foreign,
             published,
         };
-        writeln!(log, "{}", serde_json::to_string(&line)?)?;
+        log.write(&line)?;
         progress(&line);
     }
     summary.updates = update;

@@ -3,7 +3,8 @@
 //! `player::policy::ActorCritic`, so workers run the same module for inference.
 //!
 //! [`league`] trains through the league: trajectories streamed from its workers, versions
-//! published back. [`train`] is the local trainer, [`reward`] the shared reward terms.
+//! published back. [`train`] is the local trainer, [`reward`] the shared reward terms;
+//! both log each update to a JSON-lines file and to TensorBoard ([`tensorboard`]).
 //!
 //! The backend is picked at run time (`BURN_DEVICE`); the default build has the pure-Rust Flex
 //! CPU backend.
@@ -14,4 +15,5 @@ pub mod pendulum;
 pub mod ppo;
 pub mod predictor;
 pub mod reward;
+pub mod tensorboard;
 pub mod train;

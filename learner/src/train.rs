@@ -10,7 +10,6 @@
 //! tracing and one JSON line of `train.jsonl`; a checkpoint is written every `save_every`
 //! updates and at the end (`policy.safetensors`, content-hashed).
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -401,7 +400,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let (od, ad) = (spec.obs_dim, spec.act_dim);
     let mut ppo = Ppo::new(cfg.ppo.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ ACTION_NOISE_SEED_SALT);
-    let mut log = std::fs::File::create(cfg.out.join("train.jsonl"))?;
+    let mut log = crate::tensorboard::RunLog::create(&cfg.out, "train")?;
     let dt = cfg.arena.physics.control_dt_s() as f32;
     let mut rw = cfg.rewards.clone();
     let mut curriculum = CurriculumState::default();
@@ -566,7 +565,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             },
             &stats,
         );
-        writeln!(log, "{}", serde_json::to_string(&line)?)?;
+        log.write(&line)?;
         if let Some(c) = &cfg.curriculum
             && let Some(tau) = curriculum.observe(c, rallies, hits)
         {

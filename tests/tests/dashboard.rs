@@ -49,6 +49,12 @@ async fn matches_done(
         .matches_done
 }
 
+/// A free loopback address (host:port).
+fn free_addr() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().to_string()
+}
+
 /// chromedriver on a free port, or None when it is not installed (and not required).
 fn chromedriver() -> Option<(Child, String)> {
     let required = std::env::var("LEAGUE_BROWSER_TESTS").is_ok_and(|v| v == "required");
@@ -405,11 +411,24 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         "return document.querySelector('#live').classList.contains('on')",
     )
     .await;
-    let _worker = Worker::start(&coord.url, "w1", 1, &[], &dir.path().join("w1.log"));
+    let worker_metrics = free_addr();
+    let _worker = Worker::start(
+        &coord.url,
+        "w1",
+        1,
+        &["--metrics", &worker_metrics],
+        &dir.path().join("w1.log"),
+    );
     wait_js(&b, "a live match result", "return [...document.querySelectorAll('#feed li')].some(li => li.textContent.includes('match'))").await;
     screenshot(&b, "live").await;
     let (_, metrics_after) = http_get(&web, "/metrics", None);
     assert!(metric(&metrics_after, "league_matches_done_total") > done as f64);
+    // The worker counts what it played and how long each match took.
+    let (code, w) = http_get(&worker_metrics, "/metrics", None);
+    assert_eq!(code, 200);
+    assert!(metric(&w, "worker_matches_played_total") >= 1.0, "{w}");
+    assert!(metric(&w, "worker_match_wall_seconds_count") >= 1.0, "{w}");
+    assert!(metric(&w, "worker_sim_seconds_total") > 0.0, "{w}");
     b.close().await.unwrap();
     let _ = driver.kill();
     let _ = driver.wait();

@@ -54,6 +54,10 @@ pub struct WorkerArgs {
     /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
     #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
     pub cache_dir: Option<std::path::PathBuf>,
+    /// Serve Prometheus metrics (matches played and failed, per-match wall time) on
+    /// `/metrics` at this address, e.g. 127.0.0.1:9101. Off unless set.
+    #[arg(long, env = "LEAGUE_WORKER_METRICS")]
+    pub metrics: Option<String>,
     /// Batch each policy's forward passes across the slots (one server per checkpoint; the
     /// matches are the same bit for bit). Pays off with many slots per policy: measured 0.96x
     /// with 4 matches on 2 cores (README).
@@ -92,6 +96,16 @@ impl WorkerArgs {
 /// Runs a worker until Ctrl-C or SIGTERM (then it stops leasing and finishes the matches in
 /// hand) or until `max_matches` are reported; returns the matches reported.
 pub async fn run_until_signal(args: &WorkerArgs) -> Result<u64, Status> {
+    if let Some(addr) = &args.metrics {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .map_err(|e| Status::invalid_argument(format!("binding metrics on {addr}: {e}")))?;
+        tokio::spawn(async move {
+            if let Err(e) = crate::metrics::serve(listener).await {
+                tracing::error!(error = %e, "worker metrics stopped");
+            }
+        });
+    }
     let (tx, rx) = tokio::sync::watch::channel(false);
     tokio::spawn(async move {
         stop_signal().await;
@@ -279,6 +293,7 @@ async fn session(
                         Err(e) => format!("the match task ended: {e}"),
                     };
                     tracing::error!(%match_id, reason = %why, "match failed");
+                    crate::metrics::METRICS.matches_failed.inc();
                     let r = fail_report(&reg.worker_id, &match_id, &lease_id, &why);
                     lost = report_failure(&mut client, &cfg.token, r).await.or(lost);
                     continue;
@@ -417,11 +432,37 @@ fn play(
     cache: &crate::checkpoints::CheckpointCache,
     nets: &crate::PolicyNets,
 ) -> Result<Played, crate::PlayError> {
-    if spec.eval.is_some() {
+    let m = &*crate::metrics::METRICS;
+    // Counted down on every way out, a panic included.
+    struct InPlay;
+    impl Drop for InPlay {
+        fn drop(&mut self) {
+            crate::metrics::METRICS.in_play.dec();
+        }
+    }
+    m.in_play.inc();
+    let _in_play = InPlay;
+    let started = std::time::Instant::now();
+    let played = if spec.eval.is_some() {
         crate::eval::play_job(spec, cache).map(Played::Eval)
     } else {
         crate::play_match_served(spec, cache, nets).map(|(o, chunks)| Played::Match(o, chunks))
+    };
+    m.match_wall_seconds
+        .observe(started.elapsed().as_secs_f64());
+    match &played {
+        Ok(Played::Match(o, _)) => {
+            m.matches_played.inc();
+            m.sim_seconds.inc_by(o.sim_duration_s);
+        }
+        Ok(Played::Eval(_)) => {
+            m.eval_jobs.inc();
+        }
+        Err(_) => {
+            m.matches_failed.inc();
+        }
     }
+    played
 }
 
 /// Reports a result, retrying with backoff while the coordinator is unreachable.

@@ -14,6 +14,7 @@
 pub mod checkpoints;
 pub mod client;
 pub mod eval;
+pub mod metrics;
 pub mod replay;
 
 use arena::scripted::Controller;
