@@ -1,5 +1,7 @@
 # A league on one host: the coordinator with its database on a volume, two workers, and an
-# optional learner (`docker compose --profile learn up`). Tokens come from secret files:
+# optional learner (`docker compose --profile learn up`), and optional Prometheus and Grafana
+# (`--profile observe`: Grafana on :3000, import deploy/grafana-league.json). The dashboard is
+# on http://localhost:8080/. Tokens come from secret files:
 #   mkdir -p secrets && for r in worker learner admin; do openssl rand -hex 16 > secrets/$r; done
 #   docker compose -f deploy/compose.yaml up --build
 # Every command line below is checked against the binaries' argument parsers by
@@ -9,8 +11,8 @@ services:
   coordinator:
     build: { context: .., dockerfile: deploy/Dockerfile }
     image: tt-league
-    command: ["league", "serve", "--config", "/etc/tt-league/league.toml", "--listen", "0.0.0.0:50051", "--db", "/var/lib/tt-league/league.sqlite"]
-    ports: ["50051:50051"]
+    command: ["league", "serve", "--config", "/etc/tt-league/league.toml", "--listen", "0.0.0.0:50051", "--db", "/var/lib/tt-league/league.sqlite", "--http", "0.0.0.0:8080"]
+    ports: ["50051:50051", "8080:8080"]
     volumes: ["league-data:/var/lib/tt-league"]
     secrets: [league_worker_token, league_learner_token, league_admin_token]
     # SIGTERM closes the streams and lets the current batch commit.
@@ -19,7 +21,7 @@ services:
 
   worker:
     image: tt-league
-    command: ["worker", "--coordinator", "http://coordinator:50051", "--slots", "0"]
+    command: ["worker", "--coordinator", "http://coordinator:50051", "--slots", "0", "--metrics", "0.0.0.0:9101"]
     secrets: [league_worker_token]
     depends_on: [coordinator]
     deploy: { replicas: 2 }
@@ -35,6 +37,19 @@ services:
     secrets: [league_learner_token]
     depends_on: [coordinator]
     restart: unless-stopped
+
+  prometheus:
+    image: prom/prometheus:v3.1.0
+    profiles: [observe]
+    volumes: ["./prometheus.yml:/etc/prometheus/prometheus.yml:ro"]
+    ports: ["9090:9090"]
+    depends_on: [coordinator]
+
+  grafana:
+    image: grafana/grafana:11.4.0
+    profiles: [observe]
+    ports: ["3000:3000"]
+    depends_on: [prometheus]
 
 volumes:
   league-data: {}

@@ -11,13 +11,16 @@ spec:
   template:
     metadata:
       labels: { app: tt-league-worker }
+      annotations: { prometheus.io/scrape: "true", prometheus.io/port: "9101", prometheus.io/path: /metrics }
     spec:
       terminationGracePeriodSeconds: 120
       securityContext: { runAsUser: 10001 }
       containers:
         - name: worker
           image: tt-league:latest
-          command: ["worker", "--coordinator", "http://tt-league:50051", "--slots", "0"]
+          command: ["worker", "--coordinator", "http://tt-league:50051", "--slots", "0", "--metrics", "0.0.0.0:9101"]
+          ports:
+            - { name: metrics, containerPort: 9101 }
           env:
             - name: LEAGUE_WORKER_TOKEN
               valueFrom: { secretKeyRef: { name: tt-league-tokens, key: worker } }

@@ -146,12 +146,21 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
     let noisy = add(&mut c, "planner-noisy", "main", planner(0.5)).await;
     add(&mut c, "idle", "main", idle()).await;
     add(&mut c, "tracker", "main", tracker()).await;
-    let mut worker = Worker::start(&coord.url, "w0", 2, &[], &dir.path().join("w0.log"));
+    let w0_metrics = free_addr();
+    let mut worker = Worker::start(
+        &coord.url,
+        "w0",
+        2,
+        &["--metrics", &w0_metrics],
+        &dir.path().join("w0.log"),
+    );
     wait_for(MINUTES, "6 matches", || {
         let mut c = c.clone();
         async move { (matches_done(&mut c).await >= 6).then_some(()) }
     })
     .await;
+    let (code, worker_text) = http_get(&w0_metrics, "/metrics", None);
+    assert_eq!(code, 200);
     // A quiet league to compare against: the worker finishes its matches in hand and leaves,
     // and the background fit catches up with every result.
     worker.stop();
@@ -209,6 +218,31 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
     assert!(metric(&metrics_before, "league_commit_batch_reports_count") >= 1.0);
     assert!(metric(&metrics_before, "league_bt_fit_seconds_count") >= 1.0);
     assert_eq!(metric(&metrics_before, "league_workers_alive"), 1.0);
+    // Every metric the shipped Grafana dashboard charts is one the league or a worker exports.
+    let grafana: Value =
+        serde_json::from_str(include_str!("../../deploy/grafana-league.json")).unwrap();
+    let mut charted = std::collections::BTreeSet::new();
+    for panel in grafana["panels"].as_array().unwrap() {
+        for t in panel["targets"].as_array().unwrap() {
+            let expr = t["expr"].as_str().unwrap();
+            for word in expr.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
+                if word.starts_with("league_") || word.starts_with("worker_") {
+                    charted.insert(word.to_string());
+                }
+            }
+        }
+    }
+    assert!(charted.len() >= 15, "{charted:?}");
+    for name in &charted {
+        let exported = |text: &str| {
+            text.lines()
+                .any(|l| l.starts_with(&format!("{name} ")) || l.starts_with(&format!("{name}{{")))
+        };
+        assert!(
+            exported(&metrics_before) || exported(&worker_text),
+            "deploy/grafana-league.json charts {name}, which nothing exports"
+        );
+    }
     let m = c
         .list_matches(v1::ListMatchesRequest::default())
         .await
