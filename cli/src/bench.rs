@@ -5,7 +5,8 @@
 //!    only the benchmark's matches are queued), queues matches, and has `--reporters`
 //!    concurrent simulated workers lease them and report results over loopback: real
 //!    ReportResult calls on real leases, each acknowledged after its transaction commits.
-//! 3. Times GetRatings (first page of 100) with everything stored.
+//! 3. Times GetRatings (first page of 100) with everything stored; with `--dashboard`, the
+//!    dashboard serves during steps 2-3 and each of its JSON reads and pages is timed after.
 //! 4. Starts a fresh league of two default-strength planners and measures the matches per hour
 //!    of one worker process using every core, then of two worker processes sharing the cores.
 
@@ -39,6 +40,13 @@ pub struct BenchArgs {
     /// Concurrent simulated workers reporting results.
     #[arg(long, default_value_t = 32)]
     pub reporters: usize,
+    /// Also serve the web dashboard while results arrive, then time each of its reads
+    /// (server time and payload per page, median and p99 of `--page-calls` each).
+    #[arg(long)]
+    pub dashboard: bool,
+    /// Calls per dashboard read timed.
+    #[arg(long, default_value_t = 50)]
+    pub page_calls: usize,
 }
 
 struct Durations {
@@ -193,20 +201,112 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
+/// A plain HTTP/1.1 GET of `path` from `addr` (host:port): the status code, the body
+/// (chunked bodies decoded) and the bytes read off the socket in all.
+pub fn http_get(
+    addr: &str,
+    path: &str,
+    token: Option<&str>,
+) -> std::io::Result<(u16, String, usize)> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(Duration::from_secs(60)))?;
+    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\n{auth}Connection: close\r\n\r\n"
+    )?;
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw)?;
+    let text = String::from_utf8_lossy(&raw).to_string();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let code = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    if !head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
+        return Ok((code, body.to_string(), raw.len()));
+    }
+    let (mut rest, mut out) = (body, String::new());
+    while let Some((size, tail)) = rest.split_once("\r\n") {
+        let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+        if n == 0 || tail.len() < n {
+            break;
+        }
+        out.push_str(&tail[..n]);
+        rest = tail[n..].trim_start_matches("\r\n");
+    }
+    Ok((code, out, raw.len()))
+}
+
+/// One dashboard read's timing: median and p99 (ms) over the calls, and its payload.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PageTiming {
+    /// The path read.
+    pub path: String,
+    /// Median time to the whole response (ms).
+    pub ms_p50: f64,
+    /// 99th percentile (ms).
+    pub ms_p99: f64,
+    /// Response bytes (headers and body).
+    pub bytes: usize,
+}
+
+/// Times `calls` GETs of each path in `paths` from the dashboard at `addr`.
+fn time_pages(addr: &str, paths: &[String], calls: usize) -> Result<Vec<PageTiming>> {
+    let mut out = Vec::new();
+    for path in paths {
+        let mut lat = Vec::with_capacity(calls);
+        let mut bytes = 0;
+        for _ in 0..calls.max(1) {
+            let t = Instant::now();
+            let (code, _, n) = http_get(addr, path, None)?;
+            lat.push(t.elapsed().as_secs_f64() * 1e3);
+            anyhow::ensure!(code == 200, "GET {path}: HTTP {code}");
+            bytes = n;
+        }
+        lat.sort_by(|x, y| x.total_cmp(y));
+        out.push(PageTiming {
+            path: path.clone(),
+            ms_p50: quantile(&lat, 0.5),
+            ms_p99: quantile(&lat, 0.99),
+            bytes,
+        });
+    }
+    Ok(out)
+}
+
+/// A coordinator on `cfg` (and its dashboard, when `dashboard`): its gRPC URL, the dashboard's
+/// address, the stop switch and the server task.
 async fn start(
     cfg: LeagueConfig,
     spec: league::core::ArenaSpec,
+    dashboard: bool,
 ) -> Result<(
     String,
+    Option<String>,
     tokio::sync::oneshot::Sender<()>,
     tokio::task::JoinHandle<Result<()>>,
 )> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let url = format!("http://{}", listener.local_addr()?);
+    let http = if dashboard {
+        Some(tokio::net::TcpListener::bind("127.0.0.1:0").await?)
+    } else {
+        None
+    };
+    let http_addr = http
+        .as_ref()
+        .map(|l| l.local_addr().map(|a| a.to_string()))
+        .transpose()?;
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     let h = tokio::spawn(crate::serve::serve_on(
         listener,
-        None,
+        http,
         cfg,
         spec,
         Default::default(),
@@ -223,7 +323,7 @@ async fn start(
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    Ok((url, tx, h))
+    Ok((url, http_addr, tx, h))
 }
 
 /// Matches per hour of `processes` worker processes with `slots` each over `window`.
@@ -236,7 +336,7 @@ async fn worker_rate(
 ) -> Result<(f64, u64)> {
     let db = dir.join(format!("rate-{tag}.sqlite"));
     let spec = crate::arena_spec(None)?;
-    let (url, stop, server) = start(bench_config(&db, true), spec).await?;
+    let (url, _, stop, server) = start(bench_config(&db, true), spec, false).await?;
     let mut c = connect(&url).await?;
     for (name, role) in [("planner", "anchor"), ("planner-b", "main")] {
         c.add_player(admin(
@@ -299,7 +399,8 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     let ids = seed(&db, a, &spec).await?;
     let seed_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let (url, stop, server) = start(bench_config(&db, false), spec.clone()).await?;
+    let (url, web, stop, server) =
+        start(bench_config(&db, false), spec.clone(), a.dashboard).await?;
     let start_s = t.elapsed().as_secs_f64();
     progress(&format!(
         "coordinator up in {start_s:.2} s; reporting {} results from {} workers",
@@ -370,6 +471,39 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     lat.sort_by(|x, y| x.total_cmp(y));
     let (p50, p99) = (quantile(&lat, 0.5), quantile(&lat, 0.99));
     progress(&format!("GetRatings median {p50:.2} ms, p99 {p99:.2} ms"));
+    let pages = match &web {
+        Some(addr) => {
+            let m = c
+                .list_matches(v1::ListMatchesRequest::default())
+                .await?
+                .into_inner()
+                .matches;
+            let match_id = m.first().map(|m| m.match_id.clone()).unwrap_or_default();
+            let paths: Vec<String> = [
+                "/".to_string(),
+                "/app.js".into(),
+                "/api/status".into(),
+                "/api/ratings".into(),
+                "/api/players".into(),
+                format!("/api/players/{}", ids[1]),
+                "/api/matches".into(),
+                format!("/api/matches/{match_id}"),
+                "/api/evaluations".into(),
+                "/api/promotions".into(),
+                "/api/workers".into(),
+                "/metrics".into(),
+            ]
+            .into();
+            progress(&format!(
+                "timing {} dashboard reads x {} calls",
+                paths.len(),
+                a.page_calls
+            ));
+            let (addr, calls) = (addr.clone(), a.page_calls);
+            tokio::task::spawn_blocking(move || time_pages(&addr, &paths, calls)).await??
+        }
+        None => vec![],
+    };
     let _ = stop.send(());
     server.await??;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
@@ -401,6 +535,18 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         "  GetRatings latency: median {p50:.2} ms, p99 {p99:.2} ms ({} calls, page of 100)",
         d.ratings_calls
     );
+    if !pages.is_empty() {
+        println!(
+            "  dashboard reads (server, loopback; {} calls each):",
+            a.page_calls
+        );
+        for p in &pages {
+            println!(
+                "    {:32} median {:7.2} ms  p99 {:7.2} ms  {:>9} bytes",
+                p.path, p.ms_p50, p.ms_p99, p.bytes
+            );
+        }
+    }
     println!(
         "  planner vs planner, one worker process ({cores} slots): {one:.0} matches/hour ({one_n} in the window)"
     );
@@ -420,6 +566,7 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
                 "matches_per_hour_two_workers": two, "two_worker_slots_each": half,
                 "scaling_two_workers": two / one.max(1e-9),
                 "worker_window_s": d.worker_window.as_secs(),
+                "dashboard": a.dashboard, "dashboard_reads": pages,
             })
         );
     }

@@ -439,6 +439,8 @@ class Replay {
       this.scrub.value = this.frame;
     }
     this.draw();
+    this.draws = (this.draws || 0) + 1;
+    this.canvas.dataset.draws = String(this.draws);
     this.raf = requestAnimationFrame((t) => this.tick(t));
   }
 

@@ -316,6 +316,18 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
     )
     .await;
     let frame = |v: Value| v.as_str().and_then(|s| s.parse::<u64>().ok()).unwrap_or(0);
+    // The viewer's drawing rate (printed, not judged: this machine is shared).
+    let draws = "return document.querySelector('#replay').dataset.draws";
+    let (d0, t0) = (
+        frame(b.execute(draws, vec![]).await.unwrap()),
+        Instant::now(),
+    );
+    tokio::time::sleep(Duration::from_millis(2_000)).await;
+    let d1 = frame(b.execute(draws, vec![]).await.unwrap());
+    eprintln!(
+        "replay viewer: {:.1} frames drawn per second in headless Chromium",
+        (d1 - d0) as f64 / t0.elapsed().as_secs_f64()
+    );
     let f0 = frame(
         b.execute(
             "return document.querySelector('#replay').dataset.frame",
