@@ -533,7 +533,8 @@ class Replay {
 // ------------------------------------------------------------------ evaluations, promotions
 
 function rateText(r) {
-  return h("span", { title: r.metric }, fmt.pct(r.rate), " ", h("span", { class: "muted" }, `[${fmt.pct(r.lo95, 1)}, ${fmt.pct(r.hi95, 1)}]`));
+  const p = (x) => (100 * x).toFixed(1);
+  return h("span", { title: r.metric }, fmt.pct(r.rate), " ", h("span", { class: "muted" }, `[${p(r.lo95)}, ${p(r.hi95)}]`));
 }
 
 async function renderEvaluations(view) {

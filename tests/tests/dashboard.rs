@@ -142,7 +142,18 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         Coordinator::start_with_dashboard(dir.path(), &dir.path().join("l.sqlite"), &arena, "");
     let web = coord.http.clone().unwrap();
     let mut c = client(&coord.url).await;
-    add(&mut c, "planner", "anchor", planner(0.0)).await;
+    let anchor = add(&mut c, "planner", "anchor", planner(0.0)).await;
+    // An evaluation for its page: one job of 50 serves on the worker.
+    c.evaluate(authed(
+        v1::EvaluateRequest {
+            player_id: anchor.player_id.clone(),
+            serves: 50,
+            ..Default::default()
+        },
+        ADMIN,
+    ))
+    .await
+    .unwrap();
     let noisy = add(&mut c, "planner-noisy", "main", planner(0.5)).await;
     add(&mut c, "idle", "main", idle()).await;
     add(&mut c, "tracker", "main", tracker()).await;
@@ -154,9 +165,20 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         &["--metrics", &w0_metrics],
         &dir.path().join("w0.log"),
     );
-    wait_for(MINUTES, "6 matches", || {
+    // Six matches and the evaluation's job done (a job is a match row the status counts, but
+    // no rating: it never enters the Bradley-Terry log).
+    wait_for(MINUTES, "6 matches and the evaluation", || {
         let mut c = c.clone();
-        async move { (matches_done(&mut c).await >= 6).then_some(()) }
+        async move {
+            let evals = c
+                .list_evaluations(v1::ListEvaluationsRequest::default())
+                .await
+                .ok()?
+                .into_inner()
+                .evaluations;
+            let evaluated = evals.iter().all(|e| e.status == "done");
+            (evaluated && matches_done(&mut c).await >= 7).then_some(())
+        }
     })
     .await;
     let (code, worker_text) = http_get(&w0_metrics, "/metrics", None);
@@ -164,7 +186,8 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
     // A quiet league to compare against: the worker finishes its matches in hand and leaves,
     // and the background fit catches up with every result.
     worker.stop();
-    let done = matches_done(&mut c).await;
+    let stored_done = matches_done(&mut c).await;
+    let done = stored_done - 1;
     let ratings = wait_for(MINUTES, "a fit over every result", || {
         let mut c = c.clone();
         async move {
@@ -200,7 +223,7 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         .collect();
     assert_eq!(api_rows, grpc_rows);
     let status = json_get(&web, "/api/status");
-    assert_eq!(status["status"]["matches_done"].as_u64(), Some(done));
+    assert_eq!(status["status"]["matches_done"].as_u64(), Some(stored_done));
     let (code, metrics_before) = http_get(&web, "/metrics", None);
     assert_eq!(code, 200);
     assert_eq!(
@@ -209,8 +232,9 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
     );
     assert_eq!(
         metric(&metrics_before, "league_matches_stored_done"),
-        done as f64
+        stored_done as f64
     );
+    assert_eq!(metric(&metrics_before, "league_eval_jobs_done_total"), 1.0);
     assert_eq!(
         metric(&metrics_before, "league_result_commit_seconds_count"),
         done as f64
@@ -437,7 +461,7 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         ),
         (
             "evaluations",
-            "return document.querySelector('main h2')?.textContent === 'Evaluations'",
+            "return document.querySelector('#evaluations tbody tr .badge')?.textContent === 'done'",
         ),
         (
             "promotions",
