@@ -7,7 +7,9 @@
 //!    ReportResult calls on real leases, each acknowledged after its transaction commits.
 //! 3. Times GetRatings (first page of 100) with everything stored; with `--dashboard`, the
 //!    dashboard serves during steps 2-3 and each of its JSON reads and pages is timed after.
-//! 4. Starts a fresh league of two default-strength planners and measures the matches per hour
+//! 4. Restarts a coordinator on that file with its scheduler on and times a new worker's first
+//!    lease.
+//! 5. Starts a fresh league of two default-strength planners and measures the matches per hour
 //!    of one worker process using every core, then of two worker processes sharing the cores.
 
 use std::path::Path;
@@ -326,6 +328,47 @@ async fn start(
     Ok((url, http_addr, tx, h))
 }
 
+/// Restarts a coordinator on `db` with its scheduler on, as after a crash: seconds until it
+/// answers, and until a worker that registers then leases its first match.
+async fn restart_to_first_lease(db: &Path, spec: &league::core::ArenaSpec) -> Result<(f64, f64)> {
+    let t = Instant::now();
+    let (url, _, stop, server) = start(bench_config(db, true), spec.clone(), false).await?;
+    let up = t.elapsed().as_secs_f64();
+    let mut c = WorkerServiceClient::new(
+        tonic::transport::Endpoint::from_shared(url)?
+            .connect()
+            .await?,
+    );
+    let reg = c
+        .register(authed(v1::RegisterRequest {
+            hostname: "bench-restart".into(),
+            cores: 1,
+            arena_version: arena::ARENA_VERSION.into(),
+        })?)
+        .await?
+        .into_inner();
+    let leased = loop {
+        let lease = c
+            .lease_matches(authed(v1::LeaseRequest {
+                worker_id: reg.worker_id.clone(),
+                max_matches: 1,
+            })?)
+            .await?
+            .into_inner();
+        if !lease.matches.is_empty() {
+            break t.elapsed().as_secs_f64();
+        }
+        anyhow::ensure!(
+            t.elapsed().as_secs() < 60,
+            "no match leased within 60 s of a restart"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let _ = stop.send(());
+    server.await??;
+    Ok((up, leased))
+}
+
 /// Matches per hour of `processes` worker processes with `slots` each over `window`.
 async fn worker_rate(
     dir: &Path,
@@ -506,6 +549,10 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     };
     let _ = stop.send(());
     server.await??;
+    let (restart_up_s, restart_lease_s) = restart_to_first_lease(&db, &spec).await?;
+    progress(&format!(
+        "restarted on the stored league: answering after {restart_up_s:.2} s, first lease after {restart_lease_s:.2} s"
+    ));
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
     progress(&format!(
         "planner vs planner: one worker process x {cores} slots for {} s",
@@ -526,6 +573,9 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     );
     println!(
         "  coordinator start: {start_s:.2} s; first Bradley-Terry fit over the stored log served after {fit_wait_s:.1} s"
+    );
+    println!(
+        "  restart on the stored league (scheduler on): answering after {restart_up_s:.2} s, a new worker's first lease after {restart_lease_s:.2} s"
     );
     println!(
         "  results accepted/s: {results_per_s:.0}  ({reported} ReportResult calls from {} concurrent workers, each acknowledged after commit)",
@@ -567,6 +617,7 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
                 "scaling_two_workers": two / one.max(1e-9),
                 "worker_window_s": d.worker_window.as_secs(),
                 "dashboard": a.dashboard, "dashboard_reads": pages,
+                "restart_answering_s": restart_up_s, "restart_first_lease_s": restart_lease_s,
             })
         );
     }

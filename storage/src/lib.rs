@@ -223,6 +223,21 @@ pub struct RatingPoint {
     pub time_ms: i64,
 }
 
+/// A rated result as the rating history holds it, in the order its Elo was applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RatedResult {
+    /// The match.
+    pub match_id: String,
+    /// Side A's player version.
+    pub a: (String, u32),
+    /// Side B's player version.
+    pub b: (String, u32),
+    /// The winner's side (0 or 1).
+    pub winner: u8,
+    /// The Elo after the result of each side with a history row, A first.
+    pub elo_after: Vec<f64>,
+}
+
 /// A worker as the league last saw it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorkerRow {
@@ -913,6 +928,39 @@ impl Store {
             });
         }
         Ok(thin_per_version(all, per_version_max.max(1)))
+    }
+
+    /// Every rated result in the order its Elo was applied (the rating history's order), with
+    /// each side's Elo after it: what a recomputation of the ratings replays.
+    pub async fn rated_results(&self) -> Result<Vec<RatedResult>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT h.match_id, m.player_a, m.version_a, m.player_b, m.version_b, m.winner, \
+             h.player_id, h.version, h.elo FROM rating_history h \
+             JOIN matches m ON m.match_id = h.match_id ORDER BY h.id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        let mut out: Vec<RatedResult> = Vec::new();
+        for r in rows {
+            let match_id: String = r.try_get("match_id")?;
+            let version = |c: &str| -> Result<u32, StoreError> {
+                Ok(u32::try_from(r.try_get::<i64, _>(c)?).unwrap_or(0))
+            };
+            let elo: f64 = r.try_get("elo")?;
+            if out.last().is_none_or(|l| l.match_id != match_id) {
+                out.push(RatedResult {
+                    match_id,
+                    a: (r.try_get("player_a")?, version("version_a")?),
+                    b: (r.try_get("player_b")?, version("version_b")?),
+                    winner: u8::try_from(r.try_get::<i64, _>("winner")?).unwrap_or(0),
+                    elo_after: Vec::with_capacity(2),
+                });
+            }
+            if let Some(last) = out.last_mut() {
+                last.elo_after.push(elo);
+            }
+        }
+        Ok(out)
     }
 
     /// Every worker that ever registered, live ones first, most recently seen first.

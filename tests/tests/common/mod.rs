@@ -66,15 +66,27 @@ impl Coordinator {
     /// Starts `league serve` on `db` with `extra` appended to the league TOML (leases,
     /// scheduler) and matches of `arena`.
     pub fn start(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
-        Self::start_serving(dir, db, arena, extra, false)
+        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", false)
+    }
+
+    /// [`Coordinator::start`] listening on `listen` (a restart at the same address).
+    pub fn start_at(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str, listen: &str) -> Self {
+        Self::start_serving(dir, db, arena, extra, listen, false)
     }
 
     /// [`Coordinator::start`] with the web dashboard on a free loopback port.
     pub fn start_with_dashboard(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
-        Self::start_serving(dir, db, arena, extra, true)
+        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true)
     }
 
-    fn start_serving(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str, http: bool) -> Self {
+    fn start_serving(
+        dir: &Path,
+        db: &Path,
+        arena: &ArenaConfig,
+        extra: &str,
+        listen: &str,
+        http: bool,
+    ) -> Self {
         let arena_path = dir.join("arena.toml");
         std::fs::write(&arena_path, arena.to_toml()).unwrap();
         let cfg_path = dir.join("league.toml");
@@ -98,7 +110,7 @@ impl Coordinator {
             .arg(&arena_path)
             .arg("--db")
             .arg(db)
-            .args(["--listen", "127.0.0.1:0"])
+            .args(["--listen", listen])
             .args(if http {
                 &["--http", "127.0.0.1:0"][..]
             } else {
