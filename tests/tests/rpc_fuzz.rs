@@ -5,8 +5,10 @@
 //! Each request is a valid message whose encoding was mutated (`arena::fuzz`) and decoded again
 //! where protobuf still parses it (otherwise the valid message itself), sent with no token, a
 //! garbage token, or the worker's or learner's; AddPlayer is also sent with the admin's (its
-//! validation is what is fuzzed; players it adds are new rows). `FUZZ_CASES=N` runs N cases
-//! per RPC (CI: 300).
+//! validation is what is fuzzed; players it adds are new rows). The streaming RPCs get the same:
+//! uploads of one to three mutated trajectory chunks of a match under its live lease, mutated
+//! publish streams, checkpoint fetches and subscriptions, each bounded in time. `FUZZ_CASES=N`
+//! runs N cases per RPC (CI: 300).
 
 use arena::fuzz::{Mutator, cases};
 use league::config::LeagueConfig;
@@ -259,6 +261,236 @@ async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_the
         before.players.len(),
         after.players.len()
     );
+    let _ = stop.send(());
+    server.await.unwrap().unwrap();
+}
+
+/// A request carrying `msg` with a random token choice: none, garbage, or `tokens[k]`.
+fn with_token<T>(pick: &mut impl Rng, msg: T, tokens: &[&str]) -> tonic::Request<T> {
+    let k = pick.random_range(0..tokens.len() + 2);
+    match k {
+        0 => tonic::Request::new(msg),
+        1 => proto::authed(msg, "garbage-token-that-is-long").unwrap(),
+        k => proto::authed(msg, tokens[k - 2]).unwrap(),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("league.sqlite");
+    let store = storage::Store::open(&db).await.unwrap();
+    let mut cfg = LeagueConfig::with_tokens(db.clone(), TOKENS[0], TOKENS[1], TOKENS[2]);
+    cfg.scheduler.enabled = false;
+    let arena = ArenaSpec {
+        version: "arena-test".into(),
+        config_toml: String::new(),
+        config_hash: "h".into(),
+    };
+    let league = League::new(store, cfg, arena);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}", listener.local_addr().unwrap());
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(league::server::run(listener, league, async {
+        let _ = stopped.await;
+    }));
+    let channel = proto::endpoint(&url).unwrap().connect().await.unwrap();
+    let mut users = LeagueServiceClient::new(channel.clone());
+    let mut workers = WorkerServiceClient::new(channel.clone());
+    let mut learners = LearnerServiceClient::new(channel);
+    let planner = v1::PlayerKind {
+        kind: Some(Kind::Planner(v1::PlannerParams::default())),
+    };
+    let mut ids = Vec::new();
+    for name in ["alpha", "beta"] {
+        let p = users
+            .add_player(
+                proto::authed(
+                    v1::AddPlayerRequest {
+                        name: name.into(),
+                        role: "main".into(),
+                        kind: Some(planner.clone()),
+                        checkpoint: vec![],
+                    },
+                    TOKENS[2],
+                )
+                .unwrap(),
+            )
+            .await
+            .unwrap()
+            .into_inner();
+        ids.push(p.player_id);
+    }
+    // A training match under a live lease, so uploads reach their checks past the lease.
+    let side_store = storage::Store::open(&db).await.unwrap();
+    side_store
+        .insert_match(
+            &storage::NewMatch {
+                match_id: "m-1".into(),
+                a: (ids[0].clone(), 1),
+                b: (ids[1].clone(), 1),
+                seed: 1,
+                arena_version: "arena-test".into(),
+                config_hash: "h".into(),
+                config_toml: String::new(),
+                code_revision: "test".into(),
+                trajectories: vec![ids[0].clone()],
+                ..Default::default()
+            },
+            1,
+        )
+        .await
+        .unwrap();
+    let reg = workers
+        .register(
+            proto::authed(
+                v1::RegisterRequest {
+                    hostname: "h".into(),
+                    cores: 1,
+                    arena_version: "arena-test".into(),
+                },
+                TOKENS[0],
+            )
+            .unwrap(),
+        )
+        .await
+        .unwrap()
+        .into_inner();
+    let lease = workers
+        .lease_matches(
+            proto::authed(
+                v1::LeaseRequest {
+                    worker_id: reg.worker_id.clone(),
+                    max_matches: 1,
+                },
+                TOKENS[0],
+            )
+            .unwrap(),
+        )
+        .await
+        .unwrap()
+        .into_inner();
+    let leased = &lease.matches[0];
+    let before = proto::all_players(&mut users, true).await.unwrap();
+
+    let (obs, act, sig, steps) = (4usize, 2usize, 3usize, 5usize);
+    let chunk = v1::TrajectoryChunk {
+        match_id: leased.match_id.clone(),
+        player_id: ids[0].clone(),
+        version: 1,
+        obs_dim: obs as u32,
+        act_dim: act as u32,
+        observations: vec![0.5; obs * steps],
+        actions: vec![0.1; act * steps],
+        log_probs: vec![-1.0; steps],
+        rewards: vec![0.0; steps],
+        dones: vec![false; steps],
+        values: vec![0.2; steps],
+        means: vec![0.0; act * steps],
+        log_std: vec![-1.0; act],
+        signals_dim: sig as u32,
+        signals: vec![0.0; sig * steps],
+        bootstrap_value: Some(0.3),
+        lease_id: leased.lease_id.clone(),
+    };
+    let publish = v1::PublishChunk {
+        learner_id: "l-1".into(),
+        checkpoint_sha256: "0".repeat(64),
+        data: vec![7; 64],
+    };
+    let limit = std::time::Duration::from_secs(10);
+    let mut m = Mutator::new(21);
+    let mut pick = rand_chacha::ChaCha8Rng::seed_from_u64(22);
+    let mut answered = [0usize; 4];
+    let mut upload_outcomes = std::collections::BTreeMap::new();
+    for _ in 0..cases() {
+        // UploadTrajectories: one to three chunks, mostly with the worker's token.
+        let n = pick.random_range(1..4);
+        let chunks: Vec<v1::TrajectoryChunk> = (0..n).map(|_| mutated(&mut m, &chunk)).collect();
+        let req = with_token(
+            &mut pick,
+            tokio_stream::iter(chunks),
+            &[TOKENS[0], TOKENS[0], TOKENS[1]],
+        );
+        let out = tokio::time::timeout(limit, workers.upload_trajectories(req))
+            .await
+            .expect("UploadTrajectories answered in time")
+            .map(|_| ());
+        chosen("upload_trajectories", &out);
+        let why = match &out {
+            Ok(()) => "ok".to_string(),
+            Err(e) => format!(
+                "{:?}: {}",
+                e.code(),
+                e.message().chars().take(24).collect::<String>()
+            ),
+        };
+        *upload_outcomes.entry(why).or_insert(0usize) += 1;
+        answered[0] += 1;
+        // PublishVersion: mutated chunks, mostly with the learner's token.
+        let chunks: Vec<v1::PublishChunk> = (0..n).map(|_| mutated(&mut m, &publish)).collect();
+        let req = with_token(
+            &mut pick,
+            tokio_stream::iter(chunks),
+            &[TOKENS[1], TOKENS[1], TOKENS[0]],
+        );
+        let out = tokio::time::timeout(limit, learners.publish_version(req))
+            .await
+            .expect("PublishVersion answered in time")
+            .map(|_| ());
+        chosen("publish_version", &out);
+        answered[1] += 1;
+        // FetchCheckpoint: read the stream to its end.
+        let msg = mutated(
+            &mut m,
+            &v1::FetchCheckpointRequest {
+                checkpoint_sha256: "0".repeat(64),
+            },
+        );
+        let req = with_token(&mut pick, msg, &[TOKENS[0], TOKENS[1]]);
+        let out = tokio::time::timeout(limit, async {
+            let mut s = workers.fetch_checkpoint(req).await?.into_inner();
+            while s.message().await?.is_some() {}
+            Ok::<(), tonic::Status>(())
+        })
+        .await
+        .expect("FetchCheckpoint answered in time");
+        chosen("fetch_checkpoint", &out);
+        answered[2] += 1;
+        // SubscribeTrajectories of a learner that never attached.
+        let msg = mutated(
+            &mut m,
+            &v1::SubscribeRequest {
+                learner_id: "l-1".into(),
+            },
+        );
+        let req = with_token(&mut pick, msg, &[TOKENS[1], TOKENS[0]]);
+        let out = tokio::time::timeout(limit, learners.subscribe_trajectories(req))
+            .await
+            .expect("SubscribeTrajectories answered in time")
+            .map(|_| ());
+        chosen("subscribe_trajectories", &out);
+        answered[3] += 1;
+    }
+    // WatchEvents opened and dropped many times.
+    for _ in 0..cases().min(100) {
+        let w = users.watch_events(v1::WatchEventsRequest {}).await.unwrap();
+        drop(w);
+    }
+
+    assert!(!server.is_finished(), "the server stopped");
+    users.get_status(v1::GetStatusRequest {}).await.unwrap();
+    let after = proto::all_players(&mut users, true).await.unwrap();
+    assert_eq!(after.players, before.players, "a stored player changed");
+    assert_eq!(after.versions, before.versions, "a version was published");
+    let (status, _) = side_store.match_status("m-1").await.unwrap();
+    assert_eq!(status, "leased", "uploads leave the match as it was");
+    eprintln!(
+        "streaming RPCs: {} uploads, {} publishes, {} checkpoint fetches, {} subscriptions, all \
+         answered with a status the server chose",
+        answered[0], answered[1], answered[2], answered[3]
+    );
+    eprintln!("upload outcomes: {upload_outcomes:#?}");
     let _ = stop.send(());
     server.await.unwrap().unwrap();
 }
