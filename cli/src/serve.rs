@@ -40,6 +40,15 @@ pub struct ServeArgs {
     /// address (e.g. 127.0.0.1:8080; plain HTTP). Off unless set here or in `[http]`.
     #[arg(long, env = "LEAGUE_HTTP")]
     pub http: Option<String>,
+    /// TLS certificate chain (PEM, leaf first): with --tls-key, the port speaks TLS only.
+    #[arg(long, env = "LEAGUE_TLS_CERT")]
+    pub tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM) of --tls-cert.
+    #[arg(long, env = "LEAGUE_TLS_KEY")]
+    pub tls_key: Option<PathBuf>,
+    /// CA certificates (PEM): clients must present a certificate signed by one (mutual TLS).
+    #[arg(long, env = "LEAGUE_TLS_CLIENT_CA")]
+    pub client_ca: Option<PathBuf>,
     /// Log JSON lines.
     #[arg(long)]
     pub log_json: bool,
@@ -68,6 +77,15 @@ impl ServeArgs {
             (&mut cfg.tokens.worker, &self.worker_token),
             (&mut cfg.tokens.learner, &self.learner_token),
             (&mut cfg.tokens.admin, &self.admin_token),
+        ] {
+            if let Some(v) = v {
+                *slot = v.clone();
+            }
+        }
+        for (slot, v) in [
+            (&mut cfg.tls.cert_pem, &self.tls_cert),
+            (&mut cfg.tls.key_pem, &self.tls_key),
+            (&mut cfg.tls.client_ca_pem, &self.client_ca),
         ] {
             if let Some(v) = v {
                 *slot = v.clone();

@@ -48,6 +48,9 @@ pub struct TlsConfig {
     pub cert_pem: PathBuf,
     /// Its private key (PEM).
     pub key_pem: PathBuf,
+    /// CA certificates (PEM) whose client certificates the server requires (mutual TLS);
+    /// empty: clients need no certificate, only their token.
+    pub client_ca_pem: PathBuf,
 }
 
 impl TlsConfig {
@@ -226,6 +229,9 @@ impl LeagueConfig {
         let tls = &self.tls;
         if tls.cert_pem.as_os_str().is_empty() != tls.key_pem.as_os_str().is_empty() {
             return Err("tls.cert_pem and tls.key_pem are set together or not at all".into());
+        }
+        if !tls.client_ca_pem.as_os_str().is_empty() && !tls.enabled() {
+            return Err("tls.client_ca_pem needs tls.cert_pem and tls.key_pem".into());
         }
         let lim = &self.limits;
         for (name, v) in [

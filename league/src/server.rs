@@ -122,9 +122,14 @@ pub async fn run(
         };
         let identity =
             tonic::transport::Identity::from_pem(read(&tls.cert_pem)?, read(&tls.key_pem)?);
-        builder =
-            builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))?;
-        tracing::info!(cert = %tls.cert_pem.display(), "TLS on");
+        let mut server_tls = tonic::transport::ServerTlsConfig::new().identity(identity);
+        let mutual = !tls.client_ca_pem.as_os_str().is_empty();
+        if mutual {
+            let ca = tonic::transport::Certificate::from_pem(read(&tls.client_ca_pem)?);
+            server_tls = server_tls.client_ca_root(ca);
+        }
+        builder = builder.tls_config(server_tls)?;
+        tracing::info!(cert = %tls.cert_pem.display(), client_certificates = mutual, "TLS on");
     }
     let served = builder
         .max_concurrent_streams(limits.connection_streams_max)

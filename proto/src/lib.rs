@@ -90,17 +90,66 @@ pub const KEEPALIVE_TIMEOUT_MS: u64 = 20_000;
 /// `https://` coordinator URLs, besides the public web roots (a league's private CA).
 pub const TLS_CA_ENV: &str = "LEAGUE_TLS_CA";
 
+/// The environment variables naming a client's certificate chain and key (PEM files), which it
+/// presents to a coordinator that requires client certificates (mutual TLS).
+pub const TLS_CLIENT_CERT_ENV: &str = "LEAGUE_TLS_CLIENT_CERT";
+/// See [`TLS_CLIENT_CERT_ENV`].
+pub const TLS_CLIENT_KEY_ENV: &str = "LEAGUE_TLS_CLIENT_KEY";
+
+/// A client's TLS files: the CA it trusts besides the public roots, and its own certificate
+/// and key for mutual TLS (both or neither).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ClientTls {
+    /// PEM CA certificates to trust.
+    pub ca: Option<std::path::PathBuf>,
+    /// PEM certificate chain to present.
+    pub cert: Option<std::path::PathBuf>,
+    /// PEM private key of `cert`.
+    pub key: Option<std::path::PathBuf>,
+}
+
+impl ClientTls {
+    /// The files the environment names ([`TLS_CA_ENV`], [`TLS_CLIENT_CERT_ENV`],
+    /// [`TLS_CLIENT_KEY_ENV`]).
+    pub fn from_env() -> Self {
+        let path = |k: &str| std::env::var_os(k).map(std::path::PathBuf::from);
+        Self {
+            ca: path(TLS_CA_ENV),
+            cert: path(TLS_CLIENT_CERT_ENV),
+            key: path(TLS_CLIENT_KEY_ENV),
+        }
+    }
+}
+
 /// The endpoint every client of the coordinator connects through: connect and call timeouts
-/// and HTTP/2 keepalive as above, no Nagle delay; for an `https://` URL, TLS trusting the public
-/// web roots and the CA file named by [`TLS_CA_ENV`], if set.
+/// and HTTP/2 keepalive as above, no Nagle delay; for an `https://` URL, TLS with the files the
+/// environment names ([`ClientTls::from_env`]).
 pub fn endpoint(url: &str) -> Result<tonic::transport::Endpoint, EndpointError> {
-    let ca = match std::env::var_os(TLS_CA_ENV) {
-        Some(p) => Some(std::fs::read(&p).map_err(|e| {
-            EndpointError::Ca(format!("{TLS_CA_ENV}={}: {e}", p.to_string_lossy()))
-        })?),
-        None => None,
+    endpoint_with_tls(url, &ClientTls::from_env())
+}
+
+/// [`endpoint`] with these TLS files.
+pub fn endpoint_with_tls(
+    url: &str,
+    tls: &ClientTls,
+) -> Result<tonic::transport::Endpoint, EndpointError> {
+    let read = |p: &Option<std::path::PathBuf>| {
+        p.as_ref()
+            .map(|p| {
+                std::fs::read(p).map_err(|e| EndpointError::Ca(format!("{}: {e}", p.display())))
+            })
+            .transpose()
     };
-    Ok(endpoint_with_ca(url, ca.as_deref())?)
+    let identity = match (read(&tls.cert)?, read(&tls.key)?) {
+        (Some(c), Some(k)) => Some(tonic::transport::Identity::from_pem(c, k)),
+        (None, None) => None,
+        _ => {
+            return Err(EndpointError::Ca(
+                "a client certificate needs its key, and a key its certificate".into(),
+            ));
+        }
+    };
+    Ok(endpoint_with(url, read(&tls.ca)?.as_deref(), identity)?)
 }
 
 /// Why [`endpoint`] could not build an endpoint.
@@ -109,8 +158,8 @@ pub enum EndpointError {
     /// The URL or the TLS settings were refused.
     #[error(transparent)]
     Transport(#[from] tonic::transport::Error),
-    /// The CA file of [`TLS_CA_ENV`] could not be read.
-    #[error("reading the TLS CA: {0}")]
+    /// A TLS file could not be read, or a certificate came without its key.
+    #[error("TLS files: {0}")]
     Ca(String),
 }
 
@@ -119,6 +168,16 @@ pub enum EndpointError {
 pub fn endpoint_with_ca(
     url: &str,
     ca_pem: Option<&[u8]>,
+) -> Result<tonic::transport::Endpoint, tonic::transport::Error> {
+    endpoint_with(url, ca_pem, None)
+}
+
+/// [`endpoint_with_ca`] presenting `identity` (a client certificate and key) when the server
+/// asks for one.
+pub fn endpoint_with(
+    url: &str,
+    ca_pem: Option<&[u8]>,
+    identity: Option<tonic::transport::Identity>,
 ) -> Result<tonic::transport::Endpoint, tonic::transport::Error> {
     use std::time::Duration;
     let ms = Duration::from_millis;
@@ -133,6 +192,9 @@ pub fn endpoint_with_ca(
         let mut tls = tonic::transport::ClientTlsConfig::new().with_webpki_roots();
         if let Some(pem) = ca_pem {
             tls = tls.ca_certificate(tonic::transport::Certificate::from_pem(pem));
+        }
+        if let Some(id) = identity {
+            tls = tls.identity(id);
         }
         e = e.tls_config(tls)?;
     }

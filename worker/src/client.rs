@@ -27,6 +27,8 @@ pub struct WorkerConfig {
     pub cache_dir: std::path::PathBuf,
     /// Serve each policy's forward passes batched across the slots (`crate::policy_nets`).
     pub batched_inference: bool,
+    /// TLS files for an `https://` coordinator.
+    pub tls: proto::ClientTls,
 }
 
 /// The worker's command line (the `worker` binary and `league worker`).
@@ -54,6 +56,15 @@ pub struct WorkerArgs {
     /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
     #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
     pub cache_dir: Option<std::path::PathBuf>,
+    /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
+    #[arg(long, env = "LEAGUE_TLS_CA")]
+    pub ca: Option<std::path::PathBuf>,
+    /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
+    #[arg(long, env = "LEAGUE_TLS_CLIENT_CERT")]
+    pub client_cert: Option<std::path::PathBuf>,
+    /// Private key (PEM) of --client-cert.
+    #[arg(long, env = "LEAGUE_TLS_CLIENT_KEY")]
+    pub client_key: Option<std::path::PathBuf>,
     /// Serve Prometheus metrics (matches played and failed, per-match wall time) on
     /// `/metrics` at this address, e.g. 127.0.0.1:9101. Off unless set.
     #[arg(long, env = "LEAGUE_WORKER_METRICS")]
@@ -89,6 +100,11 @@ impl WorkerArgs {
                 .clone()
                 .unwrap_or_else(crate::checkpoints::CheckpointCache::default_dir),
             batched_inference: self.batched_inference,
+            tls: proto::ClientTls {
+                ca: self.ca.clone(),
+                cert: self.client_cert.clone(),
+                key: self.client_key.clone(),
+            },
         }
     }
 }
@@ -118,9 +134,13 @@ pub async fn run_until_signal(args: &WorkerArgs) -> Result<u64, Status> {
 /// Reconnect backoff bounds (ms).
 pub const BACKOFF_MS: [u64; 2] = [200, 5_000];
 
-async fn connect(url: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Option<Channel> {
+async fn connect(
+    url: &str,
+    tls: &proto::ClientTls,
+    stop: &tokio::sync::watch::Receiver<bool>,
+) -> Option<Channel> {
     let mut wait = BACKOFF_MS[0];
-    let endpoint = match proto::endpoint(url) {
+    let endpoint = match proto::endpoint_with_tls(url, tls) {
         Ok(e) => e,
         Err(e) => {
             tracing::error!(%url, error = %e, "no endpoint for the coordinator");
@@ -171,7 +191,7 @@ pub async fn run(
 ) -> Result<u64, Status> {
     let mut done = 0u64;
     loop {
-        let Some(channel) = connect(&cfg.coordinator, &stop).await else {
+        let Some(channel) = connect(&cfg.coordinator, &cfg.tls, &stop).await else {
             break;
         };
         match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {
