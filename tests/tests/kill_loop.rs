@@ -82,7 +82,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let log = |name: &str, n: usize| dir.path().join(format!("{name}-{n}.log"));
     let mut logs = vec![log("a", 0), log("b", 0)];
     let mut a = Worker::start(&url, "a", 1, &[], &logs[0]);
-    let _b = Worker::start(&url, "b", 1, &[], &logs[1]);
+    let mut b = Worker::start(&url, "b", 1, &[], &logs[1]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
     let mut recoveries = Vec::new();
     let started = Instant::now();
@@ -116,10 +116,8 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     }
     // Quiet: the workers finish what they hold and leave; then the leases they may have left
     // behind (a killed worker's) run out.
-    for w in [&mut a] {
-        w.stop();
-    }
-    drop(_b);
+    a.stop();
+    b.stop();
     let mut c = client(&url).await;
     tokio::time::sleep(Duration::from_millis(2 * LEASE_MS + 500)).await;
     let status = c
