@@ -953,6 +953,26 @@ impl Arena {
         self.output.done = self.referee.is_over();
     }
 
+    /// The humanoids' link names in [`Arena::link_poses`]'s order, each with the index of its
+    /// parent link there (None for the root): the skeleton a viewer draws.
+    pub fn link_tree(&self) -> (Vec<String>, Vec<Option<usize>>) {
+        let names: Vec<String> = self
+            .link_poses(Side::A)
+            .map(|(n, _)| n.to_string())
+            .collect();
+        let joints = &self.robot().urdf.joints;
+        let parents = names
+            .iter()
+            .map(|n| {
+                joints
+                    .iter()
+                    .find(|j| &j.child.link == n)
+                    .and_then(|j| names.iter().position(|m| *m == j.parent.link))
+            })
+            .collect();
+        (names, parents)
+    }
+
     /// Every link's world pose of one humanoid, in the robot's link order (for export/render).
     pub fn link_poses(&self, side: Side) -> impl Iterator<Item = (&str, Pose)> + '_ {
         let h = &self.world.humanoids[side.index()];

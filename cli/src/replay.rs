@@ -62,14 +62,7 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
         .with_context(|| format!("match {match_id}"))?;
     let players = store.list_players().await?;
     store.close().await;
-    let spec = v1::MatchSpec {
-        match_id: m.spec.match_id.clone(),
-        sides: league::convert::sides_msg(&m, &players),
-        seed: m.spec.seed,
-        arena_config_toml: m.spec.config_toml.clone(),
-        config_hash: m.spec.config_hash.clone(),
-        ..Default::default()
-    };
+    let spec = league::convert::match_spec_msg(&m, &players);
     Ok((spec, m))
 }
 

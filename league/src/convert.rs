@@ -155,6 +155,19 @@ fn player_kind(p: &PlayerRow) -> Option<v1::PlayerKind> {
     kind
 }
 
+/// The worker's spec of a stored match (what a replay plays again): its sides with their
+/// kinds, seed and arena config.
+pub fn match_spec_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::MatchSpec {
+    v1::MatchSpec {
+        match_id: m.spec.match_id.clone(),
+        sides: sides_msg(m, players),
+        seed: m.spec.seed,
+        arena_config_toml: m.spec.config_toml.clone(),
+        config_hash: m.spec.config_hash.clone(),
+        ..Default::default()
+    }
+}
+
 /// The protobuf of a stored match; `players` gives the sides' kinds. A stored events summary
 /// that does not decode is DATA_LOSS naming the match.
 pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Status> {

@@ -444,14 +444,7 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
         ));
     }
     let players = store.list_players().await?;
-    let spec = v1::MatchSpec {
-        match_id: m.spec.match_id.clone(),
-        sides: crate::convert::sides_msg(&m, &players),
-        seed: m.spec.seed,
-        arena_config_toml: m.spec.config_toml.clone(),
-        config_hash: m.spec.config_hash.clone(),
-        ..Default::default()
-    };
+    let spec = crate::convert::match_spec_msg(&m, &players);
     let mut checkpoints = Vec::new();
     for side in &spec.sides {
         if let Some(v1::player_kind::Kind::Policy(p)) =

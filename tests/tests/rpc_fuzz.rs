@@ -44,8 +44,17 @@ fn chosen(rpc: &str, r: &Result<(), tonic::Status>) {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_they_should_not() {
+/// The server half of a running coordinator.
+type Served = tokio::task::JoinHandle<Result<(), Box<dyn std::error::Error + Send + Sync>>>;
+
+/// A coordinator in this process on a fresh file, its scheduler off: its folder, URL, stop
+/// switch and server task.
+async fn serve() -> (
+    tempfile::TempDir,
+    String,
+    tokio::sync::oneshot::Sender<()>,
+    Served,
+) {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let store = storage::Store::open(&db).await.unwrap();
@@ -63,6 +72,12 @@ async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_the
     let server = tokio::spawn(league::server::run(listener, league, async {
         let _ = stopped.await;
     }));
+    (dir, url, stop, server)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_they_should_not() {
+    let (_dir, url, stop, server) = serve().await;
     let channel = proto::endpoint(&url).unwrap().connect().await.unwrap();
     let mut users = LeagueServiceClient::new(channel.clone());
     let mut workers = WorkerServiceClient::new(channel.clone());
@@ -277,23 +292,8 @@ fn with_token<T>(pick: &mut impl Rng, msg: T, tokens: &[&str]) -> tonic::Request
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_nothing() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, url, stop, server) = serve().await;
     let db = dir.path().join("league.sqlite");
-    let store = storage::Store::open(&db).await.unwrap();
-    let mut cfg = LeagueConfig::with_tokens(db.clone(), TOKENS[0], TOKENS[1], TOKENS[2]);
-    cfg.scheduler.enabled = false;
-    let arena = ArenaSpec {
-        version: "arena-test".into(),
-        config_toml: String::new(),
-        config_hash: "h".into(),
-    };
-    let league = League::new(store, cfg, arena);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = stopped.await;
-    }));
     let channel = proto::endpoint(&url).unwrap().connect().await.unwrap();
     let mut users = LeagueServiceClient::new(channel.clone());
     let mut workers = WorkerServiceClient::new(channel.clone());

@@ -97,22 +97,7 @@ impl Recorder {
     fn new(arena: &Arena, match_id: &str) -> Self {
         let cfg = arena.config();
         let t = &cfg.table;
-        let link_names: Vec<String> = arena
-            .link_poses(Side::A)
-            .map(|(n, _)| n.to_string())
-            .collect();
-        let robot = arena.robot();
-        let parents = link_names
-            .iter()
-            .map(|n| {
-                robot
-                    .urdf
-                    .joints
-                    .iter()
-                    .find(|j| &j.child.link == n)
-                    .and_then(|j| link_names.iter().position(|m| *m == j.parent.link))
-            })
-            .collect();
+        let (link_names, parents) = arena.link_tree();
         let dt = cfg.physics.control_dt_s();
         let every = ((1.0 / TRACK_FPS) / dt).round().max(1.0) as u64;
         Self {

@@ -69,22 +69,7 @@ pub fn record_with(
     rally: u32,
 ) -> Result<Recording, ArenaError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
-    let robot = arena.robot().clone();
-    let link_names: Vec<String> = arena
-        .link_poses(Side::A)
-        .map(|(n, _)| n.to_string())
-        .collect();
-    let parents = link_names
-        .iter()
-        .map(|n| {
-            robot
-                .urdf
-                .joints
-                .iter()
-                .find(|j| &j.child.link == n)
-                .and_then(|j| link_names.iter().position(|m| *m == j.parent.link))
-        })
-        .collect();
+    let (link_names, parents) = arena.link_tree();
     let mut rows = Vec::new();
     let mut recording = false;
     while arena.time_s() < SEARCH_SIM_S_MAX && !arena.output().done {
