@@ -49,6 +49,10 @@ pub struct BenchArgs {
     /// Calls per dashboard read timed.
     #[arg(long, default_value_t = 50)]
     pub page_calls: usize,
+    /// Serve the results and GetRatings phases over TLS (a certificate for localhost from a CA
+    /// the benchmark makes), the clients trusting that CA.
+    #[arg(long)]
+    pub tls: bool,
 }
 
 struct Durations {
@@ -282,12 +286,39 @@ fn time_pages(addr: &str, paths: &[String], calls: usize) -> Result<Vec<PageTimi
     Ok(out)
 }
 
-/// A coordinator on `cfg` (and its dashboard, when `dashboard`): its gRPC URL, the dashboard's
-/// address, the stop switch and the server task.
+/// A channel to the coordinator at `url`, trusting `ca_pem` for `https://` (the benchmark's
+/// own CA).
+async fn bench_channel(url: &str, ca_pem: Option<&str>) -> Result<tonic::transport::Channel> {
+    Ok(proto::endpoint_with_ca(url, ca_pem.map(str::as_bytes))?
+        .connect()
+        .await?)
+}
+
+/// A CA and a certificate for `localhost` it signed, written as `cert.pem` and `key.pem` into
+/// `dir`: the CA's PEM and the two paths.
+fn bench_certificates(dir: &Path) -> Result<(String, std::path::PathBuf, std::path::PathBuf)> {
+    let ca_key = rcgen::KeyPair::generate()?;
+    let mut ca_params = rcgen::CertificateParams::new(Vec::<String>::new())?;
+    ca_params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
+    let ca = ca_params.self_signed(&ca_key)?;
+    let issuer = rcgen::Issuer::new(ca_params, ca_key);
+    let key = rcgen::KeyPair::generate()?;
+    let cert =
+        rcgen::CertificateParams::new(vec!["localhost".to_string()])?.signed_by(&key, &issuer)?;
+    let (c, k) = (dir.join("cert.pem"), dir.join("key.pem"));
+    std::fs::write(&c, cert.pem())?;
+    std::fs::write(&k, key.serialize_pem())?;
+    Ok((ca.pem(), c, k))
+}
+
+/// A coordinator on `cfg` (and its dashboard, when `dashboard`): its gRPC URL (`https://` when
+/// `cfg` has TLS, its clients trusting `ca_pem`), the dashboard's address, the stop switch and
+/// the server task.
 async fn start(
     cfg: LeagueConfig,
     spec: league::core::ArenaSpec,
     dashboard: bool,
+    ca_pem: Option<&str>,
 ) -> Result<(
     String,
     Option<String>,
@@ -295,7 +326,11 @@ async fn start(
     tokio::task::JoinHandle<Result<()>>,
 )> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
-    let url = format!("http://{}", listener.local_addr()?);
+    let url = if cfg.tls.enabled() {
+        format!("https://localhost:{}", listener.local_addr()?.port())
+    } else {
+        format!("http://{}", listener.local_addr()?)
+    };
     let http = if dashboard {
         Some(tokio::net::TcpListener::bind("127.0.0.1:0").await?)
     } else {
@@ -318,8 +353,11 @@ async fn start(
     ));
     // Ready once the league answers (the store is open and the first fit done).
     for _ in 0..1_200 {
-        if let Ok(mut c) = connect(&url).await
-            && c.get_status(v1::GetStatusRequest {}).await.is_ok()
+        if let Ok(ch) = bench_channel(&url, ca_pem).await
+            && v1::league_service_client::LeagueServiceClient::new(ch)
+                .get_status(v1::GetStatusRequest {})
+                .await
+                .is_ok()
         {
             break;
         }
@@ -332,7 +370,7 @@ async fn start(
 /// answers, and until a worker that registers then leases its first match.
 async fn restart_to_first_lease(db: &Path, spec: &league::core::ArenaSpec) -> Result<(f64, f64)> {
     let t = Instant::now();
-    let (url, _, stop, server) = start(bench_config(db, true), spec.clone(), false).await?;
+    let (url, _, stop, server) = start(bench_config(db, true), spec.clone(), false, None).await?;
     let up = t.elapsed().as_secs_f64();
     let mut c = WorkerServiceClient::new(
         tonic::transport::Endpoint::from_shared(url)?
@@ -379,7 +417,7 @@ async fn worker_rate(
 ) -> Result<(f64, u64)> {
     let db = dir.join(format!("rate-{tag}.sqlite"));
     let spec = crate::arena_spec(None)?;
-    let (url, _, stop, server) = start(bench_config(&db, true), spec, false).await?;
+    let (url, _, stop, server) = start(bench_config(&db, true), spec, false, None).await?;
     let mut c = connect(&url).await?;
     for (name, role) in [("planner", "anchor"), ("planner-b", "main")] {
         c.add_player(admin(
@@ -442,14 +480,24 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     let ids = seed(&db, a, &spec).await?;
     let seed_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let (url, web, stop, server) =
-        start(bench_config(&db, false), spec.clone(), a.dashboard).await?;
+    let mut cfg = bench_config(&db, false);
+    let ca = if a.tls {
+        let (ca, cert, key) = bench_certificates(dir.path())?;
+        cfg.tls.cert_pem = cert;
+        cfg.tls.key_pem = key;
+        Some(ca)
+    } else {
+        None
+    };
+    let ca = ca.as_deref();
+    let (url, web, stop, server) = start(cfg, spec.clone(), a.dashboard, ca).await?;
     let start_s = t.elapsed().as_secs_f64();
     progress(&format!(
         "coordinator up in {start_s:.2} s; reporting {} results from {} workers",
         d.results, a.reporters
     ));
-    let mut c0 = connect(&url).await?;
+    let mut c0 =
+        v1::league_service_client::LeagueServiceClient::new(bench_channel(&url, ca).await?);
     // A league that has been running: the background Bradley-Terry fit over the stored log has
     // landed (afterwards it refits at most a fifth of one core).
     let t = Instant::now();
@@ -482,11 +530,7 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     // One connection per simulated worker, as separate worker processes would have.
     let mut channels = Vec::with_capacity(a.reporters);
     for _ in 0..a.reporters {
-        channels.push(
-            tonic::transport::Endpoint::from_shared(url.clone())?
-                .connect()
-                .await?,
-        );
+        channels.push(bench_channel(&url, ca).await?);
     }
     let t = Instant::now();
     let tasks: Vec<_> = channels
@@ -503,7 +547,8 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     progress(&format!(
         "{reported} results in {results_s:.2} s: {results_per_s:.0}/s"
     ));
-    let mut c = connect(&url).await?;
+    let mut c = v1::league_service_client::LeagueServiceClient::new(bench_channel(&url, ca).await?)
+        .max_decoding_message_size(64 * 1024 * 1024);
     let mut lat = Vec::with_capacity(d.ratings_calls);
     for _ in 0..d.ratings_calls {
         let t = Instant::now();
@@ -578,6 +623,14 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         "  restart on the stored league (scheduler on): answering after {restart_up_s:.2} s, a new worker's first lease after {restart_lease_s:.2} s"
     );
     println!(
+        "  transport: {}",
+        if a.tls {
+            "TLS (rustls; a certificate from the benchmark's CA)"
+        } else {
+            "plaintext"
+        }
+    );
+    println!(
         "  results accepted/s: {results_per_s:.0}  ({reported} ReportResult calls from {} concurrent workers, each acknowledged after commit)",
         a.reporters
     );
@@ -616,7 +669,7 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
                 "matches_per_hour_two_workers": two, "two_worker_slots_each": half,
                 "scaling_two_workers": two / one.max(1e-9),
                 "worker_window_s": d.worker_window.as_secs(),
-                "dashboard": a.dashboard, "dashboard_reads": pages,
+                "dashboard": a.dashboard, "dashboard_reads": pages, "tls": a.tls,
                 "restart_answering_s": restart_up_s, "restart_first_lease_s": restart_lease_s,
             })
         );
