@@ -3,8 +3,9 @@
 //! server-sent events, match replays re-simulated on demand, `/metrics` for Prometheus and
 //! `/healthz`, on their own HTTP port ([`crate::config::HttpConfig`]).
 //!
-//! Every read goes through the same LeagueService code the gRPC API runs ([`LeagueApi`]), so a
-//! page shows exactly what GetRatings, ListMatches and the rest return. Replays need the arena
+//! Every read that gRPC also serves goes through the same LeagueService code ([`LeagueApi`]),
+//! so a page shows exactly what GetRatings, ListMatches and the rest return; the rest (rating
+//! history, workers, LLR traces) reads the store's read pool. Replays need the arena
 //! and the players, which this crate never imports: the command that composes the crates hands
 //! in a [`Replayer`].
 

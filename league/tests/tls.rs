@@ -9,19 +9,10 @@ use proto::v1::league_service_client::LeagueServiceClient;
 async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not() {
     let dir = tempfile::tempdir().unwrap();
     // A CA and a server certificate for localhost signed by it.
-    let ca_key = rcgen::KeyPair::generate().unwrap();
-    let mut ca_params = rcgen::CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca_params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
-    let ca = ca_params.self_signed(&ca_key).unwrap();
-    let issuer = rcgen::Issuer::new(ca_params, ca_key);
-    let key = rcgen::KeyPair::generate().unwrap();
-    let cert = rcgen::CertificateParams::new(vec!["localhost".to_string()])
-        .unwrap()
-        .signed_by(&key, &issuer)
-        .unwrap();
+    let (ca_pem, cert, key) = ca_and_leaf("localhost");
     let (cert_pem, key_pem) = (dir.path().join("cert.pem"), dir.path().join("key.pem"));
-    std::fs::write(&cert_pem, cert.pem()).unwrap();
-    std::fs::write(&key_pem, key.serialize_pem()).unwrap();
+    std::fs::write(&cert_pem, cert).unwrap();
+    std::fs::write(&key_pem, key).unwrap();
 
     let db = dir.path().join("league.sqlite");
     let (w, l, a) = (
@@ -51,7 +42,6 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
     }));
 
     let url = format!("https://localhost:{port}");
-    let ca_pem = ca.pem();
     let trusted = proto::endpoint_with_ca(&url, Some(ca_pem.as_bytes()))
         .unwrap()
         .connect()

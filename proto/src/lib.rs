@@ -136,7 +136,7 @@ pub fn endpoint_with_tls(
     let read = |p: &Option<std::path::PathBuf>| {
         p.as_ref()
             .map(|p| {
-                std::fs::read(p).map_err(|e| EndpointError::Ca(format!("{}: {e}", p.display())))
+                std::fs::read(p).map_err(|e| EndpointError::Tls(format!("{}: {e}", p.display())))
             })
             .transpose()
     };
@@ -144,7 +144,7 @@ pub fn endpoint_with_tls(
         (Some(c), Some(k)) => Some(tonic::transport::Identity::from_pem(c, k)),
         (None, None) => None,
         _ => {
-            return Err(EndpointError::Ca(
+            return Err(EndpointError::Tls(
                 "a client certificate needs its key, and a key its certificate".into(),
             ));
         }
@@ -160,7 +160,7 @@ pub enum EndpointError {
     Transport(#[from] tonic::transport::Error),
     /// A TLS file could not be read, or a certificate came without its key.
     #[error("TLS files: {0}")]
-    Ca(String),
+    Tls(String),
 }
 
 /// [`endpoint`] trusting `ca_pem` (PEM CA certificates) for `https://` URLs instead of reading

@@ -49,27 +49,17 @@ async fn matches_done(
         .matches_done
 }
 
-/// A free loopback address (host:port).
-fn free_addr() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().to_string()
-}
-
 /// chromedriver on a free port, or None when it is not installed (and not required).
 fn chromedriver() -> Option<(Child, String)> {
     let required = std::env::var("LEAGUE_BROWSER_TESTS").is_ok_and(|v| v == "required");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let addr = free_addr();
     match Command::new("chromedriver")
-        .arg(format!("--port={port}"))
+        .arg(format!("--port={}", addr.rsplit_once(':').unwrap().1))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
     {
-        Ok(child) => Some((child, format!("http://127.0.0.1:{port}"))),
+        Ok(child) => Some((child, format!("http://{addr}"))),
         Err(e) => {
             assert!(
                 !required,

@@ -26,11 +26,6 @@ use rand::{Rng, SeedableRng};
 
 const LEASE_MS: u64 = 2_000;
 
-fn free_addr() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().to_string()
-}
-
 /// `(match id, score)` of every `reported` line in a worker's log.
 fn acknowledged(log: &Path) -> Vec<(String, [u32; 2])> {
     let text = std::fs::read_to_string(log).unwrap_or_default();

@@ -30,47 +30,55 @@ pub struct WorkerMetrics {
 impl WorkerMetrics {
     fn new() -> Self {
         let mut r = Registry::default();
-        let m = Self {
-            registry: Registry::default(),
-            matches_played: Counter::default(),
-            matches_failed: Counter::default(),
-            eval_jobs: Counter::default(),
-            sim_seconds: Counter::default(),
-            in_play: Gauge::default(),
+        fn registered<M: prometheus_client::registry::Metric + Clone>(
+            r: &mut Registry,
+            name: &str,
+            help: &str,
+            m: M,
+        ) -> M {
+            r.register(name, help, m.clone());
+            m
+        }
+        Self {
+            matches_played: registered(
+                &mut r,
+                "worker_matches_played",
+                "Matches played to the end",
+                Counter::default(),
+            ),
+            matches_failed: registered(
+                &mut r,
+                "worker_matches_failed",
+                "Matches or jobs that failed",
+                Counter::default(),
+            ),
+            eval_jobs: registered(
+                &mut r,
+                "worker_eval_jobs",
+                "Evaluation jobs played",
+                Counter::default(),
+            ),
+            sim_seconds: registered(
+                &mut r,
+                "worker_sim_seconds",
+                "Simulated seconds of the matches played",
+                Counter::default(),
+            ),
+            in_play: registered(
+                &mut r,
+                "worker_in_play",
+                "Matches and jobs in play now",
+                Gauge::default(),
+            ),
             // 0.25 s to about 70 min, doubling.
-            match_wall_seconds: Histogram::new(exponential_buckets(0.25, 2.0, 15)),
-        };
-        r.register(
-            "worker_matches_played",
-            "Matches played to the end",
-            m.matches_played.clone(),
-        );
-        r.register(
-            "worker_matches_failed",
-            "Matches or jobs that failed",
-            m.matches_failed.clone(),
-        );
-        r.register(
-            "worker_eval_jobs",
-            "Evaluation jobs played",
-            m.eval_jobs.clone(),
-        );
-        r.register(
-            "worker_sim_seconds",
-            "Simulated seconds of the matches played",
-            m.sim_seconds.clone(),
-        );
-        r.register(
-            "worker_in_play",
-            "Matches and jobs in play now",
-            m.in_play.clone(),
-        );
-        r.register(
-            "worker_match_wall_seconds",
-            "Wall time of each match or job",
-            m.match_wall_seconds.clone(),
-        );
-        Self { registry: r, ..m }
+            match_wall_seconds: registered(
+                &mut r,
+                "worker_match_wall_seconds",
+                "Wall time of each match or job",
+                Histogram::new(exponential_buckets(0.25, 2.0, 15)),
+            ),
+            registry: r,
+        }
     }
 
     /// Every metric in the OpenMetrics text format.

@@ -347,3 +347,9 @@ pub fn http_get(addr: &str, path: &str, token: Option<&str>) -> (u16, String) {
     let (code, body, _) = league_cli::bench::http_get(addr, path, token).unwrap();
     (code, body)
 }
+
+/// A free loopback address (host:port): bound by the OS, then released for a process to take.
+pub fn free_addr() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().to_string()
+}
