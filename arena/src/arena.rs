@@ -973,6 +973,34 @@ impl Arena {
         (names, parents)
     }
 
+    /// One humanoid's collision shapes, each in the frame of the link it is drawn with (the
+    /// first link, in [`Arena::link_poses`]'s order, on the shape's body): what a 3D viewer
+    /// draws, with each link's pose per frame.
+    pub fn link_shapes(&self, side: Side) -> Vec<LinkShape> {
+        let h = &self.world.humanoids[side.index()];
+        let mut seen = Vec::new();
+        let mut out = Vec::new();
+        for (i, l) in h.links.iter().enumerate() {
+            if seen.contains(&l.body) {
+                continue;
+            }
+            seen.push(l.body);
+            for &c in self.world.bodies[l.body].colliders() {
+                let co = &self.world.colliders[c];
+                let Some(shape) = ShapeKind::of(co.shape()) else {
+                    continue;
+                };
+                let in_body = co.position_wrt_parent().copied().unwrap_or_default();
+                out.push(LinkShape {
+                    link: i,
+                    local: l.offset.inverse() * in_body,
+                    shape,
+                });
+            }
+        }
+        out
+    }
+
     /// Every link's world pose of one humanoid, in the robot's link order (for export/render).
     pub fn link_poses(&self, side: Side) -> impl Iterator<Item = (&str, Pose)> + '_ {
         let h = &self.world.humanoids[side.index()];
@@ -983,4 +1011,69 @@ impl Arena {
             )
         })
     }
+}
+
+/// A primitive collision shape, in its own frame (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ShapeKind {
+    /// A sphere about the origin.
+    Ball {
+        /// Radius.
+        radius_m: f32,
+    },
+    /// A box about the origin.
+    Cuboid {
+        /// Half extents along x, y, z.
+        half_extents_m: [f32; 3],
+    },
+    /// A capsule around the segment from `a_m` to `b_m`.
+    Capsule {
+        /// One end of the axis.
+        a_m: [f32; 3],
+        /// The other end.
+        b_m: [f32; 3],
+        /// Radius.
+        radius_m: f32,
+    },
+    /// A cylinder along y about the origin.
+    Cylinder {
+        /// Half its length.
+        half_height_m: f32,
+        /// Radius.
+        radius_m: f32,
+    },
+}
+
+impl ShapeKind {
+    /// The primitive a collider's shape is, or None for other shapes (meshes, compounds).
+    fn of(shape: &dyn rapier3d::geometry::Shape) -> Option<Self> {
+        use rapier3d::geometry::TypedShape;
+        Some(match shape.as_typed_shape() {
+            TypedShape::Ball(b) => Self::Ball { radius_m: b.radius },
+            TypedShape::Cuboid(c) => Self::Cuboid {
+                half_extents_m: c.half_extents.to_array(),
+            },
+            TypedShape::Capsule(c) => Self::Capsule {
+                a_m: c.segment.a.to_array(),
+                b_m: c.segment.b.to_array(),
+                radius_m: c.radius,
+            },
+            TypedShape::Cylinder(c) => Self::Cylinder {
+                half_height_m: c.half_height,
+                radius_m: c.radius,
+            },
+            _ => return None,
+        })
+    }
+}
+
+/// A collision shape of a humanoid's link ([`Arena::link_shapes`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkShape {
+    /// The link it moves with (index in [`Arena::link_poses`]'s order).
+    pub link: usize,
+    /// The shape's frame in the link's frame.
+    pub local: Pose,
+    /// The shape.
+    pub shape: ShapeKind,
 }

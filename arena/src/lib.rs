@@ -33,7 +33,7 @@ pub mod scripted;
 pub mod tools;
 pub mod world;
 
-pub use arena::{ARENA_VERSION, Arena};
+pub use arena::{ARENA_VERSION, Arena, LinkShape, ShapeKind};
 pub use batch::ArenaBatch;
 pub use config::ArenaConfig;
 pub use error::ArenaError;

@@ -22,9 +22,15 @@ pub struct ReplayArgs {
     /// Also render rally `--rally` to this .gif (or a folder of PNG frames).
     #[arg(long)]
     pub render: Option<PathBuf>,
-    /// The rally to export or render (0 = the first serve).
-    #[arg(long, default_value_t = 0)]
-    pub rally: u32,
+    /// Also write the match (or rally --rally) as a Rerun recording (.rrd): the table, both
+    /// humanoids' collision shapes, the ball with its trail and spin, the score and the events;
+    /// open it with `rerun FILE` (`pip install rerun-sdk`). Needs a build with `--features rrd`.
+    #[arg(long)]
+    pub rrd: Option<PathBuf>,
+    /// The rally to export, render or record (0 = the first serve). Default: the first for
+    /// --export and --render, the whole match for --rrd.
+    #[arg(long)]
+    pub rally: Option<u32>,
     /// Print one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
@@ -97,9 +103,9 @@ pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
 /// `league replay`.
 pub async fn run(a: &ReplayArgs) -> Result<()> {
     let r = replay_match(&a.db, &a.match_id).await?;
-    if a.export.is_some() || a.render.is_some() {
+    if a.export.is_some() || a.render.is_some() || a.rrd.is_some() {
         let (spec, _) = stored_spec(&a.db, &a.match_id).await?;
-        write_rally(&spec, a)?;
+        write_rally(&spec, a, r.stored_score)?;
     }
     if a.json {
         println!(
@@ -126,7 +132,7 @@ pub async fn run(a: &ReplayArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
+fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs, stored_score: [u32; 2]) -> Result<()> {
     let cfg = if spec.arena_config_toml.trim().is_empty() {
         arena::ArenaConfig::default()
     } else {
@@ -138,24 +144,78 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs) -> Result<()> {
         let p = worker::player_spec(kind)?;
         Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)?)
     };
-    let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, a.rally)?;
+    if let Some(out) = &a.rrd {
+        write_rrd(&cfg, spec, build(0)?, build(1)?, a, stored_score, out)?;
+    }
+    if a.export.is_none() && a.render.is_none() {
+        return Ok(());
+    }
+    let rally = a.rally.unwrap_or(0);
+    let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, rally)?;
     if let Some(out) = &a.export {
         let rows = arena::tools::export::write(&rec, out)?;
-        println!(
-            "wrote {rows} rows of rally {} to {}",
-            a.rally,
-            out.display()
-        );
+        println!("wrote {rows} rows of rally {rally} to {}", out.display());
     }
     if let Some(out) = &a.render {
         let frames = arena::tools::render::render_recording(&rec, &cfg, 25.0, out)?;
         println!(
-            "rendered {frames} frames of rally {} to {}",
-            a.rally,
+            "rendered {frames} frames of rally {rally} to {}",
             out.display()
         );
     }
     Ok(())
+}
+
+type Controller = Box<dyn arena::scripted::Controller>;
+
+/// `league replay --rrd`.
+#[cfg(feature = "rrd")]
+fn write_rrd(
+    cfg: &arena::ArenaConfig,
+    spec: &v1::MatchSpec,
+    pa: Controller,
+    pb: Controller,
+    a: &ReplayArgs,
+    stored_score: [u32; 2],
+    out: &Path,
+) -> Result<()> {
+    use arena::tools::export::Span;
+    let span = a.rally.map_or(Span::Match, Span::Rally);
+    let title = format!("match {} (seed {})", a.match_id, spec.seed);
+    let s = arena::tools::rrd::export_with(cfg, spec.seed, pa, pb, span, &title, out)?;
+    println!(
+        "wrote {} steps ({} body frames, {} events, points {:?}) to {}; open it with `rerun {}`",
+        s.steps,
+        s.body_frames,
+        s.events,
+        s.total_points,
+        out.display(),
+        out.display()
+    );
+    if span == Span::Match && s.total_points != stored_score {
+        bail!(
+            "the recording ends at points {:?}, but the stored match at {stored_score:?}",
+            s.total_points
+        );
+    }
+    Ok(())
+}
+
+/// `league replay --rrd` in a build without the `rrd` feature.
+#[cfg(not(feature = "rrd"))]
+fn write_rrd(
+    _: &arena::ArenaConfig,
+    _: &v1::MatchSpec,
+    _: Controller,
+    _: Controller,
+    _: &ReplayArgs,
+    _: [u32; 2],
+    _: &Path,
+) -> Result<()> {
+    bail!(
+        "this league was built without Rerun support: build it with \
+         `cargo build --release -p league-cli --features rrd`"
+    )
 }
 
 /// The dashboard's replayer: a stored match re-simulated by the worker's own loop into the

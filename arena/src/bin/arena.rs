@@ -38,11 +38,17 @@ enum Cmd {
         #[arg(long, default_value_t = 600.0)]
         max_sim_s: f64,
     },
-    /// Write one rally (ball state, every link's pose, events) as CSV or JSON lines.
+    /// Write one rally (ball state, every link's pose, events) as CSV or JSON lines, or a
+    /// rally or the whole match as a Rerun recording (--rrd; built with the `rrd` feature).
     Export {
         /// Output file (.csv or .jsonl).
+        #[arg(long, required_unless_present = "rrd")]
+        out: Option<PathBuf>,
+        /// Rerun recording (.rrd) of the table, both humanoids' collision shapes, the ball
+        /// with its trail and spin, the score and the events; open it with `rerun FILE`
+        /// (`pip install rerun-sdk`). Needs a build with `--features rrd`.
         #[arg(long)]
-        out: PathBuf,
+        rrd: Option<PathBuf>,
         /// Player on side A.
         #[arg(long, default_value = "tracker")]
         a: String,
@@ -52,9 +58,10 @@ enum Cmd {
         /// Seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Which rally (0 = the first).
-        #[arg(long, default_value_t = 0)]
-        rally: u32,
+        /// Which rally (0 = the first). Default: the first for --out, the whole match for
+        /// --rrd.
+        #[arg(long)]
+        rally: Option<u32>,
     },
     /// Draw one rally: ball path and stick figures, top and side views, as PNG frames or a GIF.
     Render {
@@ -150,13 +157,19 @@ fn main() -> Result<()> {
         }
         Cmd::Export {
             out,
+            rrd,
             a,
             b,
             seed,
             rally,
         } => {
-            let n = tools::export::export(&cfg, *seed, a, b, *rally, out)?;
-            println!("wrote {n} rows to {}", out.display());
+            if let Some(out) = out {
+                let n = tools::export::export(&cfg, *seed, a, b, rally.unwrap_or(0), out)?;
+                println!("wrote {n} rows to {}", out.display());
+            }
+            if let Some(rrd) = rrd {
+                write_rrd(&cfg, *seed, a, b, *rally, rrd)?;
+            }
         }
         Cmd::Render {
             out,
@@ -185,4 +198,44 @@ fn main() -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `arena export --rrd`.
+#[cfg(feature = "rrd")]
+fn write_rrd(
+    cfg: &ArenaConfig,
+    seed: u64,
+    a: &str,
+    b: &str,
+    rally: Option<u32>,
+    out: &std::path::Path,
+) -> Result<()> {
+    use tools::export::Span;
+    let span = rally.map_or(Span::Match, Span::Rally);
+    let s = tools::rrd::export(cfg, seed, a, b, span, out)?;
+    println!(
+        "wrote {} steps ({} body frames, {} events) to {}; open it with `rerun {}`",
+        s.steps,
+        s.body_frames,
+        s.events,
+        out.display(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// `arena export --rrd` in a build without the `rrd` feature.
+#[cfg(not(feature = "rrd"))]
+fn write_rrd(
+    _: &ArenaConfig,
+    _: u64,
+    _: &str,
+    _: &str,
+    _: Option<u32>,
+    _: &std::path::Path,
+) -> Result<()> {
+    bail!(
+        "this arena was built without Rerun support: build it with \
+         `cargo build --release -p arena --features rrd`"
+    )
 }

@@ -64,14 +64,48 @@ pub fn record(
 pub fn record_with(
     cfg: &ArenaConfig,
     seed: u64,
-    mut pa: Box<dyn scripted::Controller>,
-    mut pb: Box<dyn scripted::Controller>,
+    pa: Box<dyn scripted::Controller>,
+    pb: Box<dyn scripted::Controller>,
     rally: u32,
 ) -> Result<Recording, ArenaError> {
-    let mut arena = Arena::new(cfg.clone(), seed)?;
-    let (link_names, parents) = arena.link_tree();
     let mut rows = Vec::new();
-    let mut recording = false;
+    let mut tree = None;
+    play_span(cfg, seed, pa, pb, Span::Rally(rally), |arena, row| {
+        tree.get_or_insert_with(|| arena.link_tree());
+        rows.push(row);
+        Ok(())
+    })?;
+    let (link_names, parents) = tree.unwrap_or_default();
+    Ok(Recording {
+        link_names,
+        parents,
+        rows,
+        provenance: format!("{} config {} seed {seed}", crate::ARENA_VERSION, cfg.hash()),
+    })
+}
+
+/// Which control steps of a match [`play_span`] hands on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Span {
+    /// From the serve with this index (0 = the first launched serve) to the end of its rally.
+    Rally(u32),
+    /// Every step, from the first to the end of the match.
+    Match,
+}
+
+/// Plays a match between two controllers and calls `each` with the arena and the row of every
+/// control step in `span` (rows are streamed, not kept); returns how many it handed on.
+pub fn play_span(
+    cfg: &ArenaConfig,
+    seed: u64,
+    mut pa: Box<dyn scripted::Controller>,
+    mut pb: Box<dyn scripted::Controller>,
+    span: Span,
+    mut each: impl FnMut(&Arena, Row) -> Result<(), ArenaError>,
+) -> Result<usize, ArenaError> {
+    let mut arena = Arena::new(cfg.clone(), seed)?;
+    let mut n = 0;
+    let mut recording = span == Span::Match;
     while arena.time_s() < SEARCH_SIM_S_MAX && !arena.output().done {
         let o = arena.output();
         let actions = [
@@ -79,49 +113,48 @@ pub fn record_with(
             pb.act(&o.obs[1], &o.mocap[1]),
         ];
         let out = arena.step(&actions)?;
-        if !recording {
+        if let (false, Span::Rally(rally)) = (recording, span) {
             recording = out.events.iter().any(|e| {
                 matches!(e.kind, crate::EventKind::Serve { serve_index, .. } if serve_index == rally)
             });
         }
-        if recording {
-            let ended = !out.rallies.is_empty();
-            let events = out
-                .events
-                .iter()
-                .map(|e| format!("{:.3}s {}", e.t_s, describe(&e.kind)))
-                .collect();
-            let (p, v, w, _) = arena.ball_truth();
-            let pose = |s: Side| -> Vec<([f32; 3], [f32; 4])> {
-                arena
-                    .link_poses(s)
-                    .map(|(_, q)| (q.translation.to_array(), q.rotation.to_array()))
-                    .collect()
-            };
-            rows.push(Row {
-                t_s: arena.time_s(),
-                ball_pos: p,
-                ball_vel: v,
-                ball_spin: w,
-                links: [pose(Side::A), pose(Side::B)],
-                events,
-            });
-            if ended {
-                break;
-            }
+        if !recording {
+            continue;
+        }
+        let rally_ended = !out.rallies.is_empty();
+        let events = out
+            .events
+            .iter()
+            .map(|e| format!("{:.3}s {}", e.t_s, describe(&e.kind)))
+            .collect();
+        let (p, v, w, _) = arena.ball_truth();
+        let pose = |s: Side| -> Vec<([f32; 3], [f32; 4])> {
+            arena
+                .link_poses(s)
+                .map(|(_, q)| (q.translation.to_array(), q.rotation.to_array()))
+                .collect()
+        };
+        let row = Row {
+            t_s: arena.time_s(),
+            ball_pos: p,
+            ball_vel: v,
+            ball_spin: w,
+            links: [pose(Side::A), pose(Side::B)],
+            events,
+        };
+        each(&arena, row)?;
+        n += 1;
+        if rally_ended && matches!(span, Span::Rally(_)) {
+            break;
         }
     }
-    if rows.is_empty() {
-        return Err(ArenaError::Config(format!(
-            "the match never reached rally {rally}"
-        )));
+    if n == 0 {
+        return Err(ArenaError::Config(match span {
+            Span::Rally(rally) => format!("the match never reached rally {rally}"),
+            Span::Match => "the match ended before its first step".into(),
+        }));
     }
-    Ok(Recording {
-        link_names,
-        parents,
-        rows,
-        provenance: format!("{} config {} seed {seed}", crate::ARENA_VERSION, cfg.hash()),
-    })
+    Ok(n)
 }
 
 /// Writes rally `rally` to `out` (`.csv`, or JSON lines for any other extension); returns rows.

@@ -4,3 +4,5 @@ pub mod bench;
 pub mod export;
 pub mod play;
 pub mod render;
+#[cfg(feature = "rrd")]
+pub mod rrd;
