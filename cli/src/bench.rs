@@ -297,18 +297,24 @@ async fn bench_channel(url: &str, ca_pem: Option<&str>) -> Result<tonic::transpo
 /// A CA and a certificate for `localhost` it signed, written as `cert.pem` and `key.pem` into
 /// `dir`: the CA's PEM and the two paths.
 fn bench_certificates(dir: &Path) -> Result<(String, std::path::PathBuf, std::path::PathBuf)> {
+    let (ca, cert, key) = ca_and_leaf("localhost")?;
+    let (c, k) = (dir.join("cert.pem"), dir.join("key.pem"));
+    std::fs::write(&c, cert)?;
+    std::fs::write(&k, key)?;
+    Ok((ca, c, k))
+}
+
+/// A new CA and a certificate for `name` it signed: (CA PEM, certificate PEM, key PEM). For
+/// benchmarks and tests; a league's real certificates come from its own CA.
+pub fn ca_and_leaf(name: &str) -> Result<(String, String, String)> {
     let ca_key = rcgen::KeyPair::generate()?;
     let mut ca_params = rcgen::CertificateParams::new(Vec::<String>::new())?;
     ca_params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
     let ca = ca_params.self_signed(&ca_key)?;
     let issuer = rcgen::Issuer::new(ca_params, ca_key);
     let key = rcgen::KeyPair::generate()?;
-    let cert =
-        rcgen::CertificateParams::new(vec!["localhost".to_string()])?.signed_by(&key, &issuer)?;
-    let (c, k) = (dir.join("cert.pem"), dir.join("key.pem"));
-    std::fs::write(&c, cert.pem())?;
-    std::fs::write(&k, key.serialize_pem())?;
-    Ok((ca.pem(), c, k))
+    let cert = rcgen::CertificateParams::new(vec![name.to_string()])?.signed_by(&key, &issuer)?;
+    Ok((ca.pem(), cert.pem(), key.serialize_pem()))
 }
 
 /// A coordinator on `cfg` (and its dashboard, when `dashboard`): its gRPC URL (`https://` when

@@ -344,6 +344,7 @@ async fn start_learner(
         .into_inner();
     let lc = learner::league::LeagueLearnConfig {
         coordinator: url.to_string(),
+        tls: proto::ClientTls::default(),
         token: cfg.tokens.learner.clone(),
         player_id: p.player_id,
         checkpoint: bytes,

@@ -16,14 +16,32 @@ pub struct Target {
         default_value = "http://127.0.0.1:50051"
     )]
     pub coordinator: String,
+    /// TLS files for an `https://` coordinator.
+    #[command(flatten)]
+    pub tls: proto::TlsArgs,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
 }
 
-/// A LeagueService client.
+impl Target {
+    /// A LeagueService client of this coordinator.
+    pub async fn connect(&self) -> Result<LeagueServiceClient<Channel>> {
+        connect_with(&self.coordinator, &self.tls.files()).await
+    }
+}
+
+/// A LeagueService client, with the TLS files the environment names.
 pub async fn connect(url: &str) -> Result<LeagueServiceClient<Channel>> {
-    let ch = proto::endpoint(url)
+    connect_with(url, &proto::ClientTls::from_env()).await
+}
+
+/// A LeagueService client, with these TLS files.
+pub async fn connect_with(
+    url: &str,
+    tls: &proto::ClientTls,
+) -> Result<LeagueServiceClient<Channel>> {
+    let ch = proto::endpoint_with_tls(url, tls)
         .with_context(|| format!("coordinator URL {url}"))?
         .connect()
         .await
@@ -199,7 +217,7 @@ fn rating_json(r: &v1::Rating) -> serde_json::Value {
 
 /// `league ratings`.
 pub async fn ratings(t: &Target) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let (rs, at, n) = all_ratings(&mut c).await?;
     if t.json {
         let v: Vec<_> = rs.iter().map(rating_json).collect();
@@ -216,7 +234,7 @@ pub async fn ratings(t: &Target) -> Result<()> {
 
 /// `league players`.
 pub async fn players(t: &Target, include_retired: bool) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let r = all_players(&mut c, include_retired).await?;
     if t.json {
         let ps: Vec<_> = r
@@ -256,7 +274,7 @@ pub async fn players(t: &Target, include_retired: bool) -> Result<()> {
 
 /// `league matches`.
 pub async fn matches(t: &Target, player: Option<String>, limit: u32) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let (mut out, mut token) = (Vec::new(), String::new());
     while (out.len() as u32) < limit {
         let r = c
@@ -318,7 +336,7 @@ pub async fn matches(t: &Target, player: Option<String>, limit: u32) -> Result<(
 
 /// `league status`.
 pub async fn status(t: &Target) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let s = c
         .get_status(v1::GetStatusRequest {})
         .await
@@ -381,7 +399,7 @@ pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &
         }
         _ => (parse_kind(kind)?, vec![]),
     };
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let p = c
         .add_player(admin(
             v1::AddPlayerRequest {
@@ -408,7 +426,7 @@ pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &
 
 /// `league retire`.
 pub async fn retire(t: &Target, token: &str, player_id: &str) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let p = c
         .retire_player(admin(
             v1::RetirePlayerRequest {
@@ -436,7 +454,7 @@ fn rate_of<'a>(e: &'a v1::Evaluation, metric: &str) -> Option<&'a v1::EvalRate> 
 
 /// `league evaluations`: the evaluations stored per player version, newest first.
 pub async fn evaluations(t: &Target, player: Option<String>, version: u32) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let es = all_evaluations(&mut c, player.unwrap_or_default(), version).await?;
     if t.json {
         let rows: Vec<_> = es
@@ -492,7 +510,7 @@ pub async fn evaluations(t: &Target, player: Option<String>, version: u32) -> Re
 
 /// `league promotions`: promotion tests of published versions, newest first.
 pub async fn promotions(t: &Target, player: Option<String>) -> Result<()> {
-    let mut c = connect(&t.coordinator).await?;
+    let mut c = t.connect().await?;
     let ps = all_promotions(&mut c, player.unwrap_or_default()).await?;
     if t.json {
         let rows: Vec<_> = ps

@@ -10,7 +10,7 @@ use std::collections::{BTreeMap, BTreeSet};
 const EDGE: [&str; 5] = ["service", "server", "workers", "learners", "gate"];
 
 fn graph() -> BTreeMap<String, BTreeSet<String>> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let dir = manifest_dir().join("src");
     let mut g = BTreeMap::new();
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -99,4 +99,12 @@ fn the_cycle_check_finds_a_cycle() {
     }
     let c = cycle(&g, "a", &mut Vec::new(), &mut BTreeSet::new()).unwrap();
     assert_eq!(c, ["a", "b", "c", "a"]);
+}
+
+/// This package's folder: where `cargo test` runs the test from (its `CARGO_MANIFEST_DIR` at run
+/// time), else where it was compiled (a test binary can outlive a moved checkout).
+fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into())
 }

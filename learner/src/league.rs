@@ -52,6 +52,8 @@ pub const RESUMED_RETURNS: f64 = 10_000.0;
 pub struct LeagueLearnConfig {
     /// Coordinator URL.
     pub coordinator: String,
+    /// TLS files for an `https://` coordinator.
+    pub tls: proto::ClientTls,
     /// The learner role's bearer token.
     pub token: String,
     /// The learning player's id.
@@ -216,7 +218,7 @@ pub async fn run(
     mut progress: impl FnMut(&LeagueUpdateLog),
 ) -> Result<LeagueRunSummary> {
     std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
-    let channel = proto::endpoint(&cfg.coordinator)?
+    let channel = proto::endpoint_with_tls(&cfg.coordinator, &cfg.tls)?
         .connect()
         .await
         .with_context(|| format!("connecting to {}", cfg.coordinator))?;
@@ -399,8 +401,12 @@ pub async fn run(
 }
 
 /// The id of the league player named or identified by `name_or_id`.
-pub async fn resolve_player(coordinator: &str, name_or_id: &str) -> Result<String> {
-    let channel = proto::endpoint(coordinator)?
+pub async fn resolve_player(
+    coordinator: &str,
+    tls: &proto::ClientTls,
+    name_or_id: &str,
+) -> Result<String> {
+    let channel = proto::endpoint_with_tls(coordinator, tls)?
         .connect()
         .await
         .with_context(|| format!("connecting to {coordinator}"))?;

@@ -121,6 +121,34 @@ impl ClientTls {
     }
 }
 
+/// A client's TLS flags (`--ca`, `--client-cert`, `--client-key`), each also read from its
+/// environment variable ([`TLS_CA_ENV`], [`TLS_CLIENT_CERT_ENV`], [`TLS_CLIENT_KEY_ENV`]).
+#[cfg(feature = "clap")]
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct TlsArgs {
+    /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
+    #[arg(long, env = "LEAGUE_TLS_CA")]
+    pub ca: Option<std::path::PathBuf>,
+    /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
+    #[arg(long, env = "LEAGUE_TLS_CLIENT_CERT", requires = "client_key")]
+    pub client_cert: Option<std::path::PathBuf>,
+    /// Private key (PEM) of --client-cert.
+    #[arg(long, env = "LEAGUE_TLS_CLIENT_KEY", requires = "client_cert")]
+    pub client_key: Option<std::path::PathBuf>,
+}
+
+#[cfg(feature = "clap")]
+impl TlsArgs {
+    /// The files these flags name.
+    pub fn files(&self) -> ClientTls {
+        ClientTls {
+            ca: self.ca.clone(),
+            cert: self.client_cert.clone(),
+            key: self.client_key.clone(),
+        }
+    }
+}
+
 /// The endpoint every client of the coordinator connects through: connect and call timeouts
 /// and HTTP/2 keepalive as above, no Nagle delay; for an `https://` URL, TLS with the files the
 /// environment names ([`ClientTls::from_env`]).

@@ -29,6 +29,9 @@ pub struct WorkerConfig {
     pub batched_inference: bool,
     /// TLS files for an `https://` coordinator.
     pub tls: proto::ClientTls,
+    /// HTTP/2 keepalive: ping interval and ping timeout (ms; defaults
+    /// [`proto::KEEPALIVE_INTERVAL_MS`], [`proto::KEEPALIVE_TIMEOUT_MS`]).
+    pub keepalive_ms: [u64; 2],
 }
 
 /// The worker's command line (the `worker` binary and `league worker`).
@@ -56,15 +59,17 @@ pub struct WorkerArgs {
     /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
     #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
     pub cache_dir: Option<std::path::PathBuf>,
-    /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
-    #[arg(long, env = "LEAGUE_TLS_CA")]
-    pub ca: Option<std::path::PathBuf>,
-    /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
-    #[arg(long, env = "LEAGUE_TLS_CLIENT_CERT")]
-    pub client_cert: Option<std::path::PathBuf>,
-    /// Private key (PEM) of --client-cert.
-    #[arg(long, env = "LEAGUE_TLS_CLIENT_KEY")]
-    pub client_key: Option<std::path::PathBuf>,
+    /// TLS files for an `https://` coordinator.
+    #[command(flatten)]
+    pub tls: proto::TlsArgs,
+    /// Interval of HTTP/2 pings to the coordinator, also while idle (ms): a connection that
+    /// stops answering (half-open, behind a NAT that forgot it) is dropped and dialled again
+    /// within this plus --keepalive-timeout-ms.
+    #[arg(long, default_value_t = proto::KEEPALIVE_INTERVAL_MS)]
+    pub keepalive_interval_ms: u64,
+    /// How long a ping may go unanswered before the connection is dropped (ms).
+    #[arg(long, default_value_t = proto::KEEPALIVE_TIMEOUT_MS)]
+    pub keepalive_timeout_ms: u64,
     /// Serve Prometheus metrics (matches played and failed, per-match wall time) on
     /// `/metrics` at this address, e.g. 127.0.0.1:9101. Off unless set.
     #[arg(long, env = "LEAGUE_WORKER_METRICS")]
@@ -100,11 +105,8 @@ impl WorkerArgs {
                 .clone()
                 .unwrap_or_else(crate::checkpoints::CheckpointCache::default_dir),
             batched_inference: self.batched_inference,
-            tls: proto::ClientTls {
-                ca: self.ca.clone(),
-                cert: self.client_cert.clone(),
-                key: self.client_key.clone(),
-            },
+            tls: self.tls.files(),
+            keepalive_ms: [self.keepalive_interval_ms, self.keepalive_timeout_ms],
         }
     }
 }
@@ -134,14 +136,14 @@ pub async fn run_until_signal(args: &WorkerArgs) -> Result<u64, Status> {
 /// Reconnect backoff bounds (ms).
 pub const BACKOFF_MS: [u64; 2] = [200, 5_000];
 
-async fn connect(
-    url: &str,
-    tls: &proto::ClientTls,
-    stop: &tokio::sync::watch::Receiver<bool>,
-) -> Option<Channel> {
+async fn connect(cfg: &WorkerConfig, stop: &tokio::sync::watch::Receiver<bool>) -> Option<Channel> {
     let mut wait = BACKOFF_MS[0];
-    let endpoint = match proto::endpoint_with_tls(url, tls) {
-        Ok(e) => e,
+    let url = &cfg.coordinator;
+    let [ping_ms, timeout_ms] = cfg.keepalive_ms.map(Duration::from_millis);
+    let endpoint = match proto::endpoint_with_tls(url, &cfg.tls) {
+        Ok(e) => e
+            .http2_keep_alive_interval(ping_ms)
+            .keep_alive_timeout(timeout_ms),
         Err(e) => {
             tracing::error!(%url, error = %e, "no endpoint for the coordinator");
             return None;
@@ -191,7 +193,7 @@ pub async fn run(
 ) -> Result<u64, Status> {
     let mut done = 0u64;
     loop {
-        let Some(channel) = connect(&cfg.coordinator, &cfg.tls, &stop).await else {
+        let Some(channel) = connect(&cfg, &stop).await else {
             break;
         };
         match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {

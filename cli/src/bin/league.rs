@@ -176,7 +176,7 @@ async fn main() -> Result<()> {
             player,
             out,
         } => {
-            let mut c = league_cli::query::connect(&target.coordinator).await?;
+            let mut c = target.connect().await?;
             let (rs, _, _) = league_cli::query::all_ratings(&mut c).await?;
             let n = league_cli::demo::plot_elo_versions(&rs, &player, &out)?;
             println!("{player}'s Elo over {n} versions: {}", out.display());

@@ -27,9 +27,12 @@ struct Cli {
 
 #[derive(clap::Args, Debug)]
 struct LeagueArgs {
-    /// Coordinator URL (e.g. http://127.0.0.1:50051).
+    /// Coordinator URL (e.g. http://127.0.0.1:50051, or https:// with --ca).
     #[arg(long)]
     coordinator: Option<String>,
+    /// TLS files for an `https://` coordinator.
+    #[command(flatten)]
+    tls: proto::TlsArgs,
     /// The learning player's name or id (a policy player of the league).
     #[arg(long)]
     player: Option<String>,
@@ -70,9 +73,10 @@ async fn league_learn(a: &LeagueArgs) -> Result<()> {
         .clone()
         .context("league training needs the learner token (--token or LEAGUE_LEARNER_TOKEN)")?;
     let checkpoint = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let player_id = learner::league::resolve_player(coordinator, player).await?;
+    let player_id = learner::league::resolve_player(coordinator, &a.tls.files(), player).await?;
     let cfg = learner::league::LeagueLearnConfig {
         coordinator: coordinator.clone(),
+        tls: a.tls.files(),
         token,
         player_id,
         checkpoint,
