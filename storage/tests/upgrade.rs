@@ -7,7 +7,7 @@ use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
 
 /// The migrations up to and including `last` (by file name), copied into `dir`.
 fn migrations_until(dir: &Path, last: &str) {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("migrations");
+    let src = manifest_dir().join("migrations");
     let mut names: Vec<String> = std::fs::read_dir(&src)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
@@ -84,4 +84,12 @@ async fn a_league_of_the_first_schemas_upgrades_and_keeps_its_rows() {
     let again = storage::Store::open(&db).await.unwrap();
     assert_eq!(again.list_players().await.unwrap().len(), 1);
     again.close().await;
+}
+
+/// This package's folder: where `cargo test` runs the test from (its `CARGO_MANIFEST_DIR` at run
+/// time), else where it was compiled (a test binary can outlive a moved checkout).
+fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into())
 }

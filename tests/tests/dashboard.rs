@@ -18,10 +18,8 @@ use fantoccini::{Client, ClientBuilder, Locator};
 use proto::v1;
 use serde_json::Value;
 
-const MINUTES: Duration = Duration::from_secs(240);
-
 fn out_dir() -> PathBuf {
-    let d = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../out/dashboard"));
+    let d = manifest_dir().join("../out/dashboard");
     std::fs::create_dir_all(&d).unwrap();
     d
 }

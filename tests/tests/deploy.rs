@@ -5,7 +5,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+
+use common::manifest_dir;
 use std::process::Command;
 
 /// The JSON-array command lines of a file: `command: [...]` (compose, Kubernetes) and
@@ -24,7 +26,7 @@ fn command_lines(text: &str) -> Vec<Vec<String>> {
 }
 
 fn deploy_files() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy");
+    let dir = manifest_dir().join("../deploy");
     let mut files = vec![dir.join("Dockerfile"), dir.join("compose.yaml")];
     for e in std::fs::read_dir(dir.join("k8s")).unwrap() {
         files.push(e.unwrap().path());
@@ -85,7 +87,7 @@ fn a_renamed_flag_is_refused() {
 
 #[test]
 fn the_kubernetes_manifests_have_probes_a_grace_period_and_secret_tokens() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/k8s");
+    let dir = manifest_dir().join("../deploy/k8s");
     let coordinator = std::fs::read_to_string(dir.join("coordinator.yaml")).unwrap();
     for needle in [
         "kind: StatefulSet",

@@ -8,8 +8,6 @@ use std::time::Duration;
 use common::*;
 use proto::v1;
 
-const MINUTES: Duration = Duration::from_secs(240);
-
 #[tokio::test(flavor = "multi_thread")]
 async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
     let dir = tempfile::tempdir().unwrap();

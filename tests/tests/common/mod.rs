@@ -17,6 +17,18 @@ pub const LEARNER: &str = "test-learner-token";
 pub const ADMIN: &str = "test-admin-token";
 
 /// The `league` binary of this build (built first if `cargo test` has not).
+/// How long a cross-process test waits for a league event (a lease, a result) before it fails:
+/// generous, since the 2-core machine may be running other tests.
+pub const MINUTES: Duration = Duration::from_secs(240);
+
+/// This package's folder: where `cargo test` runs the test from (its `CARGO_MANIFEST_DIR` at run
+/// time), else where it was compiled (a test binary can outlive a moved checkout).
+pub fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into())
+}
+
 pub fn league_bin() -> PathBuf {
     workspace_bin("league", "league-cli")
 }
