@@ -14,6 +14,12 @@ pub fn status_of(e: StoreError) -> Status {
         StoreError::InvalidArgument(m) => Status::invalid_argument(m),
         StoreError::Corrupt(m) => Status::data_loss(format!("checkpoint {m} failed verification")),
         e @ StoreError::CorruptColumn { .. } => Status::data_loss(e.to_string()),
+        // Out of space: a condition clients wait out (RESOURCE_EXHAUSTED is gRPC's code for
+        // "the entire file system is out of space").
+        e if e.is_full() => {
+            tracing::error!(error = %e, "the database is full");
+            Status::resource_exhausted("the league's database is full (disk or quota); retry later")
+        }
         // Internals stay inside: the log has the details.
         StoreError::Database(e) => {
             tracing::error!(error = %e, "database error");

@@ -75,6 +75,22 @@ pub enum StoreError {
     },
 }
 
+/// SQLite's result code for a full disk or a full page quota (`SQLITE_FULL`,
+/// sqlite.org/rescode.html#full).
+const SQLITE_FULL: &str = "13";
+
+impl StoreError {
+    /// Whether the database could not write for want of space (a full disk, or the page cap
+    /// of [`StoreOptions::page_count_max`]): a condition that passes once space is freed.
+    pub fn is_full(&self) -> bool {
+        match self {
+            Self::Database(sqlx::Error::Database(d)) => d.code().as_deref() == Some(SQLITE_FULL),
+            Self::Batch(m) => m.contains("database or disk is full"),
+            _ => false,
+        }
+    }
+}
+
 /// Decodes a JSON column of row `id`, or says which column of which row does not decode.
 fn json_column<T: serde::de::DeserializeOwned>(
     table: &'static str,

@@ -164,8 +164,10 @@ async fn connect(cfg: &WorkerConfig, stop: &tokio::sync::watch::Receiver<bool>) 
     }
 }
 
-/// Attempts at reporting one result while the coordinator is unreachable (the lease survives a
-/// coordinator restart, so a late report is still accepted).
+/// Attempts at reporting one result, with backoff, while the coordinator is unreachable or
+/// cannot store it (a full disk); after the last the worker registers again. The lease survives
+/// a coordinator restart, so a late report is still accepted; otherwise the lease expires and
+/// the match is played again.
 pub const REPORT_ATTEMPTS_MAX: u32 = 6;
 
 fn transient(s: &Status) -> bool {
@@ -178,10 +180,31 @@ fn transient(s: &Status) -> bool {
     )
 }
 
-/// Errors after which the worker registers again: the coordinator lost track of it (a new
-/// database) or is away.
-fn reregister(s: &Status) -> bool {
-    transient(s) || s.code() == tonic::Code::NotFound
+/// Errors a worker waits out (retrying with backoff) rather than giving up on: the transient
+/// ones, a full disk or quota at the coordinator (RESOURCE_EXHAUSTED), and a failure inside it
+/// (INTERNAL, ABORTED): one bad moment of the coordinator's store must not stop the fleet.
+fn waits_out(s: &Status) -> bool {
+    transient(s)
+        || matches!(
+            s.code(),
+            tonic::Code::ResourceExhausted | tonic::Code::Internal | tonic::Code::Aborted
+        )
+}
+
+/// Errors no retry can mend, after which the worker stops: a refused token or role, a request
+/// the coordinator rejects as malformed, a coordinator that does not fit this worker (another
+/// arena version: FAILED_PRECONDITION at registration) or does not know the call. Everything
+/// else (a coordinator away, restarted on a new database, out of space, failing inside) is
+/// retried with backoff, registering again.
+fn fatal(s: &Status) -> bool {
+    matches!(
+        s.code(),
+        tonic::Code::Unauthenticated
+            | tonic::Code::PermissionDenied
+            | tonic::Code::InvalidArgument
+            | tonic::Code::FailedPrecondition
+            | tonic::Code::Unimplemented
+    )
 }
 
 /// Runs until `stop` turns true (then finishes the matches in hand) or `max_matches` are done,
@@ -192,17 +215,23 @@ pub async fn run(
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<u64, Status> {
     let mut done = 0u64;
+    let mut wait = BACKOFF_MS[0];
     loop {
         let Some(channel) = connect(&cfg, &stop).await else {
             break;
         };
+        let before = done;
         match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {
             Ok(()) => break,
-            Err(e) if reregister(&e) => {
-                tracing::warn!(error = %e, "lost the coordinator; reconnecting");
-                tokio::time::sleep(Duration::from_millis(BACKOFF_MS[0])).await;
+            Err(e) if fatal(&e) => return Err(e),
+            Err(e) => {
+                if done > before {
+                    wait = BACKOFF_MS[0];
+                }
+                tracing::warn!(error = %e, wait_ms = wait, "lost the coordinator; registering again");
+                tokio::time::sleep(Duration::from_millis(wait)).await;
+                wait = (wait * 2).min(BACKOFF_MS[1]);
             }
-            Err(e) => return Err(e),
         }
     }
     tracing::info!(matches = done, "worker stopping");
@@ -361,7 +390,7 @@ async fn session(
                             *done += 1;
                             tracing::info!(match_id = %spec.match_id, result = %what, "reported");
                         }
-                        Err(e) if transient(&e) => lost = Some(e),
+                        Err(e) if waits_out(&e) => lost = Some(e),
                         Err(e) => {
                             tracing::warn!(match_id = %spec.match_id, error = %e, "report refused")
                         }
@@ -425,7 +454,7 @@ async fn report_failure(
     let match_id = req.match_id.clone();
     match report(client, token, req).await {
         Ok(()) => None,
-        Err(e) if transient(&e) => Some(e),
+        Err(e) if waits_out(&e) => Some(e),
         Err(e) => {
             tracing::warn!(%match_id, error = %e, "failure report refused");
             None
@@ -487,7 +516,8 @@ fn play(
     played
 }
 
-/// Reports a result, retrying with backoff while the coordinator is unreachable.
+/// Reports a result, retrying with backoff while the coordinator is unreachable or cannot store
+/// it ([`waits_out`]).
 async fn report(
     client: &mut WorkerServiceClient<Channel>,
     token: &str,
@@ -498,7 +528,7 @@ async fn report(
     loop {
         match client.report_result(authed(req.clone(), token)?).await {
             Ok(_) => return Ok(()),
-            Err(e) if transient(&e) && attempt < REPORT_ATTEMPTS_MAX => {
+            Err(e) if waits_out(&e) && attempt < REPORT_ATTEMPTS_MAX => {
                 tracing::warn!(match_id = %req.match_id, error = %e, wait_ms = wait, "report failed; retrying");
                 tokio::time::sleep(Duration::from_millis(wait)).await;
                 wait = (wait * 2).min(BACKOFF_MS[1]);
