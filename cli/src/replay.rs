@@ -168,8 +168,8 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs, stored_score: [u32; 2]) -> 
 
 type Controller = Box<dyn arena::scripted::Controller>;
 
-/// `league replay --rrd`.
-#[cfg(feature = "rrd")]
+/// `league replay --rrd`; refused, with the command that builds it, in a build without the
+/// `rrd` feature.
 fn write_rrd(
     cfg: &arena::ArenaConfig,
     spec: &v1::MatchSpec,
@@ -179,43 +179,37 @@ fn write_rrd(
     stored_score: [u32; 2],
     out: &Path,
 ) -> Result<()> {
-    use arena::tools::export::Span;
-    let span = a.rally.map_or(Span::Match, Span::Rally);
-    let title = format!("match {} (seed {})", a.match_id, spec.seed);
-    let s = arena::tools::rrd::export_with(cfg, spec.seed, pa, pb, span, &title, out)?;
-    println!(
-        "wrote {} steps ({} body frames, {} events, points {:?}) to {}; open it with `rerun {}`",
-        s.steps,
-        s.body_frames,
-        s.events,
-        s.total_points,
-        out.display(),
-        out.display()
-    );
-    if span == Span::Match && s.total_points != stored_score {
+    #[cfg(not(feature = "rrd"))]
+    {
+        let _ = (cfg, spec, pa, pb, a, stored_score, out);
         bail!(
-            "the recording ends at points {:?}, but the stored match at {stored_score:?}",
-            s.total_points
-        );
+            "this league was built without Rerun support: build it with \
+             `cargo build --release -p league-cli --features rrd`"
+        )
     }
-    Ok(())
-}
-
-/// `league replay --rrd` in a build without the `rrd` feature.
-#[cfg(not(feature = "rrd"))]
-fn write_rrd(
-    _: &arena::ArenaConfig,
-    _: &v1::MatchSpec,
-    _: Controller,
-    _: Controller,
-    _: &ReplayArgs,
-    _: [u32; 2],
-    _: &Path,
-) -> Result<()> {
-    bail!(
-        "this league was built without Rerun support: build it with \
-         `cargo build --release -p league-cli --features rrd`"
-    )
+    #[cfg(feature = "rrd")]
+    {
+        use arena::tools::export::Span;
+        let span = a.rally.map_or(Span::Match, Span::Rally);
+        let title = format!("match {} (seed {})", a.match_id, spec.seed);
+        let s = arena::tools::rrd::export_with(cfg, spec.seed, pa, pb, span, &title, out)?;
+        println!(
+            "wrote {} steps ({} body frames, {} events, points {:?}) to {}; open it with `rerun {}`",
+            s.steps,
+            s.body_frames,
+            s.events,
+            s.total_points,
+            out.display(),
+            out.display()
+        );
+        if span == Span::Match && s.total_points != stored_score {
+            bail!(
+                "the recording ends at points {:?}, but the stored match at {stored_score:?}",
+                s.total_points
+            );
+        }
+        Ok(())
+    }
 }
 
 /// The dashboard's replayer: a stored match re-simulated by the worker's own loop into the

@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use league::config::LeagueConfig;
-use league::core::League;
 use proto::v1::league_service_client::LeagueServiceClient;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
@@ -49,13 +48,8 @@ async fn a_full_disk_stalls_the_league_and_a_worker_rides_it_out() {
     cfg.leases.heartbeat_interval_ms = 500;
     cfg.leases.worker_silent_ms = 2_000;
     cfg.leases.attempts_max = 20;
-    let league = League::new(store.clone(), cfg, league_cli::spec_of(&arena));
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = rx.await;
-    }));
+    let served = InProcess::start(store.clone(), cfg, league_cli::spec_of(&arena)).await;
+    let url = served.url();
     let mut c = client(&url).await;
     let h = HealthClient::new(
         tonic::transport::Endpoint::from_shared(url.clone())
@@ -170,16 +164,7 @@ async fn a_full_disk_stalls_the_league_and_a_worker_rides_it_out() {
         "the worker exited; see {}",
         log.display()
     );
-    for p in [&a, &b] {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
-        assert_eq!(
-            record[0], MATCHES as u32,
-            "{}: each match counted once",
-            p.name
-        );
-        let history = store.rating_history(&p.player_id, 1).await.unwrap();
-        assert_eq!(history.len(), MATCHES, "{}", p.name);
-    }
+    played_exactly(&store, &[&a, &b], MATCHES as u32).await;
     println!(
         "full for {:.1} s ({filled} filler rows); after space was freed: health SERVING in {} ms, \
          the next result in {} ms; {MATCHES} matches stored once, the worker alive",
@@ -188,6 +173,5 @@ async fn a_full_disk_stalls_the_league_and_a_worker_rides_it_out() {
         result_after.as_millis()
     );
     assert!(worker.stop().success());
-    let _ = stop.send(());
-    let _ = server.await;
+    served.stop().await;
 }

@@ -19,7 +19,6 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use league::config::LeagueConfig;
-use league::core::{ArenaSpec, League};
 use proto::v1::league_service_client::LeagueServiceClient;
 use proto::v1::learner_service_client::LearnerServiceClient;
 use proto::v1::{self, player_kind::Kind};
@@ -156,14 +155,7 @@ async fn a_worker_behind_a_silent_connection_dials_again_and_its_match_is_counte
         "the worker exited; see {}",
         log.display()
     );
-    for p in [&a, &b] {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
-        assert_eq!(record[0], 2, "{}: two matches, each counted once", p.name);
-        assert_eq!(
-            store.rating_history(&p.player_id, 1).await.unwrap().len(),
-            2
-        );
-    }
+    played_exactly(&store, &[&a, &b], 2).await;
     println!(
         "silent connection found and dialled again after {:.2} s",
         redialled.as_secs_f64()
@@ -180,18 +172,8 @@ async fn a_silent_learner_is_dropped_by_keepalive_and_its_player_freed() {
     cfg.scheduler.enabled = false;
     cfg.limits.keepalive_interval_ms = 200;
     cfg.limits.keepalive_timeout_ms = 200;
-    let arena = ArenaSpec {
-        version: "arena-test".into(),
-        config_toml: String::new(),
-        config_hash: "h".into(),
-    };
-    let league = League::new(store, cfg, arena);
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = rx.await;
-    }));
+    let served = InProcess::start(store, cfg, no_arena()).await;
+    let addr = served.addr;
     let direct: Channel = Endpoint::from_shared(format!("http://{addr}"))
         .unwrap()
         .connect()
@@ -256,6 +238,5 @@ async fn a_silent_learner_is_dropped_by_keepalive_and_its_player_freed() {
         );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    let _ = stop.send(());
-    let _ = server.await;
+    served.stop().await;
 }

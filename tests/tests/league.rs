@@ -160,18 +160,6 @@ async fn one_queued_match(
     (coord, c, store, [a, b])
 }
 
-/// Exactly one result: each side has one game and one history entry for it.
-async fn counted_once(store: &storage::Store, sides: &[v1::Player; 2]) {
-    for p in sides {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
-        assert_eq!(record[0], 1, "{} games", p.name);
-        assert_eq!(
-            store.rating_history(&p.player_id, 1).await.unwrap().len(),
-            1
-        );
-    }
-}
-
 #[tokio::test(flavor = "multi_thread")]
 async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -193,7 +181,7 @@ async fn a_killed_workers_match_is_replayed_elsewhere_and_counted_once() {
         status.leases_expired >= 1 && status.workers_gone >= 1,
         "{status:?}"
     );
-    counted_once(&store, &sides).await;
+    played_exactly(&store, &[&sides[0], &sides[1]], 1).await;
     assert!(second.stop().success());
 }
 
@@ -229,7 +217,7 @@ async fn a_frozen_workers_late_result_is_refused_and_the_match_counted_once() {
         Some(m.score.clone()),
         "the result stored is the rescuer's"
     );
-    counted_once(&store, &sides).await;
+    played_exactly(&store, &[&sides[0], &sides[1]], 1).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -10,9 +10,11 @@
 //! publish streams, checkpoint fetches and subscriptions, each bounded in time. `FUZZ_CASES=N`
 //! runs N cases per RPC (CI: 300).
 
+mod common;
+
 use arena::fuzz::{Mutator, cases};
+use common::{InProcess, no_arena};
 use league::config::LeagueConfig;
-use league::core::{ArenaSpec, League};
 use prost::Message;
 use proto::v1::league_service_client::LeagueServiceClient;
 use proto::v1::learner_service_client::LearnerServiceClient;
@@ -44,40 +46,21 @@ fn chosen(rpc: &str, r: &Result<(), tonic::Status>) {
     }
 }
 
-/// The server half of a running coordinator.
-type Served = tokio::task::JoinHandle<Result<(), Box<dyn std::error::Error + Send + Sync>>>;
-
-/// A coordinator in this process on a fresh file, its scheduler off: its folder, URL, stop
-/// switch and server task.
-async fn serve() -> (
-    tempfile::TempDir,
-    String,
-    tokio::sync::oneshot::Sender<()>,
-    Served,
-) {
+/// A coordinator on a fresh league file, served in this process.
+async fn serve() -> (tempfile::TempDir, InProcess) {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let store = storage::Store::open(&db).await.unwrap();
     let mut cfg = LeagueConfig::with_tokens(db.clone(), TOKENS[0], TOKENS[1], TOKENS[2]);
     cfg.scheduler.enabled = false;
-    let arena = ArenaSpec {
-        version: "arena-test".into(),
-        config_toml: String::new(),
-        config_hash: "h".into(),
-    };
-    let league = League::new(store, cfg, arena);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = stopped.await;
-    }));
-    (dir, url, stop, server)
+    let served = InProcess::start(store, cfg, no_arena()).await;
+    (dir, served)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_they_should_not() {
-    let (_dir, url, stop, server) = serve().await;
+    let (_dir, served) = serve().await;
+    let url = served.url();
     let channel = proto::endpoint(&url).unwrap().connect().await.unwrap();
     let mut users = LeagueServiceClient::new(channel.clone());
     let mut workers = WorkerServiceClient::new(channel.clone());
@@ -251,7 +234,7 @@ async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_the
     }
 
     // Still serving, and what existed is as it was.
-    assert!(!server.is_finished(), "the server stopped");
+    assert!(served.is_running(), "the server stopped");
     users.get_status(v1::GetStatusRequest {}).await.unwrap();
     let after = proto::all_players(&mut users, true).await.unwrap();
     for p in &before.players {
@@ -276,8 +259,7 @@ async fn mutated_requests_to_every_unary_rpc_get_a_status_and_change_nothing_the
         before.players.len(),
         after.players.len()
     );
-    let _ = stop.send(());
-    server.await.unwrap().unwrap();
+    served.stop().await;
 }
 
 /// A request carrying `msg` with a random token choice: none, garbage, or `tokens[k]`.
@@ -292,7 +274,8 @@ fn with_token<T>(pick: &mut impl Rng, msg: T, tokens: &[&str]) -> tonic::Request
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_nothing() {
-    let (dir, url, stop, server) = serve().await;
+    let (dir, served) = serve().await;
+    let url = served.url();
     let db = dir.path().join("league.sqlite");
     let channel = proto::endpoint(&url).unwrap().connect().await.unwrap();
     let mut users = LeagueServiceClient::new(channel.clone());
@@ -478,7 +461,7 @@ async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_
         drop(w);
     }
 
-    assert!(!server.is_finished(), "the server stopped");
+    assert!(served.is_running(), "the server stopped");
     users.get_status(v1::GetStatusRequest {}).await.unwrap();
     let after = proto::all_players(&mut users, true).await.unwrap();
     assert_eq!(after.players, before.players, "a stored player changed");
@@ -491,6 +474,5 @@ async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_
         answered[0], answered[1], answered[2], answered[3]
     );
     eprintln!("upload outcomes: {upload_outcomes:#?}");
-    let _ = stop.send(());
-    server.await.unwrap().unwrap();
+    served.stop().await;
 }

@@ -13,7 +13,6 @@ use std::process::Command;
 
 use common::*;
 use league::config::LeagueConfig;
-use league::core::{ArenaSpec, League};
 use league_cli::bench::ca_and_leaf;
 use proto::v1::league_service_client::LeagueServiceClient;
 
@@ -157,18 +156,8 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
     cfg.tls.key_pem = key_pem;
     cfg.validate().unwrap();
     let store = storage::Store::open(&db).await.unwrap();
-    let arena = ArenaSpec {
-        version: "arena-test".into(),
-        config_toml: String::new(),
-        config_hash: "h".into(),
-    };
-    let league = League::new(store, cfg, arena);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = rx.await;
-    }));
+    let served = InProcess::start(store, cfg, no_arena()).await;
+    let port = served.addr.port();
 
     let url = format!("https://localhost:{port}");
     let trusted = proto::endpoint_with_ca(&url, Some(ca_pem.as_bytes()))
@@ -193,8 +182,7 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
             .await;
         assert!(e.is_err(), "plaintext on a TLS port");
     }
-    let _ = stop.send(());
-    let _ = server.await;
+    served.stop().await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -223,21 +211,8 @@ async fn with_a_client_ca_only_clients_with_its_certificates_are_served() {
     cfg.tls.key_pem = file("key.pem", &server_key);
     cfg.validate().unwrap();
     let store = storage::Store::open(&db).await.unwrap();
-    let arena = ArenaSpec {
-        version: "arena-test".into(),
-        config_toml: String::new(),
-        config_hash: "h".into(),
-    };
-    let league = League::new(store, cfg, arena);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!(
-        "https://localhost:{}",
-        listener.local_addr().unwrap().port()
-    );
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(league::server::run(listener, league, async {
-        let _ = rx.await;
-    }));
+    let served = InProcess::start(store, cfg, no_arena()).await;
+    let url = format!("https://localhost:{}", served.addr.port());
     let call = |identity: Option<(String, String)>| {
         let (url, ca) = (url.clone(), server_ca.clone());
         async move {
@@ -282,6 +257,5 @@ async fn with_a_client_ca_only_clients_with_its_certificates_are_served() {
         proto::endpoint_with_tls(&url, &half).is_err(),
         "a certificate without its key"
     );
-    let _ = stop.send(());
-    let _ = server.await;
+    served.stop().await;
 }

@@ -200,8 +200,8 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// `arena export --rrd`.
-#[cfg(feature = "rrd")]
+/// `arena export --rrd`; refused, with the command that builds it, in a build without the
+/// `rrd` feature.
 fn write_rrd(
     cfg: &ArenaConfig,
     seed: u64,
@@ -210,32 +210,27 @@ fn write_rrd(
     rally: Option<u32>,
     out: &std::path::Path,
 ) -> Result<()> {
-    use tools::export::Span;
-    let span = rally.map_or(Span::Match, Span::Rally);
-    let s = tools::rrd::export(cfg, seed, a, b, span, out)?;
-    println!(
-        "wrote {} steps ({} body frames, {} events) to {}; open it with `rerun {}`",
-        s.steps,
-        s.body_frames,
-        s.events,
-        out.display(),
-        out.display()
-    );
-    Ok(())
-}
-
-/// `arena export --rrd` in a build without the `rrd` feature.
-#[cfg(not(feature = "rrd"))]
-fn write_rrd(
-    _: &ArenaConfig,
-    _: u64,
-    _: &str,
-    _: &str,
-    _: Option<u32>,
-    _: &std::path::Path,
-) -> Result<()> {
-    bail!(
-        "this arena was built without Rerun support: build it with \
-         `cargo build --release -p arena --features rrd`"
-    )
+    #[cfg(not(feature = "rrd"))]
+    {
+        let _ = (cfg, seed, a, b, rally, out);
+        bail!(
+            "this arena was built without Rerun support: build it with \
+             `cargo build --release -p arena --features rrd`"
+        )
+    }
+    #[cfg(feature = "rrd")]
+    {
+        use tools::export::Span;
+        let span = rally.map_or(Span::Match, Span::Rally);
+        let s = tools::rrd::export(cfg, seed, a, b, span, out)?;
+        println!(
+            "wrote {} steps ({} body frames, {} events) to {}; open it with `rerun {}`",
+            s.steps,
+            s.body_frames,
+            s.events,
+            out.display(),
+            out.display()
+        );
+        Ok(())
+    }
 }

@@ -54,10 +54,20 @@ pub fn record(
     b: &str,
     rally: u32,
 ) -> Result<Recording, ArenaError> {
-    let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
-    let pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
-    let pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
+    let [pa, pb] = scripted_pair(cfg, seed, a, b)?;
     record_with(cfg, seed, pa, pb, rally)
+}
+
+/// The scripted players named `a` and `b` (`idle`, `tracker`) for the robot of `cfg`.
+pub fn scripted_pair(
+    cfg: &ArenaConfig,
+    seed: u64,
+    a: &str,
+    b: &str,
+) -> Result<[Box<dyn scripted::Controller>; 2], ArenaError> {
+    let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
+    let by_name = |n: &str| scripted::by_name(n, &robot, cfg).map_err(ArenaError::Config);
+    Ok([by_name(a)?, by_name(b)?])
 }
 
 /// Plays a match between two given controllers and records rally `rally`.

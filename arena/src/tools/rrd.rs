@@ -15,7 +15,7 @@ use crate::arena::{Arena, LinkShape, ShapeKind};
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
 use crate::scripted;
-use crate::tools::export::{Row, Span, play_span};
+use crate::tools::export::{Row, Span, play_span, scripted_pair};
 use crate::world::Side;
 
 /// Rerun application id of the recordings this module writes.
@@ -57,9 +57,7 @@ pub fn export(
     span: Span,
     out: &Path,
 ) -> Result<RrdSummary, ArenaError> {
-    let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
-    let pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
-    let pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
+    let [pa, pb] = scripted_pair(cfg, seed, a, b)?;
     let title = format!("{a} vs {b}, seed {seed}");
     export_with(cfg, seed, pa, pb, span, &title, out)
 }

@@ -365,3 +365,65 @@ pub fn free_addr() -> String {
     let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     l.local_addr().unwrap().to_string()
 }
+
+/// A coordinator served by this test process on a free loopback port (`league::server::run`).
+pub struct InProcess {
+    /// Its address.
+    pub addr: std::net::SocketAddr,
+    stop: tokio::sync::oneshot::Sender<()>,
+    server: tokio::task::JoinHandle<Result<(), Box<dyn std::error::Error + Send + Sync>>>,
+}
+
+impl InProcess {
+    /// Serves `store` with `cfg` and matches of `arena`.
+    pub async fn start(
+        store: storage::Store,
+        cfg: league::config::LeagueConfig,
+        arena: league::core::ArenaSpec,
+    ) -> Self {
+        let league = league::core::League::new(store, cfg, arena);
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(league::server::run(listener, league, async {
+            let _ = stopped.await;
+        }));
+        Self { addr, stop, server }
+    }
+
+    /// Whether the server still runs.
+    pub fn is_running(&self) -> bool {
+        !self.server.is_finished()
+    }
+
+    /// Its plaintext URL.
+    pub fn url(&self) -> String {
+        format!("http://{}", self.addr)
+    }
+
+    /// Shuts it down and waits for the server to finish; panics if it failed.
+    pub async fn stop(self) {
+        let _ = self.stop.send(());
+        self.server.await.unwrap().unwrap();
+    }
+}
+
+/// The arena of a coordinator whose matches no worker of this build plays.
+pub fn no_arena() -> league::core::ArenaSpec {
+    league::core::ArenaSpec {
+        version: "arena-test".into(),
+        config_toml: String::new(),
+        config_hash: "h".into(),
+    }
+}
+
+/// Each player has played exactly `games` games at version 1, with one rating-history row for
+/// each: no result lost, none counted twice.
+pub async fn played_exactly(store: &storage::Store, players: &[&v1::Player], games: u32) {
+    for p in players {
+        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
+        assert_eq!(record[0], games, "{}: games", p.name);
+        let history = store.rating_history(&p.player_id, 1).await.unwrap();
+        assert_eq!(history.len(), games as usize, "{}: history rows", p.name);
+    }
+}
