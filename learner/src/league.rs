@@ -30,7 +30,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
 use player::learned::{Checkpoint, ValueNorm, sha256_hex};
-use player::signals::{SIGNALS_DIM, StepSignals};
+use player::signals::{ReceivedCounts, SIGNALS_DIM, StepSignals};
 use proto::authed;
 use proto::v1::{self, learner_service_client::LearnerServiceClient};
 use serde::Serialize;
@@ -147,7 +147,7 @@ pub fn verdict(
 struct Prepared {
     rewards: Vec<f32>,
     terms: RewardTerms,
-    counts: [u64; 4],
+    counts: ReceivedCounts,
 }
 
 fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepared> {
@@ -159,7 +159,7 @@ fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepar
     let mut out = Prepared {
         rewards: Vec::with_capacity(steps),
         terms: RewardTerms::default(),
-        counts: [0; 4],
+        counts: ReceivedCounts::default(),
     };
     for t in 0..steps {
         let s = StepSignals::from_row(&c.signals[t * SIGNALS_DIM..(t + 1) * SIGNALS_DIM])?;
@@ -172,13 +172,7 @@ fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepar
         let terms = rw.terms(&s, a, prev, dt, None);
         out.terms.add(&terms);
         out.rewards.push(terms.total());
-        for (c, n) in out
-            .counts
-            .iter_mut()
-            .zip(s.received_counts(rw.contact_tau_m))
-        {
-            *c += n;
-        }
+        out.counts += s.received_counts(rw.contact_tau_m);
     }
     Some(out)
 }
@@ -278,7 +272,7 @@ pub async fn run(
         let t0 = Instant::now();
         let mut batch = Batch::new(od, ad);
         let mut by_version: BTreeMap<u32, u64> = BTreeMap::new();
-        let (mut terms, mut counts) = (RewardTerms::default(), [0u64; 4]);
+        let (mut terms, mut counts) = (RewardTerms::default(), ReceivedCounts::default());
         while batch.len() < cfg.samples_per_update {
             let chunk = tokio::select! {
                 m = stream.message() => m,
@@ -332,9 +326,7 @@ pub async fn run(
             *by_version.entry(c.version).or_default() += steps;
             *summary.samples_by_version.entry(c.version).or_default() += steps;
             terms.add(&p.terms);
-            for (a, b) in counts.iter_mut().zip(p.counts) {
-                *a += b;
-            }
+            counts += p.counts;
         }
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
@@ -523,7 +515,7 @@ mod tests {
         );
         assert!((p.rewards[1] - (shaping + size)).abs() < 1e-5);
         assert!((p.rewards[2] - (shaping + size - 20.0)).abs() < 1e-5);
-        assert_eq!(p.counts[0], 1, "one received serve");
+        assert_eq!(p.counts.serves, 1, "one received serve");
         let mut bad = chunk(1, 3, true);
         bad.signals.pop();
         assert!(prepare(&bad, &rw, 0.02).is_none());

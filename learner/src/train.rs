@@ -21,7 +21,7 @@ use player::learned::{
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
-use player::signals::{SignalProbe, touch_error_m};
+use player::signals::{ReceivedCounts, SignalProbe, touch_error_m};
 
 use crate::predictor::OnlinePredictor;
 
@@ -215,8 +215,8 @@ pub struct RolloutSummary {
     pub env_steps: u64,
     /// Mean of each reward term per sample.
     pub terms: RewardTerms,
-    /// Received serves' rallies, contacts, valid returns and hits at the contact tau.
-    pub counts: [u64; 4],
+    /// What happened to the received serves.
+    pub counts: ReceivedCounts,
     /// The contact shaping threshold (m).
     pub contact_tau_m: f32,
     /// Curriculum stage.
@@ -239,10 +239,10 @@ impl UpdateLog {
             env_steps: r.env_steps,
             mean_reward: r.terms.total(),
             terms: r.terms,
-            rallies: r.counts[0],
-            contacts: r.counts[1],
-            valid_returns: r.counts[2],
-            hits_at_tau: r.counts[3],
+            rallies: r.counts.serves,
+            contacts: r.counts.contacts,
+            valid_returns: r.counts.valid_returns,
+            hits_at_tau: r.counts.hits_at_tau,
             contact_tau_m: r.contact_tau_m,
             stage: r.stage,
             kl: s.kl,
@@ -268,7 +268,7 @@ struct EnvStep {
     reward: f32,
     terms: RewardTerms,
     done: bool,
-    counts: [u64; 4],
+    counts: ReceivedCounts,
 }
 
 /// A tensor's values (empty if it cannot be read as f32).
@@ -452,8 +452,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         let log_std: Vec<f32> = values(ckpt.model.log_std());
         let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
         let mut rollout = Rollout::new(envs, od, ad, log_std.clone());
-        let (mut terms, mut rallies, mut contacts, mut valid, mut hits) =
-            (RewardTerms::default(), 0, 0, 0, 0);
+        let (mut terms, mut counts) = (RewardTerms::default(), ReceivedCounts::default());
         let tau_now = rw.contact_tau_m;
         for _ in 0..cfg.steps_per_env {
             let pred = predict(&slots, &predictor);
@@ -513,12 +512,9 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 }
             }
             for (e, st) in flat.iter().enumerate() {
-                let (reward, t, done, c) = (&st.reward, &st.terms, &st.done, &st.counts);
+                let (reward, t, done) = (&st.reward, &st.terms, &st.done);
                 terms.add(t);
-                rallies += c[0];
-                contacts += c[1];
-                valid += c[2];
-                hits += c[3];
+                counts += st.counts;
                 step.push(Transition {
                     done: *done,
                     ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], *reward)
@@ -555,7 +551,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 update,
                 env_steps,
                 terms: mean_terms,
-                counts: [rallies, contacts, valid, hits],
+                counts,
                 contact_tau_m: tau_now,
                 stage: curriculum.stage,
                 samples,
@@ -567,7 +563,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         );
         log.write(&line)?;
         if let Some(c) = &cfg.curriculum
-            && let Some(tau) = curriculum.observe(c, rallies, hits)
+            && let Some(tau) = curriculum.observe(c, counts.serves, counts.hits_at_tau)
         {
             rw.contact_tau_m = tau;
             if c.widen_serves {

@@ -91,17 +91,39 @@ fn far(x: f32) -> f32 {
     if x.is_finite() { x.min(FAR_M) } else { FAR_M }
 }
 
+/// What happened in the rallies a player received (non-let serves to it), counted over steps
+/// or rollouts; each rally counts once, at the step it ends ([`StepSignals::received`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReceivedCounts {
+    /// Received rallies that ended.
+    pub serves: u64,
+    /// Of those, the ones with a contact of this player.
+    pub contacts: u64,
+    /// Of those, the ones with a valid return of this player.
+    pub valid_returns: u64,
+    /// Of those, the ones whose closest blade approach was within the contact tau.
+    pub hits_at_tau: u64,
+}
+
+impl std::ops::AddAssign for ReceivedCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.serves += o.serves;
+        self.contacts += o.contacts;
+        self.valid_returns += o.valid_returns;
+        self.hits_at_tau += o.hits_at_tau;
+    }
+}
+
 impl StepSignals {
-    /// The received-serve counts this step adds: (serves, contacts, valid returns, closest
-    /// approaches within `tau_m`), each 0 or 1.
-    pub fn received_counts(&self, tau_m: f32) -> [u64; 4] {
+    /// The received-serve counts this step adds, each 0 or 1.
+    pub fn received_counts(&self, tau_m: f32) -> ReceivedCounts {
         let r = self.received;
-        [
-            u64::from(r),
-            u64::from(r && self.received_contact),
-            u64::from(r && self.received_valid),
-            u64::from(r && self.received_min_dist_m <= tau_m),
-        ]
+        ReceivedCounts {
+            serves: u64::from(r),
+            contacts: u64::from(r && self.received_contact),
+            valid_returns: u64::from(r && self.received_valid),
+            hits_at_tau: u64::from(r && self.received_min_dist_m <= tau_m),
+        }
     }
 
     /// The wire row (every value finite; infinities become [`FAR_M`]).

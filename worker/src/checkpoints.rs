@@ -4,17 +4,13 @@
 
 use std::path::{Path, PathBuf};
 
+use player::learned::sha256_hex;
 use proto::v1::{self, worker_service_client::WorkerServiceClient};
-use sha2::{Digest, Sha256};
 use tonic::Status;
 use tonic::transport::Channel;
 
 /// Largest checkpoint the cache accepts (bytes), as the coordinator stores.
 pub const CHECKPOINT_BYTES_MAX: u64 = 256 * 1024 * 1024;
-
-fn sha256_hex(bytes: &[u8]) -> String {
-    crate::hex(&Sha256::digest(bytes))
-}
 
 /// Checkpoints in a folder, named by their SHA-256.
 #[derive(Debug, Clone)]

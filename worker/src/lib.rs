@@ -28,11 +28,6 @@ use proto::v1::{self, player_kind::Kind};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
-/// Lowercase hex of bytes (digests).
-pub(crate) fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// Mixed into a match seed for a learning side's action noise, so it is independent of the
 /// arena's and the planner's randomness drawn from the same seed.
 pub const EXPLORATION_SEED_SALT: u64 = 0x9e37_79b9_7f4a_7c15;
@@ -495,7 +490,7 @@ fn play_match_chunked(
             lets,
             contacts: contacts.to_vec(),
             valid_returns: valid.to_vec(),
-            events_sha256: hex(&hasher.finalize()),
+            events_sha256: player::learned::hex(&hasher.finalize()),
         },
         sim_duration_s: arena.time_s(),
         arena_version: arena::ARENA_VERSION.into(),
