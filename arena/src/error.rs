@@ -8,6 +8,9 @@ pub enum ArenaError {
     /// The configuration is malformed or physically meaningless.
     #[error("invalid arena config: {0}")]
     Config(String),
+    /// No scripted player has this name (`scripted::by_name`).
+    #[error("unknown scripted player '{0}' (expected idle or tracker)")]
+    UnknownScripted(String),
     /// The robot description (spec TOML or URDF) cannot be used.
     #[error("invalid robot description: {0}")]
     Robot(String),

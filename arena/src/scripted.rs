@@ -6,6 +6,7 @@
 use nalgebra::Vector3;
 
 use crate::config::ArenaConfig;
+use crate::error::ArenaError;
 use crate::kinematics::PaddleChain;
 use crate::mocap::MocapSample;
 use crate::obs::{Action, Observation};
@@ -124,12 +125,10 @@ pub fn by_name(
     name: &str,
     robot: &RobotModel,
     cfg: &ArenaConfig,
-) -> Result<Box<dyn Controller>, String> {
+) -> Result<Box<dyn Controller>, ArenaError> {
     match name {
         "idle" => Ok(Box::new(Idle::new(robot))),
         "tracker" => Ok(Box::new(Tracker::new(robot, cfg))),
-        other => Err(format!(
-            "unknown scripted player '{other}' (expected idle or tracker)"
-        )),
+        other => Err(ArenaError::UnknownScripted(other.to_string())),
     }
 }

@@ -66,7 +66,7 @@ pub fn scripted_pair(
     b: &str,
 ) -> Result<[Box<dyn scripted::Controller>; 2], ArenaError> {
     let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
-    let by_name = |n: &str| scripted::by_name(n, &robot, cfg).map_err(ArenaError::Config);
+    let by_name = |n: &str| scripted::by_name(n, &robot, cfg);
     Ok([by_name(a)?, by_name(b)?])
 }
 

@@ -34,8 +34,8 @@ pub fn play(
 ) -> Result<PlayResult, ArenaError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
-    let mut pa = scripted::by_name(a, &robot, cfg).map_err(ArenaError::Config)?;
-    let mut pb = scripted::by_name(b, &robot, cfg).map_err(ArenaError::Config)?;
+    let mut pa = scripted::by_name(a, &robot, cfg)?;
+    let mut pb = scripted::by_name(b, &robot, cfg)?;
     let mut result = PlayResult {
         events: Vec::new(),
         score: Default::default(),
