@@ -26,7 +26,7 @@ pub struct EvalArgs {
     pub coordinator: Option<String>,
     /// TLS files for an `https://` coordinator (with --coordinator).
     #[command(flatten)]
-    pub tls: proto::TlsArgs,
+    pub tls: proto::ClientTls,
     /// Admin token (with --coordinator).
     #[arg(long, env = "LEAGUE_ADMIN_TOKEN", hide_env_values = true)]
     pub admin_token: Option<String>,
@@ -102,7 +102,7 @@ async fn remote(a: &EvalArgs, url: &str) -> Result<(Vec<(String, Counts)>, Strin
              the conditions it was started with (league serve --conditions)"
         );
     }
-    let mut c = crate::query::connect_with(url, &a.tls.files()).await?;
+    let mut c = crate::query::connect_with(url, &a.tls).await?;
     let players = crate::query::all_players(&mut c, true).await?.players;
     let mut started = Vec::new();
     for item in a

@@ -18,7 +18,7 @@ pub struct Target {
     pub coordinator: String,
     /// TLS files for an `https://` coordinator.
     #[command(flatten)]
-    pub tls: proto::TlsArgs,
+    pub tls: proto::ClientTls,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -27,7 +27,7 @@ pub struct Target {
 impl Target {
     /// A LeagueService client of this coordinator.
     pub async fn connect(&self) -> Result<LeagueServiceClient<Channel>> {
-        connect_with(&self.coordinator, &self.tls.files()).await
+        connect_with(&self.coordinator, &self.tls).await
     }
 }
 

@@ -29,7 +29,7 @@ pub fn status_of(e: StoreError) -> Status {
             tracing::error!(error = %e, "migration error");
             Status::internal("an internal database error")
         }
-        StoreError::Batch(e) => {
+        StoreError::Batch { reason: e, .. } => {
             tracing::error!(error = %e, "result batch failed");
             Status::unavailable("the result could not be stored; report it again")
         }

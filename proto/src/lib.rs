@@ -97,14 +97,36 @@ pub const TLS_CLIENT_CERT_ENV: &str = "LEAGUE_TLS_CLIENT_CERT";
 pub const TLS_CLIENT_KEY_ENV: &str = "LEAGUE_TLS_CLIENT_KEY";
 
 /// A client's TLS files: the CA it trusts besides the public roots, and its own certificate
-/// and key for mutual TLS (both or neither).
+/// and key for mutual TLS (both or neither). With the `clap` feature these are also the
+/// clients' flags `--ca`, `--client-cert`, `--client-key`, each read from its environment
+/// variable ([`TLS_CA_ENV`], [`TLS_CLIENT_CERT_ENV`], [`TLS_CLIENT_KEY_ENV`]) when not given.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct ClientTls {
-    /// PEM CA certificates to trust.
+    /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
+    #[cfg_attr(feature = "clap", arg(long, env = "LEAGUE_TLS_CA"))]
     pub ca: Option<std::path::PathBuf>,
-    /// PEM certificate chain to present.
+    /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
+    #[cfg_attr(
+        feature = "clap",
+        arg(
+            long = "client-cert",
+            value_name = "CLIENT_CERT",
+            env = "LEAGUE_TLS_CLIENT_CERT",
+            requires = "key"
+        )
+    )]
     pub cert: Option<std::path::PathBuf>,
-    /// PEM private key of `cert`.
+    /// Private key (PEM) of --client-cert.
+    #[cfg_attr(
+        feature = "clap",
+        arg(
+            long = "client-key",
+            value_name = "CLIENT_KEY",
+            env = "LEAGUE_TLS_CLIENT_KEY",
+            requires = "cert"
+        )
+    )]
     pub key: Option<std::path::PathBuf>,
 }
 
@@ -117,34 +139,6 @@ impl ClientTls {
             ca: path(TLS_CA_ENV),
             cert: path(TLS_CLIENT_CERT_ENV),
             key: path(TLS_CLIENT_KEY_ENV),
-        }
-    }
-}
-
-/// A client's TLS flags (`--ca`, `--client-cert`, `--client-key`), each also read from its
-/// environment variable ([`TLS_CA_ENV`], [`TLS_CLIENT_CERT_ENV`], [`TLS_CLIENT_KEY_ENV`]).
-#[cfg(feature = "clap")]
-#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
-pub struct TlsArgs {
-    /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
-    #[arg(long, env = "LEAGUE_TLS_CA")]
-    pub ca: Option<std::path::PathBuf>,
-    /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
-    #[arg(long, env = "LEAGUE_TLS_CLIENT_CERT", requires = "client_key")]
-    pub client_cert: Option<std::path::PathBuf>,
-    /// Private key (PEM) of --client-cert.
-    #[arg(long, env = "LEAGUE_TLS_CLIENT_KEY", requires = "client_cert")]
-    pub client_key: Option<std::path::PathBuf>,
-}
-
-#[cfg(feature = "clap")]
-impl TlsArgs {
-    /// The files these flags name.
-    pub fn files(&self) -> ClientTls {
-        ClientTls {
-            ca: self.ca.clone(),
-            cert: self.client_cert.clone(),
-            key: self.client_key.clone(),
         }
     }
 }

@@ -58,8 +58,13 @@ pub enum StoreError {
     #[error("migration error: {0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
     /// The batch a result was stored with failed (nothing of it was stored).
-    #[error("result batch failed: {0}")]
-    Batch(String),
+    #[error("result batch failed: {reason}")]
+    Batch {
+        /// Why.
+        reason: String,
+        /// Whether it failed for want of space ([`StoreError::is_full`] of the batch's error).
+        full: bool,
+    },
     /// A stored column does not decode (edited or damaged outside the league); the row is
     /// reported, never read back as a default.
     #[error("{table} {id}: column {column} does not decode: {reason}")]
@@ -85,7 +90,7 @@ impl StoreError {
     pub fn is_full(&self) -> bool {
         match self {
             Self::Database(sqlx::Error::Database(d)) => d.code().as_deref() == Some(SQLITE_FULL),
-            Self::Batch(m) => m.contains("database or disk is full"),
+            Self::Batch { full, .. } => *full,
             _ => false,
         }
     }

@@ -120,10 +120,13 @@ impl ReportQueue {
                         }
                     }
                     Err(e) => {
-                        let msg = e.to_string();
-                        tracing::error!(error = %msg, "a result batch failed; nothing of it was stored");
+                        let (reason, full) = (e.to_string(), e.is_full());
+                        tracing::error!(error = %reason, "a result batch failed; nothing of it was stored");
                         for reply in replies {
-                            let _ = reply.send(Err(StoreError::Batch(msg.clone())));
+                            let _ = reply.send(Err(StoreError::Batch {
+                                reason: reason.clone(),
+                                full,
+                            }));
                         }
                     }
                 }
@@ -135,12 +138,14 @@ impl ReportQueue {
     /// Queues a report and waits until its batch has committed.
     pub(crate) async fn submit(&self, r: Report) -> Result<ReportOutcome, StoreError> {
         let (tx, rx) = oneshot::channel();
-        self.tx
-            .send((r, tx))
-            .await
-            .map_err(|_| StoreError::Batch("the result writer has stopped".into()))?;
-        rx.await
-            .map_err(|_| StoreError::Batch("the result writer has stopped".into()))?
+        self.tx.send((r, tx)).await.map_err(|_| StoreError::Batch {
+            reason: "the result writer has stopped".into(),
+            full: false,
+        })?;
+        rx.await.map_err(|_| StoreError::Batch {
+            reason: "the result writer has stopped".into(),
+            full: false,
+        })?
     }
 }
 

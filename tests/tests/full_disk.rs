@@ -1,9 +1,9 @@
 //! A coordinator whose disk fills while a worker process plays: writes that need space fail as
 //! on a full disk (SQLite's page cap, the same `SQLITE_FULL`), health turns NOT_SERVING, the
-//! worker's results and then its registration are refused with RESOURCE_EXHAUSTED, and the
-//! worker keeps retrying with backoff instead of exiting (before, an INTERNAL from the store
-//! ended the worker). Once space is freed the coordinator serves again by
-//! itself, the worker's results are accepted, and every match is stored exactly once.
+//! worker's results are refused with RESOURCE_EXHAUSTED, and the worker keeps retrying them
+//! and registering again with backoff instead of exiting (before, an INTERNAL from the store
+//! ended the worker). Once space is freed the coordinator serves again by itself, the worker's
+//! results are accepted, and every match is stored exactly once.
 
 mod common;
 
@@ -112,7 +112,7 @@ async fn a_full_disk_stalls_the_league_and_a_worker_rides_it_out() {
     })
     .await;
     // Full until the worker has given up on a result (RESOURCE_EXHAUSTED after every retry)
-    // and tried to register again, which the full disk refuses too: it keeps trying.
+    // and registered again, twice: it keeps trying.
     loop {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
         if text.contains("database is full") && text.matches("registering again").count() >= 2 {

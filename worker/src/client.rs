@@ -61,7 +61,7 @@ pub struct WorkerArgs {
     pub cache_dir: Option<std::path::PathBuf>,
     /// TLS files for an `https://` coordinator.
     #[command(flatten)]
-    pub tls: proto::TlsArgs,
+    pub tls: proto::ClientTls,
     /// Interval of HTTP/2 pings to the coordinator, also while idle (ms): a connection that
     /// stops answering (half-open, behind a NAT that forgot it) is dropped and dialled again
     /// within this plus --keepalive-timeout-ms.
@@ -105,7 +105,7 @@ impl WorkerArgs {
                 .clone()
                 .unwrap_or_else(crate::checkpoints::CheckpointCache::default_dir),
             batched_inference: self.batched_inference,
-            tls: self.tls.files(),
+            tls: self.tls.clone(),
             keepalive_ms: [self.keepalive_interval_ms, self.keepalive_timeout_ms],
         }
     }
@@ -170,25 +170,21 @@ async fn connect(cfg: &WorkerConfig, stop: &tokio::sync::watch::Receiver<bool>) 
 /// the match is played again.
 pub const REPORT_ATTEMPTS_MAX: u32 = 6;
 
-fn transient(s: &Status) -> bool {
+/// Errors a worker waits out (retrying with backoff) rather than giving up on: the transient
+/// ones (the coordinator away, a call cut or timed out), a full disk or quota at the
+/// coordinator (RESOURCE_EXHAUSTED), and a failure inside it (INTERNAL, ABORTED): one bad
+/// moment of the coordinator's store must not stop the fleet.
+fn waits_out(s: &Status) -> bool {
     matches!(
         s.code(),
         tonic::Code::Unavailable
             | tonic::Code::Unknown
             | tonic::Code::Cancelled
             | tonic::Code::DeadlineExceeded
+            | tonic::Code::ResourceExhausted
+            | tonic::Code::Internal
+            | tonic::Code::Aborted
     )
-}
-
-/// Errors a worker waits out (retrying with backoff) rather than giving up on: the transient
-/// ones, a full disk or quota at the coordinator (RESOURCE_EXHAUSTED), and a failure inside it
-/// (INTERNAL, ABORTED): one bad moment of the coordinator's store must not stop the fleet.
-fn waits_out(s: &Status) -> bool {
-    transient(s)
-        || matches!(
-            s.code(),
-            tonic::Code::ResourceExhausted | tonic::Code::Internal | tonic::Code::Aborted
-        )
 }
 
 /// Errors no retry can mend, after which the worker stops: a refused token or role, a request

@@ -98,8 +98,6 @@ struct Writer {
     trail: std::collections::VecDeque<(f64, [f32; 3])>,
     /// Time of the last humanoid frame.
     last_body_s: f64,
-    /// Score last logged.
-    score: Option<[u32; 2]>,
     ball_radius_m: f32,
     summary: RrdSummary,
 }
@@ -119,7 +117,6 @@ impl Writer {
             parents: Vec::new(),
             trail: Default::default(),
             last_body_s: f64::NEG_INFINITY,
-            score: None,
             ball_radius_m: cfg.ball.radius_m as f32,
             summary: RrdSummary {
                 steps: 0,
@@ -225,11 +222,10 @@ impl Writer {
             self.summary.events += 1;
         }
         let score = arena.output().score.total_points;
-        self.summary.total_points = score;
-        if self.score != Some(score) {
-            self.score = Some(score);
+        if self.summary.steps == 0 || score != self.summary.total_points {
             self.rec.log("score", &Scalars::new(score.map(f64::from)))?;
         }
+        self.summary.total_points = score;
         self.summary.steps += 1;
         if row.t_s - self.last_body_s >= 1.0 / BODY_FPS - 1e-9 || !row.events.is_empty() {
             self.last_body_s = row.t_s;

@@ -32,7 +32,7 @@ struct LeagueArgs {
     coordinator: Option<String>,
     /// TLS files for an `https://` coordinator.
     #[command(flatten)]
-    tls: proto::TlsArgs,
+    tls: proto::ClientTls,
     /// The learning player's name or id (a policy player of the league).
     #[arg(long)]
     player: Option<String>,
@@ -73,10 +73,10 @@ async fn league_learn(a: &LeagueArgs) -> Result<()> {
         .clone()
         .context("league training needs the learner token (--token or LEAGUE_LEARNER_TOKEN)")?;
     let checkpoint = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let player_id = learner::league::resolve_player(coordinator, &a.tls.files(), player).await?;
+    let player_id = learner::league::resolve_player(coordinator, &a.tls, player).await?;
     let cfg = learner::league::LeagueLearnConfig {
         coordinator: coordinator.clone(),
-        tls: a.tls.files(),
+        tls: a.tls.clone(),
         token,
         player_id,
         checkpoint,
