@@ -8,8 +8,7 @@
 
 use sqlx::Row;
 
-use crate::sql_offset;
-use crate::{NewMatch, Store, StoreError, insert_match_rows};
+use crate::{NewMatch, Store, StoreError, insert_match_rows, sql_offset, u32_col};
 
 /// An evaluation to queue.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -117,39 +116,47 @@ pub struct PromotionGame {
     pub candidate_won: bool,
 }
 
-const EVALUATION_COLUMNS: &str = "SELECT e.evaluation_id, e.player_id, e.version, e.condition, \
-    e.serves, e.seed, e.arena_version, e.config_hash, e.jobs, e.created_ms, \
-    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done'), \
-    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed'), \
-    (SELECT MIN(failure) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed'), \
-    (SELECT MAX(finished_ms) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done'), \
+const EVALUATION_COLUMNS: &str = "SELECT e.evaluation_id AS evaluation_id, \
+    e.player_id AS player_id, e.version AS version, e.condition AS condition, \
+    e.serves AS serves, e.seed AS seed, e.arena_version AS arena_version, \
+    e.config_hash AS config_hash, e.jobs AS jobs, e.created_ms AS created_ms, \
+    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done') \
+    AS jobs_done, \
+    (SELECT COUNT(*) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed') \
+    AS jobs_failed, \
+    (SELECT MIN(failure) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'failed') \
+    AS failure, \
+    (SELECT MAX(finished_ms) FROM matches m WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done') \
+    AS last_finished_ms, \
     (SELECT json_group_array(json(eval_counts)) FROM matches m \
-     WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done') \
+     WHERE m.evaluation_id = e.evaluation_id AND m.status = 'done') AS job_counts \
     FROM evaluations e";
 
+/// A row of [`EVALUATION_COLUMNS`], decoded by column name.
 fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreError> {
-    let jobs = r.try_get::<i64, _>(8)? as u32;
-    let jobs_done = r.try_get::<i64, _>(10)? as u32;
-    let counts: String = r.try_get(14)?;
-    let evaluation_id: String = r.try_get(0)?;
+    let count = |c: &str| u32_col(&r, c);
+    let jobs = count("jobs")?;
+    let jobs_done = count("jobs_done")?;
+    let counts: String = r.try_get("job_counts")?;
+    let evaluation_id: String = r.try_get("evaluation_id")?;
     Ok(EvaluationRow {
         job_counts: crate::json_column("evaluation", &evaluation_id, "job_counts", &counts)?,
         eval: NewEvaluation {
             evaluation_id,
-            player: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
-            condition: r.try_get(3)?,
-            serves: r.try_get::<i64, _>(4)? as u32,
-            seed: r.try_get::<i64, _>(5)? as u64,
-            arena_version: r.try_get(6)?,
-            config_hash: r.try_get(7)?,
+            player: (r.try_get("player_id")?, count("version")?),
+            condition: r.try_get("condition")?,
+            serves: count("serves")?,
+            seed: r.try_get::<i64, _>("seed")? as u64,
+            arena_version: r.try_get("arena_version")?,
+            config_hash: r.try_get("config_hash")?,
         },
         jobs,
         jobs_done,
-        jobs_failed: r.try_get::<i64, _>(11)? as u32,
-        failure: r.try_get(12)?,
-        created_ms: r.try_get(9)?,
+        jobs_failed: count("jobs_failed")?,
+        failure: r.try_get("failure")?,
+        created_ms: r.try_get("created_ms")?,
         finished_ms: if jobs_done >= jobs {
-            r.try_get(13)?
+            r.try_get("last_finished_ms")?
         } else {
             None
         },
@@ -160,30 +167,32 @@ const PROMOTION_COLUMNS: &str = "SELECT promotion_id, player_id, candidate, incu
     elo0, elo1, alpha, beta, pairs_max, pairs_queued, llr, pairs, pentanomial, created_ms, \
     finished_ms FROM promotions";
 
+/// A row of [`PROMOTION_COLUMNS`], decoded by column name.
 fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError> {
-    let penta: String = r.try_get(13)?;
-    let promotion_id: String = r.try_get(0)?;
+    let count = |c: &str| u32_col(&r, c);
+    let penta: String = r.try_get("pentanomial")?;
+    let promotion_id: String = r.try_get("promotion_id")?;
     let pentanomial: [u64; 5] =
         crate::json_column("promotion", &promotion_id, "pentanomial", &penta)?;
     Ok(PromotionRow {
         test: PromotionTest {
             promotion_id,
-            elo0: r.try_get(5)?,
-            elo1: r.try_get(6)?,
-            alpha: r.try_get(7)?,
-            beta: r.try_get(8)?,
-            pairs_max: r.try_get::<i64, _>(9)? as u32,
+            elo0: r.try_get("elo0")?,
+            elo1: r.try_get("elo1")?,
+            alpha: r.try_get("alpha")?,
+            beta: r.try_get("beta")?,
+            pairs_max: count("pairs_max")?,
         },
-        player_id: r.try_get(1)?,
-        candidate: r.try_get::<i64, _>(2)? as u32,
-        incumbent: r.try_get::<i64, _>(3)? as u32,
-        status: r.try_get(4)?,
-        pairs_queued: r.try_get::<i64, _>(10)? as u32,
-        llr: r.try_get(11)?,
-        pairs: r.try_get::<i64, _>(12)? as u32,
+        player_id: r.try_get("player_id")?,
+        candidate: count("candidate")?,
+        incumbent: count("incumbent")?,
+        status: r.try_get("status")?,
+        pairs_queued: count("pairs_queued")?,
+        llr: r.try_get("llr")?,
+        pairs: count("pairs")?,
         pentanomial,
-        created_ms: r.try_get(14)?,
-        finished_ms: r.try_get(15)?,
+        created_ms: r.try_get("created_ms")?,
+        finished_ms: r.try_get("finished_ms")?,
     })
 }
 
@@ -376,13 +385,17 @@ impl Store {
         .await?;
         let (mut games, mut in_flight) = (Vec::new(), 0);
         for r in rows {
-            let status: String = r.try_get(4)?;
+            let status: String = r.try_get("status")?;
             match status.as_str() {
                 "done" => {
-                    let winner: i64 = r.try_get(3)?;
-                    let won = r.try_get::<i64, _>(if winner == 0 { 1 } else { 2 })?;
+                    let winner: i64 = r.try_get("winner")?;
+                    let won = r.try_get::<i64, _>(if winner == 0 {
+                        "version_a"
+                    } else {
+                        "version_b"
+                    })?;
                     games.push(PromotionGame {
-                        pair: r.try_get::<i64, _>(0)? as u32,
+                        pair: r.try_get::<i64, _>("promotion_pair")? as u32,
                         candidate_won: won == i64::from(t.candidate),
                     });
                 }

@@ -345,85 +345,94 @@ pub struct StatusCounts {
 
 const PLAYER_COLUMNS: &str = "SELECT player_id, name, role, kind_json, current_version, retired, \
     created_ms, (SELECT MAX(version) FROM versions v WHERE v.player_id = players.player_id) \
-    FROM players";
+    AS latest_version FROM players";
 
 const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, version_b, seed, \
     arena_version, config_hash, config_toml, code_revision, trajectories, status, score_a, \
     score_b, winner, events_json, events_sha256, sim_duration_s, lease_worker, attempts, failure, \
-    created_ms, finished_ms, rowid, evaluation_id, eval_serves, promotion_id, promotion_pair \
-    FROM matches";
+    created_ms, finished_ms, rowid AS cursor, evaluation_id, eval_serves, promotion_id, \
+    promotion_pair FROM matches";
+
+/// An unsigned 32-bit column (versions, counts) of a row, by name.
+pub(crate) fn u32_col(r: &sqlx::sqlite::SqliteRow, column: &str) -> Result<u32, StoreError> {
+    Ok(r.try_get::<i64, _>(column)? as u32)
+}
 
 /// A page offset as SQLite's `OFFSET` takes it (an offset past `i64::MAX` reads nothing).
 pub(crate) fn sql_offset(offset: u64) -> i64 {
     i64::try_from(offset).unwrap_or(i64::MAX)
 }
 
-/// A row of `SELECT player_id, version, checkpoint, created_ms FROM versions`.
+/// A row of `SELECT player_id, version, checkpoint, created_ms FROM versions`, decoded by
+/// column name (as every row decoder here: a column added to a query cannot shift the others).
 fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<VersionRow, StoreError> {
     Ok(VersionRow {
-        player_id: r.try_get(0)?,
-        version: r.try_get::<i64, _>(1)? as u32,
-        checkpoint_sha256: r.try_get(2)?,
-        created_ms: r.try_get(3)?,
+        player_id: r.try_get("player_id")?,
+        version: r.try_get::<i64, _>("version")? as u32,
+        checkpoint_sha256: r.try_get("checkpoint")?,
+        created_ms: r.try_get("created_ms")?,
     })
 }
 
+/// A row of [`PLAYER_COLUMNS`].
 fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
     Ok(PlayerRow {
-        player_id: r.try_get(0)?,
-        name: r.try_get(1)?,
-        role: r.try_get(2)?,
-        kind_json: r.try_get(3)?,
-        current_version: r.try_get::<i64, _>(4)? as u32,
-        retired: r.try_get::<i64, _>(5)? != 0,
-        created_ms: r.try_get(6)?,
-        latest_version: r.try_get::<i64, _>(7)? as u32,
+        player_id: r.try_get("player_id")?,
+        name: r.try_get("name")?,
+        role: r.try_get("role")?,
+        kind_json: r.try_get("kind_json")?,
+        current_version: r.try_get::<i64, _>("current_version")? as u32,
+        retired: r.try_get::<i64, _>("retired")? != 0,
+        created_ms: r.try_get("created_ms")?,
+        latest_version: r.try_get::<i64, _>("latest_version")? as u32,
     })
 }
 
+/// A row of [`MATCH_COLUMNS`].
 fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
-    let a: Option<i64> = r.try_get(12)?;
-    let b: Option<i64> = r.try_get(13)?;
-    let match_id: String = r.try_get(0)?;
-    let trajectories = r.try_get::<String, _>(10)?;
+    let a: Option<i64> = r.try_get("score_a")?;
+    let b: Option<i64> = r.try_get("score_b")?;
+    let match_id: String = r.try_get("match_id")?;
+    let trajectories = r.try_get::<String, _>("trajectories")?;
+    let version = |c: &str| u32_col(&r, c);
     Ok(MatchRow {
         spec: NewMatch {
             trajectories: json_column("match", &match_id, "trajectories", &trajectories)?,
             match_id,
-            a: (r.try_get(1)?, r.try_get::<i64, _>(2)? as u32),
-            b: (r.try_get(3)?, r.try_get::<i64, _>(4)? as u32),
-            seed: r.try_get::<i64, _>(5)? as u64,
-            arena_version: r.try_get(6)?,
-            config_hash: r.try_get(7)?,
-            config_toml: r.try_get(8)?,
-            code_revision: r.try_get(9)?,
+            a: (r.try_get("player_a")?, version("version_a")?),
+            b: (r.try_get("player_b")?, version("version_b")?),
+            seed: r.try_get::<i64, _>("seed")? as u64,
+            arena_version: r.try_get("arena_version")?,
+            config_hash: r.try_get("config_hash")?,
+            config_toml: r.try_get("config_toml")?,
+            code_revision: r.try_get("code_revision")?,
             purpose: match (
-                r.try_get::<Option<String>, _>(24)?,
-                r.try_get::<Option<String>, _>(26)?,
+                r.try_get::<Option<String>, _>("evaluation_id")?,
+                r.try_get::<Option<String>, _>("promotion_id")?,
             ) {
                 (Some(evaluation_id), _) => Purpose::Evaluation {
                     evaluation_id,
-                    serves: r.try_get::<Option<i64>, _>(25)?.unwrap_or(0) as u32,
+                    serves: r.try_get::<Option<i64>, _>("eval_serves")?.unwrap_or(0) as u32,
                 },
                 (None, Some(promotion_id)) => Purpose::Promotion {
                     promotion_id,
-                    pair: r.try_get::<Option<i64>, _>(27)?.unwrap_or(0) as u32,
+                    pair: r.try_get::<Option<i64>, _>("promotion_pair")?.unwrap_or(0) as u32,
                 },
                 (None, None) => Purpose::Match,
             },
         },
-        status: r.try_get(11)?,
+        status: r.try_get("status")?,
         score: a.zip(b).map(|(a, b)| [a as u32, b as u32]),
-        winner: r.try_get::<Option<i64>, _>(14)?.map(|w| w as u8),
-        events_json: r.try_get(15)?,
-        events_sha256: r.try_get(16)?,
-        sim_duration_s: r.try_get(17)?,
-        worker_id: r.try_get(18)?,
-        attempts: r.try_get::<i64, _>(19)? as u32,
-        failure: r.try_get(20)?,
-        created_ms: r.try_get(21)?,
-        finished_ms: r.try_get(22)?,
-        cursor: r.try_get(23)?,
+        winner: r.try_get::<Option<i64>, _>("winner")?.map(|w| w as u8),
+        events_json: r.try_get("events_json")?,
+        events_sha256: r.try_get("events_sha256")?,
+        sim_duration_s: r.try_get("sim_duration_s")?,
+        worker_id: r.try_get("lease_worker")?,
+        attempts: r.try_get::<i64, _>("attempts")? as u32,
+        failure: r.try_get("failure")?,
+        created_ms: r.try_get("created_ms")?,
+        finished_ms: r.try_get("finished_ms")?,
+        cursor: r.try_get("cursor")?,
     })
 }
 
@@ -728,7 +737,7 @@ impl Store {
             .fetch_optional(&self.pool)
             .await?
             .ok_or_else(|| StoreError::NotFound(format!("checkpoint {sha256}")))?;
-        let bytes: Vec<u8> = row.try_get(0)?;
+        let bytes: Vec<u8> = row.try_get("bytes")?;
         if sha256_hex(&bytes) != sha256 {
             return Err(StoreError::Corrupt(sha256.to_string()));
         }
@@ -895,13 +904,10 @@ impl Store {
         .fetch_optional(&self.pool)
         .await?;
         row.map(|r| {
+            let count = |c: &str| u32_col(&r, c);
             Ok((
-                r.try_get(0)?,
-                [
-                    r.try_get::<i64, _>(1)? as u32,
-                    r.try_get::<i64, _>(2)? as u32,
-                    r.try_get::<i64, _>(3)? as u32,
-                ],
+                r.try_get("elo")?,
+                [count("games")?, count("wins")?, count("losses")?],
             ))
         })
         .transpose()
@@ -921,7 +927,7 @@ impl Store {
         .fetch_all(&self.pool)
         .await?;
         rows.into_iter()
-            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .map(|r| Ok((r.try_get("match_id")?, r.try_get("elo")?)))
             .collect()
     }
 
@@ -1010,28 +1016,24 @@ impl Store {
     /// best Elo first.
     pub async fn list_ratings(&self) -> Result<Vec<RatingRow>, StoreError> {
         let rows = sqlx::query(
-            "SELECT r.player_id, r.version, p.name, r.elo, r.games, r.wins, r.losses, \
-             r.points_won, r.points_lost FROM ratings r JOIN players p ON p.player_id = r.player_id \
+            "SELECT r.player_id AS player_id, r.version AS version, p.name AS name, \
+             r.elo AS elo, r.games AS games, r.wins AS wins, r.losses AS losses, \
+             r.points_won AS points_won, r.points_lost AS points_lost \
+             FROM ratings r JOIN players p ON p.player_id = r.player_id \
              ORDER BY r.elo DESC, r.player_id, r.version",
         )
         .fetch_all(&self.pool)
         .await?;
         rows.into_iter()
             .map(|r| {
+                let count = |c: &str| u32_col(&r, c);
                 Ok(RatingRow {
-                    player_id: r.try_get(0)?,
-                    version: r.try_get::<i64, _>(1)? as u32,
-                    name: r.try_get(2)?,
-                    elo: r.try_get(3)?,
-                    record: [
-                        r.try_get::<i64, _>(4)? as u32,
-                        r.try_get::<i64, _>(5)? as u32,
-                        r.try_get::<i64, _>(6)? as u32,
-                    ],
-                    points: [
-                        r.try_get::<i64, _>(7)? as u32,
-                        r.try_get::<i64, _>(8)? as u32,
-                    ],
+                    player_id: r.try_get("player_id")?,
+                    version: count("version")?,
+                    name: r.try_get("name")?,
+                    elo: r.try_get("elo")?,
+                    record: [count("games")?, count("wins")?, count("losses")?],
+                    points: [count("points_won")?, count("points_lost")?],
                 })
             })
             .collect()
@@ -1047,10 +1049,11 @@ impl Store {
         .await?;
         rows.into_iter()
             .map(|r| {
+                let version = |c: &str| u32_col(&r, c);
                 Ok((
-                    (r.try_get(0)?, r.try_get::<i64, _>(1)? as u32),
-                    (r.try_get(2)?, r.try_get::<i64, _>(3)? as u32),
-                    r.try_get::<i64, _>(4)? as u8,
+                    (r.try_get("player_a")?, version("version_a")?),
+                    (r.try_get("player_b")?, version("version_b")?),
+                    r.try_get::<i64, _>("winner")? as u8,
                 ))
             })
             .collect()
@@ -1190,7 +1193,8 @@ impl Store {
         let Some(row) = row else {
             return Err(StoreError::NotFound(format!("match {match_id}")));
         };
-        let (status, by): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
+        let (status, by): (String, Option<String>) =
+            (row.try_get("status")?, row.try_get("result_lease_id")?);
         if status == "failed" && by.as_deref() == Some(lease_id) {
             return Ok(ReportOutcome::Duplicate);
         }
@@ -1397,44 +1401,46 @@ impl Store {
     pub async fn status(&self, since_ms: i64) -> Result<StatusCounts, StoreError> {
         let r = sqlx::query(
             "SELECT \
-             (SELECT COUNT(*) FROM workers WHERE gone = 0), \
-             (SELECT COUNT(*) FROM workers WHERE gone = 1), \
-             (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'pending'), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'leased'), \
-             (SELECT COALESCE(MAX(value), 0) FROM counters WHERE name = 'leases_expired'), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'done'), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'done' AND finished_ms >= ?1), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'failed')",
+             (SELECT COUNT(*) FROM workers WHERE gone = 0) AS workers_alive, \
+             (SELECT COUNT(*) FROM workers WHERE gone = 1) AS workers_gone, \
+             (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0) AS cores_alive, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'pending') AS pending, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'leased') AS leased, \
+             (SELECT COALESCE(MAX(value), 0) FROM counters WHERE name = 'leases_expired') \
+             AS leases_expired, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'done') AS done, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'done' AND finished_ms >= ?1) \
+             AS done_since, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'failed') AS failed",
         )
         .bind(since_ms)
         .fetch_one(&self.pool)
         .await?;
-        let u = |i: usize| -> Result<u64, StoreError> { Ok(r.try_get::<i64, _>(i)? as u64) };
+        let u = |c: &str| -> Result<u64, StoreError> { Ok(r.try_get::<i64, _>(c)? as u64) };
         Ok(StatusCounts {
-            workers_alive: u(0)?,
-            workers_gone: u(1)?,
-            cores_alive: u(2)?,
-            pending: u(3)?,
-            leased: u(4)?,
-            leases_expired: u(5)?,
-            done: u(6)?,
-            done_since: u(7)?,
-            failed: u(8)?,
+            workers_alive: u("workers_alive")?,
+            workers_gone: u("workers_gone")?,
+            cores_alive: u("cores_alive")?,
+            pending: u("pending")?,
+            leased: u("leased")?,
+            leases_expired: u("leases_expired")?,
+            done: u("done")?,
+            done_since: u("done_since")?,
+            failed: u("failed")?,
         })
     }
 
     /// What the scheduler needs each tick: the live workers' cores and the pending matches.
     pub async fn queue_state(&self) -> Result<(u64, u64), StoreError> {
         let r = sqlx::query(
-            "SELECT (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0), \
-             (SELECT COUNT(*) FROM matches WHERE status = 'pending')",
+            "SELECT (SELECT COALESCE(SUM(cores), 0) FROM workers WHERE gone = 0) AS cores, \
+             (SELECT COUNT(*) FROM matches WHERE status = 'pending') AS pending",
         )
         .fetch_one(&self.pool)
         .await?;
         Ok((
-            r.try_get::<i64, _>(0)? as u64,
-            r.try_get::<i64, _>(1)? as u64,
+            r.try_get::<i64, _>("cores")? as u64,
+            r.try_get::<i64, _>("pending")? as u64,
         ))
     }
 

@@ -307,9 +307,10 @@ async fn load_states(
     ids: Vec<String>,
 ) -> Result<HashMap<String, MatchState>, StoreError> {
     let rows = sqlx::query(
-        "SELECT m.match_id, m.status, m.lease_id, m.result_lease_id, m.player_a, m.version_a, \
-         m.player_b, m.version_b, pa.role = 'anchor', pb.role = 'anchor', \
-         m.evaluation_id IS NOT NULL FROM matches m \
+        "SELECT m.match_id AS match_id, m.status AS status, m.lease_id AS lease_id, \
+         m.result_lease_id AS result_lease_id, m.player_a AS player_a, m.version_a AS version_a, \
+         m.player_b AS player_b, m.version_b AS version_b, pa.role = 'anchor' AS anchor_a, \
+         pb.role = 'anchor' AS anchor_b, m.evaluation_id IS NOT NULL AS evaluation FROM matches m \
          JOIN players pa ON pa.player_id = m.player_a \
          JOIN players pb ON pb.player_id = m.player_b \
          WHERE m.match_id IN (SELECT value FROM json_each(?1))",
@@ -320,17 +321,17 @@ async fn load_states(
     let mut state = HashMap::with_capacity(rows.len());
     for r in rows {
         state.insert(
-            r.try_get(0)?,
+            r.try_get("match_id")?,
             MatchState {
-                status: r.try_get(1)?,
-                lease: r.try_get(2)?,
-                result_lease: r.try_get(3)?,
+                status: r.try_get("status")?,
+                lease: r.try_get("lease_id")?,
+                result_lease: r.try_get("result_lease_id")?,
                 sides: [
-                    (r.try_get(4)?, r.try_get(5)?),
-                    (r.try_get(6)?, r.try_get(7)?),
+                    (r.try_get("player_a")?, r.try_get("version_a")?),
+                    (r.try_get("player_b")?, r.try_get("version_b")?),
                 ],
-                anchors: [r.try_get(8)?, r.try_get(9)?],
-                evaluation: r.try_get(10)?,
+                anchors: [r.try_get("anchor_a")?, r.try_get("anchor_b")?],
+                evaluation: r.try_get("evaluation")?,
             },
         );
     }
@@ -360,14 +361,18 @@ async fn load_ratings(
         return Ok(known);
     }
     let rows = sqlx::query(
-        "SELECT r.player_id, r.version, r.elo FROM ratings r JOIN json_each(?1) j \
+        "SELECT r.player_id AS player_id, r.version AS version, r.elo AS elo \
+         FROM ratings r JOIN json_each(?1) j \
          ON r.player_id = j.value ->> 'p' AND r.version = j.value ->> 'v'",
     )
     .bind(serde_json::Value::Array(keys).to_string())
     .fetch_all(&mut **tx)
     .await?;
     for r in rows {
-        known.insert((r.try_get(0)?, r.try_get(1)?), r.try_get(2)?);
+        known.insert(
+            (r.try_get("player_id")?, r.try_get("version")?),
+            r.try_get("elo")?,
+        );
     }
     Ok(known)
 }
