@@ -15,5 +15,6 @@ pub mod pendulum;
 pub mod ppo;
 pub mod predictor;
 pub mod reward;
+pub mod strike;
 pub mod tensorboard;
 pub mod train;

@@ -588,7 +588,11 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     save(&ckpt, &cfg.out, cfg.updates)
 }
 
-fn save(ckpt: &Checkpoint, out: &std::path::Path, update: usize) -> anyhow::Result<Vec<u8>> {
+pub(crate) fn save(
+    ckpt: &Checkpoint,
+    out: &std::path::Path,
+    update: usize,
+) -> anyhow::Result<Vec<u8>> {
     let bytes = ckpt.to_bytes()?;
     std::fs::write(out.join(format!("policy-{update:05}.safetensors")), &bytes)?;
     std::fs::write(out.join("policy.safetensors"), &bytes)?;

@@ -1,5 +1,7 @@
 //! Learned players: the hierarchical family of HITTER, a policy that adds residual joint and
-//! carriage targets to the scripted striker's, so learning starts from the planner's skill.
+//! carriage targets to the scripted striker's, so learning starts from the planner's skill;
+//! the strike-residual family, which corrects the planner's strike once per incoming ball
+//! ([`strike_obs`], [`StrikeAdjust`]); and the flat families, which act alone.
 //!
 //! - [`hierarchical_obs`]: what the policy sees: the player's flattened observation
 //!   (proprioception and the ball as motion capture delivers it), the striker's targets for this
@@ -26,7 +28,7 @@ use thiserror::Error;
 
 use crate::batched::BatchedNet;
 use crate::policy::{ActorCritic, ActorCriticConfig};
-use crate::striker::{PlannerConfig, Striker};
+use crate::striker::{PlannerConfig, StrikeAdjust, Striker};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -61,6 +63,71 @@ pub fn hierarchical_obs(obs: &Observation, striker: &Striker, base: &Action, out
             out.push(((p.t_strike_s - obs.t_s) as f32).clamp(0.0, TAU_OBS_MAX_S));
         }
         None => out.extend_from_slice(&[0.0; 5]),
+    }
+}
+
+/// The strike-residual family decides its correction at the first control step of an incoming
+/// ball whose planned strike is at most this far ahead (s): late enough for the estimate of
+/// the ball to have settled (the EKF's error falls over the ball's first 0.3 s of flight,
+/// docs/results/planner.md), early enough for the approach (`PlannerConfig::approach_s`) to
+/// follow the corrected path. A plan first made later is decided at once.
+pub const STRIKE_DECIDE_TAU_S: f64 = 0.3;
+/// Strike-residual action scales per unit of action (each action clamped to [-1, 1]): blade
+/// position (m), blade velocity (m/s), normal yaw and pitch (rad), strike time (s). Chosen
+/// at about twice the planner's measured errors at the strike (docs/results/planner.md:
+/// contact-time error within 10 ms, landing spread of 0.2-0.3 m at 3-5 m/s outgoing).
+pub const STRIKE_SCALES: [f64; 9] = [0.03, 0.03, 0.03, 0.3, 0.3, 0.3, 0.1, 0.1, 0.01];
+/// Actions of the strike-residual family.
+pub const STRIKE_ACT_LEN: usize = STRIKE_SCALES.len();
+/// Features the strike-residual family sees.
+pub const STRIKE_OBS_LEN: usize = 29;
+
+/// The strike-residual family's features when the striker's plan for the current ball is due
+/// for a decision (see [`STRIKE_DECIDE_TAU_S`]; None otherwise, or once a correction is set):
+/// the planned ball position, incoming velocity and spin at the strike, the blade's planned
+/// position, normal and velocity, the landing target, the time to the strike, the hand
+/// (1 forehand), the carriage now and its planned target (own frame).
+pub fn strike_obs(obs: &Observation, striker: &Striker) -> Option<Vec<f32>> {
+    if !obs.in_play || striker.adjust().is_some() {
+        return None;
+    }
+    let p = striker.plan()?;
+    let tau = p.t_strike_s - obs.t_s;
+    if tau > STRIKE_DECIDE_TAU_S || tau <= 0.0 {
+        return None;
+    }
+    let carriage = [0, 1, 2].map(|i| f64::from(obs.carriage[i]));
+    let mut x = Vec::with_capacity(STRIKE_OBS_LEN);
+    for v in [
+        p.ball_pos,
+        p.ball_vel_in,
+        p.ball_spin_in,
+        p.paddle_pos,
+        p.paddle_normal,
+        p.paddle_vel,
+        p.target,
+    ] {
+        x.extend(v.iter().map(|&c| c as f32));
+    }
+    x.push(tau as f32);
+    x.push(if p.forehand { 1.0 } else { 0.0 });
+    x.extend(carriage.iter().map(|&c| c as f32));
+    x.extend(p.base_target.unwrap_or(carriage).iter().map(|&c| c as f32));
+    debug_assert_eq!(x.len(), STRIKE_OBS_LEN);
+    Some(x)
+}
+
+/// The strike correction of an action (each component clamped to [-1, 1], then scaled by
+/// [`STRIKE_SCALES`]).
+pub fn strike_adjust(action: &[f32]) -> StrikeAdjust {
+    let a = |k: usize| {
+        f64::from(action.get(k).copied().unwrap_or(0.0).clamp(-1.0, 1.0)) * STRIKE_SCALES[k]
+    };
+    StrikeAdjust {
+        pos_m: [a(0), a(1), a(2)],
+        vel_mps: [a(3), a(4), a(5)],
+        normal_rad: [a(6), a(7)],
+        time_s: a(8),
     }
 }
 
@@ -141,8 +208,9 @@ pub fn predicted_position(history: &BallHistory, displacement: &[f32]) -> [f32; 
 /// What a checkpoint is: family, network shape, action scales, the robot it drives.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicySpec {
-    /// "hierarchical" (residuals on the striker's targets) or "flat-reactive" (joint and
-    /// carriage targets around the default pose from the observation alone).
+    /// "hierarchical" (residuals on the striker's targets), "strike-residual" (a correction
+    /// of the striker's strike once per ball), "flat-reactive" (joint and carriage targets
+    /// around the default pose from the observation alone) or "flat-predictive".
     pub family: String,
     /// The robot (its name in the arena config).
     pub robot: String,
@@ -170,6 +238,20 @@ impl PolicySpec {
             hidden,
             joint_residual_rad: 0.1,
             base_residual: 0.1,
+        }
+    }
+
+    /// The strike-residual family: one correction of the striker's strike per incoming ball
+    /// (scales [`STRIKE_SCALES`]; the joint and carriage residual fields are unused, 0).
+    pub fn strike_residual(robot: &str, hidden: Vec<usize>) -> Self {
+        Self {
+            family: "strike-residual".into(),
+            robot: robot.into(),
+            obs_dim: STRIKE_OBS_LEN,
+            act_dim: STRIKE_ACT_LEN,
+            hidden,
+            joint_residual_rad: 0.0,
+            base_residual: 0.0,
         }
     }
 
@@ -201,7 +283,8 @@ impl PolicySpec {
         self.family == "flat-predictive"
     }
 
-    /// The spec of a family by name (`hierarchical`, `flat-reactive`, `flat-predictive`).
+    /// The spec of a family by name (`hierarchical`, `strike-residual`, `flat-reactive`,
+    /// `flat-predictive`).
     pub fn for_family(
         family: &str,
         robot: &str,
@@ -210,17 +293,29 @@ impl PolicySpec {
     ) -> Result<Self, crate::PlayerError> {
         match family {
             "hierarchical" => Ok(Self::hierarchical(robot, n_joints, hidden)),
+            "strike-residual" => Ok(Self::strike_residual(robot, hidden)),
             "flat-reactive" => Ok(Self::flat_reactive(robot, n_joints, hidden)),
             "flat-predictive" => Ok(Self::flat_predictive(robot, n_joints, hidden)),
             other => Err(crate::PlayerError::Config(format!(
-                "unknown policy family '{other}' (hierarchical, flat-reactive, flat-predictive)"
+                "unknown policy family '{other}' (hierarchical, strike-residual, flat-reactive, \
+                 flat-predictive)"
             ))),
         }
     }
 
-    /// Whether the policy builds on the scripted striker.
+    /// Whether the policy adds per-step residuals to the scripted striker's targets.
     pub fn hierarchical_family(&self) -> bool {
         self.family == "hierarchical"
+    }
+
+    /// Whether the policy corrects the scripted striker's strike once per ball.
+    pub fn strike_family(&self) -> bool {
+        self.family == "strike-residual"
+    }
+
+    /// Whether the policy plays through the scripted striker.
+    pub fn uses_striker(&self) -> bool {
+        self.hierarchical_family() || self.strike_family()
     }
 
     /// The (observation, action) sizes of this family on a robot of `n_joints` joints, or None
@@ -536,7 +631,6 @@ pub struct PolicyPlayer {
     stance: Vec<f32>,
     ckpt: Checkpoint,
     device: Device,
-    n_joints: usize,
     limits: ActionLimits,
     /// Set when the player explores (a training match).
     explore: Option<Exploration>,
@@ -559,6 +653,9 @@ struct Exploration {
 pub struct PolicyStep {
     /// The network's input (normalised observation).
     pub obs: Vec<f32>,
+    /// The observation before normalisation (the strike-residual family, whose learner fits
+    /// the normaliser from it; empty for the per-step families).
+    pub raw: Vec<f32>,
     /// The sampled action (policy units, before clamping and scaling).
     pub action: Vec<f32>,
     /// The Gaussian's mean.
@@ -596,12 +693,11 @@ impl PolicyPlayer {
         Ok(Self {
             striker: ckpt
                 .spec
-                .hierarchical_family()
+                .uses_striker()
                 .then(|| Striker::new(PlannerConfig::default(), robot, arena, seed)),
             stance: robot.stance(),
             device: ckpt.model.log_std().device(),
             ckpt,
-            n_joints: n,
             limits: ActionLimits::of(robot, arena),
             explore: None,
             history: BallHistory::default(),
@@ -661,8 +757,10 @@ impl PolicyPlayer {
                 (read(self.ckpt.model.mean(input)), v)
             }
         };
-        (mean.len() == self.n_joints + 3 && mean.iter().all(|m| m.is_finite()) && v.is_finite())
-            .then_some((mean, v))
+        (mean.len() == self.ckpt.spec.act_dim
+            && mean.iter().all(|m| m.is_finite())
+            && v.is_finite())
+        .then_some((mean, v))
     }
 
     /// The checkpoint's spec.
@@ -730,8 +828,61 @@ pub fn apply_residual(
     a
 }
 
+impl PolicyPlayer {
+    /// The strike-residual family's step: the striker acts; when its plan is due for a
+    /// decision, the policy's correction (the mean, or a sample when exploring) is set on it
+    /// and takes effect from the next step. Only decision steps leave a [`PolicyStep`].
+    fn act_strike(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+        self.last = None;
+        let Some(s) = self.striker.as_mut() else {
+            return Action::hold(&self.stance);
+        };
+        let base = s.act(obs, mocap);
+        let Some(raw) = strike_obs(obs, s) else {
+            return base;
+        };
+        let mut x = raw.clone();
+        self.ckpt.norm.apply(&mut x);
+        if x.iter().any(|v| !v.is_finite()) {
+            return base;
+        }
+        let exploring = self.explore.is_some();
+        let Some((mean, value)) = self.forward(x.clone(), exploring) else {
+            return base;
+        };
+        let action = match &mut self.explore {
+            None => mean.clone(),
+            Some(e) => mean
+                .iter()
+                .zip(&e.std)
+                .map(|(m, s)| {
+                    let z: f32 = StandardNormal.sample(&mut e.rng);
+                    m + s * z
+                })
+                .collect(),
+        };
+        if let Some(s) = self.striker.as_mut() {
+            s.set_adjust(strike_adjust(&action));
+        }
+        if let Some(e) = &self.explore {
+            self.last = Some(PolicyStep {
+                log_prob: crate::policy::gaussian_log_prob(&action, &mean, &e.log_std),
+                obs: x,
+                raw,
+                action,
+                mean,
+                value,
+            });
+        }
+        base
+    }
+}
+
 impl Controller for PolicyPlayer {
     fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+        if self.ckpt.spec.strike_family() {
+            return self.act_strike(obs, mocap);
+        }
         let mut x = Vec::new();
         let base = match &mut self.striker {
             Some(s) => {
@@ -787,6 +938,7 @@ impl Controller for PolicyPlayer {
         self.last = Some(PolicyStep {
             log_prob: crate::policy::gaussian_log_prob(&action, &mean, &e.log_std),
             obs: x_copy,
+            raw: Vec::new(),
             action,
             mean,
             value,
@@ -882,6 +1034,103 @@ mod tests {
             Checkpoint::from_bytes(&forged, None, &device),
             Err(CheckpointError::Mismatch(_))
         ));
+    }
+
+    #[test]
+    fn a_strike_policy_decides_once_per_received_ball_and_its_correction_moves_the_strike() {
+        use arena::{Arena, RallyResult};
+        let device = Device::default();
+        let cfg = arena::conditions::Conditions::builtin()
+            .for_evaluation(&ArenaConfig::default(), "original")
+            .unwrap();
+        let mut arena = Arena::new(cfg.clone(), 5).unwrap();
+        let robot = arena.robot().clone();
+        let ckpt = Checkpoint::init(PolicySpec::strike_residual("g1", vec![8]), &device);
+        let mut players = [0, 1].map(|k| {
+            PolicyPlayer::new(ckpt.clone(), &robot, &cfg, k)
+                .unwrap()
+                .exploring(k)
+        });
+        let (mut decisions, mut serves, mut rallies) = ([0u32; 2], 0, 0);
+        let mut this_rally = [0u32; 2];
+        while rallies < 4 {
+            let o = arena.output();
+            let a = [0, 1].map(|k| players[k].act(&o.obs[k], &o.mocap[k]));
+            for k in 0..2 {
+                if let Some(step) = players[k].last_step() {
+                    decisions[k] += 1;
+                    this_rally[k] += 1;
+                    // The decision is due: a strike planned within the window, not yet made.
+                    let s = players[k].striker.as_ref().unwrap();
+                    let adjust = s.adjust().expect("the correction is set on the striker");
+                    assert_eq!(*adjust, strike_adjust(&step.action));
+                    let tau = s.plan().unwrap().t_strike_s - o.obs[k].t_s;
+                    assert!(tau > 0.0 && tau <= STRIKE_DECIDE_TAU_S, "tau {tau}");
+                    assert_eq!(
+                        (step.obs.len(), step.raw.len()),
+                        (STRIKE_OBS_LEN, STRIKE_OBS_LEN)
+                    );
+                    assert_eq!(step.action.len(), STRIKE_ACT_LEN);
+                    assert!(step.log_prob.is_finite() && step.value.is_finite());
+                }
+            }
+            let out = arena.step(&a).unwrap();
+            for r in &out.rallies {
+                rallies += 1;
+                if !matches!(r.result, RallyResult::Let { .. }) {
+                    serves += 1;
+                }
+                // One decision per incoming ball: the receiver decides for the serve, and
+                // each side again for every ball of the rally that comes back to it.
+                let receiver = r.server.other().index();
+                let back = r.valid_returns[r.server.index()];
+                assert!(this_rally[receiver] <= back + 1, "{this_rally:?}, {r:?}");
+                assert!(
+                    this_rally[r.server.index()] <= r.valid_returns[receiver],
+                    "{r:?}"
+                );
+                this_rally = [0; 2];
+            }
+        }
+        let total = decisions[0] + decisions[1];
+        assert!(serves > 0 && total > 0, "{decisions:?} for {serves} serves");
+    }
+
+    #[test]
+    fn a_strike_correction_turns_the_normal_and_clamps_its_action() {
+        use crate::plan::StrikePlan;
+        let plan = StrikePlan {
+            t_strike_s: 1.0,
+            ball_pos: [0.0; 3],
+            ball_vel_in: [0.0; 3],
+            ball_spin_in: [0.0; 3],
+            ball_vel_out: [0.0; 3],
+            ball_vel_cmd: [0.0; 3],
+            paddle_pos: [-1.5, 0.1, 1.0],
+            paddle_normal: [1.0, 0.0, 0.0],
+            paddle_vel: [3.0, 0.0, 1.0],
+            forehand: true,
+            target: [0.0; 3],
+            base_target: None,
+        };
+        let a = strike_adjust(&[1.0, -2.0, 0.0, 0.5, 0.0, 0.0, 1.0, 0.0, -1.0]);
+        assert_eq!(
+            a.pos_m,
+            [0.03, -0.03, 0.0],
+            "each action clamped to [-1, 1]"
+        );
+        let (t, p, v, n) = a.apply(&plan);
+        assert!((t - 0.99).abs() < 1e-12);
+        assert!((p - nalgebra::Vector3::new(-1.47, 0.07, 1.0)).norm() < 1e-12);
+        assert!((v - nalgebra::Vector3::new(3.15, 0.0, 1.0)).norm() < 1e-12);
+        // 0.1 rad of yaw turns the +x normal toward +y.
+        assert!((n - nalgebra::Vector3::new(0.1f64.cos(), 0.1f64.sin(), 0.0)).norm() < 1e-12);
+        let pitch = strike_adjust(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let (_, _, _, n) = pitch.apply(&plan);
+        assert!(
+            (n.norm() - 1.0).abs() < 1e-12 && n.z < 0.0 && n.y == 0.0,
+            "{n:?}"
+        );
     }
 
     #[test]

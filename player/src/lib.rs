@@ -32,4 +32,4 @@ pub mod swing;
 
 pub use error::PlayerError;
 pub use kinds::PlayerSpec;
-pub use striker::{PlannerConfig, Striker};
+pub use striker::{PlannerConfig, StrikeAdjust, Striker};

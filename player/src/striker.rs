@@ -240,6 +240,39 @@ pub struct Striker {
     /// The carriage's measured `(x, y, yaw)` at the latest control step that followed a plan
     /// (what [`Striker::reference_blade`] places the IK reference at).
     base_now: Option<[f64; 3]>,
+    /// A learned correction of the current incoming ball's strike (cleared with the plan).
+    adjust: Option<StrikeAdjust>,
+}
+
+/// A correction of the strike the planner chose for one incoming ball: what the strike-residual
+/// policy family decides once per ball (`crate::learned`). The striker applies it to every
+/// replanned strike of that ball until the plan ends.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StrikeAdjust {
+    /// Added to the blade's strike position (own frame, m).
+    pub pos_m: [f64; 3],
+    /// Added to the blade's velocity at the strike (own frame, m/s).
+    pub vel_mps: [f64; 3],
+    /// The blade normal turned about the vertical (yaw) and then about the own frame's y axis
+    /// (pitch) by these angles (rad).
+    pub normal_rad: [f64; 2],
+    /// Added to the strike time (s).
+    pub time_s: f64,
+}
+
+impl StrikeAdjust {
+    /// The plan's strike time, blade position, velocity and normal with the correction applied.
+    pub fn apply(&self, plan: &StrikePlan) -> (f64, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let p = Vector3::from(plan.paddle_pos) + Vector3::from(self.pos_m);
+        let v = Vector3::from(plan.paddle_vel) + Vector3::from(self.vel_mps);
+        let n = Vector3::from(plan.paddle_normal);
+        let [yaw, pitch] = self.normal_rad;
+        let (sy, cy) = yaw.sin_cos();
+        let n = Vector3::new(cy * n.x - sy * n.y, sy * n.x + cy * n.y, n.z);
+        let (sp, cp) = pitch.sin_cos();
+        let n = Vector3::new(cp * n.x + sp * n.z, n.y, -sp * n.x + cp * n.z);
+        (plan.t_strike_s + self.time_s, p, v, n.normalize())
+    }
 }
 
 impl std::fmt::Debug for Striker {
@@ -310,8 +343,20 @@ impl Striker {
             strike_x: None,
             last_no_hit: None,
             base_now: None,
+            adjust: None,
             cfg,
         }
+    }
+
+    /// Corrects the current incoming ball's strike (see [`StrikeAdjust`]); it lasts until the
+    /// plan ends (the follow-through is over or the ball is out of play).
+    pub fn set_adjust(&mut self, adjust: StrikeAdjust) {
+        self.adjust = Some(adjust);
+    }
+
+    /// The current ball's strike correction, if one was set.
+    pub fn adjust(&self) -> Option<&StrikeAdjust> {
+        self.adjust.as_ref()
     }
 
     /// The current plan, if any.
@@ -509,6 +554,7 @@ impl Controller for Striker {
             }
             self.q_strike.clone_from(&self.q);
             self.ik_hand = None;
+            self.adjust = None;
             return action;
         }
         for s in mocap {
@@ -524,18 +570,26 @@ impl Controller for Striker {
         let Some(plan) = self.plan else {
             return action;
         };
-        let tau = plan.t_strike_s - t;
+        // Without a correction the plan is used as it is (bit for bit: stored matches replay).
+        let (t_strike_s, p_hit, v_r, normal) = match &self.adjust {
+            Some(a) => a.apply(&plan),
+            None => (
+                plan.t_strike_s,
+                Vector3::from(plan.paddle_pos),
+                Vector3::from(plan.paddle_vel),
+                Vector3::from(plan.paddle_normal),
+            ),
+        };
+        let tau = t_strike_s - t;
         if tau < -self.cfg.follow_s {
             self.plan = None;
             self.noise = None;
             self.shot = None;
             self.hand = None;
             self.strike_x = None;
+            self.adjust = None;
             return action;
         }
-        let p_hit = Vector3::from(plan.paddle_pos);
-        let v_r = Vector3::from(plan.paddle_vel);
-        let normal = Vector3::from(plan.paddle_normal);
         let hand = self.choose_hand(p_hit.y, base_now[1], tau);
         // Carriage: the rest blade position behind the strike point (the reach heuristic; for a
         // backhand, `backhand_blade_y_m` to the forehand side of it), or, with

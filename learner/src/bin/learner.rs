@@ -149,18 +149,23 @@ enum Cmd {
 
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// Policy family: hierarchical (residuals on the scripted striker), flat-reactive (joint and
-    /// carriage targets from the observation alone) or flat-predictive (the same plus an online
-    /// ball predictor's future ball position); the flat families train under the contact
-    /// curriculum, with serves widening from narrowed to original.
+    /// Policy family: hierarchical (per-step residuals on the scripted striker's targets),
+    /// strike-residual (one correction of the striker's strike per incoming ball, rewarded by
+    /// the referee's valid return), flat-reactive (joint and carriage targets from the
+    /// observation alone) or flat-predictive (the same plus an online ball predictor's future
+    /// ball position); the flat families train under the contact curriculum, with serves
+    /// widening from narrowed to original.
     #[arg(long, default_value = "hierarchical")]
     family: String,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
     #[arg(long, default_value_t = 32)]
     arenas: usize,
-    /// Control steps per environment per update (TTRL: 24).
+    /// Control steps per environment per update (TTRL: 24; per-step families).
     #[arg(long, default_value_t = 24)]
     steps: usize,
+    /// Serves each arena plays per update (strike-residual: one sample per received serve).
+    #[arg(long, default_value_t = 8)]
+    serves_per_arena: u32,
     /// PPO updates.
     #[arg(long, default_value_t = 50)]
     updates: usize,
@@ -206,6 +211,9 @@ fn train(a: &TrainArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from("out/train").join(&a.family));
+    if a.family == "strike-residual" {
+        return train_strike(a, hidden, arena, out);
+    }
     let cfg = learner::train::TrainConfig {
         curriculum: (a.family != "hierarchical").then(learner::train::Curriculum::default),
         family: a.family.clone(),
@@ -256,6 +264,60 @@ fn train(a: &TrainArgs) -> Result<()> {
             l.predictor_mse
                 .map_or(String::new(), |m| format!("  predictor mse {m:.4} m^2")),
             l.samples_per_s,
+            started.elapsed().as_secs_f64()
+        );
+        lines.push(l.clone());
+    })?;
+    learner::train::plot(&lines, &out.join("learning.png"))?;
+    println!(
+        "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
+        player::learned::sha256_hex(&bytes),
+        bytes.len(),
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn train_strike(
+    a: &TrainArgs,
+    hidden: Vec<usize>,
+    arena: arena::ArenaConfig,
+    out: std::path::PathBuf,
+) -> Result<()> {
+    let cfg = learner::strike::StrikeTrainConfig {
+        arenas: a.arenas,
+        serves_per_arena: a.serves_per_arena,
+        updates: a.updates,
+        hidden,
+        arena,
+        init_log_std: a.init_log_std,
+        ppo: PpoConfig::default(),
+        seed: a.seed,
+        out: out.clone(),
+        save_every: a.save_every,
+    };
+    eprintln!(
+        "[train] strike-residual policy, {} arenas x {} serves per update, {} updates, condition {}, network {:?}",
+        cfg.arenas, cfg.serves_per_arena, cfg.updates, a.condition, cfg.hidden
+    );
+    let started = std::time::Instant::now();
+    let mut lines = Vec::new();
+    let bytes = learner::strike::train_strike(&cfg, |l| {
+        eprintln!(
+            "[train] update {:>4}/{}  decisions {:>7}  serves {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4} (max {:.4}, {} epochs)  clip {:.2}  ev {:>5.2}  lr {:.1e}  ({:.0} s)",
+            l.update,
+            cfg.updates,
+            l.env_steps,
+            l.rallies,
+            100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
+            100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
+            l.kl,
+            l.kl_max,
+            l.epochs,
+            l.clip_fraction,
+            l.explained_variance,
+            l.lr_used,
             started.elapsed().as_secs_f64()
         );
         lines.push(l.clone());
