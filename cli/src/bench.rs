@@ -116,7 +116,11 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
         let p = NewPlayer {
             player_id: id.clone(),
             name: format!("bench-{i:05}"),
-            role: if i == 0 { "anchor" } else { "main" }.into(),
+            role: if i == 0 {
+                storage::PlayerRole::Anchor
+            } else {
+                storage::PlayerRole::Main
+            },
             kind_json: r#"{"kind":"planner","skill_noise":0.0}"#.into(),
             checkpoint_sha256: None,
         };

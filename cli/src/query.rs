@@ -389,7 +389,13 @@ pub fn admin<T>(msg: T, token: &str) -> Result<tonic::Request<T>> {
 }
 
 /// `league add-player`.
-pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &str) -> Result<()> {
+pub async fn add_player(
+    t: &Target,
+    token: &str,
+    name: &str,
+    kind: &str,
+    role: storage::PlayerRole,
+) -> Result<()> {
     // `policy:FILE`: a checkpoint file, checked here (it must load as a policy) and uploaded
     // with the player; `policy:SHA256` names one the league already stores.
     let (kind, checkpoint) = match kind.strip_prefix("policy:") {
@@ -404,7 +410,7 @@ pub async fn add_player(t: &Target, token: &str, name: &str, kind: &str, role: &
         .add_player(admin(
             v1::AddPlayerRequest {
                 name: name.into(),
-                role: role.into(),
+                role: role.to_string(),
                 kind: Some(kind),
                 checkpoint,
             },

@@ -83,7 +83,7 @@ pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
             arena::ARENA_VERSION
         );
     }
-    if m.status != "done" {
+    if m.status != storage::MatchStatus::Done {
         bail!(
             "match {match_id} is {}, not done: nothing to compare",
             m.status

@@ -348,9 +348,9 @@ impl Default for SchedulerConfig {
 }
 
 impl SchedulerConfig {
-    /// Matchmaking settings of a role ("exploiter", or anything else as main).
-    pub fn role(&self, role: &str) -> RoleConfig {
-        if role == "exploiter" {
+    /// Matchmaking settings of a role (an exploiter's, or the main players' for every other).
+    pub fn role(&self, role: vocab::PlayerRole) -> RoleConfig {
+        if role == vocab::PlayerRole::Exploiter {
             RoleConfig {
                 weighting: self.exploiter_weighting.into(),
                 self_play_share: self.exploiter_self_play_share,

@@ -96,7 +96,7 @@ pub fn player_msg(p: &PlayerRow) -> v1::Player {
     v1::Player {
         player_id: p.player_id.clone(),
         name: p.name.clone(),
-        role: p.role.clone(),
+        role: p.role.to_string(),
         kind: player_kind(p),
         current_version: p.current_version,
         retired: p.retired,
@@ -202,7 +202,7 @@ pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Statu
         seed: m.spec.seed,
         arena_version: m.spec.arena_version.clone(),
         config_hash: m.spec.config_hash.clone(),
-        status: m.status.clone(),
+        status: m.status.to_string(),
         score: m.score.map(|s| s.to_vec()).unwrap_or_default(),
         winner: m.winner.unwrap_or(0) as u32,
         events,
@@ -286,7 +286,7 @@ mod tests {
                 match_id: "m-1".into(),
                 ..Default::default()
             },
-            status: "done".into(),
+            status: storage::MatchStatus::Done,
             score: Some([11, 7]),
             winner: Some(0),
             events_json: Some(events_json.into()),

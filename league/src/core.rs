@@ -189,11 +189,14 @@ impl League {
                 Some(if *w == 0 { (ia, ib) } else { (ib, ia) })
             })
             .collect();
-        let anchor = players.iter().find(|p| p.role == "anchor").and_then(|p| {
-            index
-                .get(&(p.player_id.clone(), p.current_version))
-                .copied()
-        });
+        let anchor = players
+            .iter()
+            .find(|p| p.role == storage::PlayerRole::Anchor)
+            .and_then(|p| {
+                index
+                    .get(&(p.player_id.clone(), p.current_version))
+                    .copied()
+            });
         let r = &self.cfg.ratings;
         let cfg = BtConfig {
             prior_games: r.bt_prior_games,

@@ -120,7 +120,7 @@ pub fn evaluation_msg(row: &EvaluationRow) -> v1::Evaluation {
         seed: e.seed,
         arena_version: e.arena_version.clone(),
         config_hash: e.config_hash.clone(),
-        status: row.status().into(),
+        status: row.status().to_string(),
         jobs_total: row.jobs,
         jobs_done: row.jobs_done,
         landing_error_m: if c.landed > 0 {

@@ -17,7 +17,7 @@ use proto::v1;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use storage::evals::{PromotionRow, PromotionTest};
-use storage::{NewMatch, Purpose, StoreError};
+use storage::{NewMatch, PromotionStatus, Purpose, StoreError};
 
 use crate::clock::now_ms;
 use crate::core::League;
@@ -88,7 +88,7 @@ pub fn promotion_msg(t: &PromotionRow) -> v1::Promotion {
         player_id: t.player_id.clone(),
         candidate_version: t.candidate,
         incumbent_version: t.incumbent,
-        status: t.status.clone(),
+        status: t.status.to_string(),
         llr: t.llr,
         llr_lower: lo,
         llr_upper: hi,
@@ -105,7 +105,9 @@ pub fn promotion_msg(t: &PromotionRow) -> v1::Promotion {
 /// One step of every running test; returns the games queued.
 pub async fn step(league: &League, rng: &mut ChaCha8Rng, cores: u64) -> Result<u64, StoreError> {
     let store = &league.store;
-    let running = store.list_promotions(None, Some("testing")).await?;
+    let running = store
+        .list_promotions(None, Some(PromotionStatus::Testing))
+        .await?;
     let per_test =
         ((cores as f64 * league.cfg.promotion.pairs_in_flight_per_core).ceil() as u32).max(1);
     let mut queued = 0;
@@ -117,9 +119,9 @@ pub async fn step(league: &League, rng: &mut ChaCha8Rng, cores: u64) -> Result<u
         let exhausted =
             pairs >= t.test.pairs_max || (t.pairs_queued >= t.test.pairs_max && in_flight == 0);
         let decision = match sprt_state(value, bounds) {
-            SprtState::H1 => Some("promoted"),
-            SprtState::H0 => Some("rejected"),
-            SprtState::Continue if exhausted => Some("undecided"),
+            SprtState::H1 => Some(PromotionStatus::Promoted),
+            SprtState::H0 => Some(PromotionStatus::Rejected),
+            SprtState::Continue if exhausted => Some(PromotionStatus::Undecided),
             SprtState::Continue => None,
         };
         if decision.is_some() || pairs != t.pairs {
@@ -130,10 +132,10 @@ pub async fn step(league: &League, rng: &mut ChaCha8Rng, cores: u64) -> Result<u
             if let (true, Some(d)) = (changed, decision) {
                 tracing::info!(
                     player_id = %t.player_id, candidate = t.candidate, incumbent = t.incumbent,
-                    decision = d, llr = value, pairs, "promotion test decided"
+                    decision = %d, llr = value, pairs, "promotion test decided"
                 );
                 let mut row = t.clone();
-                row.status = d.into();
+                row.status = d;
                 row.llr = value;
                 row.pairs = pairs;
                 row.pentanomial = penta;

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use storage::{NewMatch, Purpose, StoreError};
+use storage::{NewMatch, PlayerRole, Purpose, StoreError};
 
 use crate::clock::now_ms;
 use crate::core::League;
@@ -32,7 +32,7 @@ pub const MATCHES_PER_TICK_MAX: u64 = 512;
 struct Entity {
     player_id: String,
     version: u32,
-    role: String,
+    role: PlayerRole,
     /// The version the league follows for this player.
     current: bool,
     /// The player's newest version (its learner's; differs from `current` during promotion).
@@ -125,11 +125,11 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
         .into_iter()
         .map(|r| ((r.player_id, r.version), r.elo))
         .collect();
-    let active: HashMap<&str, (&str, u32, u32)> = players
+    let active: HashMap<&str, (PlayerRole, u32, u32)> = players
         .iter()
         .filter(|p| !p.retired)
         .map(|p| {
-            let ids = (p.role.as_str(), p.current_version, p.latest_version);
+            let ids = (p.role, p.current_version, p.latest_version);
             (p.player_id.as_str(), ids)
         })
         .collect();
@@ -143,7 +143,7 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
                     .get(&key)
                     .copied()
                     .unwrap_or(league.cfg.ratings.elo_initial),
-                role: role.to_string(),
+                role,
                 current: v.version == current,
                 latest: v.version == latest,
                 player_id: v.player_id,
@@ -162,7 +162,7 @@ pub async fn plan(
     let all = entities(league).await?;
     let focal: Vec<&Entity> = all
         .iter()
-        .filter(|e| e.current && e.role != "frozen")
+        .filter(|e| e.current && e.role != PlayerRole::Frozen)
         .collect();
     if focal.is_empty() || all.len() < 2 {
         return Ok(vec![]);
@@ -188,7 +188,7 @@ pub async fn plan(
         }
         let pool: Vec<&Entity> = all.iter().filter(|e| *e != me).collect();
         let ratings: Vec<f64> = pool.iter().map(|e| e.elo).collect();
-        let mut role = sched.role(&me.role);
+        let mut role = sched.role(me.role);
         if !learning {
             role.self_play_share = 0.0;
         }

@@ -228,9 +228,11 @@ impl LeagueService for LeagueApi {
             _ => {}
         }
         let role = if r.role.is_empty() {
-            "main".to_string()
+            storage::PlayerRole::Main
         } else {
             r.role
+                .parse()
+                .map_err(|e: vocab::UnknownName| Status::invalid_argument(e.to_string()))?
         };
         let player_id = format!(
             "p-{}",

@@ -246,7 +246,7 @@ async fn metrics(State(web): State<Web>) -> Result<Response, ApiError> {
     let st = league.store.status(0).await?;
     let testing = league
         .store
-        .list_promotions(None, Some("testing"))
+        .list_promotions(None, Some(storage::PromotionStatus::Testing))
         .await?
         .len();
     let m = &league.metrics;
@@ -429,7 +429,7 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
     }
     let store = &web.league.store;
     let m = store.get_match(&id).await?;
-    if m.status != "done" {
+    if m.status != storage::MatchStatus::Done {
         return Err(ApiError(
             StatusCode::CONFLICT,
             format!("match {id} is {}: only finished matches replay", m.status),

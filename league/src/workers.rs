@@ -132,7 +132,7 @@ impl WorkerApi {
         }
         if outcome == ReportOutcome::Accepted
             && let Ok(e) = store.get_evaluation(evaluation_id).await
-            && e.status() != "running"
+            && e.status() != storage::EvaluationStatus::Running
         {
             let msg = crate::evaluations::evaluation_msg(&e);
             tracing::info!(evaluation_id = %msg.evaluation_id, status = %msg.status, serves = msg.serves, "evaluation finished");

@@ -16,7 +16,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
         let p = NewPlayer {
             player_id: n.into(),
             name: n.into(),
-            role: "main".into(),
+            role: storage::PlayerRole::Main,
             kind_json: r#"{"kind":"idle"}"#.into(),
             checkpoint_sha256: None,
         };

@@ -27,7 +27,7 @@ async fn a_restarted_scheduler_issues_new_ids_and_seeds() {
         let p = NewPlayer {
             player_id: n.into(),
             name: n.into(),
-            role: "main".into(),
+            role: storage::PlayerRole::Main,
             kind_json: r#"{"kind":"idle"}"#.into(),
             checkpoint_sha256: None,
         };

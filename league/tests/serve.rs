@@ -440,7 +440,7 @@ async fn workers_register_lease_and_report_once() {
     );
     assert_eq!(
         store.match_status("m1").await.unwrap(),
-        ("done".into(), Some([11, 4]))
+        (storage::MatchStatus::Done, Some([11, 4]))
     );
     // Both players are anchors here: their ratings stay at 1000, and the game is counted once.
     assert_eq!(
@@ -510,7 +510,10 @@ async fn workers_register_lease_and_report_once() {
         .await
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
-    assert_eq!(store.match_status("m1").await.unwrap().0, "done");
+    assert_eq!(
+        store.match_status("m1").await.unwrap().0,
+        storage::MatchStatus::Done
+    );
 
     // Checkpoints stream back verified; an unknown hash is NOT_FOUND.
     let sha = store

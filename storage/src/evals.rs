@@ -8,7 +8,10 @@
 
 use sqlx::Row;
 
-use crate::{NewMatch, Store, StoreError, insert_match_rows, sql_offset, u32_col};
+use crate::{
+    EvaluationStatus, MatchStatus, NewMatch, PromotionStatus, Store, StoreError, insert_match_rows,
+    sql_offset, u32_col,
+};
 
 /// An evaluation to queue.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -51,14 +54,14 @@ pub struct EvaluationRow {
 }
 
 impl EvaluationRow {
-    /// "failed" once a job failed, "done" once every job is done, else "running".
-    pub fn status(&self) -> &'static str {
+    /// Failed once a job failed, done once every job is done, else running.
+    pub fn status(&self) -> EvaluationStatus {
         if self.jobs_failed > 0 {
-            "failed"
+            EvaluationStatus::Failed
         } else if self.jobs_done >= self.jobs {
-            "done"
+            EvaluationStatus::Done
         } else {
-            "running"
+            EvaluationStatus::Running
         }
     }
 }
@@ -91,8 +94,8 @@ pub struct PromotionRow {
     pub candidate: u32,
     /// The version the league followed when the test started.
     pub incumbent: u32,
-    /// testing, promoted, rejected, undecided or superseded.
-    pub status: String,
+    /// Where the test is, and how it ended.
+    pub status: PromotionStatus,
     /// Pairs queued so far.
     pub pairs_queued: u32,
     /// The latest log-likelihood ratio.
@@ -344,7 +347,7 @@ impl Store {
     pub async fn list_promotions(
         &self,
         player_id: Option<&str>,
-        status: Option<&str>,
+        status: Option<PromotionStatus>,
     ) -> Result<Vec<PromotionRow>, StoreError> {
         self.promotions_page(player_id, status, 0, u32::MAX).await
     }
@@ -353,7 +356,7 @@ impl Store {
     pub async fn promotions_page(
         &self,
         player_id: Option<&str>,
-        status: Option<&str>,
+        status: Option<PromotionStatus>,
         offset: u64,
         limit: u32,
     ) -> Result<Vec<PromotionRow>, StoreError> {
@@ -385,9 +388,8 @@ impl Store {
         .await?;
         let (mut games, mut in_flight) = (Vec::new(), 0);
         for r in rows {
-            let status: String = r.try_get("status")?;
-            match status.as_str() {
-                "done" => {
+            match r.try_get::<MatchStatus, _>("status")? {
+                MatchStatus::Done => {
                     let winner: i64 = r.try_get("winner")?;
                     let won = r.try_get::<i64, _>(if winner == 0 {
                         "version_a"
@@ -399,8 +401,8 @@ impl Store {
                         candidate_won: won == i64::from(t.candidate),
                     });
                 }
-                "pending" | "leased" => in_flight += 1,
-                _ => {}
+                MatchStatus::Pending | MatchStatus::Leased => in_flight += 1,
+                MatchStatus::Failed => {}
             }
         }
         Ok((games, in_flight))
@@ -441,11 +443,11 @@ impl Store {
         llr: f64,
         pairs: u32,
         pentanomial: [u64; 5],
-        decision: Option<&str>,
+        decision: Option<PromotionStatus>,
         now_ms: i64,
     ) -> Result<bool, StoreError> {
         if let Some(d) = decision
-            && !["promoted", "rejected", "undecided"].contains(&d)
+            && !d.is_decision()
         {
             return Err(StoreError::InvalidArgument(format!(
                 "unknown promotion decision '{d}'"
@@ -468,7 +470,7 @@ impl Store {
         if r.rows_affected() == 0 {
             return Ok(false);
         }
-        if decision == Some("promoted") {
+        if decision == Some(PromotionStatus::Promoted) {
             sqlx::query(
                 "UPDATE players SET current_version = ?2 \
                  WHERE player_id = ?1 AND current_version < ?2",

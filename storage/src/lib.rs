@@ -19,6 +19,7 @@ use sha2::{Digest, Sha256};
 use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
+pub use vocab::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus};
 
 pub mod evals;
 pub mod reports;
@@ -118,8 +119,8 @@ pub struct NewPlayer {
     pub player_id: String,
     /// Unique name.
     pub name: String,
-    /// Role: main, exploiter, anchor or frozen.
-    pub role: String,
+    /// What the player is for.
+    pub role: PlayerRole,
     /// The player kind and parameters as JSON.
     pub kind_json: String,
     /// The first version's checkpoint, for neural players.
@@ -133,8 +134,8 @@ pub struct PlayerRow {
     pub player_id: String,
     /// Name.
     pub name: String,
-    /// Role.
-    pub role: String,
+    /// What the player is for.
+    pub role: PlayerRole,
     /// Kind JSON.
     pub kind_json: String,
     /// The version the league follows.
@@ -294,8 +295,8 @@ pub struct VersionRow {
 pub struct MatchRow {
     /// The spec it was scheduled with.
     pub spec: NewMatch,
-    /// pending, leased, done or failed.
-    pub status: String,
+    /// Where the match is in its life.
+    pub status: MatchStatus,
     /// Points of A and B, once done.
     pub score: Option<[u32; 2]>,
     /// 0 = A, 1 = B, once done.
@@ -615,12 +616,6 @@ impl Store {
     /// Adds a player with its first version (and, for neural players, a checkpoint already
     /// stored), in one transaction.
     pub async fn add_player(&self, p: &NewPlayer, now_ms: i64) -> Result<(), StoreError> {
-        if !["main", "exploiter", "anchor", "frozen"].contains(&p.role.as_str()) {
-            return Err(StoreError::InvalidArgument(format!(
-                "unknown role '{}'",
-                p.role
-            )));
-        }
         let mut tx = self.write_tx().await?;
         let inserted = sqlx::query(
             "INSERT INTO players (player_id, name, role, kind_json, created_ms) \
@@ -628,7 +623,7 @@ impl Store {
         )
         .bind(&p.player_id)
         .bind(&p.name)
-        .bind(&p.role)
+        .bind(p.role)
         .bind(&p.kind_json)
         .bind(now_ms)
         .execute(&mut *tx)
@@ -1063,7 +1058,7 @@ impl Store {
     pub async fn match_status(
         &self,
         match_id: &str,
-    ) -> Result<(String, Option<[u32; 2]>), StoreError> {
+    ) -> Result<(MatchStatus, Option<[u32; 2]>), StoreError> {
         let m = self.get_match(match_id).await?;
         Ok((m.status, m.score))
     }
@@ -1193,9 +1188,9 @@ impl Store {
         let Some(row) = row else {
             return Err(StoreError::NotFound(format!("match {match_id}")));
         };
-        let (status, by): (String, Option<String>) =
+        let (status, by): (MatchStatus, Option<String>) =
             (row.try_get("status")?, row.try_get("result_lease_id")?);
-        if status == "failed" && by.as_deref() == Some(lease_id) {
+        if status == MatchStatus::Failed && by.as_deref() == Some(lease_id) {
             return Ok(ReportOutcome::Duplicate);
         }
         Err(StoreError::FailedPrecondition(format!(

@@ -16,7 +16,7 @@ use sqlx::Row;
 use sqlx::sqlite::SqlitePool;
 use tokio::sync::{mpsc, oneshot};
 
-use crate::{MatchResult, ReportOutcome, StoreError};
+use crate::{MatchResult, MatchStatus, ReportOutcome, StoreError};
 
 /// Most results stored in one transaction.
 pub const REPORT_BATCH_MAX: usize = 512;
@@ -152,7 +152,7 @@ impl ReportQueue {
 /// A match as a batch judges it: what the store holds, updated as the batch accepts reports.
 #[derive(Debug, Clone, PartialEq)]
 struct MatchState {
-    status: String,
+    status: MatchStatus,
     lease: Option<String>,
     result_lease: Option<String>,
     sides: [(String, i64); 2],
@@ -190,12 +190,12 @@ fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> 
     if let Some(why) = refusal {
         return Err(StoreError::InvalidArgument(why));
     }
-    match m.status.as_str() {
-        "done" if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
+    match m.status {
+        MatchStatus::Done if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
             Ok(ReportOutcome::Duplicate)
         }
-        "leased" if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
-            m.status = "done".into();
+        MatchStatus::Leased if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
+            m.status = MatchStatus::Done;
             m.result_lease = Some(rep.lease_id.clone());
             Ok(ReportOutcome::Accepted)
         }
@@ -454,7 +454,7 @@ mod tests {
 
     fn state(status: &str, lease: Option<&str>, evaluation: bool) -> MatchState {
         MatchState {
-            status: status.into(),
+            status: status.parse().unwrap(),
             lease: lease.map(Into::into),
             result_lease: None,
             sides: [("a".into(), 1), ("b".into(), 1)],
@@ -484,7 +484,7 @@ mod tests {
     fn reports_are_judged_in_order_as_if_they_came_alone() {
         let mut s = HashMap::from([
             ("m1".to_string(), state("leased", Some("l1"), false)),
-            ("m2".to_string(), state("queued", None, false)),
+            ("m2".to_string(), state("pending", None, false)),
             ("e1".to_string(), state("leased", Some("l9"), true)),
         ]);
         let (outcomes, accepted) = judge_all(
@@ -523,9 +523,9 @@ mod tests {
             ]
         );
         assert_eq!(accepted.len(), 1);
-        assert_eq!(s["m1"].status, "done");
+        assert_eq!(s["m1"].status, MatchStatus::Done);
         assert_eq!(s["m1"].result_lease.as_deref(), Some("l1"));
-        assert_eq!(s["m2"], state("queued", None, false));
+        assert_eq!(s["m2"], state("pending", None, false));
     }
 
     #[test]

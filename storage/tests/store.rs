@@ -1,12 +1,13 @@
 //! The store on real SQLite files in temporary folders.
 
+use storage::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus};
 use storage::{MatchResult, NewMatch, NewPlayer, ReportOutcome, Store, StoreError, StoreOptions};
 
 fn player(id: &str) -> NewPlayer {
     NewPlayer {
         player_id: id.into(),
         name: format!("{id}-name"),
-        role: "main".into(),
+        role: PlayerRole::Main,
         kind_json: r#"{"kind":"planner"}"#.into(),
         checkpoint_sha256: None,
     }
@@ -73,7 +74,7 @@ async fn results_survive_reopening_the_file() {
         .unwrap();
     assert_eq!(
         again.match_status("m1").await.unwrap(),
-        ("done".into(), Some([11, 6]))
+        (MatchStatus::Done, Some([11, 6]))
     );
     assert_eq!(again.list_players().await.unwrap().len(), 2);
 }
@@ -119,12 +120,6 @@ async fn bad_input_is_refused_and_leaves_the_store_intact() {
         store.add_player(&player("p1"), 5).await,
         Err(StoreError::AlreadyExists(_))
     ));
-    let mut bad = player("p3");
-    bad.role = "boss".into();
-    assert!(matches!(
-        store.add_player(&bad, 5).await,
-        Err(StoreError::InvalidArgument(_))
-    ));
     let mut orphan = new_match("m2");
     orphan.b = ("nobody".into(), 1);
     assert!(matches!(
@@ -143,7 +138,10 @@ async fn bad_input_is_refused_and_leaves_the_store_intact() {
         store.report_result("m3", "l1", &wrong, 7).await,
         Err(StoreError::InvalidArgument(_))
     ));
-    assert_eq!(store.match_status("m3").await.unwrap().0, "leased");
+    assert_eq!(
+        store.match_status("m3").await.unwrap().0,
+        MatchStatus::Leased
+    );
     assert_eq!(store.list_players().await.unwrap().len(), 2);
 }
 
@@ -258,7 +256,10 @@ async fn expired_leases_are_requeued_then_failed() {
     );
     assert_eq!(store.expire_leases(150, 2).await.unwrap(), (0, 0));
     assert_eq!(store.expire_leases(250, 2).await.unwrap(), (1, 0));
-    assert_eq!(store.match_status("m1").await.unwrap().0, "pending");
+    assert_eq!(
+        store.match_status("m1").await.unwrap().0,
+        MatchStatus::Pending
+    );
     // The stale lease can no longer report.
     assert!(matches!(
         store.report_result("m1", "l1", &result(), 260).await,
@@ -266,7 +267,10 @@ async fn expired_leases_are_requeued_then_failed() {
     ));
     store.lease_matches("w1", "l2", 1, 300).await.unwrap();
     assert_eq!(store.expire_leases(400, 2).await.unwrap(), (0, 1));
-    assert_eq!(store.match_status("m1").await.unwrap().0, "failed");
+    assert_eq!(
+        store.match_status("m1").await.unwrap().0,
+        MatchStatus::Failed
+    );
     assert_eq!(store.match_spec("m1").await.unwrap().seed, 7);
     assert!(matches!(
         store.heartbeat("ghost", &[], 1, 1).await,
@@ -341,7 +345,7 @@ async fn matches_are_listed_newest_first_with_results_and_points() {
         .await
         .unwrap();
     let row = store.get_match("m0").await.unwrap();
-    assert_eq!(row.status, "done");
+    assert_eq!(row.status, MatchStatus::Done);
     assert_eq!(row.score, Some([11, 6]));
     assert_eq!(row.winner, Some(0));
     assert_eq!(row.worker_id.as_deref(), Some("w1"));
@@ -465,7 +469,10 @@ async fn imported_results_count_in_records_and_the_log() {
     let p1 = rows.iter().find(|r| r.player_id == "p1").unwrap();
     assert_eq!((p1.record, p1.points), ([2, 1, 1], [17, 17]));
     assert_eq!(store.results_log().await.unwrap().len(), 2);
-    assert_eq!(store.get_match("i2").await.unwrap().status, "done");
+    assert_eq!(
+        store.get_match("i2").await.unwrap().status,
+        MatchStatus::Done
+    );
     assert_eq!(store.status(0).await.unwrap().done, 2);
 }
 
@@ -610,7 +617,7 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     let p = p1(store.list_players().await.unwrap());
     assert_eq!((p.current_version, p.latest_version), (1, 2));
     let running = store
-        .list_promotions(Some("p1"), Some("testing"))
+        .list_promotions(Some("p1"), Some(PromotionStatus::Testing))
         .await
         .unwrap();
     assert_eq!(running.len(), 1);
@@ -658,12 +665,22 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
         store.get_match("g0b").await,
         Err(StoreError::NotFound(_))
     ));
-    assert_eq!(store.get_match("g0a").await.unwrap().status, "done");
+    assert_eq!(
+        store.get_match("g0a").await.unwrap().status,
+        MatchStatus::Done
+    );
     // The superseded test takes no games and no decision; the running one promotes version 3.
     assert!(!store.queue_promotion_games("t2", &[], 2, 10).await.unwrap());
     assert!(
         !store
-            .update_promotion(&running[0], 3.0, 1, [0, 0, 0, 0, 1], Some("promoted"), 10)
+            .update_promotion(
+                &running[0],
+                3.0,
+                1,
+                [0, 0, 0, 0, 1],
+                Some(PromotionStatus::Promoted),
+                10
+            )
             .await
             .unwrap()
     );
@@ -671,7 +688,14 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     let t3 = &all[0];
     assert!(
         store
-            .update_promotion(t3, 3.1, 5, [0, 0, 0, 0, 5], Some("promoted"), 11)
+            .update_promotion(
+                t3,
+                3.1,
+                5,
+                [0, 0, 0, 0, 5],
+                Some(PromotionStatus::Promoted),
+                11
+            )
             .await
             .unwrap()
     );
@@ -755,7 +779,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     let row = store.get_evaluation("e1").await.unwrap();
     assert_eq!(
         (row.status(), row.jobs_done, row.job_counts.len()),
-        ("running", 1, 1)
+        (EvaluationStatus::Running, 1, 1)
     );
     assert_eq!(row.job_counts[0]["valid_returns"], 30);
     store
@@ -763,7 +787,10 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         .await
         .unwrap();
     let row = store.get_evaluation("e1").await.unwrap();
-    assert_eq!((row.status(), row.finished_ms), ("done", Some(8)));
+    assert_eq!(
+        (row.status(), row.finished_ms),
+        (EvaluationStatus::Done, Some(8))
+    );
     assert!(store.list_ratings().await.unwrap().is_empty());
     assert!(store.results_log().await.unwrap().is_empty());
     assert!(store.list_matches(None, None, 10).await.unwrap().is_empty());

@@ -2,6 +2,7 @@
 //! and nothing stored before is lost.
 
 use std::path::Path;
+use storage::MatchStatus;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
 
@@ -74,7 +75,7 @@ async fn a_league_of_the_first_schemas_upgrades_and_keeps_its_rows() {
     let done = store.get_match("m-old").await.unwrap();
     assert_eq!((done.status.as_str(), done.score), ("done", Some([11, 9])));
     let queued = store.get_match("m-queued").await.unwrap();
-    assert_eq!(queued.status, "pending");
+    assert_eq!(queued.status, MatchStatus::Pending);
     // The newer tables work: evaluations and promotions list (empty), the write probe writes.
     assert!(store.list_evaluations(None, None).await.unwrap().is_empty());
     assert!(store.list_promotions(None, None).await.unwrap().is_empty());

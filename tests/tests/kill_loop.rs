@@ -139,7 +139,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let players = store.list_players().await.unwrap();
     let anchor: HashMap<&str, bool> = players
         .iter()
-        .map(|p| (p.player_id.as_str(), p.role == "anchor"))
+        .map(|p| (p.player_id.as_str(), p.role == storage::PlayerRole::Anchor))
         .collect();
     let mut elo: BTreeMap<(String, u32), f64> = BTreeMap::new();
     let k = league::config::LeagueConfig::default().ratings.elo_k;

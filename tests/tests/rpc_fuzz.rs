@@ -467,7 +467,11 @@ async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_
     assert_eq!(after.players, before.players, "a stored player changed");
     assert_eq!(after.versions, before.versions, "a version was published");
     let (status, _) = side_store.match_status("m-1").await.unwrap();
-    assert_eq!(status, "leased", "uploads leave the match as it was");
+    assert_eq!(
+        status,
+        storage::MatchStatus::Leased,
+        "uploads leave the match as it was"
+    );
     eprintln!(
         "streaming RPCs: {} uploads, {} publishes, {} checkpoint fetches, {} subscriptions, all \
          answered with a status the server chose",

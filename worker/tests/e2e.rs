@@ -15,7 +15,7 @@ async fn add_players(store: &Store, players: &[(&str, &str)]) {
         let p = NewPlayer {
             player_id: (*id).into(),
             name: (*id).into(),
-            role: "main".into(),
+            role: storage::PlayerRole::Main,
             kind_json: (*kind).into(),
             checkpoint_sha256: None,
         };
@@ -70,7 +70,7 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     assert!(status.success());
     for (id, planner_side) in [("m0", 0), ("m1", 1)] {
         let (status, score) = store.match_status(id).await.unwrap();
-        assert_eq!(status, "done", "{id}");
+        assert_eq!(status, storage::MatchStatus::Done, "{id}");
         let score = score.unwrap();
         assert_eq!(
             score[planner_side], 3,
@@ -136,14 +136,14 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
     // Failed on its first lease (attempts 1), not after its lease expired attempts_max times.
     let mut m = store.get_match("bad").await.unwrap();
     for _ in 0..300 {
-        if m.status == "failed" {
+        if m.status == storage::MatchStatus::Failed {
             break;
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
         m = store.get_match("bad").await.unwrap();
     }
     let _ = child.kill().await;
-    assert_eq!(m.status, "failed");
+    assert_eq!(m.status, storage::MatchStatus::Failed);
     assert_eq!(m.attempts, 1);
     let why = m.failure.unwrap_or_default();
     assert!(

@@ -41,7 +41,7 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
         let p = NewPlayer {
             player_id: id.into(),
             name: id.into(),
-            role: "main".into(),
+            role: storage::PlayerRole::Main,
             kind_json: kind,
             checkpoint_sha256: ckpt,
         };
@@ -67,7 +67,7 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
         .unwrap();
     assert!(status.success());
     let (status, score) = store.match_status("m0").await.unwrap();
-    assert_eq!(status, "done");
+    assert_eq!(status, storage::MatchStatus::Done);
     assert_eq!(score.unwrap()[0], 2, "the policy beats idle: {score:?}");
     assert_eq!(std::fs::read(cache.join(&sha)).unwrap(), bytes);
     coord.stop().await;

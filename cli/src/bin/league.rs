@@ -65,7 +65,7 @@ enum Cmd {
         kind: String,
         /// main, exploiter, anchor or frozen.
         #[arg(long, default_value = "main")]
-        role: String,
+        role: storage::PlayerRole,
     },
     /// Retire a player: no new matches, history kept (admin token).
     Retire {
@@ -155,7 +155,7 @@ async fn main() -> Result<()> {
             name,
             kind,
             role,
-        } => league_cli::query::add_player(&target, &token, &name, &kind, &role).await,
+        } => league_cli::query::add_player(&target, &token, &name, &kind, role).await,
         Cmd::Retire {
             target,
             token,

@@ -1,0 +1,222 @@
+//! The project's vocabulary: every closed set of names that crosses a crate, a file or the
+//! database, as a type. Each has one parser ([`std::str::FromStr`], refusing an unknown name
+//! with [`UnknownName`]) and one printer (`as_str`, `Display`, serde), so adding a member is a
+//! compile error wherever a `match` must handle it. With the `sqlx` feature each is a SQLite
+//! TEXT column: a stored name outside the set is a decoding error, never a silent default.
+//!
+//! - [`PlayerRole`]: what a league player is for (matchmaking, ratings, promotion).
+//! - [`MatchStatus`]: where a match is in its life.
+//! - [`EvaluationStatus`]: where an evaluation is (derived from its jobs).
+//! - [`PromotionStatus`]: where a promotion test is, and how it ended.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A name outside a closed set.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("unknown {what} '{name}' (one of: {allowed})")]
+pub struct UnknownName {
+    /// The set ("player role", ...).
+    pub what: &'static str,
+    /// What was given.
+    pub name: String,
+    /// The members, comma-separated.
+    pub allowed: String,
+}
+
+/// Defines a closed set of names: the enum, `ALL`, `as_str`, `FromStr`, `Display`, serde as
+/// the name, and (feature `sqlx`) SQLite TEXT encoding and decoding.
+macro_rules! closed_set {
+    (
+        $(#[$meta:meta])*
+        $name:ident, $what:literal {
+            $( $(#[$vmeta:meta])* $variant:ident = $text:literal ),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+        #[serde(try_from = "String", into = "&'static str")]
+        pub enum $name {
+            $( $(#[$vmeta])* $variant ),+
+        }
+
+        impl $name {
+            /// Every member, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            /// The member's name.
+            pub const fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$variant => $text),+
+                }
+            }
+        }
+
+        impl std::str::FromStr for $name {
+            type Err = UnknownName;
+            fn from_str(s: &str) -> Result<Self, UnknownName> {
+                match s {
+                    $($text => Ok($name::$variant),)+
+                    _ => Err(UnknownName {
+                        what: $what,
+                        name: s.to_string(),
+                        allowed: [$($text),+].join(", "),
+                    }),
+                }
+            }
+        }
+
+        impl TryFrom<String> for $name {
+            type Error = UnknownName;
+            fn try_from(s: String) -> Result<Self, UnknownName> {
+                s.parse()
+            }
+        }
+
+        impl From<$name> for &'static str {
+            fn from(v: $name) -> &'static str {
+                v.as_str()
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl sqlx::Type<sqlx::Sqlite> for $name {
+            fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+                <str as sqlx::Type<sqlx::Sqlite>>::type_info()
+            }
+            fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+                <str as sqlx::Type<sqlx::Sqlite>>::compatible(ty)
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for $name {
+            fn encode_by_ref(
+                &self,
+                buf: &mut Vec<sqlx::sqlite::SqliteArgumentValue<'q>>,
+            ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
+                <&str as sqlx::Encode<'q, sqlx::Sqlite>>::encode(self.as_str(), buf)
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for $name {
+            fn decode(
+                value: sqlx::sqlite::SqliteValueRef<'r>,
+            ) -> Result<Self, sqlx::error::BoxDynError> {
+                let s = <&str as sqlx::Decode<'r, sqlx::Sqlite>>::decode(value)?;
+                Ok(s.parse::<$name>()?)
+            }
+        }
+    };
+}
+
+closed_set! {
+    /// What a league player is for.
+    PlayerRole, "player role" {
+        /// A focal player, matched by the main weighting (PFSP) and self-play share.
+        Main = "main",
+        /// A focal player, matched by the exploiter weighting and self-play share.
+        Exploiter = "exploiter",
+        /// The rating reference: its Elo does not move, the Bradley-Terry fit is pinned to
+        /// it, and it is matched as a main player.
+        Anchor = "anchor",
+        /// An opponent only: never the focal player a match is chosen for.
+        Frozen = "frozen",
+    }
+}
+
+closed_set! {
+    /// Where a match is in its life: queued, leased to a worker, or finished.
+    MatchStatus, "match status" {
+        /// Waiting for a lease.
+        Pending = "pending",
+        /// Leased to a worker.
+        Leased = "leased",
+        /// Finished with a stored result.
+        Done = "done",
+        /// Given up after its attempts.
+        Failed = "failed",
+    }
+}
+
+closed_set! {
+    /// Where an evaluation is: it follows from its jobs (matches), so it is derived, never
+    /// stored.
+    EvaluationStatus, "evaluation status" {
+        /// Jobs are still queued or playing.
+        Running = "running",
+        /// Every job finished.
+        Done = "done",
+        /// A job failed.
+        Failed = "failed",
+    }
+}
+
+closed_set! {
+    /// Where a promotion test is, and how it ended.
+    PromotionStatus, "promotion status" {
+        /// Games are being played.
+        Testing = "testing",
+        /// The test accepted H1: the candidate became the current version.
+        Promoted = "promoted",
+        /// The test accepted H0.
+        Rejected = "rejected",
+        /// The pair budget ran out before a decision.
+        Undecided = "undecided",
+        /// A newer candidate's test replaced this one.
+        Superseded = "superseded",
+    }
+}
+
+impl PromotionStatus {
+    /// Whether a running test may end with this status by its own decision (promoted,
+    /// rejected or undecided; superseding is the store's doing).
+    pub const fn is_decision(self) -> bool {
+        matches!(self, Self::Promoted | Self::Rejected | Self::Undecided)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_member_prints_and_parses_back_and_strangers_are_refused() {
+        for r in PlayerRole::ALL {
+            assert_eq!(r.as_str().parse::<PlayerRole>(), Ok(*r));
+            assert_eq!(serde_json::to_string(r).unwrap(), format!("\"{r}\""));
+            assert_eq!(
+                serde_json::from_str::<PlayerRole>(&format!("\"{r}\"")).unwrap(),
+                *r
+            );
+        }
+        for s in MatchStatus::ALL {
+            assert_eq!(s.to_string().parse::<MatchStatus>(), Ok(*s));
+        }
+        for s in EvaluationStatus::ALL {
+            assert_eq!(s.to_string().parse::<EvaluationStatus>(), Ok(*s));
+        }
+        for s in PromotionStatus::ALL {
+            assert_eq!(s.to_string().parse::<PromotionStatus>(), Ok(*s));
+        }
+        let e = "boss".parse::<PlayerRole>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown player role 'boss' (one of: main, exploiter, anchor, frozen)"
+        );
+        assert!(serde_json::from_str::<MatchStatus>("\"Done\"").is_err());
+        let decisions: Vec<_> = PromotionStatus::ALL
+            .iter()
+            .filter(|s| s.is_decision())
+            .map(|s| s.as_str())
+            .collect();
+        assert_eq!(decisions, ["promoted", "rejected", "undecided"]);
+    }
+}
