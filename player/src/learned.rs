@@ -1040,6 +1040,8 @@ mod tests {
     fn a_strike_policy_decides_once_per_received_ball_and_its_correction_moves_the_strike() {
         use arena::{Arena, RallyResult};
         let device = Device::default();
+        // Seeded weights: the same corrections, so the same rallies, on every run.
+        device.seed(5);
         let cfg = arena::conditions::Conditions::builtin()
             .for_evaluation(&ArenaConfig::default(), "original")
             .unwrap();
@@ -1081,13 +1083,15 @@ mod tests {
                     serves += 1;
                 }
                 // One decision per incoming ball: the receiver decides for the serve, and
-                // each side again for every ball of the rally that comes back to it.
-                let receiver = r.server.other().index();
-                let back = r.valid_returns[r.server.index()];
-                assert!(this_rally[receiver] <= back + 1, "{this_rally:?}, {r:?}");
+                // each side again for every ball the other side struck toward it.
+                let (receiver, server) = (r.server.other().index(), r.server.index());
                 assert!(
-                    this_rally[r.server.index()] <= r.valid_returns[receiver],
-                    "{r:?}"
+                    this_rally[receiver] <= r.contacts[server] + 1,
+                    "{this_rally:?}, {r:?}"
+                );
+                assert!(
+                    this_rally[server] <= r.contacts[receiver],
+                    "{this_rally:?}, {r:?}"
                 );
                 this_rally = [0; 2];
             }
