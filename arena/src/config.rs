@@ -182,6 +182,207 @@ impl Default for BallConfig {
 /// A uniform range `[lo, hi]`.
 pub type Range = [f64; 2];
 
+/// A finite value above 0.
+fn pos(name: &str, v: f64) -> Result<(), ArenaError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ArenaError::Config(format!(
+            "{name} must be finite and > 0, got {v}"
+        )))
+    }
+}
+/// A finite value of at least 0.
+fn nonneg(name: &str, v: f64) -> Result<(), ArenaError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ArenaError::Config(format!(
+            "{name} must be finite and >= 0, got {v}"
+        )))
+    }
+}
+/// A finite value in [0, 1].
+fn unit(name: &str, v: f64) -> Result<(), ArenaError> {
+    if v.is_finite() && (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(ArenaError::Config(format!(
+            "{name} must be in [0, 1], got {v}"
+        )))
+    }
+}
+/// A finite `[lo, hi]` range.
+fn range(name: &str, r: Range) -> Result<(), ArenaError> {
+    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
+        Ok(())
+    } else {
+        Err(ArenaError::Config(format!(
+            "{name} must be a finite [lo, hi] range, got {r:?}"
+        )))
+    }
+}
+
+impl PhysicsConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let p = self;
+        pos("physics.dt_s", p.dt_s)?;
+        if p.dt_s > 0.01 {
+            return Err(ArenaError::Config(format!(
+                "physics.dt_s {} is too coarse for a 40 mm ball (at most 0.01 s)",
+                p.dt_s
+            )));
+        }
+        if p.substeps == 0 || p.substeps > 1000 {
+            return Err(ArenaError::Config(
+                "physics.substeps must be in 1..=1000".into(),
+            ));
+        }
+        if p.solver_iterations == 0 || p.solver_iterations > 64 {
+            return Err(ArenaError::Config(
+                "physics.solver_iterations must be in 1..=64".into(),
+            ));
+        }
+        nonneg("physics.gravity_mps2", p.gravity_mps2)?;
+        Ok(())
+    }
+}
+
+impl TableConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let t = self;
+        pos("table.length_m", t.length_m)?;
+        pos("table.width_m", t.width_m)?;
+        pos("table.height_m", t.height_m)?;
+        pos("table.net_height_m", t.net_height_m)?;
+        nonneg("table.net_overhang_m", t.net_overhang_m)?;
+        unit("table.bounce_restitution", t.bounce_restitution)?;
+        nonneg("table.bounce_friction", t.bounce_friction)?;
+        unit("table.net_restitution", t.net_restitution)?;
+        unit("table.floor_restitution", t.floor_restitution)?;
+        Ok(())
+    }
+}
+
+impl BallConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let b = self;
+        pos("ball.radius_m", b.radius_m)?;
+        pos("ball.mass_kg", b.mass_kg)?;
+        nonneg("ball.drag_per_m", b.drag_per_m)?;
+        nonneg("ball.magnus", b.magnus)?;
+        unit("ball.paddle_restitution", b.paddle_restitution)?;
+        nonneg("ball.paddle_friction", b.paddle_friction)?;
+        unit("ball.body_restitution", b.body_restitution)?;
+        nonneg("ball.body_friction", b.body_friction)?;
+        Ok(())
+    }
+}
+
+impl ServeConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let s = self;
+        range("serve.vx_mps", s.vx_mps)?;
+        range("serve.vy_mps", s.vy_mps)?;
+        range("serve.vz_mps", s.vz_mps)?;
+        if s.vx_mps[0] <= 0.0 {
+            return Err(ArenaError::Config(
+                "serve.vx_mps must be > 0 (toward the receiver)".into(),
+            ));
+        }
+        nonneg("serve.launch_behind_end_m", s.launch_behind_end_m)?;
+        pos("serve.launch_height_m", s.launch_height_m)?;
+        nonneg("serve.launch_y_m", s.launch_y_m)?;
+        nonneg("serve.spin_radps", s.spin_radps)?;
+        pos("serve.interval_s", s.interval_s)?;
+        nonneg("serve.first_delay_s", s.first_delay_s)?;
+        Ok(())
+    }
+}
+
+impl MocapConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let m = self;
+        pos("mocap.rate_hz", m.rate_hz)?;
+        range("mocap.delay_s", m.delay_s)?;
+        if m.delay_s[0] < 0.0 || m.delay_s[1] > crate::mocap::DELAY_S_MAX {
+            return Err(ArenaError::Config(format!(
+                "mocap.delay_s must lie in [0, {}]",
+                crate::mocap::DELAY_S_MAX
+            )));
+        }
+        if m.rate_hz > crate::mocap::RATE_HZ_MAX {
+            return Err(ArenaError::Config(format!(
+                "mocap.rate_hz must be at most {}",
+                crate::mocap::RATE_HZ_MAX
+            )));
+        }
+        nonneg("mocap.noise_sigma_m", m.noise_sigma_m)?;
+        Ok(())
+    }
+}
+
+impl MatchRules {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let r = self;
+        match r.format {
+            MatchFormat::Games { best_of, points } => {
+                if best_of == 0 || best_of % 2 == 0 || points == 0 {
+                    return Err(ArenaError::Config(
+                        "rules.format: best_of must be odd and points > 0".into(),
+                    ));
+                }
+            }
+            MatchFormat::FirstTo { points } => {
+                if points == 0 {
+                    return Err(ArenaError::Config(
+                        "rules.format: points must be > 0".into(),
+                    ));
+                }
+            }
+        }
+        if r.serves_per_turn == 0 {
+            return Err(ArenaError::Config(
+                "rules.serves_per_turn must be > 0".into(),
+            ));
+        }
+        pos("rules.rally_timeout_s", r.rally_timeout_s)?;
+        pos("rules.rolling_as_bounce_s", r.rolling_as_bounce_s)?;
+        Ok(())
+    }
+}
+
+impl RobotConfig {
+    /// Refuses a value outside its range, naming the field.
+    pub fn validate(&self) -> Result<(), ArenaError> {
+        let rb = self;
+        if rb.name.is_empty() {
+            return Err(ArenaError::Config("robot.name must name a robot".into()));
+        }
+        nonneg("robot.anchor_behind_end_m", rb.anchor_behind_end_m)?;
+        range("robot.carriage_x_m", rb.carriage_x_m)?;
+        range("robot.carriage_y_m", rb.carriage_y_m)?;
+        range("robot.carriage_yaw_rad", rb.carriage_yaw_rad)?;
+        pos("robot.carriage_speed_mps_max", rb.carriage_speed_mps_max)?;
+        pos("robot.carriage_accel_mps2_max", rb.carriage_accel_mps2_max)?;
+        pos(
+            "robot.carriage_yaw_rate_radps_max",
+            rb.carriage_yaw_rate_radps_max,
+        )?;
+        pos(
+            "robot.carriage_yaw_accel_radps2_max",
+            rb.carriage_yaw_accel_radps2_max,
+        )?;
+        Ok(())
+    }
+}
+
 /// The serve machine. Velocities are in the server's frame: x points from the server toward the
 /// receiver, so TTRL's `vx in [-6.5, -5.0]` "toward the robot" becomes `[5.0, 6.5]` here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -378,154 +579,13 @@ impl ArenaConfig {
 
     /// Checks every field for a physically meaningful value.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        fn pos(name: &str, v: f64) -> Result<(), ArenaError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ArenaError::Config(format!(
-                    "{name} must be finite and > 0, got {v}"
-                )))
-            }
-        }
-        fn nonneg(name: &str, v: f64) -> Result<(), ArenaError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ArenaError::Config(format!(
-                    "{name} must be finite and >= 0, got {v}"
-                )))
-            }
-        }
-        fn unit(name: &str, v: f64) -> Result<(), ArenaError> {
-            if v.is_finite() && (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(ArenaError::Config(format!(
-                    "{name} must be in [0, 1], got {v}"
-                )))
-            }
-        }
-        fn range(name: &str, r: Range) -> Result<(), ArenaError> {
-            if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
-                Ok(())
-            } else {
-                Err(ArenaError::Config(format!(
-                    "{name} must be a finite [lo, hi] range, got {r:?}"
-                )))
-            }
-        }
-        let p = &self.physics;
-        pos("physics.dt_s", p.dt_s)?;
-        if p.dt_s > 0.01 {
-            return Err(ArenaError::Config(format!(
-                "physics.dt_s {} is too coarse for a 40 mm ball (at most 0.01 s)",
-                p.dt_s
-            )));
-        }
-        if p.substeps == 0 || p.substeps > 1000 {
-            return Err(ArenaError::Config(
-                "physics.substeps must be in 1..=1000".into(),
-            ));
-        }
-        if p.solver_iterations == 0 || p.solver_iterations > 64 {
-            return Err(ArenaError::Config(
-                "physics.solver_iterations must be in 1..=64".into(),
-            ));
-        }
-        nonneg("physics.gravity_mps2", p.gravity_mps2)?;
-        let t = &self.table;
-        pos("table.length_m", t.length_m)?;
-        pos("table.width_m", t.width_m)?;
-        pos("table.height_m", t.height_m)?;
-        pos("table.net_height_m", t.net_height_m)?;
-        nonneg("table.net_overhang_m", t.net_overhang_m)?;
-        unit("table.bounce_restitution", t.bounce_restitution)?;
-        nonneg("table.bounce_friction", t.bounce_friction)?;
-        unit("table.net_restitution", t.net_restitution)?;
-        unit("table.floor_restitution", t.floor_restitution)?;
-        let b = &self.ball;
-        pos("ball.radius_m", b.radius_m)?;
-        pos("ball.mass_kg", b.mass_kg)?;
-        nonneg("ball.drag_per_m", b.drag_per_m)?;
-        nonneg("ball.magnus", b.magnus)?;
-        unit("ball.paddle_restitution", b.paddle_restitution)?;
-        nonneg("ball.paddle_friction", b.paddle_friction)?;
-        unit("ball.body_restitution", b.body_restitution)?;
-        nonneg("ball.body_friction", b.body_friction)?;
-        let s = &self.serve;
-        range("serve.vx_mps", s.vx_mps)?;
-        range("serve.vy_mps", s.vy_mps)?;
-        range("serve.vz_mps", s.vz_mps)?;
-        if s.vx_mps[0] <= 0.0 {
-            return Err(ArenaError::Config(
-                "serve.vx_mps must be > 0 (toward the receiver)".into(),
-            ));
-        }
-        nonneg("serve.launch_behind_end_m", s.launch_behind_end_m)?;
-        pos("serve.launch_height_m", s.launch_height_m)?;
-        nonneg("serve.launch_y_m", s.launch_y_m)?;
-        nonneg("serve.spin_radps", s.spin_radps)?;
-        pos("serve.interval_s", s.interval_s)?;
-        nonneg("serve.first_delay_s", s.first_delay_s)?;
-        let m = &self.mocap;
-        pos("mocap.rate_hz", m.rate_hz)?;
-        range("mocap.delay_s", m.delay_s)?;
-        if m.delay_s[0] < 0.0 || m.delay_s[1] > crate::mocap::DELAY_S_MAX {
-            return Err(ArenaError::Config(format!(
-                "mocap.delay_s must lie in [0, {}]",
-                crate::mocap::DELAY_S_MAX
-            )));
-        }
-        if m.rate_hz > crate::mocap::RATE_HZ_MAX {
-            return Err(ArenaError::Config(format!(
-                "mocap.rate_hz must be at most {}",
-                crate::mocap::RATE_HZ_MAX
-            )));
-        }
-        nonneg("mocap.noise_sigma_m", m.noise_sigma_m)?;
-        let r = &self.rules;
-        match r.format {
-            MatchFormat::Games { best_of, points } => {
-                if best_of == 0 || best_of % 2 == 0 || points == 0 {
-                    return Err(ArenaError::Config(
-                        "rules.format: best_of must be odd and points > 0".into(),
-                    ));
-                }
-            }
-            MatchFormat::FirstTo { points } => {
-                if points == 0 {
-                    return Err(ArenaError::Config(
-                        "rules.format: points must be > 0".into(),
-                    ));
-                }
-            }
-        }
-        if r.serves_per_turn == 0 {
-            return Err(ArenaError::Config(
-                "rules.serves_per_turn must be > 0".into(),
-            ));
-        }
-        pos("rules.rally_timeout_s", r.rally_timeout_s)?;
-        pos("rules.rolling_as_bounce_s", r.rolling_as_bounce_s)?;
-        let rb = &self.robot;
-        if rb.name.is_empty() {
-            return Err(ArenaError::Config("robot.name must name a robot".into()));
-        }
-        nonneg("robot.anchor_behind_end_m", rb.anchor_behind_end_m)?;
-        range("robot.carriage_x_m", rb.carriage_x_m)?;
-        range("robot.carriage_y_m", rb.carriage_y_m)?;
-        range("robot.carriage_yaw_rad", rb.carriage_yaw_rad)?;
-        pos("robot.carriage_speed_mps_max", rb.carriage_speed_mps_max)?;
-        pos("robot.carriage_accel_mps2_max", rb.carriage_accel_mps2_max)?;
-        pos(
-            "robot.carriage_yaw_rate_radps_max",
-            rb.carriage_yaw_rate_radps_max,
-        )?;
-        pos(
-            "robot.carriage_yaw_accel_radps2_max",
-            rb.carriage_yaw_accel_radps2_max,
-        )?;
-        Ok(())
+        self.physics.validate()?;
+        self.table.validate()?;
+        self.ball.validate()?;
+        self.serve.validate()?;
+        self.mocap.validate()?;
+        self.rules.validate()?;
+        self.robot.validate()
     }
 
     /// This config as TOML (every field written, so it reads back equal).

@@ -155,47 +155,9 @@ pub fn merge_rigid_links(
     robot: &urdf_rs::Robot,
     frozen: &BTreeMap<String, f64>,
 ) -> Result<MergedUrdf, ArenaError> {
-    for name in frozen.keys() {
-        match robot.joints.iter().find(|j| &j.name == name) {
-            Some(j) if j.joint_type == urdf_rs::JointType::Revolute => {}
-            Some(j) => {
-                return Err(ArenaError::Robot(format!(
-                    "frozen joint '{name}' is {:?}: only revolute joints can be frozen",
-                    j.joint_type
-                )));
-            }
-            None => {
-                return Err(ArenaError::Robot(format!(
-                    "frozen joint '{name}' is not a URDF joint"
-                )));
-            }
-        }
-    }
+    check_frozen(robot, frozen)?;
+    let (parent_joint, root) = parent_joints(robot)?;
     let link_index = |name: &str| robot.links.iter().position(|l| l.name == name);
-    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
-    for (ji, j) in robot.joints.iter().enumerate() {
-        let c = link_index(&j.child.link).ok_or_else(|| {
-            ArenaError::Robot(format!("joint '{}' has unknown child link", j.name))
-        })?;
-        link_index(&j.parent.link).ok_or_else(|| {
-            ArenaError::Robot(format!("joint '{}' has unknown parent link", j.name))
-        })?;
-        if parent_joint[c].replace(ji).is_some() {
-            return Err(ArenaError::Robot(format!(
-                "link '{}' has two parent joints",
-                j.child.link
-            )));
-        }
-    }
-    let roots: Vec<usize> = (0..robot.links.len())
-        .filter(|&i| parent_joint[i].is_none())
-        .collect();
-    let [root] = roots[..] else {
-        return Err(ArenaError::Robot(format!(
-            "the URDF must have one root link, it has {}",
-            roots.len()
-        )));
-    };
     let rigid = |j: &urdf_rs::Joint| {
         j.joint_type == urdf_rs::JointType::Fixed || frozen.contains_key(&j.name)
     };
@@ -223,8 +185,117 @@ pub fn merge_rigid_links(
         .collect();
 
     // Host and offset of every link, resolved from the root down.
+    let order = tree_order(robot, root)?;
     let mut host: Vec<Option<(usize, Isometry3<f64>)>> = vec![None; robot.links.len()];
     host[root] = Some((0, Isometry3::identity()));
+    let mut joints = Vec::new();
+    for &l in &order[1..] {
+        let ji = parent_joint[l].unwrap_or_else(|| unreachable!("only the root has no parent"));
+        let j = &robot.joints[ji];
+        let p = link_index(&j.parent.link).unwrap_or_else(|| unreachable!("checked above"));
+        let (p_host, p_offset) = host[p].unwrap_or_else(|| unreachable!("parents come first"));
+        let joint_in_host = p_offset * pose_to_iso(&j.origin);
+        if rigid(j) {
+            let angle = frozen.get(&j.name).copied().unwrap_or(0.0);
+            let axis = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+            let turn = match Unit::try_new(axis, 1e-12) {
+                Some(axis) if angle != 0.0 => UnitQuaternion::from_axis_angle(&axis, angle),
+                _ => UnitQuaternion::identity(),
+            };
+            let offset = joint_in_host * Isometry3::from_parts(Translation3::identity(), turn);
+            host[l] = Some((p_host, offset));
+            kept[p_host].absorb(&robot.links[l], &offset);
+        } else {
+            let me = kept_ids
+                .iter()
+                .position(|&i| i == l)
+                .unwrap_or_else(|| unreachable!("children of moving joints are kept"));
+            host[l] = Some((me, Isometry3::identity()));
+            let mut j = j.clone();
+            j.parent.link = kept[p_host].link.name.clone();
+            j.origin = iso_to_pose(&joint_in_host);
+            joints.push((ji, j));
+        }
+    }
+    joints.sort_by_key(|(ji, _)| *ji);
+    Ok(assemble(robot, kept, &host, joints))
+}
+
+impl Kept {
+    /// Takes in a rigidly attached link `src` at `offset` in this link's frame: its collision
+    /// and visual shapes, and its mass.
+    fn absorb(&mut self, src: &urdf_rs::Link, offset: &Isometry3<f64>) {
+        for c in &src.collision {
+            let mut c = c.clone();
+            c.origin = iso_to_pose(&(offset * pose_to_iso(&c.origin)));
+            self.link.collision.push(c);
+            self.sources.push(src.name.clone());
+        }
+        for v in &src.visual {
+            let mut v = v.clone();
+            v.origin = iso_to_pose(&(offset * pose_to_iso(&v.origin)));
+            self.link.visual.push(v);
+        }
+        self.parts.push(MassPart::of(&src.inertial, offset));
+        self.absorbed = true;
+    }
+}
+
+/// Refuses a frozen joint that is not a revolute joint of the URDF.
+fn check_frozen(robot: &urdf_rs::Robot, frozen: &BTreeMap<String, f64>) -> Result<(), ArenaError> {
+    for name in frozen.keys() {
+        match robot.joints.iter().find(|j| &j.name == name) {
+            Some(j) if j.joint_type == urdf_rs::JointType::Revolute => {}
+            Some(j) => {
+                return Err(ArenaError::Robot(format!(
+                    "frozen joint '{name}' is {:?}: only revolute joints can be frozen",
+                    j.joint_type
+                )));
+            }
+            None => {
+                return Err(ArenaError::Robot(format!(
+                    "frozen joint '{name}' is not a URDF joint"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Each link's parent joint (index into `robot.joints`), and the one root link; refuses a joint
+/// naming an unknown link, a link with two parents, and a URDF with other than one root.
+fn parent_joints(robot: &urdf_rs::Robot) -> Result<(Vec<Option<usize>>, usize), ArenaError> {
+    let link_index = |name: &str| robot.links.iter().position(|l| l.name == name);
+    let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
+    for (ji, j) in robot.joints.iter().enumerate() {
+        let c = link_index(&j.child.link).ok_or_else(|| {
+            ArenaError::Robot(format!("joint '{}' has unknown child link", j.name))
+        })?;
+        link_index(&j.parent.link).ok_or_else(|| {
+            ArenaError::Robot(format!("joint '{}' has unknown parent link", j.name))
+        })?;
+        if parent_joint[c].replace(ji).is_some() {
+            return Err(ArenaError::Robot(format!(
+                "link '{}' has two parent joints",
+                j.child.link
+            )));
+        }
+    }
+    let roots: Vec<usize> = (0..robot.links.len())
+        .filter(|&i| parent_joint[i].is_none())
+        .collect();
+    let [root] = roots[..] else {
+        return Err(ArenaError::Robot(format!(
+            "the URDF must have one root link, it has {}",
+            roots.len()
+        )));
+    };
+    Ok((parent_joint, root))
+}
+
+/// The links in breadth-first order from the root; refuses links the root does not reach.
+fn tree_order(robot: &urdf_rs::Robot, root: usize) -> Result<Vec<usize>, ArenaError> {
+    let link_index = |name: &str| robot.links.iter().position(|l| l.name == name);
     let mut order = vec![root];
     let mut k = 0;
     while k < order.len() {
@@ -245,51 +316,17 @@ pub fn merge_rigid_links(
             "the URDF's links do not form one tree".into(),
         ));
     }
-    let mut joints = Vec::new();
-    for &l in &order[1..] {
-        let ji = parent_joint[l].unwrap_or_else(|| unreachable!("only the root has no parent"));
-        let j = &robot.joints[ji];
-        let p = link_index(&j.parent.link).unwrap_or_else(|| unreachable!("checked above"));
-        let (p_host, p_offset) = host[p].unwrap_or_else(|| unreachable!("parents come first"));
-        let joint_in_host = p_offset * pose_to_iso(&j.origin);
-        if rigid(j) {
-            let angle = frozen.get(&j.name).copied().unwrap_or(0.0);
-            let axis = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
-            let turn = match Unit::try_new(axis, 1e-12) {
-                Some(axis) if angle != 0.0 => UnitQuaternion::from_axis_angle(&axis, angle),
-                _ => UnitQuaternion::identity(),
-            };
-            let offset = joint_in_host * Isometry3::from_parts(Translation3::identity(), turn);
-            host[l] = Some((p_host, offset));
-            let src = &robot.links[l];
-            let dst = &mut kept[p_host];
-            for c in &src.collision {
-                let mut c = c.clone();
-                c.origin = iso_to_pose(&(offset * pose_to_iso(&c.origin)));
-                dst.link.collision.push(c);
-                dst.sources.push(src.name.clone());
-            }
-            for v in &src.visual {
-                let mut v = v.clone();
-                v.origin = iso_to_pose(&(offset * pose_to_iso(&v.origin)));
-                dst.link.visual.push(v);
-            }
-            dst.parts.push(MassPart::of(&src.inertial, &offset));
-            dst.absorbed = true;
-        } else {
-            let me = kept_ids
-                .iter()
-                .position(|&i| i == l)
-                .unwrap_or_else(|| unreachable!("children of moving joints are kept"));
-            host[l] = Some((me, Isometry3::identity()));
-            let mut j = j.clone();
-            j.parent.link = kept[p_host].link.name.clone();
-            j.origin = iso_to_pose(&joint_in_host);
-            joints.push((ji, j));
-        }
-    }
-    joints.sort_by_key(|(ji, _)| *ji);
+    Ok(order)
+}
 
+/// The merged URDF from the kept links (their masses combined where they absorbed others), the
+/// moving joints, and every original link's host.
+fn assemble(
+    robot: &urdf_rs::Robot,
+    kept: Vec<Kept>,
+    host: &[Option<(usize, Isometry3<f64>)>],
+    joints: Vec<(usize, urdf_rs::Joint)>,
+) -> MergedUrdf {
     let hosts = robot
         .links
         .iter()
@@ -314,7 +351,7 @@ pub fn merge_rigid_links(
         links.push(k.link);
         collision_sources.push(k.sources);
     }
-    Ok(MergedUrdf {
+    MergedUrdf {
         robot: urdf_rs::Robot {
             name: robot.name.clone(),
             links,
@@ -323,7 +360,7 @@ pub fn merge_rigid_links(
         },
         hosts,
         collision_sources,
-    })
+    }
 }
 
 /// Forward kinematics of a URDF tree at the given joint angles (rad, by joint name; missing

@@ -123,6 +123,135 @@ const K1_URDF: &str = include_str!("../robots/k1.urdf");
 /// The names of the built-in robots.
 pub const BUILTIN_ROBOTS: [&str; 2] = ["g1", "k1"];
 
+/// Refuses a spec whose base or paddle link is not a URDF link, whose base link is not the
+/// root, or whose paddle and body sizes are not positive.
+fn check_links_and_sizes(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<(), ArenaError> {
+    let link_names: Vec<&str> = urdf.links.iter().map(|l| l.name.as_str()).collect();
+    for (what, link) in [
+        ("base_link", &spec.base_link),
+        ("paddle_link", &spec.paddle_link),
+    ] {
+        if !link_names.contains(&link.as_str()) {
+            return Err(ArenaError::Robot(format!(
+                "{what} '{link}' is not a URDF link"
+            )));
+        }
+    }
+    if urdf.joints.iter().any(|j| j.child.link == spec.base_link) {
+        return Err(ArenaError::Robot(format!(
+            "base_link '{}' must be the URDF root",
+            spec.base_link
+        )));
+    }
+    for (what, v) in [
+        ("paddle_radius_m", spec.paddle_radius_m),
+        ("paddle_half_thickness_m", spec.paddle_half_thickness_m),
+        ("carriage_height_m", spec.carriage_height_m),
+        ("standing_height_m", spec.standing_height_m),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ArenaError::Robot(format!("{what} must be > 0, got {v}")));
+        }
+    }
+    Ok(())
+}
+
+/// The URDF's revolute joints with their limits, the spec's gains and stance; refuses another
+/// joint type, missing or empty limits, a joint no gain rule matches, a stance outside the
+/// limits and a stance naming an unknown joint.
+fn actuated_joints(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<Vec<JointInfo>, ArenaError> {
+    let mut joints = Vec::new();
+    for j in &urdf.joints {
+        match j.joint_type {
+            urdf_rs::JointType::Fixed => continue,
+            urdf_rs::JointType::Revolute => {}
+            ref other => {
+                return Err(ArenaError::Robot(format!(
+                    "joint '{}' is {other:?}: only revolute and fixed joints are supported",
+                    j.name
+                )));
+            }
+        }
+        let (lower, upper) = (j.limit.lower, j.limit.upper);
+        if !(lower.is_finite() && upper.is_finite() && lower < upper) {
+            return Err(ArenaError::Robot(format!(
+                "joint '{}' has no valid limits",
+                j.name
+            )));
+        }
+        if !(j.limit.effort > 0.0 && j.limit.velocity > 0.0) {
+            return Err(ArenaError::Robot(format!(
+                "joint '{}' needs positive effort and velocity limits",
+                j.name
+            )));
+        }
+        let gain = spec
+            .gains
+            .iter()
+            .find(|g| j.name.contains(&g.pattern))
+            .ok_or_else(|| ArenaError::Robot(format!("no gain rule matches joint '{}'", j.name)))?;
+        let stance = spec.stance.get(&j.name).copied().unwrap_or(0.0);
+        if stance < lower || stance > upper {
+            return Err(ArenaError::Robot(format!(
+                "stance {stance} of '{}' is outside [{lower}, {upper}]",
+                j.name
+            )));
+        }
+        joints.push(JointInfo {
+            name: j.name.clone(),
+            child_link: j.child.link.clone(),
+            lower,
+            upper,
+            effort: j.limit.effort,
+            velocity: j.limit.velocity,
+            kp: gain.kp,
+            kd: gain.kd,
+            stance,
+        });
+    }
+    for name in spec.stance.keys() {
+        if !joints.iter().any(|j| &j.name == name) {
+            return Err(ArenaError::Robot(format!(
+                "stance names unknown joint '{name}'"
+            )));
+        }
+    }
+    Ok(joints)
+}
+
+/// Refuses a paddle link that does not hang below the base link, a paddle chain longer than
+/// the IK supports, and a frozen paddle-arm joint.
+fn check_paddle_chain(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<(), ArenaError> {
+    let mut chain = 0;
+    let mut link = spec.paddle_link.as_str();
+    while let Some(j) = urdf.joints.iter().find(|j| j.child.link == link) {
+        chain += usize::from(j.joint_type == urdf_rs::JointType::Revolute);
+        link = &j.parent.link;
+    }
+    if link != spec.base_link {
+        return Err(ArenaError::Robot(format!(
+            "the paddle link '{}' does not hang below base_link '{}'",
+            spec.paddle_link, spec.base_link
+        )));
+    }
+    if chain > crate::kinematics::CHAIN_JOINTS_MAX {
+        return Err(ArenaError::Robot(format!(
+            "the paddle chain has {chain} joints; at most {} are supported",
+            crate::kinematics::CHAIN_JOINTS_MAX
+        )));
+    }
+    if spec
+        .frozen_joints
+        .iter()
+        .any(|n| spec.right_arm.contains(n))
+    {
+        return Err(ArenaError::Robot(
+            "frozen_joints must not name a paddle-arm joint".into(),
+        ));
+    }
+    Ok(())
+}
+
 impl RobotModel {
     /// A built-in robot (`g1`, `k1`) or a spec TOML path.
     pub fn load(name_or_path: &str) -> Result<Self, ArenaError> {
@@ -155,91 +284,8 @@ impl RobotModel {
             toml::from_str(spec_text).map_err(|e| ArenaError::Robot(format!("spec: {e}")))?;
         let urdf = urdf_rs::read_from_string(urdf_text)
             .map_err(|e| ArenaError::Robot(format!("URDF: {e}")))?;
-        let link_names: Vec<&str> = urdf.links.iter().map(|l| l.name.as_str()).collect();
-        for (what, link) in [
-            ("base_link", &spec.base_link),
-            ("paddle_link", &spec.paddle_link),
-        ] {
-            if !link_names.contains(&link.as_str()) {
-                return Err(ArenaError::Robot(format!(
-                    "{what} '{link}' is not a URDF link"
-                )));
-            }
-        }
-        if urdf.joints.iter().any(|j| j.child.link == spec.base_link) {
-            return Err(ArenaError::Robot(format!(
-                "base_link '{}' must be the URDF root",
-                spec.base_link
-            )));
-        }
-        for (what, v) in [
-            ("paddle_radius_m", spec.paddle_radius_m),
-            ("paddle_half_thickness_m", spec.paddle_half_thickness_m),
-            ("carriage_height_m", spec.carriage_height_m),
-            ("standing_height_m", spec.standing_height_m),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ArenaError::Robot(format!("{what} must be > 0, got {v}")));
-            }
-        }
-        let mut joints = Vec::new();
-        for j in &urdf.joints {
-            match j.joint_type {
-                urdf_rs::JointType::Fixed => continue,
-                urdf_rs::JointType::Revolute => {}
-                ref other => {
-                    return Err(ArenaError::Robot(format!(
-                        "joint '{}' is {other:?}: only revolute and fixed joints are supported",
-                        j.name
-                    )));
-                }
-            }
-            let (lower, upper) = (j.limit.lower, j.limit.upper);
-            if !(lower.is_finite() && upper.is_finite() && lower < upper) {
-                return Err(ArenaError::Robot(format!(
-                    "joint '{}' has no valid limits",
-                    j.name
-                )));
-            }
-            if !(j.limit.effort > 0.0 && j.limit.velocity > 0.0) {
-                return Err(ArenaError::Robot(format!(
-                    "joint '{}' needs positive effort and velocity limits",
-                    j.name
-                )));
-            }
-            let gain = spec
-                .gains
-                .iter()
-                .find(|g| j.name.contains(&g.pattern))
-                .ok_or_else(|| {
-                    ArenaError::Robot(format!("no gain rule matches joint '{}'", j.name))
-                })?;
-            let stance = spec.stance.get(&j.name).copied().unwrap_or(0.0);
-            if stance < lower || stance > upper {
-                return Err(ArenaError::Robot(format!(
-                    "stance {stance} of '{}' is outside [{lower}, {upper}]",
-                    j.name
-                )));
-            }
-            joints.push(JointInfo {
-                name: j.name.clone(),
-                child_link: j.child.link.clone(),
-                lower,
-                upper,
-                effort: j.limit.effort,
-                velocity: j.limit.velocity,
-                kp: gain.kp,
-                kd: gain.kd,
-                stance,
-            });
-        }
-        for name in spec.stance.keys() {
-            if !joints.iter().any(|j| &j.name == name) {
-                return Err(ArenaError::Robot(format!(
-                    "stance names unknown joint '{name}'"
-                )));
-            }
-        }
+        check_links_and_sizes(&spec, &urdf)?;
+        let joints = actuated_joints(&spec, &urdf)?;
         let index = |group: &[String], what: &str| -> Result<Vec<usize>, ArenaError> {
             group
                 .iter()
@@ -251,33 +297,7 @@ impl RobotModel {
                 .collect()
         };
         index(&spec.frozen_joints, "frozen_joints")?;
-        let mut chain = 0;
-        let mut link = spec.paddle_link.as_str();
-        while let Some(j) = urdf.joints.iter().find(|j| j.child.link == link) {
-            chain += usize::from(j.joint_type == urdf_rs::JointType::Revolute);
-            link = &j.parent.link;
-        }
-        if link != spec.base_link {
-            return Err(ArenaError::Robot(format!(
-                "the paddle link '{}' does not hang below base_link '{}'",
-                spec.paddle_link, spec.base_link
-            )));
-        }
-        if chain > crate::kinematics::CHAIN_JOINTS_MAX {
-            return Err(ArenaError::Robot(format!(
-                "the paddle chain has {chain} joints; at most {} are supported",
-                crate::kinematics::CHAIN_JOINTS_MAX
-            )));
-        }
-        if spec
-            .frozen_joints
-            .iter()
-            .any(|n| spec.right_arm.contains(n))
-        {
-            return Err(ArenaError::Robot(
-                "frozen_joints must not name a paddle-arm joint".into(),
-            ));
-        }
+        check_paddle_chain(&spec, &urdf)?;
         let stance_of = |n: &String| joints.iter().find(|j| &j.name == n).map(|j| j.stance);
         let frozen: BTreeMap<String, f64> = spec
             .frozen_joints

@@ -278,129 +278,152 @@ pub const NET_FRICTION: f32 = 1.0;
 /// Rapier friction of the floor, on which the humanoids stand in floating-base mode.
 pub const FLOOR_FRICTION: f32 = 0.9;
 
+/// Rapier's integration parameters for a config. Its defaults are sized for game objects; a
+/// 20 mm ball needs tighter tolerances: 0.5 mm slop (default 5 mm: a quarter of the ball's
+/// radius), 1 cm speculative margin, and no contact recycling (its 5 cm drift threshold is
+/// larger than the ball).
+fn integration_params(cfg: &ArenaConfig) -> IntegrationParameters {
+    let mut params = IntegrationParameters {
+        dt: cfg.physics.dt_s as f32,
+        num_solver_iterations: cfg.physics.solver_iterations as usize,
+        ..IntegrationParameters::default()
+    };
+    params.normalized_allowed_linear_error = 0.0005;
+    params.normalized_prediction_distance = 0.01;
+    params.contact_recycling = false;
+    params.max_ccd_substeps = 1;
+    params
+}
+
+/// Inserts the fixed bodies: the table (and its sensor), the net and the floor; the sensor's
+/// handle.
+fn insert_fixed(
+    cfg: &ArenaConfig,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> ColliderHandle {
+    let t = &cfg.table;
+    let (hl, hw, h) = (
+        t.half_length_m() as f32,
+        t.half_width_m() as f32,
+        t.height_m as f32,
+    );
+    let slab = TABLE_SLAB_M;
+    let table_body =
+        bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h - slab)));
+    colliders.insert_with_parent(
+        ColliderBuilder::cuboid(hl, hw, slab)
+            .restitution(t.bounce_restitution as f32)
+            .restitution_combine_rule(CoefficientCombineRule::Max)
+            .friction(TABLE_FRICTION)
+            .friction_combine_rule(CoefficientCombineRule::Min)
+            .collision_groups(groups(G_TABLE, G_BALL))
+            .user_data(Surface::Table.code()),
+        table_body,
+        bodies,
+    );
+    // The sensor: the slab grown by 2 cm all round; humanoid links inside it touch the table.
+    let table_sensor = colliders.insert_with_parent(
+        ColliderBuilder::cuboid(hl + 0.02, hw + 0.02, slab + 0.02)
+            .sensor(true)
+            .collision_groups(groups(G_SENSOR, G_BODY_A | G_BODY_B))
+            .user_data(Surface::TableSensor.code()),
+        table_body,
+        bodies,
+    );
+    let net_half_len = (t.half_width_m() + t.net_overhang_m) as f32;
+    let net_half_h = t.net_height_m as f32 / 2.0;
+    let net_body =
+        bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h + net_half_h)));
+    colliders.insert_with_parent(
+        ColliderBuilder::cuboid(0.002, net_half_len, net_half_h)
+            .restitution(t.net_restitution as f32)
+            .restitution_combine_rule(CoefficientCombineRule::Min)
+            .friction(NET_FRICTION)
+            .friction_combine_rule(CoefficientCombineRule::Max)
+            .collision_groups(groups(G_NET, G_BALL))
+            .user_data(Surface::Net.code()),
+        net_body,
+        bodies,
+    );
+    let floating = cfg.robot.base_mode == BaseMode::Floating;
+    let floor_filter = if floating {
+        G_BALL | G_BODY_A | G_BODY_B
+    } else {
+        G_BALL
+    };
+    let floor_body =
+        bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
+    colliders.insert_with_parent(
+        ColliderBuilder::cuboid(20.0, 20.0, 0.05)
+            .restitution(t.floor_restitution as f32)
+            .friction(FLOOR_FRICTION)
+            .collision_groups(groups(G_FLOOR, floor_filter))
+            .user_data(Surface::Floor.code()),
+        floor_body,
+        bodies,
+    );
+
+    table_sensor
+}
+
+/// Inserts the ball, parked; its body and collider.
+fn insert_ball(
+    cfg: &ArenaConfig,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let b = &cfg.ball;
+    // The ball: a thin shell (I = 2/3 m r^2), CCD on (the ball only: two CCD bodies do not
+    // sweep each other), gravity applied by the arena's own integrator, never sleeping.
+    let r = b.radius_m as f32;
+    let m = b.mass_kg as f32;
+    let shell_inertia = 2.0 / 3.0 * m * r * r;
+    let ball_body = bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(BALL_PARK)
+            .gravity_scale(0.0)
+            .ccd_enabled(true)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                Vector::ZERO,
+                m,
+                Vector::splat(shell_inertia),
+            )),
+    );
+    let ball_collider = colliders.insert_with_parent(
+        ColliderBuilder::ball(r)
+            .density(0.0)
+            .restitution(0.0)
+            .restitution_combine_rule(CoefficientCombineRule::Max)
+            .friction(0.0)
+            .friction_combine_rule(CoefficientCombineRule::Max)
+            .collision_groups(groups(
+                G_BALL,
+                G_TABLE | G_NET | G_FLOOR | G_PADDLE | G_BODY_A | G_BODY_B,
+            ))
+            .user_data(Surface::Ball.code()),
+        ball_body,
+        bodies,
+    );
+
+    (ball_body, ball_collider)
+}
+
 /// Where the ball waits between rallies: high above the floor, far from everything.
 pub const BALL_PARK: Vector = Vector::new(0.0, 3.0, 4.0);
 
 impl World {
-    /// Builds the world for a config and robot. Deterministic: insertion order is fixed.
+    /// Builds the world for a config and robot. Deterministic: insertion order is fixed (the
+    /// table, its sensor, the net, the floor, the ball, then the humanoids A and B).
     pub fn build(cfg: &ArenaConfig, robot: &RobotModel) -> Result<World, ArenaError> {
-        let t = &cfg.table;
-        let b = &cfg.ball;
-        let mut params = IntegrationParameters {
-            dt: cfg.physics.dt_s as f32,
-            num_solver_iterations: cfg.physics.solver_iterations as usize,
-            ..IntegrationParameters::default()
-        };
-        // Defaults are sized for game objects; a 20 mm ball needs tighter tolerances: 0.5 mm slop
-        // (default 5 mm: a quarter of the ball's radius), 1 cm speculative margin, and no contact
-        // recycling (its 5 cm drift threshold is larger than the ball).
-        params.normalized_allowed_linear_error = 0.0005;
-        params.normalized_prediction_distance = 0.01;
-        params.contact_recycling = false;
-        params.max_ccd_substeps = 1;
-
+        let params = integration_params(cfg);
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut multibody_joints = MultibodyJointSet::new();
         let impulse_joints = ImpulseJointSet::new();
-
-        let (hl, hw, h) = (
-            t.half_length_m() as f32,
-            t.half_width_m() as f32,
-            t.height_m as f32,
-        );
-        let slab = TABLE_SLAB_M;
-        let table_body =
-            bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, h - slab)));
-        colliders.insert_with_parent(
-            ColliderBuilder::cuboid(hl, hw, slab)
-                .restitution(t.bounce_restitution as f32)
-                .restitution_combine_rule(CoefficientCombineRule::Max)
-                .friction(TABLE_FRICTION)
-                .friction_combine_rule(CoefficientCombineRule::Min)
-                .collision_groups(groups(G_TABLE, G_BALL))
-                .user_data(Surface::Table.code()),
-            table_body,
-            &mut bodies,
-        );
-        // The sensor: the slab grown by 2 cm all round; humanoid links inside it touch the table.
-        let table_sensor = colliders.insert_with_parent(
-            ColliderBuilder::cuboid(hl + 0.02, hw + 0.02, slab + 0.02)
-                .sensor(true)
-                .collision_groups(groups(G_SENSOR, G_BODY_A | G_BODY_B))
-                .user_data(Surface::TableSensor.code()),
-            table_body,
-            &mut bodies,
-        );
-        let net_half_len = (t.half_width_m() + t.net_overhang_m) as f32;
-        let net_half_h = t.net_height_m as f32 / 2.0;
-        let net_body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
-            0.0,
-            0.0,
-            h + net_half_h,
-        )));
-        colliders.insert_with_parent(
-            ColliderBuilder::cuboid(0.002, net_half_len, net_half_h)
-                .restitution(t.net_restitution as f32)
-                .restitution_combine_rule(CoefficientCombineRule::Min)
-                .friction(NET_FRICTION)
-                .friction_combine_rule(CoefficientCombineRule::Max)
-                .collision_groups(groups(G_NET, G_BALL))
-                .user_data(Surface::Net.code()),
-            net_body,
-            &mut bodies,
-        );
-        let floating = cfg.robot.base_mode == BaseMode::Floating;
-        let floor_filter = if floating {
-            G_BALL | G_BODY_A | G_BODY_B
-        } else {
-            G_BALL
-        };
-        let floor_body =
-            bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)));
-        colliders.insert_with_parent(
-            ColliderBuilder::cuboid(20.0, 20.0, 0.05)
-                .restitution(t.floor_restitution as f32)
-                .friction(FLOOR_FRICTION)
-                .collision_groups(groups(G_FLOOR, floor_filter))
-                .user_data(Surface::Floor.code()),
-            floor_body,
-            &mut bodies,
-        );
-
-        // The ball: a thin shell (I = 2/3 m r^2), CCD on (the ball only: two CCD bodies do not
-        // sweep each other), gravity applied by the arena's own integrator, never sleeping.
-        let r = b.radius_m as f32;
-        let m = b.mass_kg as f32;
-        let shell_inertia = 2.0 / 3.0 * m * r * r;
-        let ball_body = bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(BALL_PARK)
-                .gravity_scale(0.0)
-                .ccd_enabled(true)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    Vector::ZERO,
-                    m,
-                    Vector::splat(shell_inertia),
-                )),
-        );
-        let ball_collider = colliders.insert_with_parent(
-            ColliderBuilder::ball(r)
-                .density(0.0)
-                .restitution(0.0)
-                .restitution_combine_rule(CoefficientCombineRule::Max)
-                .friction(0.0)
-                .friction_combine_rule(CoefficientCombineRule::Max)
-                .collision_groups(groups(
-                    G_BALL,
-                    G_TABLE | G_NET | G_FLOOR | G_PADDLE | G_BODY_A | G_BODY_B,
-                ))
-                .user_data(Surface::Ball.code()),
-            ball_body,
-            &mut bodies,
-        );
-
+        let table_sensor = insert_fixed(cfg, &mut bodies, &mut colliders);
+        let (ball_body, ball_collider) = insert_ball(cfg, &mut bodies, &mut colliders);
         let mut humanoids = Vec::with_capacity(2);
         for side in Side::BOTH {
             humanoids.push(insert_humanoid(
@@ -1097,24 +1120,7 @@ fn insert_humanoid(
     let mb = multibody_joints
         .get_multibody_mut(mb_index)
         .ok_or_else(|| ArenaError::Robot("the humanoid's multibody vanished".into()))?;
-    let mut carriage_damping0 = [0.0; 3];
-    if let (JointServo::Spring, Some((_, dof))) = (cfg.physics.joint_servo, carriage) {
-        for (k, d0) in carriage_damping0.iter_mut().enumerate() {
-            *d0 = mb.damping()[dof + k];
-            mb.damping_mut()[dof + k] += CARRIAGE_KD;
-        }
-    }
-    // Apply the stance pose (insertion leaves every coordinate at 0).
-    mb.set_self_contacts_enabled(false);
-    let mut disp = vec![0.0; mb.ndofs()];
-    for (k, j) in robot.joints.iter().enumerate() {
-        if let JointRef::Live { dof, .. } = joints[k] {
-            disp[dof] = j.stance as f32;
-        }
-    }
-    mb.apply_displacements(&disp);
-    mb.forward_kinematics(bodies, true);
-    mb.update_rigid_bodies(bodies, false);
+    let carriage_damping0 = pose_stance(cfg, robot, &joints, carriage, mb, bodies);
     let live_dofs = mb.ndofs();
 
     Ok(Humanoid {
@@ -1137,6 +1143,36 @@ fn insert_humanoid(
         stepped: false,
         frame,
     })
+}
+
+/// Adds the carriage's damping (with the spring servo) and applies the stance pose (insertion
+/// leaves every coordinate at 0); the carriage's damping before the addition.
+fn pose_stance(
+    cfg: &ArenaConfig,
+    robot: &RobotModel,
+    joints: &[JointRef],
+    carriage: Option<(usize, usize)>,
+    mb: &mut Multibody,
+    bodies: &mut RigidBodySet,
+) -> [f32; 3] {
+    let mut carriage_damping0 = [0.0; 3];
+    if let (JointServo::Spring, Some((_, dof))) = (cfg.physics.joint_servo, carriage) {
+        for (k, d0) in carriage_damping0.iter_mut().enumerate() {
+            *d0 = mb.damping()[dof + k];
+            mb.damping_mut()[dof + k] += CARRIAGE_KD;
+        }
+    }
+    mb.set_self_contacts_enabled(false);
+    let mut disp = vec![0.0; mb.ndofs()];
+    for (k, j) in robot.joints.iter().enumerate() {
+        if let JointRef::Live { dof, .. } = joints[k] {
+            disp[dof] = j.stance as f32;
+        }
+    }
+    mb.apply_displacements(&disp);
+    mb.forward_kinematics(bodies, true);
+    mb.update_rigid_bodies(bodies, false);
+    carriage_damping0
 }
 
 /// Collision groups, materials and surface codes of a humanoid's colliders; returns the blade's.

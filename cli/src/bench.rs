@@ -508,98 +508,19 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
     ));
     let mut c0 =
         v1::league_service_client::LeagueServiceClient::new(bench_channel(&url, ca).await?);
-    // A league that has been running: the background Bradley-Terry fit over the stored log has
-    // landed (afterwards it refits at most a fifth of one core).
-    let t = Instant::now();
-    loop {
-        let r = c0
-            .get_ratings(v1::GetRatingsRequest::default())
-            .await?
-            .into_inner();
-        if r.bt_matches as usize >= a.matches_stored || t.elapsed().as_secs() > 120 {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    let fit_wait_s = t.elapsed().as_secs_f64();
-    progress(&format!(
-        "Bradley-Terry fit over the stored log landed after {fit_wait_s:.1} s"
-    ));
-    // Queue the matches to report.
-    let queue = Store::open(&db).await?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-    let ms: Vec<NewMatch> = (0..d.results)
-        .map(|k| {
-            let i = rng.random_range(0..ids.len());
-            let j = (i + rng.random_range(1..ids.len())) % ids.len();
-            new_match(format!("q-{k:07}"), &ids[i], &ids[j], k as u64, &spec)
-        })
-        .collect();
-    queue.insert_matches(&ms, 0).await?;
-    queue.close().await;
-    // One connection per simulated worker, as separate worker processes would have.
-    let mut channels = Vec::with_capacity(a.reporters);
-    for _ in 0..a.reporters {
-        channels.push(bench_channel(&url, ca).await?);
-    }
-    let t = Instant::now();
-    let tasks: Vec<_> = channels
-        .into_iter()
-        .enumerate()
-        .map(|(n, ch)| tokio::spawn(reporter(ch, n)))
-        .collect();
-    let mut reported = 0;
-    for task in tasks {
-        reported += task.await??;
-    }
-    let results_s = t.elapsed().as_secs_f64();
+    let fit_wait_s = wait_for_fit(&mut c0, a.matches_stored).await?;
+    queue_results(&db, &ids, &spec, d.results).await?;
+    let (reported, results_s) = report_results(&url, ca, a.reporters).await?;
     let results_per_s = reported as f64 / results_s;
     progress(&format!(
         "{reported} results in {results_s:.2} s: {results_per_s:.0}/s"
     ));
     let mut c = v1::league_service_client::LeagueServiceClient::new(bench_channel(&url, ca).await?)
         .max_decoding_message_size(64 * 1024 * 1024);
-    let mut lat = Vec::with_capacity(d.ratings_calls);
-    for _ in 0..d.ratings_calls {
-        let t = Instant::now();
-        let r = c.get_ratings(v1::GetRatingsRequest::default()).await?;
-        lat.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(r);
-    }
-    lat.sort_by(|x, y| x.total_cmp(y));
-    let (p50, p99) = (quantile(&lat, 0.5), quantile(&lat, 0.99));
+    let (p50, p99) = ratings_latency(&mut c, d.ratings_calls).await?;
     progress(&format!("GetRatings median {p50:.2} ms, p99 {p99:.2} ms"));
     let pages = match &web {
-        Some(addr) => {
-            let m = c
-                .list_matches(v1::ListMatchesRequest::default())
-                .await?
-                .into_inner()
-                .matches;
-            let match_id = m.first().map(|m| m.match_id.clone()).unwrap_or_default();
-            let paths: Vec<String> = [
-                "/".to_string(),
-                "/app.js".into(),
-                "/api/status".into(),
-                "/api/ratings".into(),
-                "/api/players".into(),
-                format!("/api/players/{}", ids[1]),
-                "/api/matches".into(),
-                format!("/api/matches/{match_id}"),
-                "/api/evaluations".into(),
-                "/api/promotions".into(),
-                "/api/workers".into(),
-                "/metrics".into(),
-            ]
-            .into();
-            progress(&format!(
-                "timing {} dashboard reads x {} calls",
-                paths.len(),
-                a.page_calls
-            ));
-            let (addr, calls) = (addr.clone(), a.page_calls);
-            tokio::task::spawn_blocking(move || time_pages(&addr, &paths, calls)).await??
-        }
+        Some(addr) => time_dashboard(&mut c, addr, &ids, a.page_calls).await?,
         None => vec![],
     };
     let _ = stop.send(());
@@ -620,17 +541,184 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         d.worker_window.as_secs()
     ));
     let (two, two_n) = worker_rate(dir.path(), "two", 2, half, d.worker_window).await?;
-    let stored = a.matches_stored + reported;
+    print_report(
+        a,
+        &d,
+        &Measured {
+            stored: a.matches_stored + reported,
+            seed_s,
+            start_s,
+            fit_wait_s,
+            restart_up_s,
+            restart_lease_s,
+            reported,
+            results_per_s,
+            ratings_ms: [p50, p99],
+            pages,
+            cores,
+            half,
+            one_worker: (one, one_n),
+            two_workers: (two, two_n),
+        },
+    );
+    Ok(())
+}
+
+/// Waits (at most 120 s) until the background Bradley-Terry fit over the stored log has landed,
+/// as in a league that has been running (afterwards it refits at most a fifth of one core);
+/// the seconds waited.
+async fn wait_for_fit(
+    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    matches_stored: usize,
+) -> Result<f64> {
+    let t = Instant::now();
+    loop {
+        let r = c
+            .get_ratings(v1::GetRatingsRequest::default())
+            .await?
+            .into_inner();
+        if r.bt_matches as usize >= matches_stored || t.elapsed().as_secs() > 120 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let fit_wait_s = t.elapsed().as_secs_f64();
+    progress(&format!(
+        "Bradley-Terry fit over the stored log landed after {fit_wait_s:.1} s"
+    ));
+    Ok(fit_wait_s)
+}
+
+/// Queues `n` matches between random pairs of `ids` for the reporters to report.
+async fn queue_results(
+    db: &Path,
+    ids: &[String],
+    spec: &league::core::ArenaSpec,
+    n: usize,
+) -> Result<()> {
+    let queue = Store::open(db).await?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let ms: Vec<NewMatch> = (0..n)
+        .map(|k| {
+            let i = rng.random_range(0..ids.len());
+            let j = (i + rng.random_range(1..ids.len())) % ids.len();
+            new_match(format!("q-{k:07}"), &ids[i], &ids[j], k as u64, spec)
+        })
+        .collect();
+    queue.insert_matches(&ms, 0).await?;
+    queue.close().await;
+    Ok(())
+}
+
+/// Reports the queued results from `reporters` simulated workers at once, one connection each
+/// (as separate worker processes would have); the results accepted and the seconds taken.
+async fn report_results(url: &str, ca: Option<&str>, reporters: usize) -> Result<(usize, f64)> {
+    let mut channels = Vec::with_capacity(reporters);
+    for _ in 0..reporters {
+        channels.push(bench_channel(url, ca).await?);
+    }
+    let t = Instant::now();
+    let tasks: Vec<_> = channels
+        .into_iter()
+        .enumerate()
+        .map(|(n, ch)| tokio::spawn(reporter(ch, n)))
+        .collect();
+    let mut reported = 0;
+    for task in tasks {
+        reported += task.await??;
+    }
+    Ok((reported, t.elapsed().as_secs_f64()))
+}
+
+/// The median and 99th percentile of `calls` GetRatings calls (ms).
+async fn ratings_latency(
+    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    calls: usize,
+) -> Result<(f64, f64)> {
+    let mut lat = Vec::with_capacity(calls);
+    for _ in 0..calls {
+        let t = Instant::now();
+        let r = c.get_ratings(v1::GetRatingsRequest::default()).await?;
+        lat.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(r);
+    }
+    lat.sort_by(|x, y| x.total_cmp(y));
+    Ok((quantile(&lat, 0.5), quantile(&lat, 0.99)))
+}
+
+/// Times every dashboard read `calls` times against the dashboard at `addr`.
+async fn time_dashboard(
+    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    addr: &str,
+    ids: &[String],
+    calls: usize,
+) -> Result<Vec<PageTiming>> {
+    let m = c
+        .list_matches(v1::ListMatchesRequest::default())
+        .await?
+        .into_inner()
+        .matches;
+    let match_id = m.first().map(|m| m.match_id.clone()).unwrap_or_default();
+    let paths: Vec<String> = [
+        "/".to_string(),
+        "/app.js".into(),
+        "/api/status".into(),
+        "/api/ratings".into(),
+        "/api/players".into(),
+        format!("/api/players/{}", ids[1]),
+        "/api/matches".into(),
+        format!("/api/matches/{match_id}"),
+        "/api/evaluations".into(),
+        "/api/promotions".into(),
+        "/api/workers".into(),
+        "/metrics".into(),
+    ]
+    .into();
+    progress(&format!(
+        "timing {} dashboard reads x {calls} calls",
+        paths.len()
+    ));
+    let addr = addr.to_string();
+    tokio::task::spawn_blocking(move || time_pages(&addr, &paths, calls)).await?
+}
+
+/// What one benchmark run measured.
+#[derive(Debug)]
+struct Measured {
+    stored: usize,
+    seed_s: f64,
+    start_s: f64,
+    fit_wait_s: f64,
+    restart_up_s: f64,
+    restart_lease_s: f64,
+    reported: usize,
+    results_per_s: f64,
+    ratings_ms: [f64; 2],
+    pages: Vec<PageTiming>,
+    cores: u32,
+    half: u32,
+    /// Matches per hour and matches in the window.
+    one_worker: (f64, u64),
+    two_workers: (f64, u64),
+}
+
+/// Prints the benchmark's report (and one JSON line with `--json`).
+fn print_report(a: &BenchArgs, d: &Durations, m: &Measured) {
+    let [p50, p99] = m.ratings_ms;
+    let ((one, one_n), (two, two_n)) = (m.one_worker, m.two_workers);
+    let (cores, half) = (m.cores, m.half);
     println!("league bench ({})", if a.quick { "quick" } else { "full" });
     println!(
-        "  stored: {} players, {stored} matches (seeded in {seed_s:.1} s)",
-        a.players
+        "  stored: {} players, {} matches (seeded in {:.1} s)",
+        a.players, m.stored, m.seed_s
     );
     println!(
-        "  coordinator start: {start_s:.2} s; first Bradley-Terry fit over the stored log served after {fit_wait_s:.1} s"
+        "  coordinator start: {:.2} s; first Bradley-Terry fit over the stored log served after {:.1} s",
+        m.start_s, m.fit_wait_s
     );
     println!(
-        "  restart on the stored league (scheduler on): answering after {restart_up_s:.2} s, a new worker's first lease after {restart_lease_s:.2} s"
+        "  restart on the stored league (scheduler on): answering after {:.2} s, a new worker's first lease after {:.2} s",
+        m.restart_up_s, m.restart_lease_s
     );
     println!(
         "  transport: {}",
@@ -641,19 +729,19 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         }
     );
     println!(
-        "  results accepted/s: {results_per_s:.0}  ({reported} ReportResult calls from {} concurrent workers, each acknowledged after commit)",
-        a.reporters
+        "  results accepted/s: {:.0}  ({} ReportResult calls from {} concurrent workers, each acknowledged after commit)",
+        m.results_per_s, m.reported, a.reporters
     );
     println!(
         "  GetRatings latency: median {p50:.2} ms, p99 {p99:.2} ms ({} calls, page of 100)",
         d.ratings_calls
     );
-    if !pages.is_empty() {
+    if !m.pages.is_empty() {
         println!(
             "  dashboard reads (server, loopback; {} calls each):",
             a.page_calls
         );
-        for p in &pages {
+        for p in &m.pages {
             println!(
                 "    {:32} median {:7.2} ms  p99 {:7.2} ms  {:>9} bytes",
                 p.path, p.ms_p50, p.ms_p99, p.bytes
@@ -671,18 +759,17 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
         println!(
             "{}",
             json!({
-                "quick": a.quick, "players": a.players, "matches_stored": stored,
-                "results_per_s": results_per_s, "results_reported": reported,
+                "quick": a.quick, "players": a.players, "matches_stored": m.stored,
+                "results_per_s": m.results_per_s, "results_reported": m.reported,
                 "reporters": a.reporters, "ratings_ms_p50": p50, "ratings_ms_p99": p99,
-                "ratings_calls": d.ratings_calls, "startup_s": start_s, "bt_fit_wait_s": fit_wait_s,
+                "ratings_calls": d.ratings_calls, "startup_s": m.start_s, "bt_fit_wait_s": m.fit_wait_s,
                 "matches_per_hour_one_worker": one, "one_worker_slots": cores,
                 "matches_per_hour_two_workers": two, "two_worker_slots_each": half,
                 "scaling_two_workers": two / one.max(1e-9),
                 "worker_window_s": d.worker_window.as_secs(),
-                "dashboard": a.dashboard, "dashboard_reads": pages, "tls": a.tls,
-                "restart_answering_s": restart_up_s, "restart_first_lease_s": restart_lease_s,
+                "dashboard": a.dashboard, "dashboard_reads": m.pages, "tls": a.tls,
+                "restart_answering_s": m.restart_up_s, "restart_first_lease_s": m.restart_lease_s,
             })
         );
     }
-    Ok(())
 }

@@ -14,6 +14,9 @@ use proto::v1;
 use crate::query::{admin, all_ratings, connect, parse_kind, ratings_table, status_line};
 use proto::v1::league_service_client as league_client;
 
+/// The coordinator's league client.
+type Client = league_client::LeagueServiceClient<tonic::transport::Channel>;
+
 /// `league demo` arguments.
 #[derive(clap::Args, Debug, Clone)]
 pub struct DemoArgs {
@@ -139,6 +142,84 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         println!("dashboard on http://{}/", cfg.http.listen);
     }
     let mut c = connect(&url).await?;
+    add_players(&mut c, &cfg).await?;
+    println!(
+        "players: idle, tracker, planner (the anchor, Elo 1000), planner-noisy (skill noise 1)"
+    );
+    let (learn_stop_tx, learn_stop_rx) = tokio::sync::watch::channel(false);
+    let mut learner_task = None;
+    if a.learn {
+        learner_task = Some(start_learner(a, &url, &cfg, &mut c, learn_stop_rx).await?);
+    }
+    let mut workers = spawn_workers(a, &url, &cfg, stamp)?;
+    let mut last = watch(a, &mut c).await;
+    let _ = learn_stop_tx.send(true);
+    if let Some(t) = learner_task {
+        match t.await {
+            Ok(Ok(s)) => println!(
+                "learner: {} updates, versions published {:?}, samples per version {:?}",
+                s.updates, s.published, s.samples_by_version
+            ),
+            Ok(Err(e)) => println!("learner stopped: {e:#}"),
+            Err(e) => println!("learner task: {e}"),
+        }
+    }
+    stop_workers(&mut workers).await;
+    if let Ok((rs, _, _)) = all_ratings(&mut c).await {
+        last = rs;
+    }
+    let recent = recent_matches(&mut c).await;
+    let _ = stop_tx.send(());
+    server.await.context("coordinator task")??;
+    final_report(a, &db, &last, &recent);
+    Ok(())
+}
+
+/// Up to three of the most recent finished matches' ids.
+async fn recent_matches(c: &mut Client) -> Vec<String> {
+    c.list_matches(v1::ListMatchesRequest {
+        page_size: 50,
+        ..Default::default()
+    })
+    .await
+    .map(|r| r.into_inner().matches)
+    .unwrap_or_default()
+    .into_iter()
+    .filter(|m| m.status == "done")
+    .take(3)
+    .map(|m| m.match_id)
+    .collect()
+}
+
+/// Prints the final leaderboard, how to replay a recent match, the learning player's Elo plot
+/// (with `--learn`) and, with `--json`, the ratings as one JSON line.
+fn final_report(a: &DemoArgs, db: &std::path::Path, last: &[v1::Rating], recent: &[String]) {
+    println!("\nfinal leaderboard:\n{}", ratings_table(last));
+    if let Some(id) = recent.first() {
+        println!(
+            "replay a match: league replay --db {} {id}   (recent: {})",
+            db.display(),
+            recent.join(", ")
+        );
+    }
+    if a.learn {
+        let png = a.out.join("elo-versions.png");
+        match plot_elo_versions(last, LEARNER_NAME, &png) {
+            Ok(n) => println!("{LEARNER_NAME}'s Elo over {n} versions: {}", png.display()),
+            Err(e) => println!("no Elo plot: {e:#}"),
+        }
+    }
+    if a.json {
+        let v: Vec<_> = last
+            .iter()
+            .map(|r| serde_json::json!({"name": r.name, "elo": r.elo, "bt": r.bt, "bt_ci95": [r.bt_lo95, r.bt_hi95], "games": r.games, "wins": r.wins}))
+            .collect();
+        println!("{}", serde_json::json!({"db": db, "ratings": v}));
+    }
+}
+
+/// Adds the demo's players (`DEMO_PLAYERS`).
+async fn add_players(c: &mut Client, cfg: &LeagueConfig) -> Result<()> {
     for (name, kind, role) in DEMO_PLAYERS {
         c.add_player(admin(
             v1::AddPlayerRequest {
@@ -152,14 +233,17 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         .await
         .map_err(|s| anyhow::anyhow!("adding {name}: {}", s.message()))?;
     }
-    println!(
-        "players: idle, tracker, planner (the anchor, Elo 1000), planner-noisy (skill noise 1)"
-    );
-    let (learn_stop_tx, learn_stop_rx) = tokio::sync::watch::channel(false);
-    let mut learner_task = None;
-    if a.learn {
-        learner_task = Some(start_learner(a, &url, &cfg, &mut c, learn_stop_rx).await?);
-    }
+    Ok(())
+}
+
+/// Starts `a.workers` worker processes of this binary (`a.slots` slots each, or the cores
+/// shared among them), each logging to its own file under `a.out`.
+fn spawn_workers(
+    a: &DemoArgs,
+    url: &str,
+    cfg: &LeagueConfig,
+    stamp: i64,
+) -> Result<Vec<tokio::process::Child>> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get() as u32);
     let slots = if a.slots == 0 {
         (cores / a.workers.max(1)).max(1)
@@ -172,7 +256,7 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         let log = a.out.join(format!("worker-{stamp}-{i}.log"));
         let f = std::fs::File::create(&log)?;
         let child = tokio::process::Command::new(&exe)
-            .args(["worker", "--coordinator", &url, "--slots"])
+            .args(["worker", "--coordinator", url, "--slots"])
             .arg(slots.to_string())
             .args(["--name", &format!("demo-worker-{i}")])
             .env("LEAGUE_WORKER_TOKEN", &cfg.tokens.worker)
@@ -188,6 +272,12 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         a.workers,
         a.out.display()
     );
+    Ok(workers)
+}
+
+/// Prints the status and leaderboard every `a.every_s` until Ctrl-C or `a.matches` matches are
+/// done; the last leaderboard read.
+async fn watch(a: &DemoArgs, c: &mut Client) -> Vec<v1::Rating> {
     let started = Instant::now();
     let mut last = Vec::new();
     let ctrl_c = crate::serve::shutdown_signal();
@@ -204,7 +294,7 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
                 started.elapsed().as_secs_f64(),
                 status_line(&s)
             );
-            if let Ok((rs, _, _)) = all_ratings(&mut c).await {
+            if let Ok((rs, _, _)) = all_ratings(c).await {
                 print!("{}", ratings_table(&rs));
                 last = rs;
             }
@@ -216,24 +306,19 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
             break;
         }
     }
-    let _ = learn_stop_tx.send(true);
-    if let Some(t) = learner_task {
-        match t.await {
-            Ok(Ok(s)) => println!(
-                "learner: {} updates, versions published {:?}, samples per version {:?}",
-                s.updates, s.published, s.samples_by_version
-            ),
-            Ok(Err(e)) => println!("learner stopped: {e:#}"),
-            Err(e) => println!("learner task: {e}"),
-        }
-    }
+    last
+}
+
+/// Stops the workers with SIGTERM (each finishes its matches in hand), killing one that has
+/// not exited within 120 s.
+async fn stop_workers(workers: &mut [tokio::process::Child]) {
     println!("stopping the workers (each finishes its matches in hand)");
-    for w in &workers {
+    for w in workers.iter() {
         if let Some(pid) = w.id() {
             terminate(pid);
         }
     }
-    for w in &mut workers {
+    for w in workers.iter_mut() {
         if tokio::time::timeout(Duration::from_secs(120), w.wait())
             .await
             .is_err()
@@ -241,47 +326,6 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
             let _ = w.kill().await;
         }
     }
-    if let Ok((rs, _, _)) = all_ratings(&mut c).await {
-        last = rs;
-    }
-    let recent: Vec<String> = c
-        .list_matches(v1::ListMatchesRequest {
-            page_size: 50,
-            ..Default::default()
-        })
-        .await
-        .map(|r| r.into_inner().matches)
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|m| m.status == "done")
-        .take(3)
-        .map(|m| m.match_id)
-        .collect();
-    let _ = stop_tx.send(());
-    server.await.context("coordinator task")??;
-    println!("\nfinal leaderboard:\n{}", ratings_table(&last));
-    if let Some(id) = recent.first() {
-        println!(
-            "replay a match: league replay --db {} {id}   (recent: {})",
-            db.display(),
-            recent.join(", ")
-        );
-    }
-    if a.learn {
-        let png = a.out.join("elo-versions.png");
-        match plot_elo_versions(&last, LEARNER_NAME, &png) {
-            Ok(n) => println!("{LEARNER_NAME}'s Elo over {n} versions: {}", png.display()),
-            Err(e) => println!("no Elo plot: {e:#}"),
-        }
-    }
-    if a.json {
-        let v: Vec<_> = last
-            .iter()
-            .map(|r| serde_json::json!({"name": r.name, "elo": r.elo, "bt": r.bt, "bt_ci95": [r.bt_lo95, r.bt_hi95], "games": r.games, "wins": r.wins}))
-            .collect();
-        println!("{}", serde_json::json!({"db": db, "ratings": v}));
-    }
-    Ok(())
 }
 
 /// Sends SIGTERM to a child process (it stops leasing and finishes the matches in hand).

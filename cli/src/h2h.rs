@@ -107,24 +107,48 @@ pub fn run(h: &H2hArgs) -> Result<()> {
         cfg.rules.format = MatchFormat::FirstTo { points: h.points };
     }
     let bounds = stats::sprt_bounds(h.alpha, h.beta);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
-    let mut penta: Pentanomial = [0; 5];
-    let mut points = [0u32; 2];
-    let mut trajectory = Vec::new();
-    let mut state = SprtState::Continue;
-    let mut played = 0u32;
     eprintln!(
         "[h2h] {} vs {}: up to {} seed pairs, SPRT elo0 {} elo1 {} (LLR bounds {:.2}, {:.2})",
         h.a, h.b, h.pairs, h.elo0, h.elo1, bounds[0], bounds[1]
     );
-    while played < h.pairs && state == SprtState::Continue {
-        // One pair per core at a time; the test is checked after each batch, in seed order.
-        let batch = threads.min(h.pairs - played);
+    let t = play_pairs(h, &cfg, bounds)?;
+    report(h, &t, bounds);
+    Ok(())
+}
+
+/// What the paired matches of a head-to-head came to.
+#[derive(Debug, Clone)]
+struct Tally {
+    /// Pairs by the candidate's pair score (0, 0.5, 1, 1.5, 2).
+    penta: Pentanomial,
+    /// Points won by the candidate and the baseline.
+    points: [u32; 2],
+    /// The LLR after each pair.
+    trajectory: Vec<f64>,
+    /// The test's state after the last pair.
+    state: SprtState,
+    /// Pairs played.
+    played: u32,
+}
+
+/// Plays seed pairs, one per core at a time, until the SPRT decides or `h.pairs` are played;
+/// the test is checked after each pair, in seed order.
+fn play_pairs(h: &H2hArgs, cfg: &ArenaConfig, bounds: [f64; 2]) -> Result<Tally> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
+    let mut t = Tally {
+        penta: [0; 5],
+        points: [0; 2],
+        trajectory: Vec::new(),
+        state: SprtState::Continue,
+        played: 0,
+    };
+    while t.played < h.pairs && t.state == SprtState::Continue {
+        let batch = threads.min(h.pairs - t.played);
+        let played = t.played;
         let outcomes: Vec<Result<(usize, [u32; 2])>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..batch)
                 .map(|k| {
                     let seed = h.seed + u64::from(played + k);
-                    let cfg = &cfg;
                     s.spawn(move || pair(cfg, &h.a, &h.b, seed))
                 })
                 .collect();
@@ -139,26 +163,35 @@ pub fn run(h: &H2hArgs) -> Result<()> {
         for o in outcomes {
             let (won, p) = o?;
             // Pentanomial index: pair score 0, 0.5, 1, 1.5, 2 -> 0..4; no draws, so 0, 2, 4.
-            penta[won * 2] += 1;
-            points[0] += p[0];
-            points[1] += p[1];
-            played += 1;
-            let llr = stats::llr(&penta, h.elo0, h.elo1);
-            trajectory.push(llr);
-            state = stats::sprt_state(llr, bounds);
-            if state != SprtState::Continue {
+            t.penta[won * 2] += 1;
+            t.points[0] += p[0];
+            t.points[1] += p[1];
+            t.played += 1;
+            let llr = stats::llr(&t.penta, h.elo0, h.elo1);
+            t.trajectory.push(llr);
+            t.state = stats::sprt_state(llr, bounds);
+            if t.state != SprtState::Continue {
                 break;
             }
         }
         eprintln!(
-            "[h2h] {played} pairs: LLR {:.3} ({:?})",
-            trajectory.last().copied().unwrap_or(0.0),
-            state
+            "[h2h] {} pairs: LLR {:.3} ({:?})",
+            t.played,
+            t.trajectory.last().copied().unwrap_or(0.0),
+            t.state
         );
     }
+    Ok(t)
+}
+
+/// Prints the result: pairs, win rate and point share, the Elo difference with its 95 %
+/// interval, the SPRT's verdict and LLR trajectory (and one JSON line with `--json`).
+fn report(h: &H2hArgs, t: &Tally, bounds: [f64; 2]) {
+    let (penta, points, trajectory, state, played) =
+        (&t.penta, &t.points, &t.trajectory, t.state, t.played);
     let n = played as f64;
     let games = 2 * played as u64;
-    let wins = (penta[2] + 2 * penta[4]) as u64;
+    let wins = penta[2] + 2 * penta[4];
     let win_ci = stats::wilson(wins, games, Z95);
     // Elo difference with a 95 % interval from the pair scores' mean and variance.
     let scores: Vec<f64> = (0..5)
@@ -204,7 +237,6 @@ pub fn run(h: &H2hArgs) -> Result<()> {
                             "bounds": bounds, "state": format!("{state:?}"), "llr": trajectory}})
         );
     }
-    Ok(())
 }
 
 #[cfg(test)]

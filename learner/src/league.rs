@@ -212,6 +212,151 @@ pub async fn run(
     mut progress: impl FnMut(&LeagueUpdateLog),
 ) -> Result<LeagueRunSummary> {
     std::fs::create_dir_all(&cfg.out).with_context(|| format!("creating {}", cfg.out.display()))?;
+    let (mut client, att) = attach(cfg).await?;
+    let device = Device::default().autodiff();
+    let mut ckpt = Checkpoint::from_bytes(&cfg.checkpoint, Some(&att.checkpoint_sha256), &device)
+        .map_err(|e| anyhow::anyhow!("the starting checkpoint: {e}"))?;
+    let (od, ad) = (ckpt.spec.obs_dim, ckpt.spec.act_dim);
+    let mut version = att.latest_version;
+    tracing::info!(player_id = %cfg.player_id, learner_id = %att.learner_id, version, "attached");
+    let mut stream = client
+        .subscribe_trajectories(authed(
+            v1::SubscribeRequest {
+                learner_id: att.learner_id.clone(),
+            },
+            &cfg.token,
+        )?)
+        .await
+        .map_err(|s| anyhow::anyhow!("subscribing: {}", s.message()))?
+        .into_inner();
+    let mut ppo = Ppo::new(cfg.ppo.clone());
+    if ckpt.value_norm != ValueNorm::default() {
+        // The checkpoint's critic already predicts in its learner's units: keep them.
+        ppo.resume_value_norm(ckpt.value_norm, RESUMED_RETURNS);
+    }
+    let mut log = crate::tensorboard::RunLog::create(&cfg.out, "league")?;
+    let mut summary = LeagueRunSummary {
+        updates: 0,
+        published: vec![],
+        samples_by_version: BTreeMap::new(),
+    };
+    let mut dropped = Dropped::default();
+    let mut env_steps = 0u64;
+    let mut update = 0usize;
+    let (mut published_bytes, mut published_at) = (None, 0usize);
+    while cfg.updates == 0 || update < cfg.updates {
+        let t0 = Instant::now();
+        let source = Source {
+            cfg,
+            dims: (od, ad),
+            version,
+        };
+        let Some(f) = source
+            .fill(&mut stream, &mut stop, &mut dropped, &mut summary)
+            .await?
+        else {
+            break;
+        };
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let (model, stats) = tokio::task::block_in_place(|| {
+            ppo.update_batch(ckpt.model.clone(), &f.batch, &device)
+        })?;
+        ckpt.model = model;
+        ckpt.value_norm = stats.value_norm;
+        let update_s = t1.elapsed().as_secs_f64();
+        update += 1;
+        env_steps += f.batch.len() as u64;
+        let at_version = version;
+        let mut published = None;
+        if cfg.publish_every > 0 && update.is_multiple_of(cfg.publish_every) {
+            let (v, bytes) = publish_kept(&mut client, cfg, &att.learner_id, &ckpt).await?;
+            version = v;
+            published = Some(v);
+            (published_bytes, published_at) = (Some(bytes), update);
+            summary.published.push(v);
+        }
+        let (at, timing) = ((update, env_steps), (rollout_s, update_s));
+        let versions = (at_version, published);
+        let line = update_line(cfg, at, timing, &f, &stats, &dropped, versions);
+        log.write(&line)?;
+        progress(&line);
+    }
+    summary.updates = update;
+    if update > 0 {
+        // The newest weights, published or not, stay with the run.
+        let bytes = match published_bytes {
+            Some(b) if published_at == update => b,
+            _ => ckpt.to_bytes()?,
+        };
+        std::fs::write(cfg.out.join("policy-latest.safetensors"), bytes)?;
+    }
+    Ok(summary)
+}
+
+/// The log line of one league update: `(update, env_steps)` so far, the rollout's and the
+/// update's seconds, the version the samples were gathered for and the one published after.
+fn update_line(
+    cfg: &LeagueLearnConfig,
+    (update, env_steps): (usize, u64),
+    (rollout_s, update_s): (f64, f64),
+    f: &Filled,
+    stats: &crate::ppo::UpdateStats,
+    dropped: &Dropped,
+    (version, published): (u32, Option<u32>),
+) -> LeagueUpdateLog {
+    let n = f.batch.len() as f32;
+    LeagueUpdateLog {
+        update: UpdateLog::new(
+            RolloutSummary {
+                update,
+                env_steps,
+                terms: f.terms.mean_over(n),
+                counts: f.counts,
+                contact_tau_m: cfg.rewards.contact_tau_m,
+                stage: 0,
+                samples: n,
+                rollout_s,
+                update_s,
+                predictor_mse: None,
+            },
+            stats,
+        ),
+        version,
+        samples_by_version: f.by_version.clone(),
+        dropped_stale_chunks: dropped.stale,
+        dropped_foreign_chunks: dropped.foreign,
+        published,
+    }
+}
+
+/// Publishes the current weights as the player's next version and keeps a copy as
+/// `policy-vNNNN.safetensors` in the run's folder; the version and the bytes.
+async fn publish_kept(
+    client: &mut LearnerServiceClient<tonic::transport::Channel>,
+    cfg: &LeagueLearnConfig,
+    learner_id: &str,
+    ckpt: &Checkpoint,
+) -> Result<(u32, Vec<u8>)> {
+    let bytes = ckpt.to_bytes()?;
+    let v = publish(client, &cfg.token, learner_id, &bytes).await?;
+    std::fs::write(
+        cfg.out
+            .join(format!("policy-v{:04}.safetensors", v.version)),
+        &bytes,
+    )?;
+    tracing::info!(version = v.version, sha256 = %v.checkpoint_sha256, "version published");
+    Ok((v.version, bytes))
+}
+
+/// Connects, attaches to the player, and checks that the starting checkpoint is the player's
+/// newest version.
+async fn attach(
+    cfg: &LeagueLearnConfig,
+) -> Result<(
+    LearnerServiceClient<tonic::transport::Channel>,
+    v1::AttachResponse,
+)> {
     let channel = proto::endpoint_with_tls(&cfg.coordinator, &cfg.tls)?
         .connect()
         .await
@@ -238,67 +383,76 @@ pub async fn run(
             att.checkpoint_sha256
         );
     }
-    let device = Device::default().autodiff();
-    let mut ckpt = Checkpoint::from_bytes(&cfg.checkpoint, Some(&sha), &device)
-        .map_err(|e| anyhow::anyhow!("the starting checkpoint: {e}"))?;
-    let (od, ad) = (ckpt.spec.obs_dim, ckpt.spec.act_dim);
-    let mut version = att.latest_version;
-    tracing::info!(player_id = %cfg.player_id, learner_id = %att.learner_id, version, "attached");
-    let mut stream = client
-        .subscribe_trajectories(authed(
-            v1::SubscribeRequest {
-                learner_id: att.learner_id.clone(),
-            },
-            &cfg.token,
-        )?)
-        .await
-        .map_err(|s| anyhow::anyhow!("subscribing: {}", s.message()))?
-        .into_inner();
-    let mut ppo = Ppo::new(cfg.ppo.clone());
-    if ckpt.value_norm != ValueNorm::default() {
-        // The checkpoint's critic already predicts in its learner's units: keep them.
-        ppo.resume_value_norm(ckpt.value_norm, RESUMED_RETURNS);
-    }
-    let mut log = crate::tensorboard::RunLog::create(&cfg.out, "league")?;
-    let mut summary = LeagueRunSummary {
-        updates: 0,
-        published: vec![],
-        samples_by_version: BTreeMap::new(),
-    };
-    let (mut stale, mut foreign, mut env_steps) = (0u64, 0u64, 0u64);
-    let mut update = 0usize;
-    let (mut published_bytes, mut published_at) = (None, 0usize);
-    'run: while cfg.updates == 0 || update < cfg.updates {
-        let t0 = Instant::now();
-        let mut batch = Batch::new(od, ad);
-        let mut by_version: BTreeMap<u32, u64> = BTreeMap::new();
-        let (mut terms, mut counts) = (RewardTerms::default(), ReceivedCounts::default());
-        while batch.len() < cfg.samples_per_update {
+    Ok((client, att))
+}
+
+/// Chunks dropped so far: too far behind the published version, or not this learner's
+/// (another shape, unusable rewards, refused by the batch).
+#[derive(Debug, Default)]
+struct Dropped {
+    stale: u64,
+    foreign: u64,
+}
+
+/// One update's batch from the trajectory stream, and what it holds.
+struct Filled {
+    batch: Batch,
+    by_version: BTreeMap<u32, u64>,
+    terms: RewardTerms,
+    counts: ReceivedCounts,
+}
+
+/// What a batch is filled against: the run's settings, the policy's (observation, action)
+/// sizes, and the version published last.
+struct Source<'a> {
+    cfg: &'a LeagueLearnConfig,
+    dims: (usize, usize),
+    version: u32,
+}
+
+impl Source<'_> {
+    /// Reads chunks until the batch holds `cfg.samples_per_update` samples; None when `stop`
+    /// turns true or the league ends the stream first (the partial batch is dropped).
+    async fn fill(
+        &self,
+        stream: &mut tonic::Streaming<v1::TrajectoryChunk>,
+        stop: &mut tokio::sync::watch::Receiver<bool>,
+        dropped: &mut Dropped,
+        summary: &mut LeagueRunSummary,
+    ) -> Result<Option<Filled>> {
+        let (cfg, (od, ad)) = (self.cfg, self.dims);
+        let mut f = Filled {
+            batch: Batch::new(od, ad),
+            by_version: BTreeMap::new(),
+            terms: RewardTerms::default(),
+            counts: ReceivedCounts::default(),
+        };
+        while f.batch.len() < cfg.samples_per_update {
             let chunk = tokio::select! {
                 m = stream.message() => m,
-                _ = stop.changed() => break 'run,
+                _ = stop.changed() => return Ok(None),
             };
             let c = match chunk {
                 Ok(Some(c)) => c,
                 Ok(None) => {
                     tracing::warn!("the league ended the trajectory stream");
-                    break 'run;
+                    return Ok(None);
                 }
                 Err(s) => bail!("the trajectory stream failed: {}", s.message()),
             };
-            match verdict(&c, od, ad, version, cfg.version_lag_max) {
+            match verdict(&c, od, ad, self.version, cfg.version_lag_max) {
                 Verdict::Use => {}
                 Verdict::Stale => {
-                    stale += 1;
+                    dropped.stale += 1;
                     continue;
                 }
                 Verdict::Foreign => {
-                    foreign += 1;
+                    dropped.foreign += 1;
                     continue;
                 }
             }
             let Some(p) = prepare(&c, &cfg.rewards, cfg.control_dt_s) else {
-                foreign += 1;
+                dropped.foreign += 1;
                 continue;
             };
             let seg = Segment {
@@ -317,79 +471,19 @@ pub async fn run(
                     .or_else(|| c.values.last().copied())
                     .unwrap_or(0.0),
             };
-            if let Err(e) = batch.push_segment(&seg, cfg.ppo.gamma, cfg.ppo.lambda) {
+            if let Err(e) = f.batch.push_segment(&seg, cfg.ppo.gamma, cfg.ppo.lambda) {
                 tracing::warn!(error = %e, match_id = %c.match_id, "chunk refused");
-                foreign += 1;
+                dropped.foreign += 1;
                 continue;
             }
             let steps = c.log_probs.len() as u64;
-            *by_version.entry(c.version).or_default() += steps;
+            *f.by_version.entry(c.version).or_default() += steps;
             *summary.samples_by_version.entry(c.version).or_default() += steps;
-            terms.add(&p.terms);
-            counts += p.counts;
+            f.terms.add(&p.terms);
+            f.counts += p.counts;
         }
-        let rollout_s = t0.elapsed().as_secs_f64();
-        let t1 = Instant::now();
-        let (model, stats) =
-            tokio::task::block_in_place(|| ppo.update_batch(ckpt.model.clone(), &batch, &device))?;
-        ckpt.model = model;
-        ckpt.value_norm = stats.value_norm;
-        let update_s = t1.elapsed().as_secs_f64();
-        update += 1;
-        env_steps += batch.len() as u64;
-        let at_version = version;
-        let mut published = None;
-        if cfg.publish_every > 0 && update.is_multiple_of(cfg.publish_every) {
-            let bytes = ckpt.to_bytes()?;
-            let v = publish(&mut client, &cfg.token, &att.learner_id, &bytes).await?;
-            std::fs::write(
-                cfg.out
-                    .join(format!("policy-v{:04}.safetensors", v.version)),
-                &bytes,
-            )?;
-            version = v.version;
-            published = Some(v.version);
-            (published_bytes, published_at) = (Some(bytes), update);
-            summary.published.push(v.version);
-            tracing::info!(version, sha256 = %v.checkpoint_sha256, "version published");
-        }
-        let n = batch.len() as f32;
-        let mean_terms = terms.mean_over(n);
-        let line = LeagueUpdateLog {
-            update: UpdateLog::new(
-                RolloutSummary {
-                    update,
-                    env_steps,
-                    terms: mean_terms,
-                    counts,
-                    contact_tau_m: cfg.rewards.contact_tau_m,
-                    stage: 0,
-                    samples: n,
-                    rollout_s,
-                    update_s,
-                    predictor_mse: None,
-                },
-                &stats,
-            ),
-            version: at_version,
-            samples_by_version: by_version,
-            dropped_stale_chunks: stale,
-            dropped_foreign_chunks: foreign,
-            published,
-        };
-        log.write(&line)?;
-        progress(&line);
+        Ok(Some(f))
     }
-    summary.updates = update;
-    if update > 0 {
-        // The newest weights, published or not, stay with the run.
-        let bytes = match published_bytes {
-            Some(b) if published_at == update => b,
-            _ => ckpt.to_bytes()?,
-        };
-        std::fs::write(cfg.out.join("policy-latest.safetensors"), bytes)?;
-    }
-    Ok(summary)
 }
 
 /// The id of the league player named or identified by `name_or_id`.

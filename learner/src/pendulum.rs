@@ -207,6 +207,110 @@ pub fn evaluate(model: &ActorCritic, episodes: usize, seed: u64, device: &Device
     total / episodes.max(1) as f64
 }
 
+/// The training environments, their running returns, and the last 100 finished episodes'.
+struct Envs {
+    envs: Vec<Pendulum>,
+    returns: Vec<f64>,
+    finished: std::collections::VecDeque<f64>,
+}
+
+impl Envs {
+    /// Every environment's observation, `[envs x 3]`.
+    fn obs(&self) -> Vec<f32> {
+        self.envs.iter().flat_map(|p| p.obs()).collect()
+    }
+
+    /// Steps every environment; each one's reward, and the final observation of those that
+    /// reached the time limit (and were reset).
+    fn step(&mut self, act: &[f32], rng: &mut ChaCha8Rng) -> (Vec<f32>, Vec<Option<[f32; 3]>>) {
+        let mut next_obs = Vec::with_capacity(self.envs.len());
+        let mut rewards = Vec::with_capacity(self.envs.len());
+        for (e, p) in self.envs.iter_mut().enumerate() {
+            let (r, truncated) = p.step(f64::from(act[e]));
+            self.returns[e] += r;
+            if truncated {
+                next_obs.push(Some(p.obs()));
+                self.finished.push_back(self.returns[e]);
+                if self.finished.len() > 100 {
+                    self.finished.pop_front();
+                }
+                self.returns[e] = 0.0;
+                *p = Pendulum::reset(rng);
+            } else {
+                next_obs.push(None);
+            }
+            rewards.push(r as f32);
+        }
+        (rewards, next_obs)
+    }
+}
+
+/// The critic's values of the final observations of the environments that timed out (None for
+/// the others), so their last step bootstraps from them.
+fn timeout_values(
+    model: &ActorCritic,
+    next_obs: &[Option<[f32; 3]>],
+    device: &Device,
+) -> Vec<Option<f32>> {
+    let finals: Vec<f32> = next_obs.iter().flatten().flatten().copied().collect();
+    let final_values = if finals.is_empty() {
+        vec![]
+    } else {
+        let n = finals.len() / 3;
+        values(model.value(Tensor::<2>::from_data(
+            TensorData::new(finals, [n, 3]),
+            device,
+        )))
+    };
+    let mut k = 0;
+    next_obs
+        .iter()
+        .map(|o| {
+            o.map(|_| {
+                k += 1;
+                final_values[k - 1]
+            })
+        })
+        .collect()
+}
+
+/// One rollout of `run.steps_per_env` steps of every environment.
+fn rollout(
+    run: &PendulumRun,
+    model: &ActorCritic,
+    envs: &mut Envs,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> anyhow::Result<Rollout> {
+    let (od, ad) = (3, 1);
+    let log_std = values(model.log_std());
+    let std = log_std[0].exp();
+    let mut rollout = Rollout::new(run.envs, od, ad, log_std.clone());
+    for _ in 0..run.steps_per_env {
+        let x = envs.obs();
+        let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [run.envs, od]), device);
+        let mean = values(model.mean(input.clone()));
+        let value = values(model.value(input));
+        let act = sample_actions(&mean, &[std], rng);
+        let (rewards, next_obs) = envs.step(&act, rng);
+        // The time limit: bootstrap from the final observation's value.
+        let timeouts = timeout_values(model, &next_obs, device);
+        let transitions: Vec<Transition<'_>> = (0..run.envs)
+            .map(|e| Transition {
+                done: timeouts[e].is_some(),
+                timeout_value: timeouts[e],
+                ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], rewards[e])
+            })
+            .collect();
+        rollout.push_step(&transitions, run.ppo.gamma)?;
+    }
+    rollout.last_values = values(model.value(Tensor::<2>::from_data(
+        TensorData::new(envs.obs(), [run.envs, od]),
+        device,
+    )));
+    Ok(rollout)
+}
+
 /// Trains one seed, calling `progress` after every update.
 pub fn train(
     run: &PendulumRun,
@@ -224,77 +328,20 @@ pub fn train(
         ..run.ppo.clone()
     });
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut envs: Vec<Pendulum> = (0..run.envs).map(|_| Pendulum::reset(&mut rng)).collect();
-    let mut returns = vec![0.0f64; run.envs];
-    let mut finished: std::collections::VecDeque<f64> = Default::default();
+    let mut envs = Envs {
+        envs: (0..run.envs).map(|_| Pendulum::reset(&mut rng)).collect(),
+        returns: vec![0.0; run.envs],
+        finished: Default::default(),
+    };
     let per_update = (run.envs * run.steps_per_env) as u64;
     let updates = run.timesteps.div_ceil(per_update) as usize;
-    let (od, ad) = (3, 1);
     for update in 1..=updates {
         let t0 = Instant::now();
-        let log_std = values(model.log_std());
-        let std = log_std[0].exp();
-        let mut rollout = Rollout::new(run.envs, od, ad, log_std.clone());
-        for _ in 0..run.steps_per_env {
-            let x: Vec<f32> = envs.iter().flat_map(|p| p.obs()).collect();
-            let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [run.envs, od]), &device);
-            let mean = values(model.mean(input.clone()));
-            let value = values(model.value(input));
-            let act = sample_actions(&mean, &[std], &mut rng);
-            let mut next_obs = Vec::with_capacity(run.envs);
-            let mut steps = Vec::with_capacity(run.envs);
-            for (e, p) in envs.iter_mut().enumerate() {
-                let (r, truncated) = p.step(f64::from(act[e]));
-                returns[e] += r;
-                if truncated {
-                    // The time limit: bootstrap from the final observation's value.
-                    next_obs.push(Some(p.obs()));
-                    finished.push_back(returns[e]);
-                    if finished.len() > 100 {
-                        finished.pop_front();
-                    }
-                    returns[e] = 0.0;
-                    *p = Pendulum::reset(&mut rng);
-                } else {
-                    next_obs.push(None);
-                }
-                steps.push(r as f32);
-            }
-            let finals: Vec<f32> = next_obs.iter().flatten().flatten().copied().collect();
-            let final_values = if finals.is_empty() {
-                vec![]
-            } else {
-                let n = finals.len() / od;
-                values(model.value(Tensor::<2>::from_data(
-                    TensorData::new(finals, [n, od]),
-                    &device,
-                )))
-            };
-            let mut k = 0;
-            let transitions: Vec<Transition<'_>> = (0..run.envs)
-                .map(|e| {
-                    let timeout_value = next_obs[e].map(|_| {
-                        k += 1;
-                        final_values[k - 1]
-                    });
-                    Transition {
-                        done: timeout_value.is_some(),
-                        timeout_value,
-                        ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], steps[e])
-                    }
-                })
-                .collect();
-            rollout.push_step(&transitions, run.ppo.gamma)?;
-        }
-        let x: Vec<f32> = envs.iter().flat_map(|p| p.obs()).collect();
-        rollout.last_values = values(model.value(Tensor::<2>::from_data(
-            TensorData::new(x, [run.envs, od]),
-            &device,
-        )));
-        let (next, stats) = ppo.update(model, &rollout, &device)?;
+        let r = rollout(run, &model, &mut envs, &mut rng, &device)?;
+        let (next, stats) = ppo.update(model, &r, &device)?;
         model = next;
-        let ep_return_mean =
-            (!finished.is_empty()).then(|| finished.iter().sum::<f64>() / finished.len() as f64);
+        let f = &envs.finished;
+        let ep_return_mean = (!f.is_empty()).then(|| f.iter().sum::<f64>() / f.len() as f64);
         progress(&PendulumLog {
             implementation: "burn",
             seed,

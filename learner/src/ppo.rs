@@ -651,38 +651,20 @@ impl Ppo {
         if n == 0 {
             return Err(PpoError::Shape("an update needs samples".into()));
         }
-        let (adv, ret) = (&batch.advantages, &batch.returns);
-        let explained_variance = {
-            let mean = ret.iter().sum::<f32>() / n as f32;
-            let var_ret = ret.iter().map(|r| (r - mean).powi(2)).sum::<f32>() / n as f32;
-            let var_err = ret
-                .iter()
-                .zip(&batch.values)
-                .map(|(r, v)| (r - v).powi(2))
-                .sum::<f32>()
-                / n as f32;
-            if var_ret > 0.0 {
-                1.0 - var_err / var_ret
-            } else {
-                0.0
-            }
-        };
+        let explained_variance = explained_variance(&batch.returns, &batch.values);
         // The critic's units: the running return statistics including this batch.
         if c.normalize_returns {
-            self.returns.update(ret);
+            self.returns.update(&batch.returns);
         }
         let vn = self.value_norm();
         let to_units =
             |x: &[f32]| -> Vec<f32> { x.iter().map(|v| (v - vn.mean) / vn.std).collect() };
-        let (ret_units, old_v_units) = (to_units(ret), to_units(&batch.values));
-        let (od, ad) = (batch.obs_dim, batch.act_dim);
-        // The proximal policy: the model as the update starts, on every sample.
-        let prox = proximal(&model, batch, c.behaviour_weight_max, device);
-        // Advantages normalised over the whole batch.
-        let adv_norm: Vec<f32> = {
-            let m = adv.iter().sum::<f32>() / n as f32;
-            let sd = (adv.iter().map(|x| (x - m).powi(2)).sum::<f32>() / n as f32).sqrt();
-            adv.iter().map(|x| (x - m) / (sd + 1e-8)).collect()
+        let targets = Targets {
+            // The proximal policy: the model as the update starts, on every sample.
+            prox: proximal(&model, batch, c.behaviour_weight_max, device),
+            returns: to_units(&batch.returns),
+            old_values: to_units(&batch.values),
+            advantages: standardised(&batch.advantages),
         };
         let mb = (n / c.minibatches.max(1)).max(1);
         let mut order: Vec<usize> = (0..n).collect();
@@ -697,56 +679,13 @@ impl Ppo {
         for epoch in 0..c.epochs {
             order.shuffle(&mut self.rng);
             for (minibatch, idx) in order.chunks(mb).enumerate() {
-                let b = idx.len();
-                let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
-                let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
-                let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
-                let old_logp = pick(&prox.log_probs);
-                let weight = pick(&prox.weights);
-                let old_v = pick(&old_v_units);
-                let ret_b = pick(&ret_units);
-                let adv_b = pick(&adv_norm);
-
-                let mean = model.mean(obs.clone());
-                let logp = model.log_prob(mean, act);
-                let ratio = (logp - old_logp).exp();
-                let surrogate = clipped_surrogate_t(ratio.clone(), adv_b, c.clip);
-                let policy_loss = (surrogate * weight).mean().neg();
-                let v = model.value(obs);
-                let value_loss = match c.value_clip {
-                    Some(clip) => {
-                        let v_clipped = old_v.clone() + (v.clone() - old_v).clamp(-clip, clip);
-                        (v - ret_b.clone())
-                            .powi_scalar(2)
-                            .max_pair((v_clipped - ret_b).powi_scalar(2))
-                            .mean()
-                    }
-                    None => (v - ret_b).powi_scalar(2).mean(),
-                };
-                let entropy = model.entropy();
-                let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
-                    - entropy.clone().mul_scalar(c.entropy_coef);
-                let loss_value: f32 = loss.clone().into_scalar();
-                if !loss_value.is_finite() {
-                    return Err(PpoError::Diverged { epoch, minibatch });
-                }
-                let clipped: f32 = (ratio.detach() - 1.0)
-                    .abs()
-                    .greater_elem(c.clip)
-                    .float()
-                    .mean()
-                    .into_scalar();
-                let mut grads = GradientsParams::from_grads(loss.backward(), &model);
-                stats.grad_norm += clip_global_norm(&model, &mut grads, c.max_grad_norm);
-                model = self.optim.step(self.lr, model, grads);
-                stats.policy_loss += policy_loss.into_scalar::<f32>();
-                stats.value_loss += value_loss.into_scalar::<f32>();
-                stats.entropy += entropy.into_scalar::<f32>();
-                stats.clip_fraction += clipped;
+                model = self
+                    .minibatch_step(model, batch, &targets, idx, &mut stats, device)
+                    .map_err(|()| PpoError::Diverged { epoch, minibatch })?;
                 batches += 1.0;
             }
             stats.epochs = epoch + 1;
-            let kl = batch_kl(&model, batch, &prox, device);
+            let kl = batch_kl(&model, batch, &targets.prox, device);
             stats.kl = kl;
             stats.kl_max = stats.kl_max.max(kl);
             if c.kl_stop.is_some_and(|k| kl > k * c.kl_target) {
@@ -758,16 +697,119 @@ impl Ppo {
         stats.entropy /= batches;
         stats.clip_fraction /= batches;
         stats.grad_norm /= batches;
-        // The adaptive rate (rsl_rl's factors and band), from the update's own KL over the whole
-        // batch, for the next update.
-        if stats.kl > 2.0 * c.kl_target {
-            self.lr = (self.lr / 1.5).max(c.lr_bounds[0]);
-        } else if stats.kl < 0.5 * c.kl_target {
-            self.lr = (self.lr * 1.5).min(c.lr_bounds[1]);
-        }
+        self.adapt_rate(stats.kl);
         stats.lr = self.lr;
         Ok((model, stats))
     }
+
+    /// One gradient step on the minibatch `idx`: the clipped surrogate weighted by the
+    /// behaviour weights, the (optionally clipped) value loss in the critic's units, the
+    /// entropy bonus; the gradient clipped by its global norm. Adds the step's losses to
+    /// `stats`; a non-finite loss is refused before the step (`Err`).
+    fn minibatch_step(
+        &mut self,
+        model: ActorCritic,
+        batch: &Batch,
+        t: &Targets,
+        idx: &[usize],
+        stats: &mut UpdateStats,
+        device: &Device,
+    ) -> Result<ActorCritic, ()> {
+        let c = &self.cfg;
+        let (od, ad, b) = (batch.obs_dim, batch.act_dim, idx.len());
+        let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
+        let act = tensor2(gather(&batch.actions, idx, ad), b, ad, device);
+        let pick = |v: &[f32]| tensor1(idx.iter().map(|&i| v[i]).collect(), device);
+        let old_logp = pick(&t.prox.log_probs);
+        let weight = pick(&t.prox.weights);
+        let old_v = pick(&t.old_values);
+        let ret_b = pick(&t.returns);
+        let adv_b = pick(&t.advantages);
+
+        let mean = model.mean(obs.clone());
+        let logp = model.log_prob(mean, act);
+        let ratio = (logp - old_logp).exp();
+        let surrogate = clipped_surrogate_t(ratio.clone(), adv_b, c.clip);
+        let policy_loss = (surrogate * weight).mean().neg();
+        let v = model.value(obs);
+        let value_loss = match c.value_clip {
+            Some(clip) => {
+                let v_clipped = old_v.clone() + (v.clone() - old_v).clamp(-clip, clip);
+                (v - ret_b.clone())
+                    .powi_scalar(2)
+                    .max_pair((v_clipped - ret_b).powi_scalar(2))
+                    .mean()
+            }
+            None => (v - ret_b).powi_scalar(2).mean(),
+        };
+        let entropy = model.entropy();
+        let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
+            - entropy.clone().mul_scalar(c.entropy_coef);
+        let loss_value: f32 = loss.clone().into_scalar();
+        if !loss_value.is_finite() {
+            return Err(());
+        }
+        let clipped: f32 = (ratio.detach() - 1.0)
+            .abs()
+            .greater_elem(c.clip)
+            .float()
+            .mean()
+            .into_scalar();
+        let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+        stats.grad_norm += clip_global_norm(&model, &mut grads, c.max_grad_norm);
+        let model = self.optim.step(self.lr, model, grads);
+        stats.policy_loss += policy_loss.into_scalar::<f32>();
+        stats.value_loss += value_loss.into_scalar::<f32>();
+        stats.entropy += entropy.into_scalar::<f32>();
+        stats.clip_fraction += clipped;
+        Ok(model)
+    }
+
+    /// The adaptive rate (rsl_rl's factors and band), from the update's own KL over the whole
+    /// batch, for the next update.
+    fn adapt_rate(&mut self, kl: f32) {
+        let c = &self.cfg;
+        if kl > 2.0 * c.kl_target {
+            self.lr = (self.lr / 1.5).max(c.lr_bounds[0]);
+        } else if kl < 0.5 * c.kl_target {
+            self.lr = (self.lr * 1.5).min(c.lr_bounds[1]);
+        }
+    }
+}
+
+/// What an update fits its minibatches to: the proximal policy, the returns and the rollout's
+/// values in the critic's units, and the standardised advantages.
+struct Targets {
+    prox: Proximal,
+    returns: Vec<f32>,
+    old_values: Vec<f32>,
+    advantages: Vec<f32>,
+}
+
+/// `1 - mean((R - V)^2) / Var(R)` (0 when the returns do not vary).
+fn explained_variance(returns: &[f32], values: &[f32]) -> f32 {
+    let n = returns.len().max(1) as f32;
+    let mean = returns.iter().sum::<f32>() / n;
+    let var_ret = returns.iter().map(|r| (r - mean).powi(2)).sum::<f32>() / n;
+    let var_err = returns
+        .iter()
+        .zip(values)
+        .map(|(r, v)| (r - v).powi(2))
+        .sum::<f32>()
+        / n;
+    if var_ret > 0.0 {
+        1.0 - var_err / var_ret
+    } else {
+        0.0
+    }
+}
+
+/// Values standardised over the whole batch (mean 0, standard deviation 1).
+fn standardised(x: &[f32]) -> Vec<f32> {
+    let n = x.len().max(1) as f32;
+    let m = x.iter().sum::<f32>() / n;
+    let sd = (x.iter().map(|v| (v - m).powi(2)).sum::<f32>() / n).sqrt();
+    x.iter().map(|v| (v - m) / (sd + 1e-8)).collect()
 }
 
 /// Smallest standard deviation the critic's scale takes (return units).

@@ -377,6 +377,185 @@ pub const ACTION_NOISE_SEED_SALT: u64 = 0x5eed;
 /// Mixed into a run's seed for the online ball predictor's minibatches.
 pub const PREDICTOR_SEED_SALT: u64 = 0x9e3d;
 
+/// The per-step families' environments during a run: the arenas and what every rollout step
+/// needs to observe, act and reward them.
+struct Envs<'a> {
+    cfg: &'a TrainConfig,
+    spec: PolicySpec,
+    slots: Vec<Slot>,
+    limits: ActionLimits,
+    probe: SignalProbe,
+    device: Device,
+    /// The online ball predictor, when the family observes it or the shaping rewards it.
+    predictor: Option<OnlinePredictor>,
+}
+
+/// What one rollout gathered besides its transitions.
+struct Gathered {
+    rollout: Rollout,
+    terms: RewardTerms,
+    counts: ReceivedCounts,
+}
+
+impl Envs<'_> {
+    /// Environments (two per arena).
+    fn len(&self) -> usize {
+        2 * self.slots.len()
+    }
+
+    /// Every environment's predicted ball position (own frame), with a predictor.
+    fn predict(&self) -> Option<Vec<[f32; 3]>> {
+        let p = self.predictor.as_ref()?;
+        let hs: Vec<&BallHistory> = self.slots.iter().flat_map(|s| s.history.iter()).collect();
+        let d = p.predict(&hs, &self.device);
+        Some(
+            hs.iter()
+                .enumerate()
+                .map(|(e, h)| predicted_position(h, &d[3 * e..3 * e + 3]))
+                .collect(),
+        )
+    }
+
+    /// Every environment's observation (planned at the end of the previous step), raw.
+    fn gather(&self, pred: &Option<Vec<[f32; 3]>>) -> Vec<f32> {
+        let mut x = Vec::with_capacity(self.len() * self.spec.obs_dim);
+        for (e, raw) in self.slots.iter().flat_map(|s| s.raw.iter()).enumerate() {
+            x.extend_from_slice(raw);
+            if self.spec.predictive()
+                && let Some(p) = pred
+            {
+                x.extend_from_slice(&p[e]);
+            }
+        }
+        x
+    }
+
+    /// Steps every arena (in parallel) with the sampled actions; each environment's reward,
+    /// terms, rally end and received-serve counts.
+    fn step(
+        &mut self,
+        act: &[f32],
+        rw: &RewardConfig,
+        pred: &Option<Vec<[f32; 3]>>,
+    ) -> anyhow::Result<Vec<EnvStep>> {
+        let (spec, limits, probe) = (&self.spec, &self.limits, &self.probe);
+        let ad = spec.act_dim;
+        let dt = self.cfg.arena.physics.control_dt_s() as f32;
+        let shaping = self.cfg.predictive_shaping;
+        let results: Vec<anyhow::Result<[EnvStep; 2]>> = self
+            .slots
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, s)| {
+                let a = [0, 1].map(|k| {
+                    let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
+                    apply_residual(&s.base[k], r, spec, limits)
+                });
+                let out = s.arena.step(&a)?;
+                let mut res = [EnvStep::default(); 2];
+                for k in 0..2 {
+                    let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
+                    let sig = probe.signals(out, k, &a[k]);
+                    let future = pred
+                        .as_ref()
+                        .filter(|_| shaping && s.history[k].latest().is_some())
+                        .map(|p| touch_error_m(out.obs[k].paddle_pos, p[2 * i + k]));
+                    let t = rw.terms(&sig, r, &s.prev[k], dt, future);
+                    if !t.total().is_finite() {
+                        // The rollout refuses the step and the run stops; say what made it.
+                        tracing::error!(arena = i, side = k, terms = ?t, signals = ?sig, "non-finite reward");
+                    }
+                    s.prev[k].copy_from_slice(r);
+                    res[k] = EnvStep {
+                        reward: t.total(),
+                        terms: t,
+                        done: sig.rally_end,
+                        counts: sig.received_counts(rw.contact_tau_m),
+                    };
+                }
+                s.plan();
+                Ok(res)
+            })
+            .collect();
+        let mut flat = Vec::with_capacity(self.len());
+        for r in results {
+            flat.extend(r?);
+        }
+        if let Some(p) = &mut self.predictor {
+            for (i, s) in self.slots.iter().enumerate() {
+                for k in 0..2 {
+                    p.observe(2 * i + k, &s.history[k], flat[2 * i + k].done);
+                }
+            }
+        }
+        Ok(flat)
+    }
+
+    /// One rollout of `steps_per_env` steps of every environment with `ckpt` (its normaliser
+    /// updated on the way), bootstrapped from the value of the observation after the last step.
+    fn rollout(
+        &mut self,
+        ckpt: &mut Checkpoint,
+        rw: &RewardConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> anyhow::Result<Gathered> {
+        let (envs, od, ad) = (self.len(), self.spec.obs_dim, self.spec.act_dim);
+        let log_std: Vec<f32> = values(ckpt.model.log_std());
+        let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
+        let mut g = Gathered {
+            rollout: Rollout::new(envs, od, ad, log_std.clone()),
+            terms: RewardTerms::default(),
+            counts: ReceivedCounts::default(),
+        };
+        for _ in 0..self.cfg.steps_per_env {
+            let pred = self.predict();
+            let raw = self.gather(&pred);
+            ckpt.norm.update(&raw);
+            let x = normalised(ckpt, raw);
+            let input =
+                Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &self.device);
+            let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
+            let value: Vec<f32> = values(ckpt.value(input));
+            let act = sample_actions(&mean, &std, rng);
+            let flat = self.step(&act, rw, &pred)?;
+            let mut step = Vec::with_capacity(envs);
+            for (e, st) in flat.iter().enumerate() {
+                g.terms.add(&st.terms);
+                g.counts += st.counts;
+                step.push(Transition {
+                    done: st.done,
+                    ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], st.reward)
+                });
+            }
+            g.rollout.push_step(&step, self.cfg.ppo.gamma)?;
+        }
+        let pred = self.predict();
+        let x = normalised(ckpt, self.gather(&pred));
+        let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &self.device);
+        g.rollout.last_values = values(ckpt.value(input));
+        Ok(g)
+    }
+
+    /// Fits the ball predictor after an update (and gives it to a predictive policy); its
+    /// mean squared error, when the run has one.
+    fn fit_predictor(&mut self, ckpt: &mut Checkpoint) -> Option<f32> {
+        let p = self.predictor.as_mut()?;
+        let mse = p.fit(PREDICTOR_EPOCHS, &self.device);
+        if self.spec.predictive() {
+            ckpt.model.set_predictor(p.model.clone());
+        }
+        mse
+    }
+}
+
+/// Rows of observation features normalised by the checkpoint's statistics.
+fn normalised(ckpt: &Checkpoint, mut x: Vec<f32>) -> Vec<f32> {
+    for row in x.chunks_mut(ckpt.spec.obs_dim) {
+        ckpt.norm.apply(row);
+    }
+    x
+}
+
 /// Trains; returns the final checkpoint's bytes.
 pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow::Result<Vec<u8>> {
     std::fs::create_dir_all(&cfg.out)?;
@@ -387,171 +566,56 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let n = robot.num_joints();
     let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())?;
     let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
-    let limits = ActionLimits::of(&robot, &cfg.arena);
-    let probe = SignalProbe::new(&robot, &cfg.arena);
     let mut arena_cfg = cfg.arena.clone();
     if let Some(c) = &cfg.curriculum
         && c.widen_serves
     {
         arena_cfg.serve = c.serves_at(0);
     }
-    let mut slots = make_slots(&spec, &robot, &arena_cfg, cfg.arenas, cfg.seed)?;
-    let envs = 2 * cfg.arenas;
-    let (od, ad) = (spec.obs_dim, spec.act_dim);
+    let predictor = (spec.predictive() || cfg.predictive_shaping).then(|| {
+        let m =
+            ckpt.model.predictor().cloned().unwrap_or_else(|| {
+                Mlp::new(PREDICTOR_IN, &PREDICTOR_HIDDEN, PREDICTOR_OUT, &device)
+            });
+        OnlinePredictor::new(m, 2 * cfg.arenas, cfg.seed ^ PREDICTOR_SEED_SALT)
+    });
+    let mut envs = Envs {
+        cfg,
+        slots: make_slots(&spec, &robot, &arena_cfg, cfg.arenas, cfg.seed)?,
+        limits: ActionLimits::of(&robot, &cfg.arena),
+        probe: SignalProbe::new(&robot, &cfg.arena),
+        spec,
+        device: device.clone(),
+        predictor,
+    };
     let mut ppo = Ppo::new(cfg.ppo.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ ACTION_NOISE_SEED_SALT);
     let mut log = crate::tensorboard::RunLog::create(&cfg.out, "train")?;
-    let dt = cfg.arena.physics.control_dt_s() as f32;
     let mut rw = cfg.rewards.clone();
     let mut curriculum = CurriculumState::default();
     if let Some(c) = &cfg.curriculum {
         rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
     }
     let mut env_steps = 0u64;
-    let mut predictor = (spec.predictive() || cfg.predictive_shaping).then(|| {
-        let m =
-            ckpt.model.predictor().cloned().unwrap_or_else(|| {
-                Mlp::new(PREDICTOR_IN, &PREDICTOR_HIDDEN, PREDICTOR_OUT, &device)
-            });
-        OnlinePredictor::new(m, envs, cfg.seed ^ PREDICTOR_SEED_SALT)
-    });
-    // With a predictor: every environment's predicted ball position (own frame), which the
-    // predictive family observes and predictive shaping rewards.
-    let predict = |slots: &[Slot], p: &Option<OnlinePredictor>| -> Option<Vec<[f32; 3]>> {
-        let p = p.as_ref()?;
-        let hs: Vec<&BallHistory> = slots.iter().flat_map(|s| s.history.iter()).collect();
-        let d = p.predict(&hs, &device);
-        Some(
-            hs.iter()
-                .enumerate()
-                .map(|(e, h)| predicted_position(h, &d[3 * e..3 * e + 3]))
-                .collect(),
-        )
-    };
-    // Every environment's observation (planned at the end of the previous step), raw.
-    let gather = |slots: &[Slot], pred: &Option<Vec<[f32; 3]>>| -> Vec<f32> {
-        let mut x = Vec::with_capacity(envs * od);
-        for (e, raw) in slots.iter().flat_map(|s| s.raw.iter()).enumerate() {
-            x.extend_from_slice(raw);
-            if spec.predictive()
-                && let Some(p) = pred
-            {
-                x.extend_from_slice(&p[e]);
-            }
-        }
-        x
-    };
-    let normalised = |ckpt: &Checkpoint, mut x: Vec<f32>| -> Vec<f32> {
-        for row in x.chunks_mut(od) {
-            ckpt.norm.apply(row);
-        }
-        x
-    };
     for update in 1..=cfg.updates {
         let t0 = Instant::now();
-        let log_std: Vec<f32> = values(ckpt.model.log_std());
-        let std: Vec<f32> = log_std.iter().map(|l| l.exp()).collect();
-        let mut rollout = Rollout::new(envs, od, ad, log_std.clone());
-        let (mut terms, mut counts) = (RewardTerms::default(), ReceivedCounts::default());
         let tau_now = rw.contact_tau_m;
-        for _ in 0..cfg.steps_per_env {
-            let pred = predict(&slots, &predictor);
-            let raw = gather(&slots, &pred);
-            ckpt.norm.update(&raw);
-            let x = normalised(&ckpt, raw);
-            let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &device);
-            let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
-            let value: Vec<f32> = values(ckpt.value(input));
-            let act = sample_actions(&mean, &std, &mut rng);
-            // Step every arena in parallel; rewards per environment.
-            let results: Vec<anyhow::Result<[EnvStep; 2]>> = slots
-                .par_iter_mut()
-                .enumerate()
-                .map(|(i, s)| {
-                    let a = [0, 1].map(|k| {
-                        let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
-                        apply_residual(&s.base[k], r, &spec, &limits)
-                    });
-                    let out = s.arena.step(&a)?;
-                    let mut res = [EnvStep::default(); 2];
-                    for k in 0..2 {
-                        let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
-                        let sig = probe.signals(out, k, &a[k]);
-                        let future = pred
-                            .as_ref()
-                            .filter(|_| cfg.predictive_shaping && s.history[k].latest().is_some())
-                            .map(|p| touch_error_m(out.obs[k].paddle_pos, p[2 * i + k]));
-                        let t = rw.terms(&sig, r, &s.prev[k], dt, future);
-                        if !t.total().is_finite() {
-                            // The rollout refuses the step and the run stops; say what made it.
-                            tracing::error!(arena = i, side = k, terms = ?t, signals = ?sig, "non-finite reward");
-                        }
-                        let counts = sig.received_counts(rw.contact_tau_m);
-                        s.prev[k].copy_from_slice(r);
-                        res[k] = EnvStep {
-                            reward: t.total(),
-                            terms: t,
-                            done: sig.rally_end,
-                            counts,
-                        };
-                    }
-                    s.plan();
-                    Ok(res)
-                })
-                .collect();
-            let mut step = Vec::with_capacity(envs);
-            let mut flat = Vec::with_capacity(envs);
-            for r in results {
-                flat.extend(r?);
-            }
-            if let Some(p) = &mut predictor {
-                for (i, s) in slots.iter().enumerate() {
-                    for k in 0..2 {
-                        p.observe(2 * i + k, &s.history[k], flat[2 * i + k].done);
-                    }
-                }
-            }
-            for (e, st) in flat.iter().enumerate() {
-                let (reward, t, done) = (&st.reward, &st.terms, &st.done);
-                terms.add(t);
-                counts += st.counts;
-                step.push(Transition {
-                    done: *done,
-                    ..Transition::of_env(e, &x, &act, &mean, &log_std, value[e], *reward)
-                });
-            }
-            rollout.push_step(&step, cfg.ppo.gamma)?;
-            env_steps += envs as u64;
-        }
-        // Bootstrap from the value of the observation after the last step.
-        let pred = predict(&slots, &predictor);
-        let x = normalised(&ckpt, gather(&slots, &pred));
-        let input = Tensor::<2>::from_data(TensorData::new(x, [envs, od]), &device);
-        rollout.last_values = values(ckpt.value(input));
+        let g = envs.rollout(&mut ckpt, &rw, &mut rng)?;
+        env_steps += g.rollout.len() as u64;
         let rollout_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let (model, stats) = ppo.update(ckpt.model.clone(), &rollout, &device)?;
+        let (model, stats) = ppo.update(ckpt.model.clone(), &g.rollout, &device)?;
         ckpt.model = model;
         ckpt.value_norm = stats.value_norm;
-        let predictor_mse = match &mut predictor {
-            Some(p) => {
-                let mse = p.fit(PREDICTOR_EPOCHS, &device);
-                if spec.predictive() {
-                    ckpt.model.set_predictor(p.model.clone());
-                }
-                mse
-            }
-            None => None,
-        };
+        let predictor_mse = envs.fit_predictor(&mut ckpt);
         let update_s = t1.elapsed().as_secs_f64();
-        let samples = rollout.len() as f32;
-        let mean_terms = terms.mean_over(samples);
+        let samples = g.rollout.len() as f32;
         let line = UpdateLog::new(
             RolloutSummary {
                 update,
                 env_steps,
-                terms: mean_terms,
-                counts,
+                terms: g.terms.mean_over(samples),
+                counts: g.counts,
                 contact_tau_m: tau_now,
                 stage: curriculum.stage,
                 samples,
@@ -563,20 +627,20 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         );
         log.write(&line)?;
         if let Some(c) = &cfg.curriculum
-            && let Some(tau) = curriculum.observe(c, counts.serves, counts.hits_at_tau)
+            && let Some(tau) = curriculum.observe(c, g.counts.serves, g.counts.hits_at_tau)
         {
             rw.contact_tau_m = tau;
             if c.widen_serves {
                 // New serves need new arenas; the next rollout starts from fresh ones.
                 arena_cfg.serve = c.serves_at(curriculum.stage);
-                slots = make_slots(
-                    &spec,
+                envs.slots = make_slots(
+                    &envs.spec,
                     &robot,
                     &arena_cfg,
                     cfg.arenas,
                     cfg.seed + update as u64,
                 )?;
-                predictor = predictor.map(|p| p.reset_pending());
+                envs.predictor = envs.predictor.map(|p| p.reset_pending());
             }
             tracing::info!(stage = curriculum.stage, tau_m = tau, serve_vx_mps = ?arena_cfg.serve.vx_mps, "curriculum advanced");
         }
@@ -588,6 +652,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     save(&ckpt, &cfg.out, cfg.updates)
 }
 
+/// Writes a checkpoint as `policy-UPDATE.safetensors` and `policy.safetensors`; its bytes.
 pub(crate) fn save(
     ckpt: &Checkpoint,
     out: &std::path::Path,

@@ -76,17 +76,19 @@ pub fn record(
     let mut arena = Arena::new(cfg.clone(), seed).map_err(|e| e.to_string())?;
     let robot = arena.robot().clone();
     let pc = pc.clone();
-    let mut pending_shot: Option<(usize, V3, u64)> = None;
-    // Each player's frame is fixed by its anchor (resets keep it).
-    let frames = [0, 1].map(|i| arena.world.humanoids[i].frame);
     let mut players = [
         Striker::new(pc.clone(), &robot, cfg, seed),
         Striker::new(pc, &robot, cfg, seed + 1),
     ];
-    let mut rec = Recording::default();
-    let mut prev: Option<TruthSample> = None;
-    let mut flight: Vec<TruthSample> = Vec::new();
-    let mut origin = Origin::Other;
+    let mut t = Truths {
+        // Each player's frame is fixed by its anchor (resets keep it).
+        frames: [0, 1].map(|i| arena.world.humanoids[i].frame),
+        rec: Recording::default(),
+        pending_shot: None,
+        prev: None,
+        flight: Vec::new(),
+        origin: Origin::Other,
+    };
     let mut done_s = 0.0;
     while done_s + arena.time_s() < sim_s {
         let o = arena.output();
@@ -106,85 +108,112 @@ pub fn record(
             }
         };
         for s in &out.truth {
-            if let Some((i, cmd, step)) = pending_shot
-                && s.step >= step + SHOT_SETTLE_STEPS
-            {
-                pending_shot = None;
-                if !s.parked {
-                    let v = s.ball[1];
-                    let q = frames[i].rotation.inverse()
-                        * arena::rapier3d::math::Vector::new(v[0] as f32, v[1] as f32, v[2] as f32);
-                    rec.shots.push((cmd, [q.x as f64, q.y as f64, q.z as f64]));
-                }
-            }
-            let touched: Vec<&EventKind> = out
-                .events
-                .iter()
-                .filter(|e| e.step == s.step)
-                .map(|e| &e.kind)
-                .collect();
-            let broke = s.parked
-                || touched.iter().any(|k| {
-                    matches!(
-                        k,
-                        EventKind::Bounce { .. }
-                            | EventKind::Contact { .. }
-                            | EventKind::Net
-                            | EventKind::Floor
-                            | EventKind::BodyHit { .. }
-                            | EventKind::Serve { .. }
-                    )
-                });
-            if broke {
-                if flight.len() >= MIN_FLIGHT_SAMPLES {
-                    rec.flights.push((std::mem::take(&mut flight), origin));
-                }
-                flight.clear();
-                origin = if touched.iter().any(|k| matches!(k, EventKind::Serve { .. })) {
-                    Origin::Serve
-                } else {
-                    Origin::Other
-                };
-                if let Some(p) = prev.filter(|p| !p.parked && !s.parked) {
-                    for k in &touched {
-                        match k {
-                            EventKind::Bounce { .. } => {
-                                rec.bounces.push((p.ball[1], p.ball[2], s.ball[1]));
-                                origin = Origin::Bounce(p.ball[1], p.ball[2]);
-                            }
-                            EventKind::Contact { player, .. } => {
-                                if let Some(plan) = players[player.index()].plan() {
-                                    pending_shot =
-                                        Some((player.index(), plan.ball_vel_cmd, s.step));
-                                }
-                                let pd = p.paddle[player.index()];
-                                let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
-                                rec.contacts.push(PaddleContact {
-                                    vel_in: p.ball[1],
-                                    spin_in: p.ball[2],
-                                    vel_out: s.ball[1],
-                                    normal: f(pd[1]),
-                                    blade_vel: f(pd[2]),
-                                });
-                            }
-                            _ => {}
-                        }
-                    }
-                }
-                if !s.parked
-                    && touched
-                        .iter()
-                        .any(|k| matches!(k, EventKind::Bounce { .. }))
-                {
-                    flight.push(*s); // the flight after a bounce starts at the bounce
-                }
-            } else if !s.parked {
-                flight.push(*s);
-            }
-            prev = Some(*s);
+            t.sample(s, &out.events, &players);
         }
     }
-    Ok(rec)
+    Ok(t.rec)
+}
+
+/// The recorder of [`record`]: free flights between touches, bounces, paddle contacts and
+/// each shot's commanded and true outgoing velocity.
+struct Truths {
+    frames: [arena::rapier3d::math::Pose; 2],
+    rec: Recording,
+    /// A shot waiting for its true outgoing velocity: (player, commanded velocity, contact step).
+    pending_shot: Option<(usize, V3, u64)>,
+    prev: Option<TruthSample>,
+    flight: Vec<TruthSample>,
+    origin: Origin,
+}
+
+impl Truths {
+    /// Records one physics step's true state with that step's events.
+    fn sample(&mut self, s: &TruthSample, events: &[arena::Event], players: &[Striker; 2]) {
+        if let Some((i, cmd, step)) = self.pending_shot
+            && s.step >= step + SHOT_SETTLE_STEPS
+        {
+            self.pending_shot = None;
+            if !s.parked {
+                let v = s.ball[1];
+                let q = self.frames[i].rotation.inverse()
+                    * arena::rapier3d::math::Vector::new(v[0] as f32, v[1] as f32, v[2] as f32);
+                self.rec
+                    .shots
+                    .push((cmd, [q.x as f64, q.y as f64, q.z as f64]));
+            }
+        }
+        let touched: Vec<&EventKind> = events
+            .iter()
+            .filter(|e| e.step == s.step)
+            .map(|e| &e.kind)
+            .collect();
+        let broke = s.parked
+            || touched.iter().any(|k| {
+                matches!(
+                    k,
+                    EventKind::Bounce { .. }
+                        | EventKind::Contact { .. }
+                        | EventKind::Net
+                        | EventKind::Floor
+                        | EventKind::BodyHit { .. }
+                        | EventKind::Serve { .. }
+                )
+            });
+        if broke {
+            self.touch(s, &touched, players);
+        } else if !s.parked {
+            self.flight.push(*s);
+        }
+        self.prev = Some(*s);
+    }
+
+    /// A touch ends the current flight: keeps it if long enough, records a bounce or a paddle
+    /// contact (and the shot it starts), and starts the next flight.
+    fn touch(&mut self, s: &TruthSample, touched: &[&EventKind], players: &[Striker; 2]) {
+        if self.flight.len() >= MIN_FLIGHT_SAMPLES {
+            self.rec
+                .flights
+                .push((std::mem::take(&mut self.flight), self.origin));
+        }
+        self.flight.clear();
+        self.origin = if touched.iter().any(|k| matches!(k, EventKind::Serve { .. })) {
+            Origin::Serve
+        } else {
+            Origin::Other
+        };
+        if let Some(p) = self.prev.filter(|p| !p.parked && !s.parked) {
+            for k in touched {
+                match k {
+                    EventKind::Bounce { .. } => {
+                        self.rec.bounces.push((p.ball[1], p.ball[2], s.ball[1]));
+                        self.origin = Origin::Bounce(p.ball[1], p.ball[2]);
+                    }
+                    EventKind::Contact { player, .. } => {
+                        if let Some(plan) = players[player.index()].plan() {
+                            self.pending_shot = Some((player.index(), plan.ball_vel_cmd, s.step));
+                        }
+                        let pd = p.paddle[player.index()];
+                        let f = |v: [f32; 3]| [v[0] as f64, v[1] as f64, v[2] as f64];
+                        self.rec.contacts.push(PaddleContact {
+                            vel_in: p.ball[1],
+                            spin_in: p.ball[2],
+                            vel_out: s.ball[1],
+                            normal: f(pd[1]),
+                            blade_vel: f(pd[2]),
+                        });
+                    }
+                    _ => {}
+                }
+            }
+        }
+        if !s.parked
+            && touched
+                .iter()
+                .any(|k| matches!(k, EventKind::Bounce { .. }))
+        {
+            self.flight.push(*s); // the flight after a bounce starts at the bounce
+        }
+    }
 }
 
 /// Shortest free flight used for fitting (physics steps).
@@ -245,10 +274,37 @@ pub struct Calibration {
     pub shots: usize,
 }
 
-/// Fits the constants, starting from `start` (brackets are +-60 % around it).
+/// Fits the constants, starting from `start` (brackets are +-60 % around it): drag from the
+/// serves' spinless flights, the table bounce, Magnus from the flights after a bounce, and the
+/// paddle's restitution and tangential retention from the contacts.
 pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
     let mut m = start.clone();
-    let g = m.gravity_mps2;
+    let flight_rms_m = fit_drag(rec, start, &mut m);
+    fit_bounce(rec, start, &mut m);
+    fit_magnus(rec, start, &mut m);
+    fit_paddle(rec, &mut m);
+    Calibration {
+        model: m,
+        flights: rec.flights.len(),
+        bounces: rec.bounces.len(),
+        contacts: rec.contacts.len(),
+        flight_rms_m,
+        aim: AimCorrection::fit(&rec.shots),
+        shots: rec.shots.len(),
+    }
+}
+
+/// The flight model of `m`'s gravity with drag `kd` and Magnus `km`.
+fn flight(m: &BallModelConfig, kd: f64, km: f64) -> FlightModel {
+    FlightModel {
+        gravity_mps2: m.gravity_mps2,
+        drag_per_m: kd,
+        magnus: km,
+    }
+}
+
+/// Fits the drag to the serves' flights (no spin); their RMS position residual (m).
+fn fit_drag(rec: &Recording, start: &BallModelConfig, m: &mut BallModelConfig) -> f64 {
     let spinless: Vec<&[TruthSample]> = rec
         .flights
         .iter()
@@ -256,56 +312,57 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
         .map(|(f, _)| f.as_slice())
         .collect();
     let n_pts: usize = spinless.iter().map(|f| f.len() - 1).sum();
-    let fl = |kd: f64, km: f64| FlightModel {
-        gravity_mps2: g,
-        drag_per_m: kd,
-        magnus: km,
+    let residual = |m: &BallModelConfig, kd: f64| -> f64 {
+        spinless
+            .iter()
+            .map(|f| flight_residual(f, &flight(m, kd, 0.0), [0.0; 3]))
+            .sum()
     };
     if !spinless.is_empty() {
+        let mc = m.clone();
         m.drag_per_m = golden(
             0.4 * start.drag_per_m,
             1.6 * start.drag_per_m + 1e-3,
-            |kd| {
-                spinless
-                    .iter()
-                    .map(|f| flight_residual(f, &fl(kd, 0.0), [0.0; 3]))
-                    .sum()
-            },
+            |kd| residual(&mc, kd),
         );
     }
-    let flight_rms_m = if n_pts > 0 {
-        (spinless
-            .iter()
-            .map(|f| flight_residual(f, &fl(m.drag_per_m, 0.0), [0.0; 3]))
-            .sum::<f64>()
-            / n_pts as f64)
-            .sqrt()
+    if n_pts > 0 {
+        (residual(m, m.drag_per_m) / n_pts as f64).sqrt()
     } else {
         0.0
-    };
-    if !rec.bounces.is_empty() {
-        let err = |cv: f64, mu: f64| -> f64 {
-            let b = BounceModel {
-                restitution: cv,
-                friction: mu,
-                radius_m: m.ball_radius_m,
-            };
-            rec.bounces
-                .iter()
-                .map(|(v0, w0, v1)| {
-                    let (v, _) = b.apply(*v0, *w0);
-                    (v[0] - v1[0]).powi(2) + (v[1] - v1[1]).powi(2) + (v[2] - v1[2]).powi(2)
-                })
-                .sum()
-        };
-        for _ in 0..3 {
-            let mu = m.bounce_friction;
-            m.bounce_restitution = golden(0.4 * start.bounce_restitution, 1.0, |cv| err(cv, mu));
-            let cv = m.bounce_restitution;
-            m.bounce_friction = golden(0.0, 1.6 * start.bounce_friction + 0.05, |mu| err(cv, mu));
-        }
     }
-    // Magnus from flights after a bounce, spin from the fitted bounce model.
+}
+
+/// Fits the table bounce's restitution and friction, alternating three times.
+fn fit_bounce(rec: &Recording, start: &BallModelConfig, m: &mut BallModelConfig) {
+    if rec.bounces.is_empty() {
+        return;
+    }
+    let radius_m = m.ball_radius_m;
+    let err = |cv: f64, mu: f64| -> f64 {
+        let b = BounceModel {
+            restitution: cv,
+            friction: mu,
+            radius_m,
+        };
+        rec.bounces
+            .iter()
+            .map(|(v0, w0, v1)| {
+                let (v, _) = b.apply(*v0, *w0);
+                (v[0] - v1[0]).powi(2) + (v[1] - v1[1]).powi(2) + (v[2] - v1[2]).powi(2)
+            })
+            .sum()
+    };
+    for _ in 0..3 {
+        let mu = m.bounce_friction;
+        m.bounce_restitution = golden(0.4 * start.bounce_restitution, 1.0, |cv| err(cv, mu));
+        let cv = m.bounce_restitution;
+        m.bounce_friction = golden(0.0, 1.6 * start.bounce_friction + 0.05, |mu| err(cv, mu));
+    }
+}
+
+/// Fits Magnus to the flights after a bounce, their spin from the fitted bounce model.
+fn fit_magnus(rec: &Recording, start: &BallModelConfig, m: &mut BallModelConfig) {
     let bounce = BounceModel {
         restitution: m.bounce_restitution,
         friction: m.bounce_friction,
@@ -320,47 +377,42 @@ pub fn fit(rec: &Recording, start: &BallModelConfig) -> Calibration {
         })
         .collect();
     if !spun.is_empty() {
-        let kd = m.drag_per_m;
+        let (kd, mc) = (m.drag_per_m, m.clone());
         m.magnus = golden(0.0, 1.6 * start.magnus + 0.002, |km| {
             spun.iter()
-                .map(|(f, w)| flight_residual(f, &fl(kd, km), *w))
+                .map(|(f, w)| flight_residual(f, &flight(&mc, kd, km), *w))
                 .sum()
         });
     }
-    // Paddle (the model of `plan::rebound`): the relative normal velocity reversed and scaled
-    // by e; the relative tangential velocity loses 1 - k of the contact point's slip (the
-    // centre's tangential velocity plus the spin's `w x (-r n)`).
-    if !rec.contacts.is_empty() {
-        let r = m.ball_radius_m;
-        let (mut nn, mut nd, mut tn, mut td) = (0.0, 0.0, 0.0, 0.0);
-        for c in &rec.contacts {
-            let (vr, n, w) = (c.blade_vel, c.normal, c.spin_in);
-            let ri = [0, 1, 2].map(|i| c.vel_in[i] - vr[i]);
-            let ro = [0, 1, 2].map(|i| c.vel_out[i] - vr[i]);
-            let d = |a: V3| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
-            let (rin, ron) = (d(ri), d(ro));
-            nn += -ron * rin;
-            nd += rin * rin;
-            let spin_t = spin_slip(w, n, r);
-            let slip = [0, 1, 2].map(|i| ri[i] - rin * n[i] + spin_t[i]);
-            let lost = [0, 1, 2].map(|i| (ro[i] - ron * n[i]) - (ri[i] - rin * n[i]));
-            tn += -(lost[0] * slip[0] + lost[1] * slip[1] + lost[2] * slip[2]);
-            td += slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2];
-        }
-        if nd > 0.0 {
-            m.paddle_restitution = (nn / nd).clamp(0.0, 1.0);
-        }
-        if td > 0.0 {
-            m.paddle_tangential_retention = (1.0 - tn / td).clamp(0.0, 1.0);
-        }
+}
+
+/// Fits the paddle (the model of `plan::rebound`): the relative normal velocity reversed and
+/// scaled by e; the relative tangential velocity loses 1 - k of the contact point's slip (the
+/// centre's tangential velocity plus the spin's `w x (-r n)`).
+fn fit_paddle(rec: &Recording, m: &mut BallModelConfig) {
+    if rec.contacts.is_empty() {
+        return;
     }
-    Calibration {
-        model: m,
-        flights: rec.flights.len(),
-        bounces: rec.bounces.len(),
-        contacts: rec.contacts.len(),
-        flight_rms_m,
-        aim: AimCorrection::fit(&rec.shots),
-        shots: rec.shots.len(),
+    let r = m.ball_radius_m;
+    let (mut nn, mut nd, mut tn, mut td) = (0.0, 0.0, 0.0, 0.0);
+    for c in &rec.contacts {
+        let (vr, n, w) = (c.blade_vel, c.normal, c.spin_in);
+        let ri = [0, 1, 2].map(|i| c.vel_in[i] - vr[i]);
+        let ro = [0, 1, 2].map(|i| c.vel_out[i] - vr[i]);
+        let d = |a: V3| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
+        let (rin, ron) = (d(ri), d(ro));
+        nn += -ron * rin;
+        nd += rin * rin;
+        let spin_t = spin_slip(w, n, r);
+        let slip = [0, 1, 2].map(|i| ri[i] - rin * n[i] + spin_t[i]);
+        let lost = [0, 1, 2].map(|i| (ro[i] - ron * n[i]) - (ri[i] - rin * n[i]));
+        tn += -(lost[0] * slip[0] + lost[1] * slip[1] + lost[2] * slip[2]);
+        td += slip[0] * slip[0] + slip[1] * slip[1] + slip[2] * slip[2];
+    }
+    if nd > 0.0 {
+        m.paddle_restitution = (nn / nd).clamp(0.0, 1.0);
+    }
+    if td > 0.0 {
+        m.paddle_tangential_retention = (1.0 - tn / td).clamp(0.0, 1.0);
     }
 }

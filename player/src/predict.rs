@@ -101,6 +101,40 @@ pub fn predict_hit(
     )
 }
 
+/// Where inside the strike window the ball is struck on its step from `(p, v)` to `(p1, v1)`,
+/// as the fraction of the step: at the front plane `front_x` if the ball enters the window
+/// already falling, at its apex (vertical velocity through zero), or at once if it entered
+/// falling; None while it still rises.
+fn window_fraction(
+    (p, v): (V3, V3),
+    (p1, v1): (V3, V3),
+    front_x: f64,
+    entering: bool,
+) -> Option<f64> {
+    if entering && p[0] > front_x {
+        let a = (p[0] - front_x) / (p[0] - p1[0]);
+        (v[2] + a * (v1[2] - v[2]) <= 0.0).then_some(a)
+    } else if v[2] > 0.0 && v1[2] <= 0.0 {
+        Some(v[2] / (v[2] - v1[2]))
+    } else if entering && v[2] <= 0.0 {
+        Some(0.0)
+    } else {
+        None
+    }
+}
+
+/// Whether the step from `p` to `p1` crosses the net's plane `net_x` below its top `net_top`
+/// (ball centre heights) within `half_span_m` of the centre line.
+fn into_net(p: V3, p1: V3, net_x: f64, net_top: f64, half_span_m: f64) -> bool {
+    if (p[0] - net_x) * (p1[0] - net_x) > 0.0 || p[0] == p1[0] {
+        return false;
+    }
+    let a = (p[0] - net_x) / (p[0] - p1[0]);
+    let z = p[2] + a * (p1[2] - p[2]);
+    let y = p[1] + a * (p1[1] - p[1]);
+    z < net_top && y.abs() < half_span_m
+}
+
 /// Predicts the strike point inside the window of planes `window_x_m = [front, back]` (own
 /// frame, `front >= back`; the ball moves toward decreasing x): from the crossing of `front`,
 /// the first point where the ball stops rising (its apex), or the crossing of `back` if it
@@ -161,30 +195,12 @@ pub fn predict_strike(
             }
             let entering = !in_window;
             in_window = true;
-            let a = if entering && p[0] > front_x {
-                // The front crossing, if the ball is already falling there.
-                let a = (p[0] - front_x) / (p[0] - p1[0]);
-                (v[2] + a * (v1[2] - v[2]) <= 0.0).then_some(a)
-            } else if v[2] > 0.0 && v1[2] <= 0.0 {
-                // The apex: vertical velocity through zero.
-                Some(v[2] / (v[2] - v1[2]))
-            } else if entering && v[2] <= 0.0 {
-                Some(0.0)
-            } else {
-                None
-            };
-            if let Some(a) = a {
+            if let Some(a) = window_fraction((p, v), (p1, v1), front_x, entering) {
                 return Ok(between(t, a, (p, v), (p1, v1), w, own));
             }
         }
-        // The net: crossing its plane below its top.
-        if (p[0] - net_x) * (p1[0] - net_x) <= 0.0 && p[0] != p1[0] {
-            let a = (p[0] - net_x) / (p[0] - p1[0]);
-            let z = p[2] + a * (p1[2] - p[2]);
-            let y = p[1] + a * (p1[1] - p[1]);
-            if z < net_top && y.abs() < table.width_m / 2.0 + 0.1525 + r {
-                return Err(NoHit::Net);
-            }
+        if into_net(p, p1, net_x, net_top, table.width_m / 2.0 + 0.1525 + r) {
+            return Err(NoHit::Net);
         }
         // The plane.
         if p[0] > plane_x_m && p1[0] <= plane_x_m {

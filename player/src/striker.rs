@@ -531,8 +531,20 @@ impl Striker {
     }
 }
 
-impl Controller for Striker {
-    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+/// The strike the striker executes this step: the plan with its correction, if any.
+#[derive(Debug, Clone, Copy)]
+struct Strike {
+    /// Time to the strike (s).
+    tau_s: f64,
+    /// Blade position, velocity and normal at the strike (own frame).
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    normal: Vector3<f64>,
+}
+
+impl Striker {
+    /// The action between balls: the stance, the carriage at its ready position.
+    fn ready_action(&self) -> Action {
         let mut action = Action::hold(&self.stance);
         let ready = self.cfg.footwork.ready_m;
         action.base_target = [
@@ -540,39 +552,42 @@ impl Controller for Striker {
             ready[1].clamp(self.carriage_y[0], self.carriage_y[1]) as f32,
             0.0,
         ];
-        if !obs.in_play {
-            self.estimator.reset();
-            self.plan = None;
-            self.noise = None;
-            self.shot = None;
-            self.hand = None;
-            self.strike_x = None;
-            self.last_hit = None;
-            self.base_now = None;
-            for (q, &s) in self.q.iter_mut().zip(&self.stance) {
-                *q = s as f64;
-            }
-            self.q_strike.clone_from(&self.q);
-            self.ik_hand = None;
-            self.adjust = None;
-            return action;
+        action
+    }
+
+    /// Forgets the current ball, its plan and the IK warm starts (the ball is out of play).
+    fn reset_ball(&mut self) {
+        self.estimator.reset();
+        self.plan = None;
+        self.noise = None;
+        self.shot = None;
+        self.hand = None;
+        self.strike_x = None;
+        self.last_hit = None;
+        self.base_now = None;
+        for (q, &s) in self.q.iter_mut().zip(&self.stance) {
+            *q = s as f64;
         }
-        for s in mocap {
-            self.estimator.push(s.t_s, s.pos);
-        }
-        let base_now = [
-            obs.carriage[0] as f64,
-            obs.carriage[1] as f64,
-            obs.carriage[2] as f64,
-        ];
-        self.replan();
-        let t = obs.t_s;
-        let Some(plan) = self.plan else {
-            return action;
-        };
-        // Without a correction the plan is used as it is (bit for bit: stored matches replay).
-        let (t_strike_s, p_hit, v_r, normal) = match &self.adjust {
-            Some(a) => a.apply(&plan),
+        self.q_strike.clone_from(&self.q);
+        self.ik_hand = None;
+        self.adjust = None;
+    }
+
+    /// Ends the current plan after its follow-through.
+    fn end_plan(&mut self) {
+        self.plan = None;
+        self.noise = None;
+        self.shot = None;
+        self.hand = None;
+        self.strike_x = None;
+        self.adjust = None;
+    }
+
+    /// The strike of `plan` at time `t_s`, with the current correction (without one the plan
+    /// is used as it is, bit for bit: stored matches replay).
+    fn strike_of(&self, plan: &StrikePlan, t_s: f64) -> Strike {
+        let (t_strike_s, pos, vel, normal) = match &self.adjust {
+            Some(a) => a.apply(plan),
             None => (
                 plan.t_strike_s,
                 Vector3::from(plan.paddle_pos),
@@ -580,21 +595,21 @@ impl Controller for Striker {
                 Vector3::from(plan.paddle_normal),
             ),
         };
-        let tau = t_strike_s - t;
-        if tau < -self.cfg.follow_s {
-            self.plan = None;
-            self.noise = None;
-            self.shot = None;
-            self.hand = None;
-            self.strike_x = None;
-            self.adjust = None;
-            return action;
+        Strike {
+            tau_s: t_strike_s - t_s,
+            pos,
+            vel,
+            normal,
         }
-        let hand = self.choose_hand(p_hit.y, base_now[1], tau);
-        // Carriage: the rest blade position behind the strike point (the reach heuristic; for a
-        // backhand, `backhand_blade_y_m` to the forehand side of it), or, with
-        // `whole_chain_ik`, IK over the whole chain (carriage, waist, arm, wrist) at the strike
-        // pose started from it; a backhand keeps the carriage on the forehand side.
+    }
+
+    /// The carriage target for a strike with `hand`: the rest blade position behind the strike
+    /// point (the reach heuristic; for a backhand, `backhand_blade_y_m` to the forehand side of
+    /// it), or, with `whole_chain_ik`, IK over the whole chain (carriage, waist, arm, wrist) at
+    /// the strike pose started from it; a backhand keeps the carriage on the forehand side.
+    /// Recorded in the plan.
+    fn carriage_target(&mut self, strike: &Strike, hand: Hand) -> [f64; 3] {
+        let p_hit = strike.pos;
         let [y_lo, mut y_hi] = self.carriage_y;
         if hand == Hand::Backhand {
             y_hi = (p_hit.y - self.cfg.footwork.backhand_blade_y_m).clamp(y_lo, y_hi);
@@ -612,7 +627,7 @@ impl Controller for Striker {
                 [self.carriage_x[0], y_lo, -yaw],
                 [self.carriage_x[1], y_hi, yaw],
                 p_hit,
-                Some(normal),
+                Some(strike.normal),
                 self.normal_weight,
                 &self.lower,
                 &self.upper,
@@ -623,15 +638,21 @@ impl Controller for Striker {
             p.base_target = Some(base);
             p.forehand = hand == Hand::Forehand;
         }
-        action.base_target = [base[0] as f32, base[1] as f32, base[2] as f32];
-        // Blade path: along the racket velocity through the strike point, accelerating uniformly
-        // from rest over the approach (so the servo can follow) and decelerating after it.
+        base
+    }
+
+    /// Joint targets that move the blade along its path: along the racket velocity through the
+    /// strike point, accelerating uniformly from rest over the approach (so the servo can
+    /// follow) and decelerating after it; IK from the carriage's measured pose, plus the
+    /// velocity feedforward. Returns the servo-led time to the strike (s).
+    fn track_blade(&mut self, strike: &Strike, base_now: [f64; 3], action: &mut Action) -> f64 {
+        let (p_hit, v_r, normal) = (strike.pos, strike.vel, strike.normal);
         let speed = v_r.norm().max(1e-6);
         let approach = self
             .cfg
             .approach_s
             .min(2.0 * self.cfg.approach_m_max / speed);
-        let lead_tau = tau - self.cfg.servo_lead_s;
+        let lead_tau = strike.tau_s - self.cfg.servo_lead_s;
         let follow_s = self.cfg.follow_s;
         let path = |lead_tau: f64| {
             if lead_tau >= approach {
@@ -673,7 +694,11 @@ impl Controller for Striker {
                 action.joint_targets[j] = q.clamp(self.lower[j], self.upper[j]) as f32;
             }
         }
-        // Reference swing offsets, timed on the same clock.
+        lead_tau
+    }
+
+    /// Adds the hand's reference swing offsets, timed on the servo-led clock `lead_tau`.
+    fn add_swing(&mut self, hand: Hand, lead_tau: f64, action: &mut Action) {
         let (swing, idx) = &self.swings[usize::from(hand == Hand::Backhand)];
         let phase = swing.contact_phase - lead_tau / swing.duration_s;
         self.offsets.resize(swing.joints.len(), 0.0);
@@ -684,6 +709,38 @@ impl Controller for Striker {
                 action.joint_targets[j] = q.clamp(self.lower[j], self.upper[j]) as f32;
             }
         }
+    }
+}
+
+impl Controller for Striker {
+    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
+        let mut action = self.ready_action();
+        if !obs.in_play {
+            self.reset_ball();
+            return action;
+        }
+        for s in mocap {
+            self.estimator.push(s.t_s, s.pos);
+        }
+        let base_now = [
+            obs.carriage[0] as f64,
+            obs.carriage[1] as f64,
+            obs.carriage[2] as f64,
+        ];
+        self.replan();
+        let Some(plan) = self.plan else {
+            return action;
+        };
+        let strike = self.strike_of(&plan, obs.t_s);
+        if strike.tau_s < -self.cfg.follow_s {
+            self.end_plan();
+            return action;
+        }
+        let hand = self.choose_hand(strike.pos.y, base_now[1], strike.tau_s);
+        let base = self.carriage_target(&strike, hand);
+        action.base_target = [base[0] as f32, base[1] as f32, base[2] as f32];
+        let lead_tau = self.track_blade(&strike, base_now, &mut action);
+        self.add_swing(hand, lead_tau, &mut action);
         action
     }
 }

@@ -395,7 +395,7 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
     let b: Option<i64> = r.try_get("score_b")?;
     let match_id: String = r.try_get("match_id")?;
     let trajectories = r.try_get::<String, _>("trajectories")?;
-    let version = |c: &str| u32_col(&r, c);
+    let version = |c: &str| u32_col(r, c);
     Ok(MatchRow {
         spec: NewMatch {
             trajectories: json_column("match", &match_id, "trajectories", &trajectories)?,

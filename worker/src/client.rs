@@ -274,18 +274,7 @@ async fn session(
             continue;
         }
         let lease_ids: Vec<String> = lease.matches.iter().map(|m| m.lease_id.clone()).collect();
-        // Neural players' checkpoints, fetched once per hash into the cache.
-        let cache = crate::checkpoints::CheckpointCache::new(&cfg.cache_dir);
-        for side in lease.matches.iter().flat_map(|m| &m.sides) {
-            if let Some(v1::player_kind::Kind::Policy(p)) =
-                side.kind.as_ref().and_then(|k| k.kind.as_ref())
-                && let Err(e) = cache
-                    .fetch(&mut client, &cfg.token, &p.checkpoint_sha256)
-                    .await
-            {
-                tracing::warn!(sha = %p.checkpoint_sha256, error = %e, "checkpoint fetch failed");
-            }
-        }
+        let cache = fetch_checkpoints(&mut client, cfg, &lease.matches).await;
         // One batched server per policy for this round's arenas, when asked for.
         let nets = if cfg.batched_inference {
             crate::policy_nets(&lease.matches, &cache)
@@ -306,107 +295,12 @@ async fn session(
             .collect();
         drop(nets);
         // Heartbeat while the matches run.
-        let mut hb_client = client.clone();
-        let (hb_stop_tx, mut hb_stop) = tokio::sync::oneshot::channel::<()>();
-        let hb = {
-            let (worker_id, token) = (reg.worker_id.clone(), cfg.token.clone());
-            let every = Duration::from_millis(reg.heartbeat_interval_ms.max(100) as u64);
-            tokio::spawn(async move {
-                loop {
-                    tokio::select! {
-                        _ = &mut hb_stop => break,
-                        _ = tokio::time::sleep(every) => {
-                            let req = v1::HeartbeatRequest { worker_id: worker_id.clone(), lease_ids: lease_ids.clone() };
-                            if let Ok(r) = authed(req, &token)
-                                && let Err(e) = hb_client.heartbeat(r).await
-                            {
-                                tracing::warn!(error = %e, "heartbeat failed");
-                            }
-                        }
-                    }
-                }
-            })
-        };
+        let (hb_stop_tx, hb) = heartbeat(client.clone(), cfg, &reg, lease_ids);
         let mut lost: Option<Status> = None;
         for ((match_id, lease_id), t) in tasks {
-            // One match's panic is that match's failure, not the round's: the others still
-            // report, and the league is told, so it marks the match failed rather than
-            // replaying a deterministic panic on every worker.
-            let (outcome, spec) = match t.await {
-                Ok(done) => done,
-                Err(e) => {
-                    let why = match e.try_into_panic() {
-                        Ok(p) => format!("the match panicked: {}", panic_text(p.as_ref())),
-                        Err(e) => format!("the match task ended: {e}"),
-                    };
-                    tracing::error!(%match_id, reason = %why, "match failed");
-                    crate::metrics::METRICS.matches_failed.inc();
-                    let r = fail_report(&reg.worker_id, &match_id, &lease_id, &why);
-                    lost = report_failure(&mut client, &cfg.token, r).await.or(lost);
-                    continue;
-                }
-            };
-            match outcome {
-                Ok(played) => {
-                    let mut req = v1::ReportResultRequest {
-                        worker_id: reg.worker_id.clone(),
-                        match_id: spec.match_id.clone(),
-                        lease_id: spec.lease_id.clone(),
-                        arena_version: arena::ARENA_VERSION.into(),
-                        config_hash: spec.config_hash.clone(),
-                        ..Default::default()
-                    };
-                    let what = match played {
-                        Played::Match(o, chunks) => {
-                            if !chunks.is_empty() {
-                                upload(
-                                    &mut client,
-                                    &cfg.token,
-                                    &spec.match_id,
-                                    &spec.lease_id,
-                                    chunks,
-                                )
-                                .await;
-                            }
-                            let what = format!("score {:?}", o.score);
-                            req.score = o.score.to_vec();
-                            req.winner = o.winner;
-                            req.events = Some(o.events);
-                            req.sim_duration_s = o.sim_duration_s;
-                            req.config_hash = o.config_hash;
-                            what
-                        }
-                        Played::Eval(c) => {
-                            req.eval_counts = Some(c.to_proto());
-                            format!("evaluation job: {} valid of {} serves", c.valid, c.serves)
-                        }
-                    };
-                    match report(&mut client, &cfg.token, req).await {
-                        Ok(()) => {
-                            *done += 1;
-                            tracing::info!(match_id = %spec.match_id, result = %what, "reported");
-                        }
-                        Err(e) if waits_out(&e) => lost = Some(e),
-                        Err(e) => {
-                            tracing::warn!(match_id = %spec.match_id, error = %e, "report refused")
-                        }
-                    }
-                }
-                // Deterministic: the league marks it failed. A checkpoint that could not be
-                // fetched: the lease expires and the match goes back to the queue.
-                Err(e) if e.is_deterministic() => {
-                    tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; reported failed");
-                    let r = fail_report(
-                        &reg.worker_id,
-                        &spec.match_id,
-                        &spec.lease_id,
-                        &e.to_string(),
-                    );
-                    lost = report_failure(&mut client, &cfg.token, r).await.or(lost);
-                }
-                Err(e) => {
-                    tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; its lease will expire")
-                }
+            let ids = (match_id.as_str(), lease_id.as_str());
+            if let Some(e) = settle(&mut client, cfg, &reg.worker_id, ids, t.await, done).await {
+                lost = Some(e);
             }
         }
         let _ = hb_stop_tx.send(());
@@ -416,6 +310,157 @@ async fn session(
         }
     }
     Ok(())
+}
+
+/// Reports what became of one leased match: its result, or its failure when it panicked or
+/// cannot be played on any worker (a match that failed here only, such as one whose checkpoint
+/// could not be fetched, is left for its lease to expire). Counts a stored result in `done`;
+/// returns an error the next registration waits out, if one came.
+async fn settle(
+    client: &mut WorkerServiceClient<Channel>,
+    cfg: &WorkerConfig,
+    worker_id: &str,
+    (match_id, lease_id): (&str, &str),
+    joined: Result<(Result<Played, crate::PlayError>, v1::MatchSpec), tokio::task::JoinError>,
+    done: &mut u64,
+) -> Option<Status> {
+    // One match's panic is that match's failure, not the round's: the others still report,
+    // and the league is told, so it marks the match failed rather than replaying a
+    // deterministic panic on every worker.
+    let (outcome, spec) = match joined {
+        Ok(done) => done,
+        Err(e) => {
+            let why = match e.try_into_panic() {
+                Ok(p) => format!("the match panicked: {}", panic_text(p.as_ref())),
+                Err(e) => format!("the match task ended: {e}"),
+            };
+            tracing::error!(%match_id, reason = %why, "match failed");
+            crate::metrics::METRICS.matches_failed.inc();
+            let r = fail_report(worker_id, match_id, lease_id, &why);
+            return report_failure(client, &cfg.token, r).await;
+        }
+    };
+    match outcome {
+        Ok(played) => match report_played(client, cfg, worker_id, &spec, played).await {
+            Ok(true) => {
+                *done += 1;
+                None
+            }
+            Ok(false) => None,
+            Err(e) => Some(e),
+        },
+        // Deterministic: the league marks it failed. A checkpoint that could not be
+        // fetched: the lease expires and the match goes back to the queue.
+        Err(e) if e.is_deterministic() => {
+            tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; reported failed");
+            let r = fail_report(worker_id, &spec.match_id, &spec.lease_id, &e.to_string());
+            report_failure(client, &cfg.token, r).await
+        }
+        Err(e) => {
+            tracing::warn!(match_id = %spec.match_id, error = %e, "match could not be played; its lease will expire");
+            None
+        }
+    }
+}
+
+/// Fetches the leased matches' neural players' checkpoints, once per hash, into the cache (a
+/// failed fetch is logged: that match fails to build and its lease expires).
+async fn fetch_checkpoints(
+    client: &mut WorkerServiceClient<Channel>,
+    cfg: &WorkerConfig,
+    matches: &[v1::MatchSpec],
+) -> crate::checkpoints::CheckpointCache {
+    let cache = crate::checkpoints::CheckpointCache::new(&cfg.cache_dir);
+    for side in matches.iter().flat_map(|m| &m.sides) {
+        if let Some(v1::player_kind::Kind::Policy(p)) =
+            side.kind.as_ref().and_then(|k| k.kind.as_ref())
+            && let Err(e) = cache.fetch(client, &cfg.token, &p.checkpoint_sha256).await
+        {
+            tracing::warn!(sha = %p.checkpoint_sha256, error = %e, "checkpoint fetch failed");
+        }
+    }
+    cache
+}
+
+/// Heartbeats the leases every `reg.heartbeat_interval_ms` (at least 100 ms) until told to stop
+/// through the returned sender; a failed heartbeat is logged and the next one tried.
+fn heartbeat(
+    mut client: WorkerServiceClient<Channel>,
+    cfg: &WorkerConfig,
+    reg: &v1::RegisterResponse,
+    lease_ids: Vec<String>,
+) -> (
+    tokio::sync::oneshot::Sender<()>,
+    tokio::task::JoinHandle<()>,
+) {
+    let (stop_tx, mut stop) = tokio::sync::oneshot::channel::<()>();
+    let (worker_id, token) = (reg.worker_id.clone(), cfg.token.clone());
+    let every = Duration::from_millis(reg.heartbeat_interval_ms.max(100) as u64);
+    let task = tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = &mut stop => break,
+                _ = tokio::time::sleep(every) => {
+                    let req = v1::HeartbeatRequest { worker_id: worker_id.clone(), lease_ids: lease_ids.clone() };
+                    if let Ok(r) = authed(req, &token)
+                        && let Err(e) = client.heartbeat(r).await
+                    {
+                        tracing::warn!(error = %e, "heartbeat failed");
+                    }
+                }
+            }
+        }
+    });
+    (stop_tx, task)
+}
+
+/// Uploads a played match's trajectory chunks and reports its result (or an evaluation job's
+/// counts): true when it was stored, false when the league refused it (logged); `Err` only for
+/// a failure the next registration waits out (the session ends).
+async fn report_played(
+    client: &mut WorkerServiceClient<Channel>,
+    cfg: &WorkerConfig,
+    worker_id: &str,
+    spec: &v1::MatchSpec,
+    played: Played,
+) -> Result<bool, Status> {
+    let mut req = v1::ReportResultRequest {
+        worker_id: worker_id.to_string(),
+        match_id: spec.match_id.clone(),
+        lease_id: spec.lease_id.clone(),
+        arena_version: arena::ARENA_VERSION.into(),
+        config_hash: spec.config_hash.clone(),
+        ..Default::default()
+    };
+    let what = match played {
+        Played::Match(o, chunks) => {
+            if !chunks.is_empty() {
+                upload(client, &cfg.token, &spec.match_id, &spec.lease_id, chunks).await;
+            }
+            let what = format!("score {:?}", o.score);
+            req.score = o.score.to_vec();
+            req.winner = o.winner;
+            req.events = Some(o.events);
+            req.sim_duration_s = o.sim_duration_s;
+            req.config_hash = o.config_hash;
+            what
+        }
+        Played::Eval(c) => {
+            req.eval_counts = Some(c.to_proto());
+            format!("evaluation job: {} valid of {} serves", c.valid, c.serves)
+        }
+    };
+    match report(client, &cfg.token, req).await {
+        Ok(()) => {
+            tracing::info!(match_id = %spec.match_id, result = %what, "reported");
+            Ok(true)
+        }
+        Err(e) if waits_out(&e) => Err(e),
+        Err(e) => {
+            tracing::warn!(match_id = %spec.match_id, error = %e, "report refused");
+            Ok(false)
+        }
+    }
 }
 
 /// A report that a match could not be played, with its reason cut to

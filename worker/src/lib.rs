@@ -383,31 +383,9 @@ fn play_match_chunked(
     }
     let mut arena = Arena::new(cfg.clone(), spec.seed)?;
     let robot = arena.robot().clone();
-    let recorded = |i: usize| {
-        spec.trajectory_player_ids
-            .contains(&spec.sides[i].player_id)
-    };
-    let build = |i: usize| -> Result<Seat, PlayError> {
-        let seed = spec.seed.wrapping_mul(2) + i as u64;
-        let ps = player_spec_in(spec.sides[i].kind.as_ref(), cache)?;
-        let err = |e: PlayerError| PlayError::Spec(e.to_string());
-        if let PlayerSpec::Policy(p) = &ps {
-            let mut player = p.player(&robot, &cfg, seed).map_err(err)?;
-            if let Some(net) = nets.get(&p.sha256) {
-                player = player.served_by(net.clone());
-            }
-            if !recorded(i) {
-                return Ok(Seat::Other(Box::new(player)));
-            }
-            // A learner's side of a training match explores; its noise has its own seed.
-            let player = player.exploring(seed ^ EXPLORATION_SEED_SALT);
-            return Ok(Seat::Learning(Box::new(player)));
-        }
-        Ok(Seat::Other(ps.build(&robot, &cfg, seed).map_err(err)?))
-    };
-    let mut players = [build(0)?, build(1)?];
+    let mut players = seats(spec, cache, nets, &robot, &cfg)?;
     let mut recorders: Vec<Recorder> = (0..2)
-        .filter(|&i| recorded(i))
+        .filter(|&i| recorded(spec, i))
         .map(|i| {
             Recorder::new(
                 &spec.match_id,
@@ -420,9 +398,7 @@ fn play_match_chunked(
         })
         .collect();
     let probe = SignalProbe::new(&robot, &cfg);
-    let mut hasher = Sha256::new();
-    let (mut rallies, mut lets) = (0u32, 0u32);
-    let (mut contacts, mut valid) = ([0u32; 2], [0u32; 2]);
+    let mut tally = EventTally::default();
     while !arena.output().done {
         if arena.time_s() > MATCH_SIM_S_MAX {
             return Err(PlayError::TooLong(MATCH_SIM_S_MAX));
@@ -439,22 +415,7 @@ fn play_match_chunked(
         };
         let out = arena.step(&a)?;
         let observed = observe.is_some().then(|| out.events.clone());
-        for e in &out.events {
-            hasher.update(serde_json::to_string(e).unwrap_or_default().as_bytes());
-            match e.kind {
-                EventKind::Contact { player, .. } => contacts[player.index()] += 1,
-                EventKind::ValidReturn { player } => valid[player.index()] += 1,
-                _ => {}
-            }
-        }
-        let mut point: Option<usize> = None;
-        for r in &out.rallies {
-            rallies += 1;
-            match r.result {
-                RallyResult::Let { .. } => lets += 1,
-                RallyResult::Point { winner, .. } => point = Some(winner.index()),
-            }
-        }
+        let point = tally.add(out);
         if let Some(obs) = obs {
             for rec in &mut recorders {
                 let k = rec.side;
@@ -485,18 +446,94 @@ fn play_match_chunked(
     let outcome = MatchOutcome {
         score: score.total_points,
         winner,
-        events: v1::EventsSummary {
-            rallies,
-            lets,
-            contacts: contacts.to_vec(),
-            valid_returns: valid.to_vec(),
-            events_sha256: player::learned::hex(&hasher.finalize()),
-        },
+        events: tally.summary(),
         sim_duration_s: arena.time_s(),
         arena_version: arena::ARENA_VERSION.into(),
         config_hash: cfg.hash(),
     };
     Ok((outcome, chunks))
+}
+
+/// Whether side `i`'s trajectories go to a learner.
+fn recorded(spec: &v1::MatchSpec, i: usize) -> bool {
+    spec.trajectory_player_ids
+        .contains(&spec.sides[i].player_id)
+}
+
+/// Both sides' players: a policy is served by the worker's batched network when it has one,
+/// and explores (its noise seeded apart) on a side whose trajectories go to a learner.
+fn seats(
+    spec: &v1::MatchSpec,
+    cache: &checkpoints::CheckpointCache,
+    nets: &PolicyNets,
+    robot: &arena::robot::RobotModel,
+    cfg: &ArenaConfig,
+) -> Result<[Seat; 2], PlayError> {
+    let build = |i: usize| -> Result<Seat, PlayError> {
+        let seed = spec.seed.wrapping_mul(2) + i as u64;
+        let ps = player_spec_in(spec.sides[i].kind.as_ref(), cache)?;
+        let err = |e: PlayerError| PlayError::Spec(e.to_string());
+        if let PlayerSpec::Policy(p) = &ps {
+            let mut player = p.player(robot, cfg, seed).map_err(err)?;
+            if let Some(net) = nets.get(&p.sha256) {
+                player = player.served_by(net.clone());
+            }
+            if !recorded(spec, i) {
+                return Ok(Seat::Other(Box::new(player)));
+            }
+            // A learner's side of a training match explores; its noise has its own seed.
+            let player = player.exploring(seed ^ EXPLORATION_SEED_SALT);
+            return Ok(Seat::Learning(Box::new(player)));
+        }
+        Ok(Seat::Other(ps.build(robot, cfg, seed).map_err(err)?))
+    };
+    Ok([build(0)?, build(1)?])
+}
+
+/// The match's events as its summary counts them: rallies, lets, contacts and valid returns
+/// per side, and the SHA-256 of every event's JSON in order.
+#[derive(Default)]
+struct EventTally {
+    hasher: Sha256,
+    rallies: u32,
+    lets: u32,
+    contacts: [u32; 2],
+    valid: [u32; 2],
+}
+
+impl EventTally {
+    /// Counts one step's events and rallies; returns the side that won a point in it.
+    fn add(&mut self, out: &arena::StepOutput) -> Option<usize> {
+        for e in &out.events {
+            self.hasher
+                .update(serde_json::to_string(e).unwrap_or_default().as_bytes());
+            match e.kind {
+                EventKind::Contact { player, .. } => self.contacts[player.index()] += 1,
+                EventKind::ValidReturn { player } => self.valid[player.index()] += 1,
+                _ => {}
+            }
+        }
+        let mut point = None;
+        for r in &out.rallies {
+            self.rallies += 1;
+            match r.result {
+                RallyResult::Let { .. } => self.lets += 1,
+                RallyResult::Point { winner, .. } => point = Some(winner.index()),
+            }
+        }
+        point
+    }
+
+    /// The summary a result carries.
+    fn summary(self) -> v1::EventsSummary {
+        v1::EventsSummary {
+            rallies: self.rallies,
+            lets: self.lets,
+            contacts: self.contacts.to_vec(),
+            valid_returns: self.valid.to_vec(),
+            events_sha256: player::learned::hex(&self.hasher.finalize()),
+        }
+    }
 }
 
 #[cfg(test)]

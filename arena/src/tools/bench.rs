@@ -88,6 +88,28 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// Prints the per-phase times and the summary line of a report to stderr.
+fn print_summary(report: &Report) {
+    let p = &report.phase_us_per_physics_step;
+    eprintln!(
+        "phases (us per physics step, one thread): rapier {:.1}, forces {:.1}, referee {:.1}, mocap {:.1}, observe {:.1}; {} live dofs per humanoid",
+        p.rapier_us, p.forces_us, p.referee_us, p.mocap_us, p.observe_us, report.live_dofs
+    );
+    eprintln!(
+        "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3} ({:.3} with the trackers' {:.1} us per control step)",
+        report.robot,
+        report.config_hash,
+        report.threads,
+        report.arenas,
+        report.agent_steps_per_s,
+        report.arena_physics_steps_per_s,
+        report.bare_physics_steps_per_s,
+        report.overhead_ratio,
+        report.overhead_ratio_with_controllers,
+        report.controller_us_per_control_step
+    );
+}
+
 /// Runs the benchmark; `progress` prints one line per repetition to stderr.
 pub fn run(
     cfg: &ArenaConfig,
@@ -170,24 +192,7 @@ pub fn run(
         phase_us_per_physics_step: phases,
     };
     if progress {
-        let p = &report.phase_us_per_physics_step;
-        eprintln!(
-            "phases (us per physics step, one thread): rapier {:.1}, forces {:.1}, referee {:.1}, mocap {:.1}, observe {:.1}; {} live dofs per humanoid",
-            p.rapier_us, p.forces_us, p.referee_us, p.mocap_us, p.observe_us, report.live_dofs
-        );
-        eprintln!(
-            "robot {} config {} threads {} arenas {}: {:.0} agent steps/s, arena {:.0} vs bare {:.0} physics steps/s, overhead_ratio {:.3} ({:.3} with the trackers' {:.1} us per control step)",
-            report.robot,
-            report.config_hash,
-            threads,
-            n,
-            report.agent_steps_per_s,
-            arena_physics,
-            bare,
-            report.overhead_ratio,
-            report.overhead_ratio_with_controllers,
-            report.controller_us_per_control_step
-        );
+        print_summary(&report);
     }
     Ok(report)
 }

@@ -20,7 +20,7 @@ use serde::Serialize;
 use crate::estimate::{BallEstimate, EstimatorKind};
 use crate::model::{BallModel, TableGeometry};
 use crate::plan::plan_strike;
-use crate::predict::predict_strike;
+use crate::predict::{ShortBall, predict_strike};
 use crate::striker::{PlannerConfig, Striker};
 
 /// Horizons before impact at which prediction error is reported (s).
@@ -271,6 +271,75 @@ pub fn run_one(
     progress: bool,
 ) -> Result<EstimatorResult, String> {
     let arenas = (threads * 4).max(1);
+    let table = TableGeometry::from_arena(cfg);
+    let probe = Striker::new(
+        planner.clone(),
+        &Arena::new(cfg.clone(), 10_000)
+            .map_err(|e| e.to_string())?
+            .robot()
+            .clone(),
+        cfg,
+        0,
+    );
+    let [front_x, plane_x] = probe.strike_window_x_m();
+    let short = probe.short_ball();
+    let per_arena = serves.div_ceil(arenas);
+    let (recs, rally_recs) = play_serves(cfg, planner, arenas, threads, per_arena, progress)?;
+    let horizons = prediction_accuracy(cfg, &recs, &table, plane_x);
+    // The striker against the serve machine, and rallies.
+    let outcomes: Vec<arena::RallyOutcome> = recs
+        .iter()
+        .flat_map(|r| r.outcomes.iter().take(per_arena).copied())
+        .collect();
+    let n = outcomes.len().max(1) as f64;
+    let rate = |f: &dyn Fn(&arena::RallyOutcome) -> bool| {
+        outcomes.iter().filter(|o| f(o)).count() as f64 / n
+    };
+    let lets = outcomes
+        .iter()
+        .filter(|o| matches!(o.result, RallyResult::Let { .. }))
+        .count();
+    let points: Vec<u32> = outcomes
+        .iter()
+        .filter(|o| matches!(o.result, RallyResult::Point { .. }))
+        .map(|o| o.valid_returns[0] + o.valid_returns[1])
+        .collect();
+
+    let (plan_us, plan_us_p99) = planning_cost(planner, &recs, &table, [front_x, plane_x], short);
+    Ok(EstimatorResult {
+        estimator: planner.estimator.kind,
+        serves: outcomes.len(),
+        lets,
+        horizons,
+        contact_rate: rate(&|o| o.receiver_contact),
+        hit_rate_at_0_05: rate(&|o| o.receiver_min_dist_m <= 0.05),
+        hit_rate_at_0_12: rate(&|o| o.receiver_min_dist_m <= 0.12),
+        valid_return_rate: rate(&|o| o.receiver_valid_return),
+        rally_len_mean: if points.is_empty() {
+            0.0
+        } else {
+            points.iter().sum::<u32>() as f64 / points.len() as f64
+        },
+        rally_len_max: points.iter().copied().max().unwrap_or(0),
+        rallies: points.len(),
+        rally_len_hist: rally::histogram(&points),
+        balls: rally::rows(&rally_recs),
+        plan_us,
+        plan_us_p99,
+        ball_records: rally::records(&rally_recs),
+    })
+}
+
+/// Plays `per_arena` serves in each of `arenas` arenas (on `threads` threads) between
+/// strikers; each arena's serve and rally records.
+fn play_serves(
+    cfg: &ArenaConfig,
+    planner: &PlannerConfig,
+    arenas: usize,
+    threads: usize,
+    per_arena: usize,
+    progress: bool,
+) -> Result<(Vec<Recorder>, Vec<rally::RallyRecorder>), String> {
     let seeds: Vec<u64> = (0..arenas as u64).map(|i| 10_000 + i).collect();
     let mut batch = ArenaBatch::new(cfg, &seeds, threads).map_err(|e| e.to_string())?;
     let robot = batch.arenas[0].robot().clone();
@@ -282,8 +351,7 @@ pub fn run_one(
             ]
         })
         .collect();
-    let [front_x, plane_x] = strikers[0][0].strike_window_x_m();
-    let short = strikers[0][0].short_ball();
+    let [front_x, _] = strikers[0][0].strike_window_x_m();
     let mut recs: Vec<Recorder> = (0..arenas)
         .map(|_| Recorder {
             current: ServeLog::default(),
@@ -296,7 +364,6 @@ pub fn run_one(
         .map(|_| rally::RallyRecorder::default())
         .collect();
     let table = TableGeometry::from_arena(cfg);
-    let per_arena = serves.div_ceil(arenas);
     let started = Instant::now();
     let mut last_report = Instant::now();
     loop {
@@ -340,12 +407,23 @@ pub fn run_one(
         }
     }
 
-    // Prediction accuracy.
+    Ok((recs, rally_recs))
+}
+
+/// Prediction accuracy at each of [`HORIZONS_S`]: each prediction scored against the true
+/// crossing of its own strike plane (the strike point moves inside the window until it is
+/// locked), at the horizon to that crossing.
+fn prediction_accuracy(
+    cfg: &ArenaConfig,
+    recs: &[Recorder],
+    table: &TableGeometry,
+    plane_x: f64,
+) -> Vec<HorizonRow> {
     let truth_flight = FlightModel::from_config(&cfg.ball, cfg.physics.gravity_mps2);
     let truth_bounce = BounceModel::table(&cfg.table, &cfg.ball);
     let mut per_h: Vec<(usize, usize, Vec<f64>, Vec<f64>)> =
         HORIZONS_S.iter().map(|_| (0, 0, vec![], vec![])).collect();
-    for rec in &recs {
+    for rec in recs {
         for log in &rec.done {
             let Some(state) = log.truth else { continue };
             // Each prediction is scored against the true crossing of its own strike plane (the
@@ -355,7 +433,7 @@ pub fn run_one(
                 state,
                 &truth_flight,
                 &truth_bounce,
-                &table,
+                table,
                 cfg.ball.radius_m,
                 plane_x,
             );
@@ -390,7 +468,7 @@ pub fn run_one(
             }
         }
     }
-    let horizons = HORIZONS_S
+    HORIZONS_S
         .iter()
         .zip(per_h)
         .map(|(&h, (n, k, d, t))| HorizonRow {
@@ -401,28 +479,18 @@ pub fn run_one(
             pos_err_m: stats(d),
             time_err_s: stats(t),
         })
-        .collect();
+        .collect()
+}
 
-    // The striker against the serve machine, and rallies.
-    let outcomes: Vec<arena::RallyOutcome> = recs
-        .iter()
-        .flat_map(|r| r.outcomes.iter().take(per_arena).copied())
-        .collect();
-    let n = outcomes.len().max(1) as f64;
-    let rate = |f: &dyn Fn(&arena::RallyOutcome) -> bool| {
-        outcomes.iter().filter(|o| f(o)).count() as f64 / n
-    };
-    let lets = outcomes
-        .iter()
-        .filter(|o| matches!(o.result, RallyResult::Let { .. }))
-        .count();
-    let points: Vec<u32> = outcomes
-        .iter()
-        .filter(|o| matches!(o.result, RallyResult::Point { .. }))
-        .map(|o| o.valid_returns[0] + o.valid_returns[1])
-        .collect();
-
-    // Planning cost from recorded estimates.
+/// The planning cost (us per full re-plan: prediction and strike plan) over recorded
+/// estimates that lead to a hit prediction; its statistics and 99th percentile.
+fn planning_cost(
+    planner: &PlannerConfig,
+    recs: &[Recorder],
+    table: &TableGeometry,
+    window: [f64; 2],
+    short: Option<ShortBall>,
+) -> (Stats, f64) {
     let model = BallModel::new(&planner.model);
     let mut times = vec![];
     // Only estimates that lead to a hit prediction: a full re-plan (prediction and strike plan).
@@ -431,13 +499,12 @@ pub fn run_one(
         .flat_map(|r| r.estimates.iter())
         .take(ESTIMATES_TIMED_MAX)
     {
-        let window = [front_x, plane_x];
-        if predict_strike(e, &model, &table, window, short, true).is_err() {
+        if predict_strike(e, &model, table, window, short, true).is_err() {
             continue;
         }
         let t0 = Instant::now();
-        if let Ok(hit) = predict_strike(e, &model, &table, window, short, true) {
-            std::hint::black_box(plan_strike(&hit, &model, &table, &planner.plan, 0.006));
+        if let Ok(hit) = predict_strike(e, &model, table, window, short, true) {
+            std::hint::black_box(plan_strike(&hit, &model, table, &planner.plan, 0.006));
         }
         times.push(t0.elapsed().as_secs_f64() * 1e6);
     }
@@ -448,28 +515,7 @@ pub fn run_one(
         .copied()
         .unwrap_or(0.0);
 
-    Ok(EstimatorResult {
-        estimator: planner.estimator.kind,
-        serves: outcomes.len(),
-        lets,
-        horizons,
-        contact_rate: rate(&|o| o.receiver_contact),
-        hit_rate_at_0_05: rate(&|o| o.receiver_min_dist_m <= 0.05),
-        hit_rate_at_0_12: rate(&|o| o.receiver_min_dist_m <= 0.12),
-        valid_return_rate: rate(&|o| o.receiver_valid_return),
-        rally_len_mean: if points.is_empty() {
-            0.0
-        } else {
-            points.iter().sum::<u32>() as f64 / points.len() as f64
-        },
-        rally_len_max: points.iter().copied().max().unwrap_or(0),
-        rallies: points.len(),
-        rally_len_hist: rally::histogram(&points),
-        balls: rally::rows(&rally_recs),
-        plan_us: stats(times),
-        plan_us_p99: p99,
-        ball_records: rally::records(&rally_recs),
-    })
+    (stats(times), p99)
 }
 
 /// Runs the planner `base` once per estimator of `estimators` (the first is the summary's).

@@ -224,6 +224,14 @@ impl RallyRecorder {
         for e in events {
             self.event(e, arena, strikers);
         }
+        self.trace_plan(arena, strikers);
+    }
+
+    /// While the receiver has not touched the ball: its latest plan, the arm's reference and
+    /// measured blade each step, why nothing could be hit, and at the strike time the
+    /// carriage, the arm and the ball and blade positions.
+    fn trace_plan(&mut self, arena: &Arena, strikers: &[Striker; 2]) {
+        let out = arena.output();
         if let Some(b) = self.current.as_mut()
             && !b.contact
         {
