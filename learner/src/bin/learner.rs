@@ -244,34 +244,69 @@ fn train(a: &TrainArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let mut lines = Vec::new();
     let bytes = learner::train::train(&cfg, |l| {
-        eprintln!(
-            "[train] update {:>4}/{}  steps {:>8}  reward {:>8.3}  rallies {:>4} contact {:>5.1} % valid {:>5.1} %  stage {} tau {:.2} m  kl {:.4} (max {:.4}, {} epochs)  clip {:.2}  ev {:>5.2}  lr {:.1e}{}  {:.0} samples/s  ({:.0} s)",
-            l.update,
-            cfg.updates,
-            l.env_steps,
-            l.mean_reward,
-            l.rallies,
-            100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
-            100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
-            l.stage,
-            l.contact_tau_m,
-            l.kl,
-            l.kl_max,
-            l.epochs,
-            l.clip_fraction,
-            l.explained_variance,
-            l.lr_used,
-            l.predictor_mse
-                .map_or(String::new(), |m| format!("  predictor mse {m:.4} m^2")),
-            l.samples_per_s,
-            started.elapsed().as_secs_f64()
-        );
+        eprintln!("{}", progress_line(l, cfg.updates, started, true));
         lines.push(l.clone());
     })?;
-    learner::train::plot(&lines, &out.join("learning.png"))?;
+    finish_run(&lines, &bytes, &out, started)
+}
+
+/// One update's progress line. A per-step run also shows the mean reward, the curriculum's
+/// stage and tau, the ball predictor's error and samples/s; a strike-residual run counts its
+/// decisions and serves.
+fn progress_line(
+    l: &learner::train::UpdateLog,
+    updates: usize,
+    started: std::time::Instant,
+    per_step: bool,
+) -> String {
+    let pct = |n: u64| 100.0 * n as f64 / l.rallies.max(1) as f64;
+    let (head, stage, tail) = if per_step {
+        (
+            format!(
+                "steps {:>8}  reward {:>8.3}  rallies {:>4}",
+                l.env_steps, l.mean_reward, l.rallies
+            ),
+            format!("  stage {} tau {:.2} m", l.stage, l.contact_tau_m),
+            format!(
+                "{}  {:.0} samples/s",
+                l.predictor_mse
+                    .map_or(String::new(), |m| format!("  predictor mse {m:.4} m^2")),
+                l.samples_per_s
+            ),
+        )
+    } else {
+        (
+            format!("decisions {:>7}  serves {:>4}", l.env_steps, l.rallies),
+            String::new(),
+            String::new(),
+        )
+    };
+    format!(
+        "[train] update {:>4}/{updates}  {head} contact {:>5.1} % valid {:>5.1} %{stage}  kl {:.4} (max {:.4}, {} epochs)  clip {:.2}  ev {:>5.2}  lr {:.1e}{tail}  ({:.0} s)",
+        l.update,
+        pct(l.contacts),
+        pct(l.valid_returns),
+        l.kl,
+        l.kl_max,
+        l.epochs,
+        l.clip_fraction,
+        l.explained_variance,
+        l.lr_used,
+        started.elapsed().as_secs_f64()
+    )
+}
+
+/// Draws a run's learning curves to `learning.png` and prints where its policy is.
+fn finish_run(
+    lines: &[learner::train::UpdateLog],
+    bytes: &[u8],
+    out: &std::path::Path,
+    started: std::time::Instant,
+) -> Result<()> {
+    learner::train::plot(lines, &out.join("learning.png"))?;
     println!(
         "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
-        player::learned::sha256_hex(&bytes),
+        player::learned::sha256_hex(bytes),
         bytes.len(),
         out.display(),
         started.elapsed().as_secs_f64()
@@ -304,33 +339,10 @@ fn train_strike(
     let started = std::time::Instant::now();
     let mut lines = Vec::new();
     let bytes = learner::strike::train_strike(&cfg, |l| {
-        eprintln!(
-            "[train] update {:>4}/{}  decisions {:>7}  serves {:>4} contact {:>5.1} % valid {:>5.1} %  kl {:.4} (max {:.4}, {} epochs)  clip {:.2}  ev {:>5.2}  lr {:.1e}  ({:.0} s)",
-            l.update,
-            cfg.updates,
-            l.env_steps,
-            l.rallies,
-            100.0 * l.contacts as f64 / l.rallies.max(1) as f64,
-            100.0 * l.valid_returns as f64 / l.rallies.max(1) as f64,
-            l.kl,
-            l.kl_max,
-            l.epochs,
-            l.clip_fraction,
-            l.explained_variance,
-            l.lr_used,
-            started.elapsed().as_secs_f64()
-        );
+        eprintln!("{}", progress_line(l, cfg.updates, started, false));
         lines.push(l.clone());
     })?;
-    learner::train::plot(&lines, &out.join("learning.png"))?;
-    println!(
-        "policy {} ({} bytes) in {} after {:.0} s; curves in learning.png",
-        player::learned::sha256_hex(&bytes),
-        bytes.len(),
-        out.display(),
-        started.elapsed().as_secs_f64()
-    );
-    Ok(())
+    finish_run(&lines, &bytes, &out, started)
 }
 
 #[derive(clap::Args, Debug)]
