@@ -16,7 +16,7 @@ use worker::eval::{Counts, condition_in, evaluate};
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
     /// Players to evaluate, comma-separated: locally player kinds (idle, tracker, planner,
-    /// planner[:NOISE][+placed], policy:FILE for a checkpoint file); with --coordinator the league's player names or ids, optionally
+    /// `planner[:NOISE][+placed]`, policy:FILE for a checkpoint file); with --coordinator the league's player names or ids, optionally
     /// NAME@VERSION (default: the version the league follows).
     #[arg(long, default_value = "planner,tracker,idle")]
     pub players: String,

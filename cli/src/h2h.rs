@@ -16,7 +16,7 @@ use serde_json::json;
 /// `league h2h` arguments.
 #[derive(clap::Args, Debug, Clone)]
 pub struct H2hArgs {
-    /// The candidate (idle, tracker, planner[:NOISE][+placed], policy:FILE).
+    /// The candidate (idle, tracker, `planner[:NOISE][+placed]`, policy:FILE).
     #[arg(long)]
     pub a: String,
     /// The baseline.

@@ -9,7 +9,7 @@
 //! - [`h2h`]: paired head-to-head matches with the GSPRT (local).
 //! - [`replay`]: re-simulates a stored match and checks its events hash.
 //! - [`demo`]: a coordinator, two worker processes and four scripted players on one machine.
-//! - [`bench`]: results per second, GetRatings latency, matches per hour.
+//! - [`mod@bench`]: results per second, GetRatings latency, matches per hour.
 
 pub mod bench;
 pub mod demo;

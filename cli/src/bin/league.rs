@@ -59,7 +59,7 @@ enum Cmd {
         /// Unique name.
         #[arg(long)]
         name: String,
-        /// idle, tracker, planner[:NOISE][+placed] (placed shots), policy:FILE (a checkpoint file, uploaded) or
+        /// idle, tracker, `planner[:NOISE][+placed]` (placed shots), policy:FILE (a checkpoint file, uploaded) or
         /// policy:SHA256 (a checkpoint the league stores).
         #[arg(long)]
         kind: String,
