@@ -10,7 +10,7 @@ use sqlx::Row;
 
 use crate::{
     EvaluationStatus, MatchStatus, NewMatch, PromotionStatus, Store, StoreError, insert_match_rows,
-    sql_offset, u32_col,
+    sql_offset,
 };
 
 /// An evaluation to queue.
@@ -137,7 +137,7 @@ const EVALUATION_COLUMNS: &str = "SELECT e.evaluation_id AS evaluation_id, \
 
 /// A row of [`EVALUATION_COLUMNS`], decoded by column name.
 fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreError> {
-    let count = |c: &str| u32_col(r, c);
+    let count = |c: &str| r.try_get::<u32, _>(c);
     let jobs = count("jobs")?;
     let jobs_done = count("jobs_done")?;
     let counts: String = r.try_get("job_counts")?;
@@ -172,7 +172,7 @@ const PROMOTION_COLUMNS: &str = "SELECT promotion_id, player_id, candidate, incu
 
 /// A row of [`PROMOTION_COLUMNS`], decoded by column name.
 fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError> {
-    let count = |c: &str| u32_col(r, c);
+    let count = |c: &str| r.try_get::<u32, _>(c);
     let penta: String = r.try_get("pentanomial")?;
     let promotion_id: String = r.try_get("promotion_id")?;
     let pentanomial: [u64; 5] =
@@ -397,7 +397,7 @@ impl Store {
                         "version_b"
                     })?;
                     games.push(PromotionGame {
-                        pair: r.try_get::<i64, _>("promotion_pair")? as u32,
+                        pair: r.try_get::<u32, _>("promotion_pair")?,
                         candidate_won: won == i64::from(t.candidate),
                     });
                 }

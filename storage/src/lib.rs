@@ -19,7 +19,7 @@ use sha2::{Digest, Sha256};
 use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
-pub use vocab::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus};
+pub use vocab::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus, UnknownName};
 
 pub mod evals;
 pub mod reports;
@@ -354,11 +354,6 @@ const MATCH_COLUMNS: &str = "SELECT match_id, player_a, version_a, player_b, ver
     created_ms, finished_ms, rowid AS cursor, evaluation_id, eval_serves, promotion_id, \
     promotion_pair FROM matches";
 
-/// An unsigned 32-bit column (versions, counts) of a row, by name.
-pub(crate) fn u32_col(r: &sqlx::sqlite::SqliteRow, column: &str) -> Result<u32, StoreError> {
-    Ok(r.try_get::<i64, _>(column)? as u32)
-}
-
 /// A page offset as SQLite's `OFFSET` takes it (an offset past `i64::MAX` reads nothing).
 pub(crate) fn sql_offset(offset: u64) -> i64 {
     i64::try_from(offset).unwrap_or(i64::MAX)
@@ -369,7 +364,7 @@ pub(crate) fn sql_offset(offset: u64) -> i64 {
 fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<VersionRow, StoreError> {
     Ok(VersionRow {
         player_id: r.try_get("player_id")?,
-        version: r.try_get::<i64, _>("version")? as u32,
+        version: r.try_get::<u32, _>("version")?,
         checkpoint_sha256: r.try_get("checkpoint")?,
         created_ms: r.try_get("created_ms")?,
     })
@@ -382,20 +377,20 @@ fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
         name: r.try_get("name")?,
         role: r.try_get("role")?,
         kind_json: r.try_get("kind_json")?,
-        current_version: r.try_get::<i64, _>("current_version")? as u32,
-        retired: r.try_get::<i64, _>("retired")? != 0,
+        current_version: r.try_get::<u32, _>("current_version")?,
+        retired: r.try_get::<bool, _>("retired")?,
         created_ms: r.try_get("created_ms")?,
-        latest_version: r.try_get::<i64, _>("latest_version")? as u32,
+        latest_version: r.try_get::<u32, _>("latest_version")?,
     })
 }
 
 /// A row of [`MATCH_COLUMNS`].
 fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
-    let a: Option<i64> = r.try_get("score_a")?;
-    let b: Option<i64> = r.try_get("score_b")?;
+    let a: Option<u32> = r.try_get("score_a")?;
+    let b: Option<u32> = r.try_get("score_b")?;
     let match_id: String = r.try_get("match_id")?;
     let trajectories = r.try_get::<String, _>("trajectories")?;
-    let version = |c: &str| u32_col(r, c);
+    let version = |c: &str| r.try_get::<u32, _>(c);
     Ok(MatchRow {
         spec: NewMatch {
             trajectories: json_column("match", &match_id, "trajectories", &trajectories)?,
@@ -413,23 +408,23 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
             ) {
                 (Some(evaluation_id), _) => Purpose::Evaluation {
                     evaluation_id,
-                    serves: r.try_get::<Option<i64>, _>("eval_serves")?.unwrap_or(0) as u32,
+                    serves: r.try_get::<Option<u32>, _>("eval_serves")?.unwrap_or(0),
                 },
                 (None, Some(promotion_id)) => Purpose::Promotion {
                     promotion_id,
-                    pair: r.try_get::<Option<i64>, _>("promotion_pair")?.unwrap_or(0) as u32,
+                    pair: r.try_get::<Option<u32>, _>("promotion_pair")?.unwrap_or(0),
                 },
                 (None, None) => Purpose::Match,
             },
         },
         status: r.try_get("status")?,
-        score: a.zip(b).map(|(a, b)| [a as u32, b as u32]),
-        winner: r.try_get::<Option<i64>, _>("winner")?.map(|w| w as u8),
+        score: a.zip(b).map(|(a, b)| [a, b]),
+        winner: r.try_get::<Option<u8>, _>("winner")?,
         events_json: r.try_get("events_json")?,
         events_sha256: r.try_get("events_sha256")?,
         sim_duration_s: r.try_get("sim_duration_s")?,
         worker_id: r.try_get("lease_worker")?,
-        attempts: r.try_get::<i64, _>("attempts")? as u32,
+        attempts: r.try_get::<u32, _>("attempts")?,
         failure: r.try_get("failure")?,
         created_ms: r.try_get("created_ms")?,
         finished_ms: r.try_get("finished_ms")?,
@@ -899,7 +894,7 @@ impl Store {
         .fetch_optional(&self.pool)
         .await?;
         row.map(|r| {
-            let count = |c: &str| u32_col(&r, c);
+            let count = |c: &str| r.try_get::<u32, _>(c);
             Ok((
                 r.try_get("elo")?,
                 [count("games")?, count("wins")?, count("losses")?],
@@ -943,7 +938,7 @@ impl Store {
         let mut all = Vec::with_capacity(rows.len());
         for r in rows {
             all.push(RatingPoint {
-                version: u32::try_from(r.try_get::<i64, _>("version")?).unwrap_or(0),
+                version: r.try_get::<u32, _>("version")?,
                 match_id: r.try_get("match_id")?,
                 elo: r.try_get("elo")?,
                 time_ms: r.try_get("time_ms")?,
@@ -965,16 +960,14 @@ impl Store {
         let mut out: Vec<RatedResult> = Vec::new();
         for r in rows {
             let match_id: String = r.try_get("match_id")?;
-            let version = |c: &str| -> Result<u32, StoreError> {
-                Ok(u32::try_from(r.try_get::<i64, _>(c)?).unwrap_or(0))
-            };
+            let version = |c: &str| r.try_get::<u32, _>(c);
             let elo: f64 = r.try_get("elo")?;
             if out.last().is_none_or(|l| l.match_id != match_id) {
                 out.push(RatedResult {
                     match_id,
                     a: (r.try_get("player_a")?, version("version_a")?),
                     b: (r.try_get("player_b")?, version("version_b")?),
-                    winner: u8::try_from(r.try_get::<i64, _>("winner")?).unwrap_or(0),
+                    winner: r.try_get::<u8, _>("winner")?,
                     elo_after: Vec::with_capacity(2),
                 });
             }
@@ -998,10 +991,10 @@ impl Store {
                 Ok(WorkerRow {
                     worker_id: r.try_get("worker_id")?,
                     hostname: r.try_get("hostname")?,
-                    cores: u32::try_from(r.try_get::<i64, _>("cores")?).unwrap_or(0),
+                    cores: r.try_get::<u32, _>("cores")?,
                     arena_version: r.try_get("arena_version")?,
                     last_seen_ms: r.try_get("last_seen_ms")?,
-                    gone: r.try_get::<i64, _>("gone")? != 0,
+                    gone: r.try_get::<bool, _>("gone")?,
                 })
             })
             .collect()
@@ -1021,7 +1014,7 @@ impl Store {
         .await?;
         rows.into_iter()
             .map(|r| {
-                let count = |c: &str| u32_col(&r, c);
+                let count = |c: &str| r.try_get::<u32, _>(c);
                 Ok(RatingRow {
                     player_id: r.try_get("player_id")?,
                     version: count("version")?,
@@ -1044,11 +1037,11 @@ impl Store {
         .await?;
         rows.into_iter()
             .map(|r| {
-                let version = |c: &str| u32_col(&r, c);
+                let version = |c: &str| r.try_get::<u32, _>(c);
                 Ok((
                     (r.try_get("player_a")?, version("version_a")?),
                     (r.try_get("player_b")?, version("version_b")?),
-                    r.try_get::<i64, _>("winner")? as u8,
+                    r.try_get::<u8, _>("winner")?,
                 ))
             })
             .collect()
@@ -1411,7 +1404,7 @@ impl Store {
         .bind(since_ms)
         .fetch_one(&self.pool)
         .await?;
-        let u = |c: &str| -> Result<u64, StoreError> { Ok(r.try_get::<i64, _>(c)? as u64) };
+        let u = |c: &str| r.try_get::<u64, _>(c);
         Ok(StatusCounts {
             workers_alive: u("workers_alive")?,
             workers_gone: u("workers_gone")?,
@@ -1434,8 +1427,8 @@ impl Store {
         .fetch_one(&self.pool)
         .await?;
         Ok((
-            r.try_get::<i64, _>("cores")? as u64,
-            r.try_get::<i64, _>("pending")? as u64,
+            r.try_get::<u64, _>("cores")?,
+            r.try_get::<u64, _>("pending")?,
         ))
     }
 

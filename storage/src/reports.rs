@@ -138,14 +138,12 @@ impl ReportQueue {
     /// Queues a report and waits until its batch has committed.
     pub(crate) async fn submit(&self, r: Report) -> Result<ReportOutcome, StoreError> {
         let (tx, rx) = oneshot::channel();
-        self.tx.send((r, tx)).await.map_err(|_| StoreError::Batch {
+        let stopped = || StoreError::Batch {
             reason: "the result writer has stopped".into(),
             full: false,
-        })?;
-        rx.await.map_err(|_| StoreError::Batch {
-            reason: "the result writer has stopped".into(),
-            full: false,
-        })?
+        };
+        self.tx.send((r, tx)).await.map_err(|_| stopped())?;
+        rx.await.map_err(|_| stopped())?
     }
 }
 
