@@ -226,25 +226,24 @@ fn range(name: &str, r: Range) -> Result<(), ArenaError> {
 impl PhysicsConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let p = self;
-        pos("physics.dt_s", p.dt_s)?;
-        if p.dt_s > 0.01 {
+        pos("physics.dt_s", self.dt_s)?;
+        if self.dt_s > 0.01 {
             return Err(ArenaError::Config(format!(
                 "physics.dt_s {} is too coarse for a 40 mm ball (at most 0.01 s)",
-                p.dt_s
+                self.dt_s
             )));
         }
-        if p.substeps == 0 || p.substeps > 1000 {
+        if self.substeps == 0 || self.substeps > 1000 {
             return Err(ArenaError::Config(
                 "physics.substeps must be in 1..=1000".into(),
             ));
         }
-        if p.solver_iterations == 0 || p.solver_iterations > 64 {
+        if self.solver_iterations == 0 || self.solver_iterations > 64 {
             return Err(ArenaError::Config(
                 "physics.solver_iterations must be in 1..=64".into(),
             ));
         }
-        nonneg("physics.gravity_mps2", p.gravity_mps2)?;
+        nonneg("physics.gravity_mps2", self.gravity_mps2)?;
         Ok(())
     }
 }
@@ -252,16 +251,15 @@ impl PhysicsConfig {
 impl TableConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let t = self;
-        pos("table.length_m", t.length_m)?;
-        pos("table.width_m", t.width_m)?;
-        pos("table.height_m", t.height_m)?;
-        pos("table.net_height_m", t.net_height_m)?;
-        nonneg("table.net_overhang_m", t.net_overhang_m)?;
-        unit("table.bounce_restitution", t.bounce_restitution)?;
-        nonneg("table.bounce_friction", t.bounce_friction)?;
-        unit("table.net_restitution", t.net_restitution)?;
-        unit("table.floor_restitution", t.floor_restitution)?;
+        pos("table.length_m", self.length_m)?;
+        pos("table.width_m", self.width_m)?;
+        pos("table.height_m", self.height_m)?;
+        pos("table.net_height_m", self.net_height_m)?;
+        nonneg("table.net_overhang_m", self.net_overhang_m)?;
+        unit("table.bounce_restitution", self.bounce_restitution)?;
+        nonneg("table.bounce_friction", self.bounce_friction)?;
+        unit("table.net_restitution", self.net_restitution)?;
+        unit("table.floor_restitution", self.floor_restitution)?;
         Ok(())
     }
 }
@@ -269,15 +267,14 @@ impl TableConfig {
 impl BallConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let b = self;
-        pos("ball.radius_m", b.radius_m)?;
-        pos("ball.mass_kg", b.mass_kg)?;
-        nonneg("ball.drag_per_m", b.drag_per_m)?;
-        nonneg("ball.magnus", b.magnus)?;
-        unit("ball.paddle_restitution", b.paddle_restitution)?;
-        nonneg("ball.paddle_friction", b.paddle_friction)?;
-        unit("ball.body_restitution", b.body_restitution)?;
-        nonneg("ball.body_friction", b.body_friction)?;
+        pos("ball.radius_m", self.radius_m)?;
+        pos("ball.mass_kg", self.mass_kg)?;
+        nonneg("ball.drag_per_m", self.drag_per_m)?;
+        nonneg("ball.magnus", self.magnus)?;
+        unit("ball.paddle_restitution", self.paddle_restitution)?;
+        nonneg("ball.paddle_friction", self.paddle_friction)?;
+        unit("ball.body_restitution", self.body_restitution)?;
+        nonneg("ball.body_friction", self.body_friction)?;
         Ok(())
     }
 }
@@ -285,21 +282,20 @@ impl BallConfig {
 impl ServeConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let s = self;
-        range("serve.vx_mps", s.vx_mps)?;
-        range("serve.vy_mps", s.vy_mps)?;
-        range("serve.vz_mps", s.vz_mps)?;
-        if s.vx_mps[0] <= 0.0 {
+        range("serve.vx_mps", self.vx_mps)?;
+        range("serve.vy_mps", self.vy_mps)?;
+        range("serve.vz_mps", self.vz_mps)?;
+        if self.vx_mps[0] <= 0.0 {
             return Err(ArenaError::Config(
                 "serve.vx_mps must be > 0 (toward the receiver)".into(),
             ));
         }
-        nonneg("serve.launch_behind_end_m", s.launch_behind_end_m)?;
-        pos("serve.launch_height_m", s.launch_height_m)?;
-        nonneg("serve.launch_y_m", s.launch_y_m)?;
-        nonneg("serve.spin_radps", s.spin_radps)?;
-        pos("serve.interval_s", s.interval_s)?;
-        nonneg("serve.first_delay_s", s.first_delay_s)?;
+        nonneg("serve.launch_behind_end_m", self.launch_behind_end_m)?;
+        pos("serve.launch_height_m", self.launch_height_m)?;
+        nonneg("serve.launch_y_m", self.launch_y_m)?;
+        nonneg("serve.spin_radps", self.spin_radps)?;
+        pos("serve.interval_s", self.interval_s)?;
+        nonneg("serve.first_delay_s", self.first_delay_s)?;
         Ok(())
     }
 }
@@ -307,22 +303,21 @@ impl ServeConfig {
 impl MocapConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let m = self;
-        pos("mocap.rate_hz", m.rate_hz)?;
-        range("mocap.delay_s", m.delay_s)?;
-        if m.delay_s[0] < 0.0 || m.delay_s[1] > crate::mocap::DELAY_S_MAX {
+        pos("mocap.rate_hz", self.rate_hz)?;
+        range("mocap.delay_s", self.delay_s)?;
+        if self.delay_s[0] < 0.0 || self.delay_s[1] > crate::mocap::DELAY_S_MAX {
             return Err(ArenaError::Config(format!(
                 "mocap.delay_s must lie in [0, {}]",
                 crate::mocap::DELAY_S_MAX
             )));
         }
-        if m.rate_hz > crate::mocap::RATE_HZ_MAX {
+        if self.rate_hz > crate::mocap::RATE_HZ_MAX {
             return Err(ArenaError::Config(format!(
                 "mocap.rate_hz must be at most {}",
                 crate::mocap::RATE_HZ_MAX
             )));
         }
-        nonneg("mocap.noise_sigma_m", m.noise_sigma_m)?;
+        nonneg("mocap.noise_sigma_m", self.noise_sigma_m)?;
         Ok(())
     }
 }
@@ -330,8 +325,7 @@ impl MocapConfig {
 impl MatchRules {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let r = self;
-        match r.format {
+        match self.format {
             MatchFormat::Games { best_of, points } => {
                 if best_of == 0 || best_of % 2 == 0 || points == 0 {
                     return Err(ArenaError::Config(
@@ -347,13 +341,13 @@ impl MatchRules {
                 }
             }
         }
-        if r.serves_per_turn == 0 {
+        if self.serves_per_turn == 0 {
             return Err(ArenaError::Config(
                 "rules.serves_per_turn must be > 0".into(),
             ));
         }
-        pos("rules.rally_timeout_s", r.rally_timeout_s)?;
-        pos("rules.rolling_as_bounce_s", r.rolling_as_bounce_s)?;
+        pos("rules.rally_timeout_s", self.rally_timeout_s)?;
+        pos("rules.rolling_as_bounce_s", self.rolling_as_bounce_s)?;
         Ok(())
     }
 }
@@ -361,23 +355,25 @@ impl MatchRules {
 impl RobotConfig {
     /// Refuses a value outside its range, naming the field.
     pub fn validate(&self) -> Result<(), ArenaError> {
-        let rb = self;
-        if rb.name.is_empty() {
+        if self.name.is_empty() {
             return Err(ArenaError::Config("robot.name must name a robot".into()));
         }
-        nonneg("robot.anchor_behind_end_m", rb.anchor_behind_end_m)?;
-        range("robot.carriage_x_m", rb.carriage_x_m)?;
-        range("robot.carriage_y_m", rb.carriage_y_m)?;
-        range("robot.carriage_yaw_rad", rb.carriage_yaw_rad)?;
-        pos("robot.carriage_speed_mps_max", rb.carriage_speed_mps_max)?;
-        pos("robot.carriage_accel_mps2_max", rb.carriage_accel_mps2_max)?;
+        nonneg("robot.anchor_behind_end_m", self.anchor_behind_end_m)?;
+        range("robot.carriage_x_m", self.carriage_x_m)?;
+        range("robot.carriage_y_m", self.carriage_y_m)?;
+        range("robot.carriage_yaw_rad", self.carriage_yaw_rad)?;
+        pos("robot.carriage_speed_mps_max", self.carriage_speed_mps_max)?;
+        pos(
+            "robot.carriage_accel_mps2_max",
+            self.carriage_accel_mps2_max,
+        )?;
         pos(
             "robot.carriage_yaw_rate_radps_max",
-            rb.carriage_yaw_rate_radps_max,
+            self.carriage_yaw_rate_radps_max,
         )?;
         pos(
             "robot.carriage_yaw_accel_radps2_max",
-            rb.carriage_yaw_accel_radps2_max,
+            self.carriage_yaw_accel_radps2_max,
         )?;
         Ok(())
     }

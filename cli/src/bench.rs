@@ -567,10 +567,7 @@ pub async fn run(a: &BenchArgs) -> Result<()> {
 /// Waits (at most 120 s) until the background Bradley-Terry fit over the stored log has landed,
 /// as in a league that has been running (afterwards it refits at most a fifth of one core);
 /// the seconds waited.
-async fn wait_for_fit(
-    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
-    matches_stored: usize,
-) -> Result<f64> {
+async fn wait_for_fit(c: &mut crate::query::Client, matches_stored: usize) -> Result<f64> {
     let t = Instant::now();
     loop {
         let r = c
@@ -631,10 +628,7 @@ async fn report_results(url: &str, ca: Option<&str>, reporters: usize) -> Result
 }
 
 /// The median and 99th percentile of `calls` GetRatings calls (ms).
-async fn ratings_latency(
-    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
-    calls: usize,
-) -> Result<(f64, f64)> {
+async fn ratings_latency(c: &mut crate::query::Client, calls: usize) -> Result<(f64, f64)> {
     let mut lat = Vec::with_capacity(calls);
     for _ in 0..calls {
         let t = Instant::now();
@@ -648,7 +642,7 @@ async fn ratings_latency(
 
 /// Times every dashboard read `calls` times against the dashboard at `addr`.
 async fn time_dashboard(
-    c: &mut v1::league_service_client::LeagueServiceClient<tonic::transport::Channel>,
+    c: &mut crate::query::Client,
     addr: &str,
     ids: &[String],
     calls: usize,

@@ -11,11 +11,7 @@ use anyhow::{Context, Result};
 use league::config::LeagueConfig;
 use proto::v1;
 
-use crate::query::{admin, all_ratings, connect, parse_kind, ratings_table, status_line};
-use proto::v1::league_service_client as league_client;
-
-/// The coordinator's league client.
-type Client = league_client::LeagueServiceClient<tonic::transport::Channel>;
+use crate::query::{Client, admin, all_ratings, connect, parse_kind, ratings_table, status_line};
 
 /// `league demo` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -345,7 +341,7 @@ async fn start_learner(
     a: &DemoArgs,
     url: &str,
     cfg: &LeagueConfig,
-    c: &mut league_client::LeagueServiceClient<tonic::transport::Channel>,
+    c: &mut Client,
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<Result<learner::league::LeagueRunSummary>>> {
     let arena_cfg = crate::arena_config(a.arena_config.as_deref())?;

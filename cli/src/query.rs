@@ -6,6 +6,9 @@ use proto::v1::{self, league_service_client::LeagueServiceClient, player_kind::K
 use serde_json::json;
 use tonic::transport::Channel;
 
+/// A LeagueService client of a coordinator.
+pub type Client = LeagueServiceClient<Channel>;
+
 /// Where the coordinator is.
 #[derive(clap::Args, Debug, Clone)]
 pub struct Target {
@@ -26,21 +29,18 @@ pub struct Target {
 
 impl Target {
     /// A LeagueService client of this coordinator.
-    pub async fn connect(&self) -> Result<LeagueServiceClient<Channel>> {
+    pub async fn connect(&self) -> Result<Client> {
         connect_with(&self.coordinator, &self.tls).await
     }
 }
 
 /// A LeagueService client, with the TLS files the environment names.
-pub async fn connect(url: &str) -> Result<LeagueServiceClient<Channel>> {
+pub async fn connect(url: &str) -> Result<Client> {
     connect_with(url, &proto::ClientTls::from_env()).await
 }
 
 /// A LeagueService client, with these TLS files.
-pub async fn connect_with(
-    url: &str,
-    tls: &proto::ClientTls,
-) -> Result<LeagueServiceClient<Channel>> {
+pub async fn connect_with(url: &str, tls: &proto::ClientTls) -> Result<Client> {
     let ch = proto::endpoint_with_tls(url, tls)
         .with_context(|| format!("coordinator URL {url}"))?
         .connect()
@@ -100,9 +100,7 @@ pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
 }
 
 /// Every rating, across pages.
-pub async fn all_ratings(
-    c: &mut LeagueServiceClient<Channel>,
-) -> Result<(Vec<v1::Rating>, i64, u64)> {
+pub async fn all_ratings(c: &mut Client) -> Result<(Vec<v1::Rating>, i64, u64)> {
     let (mut out, mut token) = (Vec::new(), String::new());
     loop {
         let r = c
@@ -122,10 +120,7 @@ pub async fn all_ratings(
 }
 
 /// Every player (and every version of each), across pages.
-pub async fn all_players(
-    c: &mut LeagueServiceClient<Channel>,
-    include_retired: bool,
-) -> Result<v1::ListPlayersResponse> {
+pub async fn all_players(c: &mut Client, include_retired: bool) -> Result<v1::ListPlayersResponse> {
     proto::all_players(c, include_retired)
         .await
         .map_err(status_err)
@@ -133,7 +128,7 @@ pub async fn all_players(
 
 /// Every stored evaluation of a player (empty: all) and version (0: all), across pages.
 pub async fn all_evaluations(
-    c: &mut LeagueServiceClient<Channel>,
+    c: &mut Client,
     player_id: String,
     version: u32,
 ) -> Result<Vec<v1::Evaluation>> {
@@ -158,10 +153,7 @@ pub async fn all_evaluations(
 }
 
 /// Every promotion test of a player (empty: all), across pages.
-pub async fn all_promotions(
-    c: &mut LeagueServiceClient<Channel>,
-    player_id: String,
-) -> Result<Vec<v1::Promotion>> {
+pub async fn all_promotions(c: &mut Client, player_id: String) -> Result<Vec<v1::Promotion>> {
     let (mut out, mut token) = (Vec::new(), String::new());
     loop {
         let r = c

@@ -349,8 +349,8 @@ impl Default for SchedulerConfig {
 
 impl SchedulerConfig {
     /// Matchmaking settings of a role (an exploiter's, or the main players' for every other).
-    pub fn role(&self, role: vocab::PlayerRole) -> RoleConfig {
-        if role == vocab::PlayerRole::Exploiter {
+    pub fn role(&self, role: storage::PlayerRole) -> RoleConfig {
+        if role == storage::PlayerRole::Exploiter {
             RoleConfig {
                 weighting: self.exploiter_weighting.into(),
                 self_play_share: self.exploiter_self_play_share,

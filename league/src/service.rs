@@ -232,7 +232,7 @@ impl LeagueService for LeagueApi {
         } else {
             r.role
                 .parse()
-                .map_err(|e: vocab::UnknownName| Status::invalid_argument(e.to_string()))?
+                .map_err(|e: storage::UnknownName| Status::invalid_argument(e.to_string()))?
         };
         let player_id = format!(
             "p-{}",

@@ -278,7 +278,7 @@ pub async fn run(
         }
         let (at, timing) = ((update, env_steps), (rollout_s, update_s));
         let versions = (at_version, published);
-        let line = update_line(cfg, at, timing, &f, &stats, &dropped, versions);
+        let line = update_line(cfg, at, timing, f, &stats, &dropped, versions);
         log.write(&line)?;
         progress(&line);
     }
@@ -300,7 +300,7 @@ fn update_line(
     cfg: &LeagueLearnConfig,
     (update, env_steps): (usize, u64),
     (rollout_s, update_s): (f64, f64),
-    f: &Filled,
+    f: Filled,
     stats: &crate::ppo::UpdateStats,
     dropped: &Dropped,
     (version, published): (u32, Option<u32>),
@@ -323,7 +323,7 @@ fn update_line(
             stats,
         ),
         version,
-        samples_by_version: f.by_version.clone(),
+        samples_by_version: f.by_version,
         dropped_stale_chunks: dropped.stale,
         dropped_foreign_chunks: dropped.foreign,
         published,

@@ -681,7 +681,7 @@ impl Ppo {
             for (minibatch, idx) in order.chunks(mb).enumerate() {
                 model = self
                     .minibatch_step(model, batch, &targets, idx, &mut stats, device)
-                    .map_err(|()| PpoError::Diverged { epoch, minibatch })?;
+                    .ok_or(PpoError::Diverged { epoch, minibatch })?;
                 batches += 1.0;
             }
             stats.epochs = epoch + 1;
@@ -705,7 +705,7 @@ impl Ppo {
     /// One gradient step on the minibatch `idx`: the clipped surrogate weighted by the
     /// behaviour weights, the (optionally clipped) value loss in the critic's units, the
     /// entropy bonus; the gradient clipped by its global norm. Adds the step's losses to
-    /// `stats`; a non-finite loss is refused before the step (`Err`).
+    /// `stats`; a non-finite loss is refused before the step (None).
     fn minibatch_step(
         &mut self,
         model: ActorCritic,
@@ -714,7 +714,7 @@ impl Ppo {
         idx: &[usize],
         stats: &mut UpdateStats,
         device: &Device,
-    ) -> Result<ActorCritic, ()> {
+    ) -> Option<ActorCritic> {
         let c = &self.cfg;
         let (od, ad, b) = (batch.obs_dim, batch.act_dim, idx.len());
         let obs = tensor2(gather(&batch.obs, idx, od), b, od, device);
@@ -747,7 +747,7 @@ impl Ppo {
             - entropy.clone().mul_scalar(c.entropy_coef);
         let loss_value: f32 = loss.clone().into_scalar();
         if !loss_value.is_finite() {
-            return Err(());
+            return None;
         }
         let clipped: f32 = (ratio.detach() - 1.0)
             .abs()
@@ -762,7 +762,7 @@ impl Ppo {
         stats.value_loss += value_loss.into_scalar::<f32>();
         stats.entropy += entropy.into_scalar::<f32>();
         stats.clip_fraction += clipped;
-        Ok(model)
+        Some(model)
     }
 
     /// The adaptive rate (rsl_rl's factors and band), from the update's own KL over the whole

@@ -22,7 +22,7 @@ use anyhow::Context;
 use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, RallyResult};
 use burn::prelude::*;
-use player::learned::{Checkpoint, ObsNorm, PolicyPlayer, PolicySpec, sha256_hex};
+use player::learned::{Checkpoint, ObsNorm, PolicyPlayer, PolicySpec, PolicyStep, sha256_hex};
 use player::signals::ReceivedCounts;
 use rayon::prelude::*;
 
@@ -63,16 +63,10 @@ pub struct StrikeTrainConfig {
     pub save_every: usize,
 }
 
-/// One decision and what came of it.
+/// One decision (what the exploring player did, raw features included) and its reward.
 #[derive(Debug, Clone)]
 struct Sample {
-    /// Raw features (before normalisation).
-    raw: Vec<f32>,
-    obs: Vec<f32>,
-    action: Vec<f32>,
-    mean: Vec<f32>,
-    log_prob: f32,
-    value: f32,
+    step: PolicyStep,
     reward: f32,
 }
 
@@ -97,7 +91,7 @@ fn play_arena(
             .exploring(seed.wrapping_mul(31).wrapping_add(k)))
     };
     let mut players = [build(0)?, build(1)?];
-    let mut pending: [Option<Sample>; 2] = [None, None];
+    let mut pending: [Option<PolicyStep>; 2] = [None, None];
     let mut out = ArenaRollout::default();
     let mut played = 0u32;
     while played < serves {
@@ -112,17 +106,9 @@ fn play_arena(
         ];
         // A side's first decision of a rally: the receiver's is the one for the serve (a
         // rally goes on after the return; later decisions earn no sample).
-        for k in 0..2 {
-            if let (Some(s), None) = (players[k].last_step(), &pending[k]) {
-                pending[k] = Some(Sample {
-                    raw: s.raw.clone(),
-                    obs: s.obs.clone(),
-                    action: s.action.clone(),
-                    mean: s.mean.clone(),
-                    log_prob: s.log_prob,
-                    value: s.value,
-                    reward: 0.0,
-                });
+        for (p, player) in pending.iter_mut().zip(&players) {
+            if p.is_none() {
+                *p = player.last_step().cloned();
             }
         }
         let step = arena.step(&a)?;
@@ -140,13 +126,13 @@ fn play_arena(
             out.counts.serves += 1;
             out.counts.contacts += u64::from(r.receiver_contact);
             out.counts.valid_returns += u64::from(r.receiver_valid_return);
-            if let Some(mut s) = decided {
-                s.reward = if r.receiver_valid_return {
+            if let Some(step) = decided {
+                let reward = if r.receiver_valid_return {
                     VALID_RETURN_REWARD
                 } else {
                     0.0
                 };
-                out.samples.push(s);
+                out.samples.push(Sample { step, reward });
             }
         }
     }
@@ -178,7 +164,7 @@ fn rollout(
 /// The samples as a PPO batch: one-step episodes, so advantage = reward - value.
 fn batch_of(samples: &[Sample], spec: &PolicySpec, log_std: &[f32]) -> anyhow::Result<Batch> {
     let mut b = Batch::new(spec.obs_dim, spec.act_dim);
-    for s in samples {
+    for Sample { step: s, reward } in samples {
         b.push_segment(
             &Segment {
                 obs: &s.obs,
@@ -187,7 +173,7 @@ fn batch_of(samples: &[Sample], spec: &PolicySpec, log_std: &[f32]) -> anyhow::R
                 log_std,
                 log_probs: &[s.log_prob],
                 values: &[s.value],
-                rewards: &[s.reward],
+                rewards: &[*reward],
                 dones: &[true],
                 last_value: 0.0,
             },
@@ -226,7 +212,7 @@ pub fn train_strike(
     );
     let mut norm = ObsNorm::new(spec.obs_dim);
     for s in &fit.samples {
-        norm.update(&s.raw);
+        norm.update(&s.step.raw);
     }
     ckpt.norm = norm;
     tracing::info!(

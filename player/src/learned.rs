@@ -67,15 +67,18 @@ pub fn hierarchical_obs(obs: &Observation, striker: &Striker, base: &Action, out
 }
 
 /// The strike-residual family decides its correction at the first control step of an incoming
-/// ball whose planned strike is at most this far ahead (s): late enough for the estimate of
-/// the ball to have settled (the EKF's error falls over the ball's first 0.3 s of flight,
-/// docs/results/planner.md), early enough for the approach (`PlannerConfig::approach_s`) to
-/// follow the corrected path. A plan first made later is decided at once.
+/// ball whose planned strike is at most this far ahead (s): late enough for the plan to have
+/// settled (the planner's strike-point prediction is 1.02 cm median / 2.21 cm p95 off at 0.3 s
+/// before the strike, against 2.79 / 8.79 cm at 0.5 s; docs/results/planner.md), early enough
+/// for the approach (`PlannerConfig::approach_s`) to follow the corrected path. A plan first
+/// made later is decided at once.
 pub const STRIKE_DECIDE_TAU_S: f64 = 0.3;
 /// Strike-residual action scales per unit of action (each action clamped to [-1, 1]): blade
-/// position (m), blade velocity (m/s), normal yaw and pitch (rad), strike time (s). Chosen
-/// at about twice the planner's measured errors at the strike (docs/results/planner.md:
-/// contact-time error within 10 ms, landing spread of 0.2-0.3 m at 3-5 m/s outgoing).
+/// position (m), blade velocity (m/s), normal yaw and pitch (rad), strike time (s). Chosen to
+/// cover the planner's measured errors at the strike (docs/results/planner.md, serves): the
+/// strike point's p95 prediction error at 0.3 s (2.2 cm), the outgoing speed ratio's p10-p90
+/// (0.90-1.06, about 0.3 m/s at 4 m/s), twice the outgoing yaw and elevation errors' p10-p90
+/// (about 2-3 degrees, 0.05 rad), the contact-time error's median (9 ms).
 pub const STRIKE_SCALES: [f64; 9] = [0.03, 0.03, 0.03, 0.3, 0.3, 0.3, 0.1, 0.1, 0.01];
 /// Actions of the strike-residual family.
 pub const STRIKE_ACT_LEN: usize = STRIKE_SCALES.len();
@@ -628,6 +631,9 @@ impl Checkpoint {
 /// around the default pose (flat).
 pub struct PolicyPlayer {
     striker: Option<Striker>,
+    /// The strike-residual family: one decision per ball instead of a residual per step (the
+    /// spec's family, read once rather than on every step).
+    per_ball: bool,
     stance: Vec<f32>,
     ckpt: Checkpoint,
     device: Device,
@@ -695,6 +701,7 @@ impl PolicyPlayer {
                 .spec
                 .uses_striker()
                 .then(|| Striker::new(PlannerConfig::default(), robot, arena, seed)),
+            per_ball: ckpt.spec.strike_family(),
             stance: robot.stance(),
             device: ckpt.model.log_std().device(),
             ckpt,
@@ -880,7 +887,7 @@ impl PolicyPlayer {
 
 impl Controller for PolicyPlayer {
     fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
-        if self.ckpt.spec.strike_family() {
+        if self.per_ball {
             return self.act_strike(obs, mocap);
         }
         let mut x = Vec::new();

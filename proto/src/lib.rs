@@ -104,7 +104,7 @@ pub const TLS_CLIENT_KEY_ENV: &str = "LEAGUE_TLS_CLIENT_KEY";
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct ClientTls {
     /// CA certificates (PEM) to trust for an `https://` coordinator, besides the public roots.
-    #[cfg_attr(feature = "clap", arg(long, env = "LEAGUE_TLS_CA"))]
+    #[cfg_attr(feature = "clap", arg(long, env = TLS_CA_ENV))]
     pub ca: Option<std::path::PathBuf>,
     /// Client certificate (PEM) for a coordinator that requires one (mutual TLS).
     #[cfg_attr(
@@ -112,7 +112,7 @@ pub struct ClientTls {
         arg(
             long = "client-cert",
             value_name = "CLIENT_CERT",
-            env = "LEAGUE_TLS_CLIENT_CERT",
+            env = TLS_CLIENT_CERT_ENV,
             requires = "key"
         )
     )]
@@ -123,7 +123,7 @@ pub struct ClientTls {
         arg(
             long = "client-key",
             value_name = "CLIENT_KEY",
-            env = "LEAGUE_TLS_CLIENT_KEY",
+            env = TLS_CLIENT_KEY_ENV,
             requires = "cert"
         )
     )]

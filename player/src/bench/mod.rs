@@ -272,15 +272,9 @@ pub fn run_one(
 ) -> Result<EstimatorResult, String> {
     let arenas = (threads * 4).max(1);
     let table = TableGeometry::from_arena(cfg);
-    let probe = Striker::new(
-        planner.clone(),
-        &Arena::new(cfg.clone(), 10_000)
-            .map_err(|e| e.to_string())?
-            .robot()
-            .clone(),
-        cfg,
-        0,
-    );
+    // The strike window and short-ball rule come from the config and robot alone.
+    let robot = arena::robot::RobotModel::load(&cfg.robot.name).map_err(|e| e.to_string())?;
+    let probe = Striker::new(planner.clone(), &robot, cfg, 0);
     let [front_x, plane_x] = probe.strike_window_x_m();
     let short = probe.short_ball();
     let per_arena = serves.div_ceil(arenas);
