@@ -11,7 +11,12 @@ use anyhow::{Context, Result};
 use league::config::LeagueConfig;
 use proto::v1;
 
-use crate::query::{Client, admin, all_ratings, connect, parse_kind, ratings_table, status_line};
+use player::learned::PolicyFamily;
+
+use crate::query::{
+    Client, admin, all_promotions, all_ratings, connect, parse_kind, promotions_table,
+    ratings_table, status_line,
+};
 
 /// `league demo` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -28,6 +33,9 @@ pub struct DemoArgs {
     /// Stop after this many matches are done (0 = run until Ctrl-C).
     #[arg(long, default_value_t = 0)]
     pub matches: u64,
+    /// Stop after this many seconds of wall time (0 = run until Ctrl-C).
+    #[arg(long, default_value_t = 0)]
+    pub duration_s: u64,
     /// Seconds between leaderboards.
     #[arg(long, default_value_t = 10)]
     pub every_s: u64,
@@ -41,25 +49,51 @@ pub struct DemoArgs {
     /// Print the final leaderboard as one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
-    /// Also train a learning player through the league: a hierarchical policy ("learner")
-    /// joins the pool and a learner in this process PPO-updates it from its training matches,
-    /// publishing versions that are rated against the scripted anchors; at the end
-    /// `elo-versions.png` plots its Elo per version.
+    /// Also train a learning player through the league: a policy ("learner") joins the pool
+    /// and a learner in this process PPO-updates it from its training matches, publishing
+    /// versions that the league tests for promotion (GSPRT against the version it follows)
+    /// and rates against the scripted anchors; at the end `elo-versions.png` plots its Elo
+    /// per version and the promotion tests are listed.
     #[arg(long)]
     pub learn: bool,
-    /// The learning player's starting checkpoint (default: a fresh hierarchical policy, which
-    /// plays as the planner, with its normaliser fitted to the planner's play).
+    /// The learning player's family: hierarchical (per-step residuals on the striker's
+    /// targets) or strike-residual (one correction of the striker's strike per ball, rewarded
+    /// by the referee's valid return of that ball).
+    #[arg(long, default_value = "hierarchical", value_parser = learn_family)]
+    pub learn_family: PolicyFamily,
+    /// The learning player's starting checkpoint (default: a fresh policy of the family,
+    /// which plays as the planner, with its normaliser fitted to the planner's play).
     #[arg(long)]
     pub learn_checkpoint: Option<PathBuf>,
     /// PPO updates before the learner stops (0: until the demo stops).
     #[arg(long, default_value_t = 0)]
     pub learn_updates: usize,
-    /// Samples per PPO update.
-    #[arg(long, default_value_t = 4_096)]
-    pub samples_per_update: usize,
+    /// Samples per PPO update (default: 4,096 control steps for the hierarchical family,
+    /// 256 balls for strike-residual, as `learner train` uses 32 arenas x 8 serves).
+    #[arg(long)]
+    pub samples_per_update: Option<usize>,
     /// Publish a version every this many updates.
     #[arg(long, default_value_t = 2)]
     pub publish_every: usize,
+}
+
+/// `--learn-family`: the families a league learner trains (per-step hierarchical PPO, or the
+/// strike-residual bandit); the flat families train locally only (`learner train`).
+fn learn_family(s: &str) -> Result<PolicyFamily, String> {
+    let f: PolicyFamily = s.parse().map_err(|e| format!("{e}"))?;
+    match f {
+        PolicyFamily::Hierarchical | PolicyFamily::StrikeResidual => Ok(f),
+        PolicyFamily::FlatReactive | PolicyFamily::FlatPredictive => Err(format!(
+            "{f} trains locally (learner train); the demo learns hierarchical or strike-residual"
+        )),
+    }
+}
+
+/// Samples per update of a league learner of `family` when `--samples-per-update` is not
+/// given: 4,096 control steps (hierarchical) or 256 balls (strike-residual: `learner train`'s
+/// 32 arenas x 8 serves).
+pub fn default_samples_per_update(family: PolicyFamily) -> usize {
+    if family.per_ball() { 256 } else { 4_096 }
 }
 
 /// The learning player's name in `league demo --learn`.
@@ -71,6 +105,9 @@ pub const LEARNER_HIDDEN: [usize; 3] = [512, 512, 128];
 pub const NORM_FIT_ARENAS: usize = 8;
 /// Control steps of the normaliser fit (5 s of play at 50 Hz).
 pub const NORM_FIT_STEPS: usize = 250;
+/// A fresh strike-residual player's normaliser is fitted to this many arenas x serves
+/// (`learner train --family strike-residual`'s first rollout: 32 x 8).
+pub const STRIKE_NORM_FIT: (usize, u32) = (32, 8);
 
 /// The demo's players: name, kind, role.
 pub const DEMO_PLAYERS: [(&str, &str, &str); 4] = [
@@ -165,9 +202,16 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
         last = rs;
     }
     let recent = recent_matches(&mut c).await;
+    let promotions = if a.learn {
+        all_promotions(&mut c, String::new())
+            .await
+            .unwrap_or_default()
+    } else {
+        vec![]
+    };
     let _ = stop_tx.send(());
     server.await.context("coordinator task")??;
-    final_report(a, &db, &last, &recent);
+    final_report(a, &db, &last, &recent, &promotions);
     Ok(())
 }
 
@@ -189,7 +233,13 @@ async fn recent_matches(c: &mut Client) -> Vec<String> {
 
 /// Prints the final leaderboard, how to replay a recent match, the learning player's Elo plot
 /// (with `--learn`) and, with `--json`, the ratings as one JSON line.
-fn final_report(a: &DemoArgs, db: &std::path::Path, last: &[v1::Rating], recent: &[String]) {
+fn final_report(
+    a: &DemoArgs,
+    db: &std::path::Path,
+    last: &[v1::Rating],
+    recent: &[String],
+    promotions: &[v1::Promotion],
+) {
     println!("\nfinal leaderboard:\n{}", ratings_table(last));
     if let Some(id) = recent.first() {
         println!(
@@ -204,6 +254,7 @@ fn final_report(a: &DemoArgs, db: &std::path::Path, last: &[v1::Rating], recent:
             Ok(n) => println!("{LEARNER_NAME}'s Elo over {n} versions: {}", png.display()),
             Err(e) => println!("no Elo plot: {e:#}"),
         }
+        println!("promotion tests:\n{}", promotions_table(promotions));
     }
     if a.json {
         let v: Vec<_> = last
@@ -297,6 +348,9 @@ async fn watch(a: &DemoArgs, c: &mut Client) -> Vec<v1::Rating> {
             if a.matches > 0 && s.matches_done >= a.matches {
                 break;
             }
+            if a.duration_s > 0 && started.elapsed() >= Duration::from_secs(a.duration_s) {
+                break;
+            }
         }
         if stop {
             break;
@@ -336,6 +390,34 @@ pub fn terminate(pid: u32) {
     let _ = pid;
 }
 
+/// A fresh learning player of `family` for `arena`, its observation normaliser fitted to
+/// the planner's play: [`NORM_FIT_ARENAS`] arenas of [`NORM_FIT_STEPS`] steps (per-step
+/// families), or [`STRIKE_NORM_FIT`] arenas x serves (strike-residual, seeds from
+/// `learner::strike::TRAIN_SEED_BASE`, so none is a held-out evaluation seed).
+fn fresh_learner(
+    family: PolicyFamily,
+    arena: &arena::ArenaConfig,
+) -> Result<player::learned::Checkpoint> {
+    if family.per_ball() {
+        return learner::strike::fresh_strike_checkpoint(
+            arena,
+            LEARNER_HIDDEN.to_vec(),
+            player::learned::INIT_LOG_STD,
+            STRIKE_NORM_FIT,
+            learner::strike::TRAIN_SEED_BASE,
+            &Default::default(),
+        );
+    }
+    learner::train::fresh_checkpoint(
+        family,
+        LEARNER_HIDDEN.to_vec(),
+        arena,
+        NORM_FIT_ARENAS,
+        NORM_FIT_STEPS,
+        1,
+    )
+}
+
 /// Adds the learning player and starts its learner in this process.
 async fn start_learner(
     a: &DemoArgs,
@@ -349,21 +431,17 @@ async fn start_learner(
         Some(p) => std::fs::read(p).with_context(|| format!("reading {}", p.display()))?,
         None => {
             println!(
-                "fitting a fresh hierarchical policy's observation normaliser to the planner's play"
+                "fitting a fresh {} policy's observation normaliser to the planner's play",
+                a.learn_family
             );
-            let ckpt = tokio::task::block_in_place(|| {
-                learner::train::fresh_checkpoint(
-                    "hierarchical",
-                    LEARNER_HIDDEN.to_vec(),
-                    &arena_cfg,
-                    NORM_FIT_ARENAS,
-                    NORM_FIT_STEPS,
-                    1,
-                )
-            })?;
+            let ckpt = tokio::task::block_in_place(|| fresh_learner(a.learn_family, &arena_cfg))?;
             ckpt.to_bytes()?
         }
     };
+    let family = player::learned::Checkpoint::from_bytes(&bytes, None, &Default::default())
+        .map_err(|e| anyhow::anyhow!("the learning player's checkpoint: {e}"))?
+        .spec
+        .family;
     let sha = player::learned::sha256_hex(&bytes);
     let p = c
         .add_player(admin(
@@ -388,7 +466,9 @@ async fn start_learner(
         token: cfg.tokens.learner.clone(),
         player_id: p.player_id,
         checkpoint: bytes,
-        samples_per_update: a.samples_per_update,
+        samples_per_update: a
+            .samples_per_update
+            .unwrap_or_else(|| default_samples_per_update(family)),
         publish_every: a.publish_every,
         version_lag_max: 1,
         updates: a.learn_updates,
@@ -398,7 +478,7 @@ async fn start_learner(
         out: a.out.join("learner"),
     };
     println!(
-        "{LEARNER_NAME}: a hierarchical policy trained through the league ({} samples per update, a version every {} updates; log in {})",
+        "{LEARNER_NAME}: a {family} policy trained through the league ({} samples per update, a version every {} updates; log in {})",
         lc.samples_per_update,
         lc.publish_every,
         lc.out.join("league.jsonl").display()

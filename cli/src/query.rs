@@ -524,12 +524,20 @@ pub async fn promotions(t: &Target, player: Option<String>) -> Result<()> {
         println!("{}", json!({ "promotions": rows }));
         return Ok(());
     }
-    println!(
-        "{:<22} {:<18} {:>9}  {:<10} {:>7}  {:>15}  {:>9}  pentanomial",
+    print!("{}", promotions_table(&ps));
+    Ok(())
+}
+
+/// Promotion tests as a table, one line each.
+pub fn promotions_table(ps: &[v1::Promotion]) -> String {
+    use std::fmt::Write;
+    let mut out = format!(
+        "{:<22} {:<18} {:>9}  {:<10} {:>7}  {:>15}  {:>9}  pentanomial\n",
         "promotion_id", "player", "cand/inc", "status", "llr", "bounds", "pairs"
     );
-    for p in &ps {
-        println!(
+    for p in ps {
+        let _ = writeln!(
+            out,
             "{:<22} {:<18} {:>4}/{:<4}  {:<10} {:>7.2}  [{:>5.2}, {:>5.2}]  {:>4}/{:<4}  {:?}",
             p.promotion_id,
             p.player_id,
@@ -544,5 +552,5 @@ pub async fn promotions(t: &Target, player: Option<String>) -> Result<()> {
             p.pentanomial
         );
     }
-    Ok(())
+    out
 }

@@ -150,10 +150,21 @@ struct Prepared {
     counts: ReceivedCounts,
 }
 
-fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepared> {
+/// The rewards of chunk `c` from its signals; None when its signals are unusable. A per-ball
+/// policy's (strike-residual) rows are balls ([`prepare_balls`]); every other policy's are
+/// control steps, rewarded by [`RewardConfig::terms`].
+fn prepare(
+    c: &v1::TrajectoryChunk,
+    rw: &RewardConfig,
+    dt: f32,
+    per_ball: bool,
+) -> Option<Prepared> {
     let (steps, ad) = (c.log_probs.len(), c.act_dim as usize);
     if c.signals_dim as usize != SIGNALS_DIM || c.signals.len() != steps * SIGNALS_DIM {
         return None;
+    }
+    if per_ball {
+        return prepare_balls(c, rw);
     }
     let zero = vec![0.0; ad];
     let mut out = Prepared {
@@ -173,6 +184,39 @@ fn prepare(c: &v1::TrajectoryChunk, rw: &RewardConfig, dt: f32) -> Option<Prepar
         out.terms.add(&terms);
         out.rewards.push(terms.total());
         out.counts += s.received_counts(rw.contact_tau_m);
+    }
+    Some(out)
+}
+
+/// A strike-residual chunk: each row is one ball the policy decided, its signals folded
+/// over the steps until the ball was decided, and its own episode (a chunk with a row that
+/// does not end its episode is not a per-ball chunk: None). The reward is
+/// `rw.strike_valid_return` when the ball was returned validly, else 0; the counts count
+/// balls (every ball, not only serves: `serves` is the balls decided).
+fn prepare_balls(c: &v1::TrajectoryChunk, rw: &RewardConfig) -> Option<Prepared> {
+    if !c.dones.iter().all(|d| *d) {
+        return None;
+    }
+    let mut out = Prepared {
+        rewards: Vec::with_capacity(c.dones.len()),
+        terms: RewardTerms::default(),
+        counts: ReceivedCounts::default(),
+    };
+    for row in c.signals.chunks(SIGNALS_DIM) {
+        let s = StepSignals::from_row(row)?;
+        let r = if s.valid_return {
+            rw.strike_valid_return
+        } else {
+            0.0
+        };
+        out.terms.table_success += r;
+        out.rewards.push(r);
+        out.counts += ReceivedCounts {
+            serves: 1,
+            contacts: u64::from(s.contact),
+            valid_returns: u64::from(s.valid_return),
+            hits_at_tau: u64::from(s.min_dist_m <= rw.contact_tau_m),
+        };
     }
     Some(out)
 }
@@ -217,6 +261,7 @@ pub async fn run(
     let mut ckpt = Checkpoint::from_bytes(&cfg.checkpoint, Some(&att.checkpoint_sha256), &device)
         .map_err(|e| anyhow::anyhow!("the starting checkpoint: {e}"))?;
     let (od, ad) = (ckpt.spec.obs_dim, ckpt.spec.act_dim);
+    let per_ball = ckpt.spec.strike_family();
     let mut version = att.latest_version;
     tracing::info!(player_id = %cfg.player_id, learner_id = %att.learner_id, version, "attached");
     let mut stream = client
@@ -250,6 +295,7 @@ pub async fn run(
             cfg,
             dims: (od, ad),
             version,
+            per_ball,
         };
         let Some(f) = source
             .fill(&mut stream, &mut stop, &mut dropped, &mut summary)
@@ -408,6 +454,8 @@ struct Source<'a> {
     cfg: &'a LeagueLearnConfig,
     dims: (usize, usize),
     version: u32,
+    /// The policy decides once per ball (strike-residual): rows are balls.
+    per_ball: bool,
 }
 
 impl Source<'_> {
@@ -451,7 +499,7 @@ impl Source<'_> {
                     continue;
                 }
             }
-            let Some(p) = prepare(&c, &cfg.rewards, cfg.control_dt_s) else {
+            let Some(p) = prepare(&c, &cfg.rewards, cfg.control_dt_s, self.per_ball) else {
                 dropped.foreign += 1;
                 continue;
             };
@@ -596,7 +644,7 @@ mod tests {
     #[test]
     fn rewards_come_from_the_streamed_signals() {
         let rw = RewardConfig::default();
-        let p = prepare(&chunk(1, 3, true), &rw, 0.02).unwrap();
+        let p = prepare(&chunk(1, 3, true), &rw, 0.02, false).unwrap();
         // Contact shaping at 0.1 m on every step, the lost point on the last, and the action
         // rate only between steps of the same rally.
         let shaping = 150.0 * 0.02 * (0.25 / 0.35);
@@ -612,6 +660,34 @@ mod tests {
         assert_eq!(p.counts.serves, 1, "one received serve");
         let mut bad = chunk(1, 3, true);
         bad.signals.pop();
-        assert!(prepare(&bad, &rw, 0.02).is_none());
+        assert!(prepare(&bad, &rw, 0.02, false).is_none());
+    }
+
+    #[test]
+    fn a_strike_residual_ball_earns_its_valid_return() {
+        let rw = RewardConfig::default();
+        let ball = |valid: bool, contact: bool| StepSignals {
+            contact,
+            valid_return: valid,
+            min_dist_m: if contact { 0.0 } else { 0.5 },
+            rally_end: !valid,
+            ..StepSignals::default()
+        };
+        let rows = [ball(true, true), ball(false, true), ball(false, false)];
+        let mut c = chunk(1, 3, true);
+        c.dones = vec![true; 3];
+        c.signals = rows.iter().flat_map(|r| r.to_row()).collect();
+        let p = prepare(&c, &rw, 0.02, true).unwrap();
+        assert_eq!(p.rewards, vec![rw.strike_valid_return, 0.0, 0.0]);
+        let counts = ReceivedCounts {
+            serves: 3,
+            contacts: 2,
+            valid_returns: 1,
+            hits_at_tau: 2,
+        };
+        assert_eq!(p.counts, counts);
+        // A row that does not end its episode is a per-step chunk, not balls.
+        c.dones[1] = false;
+        assert!(prepare(&c, &rw, 0.02, true).is_none());
     }
 }

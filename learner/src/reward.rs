@@ -53,6 +53,10 @@ pub struct RewardConfig {
     pub torque: f32,
     /// Joint limits: `-w` per radian inside the last 5 % of a joint's range (per step; chosen).
     pub joint_limit: f32,
+    /// The strike-residual family's reward for a ball it decided: paid when the referee's
+    /// valid return of that ball follows, 0 otherwise (1, so the critic's value is the ball's
+    /// return probability; the family's only term, as its decision has no steps to shape).
+    pub strike_valid_return: f32,
 }
 
 impl Default for RewardConfig {
@@ -72,6 +76,7 @@ impl Default for RewardConfig {
             residual: 0.05,
             torque: 0.05,
             joint_limit: 1.0,
+            strike_valid_return: 1.0,
         }
     }
 }

@@ -35,8 +35,6 @@ pub const TRAIN_SEED_BASE: u64 = 1_000_000_000;
 /// Simulated time an arena may take for its serves before the rollout gives up (s): far
 /// above a serve's 2-3 s.
 pub const ARENA_SIM_S_MAX: f64 = 3_600.0;
-/// Reward of a received serve returned validly (the referee's event); anything else earns 0.
-pub const VALID_RETURN_REWARD: f32 = 1.0;
 
 /// `learner train --family strike-residual` settings.
 #[derive(Debug, Clone)]
@@ -55,6 +53,8 @@ pub struct StrikeTrainConfig {
     pub init_log_std: f64,
     /// PPO (gamma and lambda do not matter: every sample ends its episode).
     pub ppo: PpoConfig,
+    /// Rewards: only `strike_valid_return` is paid.
+    pub rewards: crate::reward::RewardConfig,
     /// Seed of arenas, network initialisation and action noise.
     pub seed: u64,
     /// Output folder (train.jsonl, policy.safetensors).
@@ -77,13 +77,17 @@ struct ArenaRollout {
     counts: ReceivedCounts,
 }
 
-/// Plays `serves` serves of one arena with the exploring policy on both sides.
-fn play_arena(
-    cfg: &ArenaConfig,
-    ckpt: &Checkpoint,
-    seed: u64,
+/// How a rollout plays: the arena, serves per arena, and the reward of a valid return.
+#[derive(Debug, Clone, Copy)]
+struct Play<'a> {
+    arena: &'a ArenaConfig,
     serves: u32,
-) -> anyhow::Result<ArenaRollout> {
+    valid_reward: f32,
+}
+
+/// Plays `play.serves` serves of one arena with the exploring policy on both sides.
+fn play_arena(play: Play<'_>, ckpt: &Checkpoint, seed: u64) -> anyhow::Result<ArenaRollout> {
+    let (cfg, serves, valid_reward) = (play.arena, play.serves, play.valid_reward);
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
     let build = |k: u64| -> anyhow::Result<PolicyPlayer> {
@@ -128,7 +132,7 @@ fn play_arena(
             out.counts.valid_returns += u64::from(r.receiver_valid_return);
             if let Some(step) = decided {
                 let reward = if r.receiver_valid_return {
-                    VALID_RETURN_REWARD
+                    valid_reward
                 } else {
                     0.0
                 };
@@ -139,18 +143,16 @@ fn play_arena(
     Ok(out)
 }
 
-/// Plays one update's arenas in parallel.
+/// Plays `arenas` arenas in parallel, with seeds from `base` on.
 fn rollout(
-    cfg: &StrikeTrainConfig,
+    play: Play<'_>,
     ckpt: &Checkpoint,
-    update: usize,
+    base: u64,
+    arenas: usize,
 ) -> anyhow::Result<ArenaRollout> {
-    let base = TRAIN_SEED_BASE
-        .wrapping_mul(cfg.seed + 1)
-        .wrapping_add((update * cfg.arenas) as u64);
-    let parts: Vec<anyhow::Result<ArenaRollout>> = (0..cfg.arenas)
+    let parts: Vec<anyhow::Result<ArenaRollout>> = (0..arenas)
         .into_par_iter()
-        .map(|i| play_arena(&cfg.arena, ckpt, base + i as u64, cfg.serves_per_arena))
+        .map(|i| play_arena(play, ckpt, base + i as u64))
         .collect();
     let mut all = ArenaRollout::default();
     for p in parts {
@@ -159,6 +161,50 @@ fn rollout(
         all.counts += p.counts;
     }
     Ok(all)
+}
+
+/// The first arena seed of update `update` (see the module doc).
+fn update_seed(cfg: &StrikeTrainConfig, update: usize) -> u64 {
+    TRAIN_SEED_BASE
+        .wrapping_mul(cfg.seed + 1)
+        .wrapping_add((update * cfg.arenas) as u64)
+}
+
+/// A fresh strike-residual policy for `arena`'s robot whose observation normaliser is fitted
+/// to `arenas` x `serves` serves of its own play (the policy's initial corrections are near
+/// 0, so this is the planner's plans), with arena seeds from `seed_base` on. The normaliser
+/// is meant to stay fixed from then on, so every version normalises alike.
+pub fn fresh_strike_checkpoint(
+    arena: &ArenaConfig,
+    hidden: Vec<usize>,
+    init_log_std: f64,
+    (arenas, serves): (usize, u32),
+    seed_base: u64,
+    device: &Device,
+) -> anyhow::Result<Checkpoint> {
+    let spec = PolicySpec::strike_residual(&arena.robot.name, hidden);
+    let mut ckpt = Checkpoint::init_with(spec.clone(), init_log_std, device);
+    let play = Play {
+        arena,
+        serves,
+        valid_reward: 0.0,
+    };
+    let fit =
+        rollout(play, &inference_copy(&ckpt)?, seed_base, arenas).context("normaliser rollout")?;
+    anyhow::ensure!(
+        !fit.samples.is_empty(),
+        "the normaliser rollout made no decision: no serve reached the striker's plan"
+    );
+    let mut norm = ObsNorm::new(spec.obs_dim);
+    for s in &fit.samples {
+        norm.update(&s.step.raw);
+    }
+    ckpt.norm = norm;
+    tracing::info!(
+        samples = fit.samples.len(),
+        "observation normaliser fitted and frozen"
+    );
+    Ok(ckpt)
 }
 
 /// The samples as a PPO batch: one-step episodes, so advantage = reward - value.
@@ -203,28 +249,31 @@ pub fn train_strike(
     std::fs::create_dir_all(&cfg.out)?;
     let device = Device::default().autodiff();
     device.seed(cfg.seed);
-    let spec = PolicySpec::strike_residual(&cfg.arena.robot.name, cfg.hidden.clone());
-    let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
-    let fit = rollout(cfg, &inference_copy(&ckpt)?, 0).context("normaliser rollout")?;
-    anyhow::ensure!(
-        !fit.samples.is_empty(),
-        "the normaliser rollout made no decision: no serve reached the striker's plan"
-    );
-    let mut norm = ObsNorm::new(spec.obs_dim);
-    for s in &fit.samples {
-        norm.update(&s.step.raw);
-    }
-    ckpt.norm = norm;
-    tracing::info!(
-        samples = fit.samples.len(),
-        "observation normaliser fitted and frozen"
-    );
+    let mut ckpt = fresh_strike_checkpoint(
+        &cfg.arena,
+        cfg.hidden.clone(),
+        cfg.init_log_std,
+        (cfg.arenas, cfg.serves_per_arena),
+        update_seed(cfg, 0),
+        &device,
+    )?;
+    let spec = ckpt.spec.clone();
+    let play = Play {
+        arena: &cfg.arena,
+        serves: cfg.serves_per_arena,
+        valid_reward: cfg.rewards.strike_valid_return,
+    };
     let mut ppo = Ppo::new(cfg.ppo.clone());
     let mut log = crate::tensorboard::RunLog::create(&cfg.out, "train")?;
     let mut env_steps = 0u64;
     for update in 1..=cfg.updates {
         let t0 = Instant::now();
-        let r = rollout(cfg, &inference_copy(&ckpt)?, update)?;
+        let r = rollout(
+            play,
+            &inference_copy(&ckpt)?,
+            update_seed(cfg, update),
+            cfg.arenas,
+        )?;
         let rollout_s = t0.elapsed().as_secs_f64();
         anyhow::ensure!(
             !r.samples.is_empty(),

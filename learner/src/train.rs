@@ -17,7 +17,8 @@ use arena::scripted::Controller;
 use arena::{Action, Arena, ArenaConfig};
 use burn::prelude::*;
 use player::learned::{
-    ActionLimits, Checkpoint, PolicySpec, apply_residual, flat_obs, hierarchical_obs, sha256_hex,
+    ActionLimits, Checkpoint, PolicyFamily, PolicySpec, apply_residual, flat_obs, hierarchical_obs,
+    sha256_hex,
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
@@ -118,8 +119,8 @@ impl CurriculumState {
 /// `learner train` settings.
 #[derive(Debug, Clone)]
 pub struct TrainConfig {
-    /// "hierarchical" or "flat-reactive".
-    pub family: String,
+    /// A per-step family: hierarchical, flat-reactive or flat-predictive.
+    pub family: PolicyFamily,
     /// The contact-threshold curriculum (the k1_tt report's, for the flat family); None: the
     /// fixed `rewards.contact_tau_m`.
     pub curriculum: Option<Curriculum>,
@@ -342,7 +343,7 @@ fn make_slots(
 /// hierarchical family, the stance for the flat one): what league training starts from when
 /// no locally trained checkpoint is given (league training keeps the normaliser frozen).
 pub fn fresh_checkpoint(
-    family: &str,
+    family: PolicyFamily,
     hidden: Vec<usize>,
     arena: &ArenaConfig,
     arenas: usize,
@@ -350,7 +351,7 @@ pub fn fresh_checkpoint(
     seed: u64,
 ) -> anyhow::Result<Checkpoint> {
     let robot = Arena::new(arena.clone(), seed)?.robot().clone();
-    let spec = PolicySpec::for_family(family, &arena.robot.name, robot.num_joints(), hidden)?;
+    let spec = PolicySpec::for_family(family, &arena.robot.name, robot.num_joints(), hidden);
     let mut ckpt = Checkpoint::init(spec.clone(), &Device::default());
     let mut slots = make_slots(&spec, &robot, arena, arenas, seed)?;
     for _ in 0..steps {
@@ -564,7 +565,12 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     device.seed(cfg.seed);
     let robot = Arena::new(cfg.arena.clone(), cfg.seed)?.robot().clone();
     let n = robot.num_joints();
-    let spec = PolicySpec::for_family(&cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())?;
+    anyhow::ensure!(
+        !cfg.family.per_ball(),
+        "the {} family trains with learner::strike, not per-step PPO",
+        cfg.family
+    );
+    let spec = PolicySpec::for_family(cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone());
     let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
     let mut arena_cfg = cfg.arena.clone();
     if let Some(c) = &cfg.curriculum

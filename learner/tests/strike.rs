@@ -23,6 +23,7 @@ fn a_tiny_strike_run_writes_a_playable_checkpoint() {
             minibatches: 2,
             ..PpoConfig::default()
         },
+        rewards: learner::reward::RewardConfig::default(),
         seed: 3,
         out: dir.path().to_path_buf(),
         save_every: 1,

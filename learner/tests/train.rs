@@ -12,7 +12,7 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
         .for_evaluation(&arena::ArenaConfig::default(), "narrowed")
         .unwrap();
     let cfg = TrainConfig {
-        family: "hierarchical".into(),
+        family: player::learned::PolicyFamily::Hierarchical,
         curriculum: None,
         arenas: 2,
         steps_per_env: 8,
@@ -59,7 +59,7 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
         .for_evaluation(&arena::ArenaConfig::default(), "narrowed")
         .unwrap();
     let cfg = TrainConfig {
-        family: "flat-predictive".into(),
+        family: player::learned::PolicyFamily::FlatPredictive,
         // A basin wide enough that the untrained predictor's target is inside it.
         curriculum: None,
         arenas: 2,
@@ -98,7 +98,10 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
         panic!("a policy")
     };
     let ckpt = p.loaded.as_ref().unwrap();
-    assert_eq!(ckpt.spec.family, "flat-predictive");
+    assert_eq!(
+        ckpt.spec.family,
+        player::learned::PolicyFamily::FlatPredictive
+    );
     assert!(ckpt.model.predictor().is_some());
     let c = worker::eval::evaluate(&arena, &spec, 2, 9).unwrap();
     assert_eq!(c.serves + c.lets, 2);

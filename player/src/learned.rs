@@ -25,6 +25,7 @@ use burn::store::{ModuleSnapshot, SafetensorsStore};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
+pub use vocab::PolicyFamily;
 
 use crate::batched::BatchedNet;
 use crate::policy::{ActorCritic, ActorCriticConfig};
@@ -211,10 +212,9 @@ pub fn predicted_position(history: &BallHistory, displacement: &[f32]) -> [f32; 
 /// What a checkpoint is: family, network shape, action scales, the robot it drives.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicySpec {
-    /// "hierarchical" (residuals on the striker's targets), "strike-residual" (a correction
-    /// of the striker's strike once per ball), "flat-reactive" (joint and carriage targets
-    /// around the default pose from the observation alone) or "flat-predictive".
-    pub family: String,
+    /// What the network drives (stored by name in the checkpoint; an unknown name does not
+    /// load).
+    pub family: PolicyFamily,
     /// The robot (its name in the arena config).
     pub robot: String,
     /// Observation features.
@@ -234,7 +234,7 @@ impl PolicySpec {
     /// The hierarchical family for a robot with `n_joints` joints.
     pub fn hierarchical(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
         Self {
-            family: "hierarchical".into(),
+            family: PolicyFamily::Hierarchical,
             robot: robot.into(),
             obs_dim: hierarchical_obs_len(n_joints),
             act_dim: hierarchical_act_len(n_joints),
@@ -248,7 +248,7 @@ impl PolicySpec {
     /// (scales [`STRIKE_SCALES`]; the joint and carriage residual fields are unused, 0).
     pub fn strike_residual(robot: &str, hidden: Vec<usize>) -> Self {
         Self {
-            family: "strike-residual".into(),
+            family: PolicyFamily::StrikeResidual,
             robot: robot.into(),
             obs_dim: STRIKE_OBS_LEN,
             act_dim: STRIKE_ACT_LEN,
@@ -261,7 +261,7 @@ impl PolicySpec {
     /// The flat reactive family for a robot with `n_joints` joints.
     pub fn flat_reactive(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
         Self {
-            family: "flat-reactive".into(),
+            family: PolicyFamily::FlatReactive,
             robot: robot.into(),
             obs_dim: Observation::flat_len(n_joints),
             act_dim: n_joints + 3,
@@ -275,7 +275,7 @@ impl PolicySpec {
     /// ball position.
     pub fn flat_predictive(robot: &str, n_joints: usize, hidden: Vec<usize>) -> Self {
         Self {
-            family: "flat-predictive".into(),
+            family: PolicyFamily::FlatPredictive,
             obs_dim: Observation::flat_len(n_joints) + 3,
             ..Self::flat_reactive(robot, n_joints, hidden)
         }
@@ -283,49 +283,43 @@ impl PolicySpec {
 
     /// Whether the policy observes the ball predictor's output.
     pub fn predictive(&self) -> bool {
-        self.family == "flat-predictive"
+        self.family == PolicyFamily::FlatPredictive
     }
 
-    /// The spec of a family by name (`hierarchical`, `strike-residual`, `flat-reactive`,
-    /// `flat-predictive`).
+    /// The spec of `family`.
     pub fn for_family(
-        family: &str,
+        family: PolicyFamily,
         robot: &str,
         n_joints: usize,
         hidden: Vec<usize>,
-    ) -> Result<Self, crate::PlayerError> {
+    ) -> Self {
         match family {
-            "hierarchical" => Ok(Self::hierarchical(robot, n_joints, hidden)),
-            "strike-residual" => Ok(Self::strike_residual(robot, hidden)),
-            "flat-reactive" => Ok(Self::flat_reactive(robot, n_joints, hidden)),
-            "flat-predictive" => Ok(Self::flat_predictive(robot, n_joints, hidden)),
-            other => Err(crate::PlayerError::Config(format!(
-                "unknown policy family '{other}' (hierarchical, strike-residual, flat-reactive, \
-                 flat-predictive)"
-            ))),
+            PolicyFamily::Hierarchical => Self::hierarchical(robot, n_joints, hidden),
+            PolicyFamily::StrikeResidual => Self::strike_residual(robot, hidden),
+            PolicyFamily::FlatReactive => Self::flat_reactive(robot, n_joints, hidden),
+            PolicyFamily::FlatPredictive => Self::flat_predictive(robot, n_joints, hidden),
         }
     }
 
     /// Whether the policy adds per-step residuals to the scripted striker's targets.
     pub fn hierarchical_family(&self) -> bool {
-        self.family == "hierarchical"
+        self.family == PolicyFamily::Hierarchical
     }
 
     /// Whether the policy corrects the scripted striker's strike once per ball.
     pub fn strike_family(&self) -> bool {
-        self.family == "strike-residual"
+        self.family.per_ball()
     }
 
     /// Whether the policy plays through the scripted striker.
     pub fn uses_striker(&self) -> bool {
-        self.hierarchical_family() || self.strike_family()
+        self.family.uses_striker()
     }
 
-    /// The (observation, action) sizes of this family on a robot of `n_joints` joints, or None
-    /// for an unknown family.
-    pub fn dims_for(&self, n_joints: usize) -> Option<(usize, usize)> {
-        let s = Self::for_family(&self.family, &self.robot, n_joints, vec![]).ok()?;
-        Some((s.obs_dim, s.act_dim))
+    /// The (observation, action) sizes of this family on a robot of `n_joints` joints.
+    pub fn dims_for(&self, n_joints: usize) -> (usize, usize) {
+        let s = Self::for_family(self.family, &self.robot, n_joints, vec![]);
+        (s.obs_dim, s.act_dim)
     }
 
     /// The network config.
@@ -690,7 +684,7 @@ impl PolicyPlayer {
         seed: u64,
     ) -> Result<Self, CheckpointError> {
         let n = robot.num_joints();
-        if ckpt.spec.dims_for(n) != Some((ckpt.spec.obs_dim, ckpt.spec.act_dim)) {
+        if ckpt.spec.dims_for(n) != (ckpt.spec.obs_dim, ckpt.spec.act_dim) {
             return Err(CheckpointError::Mismatch(format!(
                 "a {} policy of {} observations and {} actions cannot drive a {n}-joint robot",
                 ckpt.spec.family, ckpt.spec.obs_dim, ckpt.spec.act_dim

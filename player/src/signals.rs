@@ -115,6 +115,32 @@ impl std::ops::AddAssign for ReceivedCounts {
 }
 
 impl StepSignals {
+    /// Folds a later step into this one, so one row stands for a window of steps (a
+    /// strike-residual decision and the steps until its ball is decided): flags are any step's,
+    /// distances the window's smallest, the contact-time errors those of its last contact, and
+    /// torque and joint-limit depth the largest of any step.
+    pub fn fold(&mut self, later: &StepSignals) {
+        self.incoming |= later.incoming;
+        self.min_dist_m = self.min_dist_m.min(later.min_dist_m);
+        self.touch_err_m = self.touch_err_m.min(later.touch_err_m);
+        if later.contact {
+            self.landing_err_m = later.landing_err_m;
+            self.net_err_m = later.net_err_m;
+        }
+        self.contact |= later.contact;
+        self.valid_return |= later.valid_return;
+        self.torque_sq = self.torque_sq.max(later.torque_sq);
+        self.limit_rad = self.limit_rad.max(later.limit_rad);
+        self.rally_end |= later.rally_end;
+        self.point_lost |= later.point_lost;
+        if later.received {
+            self.received = true;
+            self.received_contact = later.received_contact;
+            self.received_valid = later.received_valid;
+            self.received_min_dist_m = later.received_min_dist_m;
+        }
+    }
+
     /// The received-serve counts this step adds, each 0 or 1.
     pub fn received_counts(&self, tau_m: f32) -> ReceivedCounts {
         let r = self.received;

@@ -8,6 +8,7 @@
 //! - [`MatchStatus`]: where a match is in its life.
 //! - [`EvaluationStatus`]: where an evaluation is (derived from its jobs).
 //! - [`PromotionStatus`]: where a promotion test is, and how it ended.
+//! - [`PolicyFamily`]: what a learned policy's network drives.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -172,6 +173,33 @@ closed_set! {
         Undecided = "undecided",
         /// A newer candidate's test replaced this one.
         Superseded = "superseded",
+    }
+}
+
+closed_set! {
+    /// What a learned policy's network drives: the shape of its input and output, and
+    /// whether it plays through the scripted striker.
+    PolicyFamily, "policy family" {
+        /// Per-step residuals on the scripted striker's joint and carriage targets.
+        Hierarchical = "hierarchical",
+        /// One correction of the striker's strike per incoming ball.
+        StrikeResidual = "strike-residual",
+        /// Joint and carriage targets around the default pose from the observation alone.
+        FlatReactive = "flat-reactive",
+        /// The flat reactive input plus an online ball predictor's future ball position.
+        FlatPredictive = "flat-predictive",
+    }
+}
+
+impl PolicyFamily {
+    /// Whether the policy plays through the scripted striker (hierarchical, strike-residual).
+    pub const fn uses_striker(self) -> bool {
+        matches!(self, Self::Hierarchical | Self::StrikeResidual)
+    }
+
+    /// Whether the policy decides once per incoming ball rather than every control step.
+    pub const fn per_ball(self) -> bool {
+        matches!(self, Self::StrikeResidual)
     }
 }
 

@@ -159,9 +159,20 @@ impl Seat {
 /// sparse point signal as its reward (+1 when the side wins a point, -1 when it loses one, on the
 /// step the rally ends; `done` marks every rally end). Shaped rewards are the learner's to
 /// compute from the signals.
+///
+/// A strike-residual policy decides once per ball, so its rows are balls, not steps: a
+/// decision is held open until its ball is decided, by this side's valid return or by the
+/// rally's end, and sent as one row whose signals fold those of every step from the decision
+/// on ([`StepSignals::fold`]), with `done` set (each ball is its own episode) and the point
+/// signals of the window summed as its reward. A ball whose rally ends in a let decides
+/// nothing and is left out, as are decisions the match stops on.
 #[derive(Debug)]
 struct Recorder {
     side: usize,
+    /// The seat's policy decides once per ball (rows are balls).
+    per_ball: bool,
+    /// A per-ball decision whose ball is not decided yet.
+    open: Option<OpenBall>,
     obs_dim: usize,
     act_dim: usize,
     log_std: Vec<f32>,
@@ -173,6 +184,16 @@ struct Recorder {
     pending: Option<v1::TrajectoryChunk>,
     chunks: Vec<v1::TrajectoryChunk>,
     scratch: Vec<f32>,
+}
+
+/// A strike-residual decision waiting for its ball's outcome.
+#[derive(Debug)]
+struct OpenBall {
+    step: player::learned::PolicyStep,
+    /// The signals of the steps since the decision, folded.
+    signals: StepSignals,
+    /// The point signals of those steps, summed.
+    reward: f32,
 }
 
 impl Recorder {
@@ -200,6 +221,8 @@ impl Recorder {
         };
         Self {
             side,
+            per_ball: seat.policy().is_some_and(|p| p.spec().strike_family()),
+            open: None,
             obs_dim,
             act_dim,
             log_std,
@@ -220,7 +243,10 @@ impl Recorder {
         signals: &StepSignals,
         reward: f32,
     ) {
-        let c = &mut self.chunk;
+        if self.per_ball {
+            self.record_ball(seat, signals, reward);
+            return;
+        }
         match seat.policy() {
             Some(p) => {
                 // A step the policy did not drive (a non-finite input) is left out.
@@ -229,13 +255,10 @@ impl Recorder {
                     prev.bootstrap_value = Some(st.value);
                     self.chunks.push(prev);
                 }
-                c.observations.extend_from_slice(&st.obs);
-                c.actions.extend_from_slice(&st.action);
-                c.means.extend_from_slice(&st.mean);
-                c.log_probs.push(st.log_prob);
-                c.values.push(st.value);
+                self.push_policy_step(st);
             }
             None => {
+                let c = &mut self.chunk;
                 obs.write_flat(&mut self.scratch);
                 c.observations.extend_from_slice(&self.scratch);
                 c.actions.extend_from_slice(&act.joint_targets);
@@ -244,13 +267,62 @@ impl Recorder {
                 c.values.push(0.0);
             }
         }
+        self.end_row(reward, signals.rally_end, signals);
+    }
+
+    /// A strike-residual seat's step: opens a ball on a decision, folds the step into the
+    /// open ball, and sends the ball as a row once it is decided.
+    fn record_ball(&mut self, seat: &Seat, signals: &StepSignals, reward: f32) {
+        if let Some(st) = seat.policy().and_then(PolicyPlayer::last_step) {
+            // A decision while a ball is open: that ball was never decided (cannot happen
+            // while the policy decides once per ball struck toward it); it is left out.
+            debug_assert!(self.open.is_none(), "a decision while a ball is open");
+            self.open = Some(OpenBall {
+                step: st.clone(),
+                signals: *signals,
+                reward,
+            });
+        } else if let Some(o) = &mut self.open {
+            o.signals.fold(signals);
+            o.reward += reward;
+        }
+        let decided = self
+            .open
+            .as_ref()
+            .is_some_and(|o| o.signals.valid_return || o.signals.rally_end);
+        if !decided {
+            return;
+        }
+        let Some(o) = self.open.take() else { return };
+        // A rally that ended without a point (a let) is replayed: its ball decides nothing.
+        let let_ended = o.signals.rally_end && !o.signals.valid_return && o.reward == 0.0;
+        if let_ended {
+            return;
+        }
+        self.push_policy_step(&o.step);
+        self.end_row(o.reward, true, &o.signals);
+    }
+
+    /// Appends a policy's step (input, action, mean, log-probability, value) to the chunk.
+    fn push_policy_step(&mut self, st: &player::learned::PolicyStep) {
+        let c = &mut self.chunk;
+        c.observations.extend_from_slice(&st.obs);
+        c.actions.extend_from_slice(&st.action);
+        c.means.extend_from_slice(&st.mean);
+        c.log_probs.push(st.log_prob);
+        c.values.push(st.value);
+    }
+
+    /// Ends a row with its reward, episode end and signals, and flushes the chunk when full:
+    /// with the default size, at [`TRAJECTORY_CHUNK_STEPS`], or at an episode end from
+    /// [`TRAJECTORY_CHUNK_STEPS_MIN`] on.
+    fn end_row(&mut self, reward: f32, done: bool, signals: &StepSignals) {
+        let c = &mut self.chunk;
         c.rewards.push(reward);
-        c.dones.push(signals.rally_end);
+        c.dones.push(done);
         c.signals.extend_from_slice(&signals.to_row());
         let n = c.log_probs.len();
-        // With the default size: TRAJECTORY_CHUNK_STEPS, cut at a rally end from
-        // TRAJECTORY_CHUNK_STEPS_MIN on.
-        if n >= self.chunk_steps || (n >= self.chunk_steps / 2 && signals.rally_end) {
+        if n >= self.chunk_steps || (n >= self.chunk_steps / 2 && done) {
             self.flush();
         }
     }
@@ -748,6 +820,49 @@ mod tests {
         assert_eq!(both, play_match_recorded_in(&other, &cache).unwrap());
         let (batches, rows) = nets.values().next().unwrap().stats();
         assert!(rows > 0 && batches <= rows);
+    }
+
+    #[test]
+    fn a_strike_residual_side_records_one_row_per_decided_ball() {
+        use player::learned::{Checkpoint, PolicySpec};
+        let dir = tempfile::tempdir().unwrap();
+        let cache = checkpoints::CheckpointCache::new(dir.path());
+        let pspec = PolicySpec::strike_residual("g1", vec![16, 16]);
+        let ckpt = Checkpoint::init(pspec.clone(), &burn::prelude::Device::default());
+        let sha = cache.put(&ckpt.to_bytes().unwrap()).unwrap();
+        let policy = Kind::Policy(v1::PolicyParams {
+            checkpoint_sha256: sha,
+        });
+        let planner = Kind::Planner(v1::PlannerParams::default());
+        let mut s = spec(policy, planner, 5);
+        s.trajectory_player_ids = vec!["a".into()];
+        let (outcome, chunks) = play_match_recorded_in(&s, &cache).unwrap();
+        let (od, ad) = (pspec.obs_dim, pspec.act_dim);
+        let mut rows = 0;
+        let mut valid = 0;
+        for c in &chunks {
+            let n = c.log_probs.len();
+            assert_eq!((c.observations.len(), c.actions.len()), (n * od, n * ad));
+            assert!(c.dones.iter().all(|d| *d), "every ball is its own episode");
+            assert!(c.bootstrap_value.is_none());
+            for (r, reward) in c.signals.chunks(SIGNALS_DIM).zip(&c.rewards) {
+                let r = StepSignals::from_row(r).unwrap();
+                // A ball is decided by this side's valid return or by a point.
+                assert!(r.valid_return || (r.rally_end && *reward != 0.0), "{r:?}");
+                valid += usize::from(r.valid_return);
+            }
+            rows += n;
+        }
+        // One decision per ball at most: far fewer rows than control steps, and no more
+        // valid balls than the referee's valid returns of side a.
+        let steps = (outcome.sim_duration_s / 0.02) as usize;
+        assert!(
+            rows > 0 && rows * 20 < steps,
+            "{rows} rows in {steps} steps"
+        );
+        assert!(valid > 0 && valid <= outcome.events.valid_returns[0] as usize);
+        let (_, again) = play_match_recorded_in(&s, &cache).unwrap();
+        assert_eq!(chunks, again);
     }
 
     #[test]

@@ -156,7 +156,7 @@ struct TrainArgs {
     /// ball position); the flat families train under the contact curriculum, with serves
     /// widening from narrowed to original.
     #[arg(long, default_value = "hierarchical")]
-    family: String,
+    family: player::learned::PolicyFamily,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
     #[arg(long, default_value_t = 32)]
     arenas: usize,
@@ -210,13 +210,14 @@ fn train(a: &TrainArgs) -> Result<()> {
     let out = a
         .out
         .clone()
-        .unwrap_or_else(|| std::path::PathBuf::from("out/train").join(&a.family));
-    if a.family == "strike-residual" {
+        .unwrap_or_else(|| std::path::PathBuf::from("out/train").join(a.family.as_str()));
+    if a.family.per_ball() {
         return train_strike(a, hidden, arena, out);
     }
     let cfg = learner::train::TrainConfig {
-        curriculum: (a.family != "hierarchical").then(learner::train::Curriculum::default),
-        family: a.family.clone(),
+        curriculum: (a.family != player::learned::PolicyFamily::Hierarchical)
+            .then(learner::train::Curriculum::default),
+        family: a.family,
         arenas: a.arenas,
         steps_per_env: a.steps,
         updates: a.updates,
@@ -328,6 +329,7 @@ fn train_strike(
         arena,
         init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
+        rewards: learner::reward::RewardConfig::default(),
         seed: a.seed,
         out: out.clone(),
         save_every: a.save_every,
