@@ -2,7 +2,7 @@
 //! `retire`. Each prints a table, or with `--json` one JSON object as its last line.
 
 use anyhow::{Context, Result};
-use proto::v1::{self, league_service_client::LeagueServiceClient, player_kind::Kind};
+use proto::v1::{self, league_service_client::LeagueServiceClient};
 use serde_json::json;
 use tonic::transport::Channel;
 
@@ -56,47 +56,14 @@ pub fn status_err(s: tonic::Status) -> anyhow::Error {
 
 /// `planner:0.5`-style text of a player kind.
 pub fn kind_text(k: Option<&v1::PlayerKind>) -> String {
-    match k.and_then(|k| k.kind.as_ref()) {
-        Some(Kind::Idle(_)) => "idle".into(),
-        Some(Kind::Tracker(_)) => "tracker".into(),
-        Some(Kind::Planner(p)) => {
-            let mut text = "planner".to_string();
-            if p.skill_noise != 0.0 {
-                text.push_str(&format!(":{}", p.skill_noise));
-            }
-            if p.shots == v1::ShotPolicy::Placed as i32 {
-                text.push_str("+placed");
-            }
-            text
-        }
-        Some(Kind::Policy(p)) => format!(
-            "policy:{}",
-            &p.checkpoint_sha256[..12.min(p.checkpoint_sha256.len())]
-        ),
-        None => "?".into(),
-    }
+    k.and_then(|k| vocab::PlayerKind::try_from(k).ok())
+        .map_or_else(|| "?".into(), |k| k.short())
 }
 
 /// The player kind of `idle`, `tracker`, `planner[:NOISE][+placed]` or `policy:SHA256`.
 pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
-    let kind = match s.split_once(':') {
-        Some(("policy", sha)) => Kind::Policy(v1::PolicyParams {
-            checkpoint_sha256: sha.to_string(),
-        }),
-        _ => match player::PlayerSpec::parse(s).map_err(|e| anyhow::anyhow!("{e}"))? {
-            player::PlayerSpec::Idle => Kind::Idle(v1::Empty {}),
-            player::PlayerSpec::Tracker => Kind::Tracker(v1::Empty {}),
-            player::PlayerSpec::Planner(c) => Kind::Planner(v1::PlannerParams {
-                skill_noise: c.skill_noise,
-                shots: match c.plan.shots.policy {
-                    player::plan::ShotPolicy::Centre => v1::ShotPolicy::Centre,
-                    player::plan::ShotPolicy::Placed => v1::ShotPolicy::Placed,
-                } as i32,
-            }),
-            player::PlayerSpec::Policy(_) => unreachable!("policy: is matched above"),
-        },
-    };
-    Ok(v1::PlayerKind { kind: Some(kind) })
+    let k: vocab::PlayerKind = s.parse()?;
+    Ok((&k).into())
 }
 
 /// Every rating, across pages.

@@ -66,9 +66,9 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
         .get_match(match_id)
         .await
         .with_context(|| format!("match {match_id}"))?;
-    let players = store.list_players().await?;
+    let roster = league::convert::Roster::all(&store).await?;
     store.close().await;
-    let spec = league::convert::match_spec_msg(&m, &players);
+    let spec = league::convert::match_spec_msg(&m, &roster);
     Ok((spec, m))
 }
 

@@ -2,8 +2,9 @@
 //! status codes, stored player kinds to and from their JSON, rows to messages, and pages.
 
 use proto::v1::{self, player_kind::Kind};
-use storage::{MatchRow, PlayerRow, RatingRow, StoreError};
+use storage::{MatchRow, PlayerRow, RatingRow, Store, StoreError, VersionRow};
 use tonic::Status;
+use vocab::PlayerKind;
 
 /// The league's own error at the edge.
 pub fn status_of(e: StoreError) -> Status {
@@ -36,59 +37,18 @@ pub fn status_of(e: StoreError) -> Status {
     }
 }
 
-/// The stored JSON of a player kind (the league never interprets it beyond this).
+/// The stored JSON of a player kind ([`vocab::PlayerKind`]'s): a malformed kind (no kind, a
+/// negative or non-finite skill noise, an unknown shot policy, a hash that is not 64 lowercase
+/// hex digits) is INVALID_ARGUMENT.
 pub fn kind_to_json(kind: &v1::PlayerKind) -> Result<String, Status> {
-    let v = match kind.kind.as_ref() {
-        Some(Kind::Idle(_)) => serde_json::json!({"kind": "idle"}),
-        Some(Kind::Tracker(_)) => serde_json::json!({"kind": "tracker"}),
-        Some(Kind::Planner(p)) => {
-            if !(p.skill_noise.is_finite() && p.skill_noise >= 0.0) {
-                return Err(Status::invalid_argument("planner skill_noise must be >= 0"));
-            }
-            match v1::ShotPolicy::try_from(p.shots) {
-                // The centre policy's JSON is the one stored before shot policies existed.
-                Ok(v1::ShotPolicy::Centre) => {
-                    serde_json::json!({"kind": "planner", "skill_noise": p.skill_noise})
-                }
-                Ok(v1::ShotPolicy::Placed) => serde_json::json!(
-                    {"kind": "planner", "skill_noise": p.skill_noise, "shots": "placed"}
-                ),
-                Err(_) => return Err(Status::invalid_argument("unknown planner shot policy")),
-            }
-        }
-        Some(Kind::Policy(p)) => {
-            if !proto::is_sha256_hex(&p.checkpoint_sha256) {
-                return Err(Status::invalid_argument(
-                    "checkpoint_sha256 must be 64 lowercase hex digits",
-                ));
-            }
-            serde_json::json!({"kind": "policy", "checkpoint_sha256": p.checkpoint_sha256})
-        }
-        None => return Err(Status::invalid_argument("player kind is required")),
-    };
-    Ok(v.to_string())
+    PlayerKind::try_from(kind)
+        .map(|k| k.to_json())
+        .map_err(|e| Status::invalid_argument(e.to_string()))
 }
 
-/// The player kind of stored JSON.
+/// The player kind of stored JSON (None when it is not one).
 pub fn kind_from_json(s: &str) -> Option<v1::PlayerKind> {
-    let v: serde_json::Value = serde_json::from_str(s).ok()?;
-    let kind = match v.get("kind")?.as_str()? {
-        "idle" => Kind::Idle(v1::Empty {}),
-        "tracker" => Kind::Tracker(v1::Empty {}),
-        "planner" => Kind::Planner(v1::PlannerParams {
-            skill_noise: v.get("skill_noise").and_then(|x| x.as_f64()).unwrap_or(0.0),
-            shots: match v.get("shots").and_then(|x| x.as_str()) {
-                None | Some("centre") => v1::ShotPolicy::Centre,
-                Some("placed") => v1::ShotPolicy::Placed,
-                Some(_) => return None,
-            } as i32,
-        }),
-        "policy" => Kind::Policy(v1::PolicyParams {
-            checkpoint_sha256: v.get("checkpoint_sha256")?.as_str()?.to_string(),
-        }),
-        _ => return None,
-    };
-    Some(v1::PlayerKind { kind: Some(kind) })
+    PlayerKind::from_json(s).ok().map(|k| (&k).into())
 }
 
 /// The protobuf of a stored player.
@@ -138,16 +98,61 @@ impl StoredEvents {
     }
 }
 
-/// The sides of a stored match; `players` gives their kinds (None for a kind this league does
-/// not know, which is logged).
-pub fn sides_msg(m: &MatchRow, players: &[PlayerRow]) -> Vec<v1::MatchSide> {
+/// The players some matches name, with every version's checkpoint: what each side plays.
+#[derive(Debug, Clone, Default)]
+pub struct Roster {
+    /// The players.
+    pub players: Vec<PlayerRow>,
+    versions: Vec<VersionRow>,
+}
+
+impl Roster {
+    /// Every player of `store`.
+    pub async fn all(store: &Store) -> Result<Self, StoreError> {
+        Self::with_versions(store, store.list_players().await?).await
+    }
+
+    /// The players `ids` (each once, in any order).
+    pub async fn of(store: &Store, ids: &[&str]) -> Result<Self, StoreError> {
+        if ids.is_empty() {
+            return Ok(Self::default());
+        }
+        Self::with_versions(store, store.players_by_id(ids).await?).await
+    }
+
+    async fn with_versions(store: &Store, players: Vec<PlayerRow>) -> Result<Self, StoreError> {
+        let ids: Vec<&str> = players.iter().map(|p| p.player_id.as_str()).collect();
+        let versions = store.versions_of(&ids).await?;
+        Ok(Self { players, versions })
+    }
+
+    /// The kind version `version` of player `player_id` plays: the player's stored kind, and
+    /// for a policy the checkpoint that version published (each version is its own
+    /// checkpoint; the stored kind names the first). None for a player not here, or (logged)
+    /// a stored kind that does not decode.
+    pub fn kind_at(&self, player_id: &str, version: u32) -> Option<v1::PlayerKind> {
+        let p = self.players.iter().find(|p| p.player_id == player_id)?;
+        let mut kind = player_kind(p)?;
+        if let Some(Kind::Policy(params)) = kind.kind.as_mut()
+            && let Some(sha) = self
+                .versions
+                .iter()
+                .find(|v| v.player_id == player_id && v.version == version)
+                .and_then(|v| v.checkpoint_sha256.clone())
+        {
+            params.checkpoint_sha256 = sha;
+        }
+        Some(kind)
+    }
+}
+
+/// The sides of a stored match, each with the kind of its player at its version
+/// ([`Roster::kind_at`]).
+pub fn sides_msg(m: &MatchRow, roster: &Roster) -> Vec<v1::MatchSide> {
     let side = |(p, v): &(String, u32)| v1::MatchSide {
         player_id: p.clone(),
         version: *v,
-        kind: players
-            .iter()
-            .find(|x| &x.player_id == p)
-            .and_then(player_kind),
+        kind: roster.kind_at(p, *v),
     };
     vec![side(&m.spec.a), side(&m.spec.b)]
 }
@@ -163,10 +168,10 @@ fn player_kind(p: &PlayerRow) -> Option<v1::PlayerKind> {
 
 /// The worker's spec of a stored match (what a replay plays again): its sides with their
 /// kinds, seed and arena config.
-pub fn match_spec_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::MatchSpec {
+pub fn match_spec_msg(m: &MatchRow, roster: &Roster) -> v1::MatchSpec {
     v1::MatchSpec {
         match_id: m.spec.match_id.clone(),
-        sides: sides_msg(m, players),
+        sides: sides_msg(m, roster),
         seed: m.spec.seed,
         arena_config_toml: m.spec.config_toml.clone(),
         config_hash: m.spec.config_hash.clone(),
@@ -174,9 +179,9 @@ pub fn match_spec_msg(m: &MatchRow, players: &[PlayerRow]) -> v1::MatchSpec {
     }
 }
 
-/// The protobuf of a stored match; `players` gives the sides' kinds. A stored events summary
+/// The protobuf of a stored match; `roster` gives the sides' kinds. A stored events summary
 /// that does not decode is DATA_LOSS naming the match.
-pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Status> {
+pub fn match_msg(m: &MatchRow, roster: &Roster) -> Result<v1::Match, Status> {
     let stored: Option<StoredEvents> = match m.events_json.as_deref() {
         None => None,
         Some(j) => Some(serde_json::from_str(j).map_err(|e| {
@@ -198,7 +203,7 @@ pub fn match_msg(m: &MatchRow, players: &[PlayerRow]) -> Result<v1::Match, Statu
     });
     Ok(v1::Match {
         match_id: m.spec.match_id.clone(),
-        sides: sides_msg(m, players),
+        sides: sides_msg(m, roster),
         seed: m.spec.seed,
         arena_version: m.spec.arena_version.clone(),
         config_hash: m.spec.config_hash.clone(),
@@ -310,13 +315,16 @@ mod tests {
             valid_returns: vec![15, 12],
             events_sha256: "e".repeat(64),
         };
-        let msg = match_msg(&done(&StoredEvents::of(&ev).to_json()), &[]).unwrap();
+        let msg = match_msg(&done(&StoredEvents::of(&ev).to_json()), &Roster::default()).unwrap();
         assert_eq!(msg.events, Some(ev));
         // An evaluation job's empty summary reads as zeros.
-        let empty = match_msg(&done("{}"), &[]).unwrap().events.unwrap();
+        let empty = match_msg(&done("{}"), &Roster::default())
+            .unwrap()
+            .events
+            .unwrap();
         assert_eq!((empty.rallies, empty.contacts.len()), (0, 0));
         for damaged in ["{\"rallies\": -3}", "[1, 2", "{\"contacts\": \"x\"}"] {
-            let err = match_msg(&done(damaged), &[]).unwrap_err();
+            let err = match_msg(&done(damaged), &Roster::default()).unwrap_err();
             assert_eq!(err.code(), tonic::Code::DataLoss, "{damaged}");
             assert!(err.message().contains("m-1"), "{}", err.message());
         }

@@ -14,7 +14,7 @@ use tonic::{Request, Response, Status};
 use crate::auth::Role;
 use crate::clock::now_ms;
 use crate::convert::{
-    LIST_PAGE, kind_to_json, match_msg, page_reply, page_request, page_start, player_msg,
+    LIST_PAGE, Roster, kind_to_json, match_msg, page_reply, page_request, page_start, player_msg,
     rating_msg, status_of,
 };
 use crate::core::League;
@@ -153,8 +153,8 @@ impl LeagueService for LeagueApi {
             return Err(Status::invalid_argument("match_id is required"));
         }
         let m = self.league.store.get_match(id).await.map_err(status_of)?;
-        let players = self.league.store.list_players().await.map_err(status_of)?;
-        Ok(Response::new(match_msg(&m, &players)?))
+        let roster = Roster::all(&self.league.store).await.map_err(status_of)?;
+        Ok(Response::new(match_msg(&m, &roster)?))
     }
 
     async fn list_matches(
@@ -173,7 +173,7 @@ impl LeagueService for LeagueApi {
             .list_matches(player, before, page)
             .await
             .map_err(status_of)?;
-        let players = store.list_players().await.map_err(status_of)?;
+        let roster = Roster::all(store).await.map_err(status_of)?;
         let next_page_token = match rows.last() {
             Some(m) if rows.len() == page as usize => m.cursor.to_string(),
             _ => String::new(),
@@ -181,7 +181,7 @@ impl LeagueService for LeagueApi {
         Ok(Response::new(v1::ListMatchesResponse {
             matches: rows
                 .iter()
-                .map(|m| match_msg(m, &players))
+                .map(|m| match_msg(m, &roster))
                 .collect::<Result<_, _>>()?,
             next_page_token,
         }))

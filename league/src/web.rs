@@ -444,8 +444,8 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
             ),
         ));
     }
-    let players = store.list_players().await?;
-    let spec = crate::convert::match_spec_msg(&m, &players);
+    let roster = crate::convert::Roster::all(store).await?;
+    let spec = crate::convert::match_spec_msg(&m, &roster);
     let mut checkpoints = Vec::new();
     for side in &spec.sides {
         if let Some(v1::player_kind::Kind::Policy(p)) =

@@ -33,8 +33,8 @@ impl WorkerApi {
         let Ok(m) = store.get_match(match_id).await else {
             return;
         };
-        let players = store.list_players().await.unwrap_or_default();
-        match crate::convert::match_msg(&m, &players) {
+        let roster = crate::convert::Roster::all(store).await.unwrap_or_default();
+        match crate::convert::match_msg(&m, &roster) {
             Ok(msg) => self.league.emit(Event::MatchFinished(msg)),
             Err(e) => tracing::error!(%match_id, error = %e, "finished match not announced"),
         }
@@ -325,11 +325,9 @@ impl WorkerService for WorkerApi {
             .iter()
             .flat_map(|m| [m.spec.a.0.as_str(), m.spec.b.0.as_str()])
             .collect();
-        let players = if rows.is_empty() {
-            vec![]
-        } else {
-            store.players_by_id(&ids).await.map_err(status_of)?
-        };
+        let roster = crate::convert::Roster::of(store, &ids)
+            .await
+            .map_err(status_of)?;
         let mut matches = Vec::with_capacity(rows.len());
         for m in rows {
             let eval = match &m.spec.purpose {
@@ -349,7 +347,7 @@ impl WorkerService for WorkerApi {
                 }),
                 _ => None,
             };
-            let sides = crate::convert::sides_msg(&m, &players);
+            let sides = crate::convert::sides_msg(&m, &roster);
             matches.push(v1::MatchSpec {
                 match_id: m.spec.match_id,
                 lease_id: lease_id.clone(),

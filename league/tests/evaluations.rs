@@ -482,3 +482,78 @@ async fn a_published_version_replaces_the_followed_one_only_when_the_sprt_accept
     let _ = s.stop.send(());
     s.server.await.unwrap().unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn every_version_of_a_policy_plays_the_checkpoint_it_published() {
+    let mut s = start(|c| c.scheduler.tick_ms = 20).await;
+    let v1_bytes = b"weights v1".to_vec();
+    let v1_sha = storage::sha256_hex(&v1_bytes);
+    let p = s
+        .users
+        .add_player(authed(
+            v1::AddPlayerRequest {
+                name: "student".into(),
+                role: "main".into(),
+                kind: Some(v1::PlayerKind {
+                    kind: Some(Kind::Policy(v1::PolicyParams {
+                        checkpoint_sha256: v1_sha.clone(),
+                    })),
+                }),
+                checkpoint: v1_bytes,
+            },
+            "a",
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    let w = register(&mut s, 4).await;
+    let att = s
+        .learner
+        .attach(authed(
+            v1::AttachRequest {
+                player_id: p.player_id.clone(),
+            },
+            "l",
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    let v2 = publish(&mut s, &att.learner_id, b"weights v2").await;
+    let sha_of = |version: u32| {
+        if version == 1 {
+            v1_sha.clone()
+        } else {
+            v2.checkpoint_sha256.clone()
+        }
+    };
+    // The promotion test of version 2 against version 1 plays both: each side's kind names
+    // its own version's checkpoint, in the lease and in the match the API lists.
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..500 {
+        for m in lease(&mut s, &w, 8).await {
+            for side in &m.sides {
+                let Some(Kind::Policy(k)) = side.kind.as_ref().and_then(|k| k.kind.as_ref()) else {
+                    panic!("a policy side without a policy kind: {side:?}");
+                };
+                assert_eq!(k.checkpoint_sha256, sha_of(side.version), "{side:?}");
+                seen.insert(side.version);
+            }
+            let listed = s
+                .users
+                .get_match(v1::GetMatchRequest {
+                    match_id: m.match_id.clone(),
+                })
+                .await
+                .unwrap()
+                .into_inner();
+            assert_eq!(listed.sides, m.sides);
+        }
+        if seen.len() == 2 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert_eq!(seen, [1, 2].into(), "both versions were leased");
+    let _ = s.stop.send(());
+    s.server.await.unwrap().unwrap();
+}

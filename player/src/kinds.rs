@@ -12,6 +12,7 @@ use crate::error::PlayerError;
 use crate::learned::{Checkpoint, PolicyPlayer};
 use crate::plan::ShotPolicy;
 use crate::striker::{PlannerConfig, Striker};
+use vocab::{KindError, PlayerKind};
 
 /// A player: its kind and parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,43 +73,48 @@ impl std::fmt::Debug for PolicyRef {
 }
 
 impl PlayerSpec {
-    /// Parses `idle`, `tracker`, `planner`, `planner:NOISE` (skill noise, e.g. `planner:0.5`),
-    /// either planner with `+placed` (placed shots, e.g. `planner+placed`, `planner:0.5+placed`)
-    /// or `policy:FILE` (a checkpoint file, loaded and hashed).
+    /// Parses a [`PlayerKind`]'s text (`idle`, `tracker`, `planner`, `planner:NOISE`, either
+    /// planner with `+placed`), or `policy:FILE` (a checkpoint file, loaded and hashed).
     pub fn parse(s: &str) -> Result<Self, PlayerError> {
         if let Some(path) = s.strip_prefix("policy:") {
             let bytes = std::fs::read(path)
                 .map_err(|e| PlayerError::Config(format!("reading checkpoint {path}: {e}")))?;
             return Self::policy(&bytes, None);
         }
-        let (base, shots) = match s.split_once('+') {
-            Some((base, shots)) => (
-                base,
-                ShotPolicy::parse(shots).ok_or_else(|| {
-                    PlayerError::Config(format!("unknown shot policy '{shots}' (centre, placed)"))
-                })?,
-            ),
-            None => (s, ShotPolicy::Centre),
-        };
-        let noise = match base.split_once(':') {
-            None => match base {
-                // A shot policy was given (`base` is `s` without its `+...`).
-                "idle" | "tracker" if base != s => {
-                    return Err(PlayerError::Config(format!(
-                        "'{base}' takes no shot policy"
-                    )));
-                }
-                "idle" => return Ok(Self::Idle),
-                "tracker" => return Ok(Self::Tracker),
-                "planner" => 0.0,
-                other => return Err(PlayerError::UnknownKind(other.into())),
+        let kind: PlayerKind = s.parse().map_err(|e: KindError| match e {
+            KindError::Unknown(k) => PlayerError::UnknownKind(k),
+            other => PlayerError::Config(other.to_string()),
+        })?;
+        Self::of_kind(&kind)
+    }
+
+    /// The player of a scripted kind; a policy kind is refused (its checkpoint bytes are
+    /// needed: [`PlayerSpec::policy`]).
+    pub fn of_kind(kind: &PlayerKind) -> Result<Self, PlayerError> {
+        match kind {
+            PlayerKind::Idle => Ok(Self::Idle),
+            PlayerKind::Tracker => Ok(Self::Tracker),
+            PlayerKind::Planner { shots, skill_noise } => Self::planner_with(*skill_noise, *shots),
+            PlayerKind::Policy { checkpoint_sha256 } => Err(PlayerError::Config(format!(
+                "policy {checkpoint_sha256} needs its checkpoint's bytes"
+            ))),
+        }
+    }
+
+    /// The kind of this player (a planner's is its noise and shot policy).
+    pub fn kind(&self) -> Result<PlayerKind, PlayerError> {
+        Ok(match self {
+            Self::Idle => PlayerKind::Idle,
+            Self::Tracker => PlayerKind::Tracker,
+            Self::Planner(c) => PlayerKind::planner(c.skill_noise, c.plan.shots.policy)
+                .map_err(|e| PlayerError::Config(e.to_string()))?,
+            Self::Policy(p) => PlayerKind::Policy {
+                checkpoint_sha256: p
+                    .sha256
+                    .parse()
+                    .map_err(|e: KindError| PlayerError::Config(e.to_string()))?,
             },
-            Some(("planner", noise)) => noise.parse().map_err(|_| {
-                PlayerError::Config(format!("planner skill noise '{noise}' is not a number"))
-            })?,
-            Some((kind, _)) => return Err(PlayerError::UnknownKind(kind.into())),
-        };
-        Self::planner_with(noise, shots)
+        })
     }
 
     /// The planner with skill noise `noise` (>= 0; 0 is the rating anchor).
@@ -142,22 +148,12 @@ impl PlayerSpec {
         }))
     }
 
-    /// Short name for tables and logs.
+    /// Short name for tables and logs: the kind's text, a policy's hash cut to 12 digits.
     pub fn name(&self) -> String {
-        match self {
-            Self::Idle => "idle".into(),
-            Self::Tracker => "tracker".into(),
-            Self::Planner(c) => {
-                let mut name = "planner".to_string();
-                if c.skill_noise != 0.0 {
-                    name.push_str(&format!(":{}", c.skill_noise));
-                }
-                if c.plan.shots.policy != ShotPolicy::Centre {
-                    name.push_str(&format!("+{}", c.plan.shots.policy.as_str()));
-                }
-                name
-            }
-            Self::Policy(p) => format!("policy:{}", &p.sha256[..12.min(p.sha256.len())]),
+        match self.kind() {
+            Ok(k) => k.short(),
+            // Only a hand-built spec gets here (a parsed or loaded one has a valid kind).
+            Err(_) => "?".into(),
         }
     }
 

@@ -59,38 +59,13 @@ pub struct PlanConfig {
     pub shots: ShotSelection,
 }
 
-/// How a player picks where its returns land.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ShotPolicy {
-    /// Every return to [`PlanConfig::target_depth`] / [`PlanConfig::target_y_m`] over
-    /// [`PlanConfig::net_margin_m`]: the ball the opponent finds easiest, so the rally default
-    /// (planner against planner it keeps rallies longest, `docs/results/planner.md`).
-    #[default]
-    Centre,
-    /// A landing point and arc drawn per incoming ball within [`ShotSelection`]'s ranges, and
-    /// drawn back toward the centre target the harder the incoming ball is to return.
-    Placed,
-}
-
-impl ShotPolicy {
-    /// The policy's name in configs and player kinds (`centre`, `placed`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Centre => "centre",
-            Self::Placed => "placed",
-        }
-    }
-
-    /// Parses [`ShotPolicy::as_str`]'s names.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "centre" => Some(Self::Centre),
-            "placed" => Some(Self::Placed),
-            _ => None,
-        }
-    }
-}
+/// How a player picks where its returns land: [`ShotPolicy::Centre`] returns every ball to
+/// [`PlanConfig::target_depth`] / [`PlanConfig::target_y_m`] over [`PlanConfig::net_margin_m`]
+/// (the ball the opponent finds easiest, so the rally default: planner against planner it
+/// keeps rallies longest, `docs/results/planner.md`); [`ShotPolicy::Placed`] draws a landing
+/// point and arc per incoming ball within [`ShotSelection`]'s ranges, drawn back toward the
+/// centre target the harder the incoming ball is to return.
+pub use vocab::ShotPolicy;
 
 /// Shot selection: where a placed return may land and how high it may pass the net, and which
 /// incoming balls leave room to place it.

@@ -225,13 +225,102 @@ pub fn endpoint_with(
 
 /// Whether `s` has the API's checkpoint-hash form: a SHA-256 in 64 lowercase hex digits.
 pub fn is_sha256_hex(s: &str) -> bool {
-    s.len() == 64 && s.bytes().all(|c| matches!(c, b'0'..=b'9' | b'a'..=b'f'))
+    vocab::Sha256::is_hex(s)
+}
+
+impl From<vocab::ShotPolicy> for v1::ShotPolicy {
+    fn from(s: vocab::ShotPolicy) -> Self {
+        match s {
+            vocab::ShotPolicy::Centre => Self::Centre,
+            vocab::ShotPolicy::Placed => Self::Placed,
+        }
+    }
+}
+
+impl From<v1::ShotPolicy> for vocab::ShotPolicy {
+    fn from(s: v1::ShotPolicy) -> Self {
+        match s {
+            v1::ShotPolicy::Centre => Self::Centre,
+            v1::ShotPolicy::Placed => Self::Placed,
+        }
+    }
+}
+
+impl From<&vocab::PlayerKind> for v1::PlayerKind {
+    fn from(k: &vocab::PlayerKind) -> Self {
+        use v1::player_kind::Kind;
+        let kind = match k {
+            vocab::PlayerKind::Idle => Kind::Idle(v1::Empty {}),
+            vocab::PlayerKind::Tracker => Kind::Tracker(v1::Empty {}),
+            vocab::PlayerKind::Planner { shots, skill_noise } => Kind::Planner(v1::PlannerParams {
+                skill_noise: *skill_noise,
+                shots: v1::ShotPolicy::from(*shots) as i32,
+            }),
+            vocab::PlayerKind::Policy { checkpoint_sha256 } => Kind::Policy(v1::PolicyParams {
+                checkpoint_sha256: checkpoint_sha256.to_string(),
+            }),
+        };
+        Self { kind: Some(kind) }
+    }
+}
+
+/// A message's kind, checked: a planner's noise finite and >= 0 and its shot policy known, a
+/// policy's hash 64 lowercase hex digits.
+impl TryFrom<&v1::PlayerKind> for vocab::PlayerKind {
+    type Error = vocab::KindError;
+    fn try_from(k: &v1::PlayerKind) -> Result<Self, vocab::KindError> {
+        use v1::player_kind::Kind;
+        match k.kind.as_ref() {
+            Some(Kind::Idle(_)) => Ok(Self::Idle),
+            Some(Kind::Tracker(_)) => Ok(Self::Tracker),
+            Some(Kind::Planner(p)) => {
+                let shots = v1::ShotPolicy::try_from(p.shots)
+                    .map_err(|_| vocab::KindError::ShotNumber(p.shots))?;
+                Self::planner(p.skill_noise, shots.into())
+            }
+            Some(Kind::Policy(p)) => Ok(Self::Policy {
+                checkpoint_sha256: p.checkpoint_sha256.parse()?,
+            }),
+            None => Err(vocab::KindError::Missing),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::v1;
     use prost::Message;
+
+    #[test]
+    fn player_kinds_convert_both_ways_and_bad_messages_are_refused() {
+        let sha = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad";
+        for text in [
+            "idle".to_string(),
+            "tracker".into(),
+            "planner:0.5+placed".into(),
+            format!("policy:{sha}"),
+        ] {
+            let k: vocab::PlayerKind = text.parse().unwrap();
+            let msg = v1::PlayerKind::from(&k);
+            assert_eq!(vocab::PlayerKind::try_from(&msg).unwrap(), k);
+        }
+        let planner = |skill_noise: f64, shots: i32| v1::PlayerKind {
+            kind: Some(v1::player_kind::Kind::Planner(v1::PlannerParams {
+                skill_noise,
+                shots,
+            })),
+        };
+        assert!(vocab::PlayerKind::try_from(&planner(-1.0, 0)).is_err());
+        assert!(vocab::PlayerKind::try_from(&planner(f64::NAN, 0)).is_err());
+        assert!(vocab::PlayerKind::try_from(&planner(0.0, 7)).is_err());
+        assert!(vocab::PlayerKind::try_from(&v1::PlayerKind { kind: None }).is_err());
+        let policy = v1::PlayerKind {
+            kind: Some(v1::player_kind::Kind::Policy(v1::PolicyParams {
+                checkpoint_sha256: "nope".into(),
+            })),
+        };
+        assert!(vocab::PlayerKind::try_from(&policy).is_err());
+    }
 
     #[test]
     fn messages_round_trip() {

@@ -9,6 +9,15 @@
 //! - [`EvaluationStatus`]: where an evaluation is (derived from its jobs).
 //! - [`PromotionStatus`]: where a promotion test is, and how it ended.
 //! - [`PolicyFamily`]: what a learned policy's network drives.
+//! - [`ShotPolicy`]: how a planner picks where its returns land.
+//!
+//! And the values built from them ([`kind`]): [`Sha256`], a checkpoint's content hash, and
+//! [`PlayerKind`], what a league player is, with one text form (`planner:0.5+placed`) and one
+//! JSON form (what the league stores).
+
+mod kind;
+
+pub use kind::{KindError, PlayerKind, Sha256};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -200,6 +209,31 @@ impl PolicyFamily {
     /// Whether the policy decides once per incoming ball rather than every control step.
     pub const fn per_ball(self) -> bool {
         matches!(self, Self::StrikeResidual)
+    }
+}
+
+closed_set! {
+    /// How a planner picks where its returns land.
+    ShotPolicy, "shot policy" {
+        /// Every return to the plan's centre target over its net margin: the ball the
+        /// opponent finds easiest, so the rally default.
+        Centre = "centre",
+        /// A landing point and arc drawn per incoming ball within the shot selection's
+        /// ranges, drawn back toward the centre target the harder the incoming ball is.
+        Placed = "placed",
+    }
+}
+
+impl Default for ShotPolicy {
+    fn default() -> Self {
+        Self::Centre
+    }
+}
+
+impl ShotPolicy {
+    /// Whether this is the default, [`ShotPolicy::Centre`] (whose JSON and text omit it).
+    pub fn is_centre(&self) -> bool {
+        *self == Self::Centre
     }
 }
 

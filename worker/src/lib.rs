@@ -21,7 +21,6 @@ use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::batched::BatchedNet;
 use player::learned::PolicyPlayer;
-use player::plan::ShotPolicy;
 use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
 use player::{PlayerError, PlayerSpec};
 use proto::v1::{self, player_kind::Kind};
@@ -92,26 +91,17 @@ pub fn player_spec_in(
     kind: Option<&v1::PlayerKind>,
     cache: &checkpoints::CheckpointCache,
 ) -> Result<PlayerSpec, PlayError> {
-    match kind.and_then(|k| k.kind.as_ref()) {
-        Some(Kind::Idle(_)) => Ok(PlayerSpec::Idle),
-        Some(Kind::Tracker(_)) => Ok(PlayerSpec::Tracker),
-        Some(Kind::Planner(p)) => {
-            let shots = match v1::ShotPolicy::try_from(p.shots) {
-                Ok(v1::ShotPolicy::Centre) => ShotPolicy::Centre,
-                Ok(v1::ShotPolicy::Placed) => ShotPolicy::Placed,
-                Err(_) => return Err(PlayError::Spec(format!("unknown shot policy {}", p.shots))),
-            };
-            PlayerSpec::planner_with(p.skill_noise, shots)
-                .map_err(|e| PlayError::Spec(e.to_string()))
-        }
-        Some(Kind::Policy(p)) => {
+    let kind = kind.ok_or_else(|| PlayError::Spec("a side has no player kind".into()))?;
+    let kind = vocab::PlayerKind::try_from(kind).map_err(|e| PlayError::Spec(e.to_string()))?;
+    match &kind {
+        vocab::PlayerKind::Policy { checkpoint_sha256 } => {
+            let sha = checkpoint_sha256.as_str();
             let bytes = cache
-                .local(&p.checkpoint_sha256)
-                .ok_or_else(|| PlayError::CheckpointMissing(p.checkpoint_sha256.clone()))?;
-            PlayerSpec::policy(&bytes, Some(&p.checkpoint_sha256))
-                .map_err(|e| PlayError::Spec(e.to_string()))
+                .local(sha)
+                .ok_or_else(|| PlayError::CheckpointMissing(sha.to_string()))?;
+            PlayerSpec::policy(&bytes, Some(sha)).map_err(|e| PlayError::Spec(e.to_string()))
         }
-        None => Err(PlayError::Spec("a side has no player kind".into())),
+        scripted => PlayerSpec::of_kind(scripted).map_err(|e| PlayError::Spec(e.to_string())),
     }
 }
 

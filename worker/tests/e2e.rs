@@ -113,7 +113,8 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
     let db = dir.path().join("league.sqlite");
     let store = Store::open(&db).await.unwrap();
     // A stored kind no worker can build (negative skill noise: written past the league's
-    // validation, as a damaged or foreign row would be).
+    // validation, as a damaged or foreign row would be). The league's decoding refuses it (and
+    // logs it), so the side reaches the worker without a kind.
     add_players(
         &store,
         &[
@@ -147,7 +148,7 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
     assert_eq!(m.attempts, 1);
     let why = m.failure.unwrap_or_default();
     assert!(
-        why.starts_with("worker: invalid match spec") && why.contains("skill noise"),
+        why.starts_with("worker: invalid match spec") && why.contains("no player kind"),
         "{why}"
     );
     coord.stop().await;
