@@ -392,18 +392,19 @@ pub fn terminate(pid: u32) {
 
 /// A fresh learning player of `family` for `arena`, its observation normaliser fitted to
 /// the planner's play: [`NORM_FIT_ARENAS`] arenas of [`NORM_FIT_STEPS`] steps (per-step
-/// families), or [`STRIKE_NORM_FIT`] arenas x serves (strike-residual, seeds from
-/// `learner::strike::TRAIN_SEED_BASE`, so none is a held-out evaluation seed).
+/// families), or every ball of [`STRIKE_NORM_FIT`] arenas x serves (strike-residual, seeds
+/// from `learner::strike::TRAIN_SEED_BASE`, so none is a held-out evaluation seed).
 fn fresh_learner(
     family: PolicyFamily,
     arena: &arena::ArenaConfig,
 ) -> Result<player::learned::Checkpoint> {
     if family.per_ball() {
+        // League training samples every ball a player decides, rallies included.
         return learner::strike::fresh_strike_checkpoint(
             arena,
-            LEARNER_HIDDEN.to_vec(),
-            player::learned::INIT_LOG_STD,
+            (LEARNER_HIDDEN.to_vec(), player::learned::INIT_LOG_STD),
             STRIKE_NORM_FIT,
+            learner::strike::NormFit::EveryBall,
             learner::strike::TRAIN_SEED_BASE,
             &Default::default(),
         );

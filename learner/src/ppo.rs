@@ -38,9 +38,12 @@ pub struct PpoConfig {
     pub lambda: f32,
     /// Surrogate clip range epsilon (rsl_rl: 0.2).
     pub clip: f32,
-    /// Value clip range around the rollout's values, in the critic's units (normalised returns
-    /// with `normalize_returns`; rsl_rl: 0.2, `use_clipped_value_loss`); None turns the
-    /// clipping off (Stable-Baselines3's default).
+    /// Value clip range around the proximal critic's values (the critic as the update starts,
+    /// on every sample), in the critic's units (normalised returns with `normalize_returns`;
+    /// rsl_rl: 0.2, `use_clipped_value_loss`, around the rollout's values, which are the same
+    /// on-policy); None turns the clipping off (Stable-Baselines3's default). Clipping around
+    /// the rollout's values would hold a league learner's critic within the clip of whichever
+    /// version drew its samples, versions old.
     pub value_clip: Option<f32>,
     /// The critic predicts returns normalised by their running mean and standard deviation
     /// (over every return the learner has seen), de-normalised for GAE through the
@@ -663,7 +666,7 @@ impl Ppo {
             // The proximal policy: the model as the update starts, on every sample.
             prox: proximal(&model, batch, c.behaviour_weight_max, device),
             returns: to_units(&batch.returns),
-            old_values: to_units(&batch.values),
+            old_values: critic_on(&model, batch, device),
             advantages: standardised(&batch.advantages),
         };
         let mb = (n / c.minibatches.max(1)).max(1);
@@ -777,8 +780,8 @@ impl Ppo {
     }
 }
 
-/// What an update fits its minibatches to: the proximal policy, the returns and the rollout's
-/// values in the critic's units, and the standardised advantages.
+/// What an update fits its minibatches to: the proximal policy, the returns and the proximal
+/// critic's values in the critic's units, and the standardised advantages.
 struct Targets {
     prox: Proximal,
     returns: Vec<f32>,
@@ -851,6 +854,25 @@ fn policy_on(model: &ActorCritic, batch: &Batch, device: &Device) -> (Vec<f32>, 
         means.extend(m.unwrap_or_default());
     }
     (means, log_std)
+}
+
+/// `model`'s critic on every sample of `batch`, in its own units (forward passes of
+/// [`KL_CHUNK_SAMPLES`]).
+fn critic_on(model: &ActorCritic, batch: &Batch, device: &Device) -> Vec<f32> {
+    let (od, n) = (batch.obs_dim, batch.len());
+    let mut values = Vec::with_capacity(n);
+    for start in (0..n).step_by(KL_CHUNK_SAMPLES) {
+        let end = (start + KL_CHUNK_SAMPLES).min(n);
+        let obs = tensor2(
+            batch.obs[start * od..end * od].to_vec(),
+            end - start,
+            od,
+            device,
+        );
+        let v = model.value(obs).detach().into_data().try_to_vec::<f32>();
+        values.extend(v.unwrap_or_default());
+    }
+    values
 }
 
 /// `model`'s policy on every sample of `batch`, with the importance weights from the

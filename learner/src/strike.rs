@@ -75,6 +75,8 @@ struct Sample {
 struct ArenaRollout {
     samples: Vec<Sample>,
     counts: ReceivedCounts,
+    /// The raw features of every decision either side made, rally balls included.
+    every_decision: Vec<Vec<f32>>,
 }
 
 /// How a rollout plays: the arena, serves per arena, and the reward of a valid return.
@@ -111,6 +113,9 @@ fn play_arena(play: Play<'_>, ckpt: &Checkpoint, seed: u64) -> anyhow::Result<Ar
         // A side's first decision of a rally: the receiver's is the one for the serve (a
         // rally goes on after the return; later decisions earn no sample).
         for (p, player) in pending.iter_mut().zip(&players) {
+            if let Some(step) = player.last_step() {
+                out.every_decision.push(step.raw.clone());
+            }
             if p.is_none() {
                 *p = player.last_step().cloned();
             }
@@ -159,6 +164,7 @@ fn rollout(
         let p = p?;
         all.samples.extend(p.samples);
         all.counts += p.counts;
+        all.every_decision.extend(p.every_decision);
     }
     Ok(all)
 }
@@ -170,15 +176,27 @@ fn update_seed(cfg: &StrikeTrainConfig, update: usize) -> u64 {
         .wrapping_add((update * cfg.arenas) as u64)
 }
 
+/// Which decisions a fresh policy's observation normaliser is fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NormFit {
+    /// The receiver's decision on each serve (what `learner train` samples and `league eval`
+    /// measures).
+    Serves,
+    /// Every decision of both sides, rally balls included (what league training samples:
+    /// a returned ball's spin and speed lie outside a serve's, and would be clipped).
+    EveryBall,
+}
+
 /// A fresh strike-residual policy for `arena`'s robot whose observation normaliser is fitted
-/// to `arenas` x `serves` serves of its own play (the policy's initial corrections are near
-/// 0, so this is the planner's plans), with arena seeds from `seed_base` on. The normaliser
-/// is meant to stay fixed from then on, so every version normalises alike.
+/// to the decisions `fit` names in `arenas` x `serves` serves of its own play (the policy's
+/// initial corrections are near 0, so these are the planner's plans), with arena seeds from
+/// `seed_base` on. The normaliser is meant to stay fixed from then on, so every version
+/// normalises alike.
 pub fn fresh_strike_checkpoint(
     arena: &ArenaConfig,
-    hidden: Vec<usize>,
-    init_log_std: f64,
+    (hidden, init_log_std): (Vec<usize>, f64),
     (arenas, serves): (usize, u32),
+    fit: NormFit,
     seed_base: u64,
     device: &Device,
 ) -> anyhow::Result<Checkpoint> {
@@ -189,19 +207,24 @@ pub fn fresh_strike_checkpoint(
         serves,
         valid_reward: 0.0,
     };
-    let fit =
+    let played =
         rollout(play, &inference_copy(&ckpt)?, seed_base, arenas).context("normaliser rollout")?;
+    let rows: Vec<&Vec<f32>> = match fit {
+        NormFit::Serves => played.samples.iter().map(|s| &s.step.raw).collect(),
+        NormFit::EveryBall => played.every_decision.iter().collect(),
+    };
     anyhow::ensure!(
-        !fit.samples.is_empty(),
+        !rows.is_empty(),
         "the normaliser rollout made no decision: no serve reached the striker's plan"
     );
     let mut norm = ObsNorm::new(spec.obs_dim);
-    for s in &fit.samples {
-        norm.update(&s.step.raw);
+    for r in &rows {
+        norm.update(r);
     }
     ckpt.norm = norm;
     tracing::info!(
-        samples = fit.samples.len(),
+        decisions = rows.len(),
+        ?fit,
         "observation normaliser fitted and frozen"
     );
     Ok(ckpt)
@@ -251,9 +274,9 @@ pub fn train_strike(
     device.seed(cfg.seed);
     let mut ckpt = fresh_strike_checkpoint(
         &cfg.arena,
-        cfg.hidden.clone(),
-        cfg.init_log_std,
+        (cfg.hidden.clone(), cfg.init_log_std),
         (cfg.arenas, cfg.serves_per_arena),
+        NormFit::Serves,
         update_seed(cfg, 0),
         &device,
     )?;

@@ -2,7 +2,9 @@
 //! normalised, the explained variance passes 0.8 within a bounded number of updates and stays
 //! there; with the raw returns and a value clip of 0.2 in their units it gets there later (the
 //! clip holds each sample's value within 0.2 of the rollout's, but the shared weights leak past
-//! it).
+//! it). A league learner's critic fits as well when every sample was drawn by a version
+//! that stays old (its values are that version's): the value clip is around the learner's own
+//! critic as each update starts, not around the stale values.
 
 use burn::prelude::*;
 use learner::ppo::{Ppo, PpoConfig, Rollout, Transition};
@@ -88,4 +90,49 @@ fn the_critic_explains_returns_of_about_100() {
     let first = |v: &[f32]| v.iter().position(|&e| e > 0.8).unwrap_or(v.len());
     assert!(first(&ev) <= 10, "{ev:?}");
     assert!(first(&raw) > first(&ev), "{raw:?} against {ev:?}");
+}
+
+/// The learner's own critic's explained variance on a rollout (de-normalised by `ppo`'s scale).
+fn own_ev(model: &ActorCritic, ppo: &Ppo, r: &Rollout, device: &Device) -> f32 {
+    let n = r.obs.len() / OD;
+    let x = Tensor::<2>::from_data(TensorData::new(r.obs.clone(), [n, OD]), device);
+    let head: Vec<f32> = model.value(x).into_data().try_to_vec().unwrap();
+    let vn = ppo.value_norm();
+    let mean = r.rewards.iter().sum::<f32>() / n as f32;
+    let var = r.rewards.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / n as f32;
+    let err = r
+        .rewards
+        .iter()
+        .zip(&head)
+        .map(|(y, h)| (y - (vn.mean + vn.std * h)).powi(2))
+        .sum::<f32>()
+        / n as f32;
+    1.0 - err / var
+}
+
+#[test]
+fn the_critic_fits_samples_drawn_by_a_version_that_stays_old() {
+    let device = Device::default().autodiff();
+    let init = || {
+        ActorCriticConfig::new(OD, AD)
+            .with_hidden(vec![64, 64])
+            .with_init_log_std(-1.0)
+            .with_actor_out_scale(0.01)
+            .init(&device)
+    };
+    // The behaviour version never changes: its values stay its fresh critic's (about 0, far
+    // from returns of about 100).
+    let behaviour = init();
+    let frozen = Ppo::new(PpoConfig::default());
+    let mut model = init();
+    let mut ppo = Ppo::new(PpoConfig::default());
+    let mut ev = vec![];
+    for u in 0..30 {
+        let r = rollout(&behaviour, &frozen, 16 * u, &device);
+        let (next, _) = ppo.update(model, &r, &device).unwrap();
+        model = next;
+        ev.push(own_ev(&model, &ppo, &r, &device));
+    }
+    println!("the learner's critic on stale samples: explained variance {ev:?}");
+    assert!(ev[20..].iter().all(|&e| e > 0.8), "{ev:?}");
 }
