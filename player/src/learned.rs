@@ -23,7 +23,6 @@ use arena::{Action, ArenaConfig, Observation};
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use thiserror::Error;
 pub use vocab::PolicyFamily;
 
@@ -452,15 +451,12 @@ impl Default for ValueNorm {
     }
 }
 
-/// SHA-256 of bytes, lowercase hex.
+/// SHA-256 of bytes, lowercase hex ([`vocab::Sha256::of`]'s text).
 pub fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
+    vocab::Sha256::of(bytes).into()
 }
 
-/// Lowercase hex of bytes (a digest's usual text form).
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use vocab::hex;
 
 /// The metadata of a safetensors file (its JSON header's `__metadata__`).
 fn metadata(bytes: &[u8]) -> Result<serde_json::Map<String, serde_json::Value>, CheckpointError> {

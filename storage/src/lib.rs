@@ -15,7 +15,6 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-use sha2::{Digest, Sha256};
 use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
@@ -498,12 +497,9 @@ const SQLITE_PAGE_COUNT_MAX: u32 = 0xFFFF_FFFE;
 /// not.) A checkpoint larger than the room left fails on its own, with the probe passing.
 pub const WRITE_PROBE_BYTES: usize = 64 * 1024;
 
-/// SHA-256 of bytes, lowercase hex.
+/// SHA-256 of bytes, lowercase hex ([`vocab::Sha256::of`]'s text).
 pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    vocab::Sha256::of(bytes).into()
 }
 
 impl Store {

@@ -11,6 +11,7 @@
 
 use std::collections::HashMap;
 
+use serde::Serialize;
 use serde_json::json;
 use sqlx::Row;
 use sqlx::sqlite::SqlitePool;
@@ -224,15 +225,66 @@ fn judge_all(
     (outcomes, accepted)
 }
 
+/// A finished match's row of a batch's UPDATE, keyed by its `matches` columns (the batch
+/// crosses into SQL as a JSON array of these, read with `value ->> 'column'`); a field a
+/// match does not set is null.
+#[derive(Debug, Serialize)]
+struct FinishedRow {
+    match_id: String,
+    score_a: Option<u32>,
+    score_b: Option<u32>,
+    winner: Option<u8>,
+    events_json: String,
+    events_sha256: String,
+    sim_duration_s: f64,
+    result_lease_id: String,
+    finished_ms: i64,
+    eval_counts: Option<String>,
+}
+
+/// A player version's rating change in a batch, keyed by its `ratings` columns.
+#[derive(Debug, Serialize)]
+struct RatingDeltaRow<'a> {
+    player_id: &'a str,
+    version: i64,
+    elo: f64,
+    games: i64,
+    wins: i64,
+    points_won: i64,
+    points_lost: i64,
+}
+
+/// A rating-history row, keyed by its `rating_history` columns.
+#[derive(Debug, Serialize)]
+struct HistoryRow {
+    player_id: String,
+    version: i64,
+    match_id: String,
+    elo: f64,
+    time_ms: i64,
+}
+
+/// A player version, as a JSON key to join on.
+#[derive(Debug, Serialize)]
+struct VersionKey {
+    player_id: String,
+    version: i64,
+}
+
+/// The JSON array a batch statement reads with `json_each`.
+fn json_rows<T: Serialize>(rows: &[T]) -> String {
+    serde_json::to_string(rows).expect("rows of strings and numbers serialise")
+}
+
 /// What a batch's accepted reports write.
 #[derive(Debug, Default)]
 struct Rated {
-    /// A row per finished match (JSON for the batch's UPDATE).
-    finished: Vec<serde_json::Value>,
+    /// A row per finished match.
+    finished: Vec<FinishedRow>,
     /// The rating deltas by player version.
     ratings: HashMap<(String, i64), RatingDelta>,
     /// One rating-history row per side rated, in order.
-    history: Vec<serde_json::Value>,
+    history: Vec<HistoryRow>,
 }
 
 /// What the accepted reports write ([`Rated`]). Elo updates apply in order from `known` (the
@@ -248,19 +300,27 @@ fn rate_accepted(
     for rep in accepted {
         let m = &state[&rep.match_id];
         let r = &rep.result;
-        if m.evaluation {
-            finished.push(json!({
-                "id": rep.match_id, "ev": r.events_json, "es": r.events_sha256,
-                "d": r.sim_duration_s, "l": rep.lease_id, "t": rep.now_ms,
-                "ec": r.eval_counts_json,
-            }));
+        // An evaluation's job has serve counts instead of a score.
+        let scored = !m.evaluation;
+        finished.push(FinishedRow {
+            match_id: rep.match_id.clone(),
+            score_a: scored.then_some(r.score[0]),
+            score_b: scored.then_some(r.score[1]),
+            winner: scored.then_some(r.winner),
+            events_json: r.events_json.clone(),
+            events_sha256: r.events_sha256.clone(),
+            sim_duration_s: r.sim_duration_s,
+            result_lease_id: rep.lease_id.clone(),
+            finished_ms: rep.now_ms,
+            eval_counts: if scored {
+                None
+            } else {
+                r.eval_counts_json.clone()
+            },
+        });
+        if !scored {
             continue;
         }
-        finished.push(json!({
-            "id": rep.match_id, "sa": r.score[0], "sb": r.score[1], "w": r.winner,
-            "ev": r.events_json, "es": r.events_sha256, "d": r.sim_duration_s,
-            "l": rep.lease_id, "t": rep.now_ms,
-        }));
         let Some((initial, rate)) = rep.rating else {
             continue;
         };
@@ -284,10 +344,13 @@ fn rate_accepted(
             d.wins += i64::from(usize::from(r.winner) == k);
             d.points_won += i64::from(r.score[k]);
             d.points_lost += i64::from(r.score[1 - k]);
-            history.push(json!({
-                "p": m.sides[k].0, "v": m.sides[k].1, "m": rep.match_id, "e": elo,
-                "t": rep.now_ms,
-            }));
+            history.push(HistoryRow {
+                player_id: m.sides[k].0.clone(),
+                version: m.sides[k].1,
+                match_id: rep.match_id.clone(),
+                elo,
+                time_ms: rep.now_ms,
+            });
         }
     }
     Rated {
@@ -350,9 +413,9 @@ async fn load_ratings(
     tx: &mut Tx<'_>,
     keys: Vec<(String, i64)>,
 ) -> Result<HashMap<(String, i64), f64>, StoreError> {
-    let keys: Vec<serde_json::Value> = keys
+    let keys: Vec<VersionKey> = keys
         .into_iter()
-        .map(|(p, v)| json!({"p": p, "v": v}))
+        .map(|(player_id, version)| VersionKey { player_id, version })
         .collect();
     let mut known = HashMap::new();
     if keys.is_empty() {
@@ -361,9 +424,9 @@ async fn load_ratings(
     let rows = sqlx::query(
         "SELECT r.player_id AS player_id, r.version AS version, r.elo AS elo \
          FROM ratings r JOIN json_each(?1) j \
-         ON r.player_id = j.value ->> 'p' AND r.version = j.value ->> 'v'",
+         ON r.player_id = j.value ->> 'player_id' AND r.version = j.value ->> 'version'",
     )
-    .bind(serde_json::Value::Array(keys).to_string())
+    .bind(json_rows(&keys))
     .fetch_all(&mut **tx)
     .await?;
     for r in rows {
@@ -383,45 +446,52 @@ async fn write_accepted(tx: &mut Tx<'_>, rated: Rated) -> Result<(), StoreError>
         history,
     } = rated;
     sqlx::query(
-        "UPDATE matches SET status = 'done', score_a = j.value ->> 'sa', \
-         score_b = j.value ->> 'sb', winner = j.value ->> 'w', events_json = j.value ->> 'ev', \
-         events_sha256 = j.value ->> 'es', sim_duration_s = j.value ->> 'd', \
-         result_lease_id = j.value ->> 'l', finished_ms = j.value ->> 't', \
-         eval_counts = j.value ->> 'ec' \
-         FROM json_each(?1) AS j WHERE matches.match_id = j.value ->> 'id'",
+        "UPDATE matches SET status = 'done', score_a = j.value ->> 'score_a', \
+         score_b = j.value ->> 'score_b', winner = j.value ->> 'winner', \
+         events_json = j.value ->> 'events_json', events_sha256 = j.value ->> 'events_sha256', \
+         sim_duration_s = j.value ->> 'sim_duration_s', \
+         result_lease_id = j.value ->> 'result_lease_id', \
+         finished_ms = j.value ->> 'finished_ms', eval_counts = j.value ->> 'eval_counts' \
+         FROM json_each(?1) AS j WHERE matches.match_id = j.value ->> 'match_id'",
     )
-    .bind(serde_json::Value::Array(finished).to_string())
+    .bind(json_rows(&finished))
     .execute(&mut **tx)
     .await?;
     if ratings.is_empty() {
         return Ok(());
     }
-    let rows: Vec<serde_json::Value> = ratings
+    let rows: Vec<RatingDeltaRow> = ratings
         .iter()
-        .map(|((p, v), d)| {
-            json!({"p": p, "v": v, "e": d.elo, "g": d.games, "w": d.wins,
-                   "pw": d.points_won, "pl": d.points_lost})
+        .map(|((p, v), d)| RatingDeltaRow {
+            player_id: p,
+            version: *v,
+            elo: d.elo,
+            games: d.games,
+            wins: d.wins,
+            points_won: d.points_won,
+            points_lost: d.points_lost,
         })
         .collect();
     sqlx::query(
         "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
-         points_lost) SELECT value ->> 'p', value ->> 'v', value ->> 'e', value ->> 'g', \
-         value ->> 'w', (value ->> 'g') - (value ->> 'w'), value ->> 'pw', value ->> 'pl' \
+         points_lost) SELECT value ->> 'player_id', value ->> 'version', value ->> 'elo', \
+         value ->> 'games', value ->> 'wins', (value ->> 'games') - (value ->> 'wins'), \
+         value ->> 'points_won', value ->> 'points_lost' \
          FROM json_each(?1) WHERE true \
          ON CONFLICT (player_id, version) DO UPDATE SET elo = excluded.elo, \
          games = games + excluded.games, wins = wins + excluded.wins, \
          losses = losses + excluded.losses, points_won = points_won + excluded.points_won, \
          points_lost = points_lost + excluded.points_lost",
     )
-    .bind(serde_json::Value::Array(rows).to_string())
+    .bind(json_rows(&rows))
     .execute(&mut **tx)
     .await?;
     sqlx::query(
         "INSERT INTO rating_history (player_id, version, match_id, elo, time_ms) \
-         SELECT value ->> 'p', value ->> 'v', value ->> 'm', value ->> 'e', value ->> 't' \
-         FROM json_each(?1) ORDER BY key",
+         SELECT value ->> 'player_id', value ->> 'version', value ->> 'match_id', \
+         value ->> 'elo', value ->> 'time_ms' FROM json_each(?1) ORDER BY key",
     )
-    .bind(serde_json::Value::Array(history).to_string())
+    .bind(json_rows(&history))
     .execute(&mut **tx)
     .await?;
     Ok(())
@@ -565,6 +635,6 @@ mod tests {
         assert_eq!((a.elo, a.games, a.wins, a.points_won), (1220.0, 2, 2, 22));
         assert_eq!((b.elo, b.games, b.wins, b.points_lost), (980.0, 2, 0, 22));
         assert_eq!(history.len(), 4);
-        assert_eq!(history[2]["e"], 1220.0);
+        assert_eq!(history[2].elo, 1220.0);
     }
 }

@@ -17,7 +17,7 @@
 
 mod kind;
 
-pub use kind::{KindError, PlayerKind, Sha256};
+pub use kind::{KindError, PlayerKind, Sha256, hex};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -214,19 +214,15 @@ impl PolicyFamily {
 
 closed_set! {
     /// How a planner picks where its returns land.
+    #[derive(Default)]
     ShotPolicy, "shot policy" {
         /// Every return to the plan's centre target over its net margin: the ball the
         /// opponent finds easiest, so the rally default.
+        #[default]
         Centre = "centre",
         /// A landing point and arc drawn per incoming ball within the shot selection's
         /// ranges, drawn back toward the centre target the harder the incoming ball is.
         Placed = "placed",
-    }
-}
-
-impl Default for ShotPolicy {
-    fn default() -> Self {
-        Self::Centre
     }
 }
 
