@@ -835,13 +835,15 @@ pub struct Proximal {
     pub weights: Vec<f32>,
 }
 
-/// `model`'s means on every sample of `batch` (forward passes of [`KL_CHUNK_SAMPLES`]) and its
-/// log standard deviation.
-fn policy_on(model: &ActorCritic, batch: &Batch, device: &Device) -> (Vec<f32>, Vec<f32>) {
+/// `f` of `model` on every sample of `batch`, in forward passes of [`KL_CHUNK_SAMPLES`]
+/// samples, concatenated.
+fn on_batch<const D: usize>(
+    batch: &Batch,
+    device: &Device,
+    f: impl Fn(Tensor<2>) -> Tensor<D>,
+) -> Vec<f32> {
     let (od, n) = (batch.obs_dim, batch.len());
-    let read = |t: Tensor<1>| t.detach().into_data().try_to_vec::<f32>();
-    let log_std = read(model.log_std()).unwrap_or_default();
-    let mut means = Vec::with_capacity(n * batch.act_dim);
+    let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(KL_CHUNK_SAMPLES) {
         let end = (start + KL_CHUNK_SAMPLES).min(n);
         let obs = tensor2(
@@ -850,29 +852,26 @@ fn policy_on(model: &ActorCritic, batch: &Batch, device: &Device) -> (Vec<f32>, 
             od,
             device,
         );
-        let m = model.mean(obs).detach().into_data().try_to_vec::<f32>();
-        means.extend(m.unwrap_or_default());
+        let y = f(obs).detach().into_data().try_to_vec::<f32>();
+        out.extend(y.unwrap_or_default());
     }
-    (means, log_std)
+    out
 }
 
-/// `model`'s critic on every sample of `batch`, in its own units (forward passes of
-/// [`KL_CHUNK_SAMPLES`]).
+/// `model`'s means on every sample of `batch` and its log standard deviation.
+fn policy_on(model: &ActorCritic, batch: &Batch, device: &Device) -> (Vec<f32>, Vec<f32>) {
+    let log_std = model
+        .log_std()
+        .detach()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap_or_default();
+    (on_batch(batch, device, |obs| model.mean(obs)), log_std)
+}
+
+/// `model`'s critic on every sample of `batch`, in its own units.
 fn critic_on(model: &ActorCritic, batch: &Batch, device: &Device) -> Vec<f32> {
-    let (od, n) = (batch.obs_dim, batch.len());
-    let mut values = Vec::with_capacity(n);
-    for start in (0..n).step_by(KL_CHUNK_SAMPLES) {
-        let end = (start + KL_CHUNK_SAMPLES).min(n);
-        let obs = tensor2(
-            batch.obs[start * od..end * od].to_vec(),
-            end - start,
-            od,
-            device,
-        );
-        let v = model.value(obs).detach().into_data().try_to_vec::<f32>();
-        values.extend(v.unwrap_or_default());
-    }
-    values
+    on_batch(batch, device, |obs| model.value(obs))
 }
 
 /// `model`'s policy on every sample of `batch`, with the importance weights from the
