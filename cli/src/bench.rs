@@ -96,9 +96,9 @@ fn bench_config(db: &Path, scheduler: bool) -> LeagueConfig {
 
 fn new_match(id: String, a: &str, b: &str, seed: u64, spec: &league::core::ArenaSpec) -> NewMatch {
     NewMatch {
-        match_id: id,
-        a: (a.to_string(), 1),
-        b: (b.to_string(), 1),
+        match_id: id.into(),
+        a: storage::PlayerVersion::new(a, 1),
+        b: storage::PlayerVersion::new(b, 1),
         seed,
         arena_version: spec.version.clone(),
         config_hash: spec.config_hash.clone(),
@@ -114,7 +114,7 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
     let ids: Vec<String> = (0..a.players).map(|i| format!("p-{i:05}")).collect();
     for (i, id) in ids.iter().enumerate() {
         let p = NewPlayer {
-            player_id: id.clone(),
+            player_id: id.into(),
             name: format!("bench-{i:05}"),
             role: if i == 0 {
                 storage::PlayerRole::Anchor
@@ -139,7 +139,7 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
         let result = MatchResult {
             score: if a_wins { [11, 7] } else { [7, 11] },
             winner: u8::from(!a_wins),
-            events_json: "{}".into(),
+            events: Default::default(),
             events_sha256: format!("{k:064x}"),
             sim_duration_s: 60.0,
             eval_counts_json: None,
@@ -149,7 +149,8 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
             result,
         ));
         if batch.len() == 10_000 || k + 1 == a.matches_stored {
-            store.import_results(&batch, k as i64).await?;
+            let elo_initial = LeagueConfig::default().ratings.elo_initial;
+            store.import_results(&batch, elo_initial, k as i64).await?;
             batch.clear();
         }
     }

@@ -63,7 +63,7 @@ pub async fn stored_spec(db: &Path, match_id: &str) -> Result<(v1::MatchSpec, st
     }
     let store = storage::Store::open(db).await?;
     let m = store
-        .get_match(match_id)
+        .get_match(&match_id.into())
         .await
         .with_context(|| format!("match {match_id}"))?;
     let roster = league::convert::Roster::all(&store).await?;

@@ -2,7 +2,9 @@
 //! status codes, stored player kinds to and from their JSON, rows to messages, and pages.
 
 use proto::v1::{self, player_kind::Kind};
-use storage::{MatchRow, PlayerRow, RatingRow, Store, StoreError, VersionRow};
+use storage::{
+    MatchRow, PlayerId, PlayerRow, PlayerVersion, RatingRow, Store, StoreError, VersionRow,
+};
 use tonic::Status;
 use vocab::PlayerKind;
 
@@ -54,7 +56,7 @@ pub fn kind_from_json(s: &str) -> Option<v1::PlayerKind> {
 /// The protobuf of a stored player.
 pub fn player_msg(p: &PlayerRow) -> v1::Player {
     v1::Player {
-        player_id: p.player_id.clone(),
+        player_id: p.player_id.to_string(),
         name: p.name.clone(),
         role: p.role.to_string(),
         kind: player_kind(p),
@@ -62,39 +64,6 @@ pub fn player_msg(p: &PlayerRow) -> v1::Player {
         retired: p.retired,
         created_ms: p.created_ms,
         latest_version: p.latest_version,
-    }
-}
-
-/// A match's events summary as the store keeps it (`matches.events_json`): written from a
-/// worker's report and read back by the same struct, so a damaged column is an error, not
-/// zeros.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct StoredEvents {
-    /// Rallies played.
-    pub rallies: u32,
-    /// Lets.
-    pub lets: u32,
-    /// Paddle contacts per side.
-    pub contacts: Vec<u32>,
-    /// Valid returns per side.
-    pub valid_returns: Vec<u32>,
-}
-
-impl StoredEvents {
-    /// The stored form of a report's summary.
-    pub fn of(ev: &v1::EventsSummary) -> Self {
-        Self {
-            rallies: ev.rallies,
-            lets: ev.lets,
-            contacts: ev.contacts.clone(),
-            valid_returns: ev.valid_returns.clone(),
-        }
-    }
-
-    /// Its JSON.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("a struct of integers serialises")
     }
 }
 
@@ -113,7 +82,7 @@ impl Roster {
     }
 
     /// The players `ids` (each once, in any order).
-    pub async fn of(store: &Store, ids: &[&str]) -> Result<Self, StoreError> {
+    pub async fn of(store: &Store, ids: &[&PlayerId]) -> Result<Self, StoreError> {
         if ids.is_empty() {
             return Ok(Self::default());
         }
@@ -121,7 +90,7 @@ impl Roster {
     }
 
     async fn with_versions(store: &Store, players: Vec<PlayerRow>) -> Result<Self, StoreError> {
-        let ids: Vec<&str> = players.iter().map(|p| p.player_id.as_str()).collect();
+        let ids: Vec<&PlayerId> = players.iter().map(|p| &p.player_id).collect();
         let versions = store.versions_of(&ids).await?;
         Ok(Self { players, versions })
     }
@@ -130,14 +99,14 @@ impl Roster {
     /// for a policy the checkpoint that version published (each version is its own
     /// checkpoint; the stored kind names the first). None for a player not here, or (logged)
     /// a stored kind that does not decode.
-    pub fn kind_at(&self, player_id: &str, version: u32) -> Option<v1::PlayerKind> {
-        let p = self.players.iter().find(|p| p.player_id == player_id)?;
+    pub fn kind_at(&self, side: &PlayerVersion) -> Option<v1::PlayerKind> {
+        let p = self.players.iter().find(|p| p.player_id == side.player)?;
         let mut kind = player_kind(p)?;
         if let Some(Kind::Policy(params)) = kind.kind.as_mut()
             && let Some(sha) = self
                 .versions
                 .iter()
-                .find(|v| v.player_id == player_id && v.version == version)
+                .find(|v| v.player_id == side.player && v.version == side.version)
                 .and_then(|v| v.checkpoint_sha256.clone())
         {
             params.checkpoint_sha256 = sha;
@@ -149,10 +118,10 @@ impl Roster {
 /// The sides of a stored match, each with the kind of its player at its version
 /// ([`Roster::kind_at`]).
 pub fn sides_msg(m: &MatchRow, roster: &Roster) -> Vec<v1::MatchSide> {
-    let side = |(p, v): &(String, u32)| v1::MatchSide {
-        player_id: p.clone(),
-        version: *v,
-        kind: roster.kind_at(p, *v),
+    let side = |s: &PlayerVersion| v1::MatchSide {
+        player_id: s.player.to_string(),
+        version: s.version,
+        kind: roster.kind_at(s),
     };
     vec![side(&m.spec.a), side(&m.spec.b)]
 }
@@ -170,7 +139,7 @@ fn player_kind(p: &PlayerRow) -> Option<v1::PlayerKind> {
 /// kinds, seed and arena config.
 pub fn match_spec_msg(m: &MatchRow, roster: &Roster) -> v1::MatchSpec {
     v1::MatchSpec {
-        match_id: m.spec.match_id.clone(),
+        match_id: m.spec.match_id.to_string(),
         sides: sides_msg(m, roster),
         seed: m.spec.seed,
         arena_config_toml: m.spec.config_toml.clone(),
@@ -179,30 +148,15 @@ pub fn match_spec_msg(m: &MatchRow, roster: &Roster) -> v1::MatchSpec {
     }
 }
 
-/// The protobuf of a stored match; `roster` gives the sides' kinds. A stored events summary
-/// that does not decode is DATA_LOSS naming the match.
-pub fn match_msg(m: &MatchRow, roster: &Roster) -> Result<v1::Match, Status> {
-    let stored: Option<StoredEvents> = match m.events_json.as_deref() {
-        None => None,
-        Some(j) => Some(serde_json::from_str(j).map_err(|e| {
-            Status::data_loss(format!(
-                "match {}: stored events summary does not decode: {e}",
-                m.spec.match_id
-            ))
-        })?),
-    };
-    let events = m.events_sha256.as_ref().map(|sha| {
-        let ev = stored.unwrap_or_default();
-        v1::EventsSummary {
-            rallies: ev.rallies,
-            lets: ev.lets,
-            contacts: ev.contacts,
-            valid_returns: ev.valid_returns,
-            events_sha256: sha.clone(),
-        }
-    });
-    Ok(v1::Match {
-        match_id: m.spec.match_id.clone(),
+/// The protobuf of a stored match; `roster` gives the sides' kinds (a stored events summary
+/// that does not decode is the store's `CorruptColumn`, DATA_LOSS naming the match).
+pub fn match_msg(m: &MatchRow, roster: &Roster) -> v1::Match {
+    let events = m
+        .events_sha256
+        .as_ref()
+        .map(|sha| v1::EventsSummary::of(m.events.clone().unwrap_or_default(), sha.clone()));
+    v1::Match {
+        match_id: m.spec.match_id.to_string(),
         sides: sides_msg(m, roster),
         seed: m.spec.seed,
         arena_version: m.spec.arena_version.clone(),
@@ -212,21 +166,25 @@ pub fn match_msg(m: &MatchRow, roster: &Roster) -> Result<v1::Match, Status> {
         winner: m.winner.unwrap_or(0) as u32,
         events,
         sim_duration_s: m.sim_duration_s.unwrap_or(0.0),
-        worker_id: m.worker_id.clone().unwrap_or_default(),
+        worker_id: m
+            .worker_id
+            .as_ref()
+            .map(|w| w.to_string())
+            .unwrap_or_default(),
         attempts: m.attempts,
         failure: m.failure.clone().unwrap_or_default(),
         created_ms: m.created_ms,
         finished_ms: m.finished_ms.unwrap_or(0),
-        trajectory_player_ids: m.spec.trajectories.clone(),
+        trajectory_player_ids: m.spec.trajectories.iter().map(|p| p.to_string()).collect(),
         code_revision: m.spec.code_revision.clone(),
-    })
+    }
 }
 
 /// The protobuf of a rating row with its Bradley-Terry fit (zeros until one covers it).
 pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
     let (bt, lo, hi) = bt.unwrap_or((0.0, 0.0, 0.0));
     v1::Rating {
-        player_id: x.player_id.clone(),
+        player_id: x.player_id.to_string(),
         version: x.version,
         name: x.name.clone(),
         elo: x.elo,
@@ -285,7 +243,7 @@ pub fn page_start(token: &str) -> Result<Option<i64>, Status> {
 mod tests {
     use super::*;
 
-    fn done(events_json: &str) -> MatchRow {
+    fn done(events: storage::EventsSummary) -> MatchRow {
         MatchRow {
             spec: storage::NewMatch {
                 match_id: "m-1".into(),
@@ -294,7 +252,7 @@ mod tests {
             status: storage::MatchStatus::Done,
             score: Some([11, 7]),
             winner: Some(0),
-            events_json: Some(events_json.into()),
+            events: Some(events),
             events_sha256: Some("e".repeat(64)),
             sim_duration_s: Some(30.0),
             worker_id: None,
@@ -307,7 +265,7 @@ mod tests {
     }
 
     #[test]
-    fn a_stored_events_summary_round_trips_and_a_damaged_one_is_data_loss() {
+    fn a_stored_events_summary_round_trips() {
         let ev = v1::EventsSummary {
             rallies: 18,
             lets: 2,
@@ -315,18 +273,12 @@ mod tests {
             valid_returns: vec![15, 12],
             events_sha256: "e".repeat(64),
         };
-        let msg = match_msg(&done(&StoredEvents::of(&ev).to_json()), &Roster::default()).unwrap();
+        let msg = match_msg(&done((&ev).into()), &Roster::default());
         assert_eq!(msg.events, Some(ev));
         // An evaluation job's empty summary reads as zeros.
-        let empty = match_msg(&done("{}"), &Roster::default())
-            .unwrap()
+        let empty = match_msg(&done(Default::default()), &Roster::default())
             .events
             .unwrap();
         assert_eq!((empty.rallies, empty.contacts.len()), (0, 0));
-        for damaged in ["{\"rallies\": -3}", "[1, 2", "{\"contacts\": \"x\"}"] {
-            let err = match_msg(&done(damaged), &Roster::default()).unwrap_err();
-            assert_eq!(err.code(), tonic::Code::DataLoss, "{damaged}");
-            assert!(err.message().contains("m-1"), "{}", err.message());
-        }
     }
 }

@@ -45,7 +45,7 @@ pub enum FitError {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BtCache {
     /// (player, version) -> (rating, lo95, hi95).
-    pub ratings: HashMap<(String, u32), (f64, f64, f64)>,
+    pub ratings: HashMap<storage::PlayerVersion, (f64, f64, f64)>,
     /// When it was computed (Unix ms; 0 = never).
     pub computed_ms: i64,
     /// Matches in the fit.
@@ -175,11 +175,8 @@ impl League {
         let rows = self.store.list_ratings().await?;
         let log = self.store.results_log().await?;
         let players = self.store.list_players().await?;
-        let keys: Vec<(String, u32)> = rows
-            .iter()
-            .map(|r| (r.player_id.clone(), r.version))
-            .collect();
-        let index: HashMap<&(String, u32), usize> =
+        let keys: Vec<storage::PlayerVersion> = rows.iter().map(|r| r.player_version()).collect();
+        let index: HashMap<&storage::PlayerVersion, usize> =
             keys.iter().enumerate().map(|(i, k)| (k, i)).collect();
         let games: Vec<Game> = log
             .iter()
@@ -194,7 +191,10 @@ impl League {
             .find(|p| p.role == storage::PlayerRole::Anchor)
             .and_then(|p| {
                 index
-                    .get(&(p.player_id.clone(), p.current_version))
+                    .get(&storage::PlayerVersion::new(
+                        p.player_id.clone(),
+                        p.current_version,
+                    ))
                     .copied()
             });
         let r = &self.cfg.ratings;

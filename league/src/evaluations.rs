@@ -11,7 +11,7 @@ use proto::EVAL_SERVES_PER_JOB;
 use proto::v1;
 use serde_json::json;
 use storage::evals::{EvaluationRow, NewEvaluation};
-use storage::{NewMatch, Purpose};
+use storage::{NewMatch, PlayerId, PlayerVersion, Purpose};
 use tonic::Status;
 
 use crate::clock::now_ms;
@@ -113,8 +113,8 @@ pub fn evaluation_msg(row: &EvaluationRow) -> v1::Evaluation {
     let e = &row.eval;
     v1::Evaluation {
         evaluation_id: e.evaluation_id.clone(),
-        player_id: e.player.0.clone(),
-        version: e.player.1,
+        player_id: e.player.player.to_string(),
+        version: e.player.version,
         condition: e.condition.clone(),
         serves: e.serves,
         seed: e.seed,
@@ -173,7 +173,7 @@ pub async fn start(league: &League, r: v1::EvaluateRequest) -> Result<v1::Evalua
     };
     let store = &league.store;
     let player = store
-        .players_by_id(&[r.player_id.as_str()])
+        .players_by_id(&[&PlayerId::from(&r.player_id)])
         .await
         .map_err(status_of)?
         .into_iter()
@@ -190,12 +190,12 @@ pub async fn start(league: &League, r: v1::EvaluateRequest) -> Result<v1::Evalua
             player.player_id
         )));
     }
-    let id = league.fresh_id("e", &player.player_id);
+    let id = league.fresh_id("e", player.player_id.as_str());
     let jobs: Vec<NewMatch> = (0..serves.div_ceil(EVAL_SERVES_PER_JOB))
         .map(|k| {
-            let side = (player.player_id.clone(), version);
+            let side = PlayerVersion::new(player.player_id.clone(), version);
             NewMatch {
-                match_id: format!("{id}-{k:05}"),
+                match_id: format!("{id}-{k:05}").into(),
                 a: side.clone(),
                 b: side,
                 seed: seed.wrapping_add(u64::from(k)),
@@ -213,7 +213,7 @@ pub async fn start(league: &League, r: v1::EvaluateRequest) -> Result<v1::Evalua
         .collect();
     let e = NewEvaluation {
         evaluation_id: id.clone(),
-        player: (player.player_id.clone(), version),
+        player: PlayerVersion::new(player.player_id.clone(), version),
         condition: condition.clone(),
         serves,
         seed,

@@ -43,7 +43,7 @@ impl LearnerService for LearnerApi {
         let players = self.league.store.list_players().await.map_err(status_of)?;
         let p = players
             .iter()
-            .find(|p| p.player_id == player_id && !p.retired)
+            .find(|p| p.player_id == player_id.as_str() && !p.retired)
             .ok_or_else(|| Status::not_found(format!("active player '{player_id}' not found")))?;
         let learner_id = self
             .learners
@@ -55,7 +55,7 @@ impl LearnerService for LearnerApi {
             .await
             .map_err(status_of)?
             .into_iter()
-            .find(|v| v.player_id == player_id && v.version == p.latest_version)
+            .find(|v| v.player_id == player_id.as_str() && v.version == p.latest_version)
             .and_then(|v| v.checkpoint_sha256)
             .unwrap_or_default();
         tracing::info!(%player_id, %learner_id, latest_version = p.latest_version, "learner attached");
@@ -120,7 +120,7 @@ impl LearnerService for LearnerApi {
         let (version, promotion) = self
             .league
             .store
-            .publish_version(&player_id, &sha, now, test.as_ref())
+            .publish_version(&player_id.as_str().into(), &sha, now, test.as_ref())
             .await
             .map_err(status_of)?;
         let v = v1::PlayerVersion {

@@ -17,7 +17,7 @@ use proto::v1;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use storage::evals::{PromotionRow, PromotionTest};
-use storage::{NewMatch, PromotionStatus, Purpose, StoreError};
+use storage::{NewMatch, PlayerVersion, PromotionStatus, Purpose, StoreError};
 
 use crate::clock::now_ms;
 use crate::core::League;
@@ -85,7 +85,7 @@ pub fn promotion_msg(t: &PromotionRow) -> v1::Promotion {
     let [lo, hi] = sprt_bounds(t.test.alpha, t.test.beta);
     v1::Promotion {
         promotion_id: t.test.promotion_id.clone(),
-        player_id: t.player_id.clone(),
+        player_id: t.player_id.to_string(),
         candidate_version: t.candidate,
         incumbent_version: t.incumbent,
         status: t.status.to_string(),
@@ -170,8 +170,8 @@ pub async fn step(league: &League, rng: &mut ChaCha8Rng, cores: u64) -> Result<u
 
 /// The next `n` pairs of a test: each seed twice, the candidate on side A then on side B.
 fn pair_games(league: &League, t: &PromotionRow, rng: &mut ChaCha8Rng, n: u32) -> Vec<NewMatch> {
-    let cand = (t.player_id.clone(), t.candidate);
-    let inc = (t.player_id.clone(), t.incumbent);
+    let cand = PlayerVersion::new(t.player_id.clone(), t.candidate);
+    let inc = PlayerVersion::new(t.player_id.clone(), t.incumbent);
     let mut out = Vec::with_capacity(2 * n as usize);
     for k in 0..n {
         let pair = t.pairs_queued + k;
@@ -181,7 +181,7 @@ fn pair_games(league: &League, t: &PromotionRow, rng: &mut ChaCha8Rng, n: u32) -
             .enumerate()
         {
             out.push(NewMatch {
-                match_id: format!("{}-{pair:04}{}", t.test.promotion_id, ["a", "b"][g]),
+                match_id: format!("{}-{pair:04}{}", t.test.promotion_id, ["a", "b"][g]).into(),
                 a,
                 b,
                 seed,

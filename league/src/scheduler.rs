@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use storage::{NewMatch, PlayerRole, Purpose, StoreError};
+use storage::{NewMatch, PlayerId, PlayerRole, PlayerVersion, Purpose, StoreError};
 
 use crate::clock::now_ms;
 use crate::core::League;
@@ -30,7 +30,7 @@ pub const MATCHES_PER_TICK_MAX: u64 = 512;
 /// A player version the scheduler can seat.
 #[derive(Debug, Clone, PartialEq)]
 struct Entity {
-    player_id: String,
+    player_id: PlayerId,
     version: u32,
     role: PlayerRole,
     /// The version the league follows for this player.
@@ -118,12 +118,12 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
 async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
     let players = league.store.list_players().await?;
     let versions = league.store.list_versions().await?;
-    let elo: HashMap<(String, u32), f64> = league
+    let elo: HashMap<PlayerVersion, f64> = league
         .store
         .list_ratings()
         .await?
         .into_iter()
-        .map(|r| ((r.player_id, r.version), r.elo))
+        .map(|r| (r.player_version(), r.elo))
         .collect();
     let active: HashMap<&str, (PlayerRole, u32, u32)> = players
         .iter()
@@ -137,7 +137,7 @@ async fn entities(league: &League) -> Result<Vec<Entity>, StoreError> {
         .into_iter()
         .filter_map(|v| {
             let (role, current, latest) = *active.get(v.player_id.as_str())?;
-            let key = (v.player_id.clone(), v.version);
+            let key = PlayerVersion::new(v.player_id.clone(), v.version);
             Some(Entity {
                 elo: elo
                     .get(&key)
@@ -177,7 +177,7 @@ pub async fn plan(
             .or_insert_with(|| {
                 league
                     .learners
-                    .keeping_up(&me.player_id, sched.learner_backlog_max)
+                    .keeping_up(me.player_id.as_str(), sched.learner_backlog_max)
             });
         if learning {
             // Training matches play the learner's newest version, promoted or not.
@@ -203,9 +203,9 @@ pub async fn plan(
         };
         let seed: u64 = rng.random::<u64>() >> 1;
         out.push(NewMatch {
-            match_id: league.fresh_id("m", "match"),
-            a: (a.player_id.clone(), a.version),
-            b: (b.player_id.clone(), b.version),
+            match_id: league.fresh_id("m", "match").into(),
+            a: PlayerVersion::new(a.player_id.clone(), a.version),
+            b: PlayerVersion::new(b.player_id.clone(), b.version),
             seed,
             arena_version: league.arena.version.clone(),
             config_hash: league.arena.config_hash.clone(),

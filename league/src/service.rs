@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use proto::v1::league_service_server::LeagueService;
 use proto::v1::{self, player_kind::Kind};
-use storage::NewPlayer;
+use storage::{MatchId, NewPlayer, PlayerId};
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status};
 
@@ -69,14 +69,14 @@ impl LeagueService for LeagueApi {
             .await
             .map_err(status_of)?;
         let (shown, next_page_token) = page_reply(rows, offset, size);
-        let ids: Vec<&str> = shown.iter().map(|p| p.player_id.as_str()).collect();
+        let ids: Vec<&PlayerId> = shown.iter().map(|p| &p.player_id).collect();
         let versions = store
             .versions_of(&ids)
             .await
             .map_err(status_of)?
             .into_iter()
             .map(|v| v1::PlayerVersion {
-                player_id: v.player_id,
+                player_id: v.player_id.into_string(),
                 version: v.version,
                 checkpoint_sha256: v.checkpoint_sha256.unwrap_or_default(),
                 created_ms: v.created_ms,
@@ -111,7 +111,7 @@ impl LeagueService for LeagueApi {
         let mut all: Vec<v1::Rating> = rows
             .iter()
             .map(|x| {
-                let fit = bt.ratings.get(&(x.player_id.clone(), x.version)).copied();
+                let fit = bt.ratings.get(&x.player_version()).copied();
                 rating_msg(x, fit)
             })
             .collect();
@@ -119,7 +119,7 @@ impl LeagueService for LeagueApi {
         // else by Elo (a version newer than the last fit).
         if rows
             .iter()
-            .all(|x| bt.ratings.contains_key(&(x.player_id.clone(), x.version)))
+            .all(|x| bt.ratings.contains_key(&x.player_version()))
         {
             all.sort_by(|a, b| b.bt.total_cmp(&a.bt).then(b.elo.total_cmp(&a.elo)));
         }
@@ -148,13 +148,13 @@ impl LeagueService for LeagueApi {
         &self,
         req: Request<v1::GetMatchRequest>,
     ) -> Result<Response<v1::Match>, Status> {
-        let id = &req.get_ref().match_id;
+        let id = MatchId::from(&req.get_ref().match_id);
         if id.is_empty() {
             return Err(Status::invalid_argument("match_id is required"));
         }
-        let m = self.league.store.get_match(id).await.map_err(status_of)?;
+        let m = self.league.store.get_match(&id).await.map_err(status_of)?;
         let roster = Roster::all(&self.league.store).await.map_err(status_of)?;
-        Ok(Response::new(match_msg(&m, &roster)?))
+        Ok(Response::new(match_msg(&m, &roster)))
     }
 
     async fn list_matches(
@@ -167,10 +167,10 @@ impl LeagueService for LeagueApi {
             n => n.min(MATCHES_PAGE[1]),
         };
         let before = page_start(&r.page_token)?;
-        let player = (!r.player_id.is_empty()).then_some(r.player_id.as_str());
+        let player = (!r.player_id.is_empty()).then(|| PlayerId::from(&r.player_id));
         let store = &self.league.store;
         let rows = store
-            .list_matches(player, before, page)
+            .list_matches(player.as_ref(), before, page)
             .await
             .map_err(status_of)?;
         let roster = Roster::all(store).await.map_err(status_of)?;
@@ -179,10 +179,7 @@ impl LeagueService for LeagueApi {
             _ => String::new(),
         };
         Ok(Response::new(v1::ListMatchesResponse {
-            matches: rows
-                .iter()
-                .map(|m| match_msg(m, &roster))
-                .collect::<Result<_, _>>()?,
+            matches: rows.iter().map(|m| match_msg(m, &roster)).collect(),
             next_page_token,
         }))
     }
@@ -234,12 +231,12 @@ impl LeagueService for LeagueApi {
                 .parse()
                 .map_err(|e: storage::UnknownName| Status::invalid_argument(e.to_string()))?
         };
-        let player_id = format!(
+        let player_id = PlayerId::new(format!(
             "p-{}",
             storage::sha256_hex(r.name.as_bytes())
                 .get(..12)
                 .unwrap_or("")
-        );
+        ));
         let new = NewPlayer {
             player_id: player_id.clone(),
             name: r.name,
@@ -262,7 +259,7 @@ impl LeagueService for LeagueApi {
         req: Request<v1::RetirePlayerRequest>,
     ) -> Result<Response<v1::Player>, Status> {
         self.league.tokens.check(&req, Role::Admin)?;
-        let id = req.into_inner().player_id;
+        let id = PlayerId::from(req.into_inner().player_id);
         let store = &self.league.store;
         store.retire_player(&id).await.map_err(status_of)?;
         tracing::info!(player_id = %id, "player retired");
@@ -270,7 +267,7 @@ impl LeagueService for LeagueApi {
         let p = players
             .iter()
             .find(|p| p.player_id == id)
-            .ok_or_else(|| Status::not_found(id.clone()))?;
+            .ok_or_else(|| Status::not_found(id.to_string()))?;
         Ok(Response::new(player_msg(p)))
     }
 
@@ -366,7 +363,9 @@ impl LeagueService for LeagueApi {
             .league
             .store
             .evaluations_page(
-                Some(r.player_id.as_str()).filter(|p| !p.is_empty()),
+                Some(PlayerId::from(&r.player_id))
+                    .filter(|p| !p.is_empty())
+                    .as_ref(),
                 Some(r.version).filter(|v| *v > 0),
                 offset,
                 size + 1,
@@ -389,11 +388,11 @@ impl LeagueService for LeagueApi {
     ) -> Result<Response<v1::ListPromotionsResponse>, Status> {
         let r = req.into_inner();
         let (offset, size) = page_request(r.page_size, &r.page_token, LIST_PAGE)?;
-        let player = Some(r.player_id.as_str()).filter(|p| !p.is_empty());
+        let player = Some(PlayerId::from(&r.player_id)).filter(|p| !p.is_empty());
         let rows = self
             .league
             .store
-            .promotions_page(player, None, offset, size + 1)
+            .promotions_page(player.as_ref(), None, offset, size + 1)
             .await
             .map_err(status_of)?;
         let (rows, next_page_token) = page_reply(rows, offset, size);

@@ -348,7 +348,7 @@ async fn player(State(web): State<Web>, Path(id): Path<String>) -> ApiResult {
     let history = web
         .league
         .store
-        .player_rating_history(&id, HISTORY_POINTS_PER_VERSION_MAX)
+        .player_rating_history(&id.as_str().into(), HISTORY_POINTS_PER_VERSION_MAX)
         .await?;
     let history: Vec<Value> = history
         .iter()
@@ -428,7 +428,7 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
         return Ok(json_reply(track));
     }
     let store = &web.league.store;
-    let m = store.get_match(&id).await?;
+    let m = store.get_match(&id.as_str().into()).await?;
     if m.status != storage::MatchStatus::Done {
         return Err(ApiError(
             StatusCode::CONFLICT,

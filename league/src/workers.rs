@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use proto::v1::worker_service_server::WorkerService;
 use proto::v1::{self};
-use storage::{MatchResult, ReportOutcome};
+use storage::{LeaseId, MatchId, MatchResult, PlayerId, ReportOutcome, WorkerId};
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status, Streaming};
 
@@ -27,24 +27,22 @@ pub struct WorkerApi {
 
 impl WorkerApi {
     /// Tells watchers a match finished and both sides' ratings changed.
-    async fn announce(&self, match_id: &str) {
+    async fn announce(&self, match_id: &MatchId) {
         use v1::league_event::Event;
         let store = &self.league.store;
         let Ok(m) = store.get_match(match_id).await else {
             return;
         };
         let roster = crate::convert::Roster::all(store).await.unwrap_or_default();
-        match crate::convert::match_msg(&m, &roster) {
-            Ok(msg) => self.league.emit(Event::MatchFinished(msg)),
-            Err(e) => tracing::error!(%match_id, error = %e, "finished match not announced"),
-        }
+        self.league
+            .emit(Event::MatchFinished(crate::convert::match_msg(&m, &roster)));
         let Ok(rows) = store.list_ratings().await else {
             return;
         };
         for side in [&m.spec.a, &m.spec.b] {
             if let Some(row) = rows
                 .iter()
-                .find(|x| (&x.player_id, x.version) == (&side.0, side.1))
+                .find(|x| x.player_id == side.player && x.version == side.version)
             {
                 self.league
                     .emit(Event::RatingChanged(crate::convert::rating_msg(row, None)));
@@ -71,7 +69,12 @@ impl WorkerApi {
         let outcome = self
             .league
             .store
-            .fail_leased(&r.match_id, &r.lease_id, &r.failure, now_ms())
+            .fail_leased(
+                &MatchId::from(&r.match_id),
+                &LeaseId::from(&r.lease_id),
+                &r.failure,
+                now_ms(),
+            )
             .await
             .map_err(status_of)?;
         tracing::warn!(match_id = %r.match_id, worker_id = %r.worker_id, reason = %r.failure, "match failed on its worker");
@@ -97,7 +100,8 @@ impl WorkerApi {
             ));
         }
         let store = &self.league.store;
-        let m = store.get_match(&r.match_id).await.map_err(status_of)?;
+        let match_id = MatchId::from(&r.match_id);
+        let m = store.get_match(&match_id).await.map_err(status_of)?;
         let storage::Purpose::Evaluation {
             evaluation_id,
             serves,
@@ -118,13 +122,13 @@ impl WorkerApi {
         let result = MatchResult {
             score: [0, 0],
             winner: 0,
-            events_json: crate::convert::StoredEvents::default().to_json(),
+            events: Default::default(),
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s.max(0.0),
             eval_counts_json: Some(crate::evaluations::counts_to_json(c)),
         };
         let outcome = store
-            .report_result(&r.match_id, &r.lease_id, &result, now_ms())
+            .report_result(&match_id, &LeaseId::from(&r.lease_id), &result, now_ms())
             .await
             .map_err(status_of)?;
         if outcome == ReportOutcome::Accepted {
@@ -191,7 +195,8 @@ impl WorkerApi {
                 "chunk holds NaN or infinite values",
             ));
         }
-        if !spec.trajectories.contains(&c.player_id) {
+        let player_id = PlayerId::from(&c.player_id);
+        if !spec.trajectories.contains(&player_id) {
             return Err(Status::failed_precondition(format!(
                 "match {} does not stream {}'s trajectories",
                 spec.match_id, c.player_id
@@ -199,7 +204,7 @@ impl WorkerApi {
         }
         let version_ok = [&spec.a, &spec.b]
             .iter()
-            .any(|(p, v)| p == &c.player_id && *v == c.version);
+            .any(|s| s.player == player_id && s.version == c.version);
         if !version_ok {
             return Err(Status::invalid_argument(format!(
                 "{} did not play match {} at version {}",
@@ -249,7 +254,7 @@ impl WorkerService for WorkerApi {
                 r.hostname.len()
             )));
         }
-        let worker_id = self.league.fresh_id("w", &r.hostname);
+        let worker_id = WorkerId::new(self.league.fresh_id("w", &r.hostname));
         self.league
             .store
             .upsert_worker(&worker_id, &r.hostname, r.cores, &r.arena_version, now_ms())
@@ -257,7 +262,7 @@ impl WorkerService for WorkerApi {
             .map_err(status_of)?;
         tracing::info!(%worker_id, hostname = %r.hostname, cores = r.cores, "worker registered");
         Ok(Response::new(v1::RegisterResponse {
-            worker_id,
+            worker_id: worker_id.into_string(),
             heartbeat_interval_ms: self.league.cfg.leases.heartbeat_interval_ms,
             lease_duration_ms: self.league.cfg.leases.lease_duration_ms,
         }))
@@ -292,15 +297,15 @@ impl WorkerService for WorkerApi {
             .league
             .store
             .heartbeat(
-                &r.worker_id,
-                &r.lease_ids,
+                &WorkerId::from(&r.worker_id),
+                &r.lease_ids.iter().map(LeaseId::from).collect::<Vec<_>>(),
                 now + self.league.cfg.leases.lease_duration_ms as i64,
                 now,
             )
             .await
             .map_err(status_of)?;
         Ok(Response::new(v1::HeartbeatResponse {
-            extended_lease_ids: extended,
+            extended_lease_ids: extended.into_iter().map(String::from).collect(),
         }))
     }
 
@@ -312,18 +317,24 @@ impl WorkerService for WorkerApi {
         let r = req.into_inner();
         let leases = &self.league.cfg.leases;
         let now = now_ms();
-        let lease_id = self.league.fresh_id("l", &r.worker_id);
+        let lease_id = LeaseId::new(self.league.fresh_id("l", &r.worker_id));
         let expires = now + leases.lease_duration_ms as i64;
         let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
         let store = &self.league.store;
         let rows = store
             // Leasing is a sign of life, as a heartbeat is.
-            .lease_seen(&r.worker_id, &lease_id, n, expires, Some(now))
+            .lease_seen(
+                &WorkerId::from(&r.worker_id),
+                &lease_id,
+                n,
+                expires,
+                Some(now),
+            )
             .await
             .map_err(status_of)?;
-        let ids: Vec<&str> = rows
+        let ids: Vec<&PlayerId> = rows
             .iter()
-            .flat_map(|m| [m.spec.a.0.as_str(), m.spec.b.0.as_str()])
+            .flat_map(|m| [&m.spec.a.player, &m.spec.b.player])
             .collect();
         let roster = crate::convert::Roster::of(store, &ids)
             .await
@@ -349,14 +360,14 @@ impl WorkerService for WorkerApi {
             };
             let sides = crate::convert::sides_msg(&m, &roster);
             matches.push(v1::MatchSpec {
-                match_id: m.spec.match_id,
-                lease_id: lease_id.clone(),
+                match_id: m.spec.match_id.into_string(),
+                lease_id: lease_id.to_string(),
                 lease_expires_ms: expires,
                 sides,
                 seed: m.spec.seed,
                 arena_config_toml: m.spec.config_toml,
                 config_hash: m.spec.config_hash,
-                trajectory_player_ids: m.spec.trajectories,
+                trajectory_player_ids: m.spec.trajectories.into_iter().map(String::from).collect(),
                 eval,
             });
         }
@@ -388,11 +399,12 @@ impl WorkerService for WorkerApi {
         if !(r.sim_duration_s.is_finite() && r.sim_duration_s >= 0.0) {
             return Err(Status::invalid_argument("sim_duration_s must be >= 0"));
         }
+        let match_id = MatchId::from(&r.match_id);
         let ev = r.events.unwrap_or_default();
         let result = MatchResult {
             score: [r.score[0], r.score[1]],
             winner: r.winner as u8,
-            events_json: crate::convert::StoredEvents::of(&ev).to_json(),
+            events: (&ev).into(),
             events_sha256: ev.events_sha256,
             sim_duration_s: r.sim_duration_s,
             eval_counts_json: None,
@@ -405,8 +417,8 @@ impl WorkerService for WorkerApi {
         let arrived = std::time::Instant::now();
         let outcome = store
             .report_result_rated(
-                &r.match_id,
-                &r.lease_id,
+                &match_id,
+                &LeaseId::from(&r.lease_id),
                 &result,
                 now_ms(),
                 self.league.cfg.ratings.elo_initial,
@@ -422,7 +434,7 @@ impl WorkerService for WorkerApi {
             self.league.metrics.matches_done.inc();
             self.league.results_arrived.notify_one();
             if self.league.events.receiver_count() > 0 {
-                self.announce(&r.match_id).await;
+                self.announce(&match_id).await;
             }
         }
         Ok(Response::new(v1::ReportResultResponse {
@@ -447,11 +459,15 @@ impl WorkerService for WorkerApi {
                     "an upload holds at most {max_chunks} chunks"
                 )));
             }
-            if spec.as_ref().is_none_or(|(s, _)| s.match_id != c.match_id) {
+            if spec
+                .as_ref()
+                .is_none_or(|(s, _)| s.match_id != c.match_id.as_str())
+            {
+                let match_id = MatchId::from(&c.match_id);
                 let store = &self.league.store;
-                let s = store.match_spec(&c.match_id).await.map_err(status_of)?;
+                let s = store.match_spec(&match_id).await.map_err(status_of)?;
                 if !store
-                    .lease_live(&c.match_id, &c.lease_id)
+                    .lease_live(&match_id, &LeaseId::from(&c.lease_id))
                     .await
                     .map_err(status_of)?
                 {

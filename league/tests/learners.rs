@@ -92,13 +92,13 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
         .unwrap()
         .into_inner();
     // A training match that streams the student's trajectories, and one that does not.
-    for (id, traj) in [("t1", vec![p.player_id.clone()]), ("t2", vec![])] {
+    for (id, traj) in [("t1", vec![p.player_id.as_str().into()]), ("t2", vec![])] {
         store
             .insert_match(
                 &storage::NewMatch {
                     match_id: id.into(),
-                    a: (p.player_id.clone(), 1),
-                    b: (p.player_id.clone(), 1),
+                    a: storage::PlayerVersion::new(p.player_id.clone(), 1),
+                    b: storage::PlayerVersion::new(p.player_id.clone(), 1),
                     seed: 1,
                     arena_version: "arena-test".into(),
                     config_hash: "h".into(),

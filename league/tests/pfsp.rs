@@ -22,15 +22,18 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
         };
         store.add_player(&p, 1).await.unwrap();
     }
-    store.upsert_worker("w", "h", 1, "v", 1).await.unwrap();
+    store
+        .upsert_worker(&"w".into(), "h", 1, "v", 1)
+        .await
+        .unwrap();
     // Set the ratings through rated results: p0 1100, p1 900, then p2 1300, p3 1000.
     let target = [[1100.0, 900.0], [1300.0, 1000.0]];
     for (k, (a, b)) in [("p0", "p1"), ("p2", "p3")].into_iter().enumerate() {
-        let id = format!("set{k}");
+        let id: storage::MatchId = format!("set{k}").into();
         let m = NewMatch {
             match_id: id.clone(),
-            a: (a.into(), 1),
-            b: (b.into(), 1),
+            a: storage::PlayerVersion::new(a, 1),
+            b: storage::PlayerVersion::new(b, 1),
             seed: 1,
             arena_version: "v".into(),
             config_hash: "h".into(),
@@ -40,15 +43,15 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             ..Default::default()
         };
         store.insert_match(&m, 2).await.unwrap();
-        let lease = format!("l{k}");
+        let lease: storage::LeaseId = format!("l{k}").into();
         store
-            .lease_matches("w", &lease, 1, 1_000_000)
+            .lease_matches(&"w".into(), &lease, 1, 1_000_000)
             .await
             .unwrap();
         let r = MatchResult {
             score: [3, 1],
             winner: 0,
-            events_json: "{}".into(),
+            events: Default::default(),
             events_sha256: "0".repeat(64),
             sim_duration_s: 1.0,
             eval_counts_json: None,
@@ -76,7 +79,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             .await
             .unwrap()
         {
-            let (a, b) = (index(&m.a.0), index(&m.b.0));
+            let (a, b) = (index(m.a.player.as_str()), index(m.b.player.as_str()));
             assert_ne!(a, b, "no self-play without a learner");
             assert!(m.trajectories.is_empty());
             counts[a][b] += 1;

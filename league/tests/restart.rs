@@ -35,7 +35,7 @@ async fn a_restarted_scheduler_issues_new_ids_and_seeds() {
     }
     league
         .store
-        .upsert_worker("w", "h", 4, "v", 1)
+        .upsert_worker(&"w".into(), "h", 4, "v", 1)
         .await
         .unwrap();
     let seed = league.cfg.scheduler.seed;

@@ -324,8 +324,8 @@ async fn workers_register_lease_and_report_once() {
         .unwrap();
     let queue = |match_id: &str, seed: u64| storage::NewMatch {
         match_id: match_id.into(),
-        a: (a.player_id.clone(), 1),
-        b: (b.player_id.clone(), 1),
+        a: storage::PlayerVersion::new(a.player_id.clone(), 1),
+        b: storage::PlayerVersion::new(b.player_id.clone(), 1),
         seed,
         arena_version: "arena-test".into(),
         config_hash: "h".into(),
@@ -439,16 +439,16 @@ async fn workers_register_lease_and_report_once() {
         "a winner that contradicts the score"
     );
     assert_eq!(
-        store.match_status("m1").await.unwrap(),
+        store.match_status(&"m1".into()).await.unwrap(),
         (storage::MatchStatus::Done, Some([11, 4]))
     );
     // Both players are anchors here: their ratings stay at 1000, and the game is counted once.
     assert_eq!(
-        store.rating(&a.player_id, 1).await.unwrap(),
+        store.rating(&a.player_id.as_str().into(), 1).await.unwrap(),
         Some((1000.0, [1, 1, 0]))
     );
     assert_eq!(
-        store.rating(&b.player_id, 1).await.unwrap(),
+        store.rating(&b.player_id.as_str().into(), 1).await.unwrap(),
         Some((1000.0, [1, 0, 1]))
     );
 
@@ -493,7 +493,7 @@ async fn workers_register_lease_and_report_once() {
         .unwrap()
         .into_inner();
     assert!(again.accepted && again.duplicate);
-    let m2 = store.get_match("m2").await.unwrap();
+    let m2 = store.get_match(&"m2".into()).await.unwrap();
     assert_eq!(
         (m2.status.as_str(), m2.failure.as_deref()),
         ("failed", Some("worker: the match panicked: boom"))
@@ -511,7 +511,7 @@ async fn workers_register_lease_and_report_once() {
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
     assert_eq!(
-        store.match_status("m1").await.unwrap().0,
+        store.match_status(&"m1".into()).await.unwrap().0,
         storage::MatchStatus::Done
     );
 

@@ -228,6 +228,31 @@ pub fn is_sha256_hex(s: &str) -> bool {
     vocab::Sha256::is_hex(s)
 }
 
+impl From<&v1::EventsSummary> for vocab::EventsSummary {
+    /// The summary a report carries, without its events hash (stored in its own column).
+    fn from(ev: &v1::EventsSummary) -> Self {
+        Self {
+            rallies: ev.rallies,
+            lets: ev.lets,
+            contacts: ev.contacts.clone(),
+            valid_returns: ev.valid_returns.clone(),
+        }
+    }
+}
+
+impl v1::EventsSummary {
+    /// The message of a stored summary with its events hash.
+    pub fn of(ev: vocab::EventsSummary, events_sha256: String) -> Self {
+        Self {
+            rallies: ev.rallies,
+            lets: ev.lets,
+            contacts: ev.contacts,
+            valid_returns: ev.valid_returns,
+            events_sha256,
+        }
+    }
+}
+
 impl From<vocab::ShotPolicy> for v1::ShotPolicy {
     fn from(s: vocab::ShotPolicy) -> Self {
         match s {

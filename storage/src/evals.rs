@@ -9,8 +9,8 @@
 use sqlx::Row;
 
 use crate::{
-    EvaluationStatus, MatchStatus, NewMatch, PromotionStatus, Store, StoreError, insert_match_rows,
-    sql_offset,
+    EvaluationStatus, MatchStatus, NewMatch, PlayerId, PlayerVersion, PromotionStatus, Store,
+    StoreError, insert_match_rows, sql_offset,
 };
 
 /// An evaluation to queue.
@@ -19,7 +19,7 @@ pub struct NewEvaluation {
     /// Id.
     pub evaluation_id: String,
     /// The evaluated player version.
-    pub player: (String, u32),
+    pub player: PlayerVersion,
     /// The condition's name.
     pub condition: String,
     /// Serves over all jobs.
@@ -89,7 +89,7 @@ pub struct PromotionRow {
     /// Parameters.
     pub test: PromotionTest,
     /// The player.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// The published version under test.
     pub candidate: u32,
     /// The version the league followed when the test started.
@@ -146,7 +146,7 @@ fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreErr
         job_counts: crate::json_column("evaluation", &evaluation_id, "job_counts", &counts)?,
         eval: NewEvaluation {
             evaluation_id,
-            player: (r.try_get("player_id")?, count("version")?),
+            player: PlayerVersion::new(r.try_get::<PlayerId, _>("player_id")?, count("version")?),
             condition: r.try_get("condition")?,
             serves: count("serves")?,
             seed: r.try_get::<i64, _>("seed")? as u64,
@@ -202,7 +202,7 @@ fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError
 /// Drops the queued (not yet leased) games of a player's tests that are no longer testing.
 async fn drop_queued_games(
     tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
-    player_id: &str,
+    player_id: &PlayerId,
 ) -> Result<(), StoreError> {
     sqlx::query(
         "DELETE FROM matches WHERE status = 'pending' AND promotion_id IN \
@@ -217,7 +217,7 @@ async fn drop_queued_games(
 /// Starts a test of `candidate` against `incumbent`, superseding the player's running test.
 pub(crate) async fn start_promotion(
     tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
-    player_id: &str,
+    player_id: &PlayerId,
     candidate: u32,
     incumbent: u32,
     t: &PromotionTest,
@@ -277,8 +277,8 @@ impl Store {
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
         )
         .bind(&e.evaluation_id)
-        .bind(&e.player.0)
-        .bind(i64::from(e.player.1))
+        .bind(&e.player.player)
+        .bind(i64::from(e.player.version))
         .bind(&e.condition)
         .bind(i64::from(e.serves))
         .bind(e.seed as i64)
@@ -290,7 +290,7 @@ impl Store {
         .await
         .map_err(|err| match &err {
             sqlx::Error::Database(d) if d.is_foreign_key_violation() => {
-                StoreError::NotFound(format!("player version {} v{}", e.player.0, e.player.1))
+                StoreError::NotFound(format!("player version {}", e.player))
             }
             sqlx::Error::Database(d) if d.is_unique_violation() => {
                 StoreError::AlreadyExists(format!("evaluation {}", e.evaluation_id))
@@ -315,7 +315,7 @@ impl Store {
     /// Evaluations, newest first, optionally of one player and version.
     pub async fn list_evaluations(
         &self,
-        player_id: Option<&str>,
+        player_id: Option<&PlayerId>,
         version: Option<u32>,
     ) -> Result<Vec<EvaluationRow>, StoreError> {
         self.evaluations_page(player_id, version, 0, u32::MAX).await
@@ -324,7 +324,7 @@ impl Store {
     /// Up to `limit` of [`Store::list_evaluations`]' rows from `offset`, read by SQL.
     pub async fn evaluations_page(
         &self,
-        player_id: Option<&str>,
+        player_id: Option<&PlayerId>,
         version: Option<u32>,
         offset: u64,
         limit: u32,
@@ -346,7 +346,7 @@ impl Store {
     /// Promotion tests, newest first, optionally of one player and in one status.
     pub async fn list_promotions(
         &self,
-        player_id: Option<&str>,
+        player_id: Option<&PlayerId>,
         status: Option<PromotionStatus>,
     ) -> Result<Vec<PromotionRow>, StoreError> {
         self.promotions_page(player_id, status, 0, u32::MAX).await
@@ -355,7 +355,7 @@ impl Store {
     /// Up to `limit` of [`Store::list_promotions`]' rows from `offset`, read by SQL.
     pub async fn promotions_page(
         &self,
-        player_id: Option<&str>,
+        player_id: Option<&PlayerId>,
         status: Option<PromotionStatus>,
         offset: u64,
         limit: u32,

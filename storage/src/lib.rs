@@ -18,7 +18,10 @@ use std::time::Duration;
 use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
-pub use vocab::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus, UnknownName};
+pub use vocab::{
+    EvaluationStatus, EventsSummary, LeaseId, MatchId, MatchStatus, PlayerId, PlayerRole,
+    PlayerVersion, PromotionStatus, UnknownName, WorkerId,
+};
 
 pub mod evals;
 pub mod reports;
@@ -115,7 +118,7 @@ fn json_column<T: serde::de::DeserializeOwned>(
 #[derive(Debug, Clone, PartialEq)]
 pub struct NewPlayer {
     /// Id.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// Unique name.
     pub name: String,
     /// What the player is for.
@@ -130,7 +133,7 @@ pub struct NewPlayer {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlayerRow {
     /// Id.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// Name.
     pub name: String,
     /// What the player is for.
@@ -175,11 +178,11 @@ pub enum Purpose {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct NewMatch {
     /// Id.
-    pub match_id: String,
-    /// Side A (player, version).
-    pub a: (String, u32),
+    pub match_id: MatchId,
+    /// Side A.
+    pub a: PlayerVersion,
     /// Side B.
-    pub b: (String, u32),
+    pub b: PlayerVersion,
     /// Arena seed.
     pub seed: u64,
     /// Arena version.
@@ -190,8 +193,8 @@ pub struct NewMatch {
     pub config_toml: String,
     /// Code revision of the coordinator that scheduled it.
     pub code_revision: String,
-    /// Player ids whose trajectories the worker streams (training matches).
-    pub trajectories: Vec<String>,
+    /// Players whose trajectories the worker streams (training matches).
+    pub trajectories: Vec<PlayerId>,
     /// What it is for.
     pub purpose: Purpose,
 }
@@ -203,8 +206,8 @@ pub struct MatchResult {
     pub score: [u32; 2],
     /// 0 = A, 1 = B.
     pub winner: u8,
-    /// Events summary as JSON.
-    pub events_json: String,
+    /// What the match's events came to.
+    pub events: EventsSummary,
     /// Hash of the event stream.
     pub events_sha256: String,
     /// Simulated duration (s).
@@ -218,7 +221,7 @@ pub struct MatchResult {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RatingRow {
     /// Player id.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// Version.
     pub version: u32,
     /// Player name.
@@ -231,13 +234,20 @@ pub struct RatingRow {
     pub points: [u32; 2],
 }
 
+impl RatingRow {
+    /// The rated player version.
+    pub fn player_version(&self) -> PlayerVersion {
+        PlayerVersion::new(self.player_id.clone(), self.version)
+    }
+}
+
 /// One point of a player's rating history: a version's Elo after one of its matches.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RatingPoint {
     /// Version.
     pub version: u32,
     /// The match after which the Elo was this.
-    pub match_id: String,
+    pub match_id: MatchId,
     /// Online Elo after the match.
     pub elo: f64,
     /// When the result was committed (Unix ms).
@@ -248,11 +258,11 @@ pub struct RatingPoint {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RatedResult {
     /// The match.
-    pub match_id: String,
+    pub match_id: MatchId,
     /// Side A's player version.
-    pub a: (String, u32),
+    pub a: PlayerVersion,
     /// Side B's player version.
-    pub b: (String, u32),
+    pub b: PlayerVersion,
     /// The winner's side (0 or 1).
     pub winner: u8,
     /// The Elo after the result of each side with a history row, A first.
@@ -263,7 +273,7 @@ pub struct RatedResult {
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorkerRow {
     /// Worker id.
-    pub worker_id: String,
+    pub worker_id: WorkerId,
     /// Host name it registered with.
     pub hostname: String,
     /// Cores it offers.
@@ -280,7 +290,7 @@ pub struct WorkerRow {
 #[derive(Debug, Clone, PartialEq)]
 pub struct VersionRow {
     /// Player id.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// Version (from 1).
     pub version: u32,
     /// Checkpoint of neural players.
@@ -300,14 +310,14 @@ pub struct MatchRow {
     pub score: Option<[u32; 2]>,
     /// 0 = A, 1 = B, once done.
     pub winner: Option<u8>,
-    /// Events summary JSON, once done.
-    pub events_json: Option<String>,
+    /// What the match's events came to, once done.
+    pub events: Option<EventsSummary>,
     /// Event stream hash, once done.
     pub events_sha256: Option<String>,
     /// Simulated duration (s), once done.
     pub sim_duration_s: Option<f64>,
     /// The worker that holds or held the lease.
-    pub worker_id: Option<String>,
+    pub worker_id: Option<WorkerId>,
     /// Times leased.
     pub attempts: u32,
     /// Why it failed.
@@ -341,6 +351,53 @@ pub struct StatusCounts {
     pub done_since: u64,
     /// Matches failed.
     pub failed: u64,
+}
+
+/// An imported match's row of [`Store::import_results`], keyed by its `matches` columns (the
+/// import crosses into SQL as a JSON array of these, read with `value ->> 'column'`).
+#[derive(Debug, serde::Serialize)]
+struct ImportRow<'a> {
+    match_id: &'a MatchId,
+    player_a: &'a PlayerId,
+    version_a: u32,
+    player_b: &'a PlayerId,
+    version_b: u32,
+    seed: i64,
+    arena_version: &'a str,
+    config_hash: &'a str,
+    config_toml: &'a str,
+    code_revision: &'a str,
+    trajectories: String,
+    score_a: u32,
+    score_b: u32,
+    winner: u8,
+    events_json: String,
+    events_sha256: &'a str,
+    sim_duration_s: f64,
+}
+
+impl<'a> ImportRow<'a> {
+    fn of(m: &'a NewMatch, r: &'a MatchResult) -> Self {
+        Self {
+            match_id: &m.match_id,
+            player_a: &m.a.player,
+            version_a: m.a.version,
+            player_b: &m.b.player,
+            version_b: m.b.version,
+            seed: m.seed as i64,
+            arena_version: &m.arena_version,
+            config_hash: &m.config_hash,
+            config_toml: &m.config_toml,
+            code_revision: &m.code_revision,
+            trajectories: serde_json::to_string(&m.trajectories).expect("ids serialise"),
+            score_a: r.score[0],
+            score_b: r.score[1],
+            winner: r.winner,
+            events_json: r.events.to_json(),
+            events_sha256: &r.events_sha256,
+            sim_duration_s: r.sim_duration_s,
+        }
+    }
 }
 
 const PLAYER_COLUMNS: &str = "SELECT player_id, name, role, kind_json, current_version, retired, \
@@ -387,15 +444,15 @@ fn player_row(r: &sqlx::sqlite::SqliteRow) -> Result<PlayerRow, StoreError> {
 fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
     let a: Option<u32> = r.try_get("score_a")?;
     let b: Option<u32> = r.try_get("score_b")?;
-    let match_id: String = r.try_get("match_id")?;
+    let match_id: MatchId = r.try_get("match_id")?;
     let trajectories = r.try_get::<String, _>("trajectories")?;
     let version = |c: &str| r.try_get::<u32, _>(c);
     Ok(MatchRow {
         spec: NewMatch {
-            trajectories: json_column("match", &match_id, "trajectories", &trajectories)?,
-            match_id,
-            a: (r.try_get("player_a")?, version("version_a")?),
-            b: (r.try_get("player_b")?, version("version_b")?),
+            trajectories: json_column("match", match_id.as_str(), "trajectories", &trajectories)?,
+            match_id: match_id.clone(),
+            a: PlayerVersion::new(r.try_get::<PlayerId, _>("player_a")?, version("version_a")?),
+            b: PlayerVersion::new(r.try_get::<PlayerId, _>("player_b")?, version("version_b")?),
             seed: r.try_get::<i64, _>("seed")? as u64,
             arena_version: r.try_get("arena_version")?,
             config_hash: r.try_get("config_hash")?,
@@ -419,7 +476,10 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
         status: r.try_get("status")?,
         score: a.zip(b).map(|(a, b)| [a, b]),
         winner: r.try_get::<Option<u8>, _>("winner")?,
-        events_json: r.try_get("events_json")?,
+        events: match r.try_get::<Option<String>, _>("events_json")? {
+            None => None,
+            Some(j) => Some(json_column("match", match_id.as_str(), "events_json", &j)?),
+        },
         events_sha256: r.try_get("events_sha256")?,
         sim_duration_s: r.try_get("sim_duration_s")?,
         worker_id: r.try_get("lease_worker")?,
@@ -672,7 +732,7 @@ impl Store {
     }
 
     /// Every version of the players `ids`, by player and version.
-    pub async fn versions_of(&self, ids: &[&str]) -> Result<Vec<VersionRow>, StoreError> {
+    pub async fn versions_of(&self, ids: &[&PlayerId]) -> Result<Vec<VersionRow>, StoreError> {
         let rows = sqlx::query(
             "SELECT player_id, version, checkpoint, created_ms FROM versions \
              WHERE player_id IN (SELECT value FROM json_each(?1)) ORDER BY player_id, version",
@@ -684,7 +744,7 @@ impl Store {
     }
 
     /// Retires a player: no new matches, history kept.
-    pub async fn retire_player(&self, player_id: &str) -> Result<(), StoreError> {
+    pub async fn retire_player(&self, player_id: &PlayerId) -> Result<(), StoreError> {
         let r = sqlx::query("UPDATE players SET retired = 1 WHERE player_id = ?1")
             .bind(player_id)
             .execute(&self.writer)
@@ -739,11 +799,11 @@ impl Store {
     /// returns their ids. `lease_id` names this lease.
     pub async fn lease_matches(
         &self,
-        worker_id: &str,
-        lease_id: &str,
+        worker_id: &WorkerId,
+        lease_id: &LeaseId,
         max: u32,
         expires_ms: i64,
-    ) -> Result<Vec<String>, StoreError> {
+    ) -> Result<Vec<MatchId>, StoreError> {
         let rows = self
             .lease_seen(worker_id, lease_id, max, expires_ms, None)
             .await?;
@@ -754,8 +814,8 @@ impl Store {
     /// seen at `seen_ms` if given. An unregistered worker is NOT_FOUND.
     pub async fn lease_seen(
         &self,
-        worker_id: &str,
-        lease_id: &str,
+        worker_id: &WorkerId,
+        lease_id: &LeaseId,
         max: u32,
         expires_ms: i64,
         seen_ms: Option<i64>,
@@ -795,7 +855,7 @@ impl Store {
     }
 
     /// The players with these ids (unknown ids are skipped).
-    pub async fn players_by_id(&self, ids: &[&str]) -> Result<Vec<PlayerRow>, StoreError> {
+    pub async fn players_by_id(&self, ids: &[&PlayerId]) -> Result<Vec<PlayerRow>, StoreError> {
         let rows = sqlx::query(&format!(
             "{PLAYER_COLUMNS} WHERE player_id IN (SELECT value FROM json_each(?1))"
         ))
@@ -808,7 +868,7 @@ impl Store {
     /// Registers (or refreshes) a worker.
     pub async fn upsert_worker(
         &self,
-        worker_id: &str,
+        worker_id: &WorkerId,
         hostname: &str,
         cores: u32,
         arena_version: &str,
@@ -835,15 +895,15 @@ impl Store {
     /// may acknowledge it.
     pub async fn report_result(
         &self,
-        match_id: &str,
-        lease_id: &str,
+        match_id: &MatchId,
+        lease_id: &LeaseId,
         r: &MatchResult,
         now_ms: i64,
     ) -> Result<ReportOutcome, StoreError> {
         self.reports
             .submit(Report {
-                match_id: match_id.into(),
-                lease_id: lease_id.into(),
+                match_id: match_id.clone(),
+                lease_id: lease_id.clone(),
                 result: r.clone(),
                 now_ms,
                 rating: None,
@@ -858,8 +918,8 @@ impl Store {
     /// against itself changes no rating.
     pub async fn report_result_rated(
         &self,
-        match_id: &str,
-        lease_id: &str,
+        match_id: &MatchId,
+        lease_id: &LeaseId,
         r: &MatchResult,
         now_ms: i64,
         initial: f64,
@@ -867,8 +927,8 @@ impl Store {
     ) -> Result<ReportOutcome, StoreError> {
         self.reports
             .submit(Report {
-                match_id: match_id.into(),
-                lease_id: lease_id.into(),
+                match_id: match_id.clone(),
+                lease_id: lease_id.clone(),
                 result: r.clone(),
                 now_ms,
                 rating: Some((initial, Box::new(rate))),
@@ -879,7 +939,7 @@ impl Store {
     /// A player version's Elo rating and record (games, wins, losses), if rated.
     pub async fn rating(
         &self,
-        player_id: &str,
+        player_id: &PlayerId,
         version: u32,
     ) -> Result<Option<(f64, [u32; 3])>, StoreError> {
         let row = sqlx::query(
@@ -902,7 +962,7 @@ impl Store {
     /// Rows of the rating history of a player version, oldest first: (match id, Elo after it).
     pub async fn rating_history(
         &self,
-        player_id: &str,
+        player_id: &PlayerId,
         version: u32,
     ) -> Result<Vec<(String, f64)>, StoreError> {
         let rows = sqlx::query(
@@ -921,7 +981,7 @@ impl Store {
     /// `per_version_max` evenly spaced points per version (the newest point always kept).
     pub async fn player_rating_history(
         &self,
-        player_id: &str,
+        player_id: &PlayerId,
         per_version_max: usize,
     ) -> Result<Vec<RatingPoint>, StoreError> {
         let rows = sqlx::query(
@@ -955,14 +1015,20 @@ impl Store {
         .await?;
         let mut out: Vec<RatedResult> = Vec::new();
         for r in rows {
-            let match_id: String = r.try_get("match_id")?;
+            let match_id: MatchId = r.try_get("match_id")?;
             let version = |c: &str| r.try_get::<u32, _>(c);
             let elo: f64 = r.try_get("elo")?;
             if out.last().is_none_or(|l| l.match_id != match_id) {
                 out.push(RatedResult {
                     match_id,
-                    a: (r.try_get("player_a")?, version("version_a")?),
-                    b: (r.try_get("player_b")?, version("version_b")?),
+                    a: PlayerVersion::new(
+                        r.try_get::<PlayerId, _>("player_a")?,
+                        version("version_a")?,
+                    ),
+                    b: PlayerVersion::new(
+                        r.try_get::<PlayerId, _>("player_b")?,
+                        version("version_b")?,
+                    ),
                     winner: r.try_get::<u8, _>("winner")?,
                     elo_after: Vec::with_capacity(2),
                 });
@@ -1024,7 +1090,7 @@ impl Store {
     }
 
     /// The finished-match log for rating fits: ((player A, version), (player B, version), winner).
-    pub async fn results_log(&self) -> Result<Vec<((String, u32), (String, u32), u8)>, StoreError> {
+    pub async fn results_log(&self) -> Result<Vec<(PlayerVersion, PlayerVersion, u8)>, StoreError> {
         let rows = sqlx::query(
             "SELECT player_a, version_a, player_b, version_b, winner FROM matches \
              WHERE status = 'done' AND evaluation_id IS NULL ORDER BY finished_ms, match_id",
@@ -1035,8 +1101,14 @@ impl Store {
             .map(|r| {
                 let version = |c: &str| r.try_get::<u32, _>(c);
                 Ok((
-                    (r.try_get("player_a")?, version("version_a")?),
-                    (r.try_get("player_b")?, version("version_b")?),
+                    PlayerVersion::new(
+                        r.try_get::<PlayerId, _>("player_a")?,
+                        version("version_a")?,
+                    ),
+                    PlayerVersion::new(
+                        r.try_get::<PlayerId, _>("player_b")?,
+                        version("version_b")?,
+                    ),
                     r.try_get::<u8, _>("winner")?,
                 ))
             })
@@ -1046,7 +1118,7 @@ impl Store {
     /// A match's status and result (status, score if done).
     pub async fn match_status(
         &self,
-        match_id: &str,
+        match_id: &MatchId,
     ) -> Result<(MatchStatus, Option<[u32; 2]>), StoreError> {
         let m = self.get_match(match_id).await?;
         Ok((m.status, m.score))
@@ -1054,7 +1126,11 @@ impl Store {
 
     /// Whether `lease_id` is the live lease of `match_id` (leased under it, not yet reported,
     /// expired or handed on).
-    pub async fn lease_live(&self, match_id: &str, lease_id: &str) -> Result<bool, StoreError> {
+    pub async fn lease_live(
+        &self,
+        match_id: &MatchId,
+        lease_id: &LeaseId,
+    ) -> Result<bool, StoreError> {
         let row = sqlx::query(
             "SELECT 1 FROM matches WHERE match_id = ?1 AND lease_id = ?2 AND status = 'leased'",
         )
@@ -1066,7 +1142,7 @@ impl Store {
     }
 
     /// A queued match's spec.
-    pub async fn match_spec(&self, match_id: &str) -> Result<NewMatch, StoreError> {
+    pub async fn match_spec(&self, match_id: &MatchId) -> Result<NewMatch, StoreError> {
         Ok(self.get_match(match_id).await?.spec)
     }
 
@@ -1074,11 +1150,11 @@ impl Store {
     /// seen; returns the leases extended (the others are gone).
     pub async fn heartbeat(
         &self,
-        worker_id: &str,
-        lease_ids: &[String],
+        worker_id: &WorkerId,
+        lease_ids: &[LeaseId],
         expires_ms: i64,
         now_ms: i64,
-    ) -> Result<Vec<String>, StoreError> {
+    ) -> Result<Vec<LeaseId>, StoreError> {
         let mut tx = self.write_tx().await?;
         let seen =
             sqlx::query("UPDATE workers SET last_seen_ms = ?1, gone = 0 WHERE worker_id = ?2")
@@ -1148,8 +1224,8 @@ impl Store {
     /// FAILED_PRECONDITION, an unknown match NOT_FOUND.
     pub async fn fail_leased(
         &self,
-        match_id: &str,
-        lease_id: &str,
+        match_id: &MatchId,
+        lease_id: &LeaseId,
         reason: &str,
         now_ms: i64,
     ) -> Result<ReportOutcome, StoreError> {
@@ -1177,9 +1253,9 @@ impl Store {
         let Some(row) = row else {
             return Err(StoreError::NotFound(format!("match {match_id}")));
         };
-        let (status, by): (MatchStatus, Option<String>) =
+        let (status, by): (MatchStatus, Option<LeaseId>) =
             (row.try_get("status")?, row.try_get("result_lease_id")?);
-        if status == MatchStatus::Failed && by.as_deref() == Some(lease_id) {
+        if status == MatchStatus::Failed && by.as_ref() == Some(lease_id) {
             return Ok(ReportOutcome::Duplicate);
         }
         Err(StoreError::FailedPrecondition(format!(
@@ -1196,38 +1272,31 @@ impl Store {
     }
 
     /// Imports finished matches with their results in one transaction (all or none), counting
-    /// each in both sides' records and points; Elo is left to the online updates. For seeding
-    /// a league from another league's log, and for benchmarks. Rows travel as one JSON array
+    /// each in both sides' records and points; Elo is left to the online updates (a version
+    /// first rated here starts at `elo_initial`). For seeding a league from another league's
+    /// log, and for benchmarks. Rows travel as one JSON array
     /// per statement, so a large import costs a few statements, not a few per match.
     pub async fn import_results(
         &self,
         done: &[(NewMatch, MatchResult)],
+        elo_initial: f64,
         now_ms: i64,
     ) -> Result<(), StoreError> {
-        let rows: Vec<serde_json::Value> = done
-            .iter()
-            .map(|(m, r)| {
-                serde_json::json!({
-                    "id": m.match_id, "pa": m.a.0, "va": m.a.1, "pb": m.b.0, "vb": m.b.1,
-                    "seed": m.seed as i64, "av": m.arena_version, "ch": m.config_hash,
-                    "ct": m.config_toml, "cr": m.code_revision,
-                    "tr": serde_json::to_string(&m.trajectories).unwrap_or_else(|_| "[]".into()),
-                    "sa": r.score[0], "sb": r.score[1], "w": r.winner, "ev": r.events_json,
-                    "es": r.events_sha256, "d": r.sim_duration_s,
-                })
-            })
-            .collect();
-        let rows = serde_json::Value::Array(rows).to_string();
+        let rows: Vec<ImportRow<'_>> = done.iter().map(|(m, r)| ImportRow::of(m, r)).collect();
+        let rows = reports::json_rows(&rows);
         let mut tx = self.write_tx().await?;
         sqlx::query(
             "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
              arena_version, config_hash, config_toml, code_revision, status, created_ms, \
              trajectories, score_a, score_b, winner, events_json, events_sha256, sim_duration_s, \
              finished_ms, attempts) \
-             SELECT value ->> 'id', value ->> 'pa', value ->> 'va', value ->> 'pb', value ->> 'vb', \
-             value ->> 'seed', value ->> 'av', value ->> 'ch', value ->> 'ct', value ->> 'cr', \
-             'done', ?2, value ->> 'tr', value ->> 'sa', value ->> 'sb', value ->> 'w', \
-             value ->> 'ev', value ->> 'es', value ->> 'd', ?2, 1 FROM json_each(?1)",
+             SELECT value ->> 'match_id', value ->> 'player_a', value ->> 'version_a', \
+             value ->> 'player_b', value ->> 'version_b', value ->> 'seed', \
+             value ->> 'arena_version', value ->> 'config_hash', value ->> 'config_toml', \
+             value ->> 'code_revision', 'done', ?2, value ->> 'trajectories', \
+             value ->> 'score_a', value ->> 'score_b', value ->> 'winner', \
+             value ->> 'events_json', value ->> 'events_sha256', value ->> 'sim_duration_s', ?2, 1 \
+             FROM json_each(?1)",
         )
         .bind(&rows)
         .bind(now_ms)
@@ -1245,12 +1314,13 @@ impl Store {
         sqlx::query(
             "INSERT INTO ratings (player_id, version, elo, games, wins, losses, points_won, \
              points_lost) \
-             SELECT p, v, 1000.0, COUNT(*), SUM(won), SUM(1 - won), SUM(pw), SUM(pl) FROM ( \
-               SELECT value ->> 'pa' AS p, value ->> 'va' AS v, (value ->> 'w') = 0 AS won, \
-                      value ->> 'sa' AS pw, value ->> 'sb' AS pl FROM json_each(?1) \
+             SELECT p, v, ?2, COUNT(*), SUM(won), SUM(1 - won), SUM(pw), SUM(pl) FROM ( \
+               SELECT value ->> 'player_a' AS p, value ->> 'version_a' AS v, \
+                      (value ->> 'winner') = 0 AS won, value ->> 'score_a' AS pw, \
+                      value ->> 'score_b' AS pl FROM json_each(?1) \
                UNION ALL \
-               SELECT value ->> 'pb', value ->> 'vb', (value ->> 'w') = 1, value ->> 'sb', \
-                      value ->> 'sa' FROM json_each(?1)) \
+               SELECT value ->> 'player_b', value ->> 'version_b', (value ->> 'winner') = 1, \
+                      value ->> 'score_b', value ->> 'score_a' FROM json_each(?1)) \
              WHERE true GROUP BY p, v \
              ON CONFLICT (player_id, version) DO UPDATE SET games = games + excluded.games, \
              wins = wins + excluded.wins, losses = losses + excluded.losses, \
@@ -1258,6 +1328,7 @@ impl Store {
              points_lost = points_lost + excluded.points_lost",
         )
         .bind(&rows)
+        .bind(elo_initial)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -1282,7 +1353,7 @@ impl Store {
     /// Returns the new version number and the test's id.
     pub async fn publish_version(
         &self,
-        player_id: &str,
+        player_id: &PlayerId,
         checkpoint_sha256: &str,
         now_ms: i64,
         test: Option<&evals::PromotionTest>,
@@ -1340,7 +1411,7 @@ impl Store {
     }
 
     /// A match as stored.
-    pub async fn get_match(&self, match_id: &str) -> Result<MatchRow, StoreError> {
+    pub async fn get_match(&self, match_id: &MatchId) -> Result<MatchRow, StoreError> {
         let sql = format!("{MATCH_COLUMNS} WHERE match_id = ?1");
         let r = sqlx::query(&sql)
             .bind(match_id)
@@ -1354,7 +1425,7 @@ impl Store {
     /// (a value of [`MatchRow::cursor`]); at most `limit`.
     pub async fn list_matches(
         &self,
-        player_id: Option<&str>,
+        player_id: Option<&PlayerId>,
         before: Option<i64>,
         limit: u32,
     ) -> Result<Vec<MatchRow>, StoreError> {
@@ -1429,7 +1500,7 @@ impl Store {
     }
 
     /// Pending and leased matches whose trajectories go to `player_id`.
-    pub async fn training_in_flight(&self, player_id: &str) -> Result<u64, StoreError> {
+    pub async fn training_in_flight(&self, player_id: &PlayerId) -> Result<u64, StoreError> {
         let n: i64 = sqlx::query_scalar(
             "SELECT COUNT(*) FROM matches WHERE status IN ('pending', 'leased') \
              AND trajectories != '[]' AND EXISTS \
@@ -1472,10 +1543,10 @@ pub(crate) async fn insert_match_rows(
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, 'pending', ?11, ?12, ?13, ?14, ?15, ?16)",
         )
         .bind(&m.match_id)
-        .bind(&m.a.0)
-        .bind(m.a.1 as i64)
-        .bind(&m.b.0)
-        .bind(m.b.1 as i64)
+        .bind(&m.a.player)
+        .bind(m.a.version as i64)
+        .bind(&m.b.player)
+        .bind(m.b.version as i64)
         .bind(m.seed as i64)
         .bind(&m.arena_version)
         .bind(&m.config_hash)

@@ -17,7 +17,7 @@ use sqlx::Row;
 use sqlx::sqlite::SqlitePool;
 use tokio::sync::{mpsc, oneshot};
 
-use crate::{MatchResult, MatchStatus, ReportOutcome, StoreError};
+use crate::{LeaseId, MatchId, MatchResult, MatchStatus, PlayerId, ReportOutcome, StoreError};
 
 /// Most results stored in one transaction.
 pub const REPORT_BATCH_MAX: usize = 512;
@@ -31,9 +31,9 @@ pub type RateFn = Box<dyn FnOnce([f64; 2], [bool; 2], u8) -> [f64; 2] + Send>;
 /// One result to store.
 pub struct Report {
     /// The match.
-    pub match_id: String,
+    pub match_id: MatchId,
     /// The lease it was played under.
-    pub lease_id: String,
+    pub lease_id: LeaseId,
     /// The result.
     pub result: MatchResult,
     /// Report time.
@@ -152,9 +152,9 @@ impl ReportQueue {
 #[derive(Debug, Clone, PartialEq)]
 struct MatchState {
     status: MatchStatus,
-    lease: Option<String>,
-    result_lease: Option<String>,
-    sides: [(String, i64); 2],
+    lease: Option<LeaseId>,
+    result_lease: Option<LeaseId>,
+    sides: [(PlayerId, i64); 2],
     anchors: [bool; 2],
     /// An evaluation job: reports counts, changes no rating.
     evaluation: bool,
@@ -190,10 +190,10 @@ fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> 
         return Err(StoreError::InvalidArgument(why));
     }
     match m.status {
-        MatchStatus::Done if m.result_lease.as_deref() == Some(rep.lease_id.as_str()) => {
+        MatchStatus::Done if m.result_lease.as_ref() == Some(&rep.lease_id) => {
             Ok(ReportOutcome::Duplicate)
         }
-        MatchStatus::Leased if m.lease.as_deref() == Some(rep.lease_id.as_str()) => {
+        MatchStatus::Leased if m.lease.as_ref() == Some(&rep.lease_id) => {
             m.status = MatchStatus::Done;
             m.result_lease = Some(rep.lease_id.clone());
             Ok(ReportOutcome::Accepted)
@@ -207,7 +207,7 @@ fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> 
 
 /// Every report of a batch judged in arrival order; the accepted ones, in order.
 fn judge_all(
-    state: &mut HashMap<String, MatchState>,
+    state: &mut HashMap<MatchId, MatchState>,
     reports: Vec<Report>,
 ) -> (Vec<Result<ReportOutcome, StoreError>>, Vec<Report>) {
     let mut outcomes = Vec::with_capacity(reports.len());
@@ -230,14 +230,14 @@ fn judge_all(
 /// match does not set is null.
 #[derive(Debug, Serialize)]
 struct FinishedRow {
-    match_id: String,
+    match_id: MatchId,
     score_a: Option<u32>,
     score_b: Option<u32>,
     winner: Option<u8>,
     events_json: String,
     events_sha256: String,
     sim_duration_s: f64,
-    result_lease_id: String,
+    result_lease_id: LeaseId,
     finished_ms: i64,
     eval_counts: Option<String>,
 }
@@ -245,7 +245,7 @@ struct FinishedRow {
 /// A player version's rating change in a batch, keyed by its `ratings` columns.
 #[derive(Debug, Serialize)]
 struct RatingDeltaRow<'a> {
-    player_id: &'a str,
+    player_id: &'a PlayerId,
     version: i64,
     elo: f64,
     games: i64,
@@ -257,9 +257,9 @@ struct RatingDeltaRow<'a> {
 /// A rating-history row, keyed by its `rating_history` columns.
 #[derive(Debug, Serialize)]
 struct HistoryRow {
-    player_id: String,
+    player_id: PlayerId,
     version: i64,
-    match_id: String,
+    match_id: MatchId,
     elo: f64,
     time_ms: i64,
 }
@@ -267,12 +267,12 @@ struct HistoryRow {
 /// A player version, as a JSON key to join on.
 #[derive(Debug, Serialize)]
 struct VersionKey {
-    player_id: String,
+    player_id: PlayerId,
     version: i64,
 }
 
 /// The JSON array a batch statement reads with `json_each`.
-fn json_rows<T: Serialize>(rows: &[T]) -> String {
+pub(crate) fn json_rows<T: Serialize>(rows: &[T]) -> String {
     serde_json::to_string(rows).expect("rows of strings and numbers serialise")
 }
 
@@ -282,7 +282,7 @@ struct Rated {
     /// A row per finished match.
     finished: Vec<FinishedRow>,
     /// The rating deltas by player version.
-    ratings: HashMap<(String, i64), RatingDelta>,
+    ratings: HashMap<(PlayerId, i64), RatingDelta>,
     /// One rating-history row per side rated, in order.
     history: Vec<HistoryRow>,
 }
@@ -290,11 +290,11 @@ struct Rated {
 /// What the accepted reports write ([`Rated`]). Elo updates apply in order from `known` (the
 /// stored ratings), so a version in two results sees both.
 fn rate_accepted(
-    state: &HashMap<String, MatchState>,
+    state: &HashMap<MatchId, MatchState>,
     accepted: Vec<Report>,
-    known: &HashMap<(String, i64), f64>,
+    known: &HashMap<(PlayerId, i64), f64>,
 ) -> Rated {
-    let mut ratings: HashMap<(String, i64), RatingDelta> = HashMap::new();
+    let mut ratings: HashMap<(PlayerId, i64), RatingDelta> = HashMap::new();
     let mut finished = Vec::with_capacity(accepted.len());
     let mut history = Vec::new();
     for rep in accepted {
@@ -307,7 +307,7 @@ fn rate_accepted(
             score_a: scored.then_some(r.score[0]),
             score_b: scored.then_some(r.score[1]),
             winner: scored.then_some(r.winner),
-            events_json: r.events_json.clone(),
+            events_json: r.events.to_json(),
             events_sha256: r.events_sha256.clone(),
             sim_duration_s: r.sim_duration_s,
             result_lease_id: rep.lease_id.clone(),
@@ -365,8 +365,8 @@ type Tx<'a> = sqlx::Transaction<'a, sqlx::Sqlite>;
 /// The stored state of matches `ids`.
 async fn load_states(
     tx: &mut Tx<'_>,
-    ids: Vec<String>,
-) -> Result<HashMap<String, MatchState>, StoreError> {
+    ids: Vec<MatchId>,
+) -> Result<HashMap<MatchId, MatchState>, StoreError> {
     let rows = sqlx::query(
         "SELECT m.match_id AS match_id, m.status AS status, m.lease_id AS lease_id, \
          m.result_lease_id AS result_lease_id, m.player_a AS player_a, m.version_a AS version_a, \
@@ -400,7 +400,10 @@ async fn load_states(
 }
 
 /// The player versions the accepted, rated reports involve.
-fn rated_versions(state: &HashMap<String, MatchState>, accepted: &[Report]) -> Vec<(String, i64)> {
+fn rated_versions(
+    state: &HashMap<MatchId, MatchState>,
+    accepted: &[Report],
+) -> Vec<(PlayerId, i64)> {
     accepted
         .iter()
         .filter(|r| r.rating.is_some())
@@ -411,8 +414,8 @@ fn rated_versions(state: &HashMap<String, MatchState>, accepted: &[Report]) -> V
 /// The stored Elo of player versions `keys`.
 async fn load_ratings(
     tx: &mut Tx<'_>,
-    keys: Vec<(String, i64)>,
-) -> Result<HashMap<(String, i64), f64>, StoreError> {
+    keys: Vec<(PlayerId, i64)>,
+) -> Result<HashMap<(PlayerId, i64), f64>, StoreError> {
     let keys: Vec<VersionKey> = keys
         .into_iter()
         .map(|(player_id, version)| VersionKey { player_id, version })
@@ -538,7 +541,7 @@ mod tests {
             result: MatchResult {
                 score,
                 winner,
-                events_json: "{}".into(),
+                events: Default::default(),
                 events_sha256: "e".repeat(64),
                 sim_duration_s: 1.0,
                 eval_counts_json: None,
@@ -551,9 +554,9 @@ mod tests {
     #[test]
     fn reports_are_judged_in_order_as_if_they_came_alone() {
         let mut s = HashMap::from([
-            ("m1".to_string(), state("leased", Some("l1"), false)),
-            ("m2".to_string(), state("pending", None, false)),
-            ("e1".to_string(), state("leased", Some("l9"), true)),
+            ("m1".into(), state("leased", Some("l1"), false)),
+            ("m2".into(), state("pending", None, false)),
+            ("e1".into(), state("leased", Some("l9"), true)),
         ]);
         let (outcomes, accepted) = judge_all(
             &mut s,
@@ -592,15 +595,15 @@ mod tests {
         );
         assert_eq!(accepted.len(), 1);
         assert_eq!(s["m1"].status, MatchStatus::Done);
-        assert_eq!(s["m1"].result_lease.as_deref(), Some("l1"));
+        assert_eq!(s["m1"].result_lease, Some("l1".into()));
         assert_eq!(s["m2"], state("pending", None, false));
     }
 
     #[test]
     fn a_version_in_two_results_of_a_batch_is_rated_from_the_first() {
         let s = HashMap::from([
-            ("m1".to_string(), state("done", Some("l1"), false)),
-            ("m2".to_string(), state("done", Some("l2"), false)),
+            ("m1".into(), state("done", Some("l1"), false)),
+            ("m2".into(), state("done", Some("l2"), false)),
         ]);
         // A toy update: the winner takes 10 from the loser.
         let rated = |id: &str, lease: &str, winner: u8| Report {
@@ -621,7 +624,7 @@ mod tests {
                 winner,
             )
         };
-        let known = HashMap::from([(("a".to_string(), 1), 1200.0)]);
+        let known = HashMap::from([(("a".into(), 1), 1200.0)]);
         let Rated {
             finished,
             ratings,
@@ -630,8 +633,8 @@ mod tests {
         assert_eq!(finished.len(), 2);
         // a starts from its stored 1200, b from the initial 1000; the second result sees the
         // first's.
-        let a = &ratings[&("a".to_string(), 1)];
-        let b = &ratings[&("b".to_string(), 1)];
+        let a = &ratings[&("a".into(), 1)];
+        let b = &ratings[&("b".into(), 1)];
         assert_eq!((a.elo, a.games, a.wins, a.points_won), (1220.0, 2, 2, 22));
         assert_eq!((b.elo, b.games, b.wins, b.points_lost), (980.0, 2, 0, 22));
         assert_eq!(history.len(), 4);

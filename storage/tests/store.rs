@@ -1,7 +1,9 @@
 //! The store on real SQLite files in temporary folders.
 
 use storage::{EvaluationStatus, MatchStatus, PlayerRole, PromotionStatus};
-use storage::{MatchResult, NewMatch, NewPlayer, ReportOutcome, Store, StoreError, StoreOptions};
+use storage::{
+    MatchResult, NewMatch, NewPlayer, PlayerVersion, ReportOutcome, Store, StoreError, StoreOptions,
+};
 
 fn player(id: &str) -> NewPlayer {
     NewPlayer {
@@ -16,8 +18,8 @@ fn player(id: &str) -> NewPlayer {
 fn new_match(id: &str) -> NewMatch {
     NewMatch {
         match_id: id.into(),
-        a: ("p1".into(), 1),
-        b: ("p2".into(), 1),
+        a: PlayerVersion::new("p1", 1),
+        b: PlayerVersion::new("p2", 1),
         seed: 7,
         arena_version: "arena-test".into(),
         config_hash: "abc".into(),
@@ -32,7 +34,7 @@ fn result() -> MatchResult {
     MatchResult {
         score: [11, 6],
         winner: 0,
-        events_json: "{}".into(),
+        events: Default::default(),
         events_sha256: "e".repeat(64),
         sim_duration_s: 40.0,
         eval_counts_json: None,
@@ -47,7 +49,7 @@ async fn fresh() -> (tempfile::TempDir, Store) {
     store.add_player(&player("p1"), 1).await.unwrap();
     store.add_player(&player("p2"), 2).await.unwrap();
     store
-        .upsert_worker("w1", "host", 2, "arena-test", 3)
+        .upsert_worker(&"w1".into(), "host", 2, "arena-test", 3)
         .await
         .unwrap();
     (dir, store)
@@ -58,12 +60,15 @@ async fn results_survive_reopening_the_file() {
     let (dir, store) = fresh().await;
     store.insert_match(&new_match("m1"), 10).await.unwrap();
     assert_eq!(
-        store.lease_matches("w1", "l1", 4, 1_000).await.unwrap(),
+        store
+            .lease_matches(&"w1".into(), &"l1".into(), 4, 1_000)
+            .await
+            .unwrap(),
         ["m1"]
     );
     assert_eq!(
         store
-            .report_result("m1", "l1", &result(), 20)
+            .report_result(&"m1".into(), &"l1".into(), &result(), 20)
             .await
             .unwrap(),
         ReportOutcome::Accepted
@@ -73,7 +78,7 @@ async fn results_survive_reopening_the_file() {
         .await
         .unwrap();
     assert_eq!(
-        again.match_status("m1").await.unwrap(),
+        again.match_status(&"m1".into()).await.unwrap(),
         (MatchStatus::Done, Some([11, 6]))
     );
     assert_eq!(again.list_players().await.unwrap().len(), 2);
@@ -83,14 +88,19 @@ async fn results_survive_reopening_the_file() {
 async fn duplicate_reports_change_nothing_and_stale_leases_are_refused() {
     let (_dir, store) = fresh().await;
     store.insert_match(&new_match("m1"), 10).await.unwrap();
-    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 1_000)
+        .await
+        .unwrap();
     assert!(matches!(
-        store.report_result("m1", "other", &result(), 20).await,
+        store
+            .report_result(&"m1".into(), &"other".into(), &result(), 20)
+            .await,
         Err(StoreError::FailedPrecondition(_))
     ));
     assert_eq!(
         store
-            .report_result("m1", "l1", &result(), 20)
+            .report_result(&"m1".into(), &"l1".into(), &result(), 20)
             .await
             .unwrap(),
         ReportOutcome::Accepted
@@ -99,16 +109,21 @@ async fn duplicate_reports_change_nothing_and_stale_leases_are_refused() {
     changed.score = [3, 11];
     changed.winner = 1;
     assert_eq!(
-        store.report_result("m1", "l1", &changed, 30).await.unwrap(),
+        store
+            .report_result(&"m1".into(), &"l1".into(), &changed, 30)
+            .await
+            .unwrap(),
         ReportOutcome::Duplicate
     );
     assert_eq!(
-        store.match_status("m1").await.unwrap().1,
+        store.match_status(&"m1".into()).await.unwrap().1,
         Some([11, 6]),
         "first answer kept"
     );
     assert!(matches!(
-        store.report_result("m1", "l2", &result(), 40).await,
+        store
+            .report_result(&"m1".into(), &"l2".into(), &result(), 40)
+            .await,
         Err(StoreError::FailedPrecondition(_))
     ));
 }
@@ -121,7 +136,7 @@ async fn bad_input_is_refused_and_leaves_the_store_intact() {
         Err(StoreError::AlreadyExists(_))
     ));
     let mut orphan = new_match("m2");
-    orphan.b = ("nobody".into(), 1);
+    orphan.b = PlayerVersion::new("nobody", 1);
     assert!(matches!(
         store.insert_match(&orphan, 5).await,
         Err(StoreError::NotFound(_))
@@ -131,15 +146,20 @@ async fn bad_input_is_refused_and_leaves_the_store_intact() {
         store.insert_match(&new_match("m3"), 6).await,
         Err(StoreError::AlreadyExists(_))
     ));
-    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 1_000)
+        .await
+        .unwrap();
     let mut wrong = result();
     wrong.winner = 1; // B did not win 11-6
     assert!(matches!(
-        store.report_result("m3", "l1", &wrong, 7).await,
+        store
+            .report_result(&"m3".into(), &"l1".into(), &wrong, 7)
+            .await,
         Err(StoreError::InvalidArgument(_))
     ));
     assert_eq!(
-        store.match_status("m3").await.unwrap().0,
+        store.match_status(&"m3".into()).await.unwrap().0,
         MatchStatus::Leased
     );
     assert_eq!(store.list_players().await.unwrap().len(), 2);
@@ -184,9 +204,9 @@ async fn players_are_paged_by_sql_in_creation_order() {
     let (_dir, store) = fresh().await;
     store.add_player(&player("p3"), 3).await.unwrap();
     store.add_player(&player("p4"), 4).await.unwrap();
-    store.retire_player("p2").await.unwrap();
+    store.retire_player(&"p2".into()).await.unwrap();
     let ids = |rows: &[storage::PlayerRow]| -> Vec<String> {
-        rows.iter().map(|p| p.player_id.clone()).collect()
+        rows.iter().map(|p| p.player_id.to_string()).collect()
     };
     assert_eq!(
         ids(&store.players_page(false, 0, 2).await.unwrap()),
@@ -198,7 +218,10 @@ async fn players_are_paged_by_sql_in_creation_order() {
         ["p1", "p2", "p3", "p4"]
     );
     assert!(store.players_page(true, 9, 4).await.unwrap().is_empty());
-    let versions = store.versions_of(&["p3", "p9"]).await.unwrap();
+    let versions = store
+        .versions_of(&[&"p3".into(), &"p9".into()])
+        .await
+        .unwrap();
     assert_eq!(versions.len(), 1);
     assert_eq!(
         (versions[0].player_id.as_str(), versions[0].version),
@@ -229,7 +252,7 @@ async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
     )
     .await;
     let again = Store::open(&path).await.unwrap();
-    let err = again.get_match("m1").await.unwrap_err();
+    let err = again.get_match(&"m1".into()).await.unwrap_err();
     assert!(
         matches!(
             &err,
@@ -238,18 +261,46 @@ async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
         "{err}"
     );
     // The undamaged row still reads.
-    assert_eq!(again.get_match("m2").await.unwrap().spec.match_id, "m2");
+    assert_eq!(
+        again.get_match(&"m2".into()).await.unwrap().spec.match_id,
+        "m2"
+    );
+    // So does a stored events summary: a damaged one is an error naming the match.
+    again.close().await;
+    for damaged in ["{\"rallies\": -3}", "[1, 2", "{\"contacts\": \"x\"}"] {
+        tamper(
+            &path,
+            &format!(
+                "UPDATE matches SET events_json = '{damaged}', events_sha256 = 'e' \
+                 WHERE match_id = 'm2'"
+            ),
+        )
+        .await;
+        let again = Store::open(&path).await.unwrap();
+        let err = again.get_match(&"m2".into()).await.unwrap_err();
+        assert!(
+            matches!(
+                &err,
+                StoreError::CorruptColumn { table: "match", id, column: "events_json", .. } if id == "m2"
+            ),
+            "{damaged}: {err}"
+        );
+        again.close().await;
+    }
 }
 
 #[tokio::test]
 async fn expired_leases_are_requeued_then_failed() {
     let (_dir, store) = fresh().await;
     store.insert_match(&new_match("m1"), 10).await.unwrap();
-    store.lease_matches("w1", "l1", 1, 100).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 100)
+        .await
+        .unwrap();
     // A heartbeat before expiry extends it; one for a foreign lease extends nothing.
     assert_eq!(
         store
-            .heartbeat("w1", &["l1".into(), "zz".into()], 200, 50)
+            .heartbeat(&"w1".into(), &["l1".into(), "zz".into()], 200, 50)
             .await
             .unwrap(),
         ["l1"]
@@ -257,23 +308,28 @@ async fn expired_leases_are_requeued_then_failed() {
     assert_eq!(store.expire_leases(150, 2).await.unwrap(), (0, 0));
     assert_eq!(store.expire_leases(250, 2).await.unwrap(), (1, 0));
     assert_eq!(
-        store.match_status("m1").await.unwrap().0,
+        store.match_status(&"m1".into()).await.unwrap().0,
         MatchStatus::Pending
     );
     // The stale lease can no longer report.
     assert!(matches!(
-        store.report_result("m1", "l1", &result(), 260).await,
+        store
+            .report_result(&"m1".into(), &"l1".into(), &result(), 260)
+            .await,
         Err(StoreError::FailedPrecondition(_))
     ));
-    store.lease_matches("w1", "l2", 1, 300).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l2".into(), 1, 300)
+        .await
+        .unwrap();
     assert_eq!(store.expire_leases(400, 2).await.unwrap(), (0, 1));
     assert_eq!(
-        store.match_status("m1").await.unwrap().0,
+        store.match_status(&"m1".into()).await.unwrap().0,
         MatchStatus::Failed
     );
-    assert_eq!(store.match_spec("m1").await.unwrap().seed, 7);
+    assert_eq!(store.match_spec(&"m1".into()).await.unwrap().seed, 7);
     assert!(matches!(
-        store.heartbeat("ghost", &[], 1, 1).await,
+        store.heartbeat(&"ghost".into(), &[], 1, 1).await,
         Err(StoreError::NotFound(_))
     ));
 }
@@ -282,27 +338,30 @@ async fn expired_leases_are_requeued_then_failed() {
 async fn ratings_change_once_per_accepted_result_and_keep_history() {
     let (dir, store) = fresh().await;
     store.insert_match(&new_match("m1"), 10).await.unwrap();
-    store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 1_000)
+        .await
+        .unwrap();
     let elo = |r: [f64; 2], _anchors: [bool; 2], w: u8| {
         let d = if w == 0 { 8.0 } else { -8.0 };
         [r[0] + d, r[1] - d]
     };
     let out = store
-        .report_result_rated("m1", "l1", &result(), 20, 1000.0, elo)
+        .report_result_rated(&"m1".into(), &"l1".into(), &result(), 20, 1000.0, elo)
         .await
         .unwrap();
     assert_eq!(out, ReportOutcome::Accepted);
     let again = store
-        .report_result_rated("m1", "l1", &result(), 30, 1000.0, elo)
+        .report_result_rated(&"m1".into(), &"l1".into(), &result(), 30, 1000.0, elo)
         .await
         .unwrap();
     assert_eq!(again, ReportOutcome::Duplicate);
     assert_eq!(
-        store.rating("p1", 1).await.unwrap(),
+        store.rating(&"p1".into(), 1).await.unwrap(),
         Some((1008.0, [1, 1, 0]))
     );
     assert_eq!(
-        store.rating("p2", 1).await.unwrap(),
+        store.rating(&"p2".into(), 1).await.unwrap(),
         Some((992.0, [1, 0, 1]))
     );
     store.close().await;
@@ -310,7 +369,7 @@ async fn ratings_change_once_per_accepted_result_and_keep_history() {
         .await
         .unwrap();
     assert_eq!(
-        reopened.rating_history("p1", 1).await.unwrap(),
+        reopened.rating_history(&"p1".into(), 1).await.unwrap(),
         [("m1".to_string(), 1008.0)]
     );
 }
@@ -319,13 +378,13 @@ async fn ratings_change_once_per_accepted_result_and_keep_history() {
 async fn matches_are_listed_newest_first_with_results_and_points() {
     let (_dir, store) = fresh().await;
     let mut ms: Vec<NewMatch> = (0..5).map(|i| new_match(&format!("m{i}"))).collect();
-    ms[4].a = ("p2".into(), 1);
-    ms[4].b = ("p1".into(), 1);
+    ms[4].a = PlayerVersion::new("p2", 1);
+    ms[4].b = PlayerVersion::new("p1", 1);
     ms[3].trajectories = vec!["p1".into()];
     store.insert_matches(&ms, 10).await.unwrap();
     // One bad match refuses the whole batch.
     let mut bad = new_match("m9");
-    bad.a = ("nobody".into(), 1);
+    bad.a = PlayerVersion::new("nobody", 1);
     assert!(
         store
             .insert_matches(&[new_match("m8"), bad], 11)
@@ -333,22 +392,32 @@ async fn matches_are_listed_newest_first_with_results_and_points() {
             .is_err()
     );
     assert!(matches!(
-        store.get_match("m8").await,
+        store.get_match(&"m8".into()).await,
         Err(StoreError::NotFound(_))
     ));
-    assert_eq!(store.training_in_flight("p1").await.unwrap(), 1);
-    assert_eq!(store.training_in_flight("p2").await.unwrap(), 0);
-    let leased = store.lease_matches("w1", "l1", 1, 1_000).await.unwrap();
-    assert_eq!(leased, ["m0"]);
-    store
-        .report_result_rated("m0", "l1", &result(), 20, 1000.0, |r, _, _| r)
+    assert_eq!(store.training_in_flight(&"p1".into()).await.unwrap(), 1);
+    assert_eq!(store.training_in_flight(&"p2".into()).await.unwrap(), 0);
+    let leased = store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 1_000)
         .await
         .unwrap();
-    let row = store.get_match("m0").await.unwrap();
+    assert_eq!(leased, ["m0"]);
+    store
+        .report_result_rated(
+            &"m0".into(),
+            &"l1".into(),
+            &result(),
+            20,
+            1000.0,
+            |r, _, _| r,
+        )
+        .await
+        .unwrap();
+    let row = store.get_match(&"m0".into()).await.unwrap();
     assert_eq!(row.status, MatchStatus::Done);
     assert_eq!(row.score, Some([11, 6]));
     assert_eq!(row.winner, Some(0));
-    assert_eq!(row.worker_id.as_deref(), Some("w1"));
+    assert_eq!(row.worker_id, Some("w1".into()));
     assert_eq!(row.attempts, 1);
     assert_eq!(row.finished_ms, Some(20));
     let ratings = store.list_ratings().await.unwrap();
@@ -369,14 +438,14 @@ async fn matches_are_listed_newest_first_with_results_and_points() {
     store.add_player(&ghost, 30).await.unwrap();
     assert!(
         store
-            .list_matches(Some("p3"), None, 10)
+            .list_matches(Some(&"p3".into()), None, 10)
             .await
             .unwrap()
             .is_empty()
     );
     assert_eq!(
         store
-            .list_matches(Some("p1"), None, 10)
+            .list_matches(Some(&"p1".into()), None, 10)
             .await
             .unwrap()
             .len(),
@@ -388,14 +457,17 @@ async fn matches_are_listed_newest_first_with_results_and_points() {
 async fn status_counts_workers_queue_and_expired_leases() {
     let (_dir, store) = fresh().await;
     store
-        .upsert_worker("w2", "host2", 4, "arena-test", 500)
+        .upsert_worker(&"w2".into(), "host2", 4, "arena-test", 500)
         .await
         .unwrap();
     store
         .insert_matches(&[new_match("a"), new_match("b")], 10)
         .await
         .unwrap();
-    store.lease_matches("w1", "l1", 1, 100).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 1, 100)
+        .await
+        .unwrap();
     let s = store.status(0).await.unwrap();
     assert_eq!(
         (s.workers_alive, s.cores_alive, s.pending, s.leased),
@@ -416,7 +488,10 @@ async fn status_counts_workers_queue_and_expired_leases() {
         (1, 1, 4, 2, 1)
     );
     // A heartbeat brings a gone worker back.
-    store.heartbeat("w1", &[], 1_000, 600).await.unwrap();
+    store
+        .heartbeat(&"w1".into(), &[], 1_000, 600)
+        .await
+        .unwrap();
     assert_eq!(store.status(0).await.unwrap().workers_alive, 2);
 }
 
@@ -425,15 +500,20 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
     let (_dir, store) = fresh().await;
     let sha = store.put_checkpoint(b"v2 weights", 5).await.unwrap();
     assert_eq!(
-        store.publish_version("p1", &sha, 6, None).await.unwrap(),
+        store
+            .publish_version(&"p1".into(), &sha, 6, None)
+            .await
+            .unwrap(),
         (2, None)
     );
     assert!(matches!(
-        store.publish_version("p1", &"1".repeat(64), 7, None).await,
+        store
+            .publish_version(&"p1".into(), &"1".repeat(64), 7, None)
+            .await,
         Err(StoreError::NotFound(_))
     ));
     assert!(matches!(
-        store.publish_version("nobody", &sha, 7, None).await,
+        store.publish_version(&"nobody".into(), &sha, 7, None).await,
         Err(StoreError::NotFound(_))
     ));
     let p1 = store
@@ -459,10 +539,14 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
 async fn imported_results_count_in_records_and_the_log() {
     let (_dir, store) = fresh().await;
     let mut second = new_match("i2");
-    second.a = ("p2".into(), 1);
-    second.b = ("p1".into(), 1);
+    second.a = PlayerVersion::new("p2", 1);
+    second.b = PlayerVersion::new("p1", 1);
     store
-        .import_results(&[(new_match("i1"), result()), (second, result())], 50)
+        .import_results(
+            &[(new_match("i1"), result()), (second, result())],
+            1000.0,
+            50,
+        )
         .await
         .unwrap();
     let rows = store.list_ratings().await.unwrap();
@@ -470,7 +554,7 @@ async fn imported_results_count_in_records_and_the_log() {
     assert_eq!((p1.record, p1.points), ([2, 1, 1], [17, 17]));
     assert_eq!(store.results_log().await.unwrap().len(), 2);
     assert_eq!(
-        store.get_match("i2").await.unwrap().status,
+        store.get_match(&"i2".into()).await.unwrap().status,
         MatchStatus::Done
     );
     assert_eq!(store.status(0).await.unwrap().done, 2);
@@ -481,7 +565,10 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
     let (_dir, store) = fresh().await;
     let ms: Vec<NewMatch> = (0..60).map(|i| new_match(&format!("c{i}"))).collect();
     store.insert_matches(&ms, 10).await.unwrap();
-    store.lease_matches("w1", "l1", 60, 1_000).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l1".into(), 60, 1_000)
+        .await
+        .unwrap();
     // Zero-sum updates that depend on the current ratings: applied in any batched order, the
     // sum stays 2000 only if every update saw the one before it.
     let rate = |r: [f64; 2], _: [bool; 2], w: u8| {
@@ -495,8 +582,8 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
     for i in 0..60 {
         let s = store.clone();
         tasks.push(tokio::spawn(async move {
-            let id = format!("c{}", i % 60);
-            s.report_result_rated(&id, "l1", &result(), 20 + i, 1000.0, rate)
+            let id = format!("c{}", i % 60).into();
+            s.report_result_rated(&id, &"l1".into(), &result(), 20 + i, 1000.0, rate)
                 .await
         }));
     }
@@ -504,11 +591,20 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
     for i in 0..10 {
         let s = store.clone();
         tasks.push(tokio::spawn(async move {
-            s.report_result_rated(&format!("c{i}"), "l1", &result(), 90, 1000.0, rate)
-                .await
+            s.report_result_rated(
+                &format!("c{i}").into(),
+                &"l1".into(),
+                &result(),
+                90,
+                1000.0,
+                rate,
+            )
+            .await
         }));
     }
-    let foreign = store.report_result("c59", "l9", &result(), 95).await;
+    let foreign = store
+        .report_result(&"c59".into(), &"l9".into(), &result(), 95)
+        .await;
     assert!(matches!(foreign, Err(StoreError::FailedPrecondition(_))));
     let mut outcomes = Vec::new();
     for t in tasks {
@@ -519,30 +615,33 @@ async fn concurrent_reports_are_stored_once_each_in_order() {
         .filter(|o| **o == ReportOutcome::Accepted)
         .count();
     assert_eq!(accepted, 60, "each match accepted exactly once");
-    let (e1, r1) = store.rating("p1", 1).await.unwrap().unwrap();
-    let (e2, r2) = store.rating("p2", 1).await.unwrap().unwrap();
+    let (e1, r1) = store.rating(&"p1".into(), 1).await.unwrap().unwrap();
+    let (e2, r2) = store.rating(&"p2".into(), 1).await.unwrap().unwrap();
     assert_eq!((r1, r2), ([60, 60, 0], [60, 0, 60]));
     assert!((e1 + e2 - 2000.0).abs() < 1e-6, "{e1} + {e2}");
-    let history = store.rating_history("p1", 1).await.unwrap();
+    let history = store.rating_history(&"p1".into(), 1).await.unwrap();
     assert_eq!(history.len(), 60);
     // History is in the order the updates were applied: p1 only ever wins, so it only rises.
     assert!(history.windows(2).all(|w| w[1].1 > w[0].1));
     assert_eq!(history.last().unwrap().1, e1);
     // The dashboard's history: every point in full, or thinned evenly keeping both ends.
-    let full = store.player_rating_history("p1", 1000).await.unwrap();
+    let full = store
+        .player_rating_history(&"p1".into(), 1000)
+        .await
+        .unwrap();
     assert_eq!(full.len(), 60);
     assert!(
         full.iter()
             .zip(&history)
-            .all(|(p, h)| p.match_id == h.0 && p.elo == h.1)
+            .all(|(p, h)| p.match_id == h.0.as_str() && p.elo == h.1)
     );
-    let thin = store.player_rating_history("p1", 7).await.unwrap();
+    let thin = store.player_rating_history(&"p1".into(), 7).await.unwrap();
     assert_eq!(thin.len(), 7);
     assert_eq!((thin[0].elo, thin[6].elo), (history[0].1, e1));
     // In the order applied (each report's own time may arrive out of order).
     assert!(thin.windows(2).all(|w| w[1].elo > w[0].elo), "{thin:?}");
     assert_eq!(
-        store.player_rating_history("p1", 1).await.unwrap()[0].elo,
+        store.player_rating_history(&"p1".into(), 1).await.unwrap()[0].elo,
         e1
     );
 }
@@ -553,12 +652,14 @@ async fn leasing_marks_the_worker_seen_and_needs_registration() {
     store.insert_match(&new_match("m1"), 10).await.unwrap();
     assert_eq!(store.mark_gone_workers(100).await.unwrap(), 1);
     assert!(matches!(
-        store.lease_seen("ghost", "l0", 1, 1_000, Some(150)).await,
+        store
+            .lease_seen(&"ghost".into(), &"l0".into(), 1, 1_000, Some(150))
+            .await,
         Err(StoreError::NotFound(_))
     ));
     // An idle lease (nothing queued would do too) brings the worker back.
     let rows = store
-        .lease_seen("w1", "l1", 1, 1_000, Some(200))
+        .lease_seen(&"w1".into(), &"l1".into(), 1, 1_000, Some(200))
         .await
         .unwrap();
     assert_eq!(rows.len(), 1);
@@ -584,7 +685,7 @@ async fn leasing_marks_the_worker_seen_and_needs_registration() {
     );
     assert_eq!(
         store
-            .lease_seen("w1", "l2", 1, 1_000, Some(300))
+            .lease_seen(&"w1".into(), &"l2".into(), 1, 1_000, Some(300))
             .await
             .unwrap()
             .len(),
@@ -609,7 +710,7 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     let v2 = store.put_checkpoint(b"v2", 5).await.unwrap();
     let v3 = store.put_checkpoint(b"v3", 5).await.unwrap();
     let (version, test) = store
-        .publish_version("p1", &v2, 6, Some(&test_params("t2")))
+        .publish_version(&"p1".into(), &v2, 6, Some(&test_params("t2")))
         .await
         .unwrap();
     assert_eq!((version, test.as_deref()), (2, Some("t2")));
@@ -617,14 +718,14 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     let p = p1(store.list_players().await.unwrap());
     assert_eq!((p.current_version, p.latest_version), (1, 2));
     let running = store
-        .list_promotions(Some("p1"), Some(PromotionStatus::Testing))
+        .list_promotions(Some(&"p1".into()), Some(PromotionStatus::Testing))
         .await
         .unwrap();
     assert_eq!(running.len(), 1);
     let game = |id: &str, a: u32, b: u32| NewMatch {
         match_id: id.into(),
-        a: ("p1".into(), a),
-        b: ("p1".into(), b),
+        a: PlayerVersion::new("p1", a),
+        b: PlayerVersion::new("p1", b),
         purpose: storage::Purpose::Promotion {
             promotion_id: "t2".into(),
             pair: 0,
@@ -639,34 +740,43 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     );
     // One game leased and played, the other still queued when version 3 arrives.
     store
-        .upsert_worker("w", "h", 1, "arena-test", 7)
+        .upsert_worker(&"w".into(), "h", 1, "arena-test", 7)
         .await
         .unwrap();
     assert_eq!(
-        store.lease_matches("w", "l", 1, 100).await.unwrap(),
+        store
+            .lease_matches(&"w".into(), &"l".into(), 1, 100)
+            .await
+            .unwrap(),
         ["g0a"]
     );
-    store.report_result("g0a", "l", &result(), 8).await.unwrap();
+    store
+        .report_result(&"g0a".into(), &"l".into(), &result(), 8)
+        .await
+        .unwrap();
     let (games, in_flight) = store.promotion_games(&running[0]).await.unwrap();
     assert_eq!((games.len(), in_flight), (1, 1));
     assert!(games[0].candidate_won);
     let (version, _) = store
-        .publish_version("p1", &v3, 9, Some(&test_params("t3")))
+        .publish_version(&"p1".into(), &v3, 9, Some(&test_params("t3")))
         .await
         .unwrap();
     assert_eq!(version, 3);
-    let all = store.list_promotions(Some("p1"), None).await.unwrap();
+    let all = store
+        .list_promotions(Some(&"p1".into()), None)
+        .await
+        .unwrap();
     let st: Vec<(&str, &str)> = all
         .iter()
         .map(|t| (t.test.promotion_id.as_str(), t.status.as_str()))
         .collect();
     assert_eq!(st, [("t3", "testing"), ("t2", "superseded")]);
     assert!(matches!(
-        store.get_match("g0b").await,
+        store.get_match(&"g0b".into()).await,
         Err(StoreError::NotFound(_))
     ));
     assert_eq!(
-        store.get_match("g0a").await.unwrap().status,
+        store.get_match(&"g0a".into()).await.unwrap().status,
         MatchStatus::Done
     );
     // The superseded test takes no games and no decision; the running one promotes version 3.
@@ -701,7 +811,10 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     );
     let p = p1(store.list_players().await.unwrap());
     assert_eq!((p.current_version, p.latest_version), (3, 3));
-    let t3 = &store.list_promotions(Some("p1"), None).await.unwrap()[0];
+    let t3 = &store
+        .list_promotions(Some(&"p1".into()), None)
+        .await
+        .unwrap()[0];
     assert_eq!(
         (t3.status.as_str(), t3.pairs, t3.pentanomial),
         ("promoted", 5, [0, 0, 0, 0, 5])
@@ -714,7 +827,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     let (_dir, store) = fresh().await;
     let e = storage::evals::NewEvaluation {
         evaluation_id: "e1".into(),
-        player: ("p1".into(), 1),
+        player: PlayerVersion::new("p1", 1),
         condition: "original".into(),
         serves: 70,
         seed: 3,
@@ -722,8 +835,8 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         config_hash: "abc".into(),
     };
     let job = |k: u32, serves: u32| NewMatch {
-        a: ("p1".into(), 1),
-        b: ("p1".into(), 1),
+        a: PlayerVersion::new("p1", 1),
+        b: PlayerVersion::new("p1", 1),
         seed: 3 + u64::from(k),
         purpose: storage::Purpose::Evaluation {
             evaluation_id: "e1".into(),
@@ -738,7 +851,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     // An evaluation of an unknown version is refused and stores nothing.
     let ghost = storage::evals::NewEvaluation {
         evaluation_id: "e2".into(),
-        player: ("p1".into(), 9),
+        player: PlayerVersion::new("p1", 9),
         ..e.clone()
     };
     assert!(matches!(
@@ -746,11 +859,15 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         Err(StoreError::NotFound(_))
     ));
     store
-        .upsert_worker("w", "h", 1, "arena-test", 5)
+        .upsert_worker(&"w".into(), "h", 1, "arena-test", 5)
         .await
         .unwrap();
     assert_eq!(
-        store.lease_matches("w", "l", 5, 100).await.unwrap().len(),
+        store
+            .lease_matches(&"w".into(), &"l".into(), 5, 100)
+            .await
+            .unwrap()
+            .len(),
         2
     );
     let counted = |valid: u32| MatchResult {
@@ -759,19 +876,21 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     };
     // A score without counts is refused for a job, counts are refused for a match.
     assert!(matches!(
-        store.report_result("e1-0", "l", &result(), 6).await,
+        store
+            .report_result(&"e1-0".into(), &"l".into(), &result(), 6)
+            .await,
         Err(StoreError::InvalidArgument(_))
     ));
     assert_eq!(
         store
-            .report_result("e1-0", "l", &counted(30), 6)
+            .report_result(&"e1-0".into(), &"l".into(), &counted(30), 6)
             .await
             .unwrap(),
         ReportOutcome::Accepted
     );
     assert_eq!(
         store
-            .report_result("e1-0", "l", &counted(31), 7)
+            .report_result(&"e1-0".into(), &"l".into(), &counted(31), 7)
             .await
             .unwrap(),
         ReportOutcome::Duplicate
@@ -783,7 +902,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     );
     assert_eq!(row.job_counts[0]["valid_returns"], 30);
     store
-        .report_result("e1-1", "l", &counted(10), 8)
+        .report_result(&"e1-1".into(), &"l".into(), &counted(10), 8)
         .await
         .unwrap();
     let row = store.get_evaluation("e1").await.unwrap();
@@ -796,7 +915,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     assert!(store.list_matches(None, None, 10).await.unwrap().is_empty());
     assert_eq!(
         store
-            .list_evaluations(Some("p1"), Some(1))
+            .list_evaluations(Some(&"p1".into()), Some(1))
             .await
             .unwrap()
             .len(),
@@ -804,7 +923,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     );
     assert!(
         store
-            .list_evaluations(Some("p2"), None)
+            .list_evaluations(Some(&"p2".into()), None)
             .await
             .unwrap()
             .is_empty()
@@ -814,9 +933,14 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         ..new_match("m1")
     };
     store.insert_match(&m, 9).await.unwrap();
-    store.lease_matches("w", "l2", 1, 100).await.unwrap();
+    store
+        .lease_matches(&"w".into(), &"l2".into(), 1, 100)
+        .await
+        .unwrap();
     assert!(matches!(
-        store.report_result("m1", "l2", &counted(1), 10).await,
+        store
+            .report_result(&"m1".into(), &"l2".into(), &counted(1), 10)
+            .await,
         Err(StoreError::InvalidArgument(_))
     ));
 }

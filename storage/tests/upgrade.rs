@@ -72,9 +72,9 @@ async fn a_league_of_the_first_schemas_upgrades_and_keeps_its_rows() {
     let ratings = store.list_ratings().await.unwrap();
     assert_eq!(ratings.len(), 1);
     assert_eq!(ratings[0].elo, 1012.5);
-    let done = store.get_match("m-old").await.unwrap();
+    let done = store.get_match(&"m-old".into()).await.unwrap();
     assert_eq!((done.status.as_str(), done.score), ("done", Some([11, 9])));
-    let queued = store.get_match("m-queued").await.unwrap();
+    let queued = store.get_match(&"m-queued".into()).await.unwrap();
     assert_eq!(queued.status, MatchStatus::Pending);
     // The newer tables work: evaluations and promotions list (empty), the write probe writes.
     assert!(store.list_evaluations(None, None).await.unwrap().is_empty());

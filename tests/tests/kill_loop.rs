@@ -129,7 +129,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let mut acked = 0;
     for l in &logs {
         for (id, score) in acknowledged(l) {
-            let (st, stored) = store.match_status(&id).await.unwrap();
+            let (st, stored) = store.match_status(&id.as_str().into()).await.unwrap();
             assert_eq!((st.as_str(), stored), ("done", Some(score)), "{id}");
             acked += 1;
         }
@@ -141,7 +141,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
         .iter()
         .map(|p| (p.player_id.as_str(), p.role == storage::PlayerRole::Anchor))
         .collect();
-    let mut elo: BTreeMap<(String, u32), f64> = BTreeMap::new();
+    let mut elo: BTreeMap<storage::PlayerVersion, f64> = BTreeMap::new();
     let k = league::config::LeagueConfig::default().ratings.elo_k;
     let mut history_rows = 0;
     for r in &rated {
@@ -149,7 +149,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
             *elo.entry(r.a.clone()).or_insert(1000.0),
             *elo.entry(r.b.clone()).or_insert(1000.0),
         ];
-        let anchors = [anchor[r.a.0.as_str()], anchor[r.b.0.as_str()]];
+        let anchors = [anchor[r.a.player.as_str()], anchor[r.b.player.as_str()]];
         let new = league::ratings::elo_update(cur, anchors, r.winner, k);
         elo.insert(r.a.clone(), new[0]);
         elo.insert(r.b.clone(), new[1]);
@@ -167,10 +167,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let ratings = store.list_ratings().await.unwrap();
     let mut games = 0;
     for r in &ratings {
-        let want = elo
-            .get(&(r.player_id.clone(), r.version))
-            .copied()
-            .unwrap_or(1000.0);
+        let want = elo.get(&r.player_version()).copied().unwrap_or(1000.0);
         assert!(
             (r.elo - want).abs() < 1e-6,
             "{} v{}: {} vs {want}",

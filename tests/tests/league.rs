@@ -116,7 +116,7 @@ async fn two_workers_play_twenty_matches_and_rank_the_planner_above_idle() {
     );
     // The same match stored by another arena version is refused with a clear message.
     let store = storage::Store::open(&db).await.unwrap();
-    let mut old = store.match_spec(&m.match_id).await.unwrap();
+    let mut old = store.match_spec(&m.match_id.as_str().into()).await.unwrap();
     old.match_id = "m-older-arena".into();
     old.arena_version = "arena-0.1.0+physics.1".into();
     store.insert_match(&old, 0).await.unwrap();
@@ -211,7 +211,7 @@ async fn a_frozen_workers_late_result_is_refused_and_the_match_counted_once() {
         }
     })
     .await;
-    let after = store.get_match("m1").await.unwrap();
+    let after = store.get_match(&"m1".into()).await.unwrap();
     assert_eq!(
         after.score.map(|s| s.to_vec()),
         Some(m.score.clone()),
@@ -272,7 +272,10 @@ async fn an_acknowledged_result_survives_killing_the_coordinator() {
     assert_eq!((idle.games, idle.losses), (1, 1));
     assert!(idle.elo < 1000.0);
     let store = storage::Store::open(&db).await.unwrap();
-    let history = store.rating_history(&b.player_id, 1).await.unwrap();
+    let history = store
+        .rating_history(&b.player_id.as_str().into(), 1)
+        .await
+        .unwrap();
     assert_eq!(history, [("m1".to_string(), idle.elo)]);
 }
 

@@ -310,14 +310,14 @@ async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_
         .insert_match(
             &storage::NewMatch {
                 match_id: "m-1".into(),
-                a: (ids[0].clone(), 1),
-                b: (ids[1].clone(), 1),
+                a: storage::PlayerVersion::new(ids[0].clone(), 1),
+                b: storage::PlayerVersion::new(ids[1].clone(), 1),
                 seed: 1,
                 arena_version: "arena-test".into(),
                 config_hash: "h".into(),
                 config_toml: String::new(),
                 code_revision: "test".into(),
-                trajectories: vec![ids[0].clone()],
+                trajectories: vec![ids[0].clone().into()],
                 ..Default::default()
             },
             1,
@@ -466,7 +466,7 @@ async fn mutated_streams_to_every_streaming_rpc_get_a_status_in_time_and_change_
     let after = proto::all_players(&mut users, true).await.unwrap();
     assert_eq!(after.players, before.players, "a stored player changed");
     assert_eq!(after.versions, before.versions, "a version was published");
-    let (status, _) = side_store.match_status("m-1").await.unwrap();
+    let (status, _) = side_store.match_status(&"m-1".into()).await.unwrap();
     assert_eq!(
         status,
         storage::MatchStatus::Leased,

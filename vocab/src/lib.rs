@@ -14,9 +14,17 @@
 //! And the values built from them ([`kind`]): [`Sha256`], a checkpoint's content hash, and
 //! [`PlayerKind`], what a league player is, with one text form (`planner:0.5+placed`) and one
 //! JSON form (what the league stores).
+//!
+//! The ids: [`PlayerId`], [`MatchId`], [`LeaseId`], [`WorkerId`], one type each, and
+//! [`PlayerVersion`], one version of one player; and [`EventsSummary`], what a match's events
+//! came to.
 
+mod events;
+mod ids;
 mod kind;
 
+pub use events::EventsSummary;
+pub use ids::{LeaseId, MatchId, PlayerId, PlayerVersion, WorkerId};
 pub use kind::{KindError, PlayerKind, Sha256, hex};
 
 use serde::{Deserialize, Serialize};

@@ -69,7 +69,7 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
         .unwrap();
     assert!(status.success());
     for (id, planner_side) in [("m0", 0), ("m1", 1)] {
-        let (status, score) = store.match_status(id).await.unwrap();
+        let (status, score) = store.match_status(&(*id).into()).await.unwrap();
         assert_eq!(status, storage::MatchStatus::Done, "{id}");
         let score = score.unwrap();
         assert_eq!(
@@ -78,10 +78,13 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
         );
     }
     // Elo moved once per match: the planner won both.
-    let (elo, record) = store.rating("planner", 1).await.unwrap().unwrap();
+    let (elo, record) = store.rating(&"planner".into(), 1).await.unwrap().unwrap();
     assert_eq!(record, [2, 2, 0]);
     assert!(elo > 1000.0, "planner Elo {elo}");
-    assert_eq!(store.rating_history("idle", 1).await.unwrap().len(), 2);
+    assert_eq!(
+        store.rating_history(&"idle".into(), 1).await.unwrap().len(),
+        2
+    );
     // GetRatings ranks the planner above idle, by Elo and by Bradley-Terry.
     let mut client = proto::v1::league_service_client::LeagueServiceClient::connect(url.clone())
         .await
@@ -135,13 +138,13 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
         .spawn()
         .unwrap();
     // Failed on its first lease (attempts 1), not after its lease expired attempts_max times.
-    let mut m = store.get_match("bad").await.unwrap();
+    let mut m = store.get_match(&"bad".into()).await.unwrap();
     for _ in 0..300 {
         if m.status == storage::MatchStatus::Failed {
             break;
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
-        m = store.get_match("bad").await.unwrap();
+        m = store.get_match(&"bad".into()).await.unwrap();
     }
     let _ = child.kill().await;
     assert_eq!(m.status, storage::MatchStatus::Failed);

@@ -66,7 +66,7 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
         .expect("worker finished")
         .unwrap();
     assert!(status.success());
-    let (status, score) = store.match_status("m0").await.unwrap();
+    let (status, score) = store.match_status(&"m0".into()).await.unwrap();
     assert_eq!(status, storage::MatchStatus::Done);
     assert_eq!(score.unwrap()[0], 2, "the policy beats idle: {score:?}");
     assert_eq!(std::fs::read(cache.join(&sha)).unwrap(), bytes);

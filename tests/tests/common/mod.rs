@@ -319,8 +319,8 @@ where
 pub fn queued(id: &str, a: &str, b: &str, seed: u64, arena: &ArenaConfig) -> storage::NewMatch {
     storage::NewMatch {
         match_id: id.into(),
-        a: (a.into(), 1),
-        b: (b.into(), 1),
+        a: storage::PlayerVersion::new(a, 1),
+        b: storage::PlayerVersion::new(b, 1),
         seed,
         arena_version: arena::ARENA_VERSION.into(),
         config_hash: arena.hash(),
@@ -421,9 +421,16 @@ pub fn no_arena() -> league::core::ArenaSpec {
 /// each: no result lost, none counted twice.
 pub async fn played_exactly(store: &storage::Store, players: &[&v1::Player], games: u32) {
     for p in players {
-        let (_, record) = store.rating(&p.player_id, 1).await.unwrap().unwrap();
+        let (_, record) = store
+            .rating(&p.player_id.as_str().into(), 1)
+            .await
+            .unwrap()
+            .unwrap();
         assert_eq!(record[0], games, "{}: games", p.name);
-        let history = store.rating_history(&p.player_id, 1).await.unwrap();
+        let history = store
+            .rating_history(&p.player_id.as_str().into(), 1)
+            .await
+            .unwrap();
         assert_eq!(history.len(), games as usize, "{}: history rows", p.name);
     }
 }

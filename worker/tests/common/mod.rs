@@ -13,8 +13,8 @@ use storage::{NewMatch, Store};
 pub fn queued(id: &str, a: &str, b: &str, seed: u64, cfg: &ArenaConfig) -> NewMatch {
     NewMatch {
         match_id: id.into(),
-        a: (a.into(), 1),
-        b: (b.into(), 1),
+        a: storage::PlayerVersion::new(a, 1),
+        b: storage::PlayerVersion::new(b, 1),
         seed,
         arena_version: arena::ARENA_VERSION.into(),
         config_hash: cfg.hash(),

@@ -1,0 +1,55 @@
+//! What a match's event stream came to, as the league stores and lists it.
+
+use serde::{Deserialize, Serialize};
+
+/// A match's events summary (`matches.events_json`): written from a worker's report and read
+/// back by the same struct, so a damaged column is an error, not zeros. Fields missing from a
+/// stored summary read as 0 or empty (a summary written before a field existed); fields it
+/// does not know are ignored (one written by a newer league).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EventsSummary {
+    /// Rallies played.
+    pub rallies: u32,
+    /// Lets.
+    pub lets: u32,
+    /// Paddle contacts per side (A, B).
+    pub contacts: Vec<u32>,
+    /// Valid returns per side (A, B).
+    pub valid_returns: Vec<u32>,
+}
+
+impl EventsSummary {
+    /// Its JSON, as stored.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a struct of integers serialises")
+    }
+
+    /// The summary stored as `json`.
+    pub fn from_json(json: &str) -> Result<Self, serde_json::Error> {
+        serde_json::from_str(json)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_reads_back_and_a_damaged_one_is_refused() {
+        let s = EventsSummary {
+            rallies: 3,
+            lets: 1,
+            contacts: vec![4, 2],
+            valid_returns: vec![2, 1],
+        };
+        assert_eq!(EventsSummary::from_json(&s.to_json()).unwrap(), s);
+        assert_eq!(
+            EventsSummary::from_json("{}").unwrap(),
+            EventsSummary::default()
+        );
+        assert!(EventsSummary::from_json("{\"rallies\":-1}").is_err());
+        assert!(EventsSummary::from_json("{\"rallies\":\"3\"}").is_err());
+        assert!(EventsSummary::from_json("\"3\"").is_err());
+    }
+}

@@ -1,0 +1,191 @@
+//! Identifiers: each kind of id is its own type, so a match id cannot be passed where a player
+//! id is expected. An id is opaque text (the league makes them; a user may name a player's id
+//! in a request), printed and stored as that text: serde, `Display` and (feature `sqlx`) a
+//! SQLite TEXT column.
+
+use serde::{Deserialize, Serialize};
+
+/// Defines an opaque text id: the newtype, construction from text, `as_str`, `Display`,
+/// serde as the text, comparison with `str`, and (feature `sqlx`) SQLite TEXT encoding.
+macro_rules! text_id {
+    ($(#[$meta:meta])* $name:ident) => {
+        $(#[$meta])*
+        #[derive(
+            Debug, Clone, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+        )]
+        #[serde(transparent)]
+        pub struct $name(String);
+
+        impl $name {
+            /// The id of this text.
+            pub fn new(text: impl Into<String>) -> Self {
+                Self(text.into())
+            }
+
+            /// Its text.
+            pub fn as_str(&self) -> &str {
+                &self.0
+            }
+
+            /// Its text, owned.
+            pub fn into_string(self) -> String {
+                self.0
+            }
+
+            /// Whether it is empty (a request that named none).
+            pub fn is_empty(&self) -> bool {
+                self.0.is_empty()
+            }
+        }
+
+        impl From<String> for $name {
+            fn from(s: String) -> Self {
+                Self(s)
+            }
+        }
+
+        impl From<&str> for $name {
+            fn from(s: &str) -> Self {
+                Self(s.to_string())
+            }
+        }
+
+        impl From<&String> for $name {
+            fn from(s: &String) -> Self {
+                Self(s.clone())
+            }
+        }
+
+        impl From<$name> for String {
+            fn from(id: $name) -> String {
+                id.0
+            }
+        }
+
+        impl AsRef<str> for $name {
+            fn as_ref(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl std::borrow::Borrow<str> for $name {
+            fn borrow(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl PartialEq<str> for $name {
+            fn eq(&self, other: &str) -> bool {
+                self.0 == other
+            }
+        }
+
+        impl PartialEq<&str> for $name {
+            fn eq(&self, other: &&str) -> bool {
+                self.0 == *other
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl sqlx::Type<sqlx::Sqlite> for $name {
+            fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+                <str as sqlx::Type<sqlx::Sqlite>>::type_info()
+            }
+            fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+                <str as sqlx::Type<sqlx::Sqlite>>::compatible(ty)
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for $name {
+            fn encode_by_ref(
+                &self,
+                buf: &mut Vec<sqlx::sqlite::SqliteArgumentValue<'q>>,
+            ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
+                <String as sqlx::Encode<'q, sqlx::Sqlite>>::encode_by_ref(&self.0, buf)
+            }
+        }
+
+        #[cfg(feature = "sqlx")]
+        impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for $name {
+            fn decode(
+                value: sqlx::sqlite::SqliteValueRef<'r>,
+            ) -> Result<Self, sqlx::error::BoxDynError> {
+                Ok(Self(<String as sqlx::Decode<'r, sqlx::Sqlite>>::decode(value)?))
+            }
+        }
+    };
+}
+
+text_id! {
+    /// A league player's id (`players.player_id`; not its name, which a user may change).
+    PlayerId
+}
+
+text_id! {
+    /// A match's id (`matches.match_id`), also an evaluation job's or a promotion game's.
+    MatchId
+}
+
+text_id! {
+    /// A lease's id: one attempt of a worker at a match; a report names it, so a report of a
+    /// lease that expired is told apart from the current one.
+    LeaseId
+}
+
+text_id! {
+    /// A worker's id, given at its registration.
+    WorkerId
+}
+
+/// One version of one player: what a side of a match plays, what a rating belongs to.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct PlayerVersion {
+    /// The player.
+    pub player: PlayerId,
+    /// Its version (from 1).
+    pub version: u32,
+}
+
+impl PlayerVersion {
+    /// Version `version` of `player`.
+    pub fn new(player: impl Into<PlayerId>, version: u32) -> Self {
+        Self {
+            player: player.into(),
+            version,
+        }
+    }
+}
+
+impl std::fmt::Display for PlayerVersion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} v{}", self.player, self.version)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_id_is_its_text_in_every_form() {
+        let id = PlayerId::new("p-1");
+        assert_eq!(id.as_str(), "p-1");
+        assert_eq!(id, "p-1");
+        assert_eq!(id.to_string(), "p-1");
+        assert_eq!(serde_json::to_string(&id).unwrap(), "\"p-1\"");
+        assert_eq!(serde_json::from_str::<PlayerId>("\"p-1\"").unwrap(), id);
+        let pv = PlayerVersion::new("p-1", 3);
+        assert_eq!(pv.to_string(), "p-1 v3");
+        assert_eq!(
+            serde_json::to_string(&pv).unwrap(),
+            r#"{"player":"p-1","version":3}"#
+        );
+    }
+}
