@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use serde::Deserialize;
+use vocab::ConditionName;
 
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
@@ -16,7 +17,7 @@ pub const BUILTIN_TOML: &str = include_str!("../conditions.toml");
 pub const SECTIONS: [&str; 2] = ["serve", "mocap"];
 
 /// Longest condition name (bytes).
-pub const NAME_BYTES_MAX: usize = 64;
+pub const NAME_BYTES_MAX: usize = vocab::CONDITION_NAME_BYTES_MAX;
 
 /// One condition: what it is, and the fields it replaces.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -35,7 +36,7 @@ pub struct Condition {
 /// A set of named conditions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Conditions {
-    by_name: BTreeMap<String, Condition>,
+    by_name: BTreeMap<ConditionName, Condition>,
 }
 
 impl Default for Conditions {
@@ -52,21 +53,12 @@ impl Conditions {
 
     /// The conditions of a file's text alone, each checked against the default arena config.
     pub fn parse(text: &str) -> Result<Self, ArenaError> {
-        let by_name: BTreeMap<String, Condition> = toml::from_str(text)
+        // Each name is checked as it is read (`ConditionName`).
+        let by_name: BTreeMap<ConditionName, Condition> = toml::from_str(text)
             .map_err(|e| ArenaError::Config(format!("conditions TOML: {e}")))?;
         let me = Self { by_name };
         for name in me.by_name.keys() {
-            let ok = !name.is_empty()
-                && name.len() <= NAME_BYTES_MAX
-                && name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-            if !ok {
-                return Err(ArenaError::Config(format!(
-                    "condition name {name:?}: 1-{NAME_BYTES_MAX} letters, digits, '-' or '_'"
-                )));
-            }
-            me.apply(&ArenaConfig::default(), name)?;
+            me.apply(&ArenaConfig::default(), name.as_str())?;
         }
         Ok(me)
     }
@@ -78,9 +70,14 @@ impl Conditions {
         Ok(me)
     }
 
+    /// The names as their type, sorted.
+    pub fn condition_names(&self) -> impl Iterator<Item = &ConditionName> {
+        self.by_name.keys()
+    }
+
     /// The names, sorted.
     pub fn names(&self) -> Vec<&str> {
-        self.by_name.keys().map(String::as_str).collect()
+        self.by_name.keys().map(ConditionName::as_str).collect()
     }
 
     /// One condition.

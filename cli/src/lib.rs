@@ -58,18 +58,17 @@ pub fn spec_of(cfg: &ArenaConfig) -> ArenaSpec {
 pub fn conditions(
     arena: &ArenaSpec,
     conditions: &Conditions,
-) -> Result<std::collections::BTreeMap<String, ArenaSpec>> {
+) -> Result<std::collections::BTreeMap<vocab::ConditionName, ArenaSpec>> {
     let base = if arena.config_toml.trim().is_empty() {
         ArenaConfig::default()
     } else {
         ArenaConfig::from_toml(&arena.config_toml)?
     };
     conditions
-        .names()
-        .into_iter()
+        .condition_names()
         .map(|name| {
-            let cfg = worker::eval::condition_in(conditions, &base, name)?;
-            Ok((name.to_string(), spec_of(&cfg)))
+            let cfg = worker::eval::condition_in(conditions, &base, name.as_str())?;
+            Ok((name.clone(), spec_of(&cfg)))
         })
         .collect()
 }

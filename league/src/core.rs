@@ -64,7 +64,7 @@ pub struct League {
     /// The arena.
     pub arena: ArenaSpec,
     /// Evaluation conditions by name, each an arena config derived from the league's.
-    pub conditions: BTreeMap<String, ArenaSpec>,
+    pub conditions: BTreeMap<storage::ConditionName, ArenaSpec>,
     /// Code revision recorded with each scheduled match.
     pub code_revision: String,
     /// League events (match finished, rating changed, version published).
@@ -113,7 +113,7 @@ impl League {
         store: Store,
         cfg: LeagueConfig,
         arena: ArenaSpec,
-        conditions: BTreeMap<String, ArenaSpec>,
+        conditions: BTreeMap<storage::ConditionName, ArenaSpec>,
     ) -> Arc<Self> {
         let tokens = Tokens {
             worker: cfg.tokens.worker.clone(),

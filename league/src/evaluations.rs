@@ -115,7 +115,7 @@ pub fn evaluation_msg(row: &EvaluationRow) -> v1::Evaluation {
         evaluation_id: e.evaluation_id.clone(),
         player_id: e.player.player.to_string(),
         version: e.player.version,
-        condition: e.condition.clone(),
+        condition: e.condition.to_string(),
         serves: e.serves,
         seed: e.seed,
         arena_version: e.arena_version.clone(),
@@ -144,8 +144,12 @@ pub async fn start(league: &League, r: v1::EvaluateRequest) -> Result<v1::Evalua
     } else {
         r.condition
     };
-    let Some(arena) = league.conditions.get(&condition) else {
-        let known: Vec<&str> = league.conditions.keys().map(String::as_str).collect();
+    let Some((condition, arena)) = league.conditions.get_key_value(condition.as_str()) else {
+        let known: Vec<&str> = league
+            .conditions
+            .keys()
+            .map(storage::ConditionName::as_str)
+            .collect();
         return Err(Status::invalid_argument(format!(
             "unknown condition '{condition}' (this league offers: {})",
             if known.is_empty() {

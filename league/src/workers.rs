@@ -352,7 +352,7 @@ impl WorkerService for WorkerApi {
                         .conditions
                         .iter()
                         .find(|(_, c)| c.config_hash == m.spec.config_hash)
-                        .map(|(name, _)| name.clone())
+                        .map(|(name, _)| name.to_string())
                         .unwrap_or_default(),
                     serves: *serves,
                 }),

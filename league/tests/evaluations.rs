@@ -44,8 +44,8 @@ async fn start(tune: impl FnOnce(&mut LeagueConfig)) -> Server {
     let mut cfg = LeagueConfig::with_tokens(db, "w", "l", "a");
     tune(&mut cfg);
     let conditions = BTreeMap::from([
-        ("original".to_string(), spec("h-original")),
-        ("narrowed".to_string(), spec("h-narrowed")),
+        ("original".parse().unwrap(), spec("h-original")),
+        ("narrowed".parse().unwrap(), spec("h-narrowed")),
     ]);
     let league = League::with_conditions(store, cfg, spec("h"), conditions);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();

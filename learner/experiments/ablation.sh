@@ -2,6 +2,7 @@
 # The 2x2 ablation on the flat family: observation (reactive, predictive) x touchpoint shaping
 # (plain, predictive), one budget, then one frozen evaluation on held-out seeds.
 # Build first: cargo build --release -p learner -p league-cli (B= another folder of binaries).
+# UPDATES= sets the budget per cell (default 200 updates of 1,536 samples).
 set -e
 cd "$(dirname "$0")/../.."
 B=${B:-target/release}
@@ -10,7 +11,7 @@ for fam in flat-reactive flat-predictive; do
   for sh in plain predictive; do
     d=out/ablation/$fam-$sh
     start=$SECONDS
-    "$B/learner" train --family $fam --shaping $sh --arenas 32 --steps 24 --updates 200 \
+    "$B/learner" train --family $fam --shaping $sh --arenas 32 --steps 24 --updates ${UPDATES:-200} \
       --condition narrowed --save-every 100 --out $d > $d.log 2>&1
     echo "$fam $sh: $((SECONDS - start)) s wall (log $d.log)"
   done

@@ -9,8 +9,8 @@
 use sqlx::Row;
 
 use crate::{
-    EvaluationStatus, MatchStatus, NewMatch, PlayerId, PlayerVersion, PromotionStatus, Store,
-    StoreError, insert_match_rows, sql_offset,
+    ConditionName, EvaluationStatus, MatchStatus, NewMatch, PlayerId, PlayerVersion,
+    PromotionStatus, Store, StoreError, insert_match_rows, sql_offset,
 };
 
 /// An evaluation to queue.
@@ -21,7 +21,7 @@ pub struct NewEvaluation {
     /// The evaluated player version.
     pub player: PlayerVersion,
     /// The condition's name.
-    pub condition: String,
+    pub condition: ConditionName,
     /// Serves over all jobs.
     pub serves: u32,
     /// Seed of the serve stream.

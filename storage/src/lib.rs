@@ -19,8 +19,8 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
 pub use vocab::{
-    EvaluationStatus, EventsSummary, LeaseId, MatchId, MatchStatus, PlayerId, PlayerRole,
-    PlayerVersion, PromotionStatus, UnknownName, WorkerId,
+    ConditionName, EvaluationStatus, EventsSummary, LeaseId, MatchId, MatchStatus, PlayerId,
+    PlayerRole, PlayerVersion, PromotionStatus, UnknownName, WorkerId,
 };
 
 pub mod evals;

@@ -828,7 +828,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
     let e = storage::evals::NewEvaluation {
         evaluation_id: "e1".into(),
         player: PlayerVersion::new("p1", 1),
-        condition: "original".into(),
+        condition: "original".parse().unwrap(),
         serves: 70,
         seed: 3,
         arena_version: "arena-test".into(),

@@ -169,6 +169,112 @@ impl std::fmt::Display for PlayerVersion {
     }
 }
 
+/// Longest evaluation condition name (bytes).
+pub const CONDITION_NAME_BYTES_MAX: usize = 64;
+
+/// A condition's name that is not 1 to [`CONDITION_NAME_BYTES_MAX`] ASCII letters, digits,
+/// '-' or '_'.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("condition name {0:?}: 1-{CONDITION_NAME_BYTES_MAX} letters, digits, '-' or '_'")]
+pub struct BadConditionName(pub String);
+
+/// An evaluation condition's name (`original`, `narrowed`, or one a conditions file adds):
+/// conditions are data, so the set is open, but every name is 1 to
+/// [`CONDITION_NAME_BYTES_MAX`] ASCII letters, digits, '-' or '_', checked wherever one is made
+/// (parsed, deserialised, read from the database).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct ConditionName(String);
+
+impl ConditionName {
+    /// Its text.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl Default for ConditionName {
+    /// `original`: the arena config's own serves (the built-in condition every tool defaults
+    /// to).
+    fn default() -> Self {
+        Self("original".to_string())
+    }
+}
+
+impl std::str::FromStr for ConditionName {
+    type Err = BadConditionName;
+    fn from_str(s: &str) -> Result<Self, BadConditionName> {
+        let ok = !s.is_empty()
+            && s.len() <= CONDITION_NAME_BYTES_MAX
+            && s.bytes()
+                .all(|c| c.is_ascii_alphanumeric() || c == b'-' || c == b'_');
+        if ok {
+            Ok(Self(s.to_string()))
+        } else {
+            Err(BadConditionName(s.to_string()))
+        }
+    }
+}
+
+impl TryFrom<String> for ConditionName {
+    type Error = BadConditionName;
+    fn try_from(s: String) -> Result<Self, BadConditionName> {
+        s.parse()
+    }
+}
+
+impl From<ConditionName> for String {
+    fn from(n: ConditionName) -> String {
+        n.0
+    }
+}
+
+impl std::borrow::Borrow<str> for ConditionName {
+    fn borrow(&self) -> &str {
+        &self.0
+    }
+}
+
+impl PartialEq<str> for ConditionName {
+    fn eq(&self, other: &str) -> bool {
+        self.0 == other
+    }
+}
+
+impl std::fmt::Display for ConditionName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+#[cfg(feature = "sqlx")]
+impl sqlx::Type<sqlx::Sqlite> for ConditionName {
+    fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+        <str as sqlx::Type<sqlx::Sqlite>>::type_info()
+    }
+    fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+        <str as sqlx::Type<sqlx::Sqlite>>::compatible(ty)
+    }
+}
+
+#[cfg(feature = "sqlx")]
+impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for ConditionName {
+    fn encode_by_ref(
+        &self,
+        buf: &mut Vec<sqlx::sqlite::SqliteArgumentValue<'q>>,
+    ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
+        <String as sqlx::Encode<'q, sqlx::Sqlite>>::encode_by_ref(&self.0, buf)
+    }
+}
+
+#[cfg(feature = "sqlx")]
+impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for ConditionName {
+    fn decode(value: sqlx::sqlite::SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
+        let s = <&str as sqlx::Decode<'r, sqlx::Sqlite>>::decode(value)?;
+        Ok(s.parse::<ConditionName>()?)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,6 +292,26 @@ mod tests {
         assert_eq!(
             serde_json::to_string(&pv).unwrap(),
             r#"{"player":"p-1","version":3}"#
+        );
+    }
+
+    #[test]
+    fn a_condition_name_is_checked_wherever_one_is_made() {
+        let n: ConditionName = "narrowed-2".parse().unwrap();
+        assert_eq!(n, *"narrowed-2");
+        assert_eq!(serde_json::to_string(&n).unwrap(), "\"narrowed-2\"");
+        let long = "x".repeat(CONDITION_NAME_BYTES_MAX + 1);
+        for bad in ["", "two words", "naïve", "a/b", long.as_str()] {
+            assert!(bad.parse::<ConditionName>().is_err(), "{bad:?}");
+            let json = serde_json::to_string(bad).unwrap();
+            assert!(
+                serde_json::from_str::<ConditionName>(&json).is_err(),
+                "{bad:?}"
+            );
+        }
+        assert_eq!(
+            "a b".parse::<ConditionName>().unwrap_err().to_string(),
+            "condition name \"a b\": 1-64 letters, digits, '-' or '_'"
         );
     }
 }

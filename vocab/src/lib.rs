@@ -11,20 +11,23 @@
 //! - [`PolicyFamily`]: what a learned policy's network drives.
 //! - [`ShotPolicy`]: how a planner picks where its returns land.
 //!
-//! And the values built from them ([`kind`]): [`Sha256`], a checkpoint's content hash, and
+//! And the values built from them: [`Sha256`], a checkpoint's content hash, and
 //! [`PlayerKind`], what a league player is, with one text form (`planner:0.5+placed`) and one
 //! JSON form (what the league stores).
 //!
 //! The ids: [`PlayerId`], [`MatchId`], [`LeaseId`], [`WorkerId`], one type each, and
-//! [`PlayerVersion`], one version of one player; and [`EventsSummary`], what a match's events
-//! came to.
+//! [`PlayerVersion`], one version of one player; [`ConditionName`], an evaluation condition's
+//! checked name; and [`EventsSummary`], what a match's events came to.
 
 mod events;
 mod ids;
 mod kind;
 
 pub use events::EventsSummary;
-pub use ids::{LeaseId, MatchId, PlayerId, PlayerVersion, WorkerId};
+pub use ids::{
+    BadConditionName, CONDITION_NAME_BYTES_MAX, ConditionName, LeaseId, MatchId, PlayerId,
+    PlayerVersion, WorkerId,
+};
 pub use kind::{KindError, PlayerKind, Sha256, hex};
 
 use serde::{Deserialize, Serialize};
