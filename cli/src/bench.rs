@@ -20,7 +20,7 @@ use league::config::LeagueConfig;
 use proto::v1::{self, worker_service_client::WorkerServiceClient};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
-use storage::{MatchResult, NewMatch, NewPlayer, Store};
+use storage::{MatchResult, NewMatch, NewPlayer, Sha256, Store};
 
 use crate::query::{admin, connect};
 
@@ -140,7 +140,7 @@ async fn seed(db: &Path, a: &BenchArgs, spec: &league::core::ArenaSpec) -> Resul
             score: if a_wins { [11, 7] } else { [7, 11] },
             winner: u8::from(!a_wins),
             events: Default::default(),
-            events_sha256: format!("{k:064x}"),
+            events_sha256: Some(Sha256::of(&k.to_le_bytes())),
             sim_duration_s: 60.0,
             eval_counts_json: None,
         };

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use league::stats::{Z95, wilson};
 use player::PlayerSpec;
 use serde_json::json;
-use worker::eval::{Counts, condition_in, evaluate};
+use worker::eval::{ContactRecord, Counts, condition_in, evaluate_traced};
 
 /// `league eval` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -55,6 +55,12 @@ pub struct EvalArgs {
     /// Print one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
+    /// Also record the receiver's first paddle contact of every serve (local evaluation): blade
+    /// velocity and normal and the ball's velocity before and after, in the receiver's own frame
+    /// (x toward the opponent, z up), written to OUT/contacts.jsonl (one object per contact,
+    /// with the player) and summarised per player as medians.
+    #[arg(long)]
+    pub contacts: bool,
 }
 
 fn rate(k: u64, n: u64) -> serde_json::Value {
@@ -69,10 +75,58 @@ fn local_config(a: &EvalArgs) -> Result<arena::ArenaConfig> {
     Ok(condition_in(&conditions, &base, &a.condition)?)
 }
 
-/// Evaluates each player locally: (name, counts).
+/// The median of `v` (NaN when empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        (v[m - 1] + v[m]) / 2.0
+    }
+}
+
+/// One player's contacts as medians (the `--contacts` table row and JSON object).
+fn contact_summary(name: &str, contacts: &[ContactRecord]) -> serde_json::Value {
+    let of = |f: &dyn Fn(&ContactRecord) -> f64| median(contacts.iter().map(f).collect());
+    let forward = contacts.iter().filter(|r| r.ball_out_mps[0] > 0.0).count();
+    let summary = json!({
+        "player": name,
+        "contacts": contacts.len(),
+        "blade_vx_mps": of(&|r| f64::from(r.blade_velocity_mps[0])),
+        "blade_vz_mps": of(&|r| f64::from(r.blade_velocity_mps[2])),
+        "blade_normal_x": of(&|r| f64::from(r.blade_normal[0])),
+        "blade_normal_z": of(&|r| f64::from(r.blade_normal[2])),
+        "ball_in_vx_mps": of(&|r| r.ball_in_mps[0]),
+        "ball_out_vx_mps": of(&|r| r.ball_out_mps[0]),
+        "ball_out_vz_mps": of(&|r| r.ball_out_mps[2]),
+        "ball_out_forward_rate": forward as f64 / contacts.len().max(1) as f64,
+    });
+    println!(
+        "| {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} % |",
+        contacts.len(),
+        summary["blade_vx_mps"].as_f64().unwrap_or(f64::NAN),
+        summary["blade_vz_mps"].as_f64().unwrap_or(f64::NAN),
+        summary["blade_normal_x"].as_f64().unwrap_or(f64::NAN),
+        summary["blade_normal_z"].as_f64().unwrap_or(f64::NAN),
+        summary["ball_in_vx_mps"].as_f64().unwrap_or(f64::NAN),
+        summary["ball_out_vx_mps"].as_f64().unwrap_or(f64::NAN),
+        summary["ball_out_vz_mps"].as_f64().unwrap_or(f64::NAN),
+        100.0 * forward as f64 / contacts.len().max(1) as f64,
+    );
+    summary
+}
+
+/// Evaluates each player locally: (name, counts). With `--contacts`, writes the contact records
+/// and their summary table.
 fn local(a: &EvalArgs) -> Result<Vec<(String, Counts)>> {
     let cfg = local_config(a)?;
     let mut out = Vec::new();
+    let mut records = String::new();
+    let mut summaries = Vec::new();
     for name in a
         .players
         .split(',')
@@ -84,7 +138,35 @@ fn local(a: &EvalArgs) -> Result<Vec<(String, Counts)>> {
             "[eval] {name}: {} serves, condition {}",
             a.serves, a.condition
         );
-        out.push((name.to_string(), evaluate(&cfg, &spec, a.serves, a.seed)?));
+        let (counts, contacts) = evaluate_traced(&cfg, &spec, a.serves, a.seed, a.contacts)?;
+        for r in &contacts {
+            let mut line = serde_json::to_value(r)?;
+            line["player"] = json!(name);
+            records += &format!("{line}\n");
+        }
+        if a.contacts {
+            summaries.push((name.to_string(), contacts));
+        }
+        out.push((name.to_string(), counts));
+    }
+    if a.contacts {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+        std::fs::write(a.out.join("contacts.jsonl"), records)?;
+        println!(
+            "| player | contacts | blade vx (m/s) | blade vz | normal x | normal z | ball in vx | ball out vx | ball out vz | ball out forward |\n|---|---|---|---|---|---|---|---|---|---|"
+        );
+        let rows: Vec<_> = summaries
+            .iter()
+            .map(|(name, c)| contact_summary(name, c))
+            .collect();
+        std::fs::write(
+            a.out.join("contacts-summary.json"),
+            serde_json::to_string_pretty(&rows)?,
+        )?;
+        eprintln!(
+            "[eval] wrote {}/contacts.jsonl and contacts-summary.json (medians, receiver's frame)",
+            a.out.display()
+        );
     }
     Ok(out)
 }
@@ -96,6 +178,9 @@ async fn remote(a: &EvalArgs, url: &str) -> Result<(Vec<(String, Counts)>, Strin
         .admin_token
         .as_deref()
         .context("--coordinator needs the admin token (--admin-token or LEAGUE_ADMIN_TOKEN)")?;
+    if a.contacts {
+        anyhow::bail!("--contacts is for local evaluations (the workers do not send contacts)");
+    }
     if a.conditions.is_some() || a.arena_config.is_some() {
         anyhow::bail!(
             "--conditions and --arena-config are for local evaluations; a league evaluates under \

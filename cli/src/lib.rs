@@ -116,5 +116,5 @@ pub fn random_token() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos());
     let salt = format!("{nanos}/{}/{:p}", std::process::id(), &nanos);
-    storage::sha256_hex(salt.as_bytes())[..32].to_string()
+    storage::Sha256::of(salt.as_bytes()).as_str()[..32].to_string()
 }

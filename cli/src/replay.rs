@@ -93,7 +93,7 @@ pub async fn replay_match(db: &Path, match_id: &str) -> Result<Replayed> {
         .await
         .context("replay task")??;
     Ok(Replayed {
-        stored_sha256: m.events_sha256.unwrap_or_default(),
+        stored_sha256: m.events_sha256.map(String::from).unwrap_or_default(),
         replayed_sha256: out.events.events_sha256,
         stored_score: m.score.unwrap_or_default(),
         replayed_score: out.score,

@@ -3,10 +3,31 @@
 
 use proto::v1::{self, player_kind::Kind};
 use storage::{
-    MatchRow, PlayerId, PlayerRow, PlayerVersion, RatingRow, Store, StoreError, VersionRow,
+    MatchRow, PlayerId, PlayerRow, PlayerVersion, RatingRow, Sha256, Store, StoreError, VersionRow,
 };
 use tonic::Status;
 use vocab::PlayerKind;
+
+/// A request's SHA-256 field as the type: text that is not 64 lowercase hex digits is
+/// INVALID_ARGUMENT naming the field.
+pub fn sha256_arg(field: &str, text: &str) -> Result<Sha256, Status> {
+    text.parse().map_err(|_: vocab::KindError| {
+        Status::invalid_argument(format!(
+            "{field} must be 64 lowercase hex digits (got {} bytes)",
+            text.len()
+        ))
+    })
+}
+
+/// An optional SHA-256 field: empty is None (a report without events), else as
+/// [`sha256_arg`].
+pub fn sha256_opt_arg(field: &str, text: &str) -> Result<Option<Sha256>, Status> {
+    if text.is_empty() {
+        Ok(None)
+    } else {
+        sha256_arg(field, text).map(Some)
+    }
+}
 
 /// The league's own error at the edge.
 pub fn status_of(e: StoreError) -> Status {
@@ -109,7 +130,7 @@ impl Roster {
                 .find(|v| v.player_id == side.player && v.version == side.version)
                 .and_then(|v| v.checkpoint_sha256.clone())
         {
-            params.checkpoint_sha256 = sha;
+            params.checkpoint_sha256 = sha.into_string();
         }
         Some(kind)
     }
@@ -154,7 +175,7 @@ pub fn match_msg(m: &MatchRow, roster: &Roster) -> v1::Match {
     let events = m
         .events_sha256
         .as_ref()
-        .map(|sha| v1::EventsSummary::of(m.events.clone().unwrap_or_default(), sha.clone()));
+        .map(|sha| v1::EventsSummary::of(m.events.clone().unwrap_or_default(), sha.to_string()));
     v1::Match {
         match_id: m.spec.match_id.to_string(),
         sides: sides_msg(m, roster),
@@ -253,7 +274,7 @@ mod tests {
             score: Some([11, 7]),
             winner: Some(0),
             events: Some(events),
-            events_sha256: Some("e".repeat(64)),
+            events_sha256: Some("e".repeat(64).parse().unwrap()),
             sim_duration_s: Some(30.0),
             worker_id: None,
             attempts: 1,

@@ -151,8 +151,8 @@ impl League {
     /// probability about `n^2 / 2^65` for `n` ids ever issued.
     pub fn fresh_id(&self, prefix: &str, salt: &str) -> String {
         let n = self.ids.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let h = storage::sha256_hex(format!("{:032x}/{salt}/{n}", self.id_nonce).as_bytes());
-        format!("{prefix}-{}", &h[..16])
+        let h = storage::Sha256::of(format!("{:032x}/{salt}/{n}", self.id_nonce).as_bytes());
+        format!("{prefix}-{}", &h.as_str()[..16])
     }
 
     /// Ends the long-lived streams (event watchers, trajectory subscriptions) so a graceful

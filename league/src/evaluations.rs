@@ -112,7 +112,7 @@ pub fn evaluation_msg(row: &EvaluationRow) -> v1::Evaluation {
     .collect();
     let e = &row.eval;
     v1::Evaluation {
-        evaluation_id: e.evaluation_id.clone(),
+        evaluation_id: e.evaluation_id.to_string(),
         player_id: e.player.player.to_string(),
         version: e.player.version,
         condition: e.condition.to_string(),
@@ -194,7 +194,7 @@ pub async fn start(league: &League, r: v1::EvaluateRequest) -> Result<v1::Evalua
             player.player_id
         )));
     }
-    let id = league.fresh_id("e", player.player_id.as_str());
+    let id = storage::EvaluationId::new(league.fresh_id("e", player.player_id.as_str()));
     let jobs: Vec<NewMatch> = (0..serves.div_ceil(EVAL_SERVES_PER_JOB))
         .map(|k| {
             let side = PlayerVersion::new(player.player_id.clone(), version);

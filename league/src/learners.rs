@@ -8,6 +8,7 @@ use proto::v1::learner_service_server::LearnerService;
 use proto::v1::{self, league_event::Event};
 use tokio_stream::Stream;
 use tonic::{Request, Response, Status, Streaming};
+use vocab::{LearnerId, PlayerId};
 
 use crate::auth::Role;
 use crate::clock::now_ms;
@@ -39,15 +40,16 @@ impl LearnerService for LearnerApi {
         req: Request<v1::AttachRequest>,
     ) -> Result<Response<v1::AttachResponse>, Status> {
         self.league.tokens.check(&req, Role::Learner)?;
-        let player_id = req.into_inner().player_id;
+        let player_id = PlayerId::new(req.into_inner().player_id);
         let players = self.league.store.list_players().await.map_err(status_of)?;
         let p = players
             .iter()
-            .find(|p| p.player_id == player_id.as_str() && !p.retired)
+            .find(|p| p.player_id == player_id && !p.retired)
             .ok_or_else(|| Status::not_found(format!("active player '{player_id}' not found")))?;
-        let learner_id = self
-            .learners
-            .attach(&player_id, self.league.fresh_id("lr", &player_id))?;
+        let learner_id = self.learners.attach(
+            &player_id,
+            LearnerId::new(self.league.fresh_id("lr", player_id.as_str())),
+        )?;
         let sha = self
             .league
             .store
@@ -55,12 +57,13 @@ impl LearnerService for LearnerApi {
             .await
             .map_err(status_of)?
             .into_iter()
-            .find(|v| v.player_id == player_id.as_str() && v.version == p.latest_version)
+            .find(|v| v.player_id == player_id && v.version == p.latest_version)
             .and_then(|v| v.checkpoint_sha256)
+            .map(storage::Sha256::into_string)
             .unwrap_or_default();
         tracing::info!(%player_id, %learner_id, latest_version = p.latest_version, "learner attached");
         Ok(Response::new(v1::AttachResponse {
-            learner_id,
+            learner_id: learner_id.into_string(),
             current_version: p.current_version,
             latest_version: p.latest_version,
             checkpoint_sha256: sha,
@@ -74,7 +77,9 @@ impl LearnerService for LearnerApi {
         req: Request<v1::SubscribeRequest>,
     ) -> Result<Response<Self::SubscribeTrajectoriesStream>, Status> {
         self.league.tokens.check(&req, Role::Learner)?;
-        let sub = self.learners.subscribe(&req.into_inner().learner_id)?;
+        let sub = self
+            .learners
+            .subscribe(&LearnerId::new(req.into_inner().learner_id))?;
         Ok(Response::new(Box::pin(sub)))
     }
 
@@ -90,9 +95,9 @@ impl LearnerService for LearnerApi {
             .ok_or_else(|| Status::invalid_argument("empty publish stream"))?;
         let player_id = self
             .learners
-            .player_of(&first.learner_id)
+            .player_of(&LearnerId::from(&first.learner_id))
             .ok_or_else(|| Status::not_found(format!("learner '{}'", first.learner_id)))?;
-        let sha = first.checkpoint_sha256;
+        let sha = crate::convert::sha256_arg("checkpoint_sha256", &first.checkpoint_sha256)?;
         let mut bytes = first.data;
         while let Some(c) = stream.message().await? {
             if bytes.len() + c.data.len() > storage::CHECKPOINT_BYTES_MAX {
@@ -103,7 +108,7 @@ impl LearnerService for LearnerApi {
             }
             bytes.extend_from_slice(&c.data);
         }
-        if storage::sha256_hex(&bytes) != sha {
+        if storage::Sha256::of(&bytes) != sha {
             return Err(Status::invalid_argument(
                 "the checkpoint's bytes do not match checkpoint_sha256",
             ));
@@ -115,18 +120,19 @@ impl LearnerService for LearnerApi {
             .await
             .map_err(status_of)?;
         let test = self.league.cfg.promotion.enabled.then(|| {
-            crate::promotion::test_of(&self.league, self.league.fresh_id("p", &player_id))
+            let id = self.league.fresh_id("p", player_id.as_str());
+            crate::promotion::test_of(&self.league, storage::PromotionId::new(id))
         });
         let (version, promotion) = self
             .league
             .store
-            .publish_version(&player_id.as_str().into(), &sha, now, test.as_ref())
+            .publish_version(&player_id, &sha, now, test.as_ref())
             .await
             .map_err(status_of)?;
         let v = v1::PlayerVersion {
-            player_id,
+            player_id: player_id.into_string(),
             version,
-            checkpoint_sha256: sha,
+            checkpoint_sha256: sha.into_string(),
             created_ms: now,
         };
         match promotion {

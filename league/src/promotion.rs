@@ -24,7 +24,7 @@ use crate::core::League;
 use crate::stats::{Pentanomial, SprtState, llr, sprt_bounds, sprt_state};
 
 /// The test a new publication starts, from the league's configuration.
-pub fn test_of(league: &League, promotion_id: String) -> PromotionTest {
+pub fn test_of(league: &League, promotion_id: storage::PromotionId) -> PromotionTest {
     let p = &league.cfg.promotion;
     PromotionTest {
         promotion_id,
@@ -84,7 +84,7 @@ pub fn llr_trace(
 pub fn promotion_msg(t: &PromotionRow) -> v1::Promotion {
     let [lo, hi] = sprt_bounds(t.test.alpha, t.test.beta);
     v1::Promotion {
-        promotion_id: t.test.promotion_id.clone(),
+        promotion_id: t.test.promotion_id.to_string(),
         player_id: t.player_id.to_string(),
         candidate_version: t.candidate,
         incumbent_version: t.incumbent,

@@ -15,9 +15,10 @@ use proto::v1;
 use tokio::sync::mpsc;
 use tokio_stream::Stream;
 use tonic::Status;
+use vocab::{LearnerId, PlayerId};
 
 struct Slot {
-    learner_id: String,
+    learner_id: LearnerId,
     tx: mpsc::Sender<v1::TrajectoryChunk>,
     /// Taken by the one subscription.
     rx: Option<mpsc::Receiver<v1::TrajectoryChunk>>,
@@ -28,9 +29,9 @@ struct Slot {
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct LearnerState {
     /// The player it trains.
-    pub player_id: String,
+    pub player_id: PlayerId,
     /// Its id.
-    pub learner_id: String,
+    pub learner_id: LearnerId,
     /// Whether its trajectory stream is open.
     pub subscribed: bool,
     /// Chunks waiting in its queue.
@@ -42,7 +43,7 @@ pub struct LearnerState {
 /// Learners by the player they train.
 pub struct Learners {
     queue_chunks: usize,
-    slots: Mutex<HashMap<String, Slot>>,
+    slots: Mutex<HashMap<PlayerId, Slot>>,
 }
 
 impl std::fmt::Debug for Learners {
@@ -62,13 +63,13 @@ impl Learners {
         }
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, Slot>> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<PlayerId, Slot>> {
         self.slots.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Attaches learner `learner_id` to `player_id`; refused while another learner is
     /// subscribed.
-    pub fn attach(&self, player_id: &str, learner_id: String) -> Result<String, Status> {
+    pub fn attach(&self, player_id: &PlayerId, learner_id: LearnerId) -> Result<LearnerId, Status> {
         let mut slots = self.lock();
         if slots.get(player_id).is_some_and(|s| s.subscribed) {
             return Err(Status::failed_precondition(format!(
@@ -77,7 +78,7 @@ impl Learners {
         }
         let (tx, rx) = mpsc::channel(self.queue_chunks);
         slots.insert(
-            player_id.to_string(),
+            player_id.clone(),
             Slot {
                 learner_id: learner_id.clone(),
                 tx,
@@ -111,15 +112,15 @@ impl Learners {
     }
 
     /// The player a learner trains.
-    pub fn player_of(&self, learner_id: &str) -> Option<String> {
+    pub fn player_of(&self, learner_id: &LearnerId) -> Option<PlayerId> {
         self.lock()
             .iter()
-            .find(|(_, s)| s.learner_id == learner_id)
+            .find(|(_, s)| s.learner_id == *learner_id)
             .map(|(p, _)| p.clone())
     }
 
     /// Whether `player_id` has a subscribed learner whose queue is at most `backlog_max` full.
-    pub fn keeping_up(&self, player_id: &str, backlog_max: f64) -> bool {
+    pub fn keeping_up(&self, player_id: &PlayerId, backlog_max: f64) -> bool {
         self.lock().get(player_id).is_some_and(|s| {
             let used = self.queue_chunks - s.tx.capacity();
             s.subscribed && (used as f64) <= backlog_max * self.queue_chunks as f64
@@ -129,7 +130,7 @@ impl Learners {
     /// Hands a chunk to its player's learner without waiting.
     pub fn deliver(&self, chunk: v1::TrajectoryChunk) -> Result<(), Status> {
         let slots = self.lock();
-        let Some(slot) = slots.get(&chunk.player_id).filter(|s| s.subscribed) else {
+        let Some(slot) = slots.get(chunk.player_id.as_str()).filter(|s| s.subscribed) else {
             return Err(Status::failed_precondition(format!(
                 "no learner is subscribed to {}'s trajectories",
                 chunk.player_id
@@ -146,11 +147,14 @@ impl Learners {
     }
 
     /// The trajectory stream of attached learner `learner_id` (once).
-    pub(crate) fn subscribe(self: &Arc<Self>, learner_id: &str) -> Result<Subscription, Status> {
+    pub(crate) fn subscribe(
+        self: &Arc<Self>,
+        learner_id: &LearnerId,
+    ) -> Result<Subscription, Status> {
         let mut slots = self.lock();
         let (player, slot) = slots
             .iter_mut()
-            .find(|(_, s)| s.learner_id == learner_id)
+            .find(|(_, s)| s.learner_id == *learner_id)
             .ok_or_else(|| Status::not_found(format!("learner {learner_id} is not attached")))?;
         let rx = slot.rx.take().ok_or_else(|| {
             Status::failed_precondition(format!("learner {learner_id} is already subscribed"))
@@ -160,7 +164,7 @@ impl Learners {
             rx,
             learners: Arc::clone(self),
             player_id: player.clone(),
-            learner_id: learner_id.to_string(),
+            learner_id: learner_id.clone(),
         })
     }
 }
@@ -169,8 +173,8 @@ impl Learners {
 pub(crate) struct Subscription {
     rx: mpsc::Receiver<v1::TrajectoryChunk>,
     learners: Arc<Learners>,
-    player_id: String,
-    learner_id: String,
+    player_id: PlayerId,
+    learner_id: LearnerId,
 }
 
 impl Stream for Subscription {

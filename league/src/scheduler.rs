@@ -177,7 +177,7 @@ pub async fn plan(
             .or_insert_with(|| {
                 league
                     .learners
-                    .keeping_up(me.player_id.as_str(), sched.learner_backlog_max)
+                    .keeping_up(&me.player_id, sched.learner_backlog_max)
             });
         if learning {
             // Training matches play the learner's newest version, promoted or not.

@@ -78,7 +78,10 @@ impl LeagueService for LeagueApi {
             .map(|v| v1::PlayerVersion {
                 player_id: v.player_id.into_string(),
                 version: v.version,
-                checkpoint_sha256: v.checkpoint_sha256.unwrap_or_default(),
+                checkpoint_sha256: v
+                    .checkpoint_sha256
+                    .map(storage::Sha256::into_string)
+                    .unwrap_or_default(),
                 created_ms: v.created_ms,
             })
             .collect();
@@ -200,14 +203,17 @@ impl LeagueService for LeagueApi {
             .ok_or_else(|| Status::invalid_argument("player kind is required"))?;
         let kind_json = kind_to_json(&kind)?;
         let checkpoint_sha256 = match &kind.kind {
-            Some(Kind::Policy(p)) => Some(p.checkpoint_sha256.clone()),
+            Some(Kind::Policy(p)) => Some(crate::convert::sha256_arg(
+                "checkpoint_sha256",
+                &p.checkpoint_sha256,
+            )?),
             _ => None,
         };
         let store = &self.league.store;
         let now = now_ms();
         match (&checkpoint_sha256, r.checkpoint.is_empty()) {
             (Some(sha), false) => {
-                if &storage::sha256_hex(&r.checkpoint) != sha {
+                if storage::Sha256::of(&r.checkpoint) != *sha {
                     return Err(Status::invalid_argument(
                         "the checkpoint's bytes do not match checkpoint_sha256",
                     ));
@@ -233,9 +239,7 @@ impl LeagueService for LeagueApi {
         };
         let player_id = PlayerId::new(format!(
             "p-{}",
-            storage::sha256_hex(r.name.as_bytes())
-                .get(..12)
-                .unwrap_or("")
+            storage::Sha256::of(r.name.as_bytes()).short()
         ));
         let new = NewPlayer {
             player_id: player_id.clone(),
@@ -347,7 +351,7 @@ impl LeagueService for LeagueApi {
         let row = self
             .league
             .store
-            .get_evaluation(&req.into_inner().evaluation_id)
+            .get_evaluation(&req.into_inner().evaluation_id.into())
             .await
             .map_err(status_of)?;
         Ok(Response::new(crate::evaluations::evaluation_msg(&row)))

@@ -451,7 +451,8 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
         if let Some(v1::player_kind::Kind::Policy(p)) =
             side.kind.as_ref().and_then(|k| k.kind.as_ref())
         {
-            checkpoints.push(store.get_checkpoint(&p.checkpoint_sha256).await?);
+            let sha = crate::convert::sha256_arg("checkpoint_sha256", &p.checkpoint_sha256)?;
+            checkpoints.push(store.get_checkpoint(&sha).await?);
         }
     }
     let _permit = web
@@ -507,7 +508,7 @@ async fn promotions(State(web): State<Web>, Query(q): Query<PageQuery>) -> ApiRe
 async fn promotion_trace(State(web): State<Web>, Path(id): Path<String>) -> ApiResult {
     let store = &web.league.store;
     let tests = store.list_promotions(None, None).await?;
-    let Some(t) = tests.iter().find(|t| t.test.promotion_id == id) else {
+    let Some(t) = tests.iter().find(|t| t.test.promotion_id == *id.as_str()) else {
         return Err(ApiError(
             StatusCode::NOT_FOUND,
             format!("no promotion {id}"),

@@ -123,7 +123,7 @@ impl WorkerApi {
             score: [0, 0],
             winner: 0,
             events: Default::default(),
-            events_sha256: ev.events_sha256,
+            events_sha256: crate::convert::sha256_opt_arg("events_sha256", &ev.events_sha256)?,
             sim_duration_s: r.sim_duration_s.max(0.0),
             eval_counts_json: Some(crate::evaluations::counts_to_json(c)),
         };
@@ -346,7 +346,7 @@ impl WorkerService for WorkerApi {
                     evaluation_id,
                     serves,
                 } => Some(v1::EvalJob {
-                    evaluation_id: evaluation_id.clone(),
+                    evaluation_id: evaluation_id.to_string(),
                     condition: self
                         .league
                         .conditions
@@ -405,7 +405,7 @@ impl WorkerService for WorkerApi {
             score: [r.score[0], r.score[1]],
             winner: r.winner as u8,
             events: (&ev).into(),
-            events_sha256: ev.events_sha256,
+            events_sha256: crate::convert::sha256_opt_arg("events_sha256", &ev.events_sha256)?,
             sim_duration_s: r.sim_duration_s,
             eval_counts_json: None,
         };
@@ -508,7 +508,8 @@ impl WorkerService for WorkerApi {
         req: Request<v1::FetchCheckpointRequest>,
     ) -> Result<Response<Self::FetchCheckpointStream>, Status> {
         self.league.tokens.check(&req, Role::Worker)?;
-        let sha = req.into_inner().checkpoint_sha256;
+        let sha =
+            crate::convert::sha256_arg("checkpoint_sha256", &req.into_inner().checkpoint_sha256)?;
         let bytes = self
             .league
             .store

@@ -341,7 +341,7 @@ async fn publish(s: &mut Server, learner_id: &str, bytes: &[u8]) -> v1::PlayerVe
         .publish_version(authed(
             tokio_stream::iter([v1::PublishChunk {
                 learner_id: learner_id.into(),
-                checkpoint_sha256: storage::sha256_hex(bytes),
+                checkpoint_sha256: storage::Sha256::of(bytes).into(),
                 data: bytes.to_vec(),
             }]),
             "l",
@@ -487,7 +487,7 @@ async fn a_published_version_replaces_the_followed_one_only_when_the_sprt_accept
 async fn every_version_of_a_policy_plays_the_checkpoint_it_published() {
     let mut s = start(|c| c.scheduler.tick_ms = 20).await;
     let v1_bytes = b"weights v1".to_vec();
-    let v1_sha = storage::sha256_hex(&v1_bytes);
+    let v1_sha: String = storage::Sha256::of(&v1_bytes).into();
     let p = s
         .users
         .add_player(authed(

@@ -282,7 +282,7 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
 
     // Publishing: bytes that do not match their hash are refused; good ones become version 2.
     let bytes = b"policy weights v2".to_vec();
-    let sha = storage::sha256_hex(&bytes);
+    let sha: String = storage::Sha256::of(&bytes).into();
     let wrong = learner
         .publish_version(authed(
             tokio_stream::iter([v1::PublishChunk {
@@ -325,7 +325,10 @@ async fn trajectories_reach_the_attached_learner_and_versions_publish() {
         2,
         "version 1 stays as a frozen snapshot"
     );
-    assert_eq!(store.get_checkpoint(&sha).await.unwrap(), bytes);
+    assert_eq!(
+        store.get_checkpoint(&sha.parse().unwrap()).await.unwrap(),
+        bytes
+    );
     // Watchers heard of it.
     loop {
         let ev = events.message().await.unwrap().unwrap();

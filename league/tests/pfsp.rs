@@ -52,7 +52,7 @@ async fn scheduled_opponents_follow_pfsp_hard_weights_and_seats_are_balanced() {
             score: [3, 1],
             winner: 0,
             events: Default::default(),
-            events_sha256: "0".repeat(64),
+            events_sha256: Some("0".repeat(64).parse().unwrap()),
             sim_duration_s: 1.0,
             eval_counts_json: None,
         };

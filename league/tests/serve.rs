@@ -438,6 +438,17 @@ async fn workers_register_lease_and_report_once() {
         tonic::Code::InvalidArgument,
         "a winner that contradicts the score"
     );
+    let mut malformed = report(&spec.lease_id, [2, 11], 1);
+    malformed.events = Some(v1::EventsSummary {
+        events_sha256: "not-a-hash".into(),
+        ..Default::default()
+    });
+    let e = w
+        .report_result(with_token(malformed, Some("w-token")))
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    assert!(e.message().contains("events_sha256"), "{e:?}");
     assert_eq!(
         store.match_status(&"m1".into()).await.unwrap(),
         (storage::MatchStatus::Done, Some([11, 4]))
@@ -519,7 +530,8 @@ async fn workers_register_lease_and_report_once() {
     let sha = store
         .put_checkpoint(&vec![7u8; 3 * 1024 * 1024 + 5], 2)
         .await
-        .unwrap();
+        .unwrap()
+        .into_string();
     let mut s = w
         .fetch_checkpoint(with_token(
             v1::FetchCheckpointRequest {
@@ -534,7 +546,7 @@ async fn workers_register_lease_and_report_once() {
     while let Some(c) = s.message().await.unwrap() {
         got.extend_from_slice(&c.data);
     }
-    assert_eq!(storage::sha256_hex(&got), sha);
+    assert_eq!(storage::Sha256::of(&got), *sha.as_str());
     let missing = w
         .fetch_checkpoint(with_token(
             v1::FetchCheckpointRequest {

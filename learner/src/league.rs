@@ -30,10 +30,11 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
 use player::learned::{Checkpoint, ValueNorm, sha256_hex};
-use player::signals::{ReceivedCounts, SIGNALS_DIM, StepSignals};
+use player::signals::{SIGNALS_DIM, StepSignals};
 use proto::authed;
 use proto::v1::{self, learner_service_client::LearnerServiceClient};
 use serde::Serialize;
+use vocab::ReceivedCounts;
 
 use crate::ppo::{Batch, Ppo, PpoConfig, Segment};
 use crate::reward::{RewardConfig, RewardTerms};

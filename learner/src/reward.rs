@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 /// Reward terms and weights. Defaults from PHYSICS.md (TTRL's K1 config and the k1_tt report's
 /// strict return profile) where they give them, else chosen and said so.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
     /// Contact shaping `clip((tau - d) / tau, 0, 1)` on the step's closest blade-ball distance
     /// `d`, while a rally comes toward the player (TTRL: contact 150), per second of play.
@@ -41,6 +42,16 @@ pub struct RewardConfig {
     pub landing: f32,
     /// Width of the net-clearance and landing kernels (m; TTRL's pass_net std 0.4).
     pub post_contact_std_m: f32,
+    /// At a contact, `w * clip(v / return_speed_target_mps, -1, 1)` on the ball's velocity
+    /// `v` toward the opponent at the contact step's end: unlike the net and landing kernels,
+    /// which pay nothing until a predicted flight reaches the net, it grades a ball that
+    /// leaves backward below one that leaves forward (chosen; TTRL has no such term, so the
+    /// default is 0: off).
+    pub return_velocity: f32,
+    /// The outgoing speed toward the opponent at which `return_velocity` pays in full (m/s;
+    /// chosen: the serve machine's slowest launch, PHYSICS.md, so a return crosses the table
+    /// about as a serve does).
+    pub return_speed_target_mps: f32,
     /// Losing a point (the referee's award), a fault penalty (chosen: a fifth of a return).
     pub point_lost: f32,
     /// Action rate: `-w * |a_t - a_{t-1}|^2` on the policy's actions (per step; chosen).
@@ -71,6 +82,8 @@ impl Default for RewardConfig {
             pass_net: 100.0,
             landing: 60.0,
             post_contact_std_m: 0.4,
+            return_velocity: 0.0,
+            return_speed_target_mps: 5.0,
             point_lost: -20.0,
             action_rate: 0.05,
             residual: 0.05,
@@ -98,6 +111,8 @@ pub struct RewardTerms {
     pub pass_net: f32,
     /// Predicted landing at contacts.
     pub landing: f32,
+    /// Outgoing ball velocity at contacts.
+    pub return_velocity: f32,
     /// Lost points.
     pub point_lost: f32,
     /// Action rate.
@@ -111,7 +126,7 @@ pub struct RewardTerms {
 }
 
 impl RewardTerms {
-    fn fields(&mut self) -> [&mut f32; 12] {
+    fn fields(&mut self) -> [&mut f32; 13] {
         [
             &mut self.contact_shaping,
             &mut self.touchpoint,
@@ -120,6 +135,7 @@ impl RewardTerms {
             &mut self.table_success,
             &mut self.pass_net,
             &mut self.landing,
+            &mut self.return_velocity,
             &mut self.point_lost,
             &mut self.action_rate,
             &mut self.residual,
@@ -182,6 +198,8 @@ impl RewardConfig {
             t.contact_event = self.contact_event;
             t.pass_net = self.pass_net * gauss(s.net_err_m);
             t.landing = self.landing * gauss(s.landing_err_m);
+            let v = s.return_speed_mps / self.return_speed_target_mps.max(1e-3);
+            t.return_velocity = self.return_velocity * v.clamp(-1.0, 1.0);
         }
         if s.valid_return {
             t.table_success = self.table_success;
@@ -244,6 +262,23 @@ mod tests {
         };
         let t = rw.terms(&far, &[0.0], &[0.0], 0.02, None);
         assert!((t.pass_net - 100.0 * (-1.0f32).exp()).abs() < 1e-4 && t.landing < 1e-6);
+        // The outgoing-velocity term is off by default; on, it grades the ball's direction.
+        assert_eq!(t.return_velocity, 0.0);
+        let on = RewardConfig {
+            return_velocity: 100.0,
+            ..RewardConfig::default()
+        };
+        let leaving = |v: f32| {
+            let s = StepSignals {
+                return_speed_mps: v,
+                ..contact
+            };
+            on.terms(&s, &[0.0], &[0.0], 0.02, None).return_velocity
+        };
+        assert_eq!(
+            (leaving(-9.0), leaving(-2.5), leaving(2.5), leaving(9.0)),
+            (-100.0, -50.0, 50.0, 100.0)
+        );
         // Regularisers are penalties.
         let load = StepSignals {
             torque_sq: 2.0,

@@ -23,8 +23,8 @@ use arena::scripted::Controller;
 use arena::{Arena, ArenaConfig, RallyResult};
 use burn::prelude::*;
 use player::learned::{Checkpoint, ObsNorm, PolicyPlayer, PolicySpec, PolicyStep, sha256_hex};
-use player::signals::ReceivedCounts;
 use rayon::prelude::*;
+use vocab::ReceivedCounts;
 
 use crate::ppo::{Batch, Ppo, PpoConfig, Segment};
 use crate::reward::RewardTerms;

@@ -22,7 +22,8 @@ use player::learned::{
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
-use player::signals::{ReceivedCounts, SignalProbe, touch_error_m};
+use player::signals::{SignalProbe, touch_error_m};
+use vocab::ReceivedCounts;
 
 use crate::predictor::OnlinePredictor;
 

@@ -10,6 +10,7 @@
 use arena::ball::FlightModel;
 use arena::robot::RobotModel;
 use arena::{Action, ArenaConfig, RallyResult, Side, StepOutput};
+use vocab::ReceivedCounts;
 
 /// Axis weights of the touchpoint error, x (along the table), y (across), z (up) (PHYSICS.md,
 /// the k1_tt report: x 1.0, y 1.5, z 3.0).
@@ -56,6 +57,9 @@ pub struct StepSignals {
     /// On a contact step: predicted height above the table top at the net plane minus
     /// [`NET_CLEARANCE_TARGET_M`] (infinite when the ball never reaches the net).
     pub net_err_m: f32,
+    /// On a contact step: the ball's velocity toward the opponent at the step's end (m/s;
+    /// negative when the ball still moves toward this player; 0 on other steps).
+    pub return_speed_mps: f32,
     /// Mean of `(tau / effort)^2` over joints, with `tau` the PD law's torque estimate
     /// `kp (target - q) - kd qdot` from the step's final joint state and the action.
     pub torque_sq: f32,
@@ -78,7 +82,7 @@ pub struct StepSignals {
 }
 
 /// Floats per step in a trajectory chunk's `signals`.
-pub const SIGNALS_DIM: usize = 15;
+pub const SIGNALS_DIM: usize = 16;
 
 /// Stands in for "never" (an infinite distance) on the wire, where values must be finite.
 pub const FAR_M: f32 = 10.0;
@@ -89,29 +93,6 @@ fn b(x: bool) -> f32 {
 
 fn far(x: f32) -> f32 {
     if x.is_finite() { x.min(FAR_M) } else { FAR_M }
-}
-
-/// What happened in the rallies a player received (non-let serves to it), counted over steps
-/// or rollouts; each rally counts once, at the step it ends ([`StepSignals::received`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct ReceivedCounts {
-    /// Received rallies that ended.
-    pub serves: u64,
-    /// Of those, the ones with a contact of this player.
-    pub contacts: u64,
-    /// Of those, the ones with a valid return of this player.
-    pub valid_returns: u64,
-    /// Of those, the ones whose closest blade approach was within the contact tau.
-    pub hits_at_tau: u64,
-}
-
-impl std::ops::AddAssign for ReceivedCounts {
-    fn add_assign(&mut self, o: Self) {
-        self.serves += o.serves;
-        self.contacts += o.contacts;
-        self.valid_returns += o.valid_returns;
-        self.hits_at_tau += o.hits_at_tau;
-    }
 }
 
 impl StepSignals {
@@ -126,6 +107,7 @@ impl StepSignals {
         if later.contact {
             self.landing_err_m = later.landing_err_m;
             self.net_err_m = later.net_err_m;
+            self.return_speed_mps = later.return_speed_mps;
         }
         self.contact |= later.contact;
         self.valid_return |= later.valid_return;
@@ -170,6 +152,7 @@ impl StepSignals {
             b(self.received_contact),
             b(self.received_valid),
             far(self.received_min_dist_m),
+            self.return_speed_mps,
         ]
     }
 
@@ -195,6 +178,7 @@ impl StepSignals {
             received_contact: t(r[12]),
             received_valid: t(r[13]),
             received_min_dist_m: r[14],
+            return_speed_mps: r[15],
         })
     }
 }
@@ -257,6 +241,7 @@ impl SignalProbe {
             && !t.parked
         {
             (s.landing_err_m, s.net_err_m) = self.predict_return(t.ball, -toward);
+            s.return_speed_mps = (-toward * t.ball[1][0]) as f32;
         }
         let o = &out.obs[k];
         let n = self.kp.len().min(o.joint_pos.len());
@@ -339,6 +324,7 @@ mod tests {
             contact: true,
             net_err_m: -0.1,
             landing_err_m: 0.4,
+            return_speed_mps: -1.5,
             torque_sq: 0.5,
             rally_end: true,
             received: true,

@@ -9,15 +9,15 @@
 use sqlx::Row;
 
 use crate::{
-    ConditionName, EvaluationStatus, MatchStatus, NewMatch, PlayerId, PlayerVersion,
-    PromotionStatus, Store, StoreError, insert_match_rows, sql_offset,
+    ConditionName, EvaluationId, EvaluationStatus, MatchStatus, NewMatch, PlayerId, PlayerVersion,
+    PromotionId, PromotionStatus, Store, StoreError, insert_match_rows, sql_offset,
 };
 
 /// An evaluation to queue.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct NewEvaluation {
     /// Id.
-    pub evaluation_id: String,
+    pub evaluation_id: EvaluationId,
     /// The evaluated player version.
     pub player: PlayerVersion,
     /// The condition's name.
@@ -70,7 +70,7 @@ impl EvaluationRow {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PromotionTest {
     /// Id of the test.
-    pub promotion_id: String,
+    pub promotion_id: PromotionId,
     /// H0: the candidate is at most `elo0` stronger.
     pub elo0: f64,
     /// H1: the candidate is at least `elo1` stronger.
@@ -141,9 +141,14 @@ fn evaluation_row(r: &sqlx::sqlite::SqliteRow) -> Result<EvaluationRow, StoreErr
     let jobs = count("jobs")?;
     let jobs_done = count("jobs_done")?;
     let counts: String = r.try_get("job_counts")?;
-    let evaluation_id: String = r.try_get("evaluation_id")?;
+    let evaluation_id: EvaluationId = r.try_get("evaluation_id")?;
     Ok(EvaluationRow {
-        job_counts: crate::json_column("evaluation", &evaluation_id, "job_counts", &counts)?,
+        job_counts: crate::json_column(
+            "evaluation",
+            evaluation_id.as_str(),
+            "job_counts",
+            &counts,
+        )?,
         eval: NewEvaluation {
             evaluation_id,
             player: PlayerVersion::new(r.try_get::<PlayerId, _>("player_id")?, count("version")?),
@@ -174,9 +179,9 @@ const PROMOTION_COLUMNS: &str = "SELECT promotion_id, player_id, candidate, incu
 fn promotion_row(r: &sqlx::sqlite::SqliteRow) -> Result<PromotionRow, StoreError> {
     let count = |c: &str| r.try_get::<u32, _>(c);
     let penta: String = r.try_get("pentanomial")?;
-    let promotion_id: String = r.try_get("promotion_id")?;
+    let promotion_id: PromotionId = r.try_get("promotion_id")?;
     let pentanomial: [u64; 5] =
-        crate::json_column("promotion", &promotion_id, "pentanomial", &penta)?;
+        crate::json_column("promotion", promotion_id.as_str(), "pentanomial", &penta)?;
     Ok(PromotionRow {
         test: PromotionTest {
             promotion_id,
@@ -303,7 +308,10 @@ impl Store {
     }
 
     /// An evaluation with its jobs' progress and counts.
-    pub async fn get_evaluation(&self, evaluation_id: &str) -> Result<EvaluationRow, StoreError> {
+    pub async fn get_evaluation(
+        &self,
+        evaluation_id: &EvaluationId,
+    ) -> Result<EvaluationRow, StoreError> {
         let r = sqlx::query(&format!("{EVALUATION_COLUMNS} WHERE e.evaluation_id = ?1"))
             .bind(evaluation_id)
             .fetch_optional(&self.pool)
@@ -412,7 +420,7 @@ impl Store {
     /// false, queueing nothing, otherwise).
     pub async fn queue_promotion_games(
         &self,
-        promotion_id: &str,
+        promotion_id: &PromotionId,
         games: &[NewMatch],
         pairs_queued: u32,
         now_ms: i64,

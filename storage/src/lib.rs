@@ -19,8 +19,9 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use thiserror::Error;
 pub use vocab::{
-    ConditionName, EvaluationStatus, EventsSummary, LeaseId, MatchId, MatchStatus, PlayerId,
-    PlayerRole, PlayerVersion, PromotionStatus, UnknownName, WorkerId,
+    ConditionName, EvaluationId, EvaluationStatus, EventsSummary, LeaseId, MatchId, MatchStatus,
+    PlayerId, PlayerRole, PlayerVersion, PromotionId, PromotionStatus, Sha256, UnknownName,
+    WorkerId,
 };
 
 pub mod evals;
@@ -99,6 +100,30 @@ impl StoreError {
     }
 }
 
+/// Decodes a SHA-256 column of row `id` (NULL, or empty text as a report without events left
+/// it before hashes were checked, is None), or says which column of which row is not a hash.
+fn hash_column(
+    table: &'static str,
+    id: &str,
+    column: &'static str,
+    r: &sqlx::sqlite::SqliteRow,
+) -> Result<Option<Sha256>, StoreError> {
+    match r.try_get::<Option<String>, _>(column)? {
+        None => Ok(None),
+        Some(text) if text.is_empty() => Ok(None),
+        Some(text) => {
+            text.parse()
+                .map(Some)
+                .map_err(|_: vocab::KindError| StoreError::CorruptColumn {
+                    table,
+                    id: id.to_string(),
+                    column,
+                    reason: format!("not 64 lowercase hex digits ({} bytes)", text.len()),
+                })
+        }
+    }
+}
+
 /// Decodes a JSON column of row `id`, or says which column of which row does not decode.
 fn json_column<T: serde::de::DeserializeOwned>(
     table: &'static str,
@@ -126,7 +151,7 @@ pub struct NewPlayer {
     /// The player kind and parameters as JSON.
     pub kind_json: String,
     /// The first version's checkpoint, for neural players.
-    pub checkpoint_sha256: Option<String>,
+    pub checkpoint_sha256: Option<Sha256>,
 }
 
 /// A stored player.
@@ -161,14 +186,14 @@ pub enum Purpose {
     /// serves; it reports counts instead of a score, is not rated and is not listed as a match.
     Evaluation {
         /// The evaluation.
-        evaluation_id: String,
+        evaluation_id: EvaluationId,
         /// Serves to play.
         serves: u32,
     },
     /// One game of a promotion test's pair (both games of a pair share the seed); rated.
     Promotion {
         /// The test.
-        promotion_id: String,
+        promotion_id: PromotionId,
         /// The pair's index.
         pair: u32,
     },
@@ -208,8 +233,9 @@ pub struct MatchResult {
     pub winner: u8,
     /// What the match's events came to.
     pub events: EventsSummary,
-    /// Hash of the event stream.
-    pub events_sha256: String,
+    /// Hash of the event stream (None: the report carried no events, as an evaluation job's
+    /// does not).
+    pub events_sha256: Option<Sha256>,
     /// Simulated duration (s).
     pub sim_duration_s: f64,
     /// An evaluation job's counts as JSON (required for evaluation jobs, refused otherwise);
@@ -294,7 +320,7 @@ pub struct VersionRow {
     /// Version (from 1).
     pub version: u32,
     /// Checkpoint of neural players.
-    pub checkpoint_sha256: Option<String>,
+    pub checkpoint_sha256: Option<Sha256>,
     /// Creation time.
     pub created_ms: i64,
 }
@@ -313,7 +339,7 @@ pub struct MatchRow {
     /// What the match's events came to, once done.
     pub events: Option<EventsSummary>,
     /// Event stream hash, once done.
-    pub events_sha256: Option<String>,
+    pub events_sha256: Option<Sha256>,
     /// Simulated duration (s), once done.
     pub sim_duration_s: Option<f64>,
     /// The worker that holds or held the lease.
@@ -372,7 +398,7 @@ struct ImportRow<'a> {
     score_b: u32,
     winner: u8,
     events_json: String,
-    events_sha256: &'a str,
+    events_sha256: Option<&'a Sha256>,
     sim_duration_s: f64,
 }
 
@@ -394,7 +420,7 @@ impl<'a> ImportRow<'a> {
             score_b: r.score[1],
             winner: r.winner,
             events_json: r.events.to_json(),
-            events_sha256: &r.events_sha256,
+            events_sha256: r.events_sha256.as_ref(),
             sim_duration_s: r.sim_duration_s,
         }
     }
@@ -421,7 +447,7 @@ fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<VersionRow, StoreError> {
     Ok(VersionRow {
         player_id: r.try_get("player_id")?,
         version: r.try_get::<u32, _>("version")?,
-        checkpoint_sha256: r.try_get("checkpoint")?,
+        checkpoint_sha256: hash_column("version", r.try_get("player_id")?, "checkpoint", r)?,
         created_ms: r.try_get("created_ms")?,
     })
 }
@@ -459,8 +485,8 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
             config_toml: r.try_get("config_toml")?,
             code_revision: r.try_get("code_revision")?,
             purpose: match (
-                r.try_get::<Option<String>, _>("evaluation_id")?,
-                r.try_get::<Option<String>, _>("promotion_id")?,
+                r.try_get::<Option<EvaluationId>, _>("evaluation_id")?,
+                r.try_get::<Option<PromotionId>, _>("promotion_id")?,
             ) {
                 (Some(evaluation_id), _) => Purpose::Evaluation {
                     evaluation_id,
@@ -480,7 +506,7 @@ fn match_row(r: &sqlx::sqlite::SqliteRow) -> Result<MatchRow, StoreError> {
             None => None,
             Some(j) => Some(json_column("match", match_id.as_str(), "events_json", &j)?),
         },
-        events_sha256: r.try_get("events_sha256")?,
+        events_sha256: hash_column("match", match_id.as_str(), "events_sha256", r)?,
         sim_duration_s: r.try_get("sim_duration_s")?,
         worker_id: r.try_get("lease_worker")?,
         attempts: r.try_get::<u32, _>("attempts")?,
@@ -556,11 +582,6 @@ const SQLITE_PAGE_COUNT_MAX: u32 = 0xFFFF_FFFE;
 /// with up to this much room left. (At one page, a probe could still fit where a match did
 /// not.) A checkpoint larger than the room left fails on its own, with the probe passing.
 pub const WRITE_PROBE_BYTES: usize = 64 * 1024;
-
-/// SHA-256 of bytes, lowercase hex ([`vocab::Sha256::of`]'s text).
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    vocab::Sha256::of(bytes).into()
-}
 
 impl Store {
     /// Opens (creating if needed) the SQLite file at `path` and applies the migrations.
@@ -756,14 +777,14 @@ impl Store {
     }
 
     /// Stores checkpoint bytes under their SHA-256 (idempotent); returns the hash.
-    pub async fn put_checkpoint(&self, bytes: &[u8], now_ms: i64) -> Result<String, StoreError> {
+    pub async fn put_checkpoint(&self, bytes: &[u8], now_ms: i64) -> Result<Sha256, StoreError> {
         if bytes.len() > CHECKPOINT_BYTES_MAX {
             return Err(StoreError::InvalidArgument(format!(
                 "checkpoint of {} bytes exceeds {CHECKPOINT_BYTES_MAX}",
                 bytes.len()
             )));
         }
-        let sha = sha256_hex(bytes);
+        let sha = Sha256::of(bytes);
         sqlx::query(
             "INSERT INTO checkpoints (sha256, bytes, created_ms) VALUES (?1, ?2, ?3) \
              ON CONFLICT (sha256) DO NOTHING",
@@ -777,14 +798,14 @@ impl Store {
     }
 
     /// Reads a checkpoint, verifying its hash.
-    pub async fn get_checkpoint(&self, sha256: &str) -> Result<Vec<u8>, StoreError> {
+    pub async fn get_checkpoint(&self, sha256: &Sha256) -> Result<Vec<u8>, StoreError> {
         let row = sqlx::query("SELECT bytes FROM checkpoints WHERE sha256 = ?1")
             .bind(sha256)
             .fetch_optional(&self.pool)
             .await?
             .ok_or_else(|| StoreError::NotFound(format!("checkpoint {sha256}")))?;
         let bytes: Vec<u8> = row.try_get("bytes")?;
-        if sha256_hex(&bytes) != sha256 {
+        if Sha256::of(&bytes) != *sha256 {
             return Err(StoreError::Corrupt(sha256.to_string()));
         }
         Ok(bytes)
@@ -1354,10 +1375,10 @@ impl Store {
     pub async fn publish_version(
         &self,
         player_id: &PlayerId,
-        checkpoint_sha256: &str,
+        checkpoint_sha256: &Sha256,
         now_ms: i64,
         test: Option<&evals::PromotionTest>,
-    ) -> Result<(u32, Option<String>), StoreError> {
+    ) -> Result<(u32, Option<PromotionId>), StoreError> {
         let mut tx = self.write_tx().await?;
         let known = sqlx::query("SELECT 1 FROM checkpoints WHERE sha256 = ?1")
             .bind(checkpoint_sha256)

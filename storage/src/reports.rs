@@ -17,7 +17,9 @@ use sqlx::Row;
 use sqlx::sqlite::SqlitePool;
 use tokio::sync::{mpsc, oneshot};
 
-use crate::{LeaseId, MatchId, MatchResult, MatchStatus, PlayerId, ReportOutcome, StoreError};
+use crate::{
+    LeaseId, MatchId, MatchResult, MatchStatus, PlayerId, ReportOutcome, Sha256, StoreError,
+};
 
 /// Most results stored in one transaction.
 pub const REPORT_BATCH_MAX: usize = 512;
@@ -235,7 +237,7 @@ struct FinishedRow {
     score_b: Option<u32>,
     winner: Option<u8>,
     events_json: String,
-    events_sha256: String,
+    events_sha256: Option<Sha256>,
     sim_duration_s: f64,
     result_lease_id: LeaseId,
     finished_ms: i64,
@@ -542,7 +544,7 @@ mod tests {
                 score,
                 winner,
                 events: Default::default(),
-                events_sha256: "e".repeat(64),
+                events_sha256: Some("e".repeat(64).parse().unwrap()),
                 sim_duration_s: 1.0,
                 eval_counts_json: None,
             },

@@ -35,7 +35,7 @@ fn result() -> MatchResult {
         score: [11, 6],
         winner: 0,
         events: Default::default(),
-        events_sha256: "e".repeat(64),
+        events_sha256: Some("e".repeat(64).parse().unwrap()),
         sim_duration_s: 40.0,
         eval_counts_json: None,
     }
@@ -169,10 +169,10 @@ async fn bad_input_is_refused_and_leaves_the_store_intact() {
 async fn checkpoints_are_verified_on_read() {
     let (dir, store) = fresh().await;
     let sha = store.put_checkpoint(b"weights", 1).await.unwrap();
-    assert_eq!(sha, storage::sha256_hex(b"weights"));
+    assert_eq!(sha, storage::Sha256::of(b"weights"));
     assert_eq!(store.get_checkpoint(&sha).await.unwrap(), b"weights");
     assert!(matches!(
-        store.get_checkpoint(&"0".repeat(64)).await,
+        store.get_checkpoint(&"0".repeat(64).parse().unwrap()).await,
         Err(StoreError::NotFound(_))
     ));
     let mut neural = player("p9");
@@ -287,6 +287,22 @@ async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
         );
         again.close().await;
     }
+    // And a stored events hash that is not one: an error naming the match and the column.
+    tamper(
+        &path,
+        "UPDATE matches SET events_json = '{}', events_sha256 = 'e' WHERE match_id = 'm2'",
+    )
+    .await;
+    let again = Store::open(&path).await.unwrap();
+    let err = again.get_match(&"m2".into()).await.unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            StoreError::CorruptColumn { table: "match", id, column: "events_sha256", .. } if id == "m2"
+        ),
+        "{err}"
+    );
+    again.close().await;
 }
 
 #[tokio::test]
@@ -508,7 +524,7 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
     );
     assert!(matches!(
         store
-            .publish_version(&"p1".into(), &"1".repeat(64), 7, None)
+            .publish_version(&"p1".into(), &"1".repeat(64).parse().unwrap(), 7, None)
             .await,
         Err(StoreError::NotFound(_))
     ));
@@ -713,7 +729,7 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
         .publish_version(&"p1".into(), &v2, 6, Some(&test_params("t2")))
         .await
         .unwrap();
-    assert_eq!((version, test.as_deref()), (2, Some("t2")));
+    assert_eq!((version, test), (2, Some("t2".into())));
     let p1 = |ps: Vec<storage::PlayerRow>| ps.into_iter().find(|p| p.player_id == "p1").unwrap();
     let p = p1(store.list_players().await.unwrap());
     assert_eq!((p.current_version, p.latest_version), (1, 2));
@@ -734,7 +750,7 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
     };
     assert!(
         store
-            .queue_promotion_games("t2", &[game("g0a", 2, 1), game("g0b", 1, 2)], 1, 7)
+            .queue_promotion_games(&"t2".into(), &[game("g0a", 2, 1), game("g0b", 1, 2)], 1, 7)
             .await
             .unwrap()
     );
@@ -780,7 +796,12 @@ async fn a_newer_publication_supersedes_a_running_test_and_drops_its_queued_game
         MatchStatus::Done
     );
     // The superseded test takes no games and no decision; the running one promotes version 3.
-    assert!(!store.queue_promotion_games("t2", &[], 2, 10).await.unwrap());
+    assert!(
+        !store
+            .queue_promotion_games(&"t2".into(), &[], 2, 10)
+            .await
+            .unwrap()
+    );
     assert!(
         !store
             .update_promotion(
@@ -895,7 +916,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
             .unwrap(),
         ReportOutcome::Duplicate
     );
-    let row = store.get_evaluation("e1").await.unwrap();
+    let row = store.get_evaluation(&"e1".into()).await.unwrap();
     assert_eq!(
         (row.status(), row.jobs_done, row.job_counts.len()),
         (EvaluationStatus::Running, 1, 1)
@@ -905,7 +926,7 @@ async fn evaluation_jobs_report_counts_once_and_never_touch_ratings() {
         .report_result(&"e1-1".into(), &"l".into(), &counted(10), 8)
         .await
         .unwrap();
-    let row = store.get_evaluation("e1").await.unwrap();
+    let row = store.get_evaluation(&"e1".into()).await.unwrap();
     assert_eq!(
         (row.status(), row.finished_ms),
         (EvaluationStatus::Done, Some(8))

@@ -52,7 +52,8 @@ async fn a_league_of_the_first_schemas_upgrades_and_keeps_its_rows() {
         "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
          arena_version, config_hash, config_toml, code_revision, status, score_a, score_b, \
          winner, events_json, events_sha256, created_ms, finished_ms) VALUES ('m-old', 'p-old', \
-         1, 'p-old', 1, 7, 'arena-old', 'h', '', 'r', 'done', 11, 9, 0, '{}', 'e', 2, 3)",
+         1, 'p-old', 1, 7, 'arena-old', 'h', '', 'r', 'done', 11, 9, 0, '{}', \
+         'eeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeeee', 2, 3)",
         "INSERT INTO matches (match_id, player_a, version_a, player_b, version_b, seed, \
          arena_version, config_hash, config_toml, code_revision, status, created_ms) VALUES \
          ('m-queued', 'p-old', 1, 'p-old', 1, 8, 'arena-old', 'h', '', 'r', 'pending', 4)",

@@ -326,7 +326,7 @@ async fn bad_tokens_and_foreign_workers_are_refused_over_the_wire() {
                 role: "main".into(),
                 kind: Some(v1::PlayerKind {
                     kind: Some(v1::player_kind::Kind::Policy(v1::PolicyParams {
-                        checkpoint_sha256: storage::sha256_hex(b"other bytes"),
+                        checkpoint_sha256: storage::Sha256::of(b"other bytes").into(),
                     })),
                 }),
                 checkpoint: bytes,

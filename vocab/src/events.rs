@@ -1,4 +1,5 @@
-//! What a match's event stream came to, as the league stores and lists it.
+//! What a match's event stream came to, as the league stores and lists it, and what the
+//! rallies a player received came to, as the learner logs them.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +29,30 @@ impl EventsSummary {
     /// The summary stored as `json`.
     pub fn from_json(json: &str) -> Result<Self, serde_json::Error> {
         serde_json::from_str(json)
+    }
+}
+
+/// What happened in the rallies a player received (non-let serves to it), counted over steps
+/// or rollouts; each rally counts once, at the step it ends (the player crate's
+/// `StepSignals::received`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReceivedCounts {
+    /// Received rallies that ended.
+    pub serves: u64,
+    /// Of those, the ones with a contact of this player.
+    pub contacts: u64,
+    /// Of those, the ones with a valid return of this player.
+    pub valid_returns: u64,
+    /// Of those, the ones whose closest blade approach was within the contact tau.
+    pub hits_at_tau: u64,
+}
+
+impl std::ops::AddAssign for ReceivedCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.serves += o.serves;
+        self.contacts += o.contacts;
+        self.valid_returns += o.valid_returns;
+        self.hits_at_tau += o.hits_at_tau;
     }
 }
 

@@ -5,8 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Defines an opaque text id: the newtype, construction from text, `as_str`, `Display`,
-/// serde as the text, comparison with `str`, and (feature `sqlx`) SQLite TEXT encoding.
+/// Defines an opaque text id: the newtype, construction from any text, the shared text impls
+/// ([`text_newtype!`]), serde as the text, and (feature `sqlx`) SQLite TEXT encoding.
 macro_rules! text_id {
     ($(#[$meta:meta])* $name:ident) => {
         $(#[$meta])*
@@ -22,21 +22,13 @@ macro_rules! text_id {
                 Self(text.into())
             }
 
-            /// Its text.
-            pub fn as_str(&self) -> &str {
-                &self.0
-            }
-
-            /// Its text, owned.
-            pub fn into_string(self) -> String {
-                self.0
-            }
-
             /// Whether it is empty (a request that named none).
             pub fn is_empty(&self) -> bool {
                 self.0.is_empty()
             }
         }
+
+        text_newtype!($name);
 
         impl From<String> for $name {
             fn from(s: String) -> Self {
@@ -53,42 +45,6 @@ macro_rules! text_id {
         impl From<&String> for $name {
             fn from(s: &String) -> Self {
                 Self(s.clone())
-            }
-        }
-
-        impl From<$name> for String {
-            fn from(id: $name) -> String {
-                id.0
-            }
-        }
-
-        impl AsRef<str> for $name {
-            fn as_ref(&self) -> &str {
-                &self.0
-            }
-        }
-
-        impl std::borrow::Borrow<str> for $name {
-            fn borrow(&self) -> &str {
-                &self.0
-            }
-        }
-
-        impl PartialEq<str> for $name {
-            fn eq(&self, other: &str) -> bool {
-                self.0 == other
-            }
-        }
-
-        impl PartialEq<&str> for $name {
-            fn eq(&self, other: &&str) -> bool {
-                self.0 == *other
-            }
-        }
-
-        impl std::fmt::Display for $name {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str(&self.0)
             }
         }
 
@@ -115,6 +71,22 @@ text_id! {
 text_id! {
     /// A worker's id, given at its registration.
     WorkerId
+}
+
+text_id! {
+    /// An attached learner's id, given when it attaches to the player it trains.
+    LearnerId
+}
+
+text_id! {
+    /// An evaluation's id (`evaluations.evaluation_id`): one frozen version under one condition.
+    EvaluationId
+}
+
+text_id! {
+    /// A promotion test's id (`promotions.promotion_id`): a candidate version against the
+    /// incumbent.
+    PromotionId
 }
 
 /// One version of one player: what a side of a match plays, what a rating belongs to.
@@ -159,12 +131,7 @@ pub struct BadConditionName(pub String);
 #[serde(try_from = "String", into = "String")]
 pub struct ConditionName(String);
 
-impl ConditionName {
-    /// Its text.
-    pub fn as_str(&self) -> &str {
-        &self.0
-    }
-}
+text_newtype!(ConditionName);
 
 impl Default for ConditionName {
     /// `original`: the arena config's own serves (the built-in condition every tool defaults
@@ -193,30 +160,6 @@ impl TryFrom<String> for ConditionName {
     type Error = BadConditionName;
     fn try_from(s: String) -> Result<Self, BadConditionName> {
         s.parse()
-    }
-}
-
-impl From<ConditionName> for String {
-    fn from(n: ConditionName) -> String {
-        n.0
-    }
-}
-
-impl std::borrow::Borrow<str> for ConditionName {
-    fn borrow(&self) -> &str {
-        &self.0
-    }
-}
-
-impl PartialEq<str> for ConditionName {
-    fn eq(&self, other: &str) -> bool {
-        self.0 == other
-    }
-}
-
-impl std::fmt::Display for ConditionName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
     }
 }
 

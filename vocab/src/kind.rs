@@ -24,6 +24,8 @@ use crate::{ShotPolicy, UnknownName};
 #[serde(try_from = "String", into = "String")]
 pub struct Sha256(String);
 
+text_newtype!(Sha256);
+
 impl Sha256 {
     /// Hex digits of a SHA-256.
     pub const HEX_LEN: usize = 64;
@@ -31,11 +33,6 @@ impl Sha256 {
     /// The hash of `bytes`.
     pub fn of(bytes: &[u8]) -> Self {
         Self(hex(&sha2::Sha256::digest(bytes)))
-    }
-
-    /// The 64 hex digits.
-    pub fn as_str(&self) -> &str {
-        &self.0
     }
 
     /// The first 12 hex digits, for tables and logs.
@@ -60,6 +57,8 @@ pub fn hex(bytes: &[u8]) -> String {
         })
 }
 
+sqlite_text!(Sha256, <Sha256 as FromStr>::from_str);
+
 impl FromStr for Sha256 {
     type Err = KindError;
     fn from_str(s: &str) -> Result<Self, KindError> {
@@ -79,18 +78,6 @@ impl TryFrom<String> for Sha256 {
         } else {
             Err(KindError::Sha256(s))
         }
-    }
-}
-
-impl From<Sha256> for String {
-    fn from(h: Sha256) -> String {
-        h.0
-    }
-}
-
-impl fmt::Display for Sha256 {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
     }
 }
 

@@ -15,9 +15,11 @@
 //! [`PlayerKind`], what a league player is, with one text form (`planner:0.5+placed`) and one
 //! JSON form (what the league stores).
 //!
-//! The ids: [`PlayerId`], [`MatchId`], [`LeaseId`], [`WorkerId`], one type each, and
+//! The ids: [`PlayerId`], [`MatchId`], [`LeaseId`], [`WorkerId`], [`LearnerId`],
+//! [`EvaluationId`], [`PromotionId`], one type each, and
 //! [`PlayerVersion`], one version of one player; [`ConditionName`], an evaluation condition's
-//! checked name; and [`EventsSummary`], what a match's events came to.
+//! checked name; [`EventsSummary`], what a match's events came to; and [`ReceivedCounts`],
+//! what the rallies a player received came to.
 
 /// SQLite TEXT encoding and decoding (feature `sqlx`) of a type with `as_str(&self) -> &str`:
 /// `$decode` turns the stored text back into the type, and its error is a decoding error (a
@@ -56,14 +58,69 @@ macro_rules! sqlite_text {
     };
 }
 
+/// The impls every text newtype `$name(String)` shares, whatever checks its construction:
+/// `as_str`, `into_string`, `Display`, `AsRef<str>`, `Borrow<str>` (a map keyed by it is
+/// searched by text), comparison with `str`, and the text back out as `String`.
+macro_rules! text_newtype {
+    ($name:ident) => {
+        impl $name {
+            /// Its text.
+            pub fn as_str(&self) -> &str {
+                &self.0
+            }
+
+            /// Its text, owned.
+            pub fn into_string(self) -> String {
+                self.0
+            }
+        }
+
+        impl From<$name> for String {
+            fn from(v: $name) -> String {
+                v.0
+            }
+        }
+
+        impl AsRef<str> for $name {
+            fn as_ref(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl std::borrow::Borrow<str> for $name {
+            fn borrow(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl PartialEq<str> for $name {
+            fn eq(&self, other: &str) -> bool {
+                self.0 == other
+            }
+        }
+
+        impl PartialEq<&str> for $name {
+            fn eq(&self, other: &&str) -> bool {
+                self.0 == *other
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+    };
+}
+
 mod events;
 mod ids;
 mod kind;
 
-pub use events::EventsSummary;
+pub use events::{EventsSummary, ReceivedCounts};
 pub use ids::{
-    BadConditionName, CONDITION_NAME_BYTES_MAX, ConditionName, LeaseId, MatchId, PlayerId,
-    PlayerVersion, WorkerId,
+    BadConditionName, CONDITION_NAME_BYTES_MAX, ConditionName, EvaluationId, LearnerId, LeaseId,
+    MatchId, PlayerId, PlayerVersion, PromotionId, WorkerId,
 };
 pub use kind::{KindError, PlayerKind, Sha256, hex};
 

@@ -137,11 +137,60 @@ pub fn play_job(
     run_arena(&cfg, &player, spec.seed, job.serves)
 }
 
+/// The receiver's first paddle contact of one rally, in the receiver's own frame (x toward the
+/// opponent, y to its left, z up), from the arena's ground truth: what `league eval --contacts`
+/// writes, one record per counted serve the receiver touched.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ContactRecord {
+    /// The evaluation arena's seed.
+    pub arena_seed: u64,
+    /// The serve's index among the arena's counted serves (lets excluded).
+    pub serve: u64,
+    /// Blade velocity at the end of the physics step before the contact (m/s).
+    pub blade_velocity_mps: [f32; 3],
+    /// Blade normal at the end of the physics step before the contact (unit; the side the
+    /// arena calls the face).
+    pub blade_normal: [f32; 3],
+    /// Ball velocity at the end of the physics step before the contact (m/s).
+    pub ball_in_mps: [f64; 3],
+    /// Ball velocity at the end of the physics step after the contact step (m/s).
+    pub ball_out_mps: [f64; 3],
+    /// `valid`, or how the receiver lost the point (the failure names of the counts).
+    pub outcome: String,
+}
+
+/// The blade and ball at the end of one physics step, in one player's own frame.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot {
+    blade_velocity_mps: [f32; 3],
+    blade_normal: [f32; 3],
+    ball_mps: [f64; 3],
+}
+
+impl Snapshot {
+    fn of(t: &arena::obs::TruthSample, side: Side) -> Self {
+        let s = side.sign();
+        let own32 = |v: [f32; 3]| [v[0] * s, v[1] * s, v[2]];
+        let [_, n, v] = t.paddle[side.index()];
+        let b = t.ball[1];
+        let s64 = f64::from(s);
+        Self {
+            blade_velocity_mps: own32(v),
+            blade_normal: own32(n),
+            ball_mps: [b[0] * s64, b[1] * s64, b[2]],
+        }
+    }
+}
+
 /// The receiver's return during one rally, from physics events and the ball's true path.
 #[derive(Debug, Default)]
 struct Return {
     receiver: Option<Side>,
     contact_step: Option<u64>,
+    /// The receiver's blade and the ball one physics step ago.
+    previous: Option<Snapshot>,
+    /// At the first contact: the step before it, and the ball after it once known.
+    at_contact: Option<(Snapshot, Option<[f64; 3]>)>,
     net_touched: bool,
     net_cleared: bool,
     landing: Option<(Side, [f64; 2])>,
@@ -172,9 +221,19 @@ impl Return {
     }
 
     fn sample(&mut self, cfg: &ArenaConfig, t: &arena::obs::TruthSample, bounce: Option<Side>) {
+        let now = self.receiver.map(|r| Snapshot::of(t, r));
+        let previous = std::mem::replace(&mut self.previous, now);
         let Some(c) = self.contact_step else {
             return;
         };
+        if t.step == c {
+            self.at_contact = previous.map(|p| (p, None));
+        }
+        if t.step == c + 1
+            && let (Some((_, out @ None)), Some(now)) = (&mut self.at_contact, now)
+        {
+            *out = Some(now.ball_mps);
+        }
         if t.step <= c || t.parked {
             return;
         }
@@ -212,6 +271,18 @@ pub fn run_arena(
     spec: &PlayerSpec,
     seed: u64,
     serves: u32,
+) -> Result<Counts, PlayError> {
+    run_arena_traced(cfg, spec, seed, serves, None)
+}
+
+/// [`run_arena`], pushing the receiver's first contact of each counted serve onto `contacts`
+/// when given.
+pub fn run_arena_traced(
+    cfg: &ArenaConfig,
+    spec: &PlayerSpec,
+    seed: u64,
+    serves: u32,
+    mut contacts: Option<&mut Vec<ContactRecord>>,
 ) -> Result<Counts, PlayError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
@@ -258,6 +329,7 @@ pub fn run_arena(
                 continue;
             }
             c.serves += 1;
+            let serve = c.serves - 1;
             c.contact += u64::from(r.receiver_contact);
             c.hit_12 += u64::from(r.receiver_min_dist_m <= 0.12);
             c.hit_05 += u64::from(r.receiver_min_dist_m <= 0.05);
@@ -271,6 +343,11 @@ pub fn run_arena(
                 let x = -f64::from(r.server.sign()) * cfg.table.half_length_m() / 2.0;
                 c.landing_error_sum_m += ((at[0] - x).powi(2) + at[1].powi(2)).sqrt();
             }
+            let mut outcome = if r.receiver_valid_return {
+                "valid"
+            } else {
+                "other"
+            };
             if let RallyResult::Point { winner, reason } = r.result
                 && winner == r.server
                 && !r.receiver_valid_return
@@ -281,6 +358,20 @@ pub fn run_arena(
                     (r, _) => failure_name(r),
                 };
                 *c.failures.entry(name.into()).or_default() += 1;
+                outcome = name;
+            }
+            if let (Some(list), Some((before, Some(out)))) =
+                (contacts.as_deref_mut(), ret.at_contact)
+            {
+                list.push(ContactRecord {
+                    arena_seed: seed,
+                    serve,
+                    blade_velocity_mps: before.blade_velocity_mps,
+                    blade_normal: before.blade_normal,
+                    ball_in_mps: before.ball_mps,
+                    ball_out_mps: out,
+                    outcome: outcome.into(),
+                });
             }
         }
     }
@@ -308,10 +399,23 @@ pub fn evaluate(
     serves: u32,
     seed: u64,
 ) -> Result<Counts, PlayError> {
+    Ok(evaluate_traced(cfg, spec, serves, seed, false)?.0)
+}
+
+/// [`evaluate`], with the receiver's first contact of every counted serve when `trace` is set
+/// (ordered by arena seed, then serve).
+pub fn evaluate_traced(
+    cfg: &ArenaConfig,
+    spec: &PlayerSpec,
+    serves: u32,
+    seed: u64,
+    trace: bool,
+) -> Result<(Counts, Vec<ContactRecord>), PlayError> {
     let arenas = serves.div_ceil(SERVES_PER_ARENA);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let next = std::sync::atomic::AtomicU32::new(0);
-    let results: Vec<Result<Counts, PlayError>> = std::thread::scope(|s| {
+    type ArenaResult = (u32, Result<(Counts, Vec<ContactRecord>), PlayError>);
+    let mut results: Vec<ArenaResult> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 s.spawn(|| {
@@ -322,7 +426,11 @@ pub fn evaluate(
                             return mine;
                         }
                         let n = SERVES_PER_ARENA.min(serves - k * SERVES_PER_ARENA);
-                        mine.push(run_arena(cfg, spec, seed.wrapping_add(u64::from(k)), n));
+                        let mut contacts = Vec::new();
+                        let arena_seed = seed.wrapping_add(u64::from(k));
+                        let sink = trace.then_some(&mut contacts);
+                        let counts = run_arena_traced(cfg, spec, arena_seed, n, sink);
+                        mine.push((k, counts.map(|c| (c, contacts))));
                     }
                 })
             })
@@ -332,11 +440,15 @@ pub fn evaluate(
             .flat_map(|h| h.join().unwrap_or_default())
             .collect()
     });
+    results.sort_by_key(|(k, _)| *k);
     let mut total = Counts::default();
-    for r in results {
-        total.add(&r?);
+    let mut contacts = Vec::new();
+    for (_, r) in results {
+        let (c, list) = r?;
+        total.add(&c);
+        contacts.extend(list);
     }
-    Ok(total)
+    Ok((total, contacts))
 }
 
 #[cfg(test)]
@@ -368,6 +480,25 @@ mod tests {
         assert_eq!((planner.1, tracker.1), (idle.1, idle.1));
         assert!(planner.0 > tracker.0, "{planner:?} vs {tracker:?}");
         assert!(tracker.0 >= idle.0, "{tracker:?} vs {idle:?}");
+    }
+
+    #[test]
+    fn a_contact_record_per_touched_serve_and_valid_returns_leave_toward_the_opponent() {
+        let cfg = condition("original").unwrap();
+        let planner = PlayerSpec::parse("planner").unwrap();
+        let (counts, contacts) = evaluate_traced(&cfg, &planner, 40, 11, true).unwrap();
+        assert_eq!(counts, evaluate(&cfg, &planner, 40, 11).unwrap());
+        assert_eq!(contacts.len() as u64, counts.contact);
+        let valid: Vec<_> = contacts.iter().filter(|r| r.outcome == "valid").collect();
+        assert_eq!(valid.len() as u64, counts.valid);
+        assert!(!valid.is_empty());
+        for r in &contacts {
+            // The serve comes toward the receiver: -x in its own frame.
+            assert!(r.ball_in_mps[0] < 0.0, "{r:?}");
+        }
+        for r in valid {
+            assert!(r.ball_out_mps[0] > 0.0, "{r:?}");
+        }
     }
 
     #[test]

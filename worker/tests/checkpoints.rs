@@ -12,7 +12,7 @@ async fn checkpoints_are_fetched_once_verified_and_refetched_when_corrupt() {
     let db = dir.path().join("league.sqlite");
     let store = Store::open(&db).await.unwrap();
     let bytes: Vec<u8> = (0..3_000_000u32).map(|i| (i % 251) as u8).collect();
-    let sha = store.put_checkpoint(&bytes, 1).await.unwrap();
+    let sha = store.put_checkpoint(&bytes, 1).await.unwrap().into_string();
     let mut cfg = LeagueConfig::with_tokens(db, "w", "l", "a");
     cfg.scheduler.enabled = false;
     let spec = ArenaSpec {
@@ -49,7 +49,7 @@ async fn checkpoints_are_fetched_once_verified_and_refetched_when_corrupt() {
         .await
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::NotFound);
-    let other = storage::sha256_hex(b"other");
+    let other = storage::Sha256::of(b"other").into_string();
     let e = cache.fetch(&mut client, "a", &other).await.unwrap_err();
     assert_eq!(e.code(), tonic::Code::PermissionDenied);
     stop.send(()).unwrap();

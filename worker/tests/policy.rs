@@ -69,6 +69,6 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
     let (status, score) = store.match_status(&"m0".into()).await.unwrap();
     assert_eq!(status, storage::MatchStatus::Done);
     assert_eq!(score.unwrap()[0], 2, "the policy beats idle: {score:?}");
-    assert_eq!(std::fs::read(cache.join(&sha)).unwrap(), bytes);
+    assert_eq!(std::fs::read(cache.join(sha.as_str())).unwrap(), bytes);
     coord.stop().await;
 }

@@ -193,6 +193,21 @@ struct TrainArgs {
     /// Write a checkpoint every this many updates (0: only at the end).
     #[arg(long, default_value_t = 10)]
     save_every: usize,
+    /// Reward weights: a TOML file setting any fields of the reward config (e.g.
+    /// `return_velocity = 100.0`); the rest keep their documented defaults (per-step
+    /// families).
+    #[arg(long)]
+    rewards: Option<std::path::PathBuf>,
+}
+
+/// The reward config of `--rewards`, over the defaults.
+fn rewards_of(path: Option<&std::path::Path>) -> Result<learner::reward::RewardConfig> {
+    let Some(path) = path else {
+        return Ok(learner::reward::RewardConfig::default());
+    };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("reward config {}", path.display()))
 }
 
 fn train(a: &TrainArgs) -> Result<()> {
@@ -223,7 +238,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         updates: a.updates,
         hidden,
         arena,
-        rewards: learner::train::RewardConfig::default(),
+        rewards: rewards_of(a.rewards.as_deref())?,
         predictive_shaping: a.shaping == "predictive",
         init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
