@@ -31,6 +31,9 @@ pub struct RewardConfig {
     pub future_touchpoint: f32,
     /// A real paddle-ball collision of this player (an event; contact is not a return).
     pub contact_event: f32,
+    /// Pay `contact_event` only for a contact after which the ball moves toward the opponent
+    /// (its velocity at the contact step's end; chosen, default false: TTRL pays every contact).
+    pub contact_event_forward_only: bool,
     /// A valid return (the referee's event: the ball bounced on the opponent's half after this
     /// player's stroke; TTRL: table_success 100).
     pub table_success: f32,
@@ -78,6 +81,7 @@ impl Default for RewardConfig {
             touchpoint: 100.0,
             future_touchpoint: 100.0,
             contact_event: 150.0,
+            contact_event_forward_only: false,
             table_success: 100.0,
             pass_net: 100.0,
             landing: 60.0,
@@ -195,7 +199,9 @@ impl RewardConfig {
         }
         let gauss = |e: f32| (-(e / self.post_contact_std_m).powi(2)).exp();
         if s.contact {
-            t.contact_event = self.contact_event;
+            if !self.contact_event_forward_only || s.return_speed_mps > 0.0 {
+                t.contact_event = self.contact_event;
+            }
             t.pass_net = self.pass_net * gauss(s.net_err_m);
             t.landing = self.landing * gauss(s.landing_err_m);
             let v = s.return_speed_mps / self.return_speed_target_mps.max(1e-3);
@@ -279,6 +285,19 @@ mod tests {
             (leaving(-9.0), leaving(-2.5), leaving(2.5), leaving(9.0)),
             (-100.0, -50.0, 50.0, 100.0)
         );
+        // Paid only for a forward ball, the contact event follows the ball's direction.
+        let forward_only = RewardConfig {
+            contact_event_forward_only: true,
+            ..RewardConfig::default()
+        };
+        let paid = |v: f32| {
+            let s = StepSignals {
+                return_speed_mps: v,
+                ..contact
+            };
+            forward_only.terms(&s, &[0.0], &[0.0], 0.02, None).contact_event
+        };
+        assert_eq!((paid(-1.0), paid(0.0), paid(1.0)), (0.0, 0.0, 150.0));
         // Regularisers are penalties.
         let load = StepSignals {
             torque_sq: 2.0,
