@@ -274,13 +274,15 @@ mod tests {
             return_velocity: 100.0,
             ..RewardConfig::default()
         };
-        let leaving = |v: f32| {
+        // The terms of a contact after which the ball leaves at `v` toward the opponent.
+        let at = |cfg: &RewardConfig, v: f32| {
             let s = StepSignals {
                 return_speed_mps: v,
                 ..contact
             };
-            on.terms(&s, &[0.0], &[0.0], 0.02, None).return_velocity
+            cfg.terms(&s, &[0.0], &[0.0], 0.02, None)
         };
+        let leaving = |v: f32| at(&on, v).return_velocity;
         assert_eq!(
             (leaving(-9.0), leaving(-2.5), leaving(2.5), leaving(9.0)),
             (-100.0, -50.0, 50.0, 100.0)
@@ -290,13 +292,7 @@ mod tests {
             contact_event_forward_only: true,
             ..RewardConfig::default()
         };
-        let paid = |v: f32| {
-            let s = StepSignals {
-                return_speed_mps: v,
-                ..contact
-            };
-            forward_only.terms(&s, &[0.0], &[0.0], 0.02, None).contact_event
-        };
+        let paid = |v: f32| at(&forward_only, v).contact_event;
         assert_eq!((paid(-1.0), paid(0.0), paid(1.0)), (0.0, 0.0, 150.0));
         // Regularisers are penalties.
         let load = StepSignals {

@@ -239,6 +239,23 @@ async fn tamper(path: &std::path::Path, sql: &str) {
     c.close().await.unwrap();
 }
 
+/// Runs `sql` on the closed store at `path`, reopens it, and checks that reading match `id`
+/// is a `CorruptColumn` naming that match and `column`.
+async fn read_is_corrupt(path: &std::path::Path, sql: &str, id: &str, column: &str) -> Store {
+    tamper(path, sql).await;
+    let again = Store::open(path).await.unwrap();
+    let err = again.get_match(&id.into()).await.unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            StoreError::CorruptColumn { table: "match", id: row, column: c, .. }
+                if row == id && *c == column
+        ),
+        "{sql}: {err}"
+    );
+    again
+}
+
 #[tokio::test]
 async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
     let (dir, store) = fresh().await;
@@ -246,63 +263,40 @@ async fn a_damaged_json_column_is_an_error_naming_its_row_not_a_default() {
     store.insert_match(&new_match("m2"), 10).await.unwrap();
     store.close().await;
     let path = dir.path().join("league.sqlite");
-    tamper(
+    let again = read_is_corrupt(
         &path,
         "UPDATE matches SET trajectories = '[0, 1' WHERE match_id = 'm1'",
+        "m1",
+        "trajectories",
     )
     .await;
-    let again = Store::open(&path).await.unwrap();
-    let err = again.get_match(&"m1".into()).await.unwrap_err();
-    assert!(
-        matches!(
-            &err,
-            StoreError::CorruptColumn { table: "match", id, column: "trajectories", .. } if id == "m1"
-        ),
-        "{err}"
-    );
     // The undamaged row still reads.
     assert_eq!(
         again.get_match(&"m2".into()).await.unwrap().spec.match_id,
         "m2"
     );
-    // So does a stored events summary: a damaged one is an error naming the match.
     again.close().await;
+    // So does a stored events summary: a damaged one is an error naming the match.
     for damaged in ["{\"rallies\": -3}", "[1, 2", "{\"contacts\": \"x\"}"] {
-        tamper(
-            &path,
-            &format!(
-                "UPDATE matches SET events_json = '{damaged}', events_sha256 = 'e' \
-                 WHERE match_id = 'm2'"
-            ),
-        )
-        .await;
-        let again = Store::open(&path).await.unwrap();
-        let err = again.get_match(&"m2".into()).await.unwrap_err();
-        assert!(
-            matches!(
-                &err,
-                StoreError::CorruptColumn { table: "match", id, column: "events_json", .. } if id == "m2"
-            ),
-            "{damaged}: {err}"
+        let sql = format!(
+            "UPDATE matches SET events_json = '{damaged}', events_sha256 = 'e' \
+             WHERE match_id = 'm2'"
         );
-        again.close().await;
+        read_is_corrupt(&path, &sql, "m2", "events_json")
+            .await
+            .close()
+            .await;
     }
     // And a stored events hash that is not one: an error naming the match and the column.
-    tamper(
+    read_is_corrupt(
         &path,
         "UPDATE matches SET events_json = '{}', events_sha256 = 'e' WHERE match_id = 'm2'",
+        "m2",
+        "events_sha256",
     )
+    .await
+    .close()
     .await;
-    let again = Store::open(&path).await.unwrap();
-    let err = again.get_match(&"m2".into()).await.unwrap_err();
-    assert!(
-        matches!(
-            &err,
-            StoreError::CorruptColumn { table: "match", id, column: "events_sha256", .. } if id == "m2"
-        ),
-        "{err}"
-    );
-    again.close().await;
 }
 
 #[tokio::test]
