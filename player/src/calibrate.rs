@@ -72,8 +72,8 @@ pub fn record(
     pc: &PlannerConfig,
     seed: u64,
     sim_s: f64,
-) -> Result<Recording, String> {
-    let mut arena = Arena::new(cfg.clone(), seed).map_err(|e| e.to_string())?;
+) -> Result<Recording, arena::ArenaError> {
+    let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
     let pc = pc.clone();
     let mut players = [
@@ -101,9 +101,7 @@ pub fn record(
             Err(_) => {
                 // The match is over: start the next one.
                 done_s += arena.time_s();
-                arena
-                    .reset(seed + 1 + done_s as u64)
-                    .map_err(|e| e.to_string())?;
+                arena.reset(seed + 1 + done_s as u64)?;
                 continue;
             }
         };

@@ -269,11 +269,11 @@ pub fn run_one(
     serves: usize,
     threads: usize,
     progress: bool,
-) -> Result<EstimatorResult, String> {
+) -> Result<EstimatorResult, arena::ArenaError> {
     let arenas = (threads * 4).max(1);
     let table = TableGeometry::from_arena(cfg);
     // The strike window and short-ball rule come from the config and robot alone.
-    let robot = arena::robot::RobotModel::load(&cfg.robot.name).map_err(|e| e.to_string())?;
+    let robot = arena::robot::RobotModel::load(&cfg.robot.name)?;
     let probe = Striker::new(planner.clone(), &robot, cfg, 0);
     let [front_x, plane_x] = probe.strike_window_x_m();
     let short = probe.short_ball();
@@ -333,9 +333,9 @@ fn play_serves(
     threads: usize,
     per_arena: usize,
     progress: bool,
-) -> Result<(Vec<Recorder>, Vec<rally::RallyRecorder>), String> {
+) -> Result<(Vec<Recorder>, Vec<rally::RallyRecorder>), arena::ArenaError> {
     let seeds: Vec<u64> = (0..arenas as u64).map(|i| 10_000 + i).collect();
-    let mut batch = ArenaBatch::new(cfg, &seeds, threads).map_err(|e| e.to_string())?;
+    let mut batch = ArenaBatch::new(cfg, &seeds, threads)?;
     let robot = batch.arenas[0].robot().clone();
     let mut strikers: Vec<[Striker; 2]> = (0..arenas)
         .map(|i| {
@@ -377,9 +377,7 @@ fn play_serves(
         });
         for (i, r) in batch.results.iter_mut().enumerate() {
             if r.is_err() {
-                batch.arenas[i]
-                    .reset(20_000 + i as u64 + recs[i].outcomes.len() as u64 * 1000)
-                    .map_err(|e| e.to_string())?;
+                batch.arenas[i].reset(20_000 + i as u64 + recs[i].outcomes.len() as u64 * 1000)?;
                 *r = Ok(());
             }
         }
@@ -520,7 +518,7 @@ pub fn run(
     serves: usize,
     threads: usize,
     progress: bool,
-) -> Result<Report, String> {
+) -> Result<Report, arena::ArenaError> {
     let mut results = vec![];
     for &kind in estimators {
         let mut p = base.clone();
@@ -666,7 +664,7 @@ pub fn summary(r: &Report) -> serde_json::Value {
 /// Draws median and p95 hit-position error against horizon, one colour per estimator
 /// (EKF blue, QuadFit red; solid median, dotted p95); y axis 0-20 cm with 5 cm grid lines,
 /// x axis 0.6 s (left) to 0.1 s (right) before impact.
-pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
+pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), image::ImageError> {
     use image::{Rgb, RgbImage};
     let (w, h) = (640u32, 400u32);
     // Below the x axis: tick labels; left of the y axis: centimetres.
@@ -730,13 +728,12 @@ pub fn plot(r: &Report, path: &std::path::Path) -> Result<(), String> {
         }
     }
     img.save(path)
-        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Draws the rally-length histogram of the first result: one bar per bin of
 /// [`rally::HIST_EDGES`] (labelled with its lower edge), height the share of points (0-100 %,
 /// grid every 20 %), blue for the first estimator, red beside it for the second.
-pub fn plot_hist(r: &Report, path: &std::path::Path) -> Result<(), String> {
+pub fn plot_hist(r: &Report, path: &std::path::Path) -> Result<(), image::ImageError> {
     use image::{Rgb, RgbImage};
     let (w, h) = (640u32, 400u32);
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
@@ -782,7 +779,6 @@ pub fn plot_hist(r: &Report, path: &std::path::Path) -> Result<(), String> {
         );
     }
     img.save(path)
-        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// 3x5 glyphs for digits and '.', each row 3 bits (MSB left).

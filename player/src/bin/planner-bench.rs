@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 use arena::conditions::Conditions;
 use arena::config::ArenaConfig;
 use clap::Parser;
@@ -99,16 +99,16 @@ fn main() -> Result<()> {
         "planner-bench: robot {}, condition {}, {serves} serves per estimator, {threads} threads",
         cfg.robot.name, cli.condition
     );
-    let report = bench::run(&cfg, &planner, &cli.estimator, serves, threads, true)
-        .map_err(|e| anyhow!(e))?;
+    let report = bench::run(&cfg, &planner, &cli.estimator, serves, threads, true)?;
     print!("{}", bench::markdown(&report));
     for path in [&cli.plot, &cli.hist] {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir)?;
         }
     }
-    bench::plot(&report, &cli.plot).map_err(|e| anyhow!(e))?;
-    bench::plot_hist(&report, &cli.hist).map_err(|e| anyhow!(e))?;
+    bench::plot(&report, &cli.plot).with_context(|| format!("writing {}", cli.plot.display()))?;
+    bench::plot_hist(&report, &cli.hist)
+        .with_context(|| format!("writing {}", cli.hist.display()))?;
     println!("plots: {}, {}", cli.plot.display(), cli.hist.display());
     if let Some(path) = &cli.balls_jsonl {
         let mut out = String::new();

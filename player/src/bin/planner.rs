@@ -102,7 +102,7 @@ fn main() -> Result<()> {
             let cfg = arena_for(robot)?;
             let mut planner = load_planner(&planner_config, &cfg.robot.name)?;
             eprintln!("recording {sim_s} s of planner-vs-planner play ...");
-            let rec = calibrate::record(&cfg, &planner, seed, sim_s).map_err(anyhow::Error::msg)?;
+            let rec = calibrate::record(&cfg, &planner, seed, sim_s)?;
             let cal = calibrate::fit(&rec, &planner.model);
             println!(
                 "{} flights, {} bounces, {} paddle contacts; flight RMS residual {:.2} mm",
