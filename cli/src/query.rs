@@ -66,24 +66,30 @@ pub fn parse_kind(s: &str) -> Result<v1::PlayerKind> {
     Ok((&k).into())
 }
 
+/// Calls the RPC `$rpc` on `$c` page by page with the request `$req` (built from the page
+/// token named `$token`), collecting each page's `$items`; evaluates to every item and the last
+/// page's response.
+macro_rules! all_pages {
+    ($c:expr, $rpc:ident, $items:ident, |$token:ident| $req:expr) => {{
+        let (mut out, mut $token) = (Vec::new(), String::new());
+        loop {
+            let mut r = $c.$rpc($req).await.map_err(status_err)?.into_inner();
+            out.append(&mut r.$items);
+            if r.next_page_token.is_empty() {
+                break (out, r);
+            }
+            $token = std::mem::take(&mut r.next_page_token);
+        }
+    }};
+}
+
 /// Every rating, across pages.
 pub async fn all_ratings(c: &mut Client) -> Result<(Vec<v1::Rating>, i64, u64)> {
-    let (mut out, mut token) = (Vec::new(), String::new());
-    loop {
-        let r = c
-            .get_ratings(v1::GetRatingsRequest {
-                page_size: 1000,
-                page_token: token,
-            })
-            .await
-            .map_err(status_err)?
-            .into_inner();
-        out.extend(r.ratings);
-        if r.next_page_token.is_empty() {
-            return Ok((out, r.bt_computed_ms, r.bt_matches));
-        }
-        token = r.next_page_token;
-    }
+    let (out, last) = all_pages!(c, get_ratings, ratings, |token| v1::GetRatingsRequest {
+        page_size: 1000,
+        page_token: token,
+    });
+    Ok((out, last.bt_computed_ms, last.bt_matches))
 }
 
 /// Every player (and every version of each), across pages.
@@ -99,45 +105,27 @@ pub async fn all_evaluations(
     player_id: String,
     version: u32,
 ) -> Result<Vec<v1::Evaluation>> {
-    let (mut out, mut token) = (Vec::new(), String::new());
-    loop {
-        let r = c
-            .list_evaluations(v1::ListEvaluationsRequest {
-                player_id: player_id.clone(),
-                version,
-                page_size: 1000,
-                page_token: token,
-            })
-            .await
-            .map_err(status_err)?
-            .into_inner();
-        out.extend(r.evaluations);
-        if r.next_page_token.is_empty() {
-            return Ok(out);
+    let (out, _) = all_pages!(c, list_evaluations, evaluations, |token| {
+        v1::ListEvaluationsRequest {
+            player_id: player_id.clone(),
+            version,
+            page_size: 1000,
+            page_token: token,
         }
-        token = r.next_page_token;
-    }
+    });
+    Ok(out)
 }
 
 /// Every promotion test of a player (empty: all), across pages.
 pub async fn all_promotions(c: &mut Client, player_id: String) -> Result<Vec<v1::Promotion>> {
-    let (mut out, mut token) = (Vec::new(), String::new());
-    loop {
-        let r = c
-            .list_promotions(v1::ListPromotionsRequest {
-                player_id: player_id.clone(),
-                page_size: 1000,
-                page_token: token,
-            })
-            .await
-            .map_err(status_err)?
-            .into_inner();
-        out.extend(r.promotions);
-        if r.next_page_token.is_empty() {
-            return Ok(out);
+    let (out, _) = all_pages!(c, list_promotions, promotions, |token| {
+        v1::ListPromotionsRequest {
+            player_id: player_id.clone(),
+            page_size: 1000,
+            page_token: token,
         }
-        token = r.next_page_token;
-    }
+    });
+    Ok(out)
 }
 
 /// The leaderboard as a table.
