@@ -75,48 +75,38 @@ fn local_config(a: &EvalArgs) -> Result<arena::ArenaConfig> {
     Ok(condition_in(&conditions, &base, &a.condition)?)
 }
 
-/// The median of `v` (NaN when empty).
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        (v[m - 1] + v[m]) / 2.0
-    }
-}
+/// The medians `--contacts` reports: (JSON key, value of a contact).
+const CONTACT_MEDIANS: [(&str, fn(&ContactRecord) -> f64); 7] = [
+    ("blade_vx_mps", |r| f64::from(r.blade_velocity_mps[0])),
+    ("blade_vz_mps", |r| f64::from(r.blade_velocity_mps[2])),
+    ("blade_normal_x", |r| f64::from(r.blade_normal[0])),
+    ("blade_normal_z", |r| f64::from(r.blade_normal[2])),
+    ("ball_in_vx_mps", |r| r.ball_in_mps[0]),
+    ("ball_out_vx_mps", |r| r.ball_out_mps[0]),
+    ("ball_out_vz_mps", |r| r.ball_out_mps[2]),
+];
 
-/// One player's contacts as medians (the `--contacts` table row and JSON object).
+/// One player's contacts as medians (NaN for none): prints the `--contacts` table row and
+/// returns the JSON object.
 fn contact_summary(name: &str, contacts: &[ContactRecord]) -> serde_json::Value {
-    let of = |f: &dyn Fn(&ContactRecord) -> f64| median(contacts.iter().map(f).collect());
     let forward = contacts.iter().filter(|r| r.ball_out_mps[0] > 0.0).count();
-    let summary = json!({
+    let forward_rate = forward as f64 / contacts.len().max(1) as f64;
+    let mut summary = json!({
         "player": name,
         "contacts": contacts.len(),
-        "blade_vx_mps": of(&|r| f64::from(r.blade_velocity_mps[0])),
-        "blade_vz_mps": of(&|r| f64::from(r.blade_velocity_mps[2])),
-        "blade_normal_x": of(&|r| f64::from(r.blade_normal[0])),
-        "blade_normal_z": of(&|r| f64::from(r.blade_normal[2])),
-        "ball_in_vx_mps": of(&|r| r.ball_in_mps[0]),
-        "ball_out_vx_mps": of(&|r| r.ball_out_mps[0]),
-        "ball_out_vz_mps": of(&|r| r.ball_out_mps[2]),
-        "ball_out_forward_rate": forward as f64 / contacts.len().max(1) as f64,
+        "ball_out_forward_rate": forward_rate,
     });
-    println!(
-        "| {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} % |",
-        contacts.len(),
-        summary["blade_vx_mps"].as_f64().unwrap_or(f64::NAN),
-        summary["blade_vz_mps"].as_f64().unwrap_or(f64::NAN),
-        summary["blade_normal_x"].as_f64().unwrap_or(f64::NAN),
-        summary["blade_normal_z"].as_f64().unwrap_or(f64::NAN),
-        summary["ball_in_vx_mps"].as_f64().unwrap_or(f64::NAN),
-        summary["ball_out_vx_mps"].as_f64().unwrap_or(f64::NAN),
-        summary["ball_out_vz_mps"].as_f64().unwrap_or(f64::NAN),
-        100.0 * forward as f64 / contacts.len().max(1) as f64,
-    );
+    let mut row = format!("| {name} | {} |", contacts.len());
+    for (key, of) in CONTACT_MEDIANS {
+        let m = if contacts.is_empty() {
+            f64::NAN
+        } else {
+            arena::tools::bench::median(contacts.iter().map(of).collect())
+        };
+        summary[key] = json!(m);
+        row += &format!(" {m:.2} |");
+    }
+    println!("{row} {:.1} % |", 100.0 * forward_rate);
     summary
 }
 

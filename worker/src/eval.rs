@@ -185,9 +185,11 @@ impl Snapshot {
 /// The receiver's return during one rally, from physics events and the ball's true path.
 #[derive(Debug, Default)]
 struct Return {
+    /// Record the first contact's blade and ball (`--contacts`); off, no snapshot is taken.
+    trace: bool,
     receiver: Option<Side>,
     contact_step: Option<u64>,
-    /// The receiver's blade and the ball one physics step ago.
+    /// The receiver's blade and the ball one physics step ago (when tracing).
     previous: Option<Snapshot>,
     /// At the first contact: the step before it, and the ball after it once known.
     at_contact: Option<(Snapshot, Option<[f64; 3]>)>,
@@ -204,6 +206,7 @@ impl Return {
         match e.kind {
             EventKind::Serve { server, .. } => {
                 *self = Return {
+                    trace: self.trace,
                     receiver: Some(server.other()),
                     ..Return::default()
                 };
@@ -221,7 +224,10 @@ impl Return {
     }
 
     fn sample(&mut self, cfg: &ArenaConfig, t: &arena::obs::TruthSample, bounce: Option<Side>) {
-        let now = self.receiver.map(|r| Snapshot::of(t, r));
+        let now = self
+            .receiver
+            .filter(|_| self.trace)
+            .map(|r| Snapshot::of(t, r));
         let previous = std::mem::replace(&mut self.previous, now);
         let Some(c) = self.contact_step else {
             return;
@@ -292,7 +298,10 @@ pub fn run_arena_traced(
     };
     let mut players = [build(0)?, build(1)?];
     let mut c = Counts::default();
-    let mut ret = Return::default();
+    let mut ret = Return {
+        trace: contacts.is_some(),
+        ..Return::default()
+    };
     while c.serves + c.lets < u64::from(serves) {
         if arena.output().done || arena.time_s() > crate::MATCH_SIM_S_MAX {
             return Err(PlayError::TooLong(crate::MATCH_SIM_S_MAX));
