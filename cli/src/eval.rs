@@ -75,8 +75,11 @@ fn local_config(a: &EvalArgs) -> Result<arena::ArenaConfig> {
     Ok(condition_in(&conditions, &base, &a.condition)?)
 }
 
+/// One value of a contact record.
+type ContactValue = fn(&ContactRecord) -> f64;
+
 /// The medians `--contacts` reports: (JSON key, value of a contact).
-const CONTACT_MEDIANS: [(&str, fn(&ContactRecord) -> f64); 7] = [
+const CONTACT_MEDIANS: [(&str, ContactValue); 7] = [
     ("blade_vx_mps", |r| f64::from(r.blade_velocity_mps[0])),
     ("blade_vz_mps", |r| f64::from(r.blade_velocity_mps[2])),
     ("blade_normal_x", |r| f64::from(r.blade_normal[0])),
