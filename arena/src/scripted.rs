@@ -102,7 +102,7 @@ impl Controller for Tracker {
             obs.carriage[1] as f64,
             obs.carriage[2] as f64,
         ];
-        let normal = Vector3::new(1.0, 0.0, 0.25).normalize();
+        let normal = upright_normal();
         self.chain.solve(
             &mut self.q,
             base,
@@ -118,6 +118,45 @@ impl Controller for Tracker {
         }
         action
     }
+}
+
+/// The blade normal the tracker holds and the upright pose is solved for (own frame):
+/// toward the opponent, tilted up by atan(0.25) = 14 degrees (the planner's median normal at
+/// contact is (0.96, 0, 0.28), `league eval --contacts`, docs/results/learning.md).
+fn upright_normal() -> Vector3<f64> {
+    Vector3::new(1.0, 0.0, 0.25).normalize()
+}
+
+/// IK iterations for the upright pose (a one-off solve from the stance, so many; chosen: the
+/// normal's error stops falling well before this).
+const UPRIGHT_IK_ITERATIONS: usize = 200;
+
+/// A hitting pose for `robot` under `cfg`: the stance with the paddle arm turned by IK so the
+/// blade faces the opponent ([`upright_normal`]) at the stance's blade position, raised to at
+/// least 15 cm above the table top; the carriage at its anchor. Every other joint keeps its
+/// stance angle. A pure function of the robot and the table height.
+pub fn upright_pose(robot: &RobotModel, cfg: &ArenaConfig) -> Vec<f32> {
+    let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
+    let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower).collect();
+    let upper: Vec<f64> = robot.joints.iter().map(|j| j.upper).collect();
+    let mut q: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
+    let rest = chain.forward(&q, [0.0; 3]);
+    let target = Vector3::new(
+        rest.pos.x,
+        rest.pos.y,
+        rest.pos.z.max(cfg.table.height_m + 0.15),
+    );
+    chain.solve(
+        &mut q,
+        [0.0; 3],
+        target,
+        Some(upright_normal()),
+        1.0,
+        &lower,
+        &upper,
+        UPRIGHT_IK_ITERATIONS,
+    );
+    q.iter().map(|&x| x as f32).collect()
 }
 
 /// A controller by name: `idle` or `tracker`.

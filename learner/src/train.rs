@@ -17,8 +17,8 @@ use arena::scripted::Controller;
 use arena::{Action, Arena, ArenaConfig};
 use burn::prelude::*;
 use player::learned::{
-    ActionLimits, Checkpoint, PolicyFamily, PolicySpec, apply_residual, flat_obs, hierarchical_obs,
-    sha256_hex,
+    ActionLimits, Checkpoint, FlatPose, PolicyFamily, PolicySpec, apply_residual, flat_obs,
+    hierarchical_obs, sha256_hex,
 };
 use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
 use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
@@ -137,6 +137,9 @@ pub struct TrainConfig {
     pub arena: ArenaConfig,
     /// Rewards.
     pub rewards: RewardConfig,
+    /// The pose a flat policy's actions are offsets from (stance by default; ignored by the
+    /// hierarchical family).
+    pub flat_pose: FlatPose,
     /// Predictive touchpoint shaping: pay `rewards.future_touchpoint` on the blade's offset
     /// from the ball predictor's future ball position (a predictor is trained for it even when
     /// the policy does not observe it).
@@ -282,6 +285,7 @@ struct Slot {
     arena: Arena,
     /// The scripted strikers of the hierarchical family (None: flat).
     strikers: Option<[Striker; 2]>,
+    /// The flat families' zero action ([`PolicySpec::zero_pose`]).
     stance: Vec<f32>,
     base: [Action; 2],
     raw: [Vec<f32>; 2],
@@ -318,6 +322,7 @@ fn make_slots(
     n: usize,
     seed: u64,
 ) -> Result<Vec<Slot>, arena::ArenaError> {
+    let zero = spec.zero_pose(robot, arena);
     (0..n)
         .map(|i| {
             let seed = seed.wrapping_add(i as u64 * 7_919);
@@ -327,8 +332,8 @@ fn make_slots(
             let mut s = Slot {
                 arena: Arena::new(arena.clone(), seed)?,
                 strikers,
-                stance: robot.stance(),
-                base: [Action::hold(&robot.stance()), Action::hold(&robot.stance())],
+                base: [0, 1].map(|_| Action::hold(&zero)),
+                stance: zero.clone(),
                 raw: [Vec::new(), Vec::new()],
                 prev: [vec![0.0; spec.act_dim], vec![0.0; spec.act_dim]],
                 history: Default::default(),
@@ -571,7 +576,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         "the {} family trains with learner::strike, not per-step PPO",
         cfg.family
     );
-    let spec = PolicySpec::for_family(cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone());
+    let spec = PolicySpec::for_family(cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
+        .with_flat_pose(cfg.flat_pose);
     let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
     let mut arena_cfg = cfg.arena.clone();
     if let Some(c) = &cfg.curriculum

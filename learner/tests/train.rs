@@ -20,6 +20,7 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
         hidden: vec![8],
         arena: arena.clone(),
         rewards: RewardConfig::default(),
+        flat_pose: player::learned::FlatPose::Stance,
         predictive_shaping: false,
         init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
@@ -72,6 +73,7 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
             contact_tau_m: 5.0,
             ..RewardConfig::default()
         },
+        flat_pose: player::learned::FlatPose::Upright,
         predictive_shaping: true,
         init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
@@ -103,6 +105,11 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
         player::learned::PolicyFamily::FlatPredictive
     );
     assert!(ckpt.model.predictor().is_some());
+    assert_eq!(
+        ckpt.spec.flat_pose,
+        player::learned::FlatPose::Upright,
+        "the checkpoint keeps the pose its actions are offsets from"
+    );
     let c = worker::eval::evaluate(&arena, &spec, 2, 9).unwrap();
     assert_eq!(c.serves + c.lets, 2);
 }

@@ -24,7 +24,7 @@ use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
-pub use vocab::PolicyFamily;
+pub use vocab::{FlatPose, PolicyFamily};
 
 use crate::batched::BatchedNet;
 use crate::policy::{ActorCritic, ActorCriticConfig};
@@ -227,6 +227,10 @@ pub struct PolicySpec {
     pub joint_residual_rad: f32,
     /// Carriage residual per unit of action (m for x and y, rad for yaw).
     pub base_residual: f32,
+    /// The pose the flat families' actions are offsets from (their zero action); the stance
+    /// for the others and for checkpoints written before the field existed.
+    #[serde(default)]
+    pub flat_pose: FlatPose,
 }
 
 impl PolicySpec {
@@ -240,6 +244,7 @@ impl PolicySpec {
             hidden,
             joint_residual_rad: 0.1,
             base_residual: 0.1,
+            flat_pose: FlatPose::Stance,
         }
     }
 
@@ -254,6 +259,7 @@ impl PolicySpec {
             hidden,
             joint_residual_rad: 0.0,
             base_residual: 0.0,
+            flat_pose: FlatPose::Stance,
         }
     }
 
@@ -267,6 +273,7 @@ impl PolicySpec {
             hidden,
             joint_residual_rad: FLAT_JOINT_SCALE_RAD,
             base_residual: FLAT_BASE_SCALE,
+            flat_pose: FlatPose::Stance,
         }
     }
 
@@ -277,6 +284,26 @@ impl PolicySpec {
             family: PolicyFamily::FlatPredictive,
             obs_dim: Observation::flat_len(n_joints) + 3,
             ..Self::flat_reactive(robot, n_joints, hidden)
+        }
+    }
+
+    /// This spec with its flat actions offset from `pose` (the flat families; the others
+    /// keep the stance).
+    pub fn with_flat_pose(mut self, pose: FlatPose) -> Self {
+        if !self.uses_striker() {
+            self.flat_pose = pose;
+        }
+        self
+    }
+
+    /// The joint targets of this policy's zero action on `robot` in `arena`: the flat pose
+    /// for the flat families, the stance (the striker's fallback) for the others.
+    pub fn zero_pose(&self, robot: &RobotModel, arena: &ArenaConfig) -> Vec<f32> {
+        match self.flat_pose {
+            FlatPose::Upright if !self.uses_striker() => {
+                arena::scripted::upright_pose(robot, arena)
+            }
+            _ => robot.stance(),
         }
     }
 
@@ -624,6 +651,7 @@ pub struct PolicyPlayer {
     /// The strike-residual family: one decision per ball instead of a residual per step (the
     /// spec's family, read once rather than on every step).
     per_ball: bool,
+    /// The zero action's joint targets ([`PolicySpec::zero_pose`]).
     stance: Vec<f32>,
     ckpt: Checkpoint,
     device: Device,
@@ -692,7 +720,7 @@ impl PolicyPlayer {
                 .uses_striker()
                 .then(|| Striker::new(PlannerConfig::default(), robot, arena, seed)),
             per_ball: ckpt.spec.strike_family(),
-            stance: robot.stance(),
+            stance: ckpt.spec.zero_pose(robot, arena),
             device: ckpt.model.log_std().device(),
             ckpt,
             limits: ActionLimits::of(robot, arena),

@@ -9,6 +9,7 @@
 //! - [`EvaluationStatus`]: where an evaluation is (derived from its jobs).
 //! - [`PromotionStatus`]: where a promotion test is, and how it ended.
 //! - [`PolicyFamily`]: what a learned policy's network drives.
+//! - [`FlatPose`]: the pose a flat policy's actions are offsets from.
 //! - [`ShotPolicy`]: how a planner picks where its returns land.
 //!
 //! And the values built from them: [`Sha256`], a checkpoint's content hash, and
@@ -286,6 +287,19 @@ impl PolicyFamily {
     /// Whether the policy decides once per incoming ball rather than every control step.
     pub const fn per_ball(self) -> bool {
         matches!(self, Self::StrikeResidual)
+    }
+}
+
+closed_set! {
+    /// The joint pose a flat policy's actions are offsets from (its zero action).
+    #[derive(Default)]
+    FlatPose, "flat pose" {
+        /// The robot's default stance (TTRL's default pose; the blade faces up).
+        #[default]
+        Stance = "stance",
+        /// A hitting pose: the stance's arm turned by IK so the blade faces the opponent,
+        /// tilted up as the tracker and the planner hold it at contact.
+        Upright = "upright",
     }
 }
 

@@ -178,3 +178,42 @@ fn observed_velocities_are_the_observed_joints_and_carriage() {
     }
     assert!(moving > 20, "the arm moved: {moving} fast samples");
 }
+
+#[test]
+fn the_upright_pose_turns_the_blade_toward_the_opponent_within_the_joint_limits() {
+    for robot in ["g1", "k1"] {
+        let mut cfg = ArenaConfig::default();
+        cfg.robot.name = robot.into();
+        let arena = Arena::new(cfg.clone(), 0).unwrap();
+        let model = arena.robot();
+        let chain = arena::kinematics::PaddleChain::new(model, model.spec.carriage_height_m);
+        let as_f64 = |q: &[f32]| q.iter().map(|&x| x as f64).collect::<Vec<f64>>();
+        let stance = chain.forward(&as_f64(&model.stance()), [0.0; 3]);
+        let pose = arena::scripted::upright_pose(model, &cfg);
+        let upright = chain.forward(&as_f64(&pose), [0.0; 3]);
+        assert!(
+            stance.normal.x < 0.5,
+            "{robot}: the stance already faces the opponent"
+        );
+        // g1's 7-joint arm reaches the normal; k1's shorter chain only turns toward it.
+        let want = nalgebra::Vector3::new(1.0, 0.0, 0.25).normalize();
+        let min_dot = if robot == "g1" { 0.95 } else { 0.7 };
+        assert!(
+            upright.normal.dot(&want) > min_dot
+                && upright.normal.dot(&want) > stance.normal.dot(&want),
+            "{robot}: upright normal {:?}",
+            upright.normal
+        );
+        assert!(
+            upright.pos.z >= cfg.table.height_m + 0.1,
+            "{robot}: blade below the table"
+        );
+        for (j, &q) in model.joints.iter().zip(&pose) {
+            assert!(
+                (j.lower as f32..=j.upper as f32).contains(&q),
+                "{robot} {}: {q} outside its limits",
+                j.name
+            );
+        }
+    }
+}

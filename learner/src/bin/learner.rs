@@ -157,6 +157,10 @@ struct TrainArgs {
     /// widening from narrowed to original.
     #[arg(long, default_value = "hierarchical")]
     family: player::learned::PolicyFamily,
+    /// The pose a flat family's actions are offsets from: stance (the robot's default pose,
+    /// blade face up) or upright (the stance's arm turned so the blade faces the opponent).
+    #[arg(long, default_value = "stance")]
+    flat_pose: player::learned::FlatPose,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
     #[arg(long, default_value_t = 32)]
     arenas: usize,
@@ -239,6 +243,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         hidden,
         arena,
         rewards: rewards_of(a.rewards.as_deref())?,
+        flat_pose: a.flat_pose,
         predictive_shaping: a.shaping == "predictive",
         init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
@@ -247,8 +252,9 @@ fn train(a: &TrainArgs) -> Result<()> {
         save_every: a.save_every,
     };
     eprintln!(
-        "[train] {} policy, {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
+        "[train] {} policy (flat pose {}), {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
         cfg.family,
+        cfg.flat_pose,
         cfg.arenas,
         cfg.steps_per_env,
         2 * cfg.arenas * cfg.steps_per_env,
