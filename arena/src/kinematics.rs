@@ -34,6 +34,43 @@ pub struct PaddleChain {
     base_height_m: f64,
 }
 
+/// What an IK solve aims the blade at, and how long it tries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkGoal {
+    /// Blade centre (the carriage's frame: own frame, m).
+    pub target: Vector3<f64>,
+    /// Face normal to match and its weight against the position error (None: the position
+    /// alone).
+    pub normal: Option<(Vector3<f64>, f64)>,
+    /// Damped least-squares iterations at most.
+    pub iterations: usize,
+}
+
+impl IkGoal {
+    /// The blade centre at `target`, its normal free.
+    pub fn position(target: Vector3<f64>, iterations: usize) -> Self {
+        Self {
+            target,
+            normal: None,
+            iterations,
+        }
+    }
+
+    /// The blade centre at `target`, its face along `normal` with weight `normal_weight`.
+    pub fn facing(
+        target: Vector3<f64>,
+        normal: Vector3<f64>,
+        normal_weight: f64,
+        iterations: usize,
+    ) -> Self {
+        Self {
+            target,
+            normal: Some((normal, normal_weight)),
+            iterations,
+        }
+    }
+}
+
 /// The paddle's pose in the player's own frame.
 #[derive(Debug, Clone, Copy)]
 pub struct PaddlePose {
@@ -146,80 +183,51 @@ impl PaddleChain {
         }
     }
 
-    /// Damped least squares for the paddle centre (and, with `normal_weight` > 0, its normal):
+    /// Damped least squares for the paddle centre (and, with a normal in `goal`, its normal):
     /// updates `q` in place for the chain joints, respecting `lower`/`upper`, with the carriage
     /// fixed at `base`. Returns the final position error (m). Allocates its small matrices; called
     /// at the control rate, not per physics step.
-    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &self,
         q: &mut [f64],
         base: [f64; 3],
-        target: Vector3<f64>,
-        normal: Option<Vector3<f64>>,
-        normal_weight: f64,
+        goal: &IkGoal,
         lower: &[f64],
         upper: &[f64],
-        iterations: usize,
     ) -> f64 {
-        let mut b = base;
-        self.solve_inner(
-            q,
-            &mut b,
-            None,
-            target,
-            normal,
-            normal_weight,
-            lower,
-            upper,
-            iterations,
-        )
+        self.solve_inner(q, &mut { base }, None, goal, lower, upper)
     }
 
     /// [`PaddleChain::solve`] over the whole chain from the carriage: the carriage `(x, y, yaw)`
-    /// is solved too, within `[base_lo, base_hi]`.
-    #[allow(clippy::too_many_arguments)]
+    /// is solved too, within `base_range` (lowest, highest).
     pub fn solve_with_base(
         &self,
         q: &mut [f64],
         base: &mut [f64; 3],
-        base_lo: [f64; 3],
-        base_hi: [f64; 3],
-        target: Vector3<f64>,
-        normal: Option<Vector3<f64>>,
-        normal_weight: f64,
+        base_range: [[f64; 3]; 2],
+        goal: &IkGoal,
         lower: &[f64],
         upper: &[f64],
-        iterations: usize,
     ) -> f64 {
-        self.solve_inner(
-            q,
-            base,
-            Some((base_lo, base_hi)),
-            target,
-            normal,
-            normal_weight,
-            lower,
-            upper,
-            iterations,
-        )
+        self.solve_inner(q, base, Some(base_range), goal, lower, upper)
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn solve_inner(
         &self,
         q: &mut [f64],
         base: &mut [f64; 3],
-        base_limits: Option<([f64; 3], [f64; 3])>,
-        target: Vector3<f64>,
-        normal: Option<Vector3<f64>>,
-        normal_weight: f64,
+        base_range: Option<[[f64; 3]; 2]>,
+        goal: &IkGoal,
         lower: &[f64],
         upper: &[f64],
-        iterations: usize,
     ) -> f64 {
+        let IkGoal {
+            target,
+            normal,
+            iterations,
+        } = *goal;
         let n_joints = self.joints.len();
-        let n = n_joints + if base_limits.is_some() { 3 } else { 0 };
+        let n = n_joints + if base_range.is_some() { 3 } else { 0 };
         let rows = if normal.is_some() { 6 } else { 3 };
         let damping = 0.05;
         let mut err = f64::INFINITY;
@@ -229,9 +237,8 @@ impl PaddleChain {
             let mut e = DVector::zeros(rows);
             let dp = target - p.pos;
             e.fixed_rows_mut::<3>(0).copy_from(&dp);
-            if let Some(nt) = normal {
-                e.fixed_rows_mut::<3>(3)
-                    .copy_from(&((nt - p.normal) * normal_weight));
+            if let Some((nt, w)) = normal {
+                e.fixed_rows_mut::<3>(3).copy_from(&((nt - p.normal) * w));
             }
             err = dp.norm();
             if e.norm() < 1e-4 {
@@ -256,9 +263,8 @@ impl PaddleChain {
                     }
                 };
                 jac.fixed_view_mut::<3, 1>(0, c).copy_from(&dpos);
-                if rows == 6 {
-                    jac.fixed_view_mut::<3, 1>(3, c)
-                        .copy_from(&(dn * normal_weight));
+                if let Some((_, w)) = normal {
+                    jac.fixed_view_mut::<3, 1>(3, c).copy_from(&(dn * w));
                 }
             }
             let mut jt = jac.transpose();
@@ -271,7 +277,7 @@ impl PaddleChain {
             for (c, &j) in self.joints.iter().enumerate() {
                 q[j] = (q[j] + dq[c].clamp(-0.3, 0.3)).clamp(lower[j], upper[j]);
             }
-            if let Some((lo, hi)) = base_limits {
+            if let Some([lo, hi]) = base_range {
                 for k in 0..3 {
                     base[k] = (base[k] + dq[n_joints + k].clamp(-0.2, 0.2)).clamp(lo[k], hi[k]);
                 }
@@ -312,7 +318,7 @@ mod tests {
         let mut q0: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
         let (lo, hi): (Vec<f64>, Vec<f64>) =
             robot.joints.iter().map(|j| (j.lower, j.upper)).unzip();
-        let err = chain.solve(&mut q0, base, target, None, 0.0, &lo, &hi, 30);
+        let err = chain.solve(&mut q0, base, &IkGoal::position(target, 30), &lo, &hi);
         assert!(err < 1e-3, "IK error {err}");
     }
 
@@ -331,7 +337,7 @@ mod tests {
             let mut chain = PaddleChain::new(&robot, robot.spec.carriage_height_m);
             chain.set_joint_weight(&robot.waist, weight);
             let mut q = stance.clone();
-            let err = chain.solve(&mut q, base, target, None, 0.0, &lo, &hi, 40);
+            let err = chain.solve(&mut q, base, &IkGoal::position(target, 40), &lo, &hi);
             let moved: f64 = robot.waist.iter().map(|&j| (q[j] - stance[j]).abs()).sum();
             (err, moved)
         };

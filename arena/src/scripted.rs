@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
-use crate::kinematics::PaddleChain;
+use crate::kinematics::{IkGoal, PaddleChain};
 use crate::mocap::MocapSample;
 use crate::obs::{Action, Observation};
 use crate::robot::RobotModel;
@@ -103,16 +103,9 @@ impl Controller for Tracker {
             obs.carriage[2] as f64,
         ];
         let normal = upright_normal();
-        self.chain.solve(
-            &mut self.q,
-            base,
-            target,
-            Some(normal),
-            0.3,
-            &self.lower,
-            &self.upper,
-            6,
-        );
+        let goal = IkGoal::facing(target, normal, 0.3, 6);
+        self.chain
+            .solve(&mut self.q, base, &goal, &self.lower, &self.upper);
         for &j in &self.chain.joints {
             action.joint_targets[j] = self.q[j] as f32;
         }
@@ -146,16 +139,8 @@ pub fn upright_pose(robot: &RobotModel, cfg: &ArenaConfig) -> Vec<f32> {
         rest.pos.y,
         rest.pos.z.max(cfg.table.height_m + 0.15),
     );
-    chain.solve(
-        &mut q,
-        [0.0; 3],
-        target,
-        Some(upright_normal()),
-        1.0,
-        &lower,
-        &upper,
-        UPRIGHT_IK_ITERATIONS,
-    );
+    let goal = IkGoal::facing(target, upright_normal(), 1.0, UPRIGHT_IK_ITERATIONS);
+    chain.solve(&mut q, [0.0; 3], &goal, &lower, &upper);
     q.iter().map(|&x| x as f32).collect()
 }
 

@@ -32,6 +32,15 @@ impl Target {
     pub async fn connect(&self) -> Result<Client> {
         connect_with(&self.coordinator, &self.tls).await
     }
+
+    /// Prints a command's one-line result: `json` under `--json`, `text` otherwise.
+    pub fn say(&self, json: serde_json::Value, text: impl std::fmt::Display) {
+        if self.json {
+            println!("{json}");
+        } else {
+            println!("{text}");
+        }
+    }
 }
 
 /// A LeagueService client, with the TLS files the environment names.
@@ -352,52 +361,34 @@ pub async fn add_player(
         }
         _ => (parse_kind(kind)?, vec![]),
     };
+    let request = v1::AddPlayerRequest {
+        name: name.into(),
+        role: role.to_string(),
+        kind: Some(kind),
+        checkpoint,
+    };
     let mut c = t.connect().await?;
-    let p = c
-        .add_player(admin(
-            v1::AddPlayerRequest {
-                name: name.into(),
-                role: role.to_string(),
-                kind: Some(kind),
-                checkpoint,
-            },
-            token,
-        )?)
-        .await
-        .map_err(status_err)?
-        .into_inner();
-    if t.json {
-        println!(
-            "{}",
-            json!({"player_id": p.player_id, "name": p.name, "role": p.role})
-        );
-    } else {
-        println!("added {} ({}) as {}", p.name, p.player_id, p.role);
-    }
+    let p = c.add_player(admin(request, token)?).await;
+    let p = p.map_err(status_err)?.into_inner();
+    t.say(
+        json!({"player_id": p.player_id, "name": p.name, "role": p.role}),
+        format_args!("added {} ({}) as {}", p.name, p.player_id, p.role),
+    );
     Ok(())
 }
 
 /// `league retire`.
 pub async fn retire(t: &Target, token: &str, player_id: &str) -> Result<()> {
+    let request = v1::RetirePlayerRequest {
+        player_id: player_id.into(),
+    };
     let mut c = t.connect().await?;
-    let p = c
-        .retire_player(admin(
-            v1::RetirePlayerRequest {
-                player_id: player_id.into(),
-            },
-            token,
-        )?)
-        .await
-        .map_err(status_err)?
-        .into_inner();
-    if t.json {
-        println!(
-            "{}",
-            json!({"player_id": p.player_id, "retired": p.retired})
-        );
-    } else {
-        println!("retired {} ({})", p.name, p.player_id);
-    }
+    let p = c.retire_player(admin(request, token)?).await;
+    let p = p.map_err(status_err)?.into_inner();
+    t.say(
+        json!({"player_id": p.player_id, "retired": p.retired}),
+        format_args!("retired {} ({})", p.name, p.player_id),
+    );
     Ok(())
 }
 

@@ -145,13 +145,13 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs, stored_score: [u32; 2]) -> 
         Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)?)
     };
     if let Some(out) = &a.rrd {
-        write_rrd(&cfg, spec, build(0)?, build(1)?, a, stored_score, out)?;
+        write_rrd(&cfg, spec, [build(0)?, build(1)?], a, stored_score, out)?;
     }
     if a.export.is_none() && a.render.is_none() {
         return Ok(());
     }
     let rally = a.rally.unwrap_or(0);
-    let rec = arena::tools::export::record_with(&cfg, spec.seed, build(0)?, build(1)?, rally)?;
+    let rec = arena::tools::export::record_with(&cfg, spec.seed, [build(0)?, build(1)?], rally)?;
     if let Some(out) = &a.export {
         let rows = arena::tools::export::write(&rec, out)?;
         println!("wrote {rows} rows of rally {rally} to {}", out.display());
@@ -166,22 +166,19 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs, stored_score: [u32; 2]) -> 
     Ok(())
 }
 
-type Controller = Box<dyn arena::scripted::Controller>;
-
 /// `league replay --rrd`; refused, with the command that builds it, in a build without the
 /// `rrd` feature.
 fn write_rrd(
     cfg: &arena::ArenaConfig,
     spec: &v1::MatchSpec,
-    pa: Controller,
-    pb: Controller,
+    players: arena::tools::export::Players,
     a: &ReplayArgs,
     stored_score: [u32; 2],
     out: &Path,
 ) -> Result<()> {
     #[cfg(not(feature = "rrd"))]
     {
-        let _ = (cfg, spec, pa, pb, a, stored_score, out);
+        let _ = (cfg, spec, players, a, stored_score, out);
         bail!(
             "this league was built without Rerun support: build it with \
              `cargo build --release -p league-cli --features rrd`"
@@ -192,7 +189,7 @@ fn write_rrd(
         use arena::tools::export::Span;
         let span = a.rally.map_or(Span::Match, Span::Rally);
         let title = format!("match {} (seed {})", a.match_id, spec.seed);
-        let s = arena::tools::rrd::export_with(cfg, spec.seed, pa, pb, span, &title, out)?;
+        let s = arena::tools::rrd::export_with(cfg, spec.seed, players, span, &title, out)?;
         println!(
             "wrote {} steps ({} body frames, {} events, points {:?}) to {}; open it with `rerun {}`",
             s.steps,

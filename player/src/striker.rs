@@ -7,7 +7,7 @@
 //! strike time, blended with a reference swing (joint offsets that vanish at contact).
 
 use arena::config::ArenaConfig;
-use arena::kinematics::PaddleChain;
+use arena::kinematics::{IkGoal, PaddleChain};
 use arena::mocap::MocapSample;
 use arena::obs::{Action, Observation};
 use arena::robot::RobotModel;
@@ -621,17 +621,22 @@ impl Striker {
         ];
         if self.cfg.whole_chain_ik {
             let yaw = self.cfg.carriage_yaw_rad_max.max(0.0);
+            let goal = IkGoal::facing(
+                p_hit,
+                strike.normal,
+                self.normal_weight,
+                self.cfg.ik_iterations,
+            );
             self.chain.solve_with_base(
                 &mut self.q_strike,
                 &mut base,
-                [self.carriage_x[0], y_lo, -yaw],
-                [self.carriage_x[1], y_hi, yaw],
-                p_hit,
-                Some(strike.normal),
-                self.normal_weight,
+                [
+                    [self.carriage_x[0], y_lo, -yaw],
+                    [self.carriage_x[1], y_hi, yaw],
+                ],
+                &goal,
                 &self.lower,
                 &self.upper,
-                self.cfg.ik_iterations,
             );
         }
         if let Some(p) = self.plan.as_mut() {
@@ -667,16 +672,8 @@ impl Striker {
         let (chain, lower, upper) = (&self.chain, &self.lower, &self.upper);
         let (weight, iterations) = (self.normal_weight, self.cfg.ik_iterations);
         let solve = |q: &mut [f64], target: Vector3<f64>| {
-            chain.solve(
-                q,
-                base_now,
-                target,
-                Some(normal),
-                weight,
-                lower,
-                upper,
-                iterations,
-            );
+            let goal = IkGoal::facing(target, normal, weight, iterations);
+            chain.solve(q, base_now, &goal, lower, upper);
         };
         solve(&mut self.q, path(lead_tau));
         self.base_now = Some(base_now);

@@ -337,18 +337,17 @@ impl Store {
         offset: u64,
         limit: u32,
     ) -> Result<Vec<EvaluationRow>, StoreError> {
-        let rows = sqlx::query(&format!(
+        let sql = format!(
             "{EVALUATION_COLUMNS} WHERE (?1 IS NULL OR e.player_id = ?1) \
              AND (?2 IS NULL OR e.version = ?2) ORDER BY e.created_ms DESC, e.evaluation_id \
              LIMIT ?3 OFFSET ?4"
-        ))
-        .bind(player_id)
-        .bind(version.map(i64::from))
-        .bind(i64::from(limit))
-        .bind(sql_offset(offset))
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(evaluation_row).collect()
+        );
+        let query = sqlx::query(&sql)
+            .bind(player_id)
+            .bind(version.map(i64::from))
+            .bind(i64::from(limit))
+            .bind(sql_offset(offset));
+        self.fetch_rows(query, evaluation_row).await
     }
 
     /// Promotion tests, newest first, optionally of one player and in one status.
@@ -368,18 +367,17 @@ impl Store {
         offset: u64,
         limit: u32,
     ) -> Result<Vec<PromotionRow>, StoreError> {
-        let rows = sqlx::query(&format!(
+        let sql = format!(
             "{PROMOTION_COLUMNS} WHERE (?1 IS NULL OR player_id = ?1) \
              AND (?2 IS NULL OR status = ?2) ORDER BY created_ms DESC, promotion_id \
              LIMIT ?3 OFFSET ?4"
-        ))
-        .bind(player_id)
-        .bind(status)
-        .bind(i64::from(limit))
-        .bind(sql_offset(offset))
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(promotion_row).collect()
+        );
+        let query = sqlx::query(&sql)
+            .bind(player_id)
+            .bind(status)
+            .bind(i64::from(limit))
+            .bind(sql_offset(offset));
+        self.fetch_rows(query, promotion_row).await
     }
 
     /// A test's finished games, by pair, and how many of its games are queued or leased.

@@ -30,6 +30,9 @@ pub use reports::{BatchCommitted, BatchObserver};
 
 use reports::{Report, ReportQueue};
 
+/// A SQLite statement with its bound arguments.
+type SqliteQuery<'q> = sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments<'q>>;
+
 /// How long a writer waits for the database lock before failing (SQLite busy timeout).
 pub const BUSY_TIMEOUT_MS: u64 = 5_000;
 /// Reader connections in the pool (writes use one more, their own).
@@ -681,6 +684,16 @@ impl Store {
         Ok(())
     }
 
+    /// Runs a read on the pool and decodes every row it returns with `decode`.
+    async fn fetch_rows<'q, T>(
+        &self,
+        query: SqliteQuery<'q>,
+        decode: fn(&sqlx::sqlite::SqliteRow) -> Result<T, StoreError>,
+    ) -> Result<Vec<T>, StoreError> {
+        let rows = query.fetch_all(&self.pool).await?;
+        rows.iter().map(decode).collect()
+    }
+
     async fn write_tx(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, sqlx::Error> {
         self.writer.begin_with("BEGIN IMMEDIATE").await
     }
@@ -726,10 +739,9 @@ impl Store {
 
     /// Every player, by creation time.
     pub async fn list_players(&self) -> Result<Vec<PlayerRow>, StoreError> {
-        let rows = sqlx::query(&format!("{PLAYER_COLUMNS} ORDER BY created_ms, player_id"))
-            .fetch_all(&self.pool)
-            .await?;
-        rows.iter().map(player_row).collect()
+        let sql = format!("{PLAYER_COLUMNS} ORDER BY created_ms, player_id");
+        let query = sqlx::query(&sql);
+        self.fetch_rows(query, player_row).await
     }
 
     /// Up to `limit` players from `offset`, in [`Store::list_players`]' order (retired ones only
@@ -740,28 +752,25 @@ impl Store {
         offset: u64,
         limit: u32,
     ) -> Result<Vec<PlayerRow>, StoreError> {
-        let rows = sqlx::query(&format!(
+        let sql = format!(
             "{PLAYER_COLUMNS} WHERE ?1 OR retired = 0 ORDER BY created_ms, player_id \
              LIMIT ?2 OFFSET ?3"
-        ))
-        .bind(include_retired)
-        .bind(i64::from(limit))
-        .bind(sql_offset(offset))
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(player_row).collect()
+        );
+        let query = sqlx::query(&sql)
+            .bind(include_retired)
+            .bind(i64::from(limit))
+            .bind(sql_offset(offset));
+        self.fetch_rows(query, player_row).await
     }
 
     /// Every version of the players `ids`, by player and version.
     pub async fn versions_of(&self, ids: &[&PlayerId]) -> Result<Vec<VersionRow>, StoreError> {
-        let rows = sqlx::query(
+        let query = sqlx::query(
             "SELECT player_id, version, checkpoint, created_ms FROM versions \
              WHERE player_id IN (SELECT value FROM json_each(?1)) ORDER BY player_id, version",
         )
-        .bind(serde_json::json!(ids).to_string())
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(version_row).collect()
+        .bind(serde_json::json!(ids).to_string());
+        self.fetch_rows(query, version_row).await
     }
 
     /// Retires a player: no new matches, history kept.
@@ -877,13 +886,9 @@ impl Store {
 
     /// The players with these ids (unknown ids are skipped).
     pub async fn players_by_id(&self, ids: &[&PlayerId]) -> Result<Vec<PlayerRow>, StoreError> {
-        let rows = sqlx::query(&format!(
-            "{PLAYER_COLUMNS} WHERE player_id IN (SELECT value FROM json_each(?1))"
-        ))
-        .bind(serde_json::json!(ids).to_string())
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(player_row).collect()
+        let sql = format!("{PLAYER_COLUMNS} WHERE player_id IN (SELECT value FROM json_each(?1))");
+        let query = sqlx::query(&sql).bind(serde_json::json!(ids).to_string());
+        self.fetch_rows(query, player_row).await
     }
 
     /// Registers (or refreshes) a worker.
@@ -1358,13 +1363,11 @@ impl Store {
 
     /// Every version of every player, by player then version.
     pub async fn list_versions(&self) -> Result<Vec<VersionRow>, StoreError> {
-        let rows = sqlx::query(
+        let query = sqlx::query(
             "SELECT player_id, version, checkpoint, created_ms FROM versions \
              ORDER BY player_id, version",
-        )
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(version_row).collect()
+        );
+        self.fetch_rows(query, version_row).await
     }
 
     /// Makes a stored checkpoint the player's next version (numbered after its newest); the
@@ -1455,13 +1458,11 @@ impl Store {
              AND (?2 IS NULL OR rowid < ?2) AND evaluation_id IS NULL \
              ORDER BY rowid DESC LIMIT ?3"
         );
-        let rows = sqlx::query(&sql)
+        let query = sqlx::query(&sql)
             .bind(player_id)
             .bind(before)
-            .bind(limit as i64)
-            .fetch_all(&self.pool)
-            .await?;
-        rows.iter().map(match_row).collect()
+            .bind(limit as i64);
+        self.fetch_rows(query, match_row).await
     }
 
     /// Marks workers not seen since `seen_before_ms` gone; returns how many changed.

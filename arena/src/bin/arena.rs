@@ -25,15 +25,8 @@ struct Cli {
 enum Cmd {
     /// Play a local match between two scripted players and print the event log and score.
     Play {
-        /// Player on side A: idle or tracker.
-        #[arg(long, default_value = "tracker")]
-        a: String,
-        /// Player on side B: idle or tracker.
-        #[arg(long, default_value = "tracker")]
-        b: String,
-        /// Seed (serves, noise, delay).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        m: MatchArgs,
         /// Stop after this much simulated time (s).
         #[arg(long, default_value_t = 600.0)]
         max_sim_s: f64,
@@ -49,15 +42,8 @@ enum Cmd {
         /// (`pip install rerun-sdk`). Needs a build with `--features rrd`.
         #[arg(long)]
         rrd: Option<PathBuf>,
-        /// Player on side A.
-        #[arg(long, default_value = "tracker")]
-        a: String,
-        /// Player on side B.
-        #[arg(long, default_value = "tracker")]
-        b: String,
-        /// Seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        m: MatchArgs,
         /// Which rally (0 = the first). Default: the first for --out, the whole match for
         /// --rrd.
         #[arg(long)]
@@ -68,15 +54,8 @@ enum Cmd {
         /// Output: a .gif file, or a folder for PNG frames.
         #[arg(long)]
         out: PathBuf,
-        /// Player on side A.
-        #[arg(long, default_value = "tracker")]
-        a: String,
-        /// Player on side B.
-        #[arg(long, default_value = "tracker")]
-        b: String,
-        /// Seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        m: MatchArgs,
         /// Which rally.
         #[arg(long, default_value_t = 0)]
         rally: u32,
@@ -101,6 +80,20 @@ enum Cmd {
     },
 }
 
+/// The two players and the seed of a local match.
+#[derive(clap::Args, Debug)]
+struct MatchArgs {
+    /// Player on side A: idle or tracker.
+    #[arg(long, default_value = "tracker")]
+    a: String,
+    /// Player on side B: idle or tracker.
+    #[arg(long, default_value = "tracker")]
+    b: String,
+    /// Seed (serves, noise, delay).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
 fn load_config(cli: &Cli) -> Result<ArenaConfig> {
     let mut cfg = match &cli.config {
         Some(p) => {
@@ -121,12 +114,8 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     let cfg = load_config(&cli)?;
     match &cli.cmd {
-        Cmd::Play {
-            a,
-            b,
-            seed,
-            max_sim_s,
-        } => {
+        Cmd::Play { m, max_sim_s } => {
+            let MatchArgs { a, b, seed } = m;
             println!(
                 "{} config {} robot {}: {a} (A) vs {b} (B), seed {seed}",
                 arena::ARENA_VERSION,
@@ -155,14 +144,8 @@ fn main() -> Result<()> {
                 }
             );
         }
-        Cmd::Export {
-            out,
-            rrd,
-            a,
-            b,
-            seed,
-            rally,
-        } => {
+        Cmd::Export { out, rrd, m, rally } => {
+            let MatchArgs { a, b, seed } = m;
             if let Some(out) = out {
                 let n = tools::export::export(&cfg, *seed, a, b, rally.unwrap_or(0), out)?;
                 println!("wrote {n} rows to {}", out.display());
@@ -171,14 +154,8 @@ fn main() -> Result<()> {
                 write_rrd(&cfg, *seed, a, b, *rally, rrd)?;
             }
         }
-        Cmd::Render {
-            out,
-            a,
-            b,
-            seed,
-            rally,
-            fps,
-        } => {
+        Cmd::Render { out, m, rally, fps } => {
+            let MatchArgs { a, b, seed } = m;
             let n = tools::render::render(&cfg, *seed, a, b, *rally, *fps, out)?;
             println!("wrote {n} frames to {}", out.display());
         }

@@ -54,9 +54,11 @@ pub fn record(
     b: &str,
     rally: u32,
 ) -> Result<Recording, ArenaError> {
-    let [pa, pb] = scripted_pair(cfg, seed, a, b)?;
-    record_with(cfg, seed, pa, pb, rally)
+    record_with(cfg, seed, scripted_pair(cfg, seed, a, b)?, rally)
 }
+
+/// The controllers of sides A and B.
+pub type Players = [Box<dyn scripted::Controller>; 2];
 
 /// The scripted players named `a` and `b` (`idle`, `tracker`) for the robot of `cfg`.
 pub fn scripted_pair(
@@ -64,7 +66,7 @@ pub fn scripted_pair(
     seed: u64,
     a: &str,
     b: &str,
-) -> Result<[Box<dyn scripted::Controller>; 2], ArenaError> {
+) -> Result<Players, ArenaError> {
     let robot = Arena::new(cfg.clone(), seed)?.robot().clone();
     let by_name = |n: &str| scripted::by_name(n, &robot, cfg);
     Ok([by_name(a)?, by_name(b)?])
@@ -74,13 +76,12 @@ pub fn scripted_pair(
 pub fn record_with(
     cfg: &ArenaConfig,
     seed: u64,
-    pa: Box<dyn scripted::Controller>,
-    pb: Box<dyn scripted::Controller>,
+    players: Players,
     rally: u32,
 ) -> Result<Recording, ArenaError> {
     let mut rows = Vec::new();
     let mut tree = None;
-    play_span(cfg, seed, pa, pb, Span::Rally(rally), |arena, row| {
+    play_span(cfg, seed, players, Span::Rally(rally), |arena, row| {
         tree.get_or_insert_with(|| arena.link_tree());
         rows.push(row);
         Ok(())
@@ -108,8 +109,7 @@ pub enum Span {
 pub fn play_span(
     cfg: &ArenaConfig,
     seed: u64,
-    mut pa: Box<dyn scripted::Controller>,
-    mut pb: Box<dyn scripted::Controller>,
+    mut players: Players,
     span: Span,
     mut each: impl FnMut(&Arena, Row) -> Result<(), ArenaError>,
 ) -> Result<usize, ArenaError> {
@@ -118,10 +118,7 @@ pub fn play_span(
     let mut recording = span == Span::Match;
     while arena.time_s() < SEARCH_SIM_S_MAX && !arena.output().done {
         let o = arena.output();
-        let actions = [
-            pa.act(&o.obs[0], &o.mocap[0]),
-            pb.act(&o.obs[1], &o.mocap[1]),
-        ];
+        let actions = [0, 1].map(|k| players[k].act(&o.obs[k], &o.mocap[k]));
         let out = arena.step(&actions)?;
         if let (false, Span::Rally(rally)) = (recording, span) {
             recording = out.events.iter().any(|e| {

@@ -15,7 +15,7 @@ use crate::arena::{Arena, LinkShape, ShapeKind};
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
 use crate::scripted;
-use crate::tools::export::{Row, Span, play_span, scripted_pair};
+use crate::tools::export::{Players, Row, Span, play_span, scripted_pair};
 use crate::world::Side;
 
 /// Rerun application id of the recordings this module writes.
@@ -57,9 +57,15 @@ pub fn export(
     span: Span,
     out: &Path,
 ) -> Result<RrdSummary, ArenaError> {
-    let [pa, pb] = scripted_pair(cfg, seed, a, b)?;
     let title = format!("{a} vs {b}, seed {seed}");
-    export_with(cfg, seed, pa, pb, span, &title, out)
+    export_with(
+        cfg,
+        seed,
+        scripted_pair(cfg, seed, a, b)?,
+        span,
+        &title,
+        out,
+    )
 }
 
 /// Plays two given controllers and writes `span` of the match to `out` as a Rerun recording
@@ -67,8 +73,7 @@ pub fn export(
 pub fn export_with(
     cfg: &ArenaConfig,
     seed: u64,
-    pa: Box<dyn scripted::Controller>,
-    pb: Box<dyn scripted::Controller>,
+    players: Players,
     span: Span,
     title: &str,
     out: &Path,
@@ -81,7 +86,7 @@ pub fn export_with(
         .map_err(|e| rerun_err(&e))?;
     let mut writer = Writer::new(rec, cfg);
     writer.scene(cfg).map_err(|e| rerun_err(&e))?;
-    play_span(cfg, seed, pa, pb, span, |arena, row| {
+    play_span(cfg, seed, players, span, |arena, row| {
         writer.row(arena, &row).map_err(|e| rerun_err(&e))
     })?;
     writer.rec.flush_blocking().map_err(|e| rerun_err(&e))?;

@@ -2,7 +2,7 @@
 //! the referee must turn rapier's contacts into the right events and points.
 
 use arena::config::ArenaConfig;
-use arena::kinematics::PaddleChain;
+use arena::kinematics::{IkGoal, PaddleChain};
 use arena::referee::{LetReason, PointReason};
 use arena::{Action, Arena, EventKind, Side};
 use nalgebra::Vector3;
@@ -51,16 +51,8 @@ fn in_play() -> (Arena, [Action; 2]) {
     let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower).collect();
     let upper: Vec<f64> = robot.joints.iter().map(|j| j.upper).collect();
     let normal = Vector3::new(1.0, 0.0, 0.5).normalize();
-    chain.solve(
-        &mut q,
-        [0.0; 3],
-        start.pos,
-        Some(normal),
-        1.0,
-        &lower,
-        &upper,
-        60,
-    );
+    let goal = IkGoal::facing(start.pos, normal, 1.0, 60);
+    chain.solve(&mut q, [0.0; 3], &goal, &lower, &upper);
     let mut a = hold(&arena);
     a[1].joint_targets = q.iter().map(|&x| x as f32).collect();
     while !arena.referee().in_play() {

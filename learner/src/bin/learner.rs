@@ -178,8 +178,8 @@ struct TrainArgs {
     hidden: String,
     /// Touchpoint shaping: plain (the blade's offset from the ball now) or predictive (also
     /// from the ball predictor's future ball position; a predictor is trained for it).
-    #[arg(long, default_value = "plain", value_parser = ["plain", "predictive"])]
-    shaping: String,
+    #[arg(long, value_enum, default_value_t = Shaping::Plain)]
+    shaping: Shaping,
     /// Initial log standard deviation of the policy's Gaussian (rsl_rl's init_noise_std 1.0
     /// is 0).
     #[arg(long, default_value_t = player::learned::INIT_LOG_STD, allow_negative_numbers = true)]
@@ -202,6 +202,15 @@ struct TrainArgs {
     /// families).
     #[arg(long)]
     rewards: Option<std::path::PathBuf>,
+}
+
+/// Where the touchpoint shaping measures the blade's offset from.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Shaping {
+    /// The ball now.
+    Plain,
+    /// The ball now and the ball predictor's future ball position.
+    Predictive,
 }
 
 /// The reward config of `--rewards`, over the defaults.
@@ -244,7 +253,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         arena,
         rewards: rewards_of(a.rewards.as_deref())?,
         flat_pose: a.flat_pose,
-        predictive_shaping: a.shaping == "predictive",
+        predictive_shaping: a.shaping == Shaping::Predictive,
         init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
         seed: a.seed,

@@ -166,13 +166,9 @@ fn main() -> Result<()> {
             );
             let arena = arena::Arena::new(cfg.clone(), found.seed)?;
             let [a, b] = rally::match_strikers(&cfg, &planner, arena.robot());
-            let rec = arena::tools::export::record_with(
-                &cfg,
-                found.seed,
-                Box::new(a),
-                Box::new(b),
-                found.serve_index,
-            )?;
+            let players: arena::tools::export::Players = [Box::new(a), Box::new(b)];
+            let rec =
+                arena::tools::export::record_with(&cfg, found.seed, players, found.serve_index)?;
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
             }
