@@ -14,7 +14,6 @@ use rerun::{
 use crate::arena::{Arena, LinkShape, ShapeKind};
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
-use crate::scripted;
 use crate::tools::export::{Players, Row, Span, play_span, scripted_pair};
 use crate::world::Side;
 
