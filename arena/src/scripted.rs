@@ -125,9 +125,9 @@ fn upright_normal() -> Vector3<f64> {
 const UPRIGHT_IK_ITERATIONS: usize = 200;
 
 /// A hitting pose for `robot` under `cfg`: the stance with the paddle arm turned by IK so the
-/// blade faces the opponent (normal (1, 0, 0.25), as the tracker holds it) at the stance's blade position, raised to at
-/// least 15 cm above the table top; the carriage at its anchor. Every other joint keeps its
-/// stance angle. A pure function of the robot and the table height.
+/// blade faces the opponent (normal (1, 0, 0.25), as the tracker holds it) at the stance's
+/// blade position, raised to at least 15 cm above the table top; the carriage at its anchor.
+/// Every other joint keeps its stance angle. A pure function of the robot and the table height.
 pub fn upright_pose(robot: &RobotModel, cfg: &ArenaConfig) -> Vec<f32> {
     let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
     let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower).collect();
