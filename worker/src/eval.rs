@@ -337,38 +337,8 @@ pub fn run_arena_traced(
                 c.lets += 1;
                 continue;
             }
-            c.serves += 1;
-            let serve = c.serves - 1;
-            c.contact += u64::from(r.receiver_contact);
-            c.hit_12 += u64::from(r.receiver_min_dist_m <= 0.12);
-            c.hit_05 += u64::from(r.receiver_min_dist_m <= 0.05);
-            c.valid += u64::from(r.receiver_valid_return);
-            c.net_cleared += u64::from(ret.net_cleared);
-            if let Some((side, at)) = ret.landing
-                && side == r.server
-            {
-                c.landed += 1;
-                // The target: the centre of the server's half (A's half is x < 0).
-                let x = -f64::from(r.server.sign()) * cfg.table.half_length_m() / 2.0;
-                c.landing_error_sum_m += ((at[0] - x).powi(2) + at[1].powi(2)).sqrt();
-            }
-            let mut outcome = if r.receiver_valid_return {
-                "valid"
-            } else {
-                "other"
-            };
-            if let RallyResult::Point { winner, reason } = r.result
-                && winner == r.server
-                && !r.receiver_valid_return
-            {
-                let name = match (reason, ret.out_wide) {
-                    (PointReason::Out, Some(true)) => "wide",
-                    (PointReason::Out, _) => "long",
-                    (r, _) => failure_name(r),
-                };
-                *c.failures.entry(name.into()).or_default() += 1;
-                outcome = name;
-            }
+            let serve = c.serves;
+            let outcome = c.count_serve(cfg, r, &ret);
             if let (Some(list), Some((before, Some(out)))) =
                 (contacts.as_deref_mut(), ret.at_contact)
             {
@@ -385,6 +355,48 @@ pub fn run_arena_traced(
         }
     }
     Ok(c)
+}
+
+impl Counts {
+    /// Counts one served rally `r` (not a let) whose receiver's return is `ret`; returns its
+    /// outcome: "valid", the failure's name, or "other" (a point the receiver won otherwise).
+    fn count_serve(
+        &mut self,
+        cfg: &ArenaConfig,
+        r: &arena::RallyOutcome,
+        ret: &Return,
+    ) -> &'static str {
+        self.serves += 1;
+        self.contact += u64::from(r.receiver_contact);
+        self.hit_12 += u64::from(r.receiver_min_dist_m <= 0.12);
+        self.hit_05 += u64::from(r.receiver_min_dist_m <= 0.05);
+        self.valid += u64::from(r.receiver_valid_return);
+        self.net_cleared += u64::from(ret.net_cleared);
+        if let Some((side, at)) = ret.landing
+            && side == r.server
+        {
+            self.landed += 1;
+            // The target: the centre of the server's half (A's half is x < 0).
+            let x = -f64::from(r.server.sign()) * cfg.table.half_length_m() / 2.0;
+            self.landing_error_sum_m += ((at[0] - x).powi(2) + at[1].powi(2)).sqrt();
+        }
+        if r.receiver_valid_return {
+            return "valid";
+        }
+        let RallyResult::Point { winner, reason } = r.result else {
+            return "other";
+        };
+        if winner != r.server {
+            return "other";
+        }
+        let name = match (reason, ret.out_wide) {
+            (PointReason::Out, Some(true)) => "wide",
+            (PointReason::Out, _) => "long",
+            (r, _) => failure_name(r),
+        };
+        *self.failures.entry(name.into()).or_default() += 1;
+        name
+    }
 }
 
 fn failure_name(r: PointReason) -> &'static str {
