@@ -995,6 +995,32 @@ mod tests {
     }
 
     #[test]
+    fn a_spec_without_a_flat_pose_reads_as_the_stance_and_only_flat_families_take_another() {
+        let flat = PolicySpec::flat_reactive("g1", 4, vec![8]);
+        let mut json = serde_json::to_value(&flat).unwrap();
+        json.as_object_mut().unwrap().remove("flat_pose");
+        let old: PolicySpec = serde_json::from_value(json).unwrap();
+        assert_eq!(
+            old.flat_pose,
+            FlatPose::Stance,
+            "a spec written before the field"
+        );
+        assert_eq!(
+            flat.clone().with_flat_pose(FlatPose::Upright).flat_pose,
+            FlatPose::Upright
+        );
+        let h = PolicySpec::hierarchical("g1", 4, vec![8]).with_flat_pose(FlatPose::Upright);
+        assert_eq!(
+            h.flat_pose,
+            FlatPose::Stance,
+            "the striker families keep the stance"
+        );
+        let mut bad = serde_json::to_value(&flat).unwrap();
+        bad["flat_pose"] = "sideways".into();
+        assert!(serde_json::from_value::<PolicySpec>(bad).is_err());
+    }
+
+    #[test]
     fn checkpoints_round_trip_and_refuse_tampering() {
         let device = Device::default();
         let spec = PolicySpec::hierarchical("g1", 4, vec![8, 8]);
