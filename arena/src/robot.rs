@@ -333,6 +333,11 @@ impl RobotModel {
         self.joints.len()
     }
 
+    /// Each joint's lower and upper limit (rad), robot order.
+    pub fn joint_limits(&self) -> (Vec<f64>, Vec<f64>) {
+        self.joints.iter().map(|j| (j.lower, j.upper)).unzip()
+    }
+
     /// The stance pose, one angle per joint.
     pub fn stance(&self) -> Vec<f32> {
         self.joints.iter().map(|j| j.stance as f32).collect()

@@ -66,9 +66,10 @@ impl Tracker {
         let q: Vec<f64> = stance.iter().map(|&x| x as f64).collect();
         let rest = chain.forward(&q, [0.0; 3]);
         let end = cfg.robot.anchor_behind_end_m;
+        let (lower, upper) = robot.joint_limits();
         Self {
-            lower: robot.joints.iter().map(|j| j.lower).collect(),
-            upper: robot.joints.iter().map(|j| j.upper).collect(),
+            lower,
+            upper,
             chain,
             stance,
             q,
@@ -102,8 +103,7 @@ impl Controller for Tracker {
             obs.carriage[1] as f64,
             obs.carriage[2] as f64,
         ];
-        let normal = upright_normal();
-        let goal = IkGoal::facing(target, normal, 0.3, 6);
+        let goal = IkGoal::facing(target, upright_normal(), 0.3, 6);
         self.chain
             .solve(&mut self.q, base, &goal, &self.lower, &self.upper);
         for &j in &self.chain.joints {
@@ -130,8 +130,7 @@ const UPRIGHT_IK_ITERATIONS: usize = 200;
 /// Every other joint keeps its stance angle. A pure function of the robot and the table height.
 pub fn upright_pose(robot: &RobotModel, cfg: &ArenaConfig) -> Vec<f32> {
     let chain = PaddleChain::new(robot, robot.spec.carriage_height_m);
-    let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower).collect();
-    let upper: Vec<f64> = robot.joints.iter().map(|j| j.upper).collect();
+    let (lower, upper) = robot.joint_limits();
     let mut q: Vec<f64> = robot.stance().iter().map(|&x| x as f64).collect();
     let rest = chain.forward(&q, [0.0; 3]);
     let target = Vector3::new(
