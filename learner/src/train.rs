@@ -55,6 +55,12 @@ pub struct Curriculum {
     /// the original one at the last, each range interpolated linearly (the k1_tt report's
     /// narrowed serve/reset distributions, widened back).
     pub widen_serves: bool,
+    /// The contact event's weight from the last (strict) stage on; None keeps
+    /// `rewards.contact_event` throughout (the default: the k1_tt report keeps its weights
+    /// over the stages). Chosen as an experiment's knob: once the strict threshold is reached
+    /// a touch is no longer the thing to learn, and a lower weight leaves the valid return and
+    /// the flight terms to rank the touches.
+    pub strict_contact_event: Option<f32>,
 }
 
 impl Default for Curriculum {
@@ -64,6 +70,7 @@ impl Default for Curriculum {
             advance_hit_rate: 0.8,
             serves_min: 50,
             widen_serves: true,
+            strict_contact_event: None,
         }
     }
 }
@@ -95,6 +102,11 @@ impl Curriculum {
             vz_mps: lerp(from.vz_mps, to.vz_mps),
             ..to
         }
+    }
+
+    /// Whether `stage` is the last, strict one.
+    pub fn is_last(&self, stage: usize) -> bool {
+        stage + 1 >= self.taus_m.len()
     }
 }
 
@@ -643,6 +655,12 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
             && let Some(tau) = curriculum.observe(c, g.counts.serves, g.counts.hits_at_tau)
         {
             rw.contact_tau_m = tau;
+            if let Some(w) = c.strict_contact_event
+                && c.is_last(curriculum.stage)
+            {
+                rw.contact_event = w;
+                tracing::info!(contact_event = w, "strict stage: contact event reweighted");
+            }
             if c.widen_serves {
                 // New serves need new arenas; the next rollout starts from fresh ones.
                 arena_cfg.serve = c.serves_at(curriculum.stage);

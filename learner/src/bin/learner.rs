@@ -202,6 +202,10 @@ struct TrainArgs {
     /// families).
     #[arg(long)]
     rewards: Option<std::path::PathBuf>,
+    /// The contact event's weight once the flat families' curriculum reaches its last, strict
+    /// threshold (default: the reward config's `contact_event` throughout).
+    #[arg(long)]
+    strict_contact_event: Option<f32>,
 }
 
 /// Where the touchpoint shaping measures the blade's offset from.
@@ -243,8 +247,12 @@ fn train(a: &TrainArgs) -> Result<()> {
         return train_strike(a, hidden, arena, out);
     }
     let cfg = learner::train::TrainConfig {
-        curriculum: (a.family != player::learned::PolicyFamily::Hierarchical)
-            .then(learner::train::Curriculum::default),
+        curriculum: (a.family != player::learned::PolicyFamily::Hierarchical).then(|| {
+            learner::train::Curriculum {
+                strict_contact_event: a.strict_contact_event,
+                ..Default::default()
+            }
+        }),
         family: a.family,
         arenas: a.arenas,
         steps_per_env: a.steps,
@@ -261,7 +269,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         save_every: a.save_every,
     };
     eprintln!(
-        "[train] {} policy (flat pose {}), {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}",
+        "[train] {} policy (flat pose {}), {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}, strict-stage contact event {:?}",
         cfg.family,
         cfg.flat_pose,
         cfg.arenas,
@@ -270,7 +278,8 @@ fn train(a: &TrainArgs) -> Result<()> {
         cfg.updates,
         a.condition,
         cfg.hidden,
-        cfg.rewards
+        cfg.rewards,
+        a.strict_contact_event
     );
     let started = std::time::Instant::now();
     let mut lines = Vec::new();
