@@ -104,9 +104,22 @@ impl Curriculum {
         }
     }
 
-    /// Whether `stage` is the last, strict one.
-    pub fn is_last(&self, stage: usize) -> bool {
-        stage + 1 >= self.taus_m.len()
+    /// The rewards of `stage`: `base` with the stage's threshold and, from the last stage on,
+    /// the strict contact event weight when one is set.
+    pub fn rewards_at(&self, stage: usize, base: &RewardConfig) -> RewardConfig {
+        let mut rw = base.clone();
+        if let Some(&tau) = self
+            .taus_m
+            .get(stage.min(self.taus_m.len().saturating_sub(1)))
+        {
+            rw.contact_tau_m = tau;
+        }
+        if let Some(w) = self.strict_contact_event
+            && stage + 1 >= self.taus_m.len()
+        {
+            rw.contact_event = w;
+        }
+        rw
     }
 }
 
@@ -152,6 +165,9 @@ pub struct TrainConfig {
     /// The pose a flat policy's actions are offsets from (stance by default; ignored by the
     /// hierarchical family).
     pub flat_pose: FlatPose,
+    /// The flat policy's unit-action bound (`PolicySpec::action_bound`; 1 keeps TTRL's
+    /// 0.25 rad around the pose as the whole range; ignored by the hierarchical family).
+    pub action_bound: f32,
     /// Predictive touchpoint shaping: pay `rewards.future_touchpoint` on the blade's offset
     /// from the ball predictor's future ball position (a predictor is trained for it even when
     /// the policy does not observe it).
@@ -589,7 +605,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         cfg.family
     );
     let spec = PolicySpec::for_family(cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
-        .with_flat_pose(cfg.flat_pose);
+        .with_flat_pose(cfg.flat_pose)
+        .with_action_bound(cfg.action_bound)?;
     let mut ckpt = Checkpoint::init_with(spec.clone(), cfg.init_log_std, &device);
     let mut arena_cfg = cfg.arena.clone();
     if let Some(c) = &cfg.curriculum
@@ -616,11 +633,11 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let mut ppo = Ppo::new(cfg.ppo.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ ACTION_NOISE_SEED_SALT);
     let mut log = crate::tensorboard::RunLog::create(&cfg.out, "train")?;
-    let mut rw = cfg.rewards.clone();
     let mut curriculum = CurriculumState::default();
-    if let Some(c) = &cfg.curriculum {
-        rw.contact_tau_m = c.taus_m.first().copied().unwrap_or(rw.contact_tau_m);
-    }
+    let mut rw = match &cfg.curriculum {
+        Some(c) => c.rewards_at(0, &cfg.rewards),
+        None => cfg.rewards.clone(),
+    };
     let mut env_steps = 0u64;
     for update in 1..=cfg.updates {
         let t0 = Instant::now();
@@ -654,13 +671,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
         if let Some(c) = &cfg.curriculum
             && let Some(tau) = curriculum.observe(c, g.counts.serves, g.counts.hits_at_tau)
         {
-            rw.contact_tau_m = tau;
-            if let Some(w) = c.strict_contact_event
-                && c.is_last(curriculum.stage)
-            {
-                rw.contact_event = w;
-                tracing::info!(contact_event = w, "strict stage: contact event reweighted");
-            }
+            rw = c.rewards_at(curriculum.stage, &cfg.rewards);
             if c.widen_serves {
                 // New serves need new arenas; the next rollout starts from fresh ones.
                 arena_cfg.serve = c.serves_at(curriculum.stage);
@@ -673,7 +684,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
                 )?;
                 envs.predictor = envs.predictor.map(|p| p.reset_pending());
             }
-            tracing::info!(stage = curriculum.stage, tau_m = tau, serve_vx_mps = ?arena_cfg.serve.vx_mps, "curriculum advanced");
+            tracing::info!(stage = curriculum.stage, tau_m = tau, contact_event = rw.contact_event, serve_vx_mps = ?arena_cfg.serve.vx_mps, "curriculum advanced");
         }
         progress(&line);
         if cfg.save_every > 0 && update % cfg.save_every == 0 {
@@ -790,5 +801,39 @@ mod tests {
         assert_eq!(st.observe(&c, 100, 100), Some(0.05));
         assert_eq!(st.observe(&c, 100, 100), None);
         assert_eq!(st.stage, 3);
+    }
+
+    #[test]
+    fn a_strict_contact_event_applies_from_the_last_stage_only() {
+        let base = RewardConfig::default();
+        let kept = Curriculum::default();
+        let lowered = Curriculum {
+            strict_contact_event: Some(0.0),
+            ..Curriculum::default()
+        };
+        for stage in 0..4 {
+            let (k, l) = (
+                kept.rewards_at(stage, &base),
+                lowered.rewards_at(stage, &base),
+            );
+            assert_eq!(k.contact_tau_m, kept.taus_m[stage]);
+            assert_eq!(k.contact_event, base.contact_event);
+            // Only the contact event differs, and only at the strict stage.
+            let want = if stage == 3 { 0.0 } else { base.contact_event };
+            assert_eq!(l.contact_event, want, "stage {stage}");
+            assert_eq!(
+                RewardConfig {
+                    contact_event: 0.0,
+                    ..l
+                },
+                RewardConfig {
+                    contact_event: 0.0,
+                    ..k
+                }
+            );
+        }
+        // Past the last stage it stays strict.
+        assert_eq!(lowered.rewards_at(9, &base).contact_tau_m, 0.05);
+        assert_eq!(lowered.rewards_at(9, &base).contact_event, 0.0);
     }
 }

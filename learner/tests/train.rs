@@ -21,6 +21,7 @@ fn a_tiny_training_run_writes_a_playable_checkpoint() {
         arena: arena.clone(),
         rewards: RewardConfig::default(),
         flat_pose: player::learned::FlatPose::Stance,
+        action_bound: 1.0,
         predictive_shaping: false,
         init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
@@ -74,6 +75,7 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
             ..RewardConfig::default()
         },
         flat_pose: player::learned::FlatPose::Upright,
+        action_bound: 4.0,
         predictive_shaping: true,
         init_log_std: player::learned::INIT_LOG_STD,
         ppo: PpoConfig {
@@ -110,6 +112,7 @@ fn a_tiny_predictive_run_trains_its_ball_predictor_and_plays_with_it() {
         player::learned::FlatPose::Upright,
         "the checkpoint keeps the pose its actions are offsets from"
     );
+    assert_eq!(ckpt.spec.action_bound, 4.0, "and its action bound");
     let c = worker::eval::evaluate(&arena, &spec, 2, 9).unwrap();
     assert_eq!(c.serves + c.lets, 2);
 }

@@ -231,6 +231,23 @@ pub struct PolicySpec {
     /// for the others and for checkpoints written before the field existed.
     #[serde(default)]
     pub flat_pose: FlatPose,
+    /// Each unit action is clamped to `[-action_bound, action_bound]` before it is scaled: 1
+    /// for every family by default and for checkpoints written before the field existed. A
+    /// flat family may take more (`learner train --action-bound`, at most
+    /// [`ACTION_BOUND_MAX`]): at 1 its range around the upright pose (0.25 rad per joint, 0.3
+    /// m of carriage) cannot hold the planner's strokes, which return 0.0 % of 200 narrowed
+    /// serves clamped to it and 85.5 % clamped to 4 units (`cargo run --release -p worker
+    /// --example flat_box -- 200 1 2 4 0`, docs/results/learning.md).
+    #[serde(default = "unit_action_bound")]
+    pub action_bound: f32,
+}
+
+/// The largest [`PolicySpec::action_bound`] a checkpoint may carry: at the flat scales, 2 rad
+/// of joint offset, more than the planner's strokes ask for (about 1.1-1.4 rad, `flat_box`).
+pub const ACTION_BOUND_MAX: f32 = 8.0;
+
+fn unit_action_bound() -> f32 {
+    1.0
 }
 
 impl PolicySpec {
@@ -245,6 +262,7 @@ impl PolicySpec {
             joint_residual_rad: 0.1,
             base_residual: 0.1,
             flat_pose: FlatPose::Stance,
+            action_bound: 1.0,
         }
     }
 
@@ -260,6 +278,7 @@ impl PolicySpec {
             joint_residual_rad: 0.0,
             base_residual: 0.0,
             flat_pose: FlatPose::Stance,
+            action_bound: 1.0,
         }
     }
 
@@ -274,6 +293,7 @@ impl PolicySpec {
             joint_residual_rad: FLAT_JOINT_SCALE_RAD,
             base_residual: FLAT_BASE_SCALE,
             flat_pose: FlatPose::Stance,
+            action_bound: 1.0,
         }
     }
 
@@ -294,6 +314,16 @@ impl PolicySpec {
             self.flat_pose = pose;
         }
         self
+    }
+
+    /// This spec with its flat actions clamped to `[-bound, bound]` units (the flat families;
+    /// the others keep 1). Refused unless `bound` is finite and within 1..=[`ACTION_BOUND_MAX`].
+    pub fn with_action_bound(mut self, bound: f32) -> Result<Self, CheckpointError> {
+        check_action_bound(bound)?;
+        if !self.uses_striker() {
+            self.action_bound = bound;
+        }
+        Ok(self)
     }
 
     /// The joint targets of this policy's zero action on `robot` in `arena`: the flat pose
@@ -578,6 +608,7 @@ impl Checkpoint {
         let norm: ObsNorm = serde_json::from_str(field("tt_obs_norm")?)
             .map_err(|e| CheckpointError::Format(format!("observation normaliser: {e}")))?;
         // Absent in checkpoints saved before the critic was normalised: the identity.
+        check_action_bound(spec.action_bound)?;
         let value_norm: ValueNorm = match meta.get("tt_value_norm").and_then(|v| v.as_str()) {
             Some(s) => serde_json::from_str(s)
                 .map_err(|e| CheckpointError::Format(format!("value normaliser: {e}")))?,
@@ -828,8 +859,19 @@ impl ActionLimits {
     }
 }
 
-/// Adds scaled residuals (each clamped to [-1, 1] first) to a base action, keeping every
-/// target within its range.
+/// Whether `bound` is a unit-action bound a spec may carry.
+fn check_action_bound(bound: f32) -> Result<(), CheckpointError> {
+    if (1.0..=ACTION_BOUND_MAX).contains(&bound) {
+        Ok(())
+    } else {
+        Err(CheckpointError::Format(format!(
+            "action bound {bound} is not within 1..={ACTION_BOUND_MAX}"
+        )))
+    }
+}
+
+/// Adds scaled residuals (each clamped to the spec's `[-action_bound, action_bound]` first)
+/// to a base action, keeping every target within its range.
 pub fn apply_residual(
     base: &Action,
     residual: &[f32],
@@ -839,7 +881,7 @@ pub fn apply_residual(
     let n = base.joint_targets.len();
     let mut a = base.clone();
     for (k, (t, r)) in a.joint_targets.iter_mut().zip(residual).enumerate() {
-        let r = r.clamp(-1.0, 1.0) * spec.joint_residual_rad;
+        let r = r.clamp(-spec.action_bound, spec.action_bound) * spec.joint_residual_rad;
         *t = (*t + r).clamp(limits.lower[k], limits.upper[k]);
     }
     for ((t, r), range) in a
@@ -848,7 +890,8 @@ pub fn apply_residual(
         .zip(&residual[n..])
         .zip(limits.base)
     {
-        *t = (*t + r.clamp(-1.0, 1.0) * spec.base_residual).clamp(range[0], range[1]);
+        let r = r.clamp(-spec.action_bound, spec.action_bound) * spec.base_residual;
+        *t = (*t + r).clamp(range[0], range[1]);
     }
     a
 }
@@ -1018,6 +1061,43 @@ mod tests {
         let mut bad = serde_json::to_value(&flat).unwrap();
         bad["flat_pose"] = "sideways".into();
         assert!(serde_json::from_value::<PolicySpec>(bad).is_err());
+    }
+
+    #[test]
+    fn the_action_bound_defaults_to_one_clamps_flat_actions_and_is_refused_outside_its_range() {
+        let flat = PolicySpec::flat_reactive("g1", 2, vec![8]);
+        let mut json = serde_json::to_value(&flat).unwrap();
+        json.as_object_mut().unwrap().remove("action_bound");
+        let old: PolicySpec = serde_json::from_value(json).unwrap();
+        assert_eq!(old.action_bound, 1.0, "a spec written before the field");
+        let wide = flat.clone().with_action_bound(4.0).unwrap();
+        assert_eq!(wide.action_bound, 4.0);
+        let h = PolicySpec::hierarchical("g1", 2, vec![8]).with_action_bound(4.0);
+        assert_eq!(h.unwrap().action_bound, 1.0, "the striker families keep 1");
+        for bad in [0.5, 8.5, f32::NAN, f32::INFINITY] {
+            assert!(flat.clone().with_action_bound(bad).is_err(), "{bad}");
+        }
+        let limits = ActionLimits {
+            lower: vec![-10.0; 2],
+            upper: vec![10.0; 2],
+            base: [[-5.0, 5.0]; 3],
+        };
+        let base = Action::hold(&[0.0, 0.0]);
+        let joint0 = |spec: &PolicySpec, a: f32| {
+            apply_residual(&base, &[a, 0.0, a, 0.0, 0.0], spec, &limits)
+        };
+        let s = FLAT_JOINT_SCALE_RAD;
+        assert!((joint0(&flat, 3.0).joint_targets[0] - s).abs() < 1e-6);
+        assert!((joint0(&wide, 3.0).joint_targets[0] - 3.0 * s).abs() < 1e-6);
+        assert!((joint0(&wide, 10.0).joint_targets[0] - 4.0 * s).abs() < 1e-6);
+        assert!((joint0(&wide, -10.0).base_target[0] + 4.0 * FLAT_BASE_SCALE).abs() < 1e-6);
+        // A checkpoint carrying an absurd bound does not load.
+        let device = Device::default();
+        let mut spec = flat.clone();
+        spec.action_bound = 100.0;
+        let bytes = Checkpoint::init(spec, &device).to_bytes().unwrap();
+        let err = Checkpoint::from_bytes(&bytes, None, &device).unwrap_err();
+        assert!(err.to_string().contains("action bound"), "{err}");
     }
 
     #[test]

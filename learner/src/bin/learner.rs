@@ -161,6 +161,10 @@ struct TrainArgs {
     /// blade face up) or upright (the stance's arm turned so the blade faces the opponent).
     #[arg(long, default_value = "stance")]
     flat_pose: player::learned::FlatPose,
+    /// A flat family's actions are clamped to [-B, B] units before scaling (0.25 rad per
+    /// joint, 0.3 m / rad of carriage per unit); 1 (TTRL's scale as the whole range) to 8.
+    #[arg(long, default_value_t = 1.0)]
+    action_bound: f32,
     /// Arenas stepped in parallel (two environments each, both sides the policy).
     #[arg(long, default_value_t = 32)]
     arenas: usize,
@@ -261,6 +265,7 @@ fn train(a: &TrainArgs) -> Result<()> {
         arena,
         rewards: rewards_of(a.rewards.as_deref())?,
         flat_pose: a.flat_pose,
+        action_bound: a.action_bound,
         predictive_shaping: a.shaping == Shaping::Predictive,
         init_log_std: a.init_log_std,
         ppo: PpoConfig::default(),
@@ -269,9 +274,10 @@ fn train(a: &TrainArgs) -> Result<()> {
         save_every: a.save_every,
     };
     eprintln!(
-        "[train] {} policy (flat pose {}), {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}, strict-stage contact event {:?}",
+        "[train] {} policy (flat pose {}, action bound {}), {} arenas x 2 sides x {} steps = {} samples per update, {} updates, condition {}, network {:?}, rewards {:?}, strict-stage contact event {:?}",
         cfg.family,
         cfg.flat_pose,
+        cfg.action_bound,
         cfg.arenas,
         cfg.steps_per_env,
         2 * cfg.arenas * cfg.steps_per_env,
