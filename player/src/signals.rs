@@ -8,6 +8,7 @@
 //! only shape the reward around it.
 
 use arena::ball::FlightModel;
+use arena::referee::EventKind;
 use arena::robot::RobotModel;
 use arena::{Action, ArenaConfig, RallyResult, Side, StepOutput};
 use vocab::ReceivedCounts;
@@ -47,7 +48,10 @@ pub struct StepSignals {
     /// Smallest axis-weighted blade-centre to ball offset ([`TOUCH_AXIS_WEIGHTS`]) over the
     /// substeps where the ball flies toward this player (infinite when it never did).
     pub touch_err_m: f32,
-    /// A real paddle-ball collision of this player started in this step.
+    /// A real paddle-ball collision of this player started in this step, on a ball that was
+    /// theirs to hit (the referee's legal contact: it had bounced once on their half). A touch
+    /// of any other ball (the serve at its launch, a volley, a second hit) loses the point and
+    /// is not a contact: no term pays for it.
     pub contact: bool,
     /// The referee's valid return of this player completed in this step.
     pub valid_return: bool,
@@ -223,7 +227,7 @@ impl SignalProbe {
             incoming: out.obs[k].in_play && !out.obs[k].serving,
             min_dist_m: f.min_paddle_ball_dist_m,
             touch_err_m: f32::INFINITY,
-            contact: f.contact,
+            contact: f.contact && legal_contact(out, side),
             valid_return: f.valid_return,
             landing_err_m: f32::INFINITY,
             net_err_m: f32::INFINITY,
@@ -311,9 +315,39 @@ impl SignalProbe {
     }
 }
 
+/// Whether `out` holds a legal paddle contact of `side` (the referee's `Contact` event).
+fn legal_contact(out: &StepOutput, side: Side) -> bool {
+    out.events
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::Contact { player, legal: true } if player == side))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_a_legal_contact_is_a_contact() {
+        let with = |player, legal| {
+            let mut out = StepOutput::default();
+            out.flags[0].contact = true;
+            out.flags[1].contact = true;
+            out.events.push(arena::referee::Event {
+                t_s: 1.0,
+                step: 10,
+                kind: EventKind::Contact { player, legal },
+            });
+            out
+        };
+        assert!(legal_contact(&with(Side::A, true), Side::A));
+        assert!(
+            !legal_contact(&with(Side::A, false), Side::A),
+            "not A's ball to hit"
+        );
+        assert!(!legal_contact(&with(Side::B, true), Side::A), "B's contact");
+        assert!(legal_contact(&with(Side::B, true), Side::B));
+        assert!(!legal_contact(&StepOutput::default(), Side::A));
+    }
 
     #[test]
     fn rows_round_trip_and_infinities_become_far() {
