@@ -359,7 +359,8 @@ pub fn run_arena_traced(
 
 impl Counts {
     /// Counts one served rally `r` (not a let) whose receiver's return is `ret`; returns its
-    /// outcome: "valid", the failure's name, or "other" (a point the receiver won otherwise).
+    /// outcome: "valid", the failure's name, or [`OPPONENT_FAULT`] (a point the receiver won
+    /// without returning the serve).
     fn count_serve(
         &mut self,
         cfg: &ArenaConfig,
@@ -387,7 +388,10 @@ impl Counts {
             return "other";
         };
         if winner != r.server {
-            return "other";
+            // Won without a return: the serving side's fault (its paddle or body touched the
+            // serve, or it touched the table). Listed, so the breakdown covers every serve.
+            *self.failures.entry(OPPONENT_FAULT.into()).or_default() += 1;
+            return OPPONENT_FAULT;
         }
         let name = match (reason, ret.out_wide) {
             (PointReason::Out, Some(true)) => "wide",
@@ -398,6 +402,9 @@ impl Counts {
         name
     }
 }
+
+/// The breakdown's name for a point the receiver won without returning the serve.
+pub const OPPONENT_FAULT: &str = "opponent_fault";
 
 fn failure_name(r: PointReason) -> &'static str {
     match r {
@@ -520,6 +527,35 @@ mod tests {
         for r in valid {
             assert!(r.ball_out_mps[0] > 0.0, "{r:?}");
         }
+    }
+
+    #[test]
+    fn a_point_won_without_a_return_is_listed_as_the_opponents_fault() {
+        let cfg = condition("narrowed").unwrap();
+        let rally = |winner, reason| arena::RallyOutcome {
+            serve_index: 0,
+            server: arena::Side::B,
+            result: arena::RallyResult::Point { winner, reason },
+            contacts: [0, 0],
+            valid_returns: [0, 0],
+            receiver_contact: false,
+            receiver_valid_return: false,
+            receiver_min_dist_m: 1.0,
+            duration_s: 1.0,
+        };
+        let mut c = Counts::default();
+        let ret = Return::default();
+        let fault = rally(arena::Side::A, PointReason::Interference);
+        assert_eq!(c.count_serve(&cfg, &fault, &ret), OPPONENT_FAULT);
+        let missed = rally(arena::Side::B, PointReason::Missed);
+        assert_eq!(c.count_serve(&cfg, &missed, &ret), "missed");
+        assert_eq!((c.serves, c.valid), (2, 0));
+        assert_eq!(c.failures[OPPONENT_FAULT], 1);
+        assert_eq!(
+            c.failures.values().sum::<u64>(),
+            c.serves,
+            "every serve is listed"
+        );
     }
 
     #[test]
