@@ -108,10 +108,7 @@ impl Curriculum {
     /// the strict contact event weight when one is set.
     pub fn rewards_at(&self, stage: usize, base: &RewardConfig) -> RewardConfig {
         let mut rw = base.clone();
-        if let Some(&tau) = self
-            .taus_m
-            .get(stage.min(self.taus_m.len().saturating_sub(1)))
-        {
+        if let Some(&tau) = self.taus_m.get(stage).or(self.taus_m.last()) {
             rw.contact_tau_m = tau;
         }
         if let Some(w) = self.strict_contact_event

@@ -240,7 +240,7 @@ impl SignalProbe {
             let e = touch_error_m(t.paddle[k][0], t.ball[0].map(|x| x as f32));
             s.touch_err_m = s.touch_err_m.min(e);
         }
-        if f.contact
+        if s.contact
             && let Some(t) = out.truth.last()
             && !t.parked
         {

@@ -37,9 +37,10 @@ fn main() -> anyhow::Result<()> {
                 pose.len(),
                 vec![],
             );
-            let unclamped = k <= 0.0;
-            spec.joint_residual_rad *= if unclamped { 1e3 } else { k };
-            spec.base_residual *= if unclamped { 1e3 } else { k };
+            // k = 0: a range far wider than any joint's, i.e. unclamped.
+            let k_range = if k <= 0.0 { 1e3 } else { k };
+            spec.joint_residual_rad *= k_range;
+            spec.base_residual *= k_range;
             let mut arena = Arena::new(cfg.clone(), 777_000)?;
             let build = |seed| {
                 planner
@@ -61,7 +62,7 @@ fn main() -> anyhow::Result<()> {
                 if recent.len() == SWING_STEPS {
                     recent.pop_front();
                 }
-                recent.push_back(largest * if unclamped { 1e3 } else { k });
+                recent.push_back(largest * k_range);
                 let a = [
                     apply_residual(&Action::hold(pose), &u, &spec, &limits),
                     players[1].act(&o.obs[1], &o.mocap[1]),
