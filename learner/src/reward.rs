@@ -55,6 +55,25 @@ pub struct RewardConfig {
     /// chosen: the serve machine's slowest launch, PHYSICS.md, so a return crosses the table
     /// about as a serve does).
     pub return_speed_target_mps: f32,
+    /// At a contact, `w * (1 - 2 a / pi)` on the angle `a` between the blade's face normal
+    /// (just before the contact, in the player's own frame) and the target normal: 1 facing the
+    /// target, 0 at a right angle, -1 facing away, linear in the angle so a blade far off the
+    /// target still learns which way to turn (the k1_tt report's "paddle face orientation at
+    /// contact", PHYSICS.md; TTRL has no such term, so the default is 0: off).
+    pub face_orientation: f32,
+    /// Elevation of the target face normal above the horizontal, the normal pointing toward
+    /// the opponent with no sideways component (degrees; 16: the planner's median blade normal
+    /// at its contacts, x 0.96 and z 0.28 in its own frame, docs/results/learning.md, "The
+    /// upright pose").
+    pub face_target_elevation_deg: f32,
+    /// At a contact, `-w * clip(-vz / downward_speed_full_mps, 0, 1)` on the ball's vertical
+    /// velocity `vz` at the contact step's end: a penalty on a ball sent downward, nothing for
+    /// one that leaves level or rising (the k1_tt report's "penalties for downward returns";
+    /// default 0: off).
+    pub downward_return: f32,
+    /// The downward speed at which `downward_return` costs in full (m/s; 1: the upright flat
+    /// run's own-half returns left at a median vz of -1.07 m/s, docs/results/learning.md).
+    pub downward_speed_full_mps: f32,
     /// Losing a point (the referee's award), a fault penalty (chosen: a fifth of a return).
     pub point_lost: f32,
     /// Action rate: `-w * |a_t - a_{t-1}|^2` on the policy's actions (per step; chosen).
@@ -88,6 +107,10 @@ impl Default for RewardConfig {
             post_contact_std_m: 0.4,
             return_velocity: 0.0,
             return_speed_target_mps: 5.0,
+            face_orientation: 0.0,
+            face_target_elevation_deg: 16.0,
+            downward_return: 0.0,
+            downward_speed_full_mps: 1.0,
             point_lost: -20.0,
             action_rate: 0.05,
             residual: 0.05,
@@ -117,6 +140,10 @@ pub struct RewardTerms {
     pub landing: f32,
     /// Outgoing ball velocity at contacts.
     pub return_velocity: f32,
+    /// Blade face orientation at contacts.
+    pub face_orientation: f32,
+    /// Downward balls at contacts.
+    pub downward_return: f32,
     /// Lost points.
     pub point_lost: f32,
     /// Action rate.
@@ -130,7 +157,7 @@ pub struct RewardTerms {
 }
 
 impl RewardTerms {
-    fn fields(&mut self) -> [&mut f32; 13] {
+    fn fields(&mut self) -> [&mut f32; 15] {
         [
             &mut self.contact_shaping,
             &mut self.touchpoint,
@@ -140,6 +167,8 @@ impl RewardTerms {
             &mut self.pass_net,
             &mut self.landing,
             &mut self.return_velocity,
+            &mut self.face_orientation,
+            &mut self.downward_return,
             &mut self.point_lost,
             &mut self.action_rate,
             &mut self.residual,
@@ -177,6 +206,18 @@ fn kernel(tau: f32, d: f32) -> f32 {
 }
 
 impl RewardConfig {
+    /// The angle between a blade normal (own frame) and the target face normal (rad); None
+    /// for a normal that is not a direction (a zero or non-finite vector).
+    pub fn face_angle_rad(&self, n: [f32; 3]) -> Option<f32> {
+        let len = n.iter().map(|x| x * x).sum::<f32>().sqrt();
+        if !len.is_finite() || len < 1e-6 {
+            return None;
+        }
+        let e = self.face_target_elevation_deg.to_radians();
+        let cos = (n[0] * e.cos() + n[2] * e.sin()) / len;
+        Some(cos.clamp(-1.0, 1.0).acos())
+    }
+
     /// The terms of one step: its signals `s`, the policy's action `a` and previous action
     /// `prev` (policy units), the control step `dt_s`, and the axis-weighted blade to
     /// predicted-ball offset when the run shapes with the predictor.
@@ -206,6 +247,12 @@ impl RewardConfig {
             t.landing = self.landing * gauss(s.landing_err_m);
             let v = s.return_speed_mps / self.return_speed_target_mps.max(1e-3);
             t.return_velocity = self.return_velocity * v.clamp(-1.0, 1.0);
+            if let Some(a) = self.face_angle_rad(s.blade_normal) {
+                t.face_orientation =
+                    self.face_orientation * (1.0 - a / std::f32::consts::FRAC_PI_2);
+            }
+            let down = -s.return_vz_mps / self.downward_speed_full_mps.max(1e-3);
+            t.downward_return = -self.downward_return * down.clamp(0.0, 1.0);
         }
         if s.valid_return {
             t.table_success = self.table_success;
@@ -305,5 +352,66 @@ mod tests {
         let mut sum = t;
         sum.add(&t);
         assert!((sum.mean_over(2.0).total() - t.total()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_face_and_downward_terms_grade_the_blade_and_the_ball_at_a_contact_only() {
+        let on = RewardConfig {
+            face_orientation: 100.0,
+            downward_return: 50.0,
+            ..RewardConfig::default()
+        };
+        let at = |n: [f32; 3], vz: f32, contact: bool| {
+            let s = StepSignals {
+                contact,
+                blade_normal: n,
+                return_vz_mps: vz,
+                ..StepSignals::default()
+            };
+            on.terms(&s, &[0.0], &[0.0], 0.02, None)
+        };
+        let e = 16f32.to_radians();
+        let target = [e.cos(), 0.0, e.sin()];
+        let face = |n: [f32; 3]| at(n, 0.0, true).face_orientation;
+        assert!((face(target) - 100.0).abs() < 1e-3);
+        // The normal's length does not matter; a right angle pays 0, facing away -100.
+        assert!((face(target.map(|x| 3.0 * x)) - 100.0).abs() < 1e-3);
+        assert!(face([-e.sin(), 0.0, e.cos()]).abs() < 1e-3);
+        assert!((face(target.map(|x| -x)) + 100.0).abs() < 1e-3);
+        // Linear in the angle: tilted 30 degrees below the target pays a third less.
+        let d = (16f32 - 30.0).to_radians();
+        assert!((face([d.cos(), 0.0, d.sin()]) - 100.0 * (1.0 - 30.0 / 90.0)).abs() < 1e-2);
+        // A sideways tilt costs as a vertical one does.
+        assert!(
+            (face([e.cos() * 0.5f32.cos(), 0.5f32.sin(), e.sin() * 0.5f32.cos()])
+                - 100.0 * (1.0 - 0.5 / std::f32::consts::FRAC_PI_2))
+                .abs()
+                < 1e-2
+        );
+        // No direction, no term; off by default.
+        assert_eq!(face([0.0; 3]), 0.0);
+        assert_eq!(face([f32::NAN, 0.0, 1.0]), 0.0);
+        let plain = RewardConfig::default().terms(
+            &StepSignals {
+                contact: true,
+                blade_normal: target,
+                return_vz_mps: -5.0,
+                ..StepSignals::default()
+            },
+            &[0.0],
+            &[0.0],
+            0.02,
+            None,
+        );
+        assert_eq!((plain.face_orientation, plain.downward_return), (0.0, 0.0));
+        // Downward balls cost up to the full weight at 1 m/s; rising ones nothing.
+        let down = |vz: f32| at(target, vz, true).downward_return;
+        assert_eq!(
+            (down(2.0), down(0.0), down(-0.5), down(-3.0)),
+            (0.0, 0.0, -25.0, -50.0)
+        );
+        // Neither pays without a contact.
+        let none = at(target, -3.0, false);
+        assert_eq!((none.face_orientation, none.downward_return), (0.0, 0.0));
     }
 }

@@ -64,6 +64,13 @@ pub struct StepSignals {
     /// On a contact step: the ball's velocity toward the opponent at the step's end (m/s;
     /// negative when the ball still moves toward this player; 0 on other steps).
     pub return_speed_mps: f32,
+    /// On a contact step: the ball's vertical velocity at the step's end (m/s; negative when it
+    /// leaves downward; 0 on other steps).
+    pub return_vz_mps: f32,
+    /// On a contact step: the blade's face normal at the last physics step before the contact
+    /// (or the contact's own step when it was the control step's first), in this player's own
+    /// frame (x toward the opponent, y to its left, z up; unit; 0 on other steps).
+    pub blade_normal: [f32; 3],
     /// Mean of `(tau / effort)^2` over joints, with `tau` the PD law's torque estimate
     /// `kp (target - q) - kd qdot` from the step's final joint state and the action.
     pub torque_sq: f32,
@@ -86,7 +93,7 @@ pub struct StepSignals {
 }
 
 /// Floats per step in a trajectory chunk's `signals`.
-pub const SIGNALS_DIM: usize = 16;
+pub const SIGNALS_DIM: usize = 20;
 
 /// Stands in for "never" (an infinite distance) on the wire, where values must be finite.
 pub const FAR_M: f32 = 10.0;
@@ -112,6 +119,8 @@ impl StepSignals {
             self.landing_err_m = later.landing_err_m;
             self.net_err_m = later.net_err_m;
             self.return_speed_mps = later.return_speed_mps;
+            self.return_vz_mps = later.return_vz_mps;
+            self.blade_normal = later.blade_normal;
         }
         self.contact |= later.contact;
         self.valid_return |= later.valid_return;
@@ -157,6 +166,10 @@ impl StepSignals {
             b(self.received_valid),
             far(self.received_min_dist_m),
             self.return_speed_mps,
+            self.return_vz_mps,
+            self.blade_normal[0],
+            self.blade_normal[1],
+            self.blade_normal[2],
         ]
     }
 
@@ -183,6 +196,8 @@ impl StepSignals {
             received_valid: t(r[13]),
             received_min_dist_m: r[14],
             return_speed_mps: r[15],
+            return_vz_mps: r[16],
+            blade_normal: [r[17], r[18], r[19]],
         })
     }
 }
@@ -246,6 +261,8 @@ impl SignalProbe {
         {
             (s.landing_err_m, s.net_err_m) = self.predict_return(t.ball, -toward);
             s.return_speed_mps = (-toward * t.ball[1][0]) as f32;
+            s.return_vz_mps = t.ball[1][2] as f32;
+            s.blade_normal = blade_normal_at_contact(out, side);
         }
         let o = &out.obs[k];
         let n = self.kp.len().min(o.joint_pos.len());
@@ -316,6 +333,24 @@ impl SignalProbe {
 }
 
 /// Whether `out` holds a legal paddle contact of `side` (the referee's `Contact` event).
+/// Player `side`'s blade normal, in its own frame, at the end of the last physics step of `out`
+/// before its contact (the contact's own step when none precedes it in this control step).
+fn blade_normal_at_contact(out: &StepOutput, side: Side) -> [f32; 3] {
+    let Some(c) = out.events.iter().find_map(|e| match e.kind {
+        EventKind::Contact { player, .. } if player == side => Some(e.step),
+        _ => None,
+    }) else {
+        return [0.0; 3];
+    };
+    let before = out.truth.iter().rev().find(|t| t.step < c);
+    let Some(t) = before.or_else(|| out.truth.iter().find(|t| t.step >= c)) else {
+        return [0.0; 3];
+    };
+    let n = t.paddle[side.index()][1];
+    let s = side.sign();
+    [n[0] * s, n[1] * s, n[2]]
+}
+
 fn legal_contact(out: &StepOutput, side: Side) -> bool {
     out.events
         .iter()
@@ -350,6 +385,44 @@ mod tests {
     }
 
     #[test]
+    fn the_blade_normal_at_contact_is_read_before_the_contact_in_the_players_own_frame() {
+        let sample = |step, n: [f32; 3]| arena::obs::TruthSample {
+            step,
+            paddle: [[[0.0; 3], n, [0.0; 3]], [[0.0; 3], n, [0.0; 3]]],
+            ..arena::obs::TruthSample::default()
+        };
+        let mut out = StepOutput::default();
+        out.truth = vec![
+            sample(8, [0.0, 1.0, 0.0]),
+            sample(9, [0.6, 0.0, 0.8]),
+            sample(10, [0.0, 0.0, 1.0]),
+        ];
+        assert_eq!(
+            blade_normal_at_contact(&out, Side::A),
+            [0.0; 3],
+            "no contact"
+        );
+        out.events.push(arena::referee::Event {
+            t_s: 1.0,
+            step: 10,
+            kind: EventKind::Contact {
+                player: Side::B,
+                legal: true,
+            },
+        });
+        // B stands at +x: its own frame turns x and y.
+        assert_eq!(blade_normal_at_contact(&out, Side::B), [-0.6, -0.0, 0.8]);
+        assert_eq!(
+            blade_normal_at_contact(&out, Side::A),
+            [0.0; 3],
+            "B's contact"
+        );
+        // A contact at the control step's first physics step reads that step.
+        out.events[0].step = 8;
+        assert_eq!(blade_normal_at_contact(&out, Side::B), [-0.0, -1.0, 0.0]);
+    }
+
+    #[test]
     fn rows_round_trip_and_infinities_become_far() {
         let s = StepSignals {
             incoming: true,
@@ -359,6 +432,8 @@ mod tests {
             net_err_m: -0.1,
             landing_err_m: 0.4,
             return_speed_mps: -1.5,
+            return_vz_mps: -0.7,
+            blade_normal: [0.9, -0.1, 0.4],
             torque_sq: 0.5,
             rally_end: true,
             received: true,
