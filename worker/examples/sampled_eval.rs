@@ -1,11 +1,15 @@
 //! A checkpoint's valid-return rate when it acts with its Gaussian's mean (as `league eval`
 //! plays it) and when it samples its actions (as in training), on the same serves: both
-//! sides the policy, seed 777000, SERVES serves per row, under each CONDITION given.
+//! sides the policy, seed 777000, SERVES serves per row, under each CONDITION given. Each row
+//! also gives the blade at the receiver's first legal contact (the physics step before it, own
+//! frame: x toward the opponent), median speed and forward velocity, for the contacts that
+//! became valid returns and for the others.
 //!
 //! `cargo run --release -p worker --example sampled_eval -- CKPT SERVES CONDITION...`
 
-use arena::Arena;
+use arena::referee::EventKind;
 use arena::scripted::Controller;
+use arena::{Arena, Side};
 use player::learned::{Checkpoint, PolicyPlayer};
 
 fn main() -> anyhow::Result<()> {
@@ -28,27 +32,77 @@ fn main() -> anyhow::Result<()> {
             };
             let mut players = [player(1)?, player(2)?];
             let (mut received, mut contact, mut valid) = (0u32, 0u32, 0u32);
+            // The blade (speed, forward velocity) at the rally's first legal contact, and the
+            // contacts' blades by whether the rally became a valid return.
+            let mut first: Option<(f32, f32)> = None;
+            let mut last_truth: Option<arena::obs::TruthSample> = None;
+            let (mut at_valid, mut at_other) = (Vec::new(), Vec::new());
             while received < serves {
                 let o = arena.output();
                 let a = [
                     players[0].act(&o.obs[0], &o.mocap[0]),
                     players[1].act(&o.obs[1], &o.mocap[1]),
                 ];
-                for r in &arena.step(&a)?.rallies {
+                let out = arena.step(&a)?;
+                for e in &out.events {
+                    if let EventKind::Contact {
+                        player,
+                        legal: true,
+                    } = e.kind
+                        && first.is_none()
+                    {
+                        let before = out.truth.iter().rev().find(|t| t.step < e.step);
+                        if let Some(t) = before.or(last_truth.as_ref()) {
+                            let v = t.paddle[player.index()][2];
+                            let speed = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+                            let s = if player == Side::A { 1.0 } else { -1.0 };
+                            first = Some((speed, v[0] * s));
+                        }
+                    }
+                }
+                last_truth = out.truth.last().copied();
+                for r in &out.rallies {
+                    let blade = first.take();
                     if matches!(r.result, arena::RallyResult::Let { .. }) {
                         continue;
                     }
                     received += 1;
                     contact += u32::from(r.receiver_contact);
                     valid += u32::from(r.receiver_valid_return);
+                    if let Some(b) = blade {
+                        if r.receiver_valid_return {
+                            at_valid.push(b);
+                        } else {
+                            at_other.push(b);
+                        }
+                    }
                 }
             }
+            let blade = |v: &mut Vec<(f32, f32)>| -> String {
+                if v.is_empty() {
+                    return "-".into();
+                }
+                let median = |x: &mut Vec<f32>| {
+                    x.sort_by(f32::total_cmp);
+                    x[x.len() / 2]
+                };
+                let mut speed: Vec<f32> = v.iter().map(|b| b.0).collect();
+                let mut vx: Vec<f32> = v.iter().map(|b| b.1).collect();
+                format!(
+                    "{} contacts, speed {:.2} m/s, vx {:+.2} m/s",
+                    v.len(),
+                    median(&mut speed),
+                    median(&mut vx)
+                )
+            };
             let pct = |x: u32| 100.0 * f64::from(x) / f64::from(received);
             println!(
-                "{condition:<9} {:<8}: serves {received}  contact {:>5.1} %  valid return {:>4.1} % ({valid})",
+                "{condition:<9} {:<8}: serves {received}  contact {:>5.1} %  valid return {:>4.1} % ({valid})  blade at valid: {}  at others: {}",
                 if sampled { "sampled" } else { "mean" },
                 pct(contact),
-                pct(valid)
+                pct(valid),
+                blade(&mut at_valid),
+                blade(&mut at_other)
             );
         }
     }
