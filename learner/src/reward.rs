@@ -74,15 +74,6 @@ pub struct RewardConfig {
     /// The downward speed at which `downward_return` costs in full (m/s; 1: the upright flat
     /// run's own-half returns left at a median vz of -1.07 m/s, docs/results/learning.md).
     pub downward_speed_full_mps: f32,
-    /// At a contact, `w * clip(vx / blade_speed_target_mps, -1, 1)` on the blade's velocity
-    /// `vx` toward the opponent just before the contact: a swing through the ball, not a blade
-    /// that gives way (the k1_tt report names paddle velocity among what a return needs;
-    /// default 0: off).
-    pub blade_velocity: f32,
-    /// The forward blade speed at which `blade_velocity` pays in full (m/s; 2: the planner's
-    /// median blade vx at its contacts, 1.95 m/s, docs/results/learning.md, "The upright
-    /// pose").
-    pub blade_speed_target_mps: f32,
     /// Losing a point (the referee's award), a fault penalty (chosen: a fifth of a return).
     pub point_lost: f32,
     /// Action rate: `-w * |a_t - a_{t-1}|^2` on the policy's actions (per step; chosen).
@@ -120,8 +111,6 @@ impl Default for RewardConfig {
             face_target_elevation_deg: 16.0,
             downward_return: 0.0,
             downward_speed_full_mps: 1.0,
-            blade_velocity: 0.0,
-            blade_speed_target_mps: 2.0,
             point_lost: -20.0,
             action_rate: 0.05,
             residual: 0.05,
@@ -155,8 +144,6 @@ pub struct RewardTerms {
     pub face_orientation: f32,
     /// Downward balls at contacts.
     pub downward_return: f32,
-    /// Blade velocity at contacts.
-    pub blade_velocity: f32,
     /// Lost points.
     pub point_lost: f32,
     /// Action rate.
@@ -170,7 +157,7 @@ pub struct RewardTerms {
 }
 
 impl RewardTerms {
-    fn fields(&mut self) -> [&mut f32; 16] {
+    fn fields(&mut self) -> [&mut f32; 15] {
         [
             &mut self.contact_shaping,
             &mut self.touchpoint,
@@ -182,7 +169,6 @@ impl RewardTerms {
             &mut self.return_velocity,
             &mut self.face_orientation,
             &mut self.downward_return,
-            &mut self.blade_velocity,
             &mut self.point_lost,
             &mut self.action_rate,
             &mut self.residual,
@@ -267,8 +253,6 @@ impl RewardConfig {
             }
             let down = -s.return_vz_mps / self.downward_speed_full_mps.max(1e-3);
             t.downward_return = -self.downward_return * down.clamp(0.0, 1.0);
-            let swing = s.blade_vx_mps / self.blade_speed_target_mps.max(1e-3);
-            t.blade_velocity = self.blade_velocity * swing.clamp(-1.0, 1.0);
         }
         if s.valid_return {
             t.table_success = self.table_success;
@@ -429,43 +413,5 @@ mod tests {
         // Neither pays without a contact.
         let none = at(target, -3.0, false);
         assert_eq!((none.face_orientation, none.downward_return), (0.0, 0.0));
-    }
-
-    #[test]
-    fn the_blade_velocity_term_grades_the_swing_at_a_contact_only() {
-        let on = RewardConfig {
-            blade_velocity: 100.0,
-            ..RewardConfig::default()
-        };
-        let swing = |vx: f32, contact: bool| {
-            let s = StepSignals {
-                contact,
-                blade_vx_mps: vx,
-                ..StepSignals::default()
-            };
-            on.terms(&s, &[0.0], &[0.0], 0.02, None).blade_velocity
-        };
-        assert_eq!(
-            (
-                swing(-3.0, true),
-                swing(-1.0, true),
-                swing(1.0, true),
-                swing(5.0, true)
-            ),
-            (-100.0, -50.0, 50.0, 100.0)
-        );
-        assert_eq!(swing(5.0, false), 0.0);
-        let off = RewardConfig::default().terms(
-            &StepSignals {
-                contact: true,
-                blade_vx_mps: 2.0,
-                ..StepSignals::default()
-            },
-            &[0.0],
-            &[0.0],
-            0.02,
-            None,
-        );
-        assert_eq!(off.blade_velocity, 0.0);
     }
 }

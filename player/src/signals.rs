@@ -71,9 +71,6 @@ pub struct StepSignals {
     /// (or the contact's own step when it was the control step's first), in this player's own
     /// frame (x toward the opponent, y to its left, z up; unit; 0 on other steps).
     pub blade_normal: [f32; 3],
-    /// On a contact step: the blade centre's velocity toward the opponent at the same physics
-    /// step as `blade_normal` (m/s; own frame; 0 on other steps).
-    pub blade_vx_mps: f32,
     /// Mean of `(tau / effort)^2` over joints, with `tau` the PD law's torque estimate
     /// `kp (target - q) - kd qdot` from the step's final joint state and the action.
     pub torque_sq: f32,
@@ -96,7 +93,7 @@ pub struct StepSignals {
 }
 
 /// Floats per step in a trajectory chunk's `signals`.
-pub const SIGNALS_DIM: usize = 21;
+pub const SIGNALS_DIM: usize = 20;
 
 /// Stands in for "never" (an infinite distance) on the wire, where values must be finite.
 pub const FAR_M: f32 = 10.0;
@@ -124,7 +121,6 @@ impl StepSignals {
             self.return_speed_mps = later.return_speed_mps;
             self.return_vz_mps = later.return_vz_mps;
             self.blade_normal = later.blade_normal;
-            self.blade_vx_mps = later.blade_vx_mps;
         }
         self.contact |= later.contact;
         self.valid_return |= later.valid_return;
@@ -174,7 +170,6 @@ impl StepSignals {
             self.blade_normal[0],
             self.blade_normal[1],
             self.blade_normal[2],
-            self.blade_vx_mps,
         ]
     }
 
@@ -203,7 +198,6 @@ impl StepSignals {
             return_speed_mps: r[15],
             return_vz_mps: r[16],
             blade_normal: [r[17], r[18], r[19]],
-            blade_vx_mps: r[20],
         })
     }
 }
@@ -268,7 +262,7 @@ impl SignalProbe {
             (s.landing_err_m, s.net_err_m) = self.predict_return(t.ball, -toward);
             s.return_speed_mps = (-toward * t.ball[1][0]) as f32;
             s.return_vz_mps = t.ball[1][2] as f32;
-            (s.blade_normal, s.blade_vx_mps) = blade_at_contact(out, side);
+            s.blade_normal = blade_normal_at_contact(out, side);
         }
         let o = &out.obs[k];
         let n = self.kp.len().min(o.joint_pos.len());
@@ -339,23 +333,22 @@ impl SignalProbe {
 }
 
 /// Whether `out` holds a legal paddle contact of `side` (the referee's `Contact` event).
-/// Player `side`'s blade normal and blade velocity toward the opponent, in its own frame, at
-/// the end of the last physics step of `out` before its contact (the contact's own step when
-/// none precedes it in this control step); zero without a contact.
-fn blade_at_contact(out: &StepOutput, side: Side) -> ([f32; 3], f32) {
+/// Player `side`'s blade normal, in its own frame, at the end of the last physics step of `out`
+/// before its contact (the contact's own step when none precedes it in this control step).
+fn blade_normal_at_contact(out: &StepOutput, side: Side) -> [f32; 3] {
     let Some(c) = out.events.iter().find_map(|e| match e.kind {
         EventKind::Contact { player, .. } if player == side => Some(e.step),
         _ => None,
     }) else {
-        return ([0.0; 3], 0.0);
+        return [0.0; 3];
     };
     let before = out.truth.iter().rev().find(|t| t.step < c);
     let Some(t) = before.or_else(|| out.truth.iter().find(|t| t.step >= c)) else {
-        return ([0.0; 3], 0.0);
+        return [0.0; 3];
     };
-    let [_, n, v] = t.paddle[side.index()];
+    let n = t.paddle[side.index()][1];
     let s = side.sign();
-    ([n[0] * s, n[1] * s, n[2]], v[0] * s)
+    [n[0] * s, n[1] * s, n[2]]
 }
 
 fn legal_contact(out: &StepOutput, side: Side) -> bool {
@@ -392,13 +385,10 @@ mod tests {
     }
 
     #[test]
-    fn the_blade_at_contact_is_read_before_the_contact_in_the_players_own_frame() {
+    fn the_blade_normal_at_contact_is_read_before_the_contact_in_the_players_own_frame() {
         let sample = |step, n: [f32; 3]| arena::obs::TruthSample {
             step,
-            paddle: [
-                [[0.0; 3], n, n.map(|x| 2.0 * x)],
-                [[0.0; 3], n, n.map(|x| 2.0 * x)],
-            ],
+            paddle: [[[0.0; 3], n, [0.0; 3]], [[0.0; 3], n, [0.0; 3]]],
             ..arena::obs::TruthSample::default()
         };
         let mut out = StepOutput::default();
@@ -408,8 +398,8 @@ mod tests {
             sample(10, [0.0, 0.0, 1.0]),
         ];
         assert_eq!(
-            blade_at_contact(&out, Side::A),
-            ([0.0; 3], 0.0),
+            blade_normal_at_contact(&out, Side::A),
+            [0.0; 3],
             "no contact"
         );
         out.events.push(arena::referee::Event {
@@ -421,15 +411,15 @@ mod tests {
             },
         });
         // B stands at +x: its own frame turns x and y.
-        assert_eq!(blade_at_contact(&out, Side::B), ([-0.6, -0.0, 0.8], -1.2));
+        assert_eq!(blade_normal_at_contact(&out, Side::B), [-0.6, -0.0, 0.8]);
         assert_eq!(
-            blade_at_contact(&out, Side::A),
-            ([0.0; 3], 0.0),
+            blade_normal_at_contact(&out, Side::A),
+            [0.0; 3],
             "B's contact"
         );
         // A contact at the control step's first physics step reads that step.
         out.events[0].step = 8;
-        assert_eq!(blade_at_contact(&out, Side::B), ([-0.0, -1.0, 0.0], -0.0));
+        assert_eq!(blade_normal_at_contact(&out, Side::B), [-0.0, -1.0, 0.0]);
     }
 
     #[test]
@@ -444,7 +434,6 @@ mod tests {
             return_speed_mps: -1.5,
             return_vz_mps: -0.7,
             blade_normal: [0.9, -0.1, 0.4],
-            blade_vx_mps: 1.3,
             torque_sq: 0.5,
             rally_end: true,
             received: true,
