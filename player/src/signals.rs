@@ -391,12 +391,14 @@ mod tests {
             paddle: [[[0.0; 3], n, [0.0; 3]], [[0.0; 3], n, [0.0; 3]]],
             ..arena::obs::TruthSample::default()
         };
-        let mut out = StepOutput::default();
-        out.truth = vec![
-            sample(8, [0.0, 1.0, 0.0]),
-            sample(9, [0.6, 0.0, 0.8]),
-            sample(10, [0.0, 0.0, 1.0]),
-        ];
+        let mut out = StepOutput {
+            truth: vec![
+                sample(8, [0.0, 1.0, 0.0]),
+                sample(9, [0.6, 0.0, 0.8]),
+                sample(10, [0.0, 0.0, 1.0]),
+            ],
+            ..StepOutput::default()
+        };
         assert_eq!(
             blade_normal_at_contact(&out, Side::A),
             [0.0; 3],
