@@ -332,14 +332,28 @@ impl SignalProbe {
     }
 }
 
-/// Whether `out` holds a legal paddle contact of `side` (the referee's `Contact` event).
-/// Player `side`'s blade normal, in its own frame, at the end of the last physics step of `out`
-/// before its contact (the contact's own step when none precedes it in this control step).
-fn blade_normal_at_contact(out: &StepOutput, side: Side) -> [f32; 3] {
-    let Some(c) = out.events.iter().find_map(|e| match e.kind {
-        EventKind::Contact { player, .. } if player == side => Some(e.step),
+/// The physics step of `side`'s legal paddle contact in `out` (the referee's `Contact` event
+/// with `legal`), if there is one.
+fn legal_contact_step(out: &StepOutput, side: Side) -> Option<u64> {
+    out.events.iter().find_map(|e| match e.kind {
+        EventKind::Contact {
+            player,
+            legal: true,
+        } if player == side => Some(e.step),
         _ => None,
-    }) else {
+    })
+}
+
+/// Whether `out` holds a legal paddle contact of `side`.
+fn legal_contact(out: &StepOutput, side: Side) -> bool {
+    legal_contact_step(out, side).is_some()
+}
+
+/// Player `side`'s blade normal, in its own frame, at the end of the last physics step of `out`
+/// before its legal contact (the contact's own step when none precedes it in this control
+/// step); zero without one.
+fn blade_normal_at_contact(out: &StepOutput, side: Side) -> [f32; 3] {
+    let Some(c) = legal_contact_step(out, side) else {
         return [0.0; 3];
     };
     let before = out.truth.iter().rev().find(|t| t.step < c);
@@ -349,12 +363,6 @@ fn blade_normal_at_contact(out: &StepOutput, side: Side) -> [f32; 3] {
     let n = t.paddle[side.index()][1];
     let s = side.sign();
     [n[0] * s, n[1] * s, n[2]]
-}
-
-fn legal_contact(out: &StepOutput, side: Side) -> bool {
-    out.events
-        .iter()
-        .any(|e| matches!(e.kind, EventKind::Contact { player, legal: true } if player == side))
 }
 
 #[cfg(test)]

@@ -7,9 +7,9 @@
 //!
 //! `cargo run --release -p worker --example sampled_eval -- CKPT SERVES CONDITION...`
 
+use arena::Arena;
 use arena::referee::EventKind;
 use arena::scripted::Controller;
-use arena::{Arena, Side};
 use player::learned::{Checkpoint, PolicyPlayer};
 
 fn main() -> anyhow::Result<()> {
@@ -55,8 +55,7 @@ fn main() -> anyhow::Result<()> {
                         if let Some(t) = before.or(last_truth.as_ref()) {
                             let v = t.paddle[player.index()][2];
                             let speed = v.iter().map(|x| x * x).sum::<f32>().sqrt();
-                            let s = if player == Side::A { 1.0 } else { -1.0 };
-                            first = Some((speed, v[0] * s));
+                            first = Some((speed, v[0] * player.sign()));
                         }
                     }
                 }
