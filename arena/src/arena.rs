@@ -200,6 +200,16 @@ pub struct Arena {
     in_contact: [bool; SLOTS],
     table_contact_s: f64,
     on_table: [bool; 2],
+    /// Per side: fallen and not yet stood back up (floating mode).
+    fallen: [bool; 2],
+    /// Per side: falls so far this match.
+    falls: [u32; 2],
+    /// Per side: each foot (left, right) on the floor after the last physics step.
+    feet_on_floor: [[bool; 2]; 2],
+    /// The robot's stance (robot order), where a fallen humanoid is stood back up.
+    stance: Vec<f32>,
+    /// Per side: a push on the pelvis under way (world-frame force, N) and when it ends (s).
+    pushes: [Option<([f32; 3], f64)>; 2],
     last_sample: [Option<crate::mocap::MocapSample>; 2],
     output: StepOutput,
     config_hash: String,
@@ -242,6 +252,7 @@ impl Arena {
         let config_hash = cfg.hash();
         let park = [BALL_PARK.x as f64, BALL_PARK.y as f64, BALL_PARK.z as f64];
         let mut arena = Self {
+            stance: robot.stance(),
             robot,
             seed,
             world,
@@ -263,6 +274,10 @@ impl Arena {
             in_contact: [false; SLOTS],
             table_contact_s: 0.0,
             on_table: [false; 2],
+            fallen: [false; 2],
+            falls: [0; 2],
+            feet_on_floor: [[false; 2]; 2],
+            pushes: [None; 2],
             last_sample: [None; 2],
             output: {
                 let mut o = StepOutput::with_capacity(n);
@@ -373,6 +388,35 @@ impl Arena {
         rb.set_translation(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32), true);
         rb.set_linvel(Vector::new(v[0] as f32, v[1] as f32, v[2] as f32), true);
         rb.set_angvel(Vector::new(w[0] as f32, w[1] as f32, w[2] as f32), true);
+    }
+
+    /// Pushes humanoid `side`'s pelvis with `force_n` (world frame, N) for the next
+    /// `duration_s` seconds of simulation: a disturbance for balance tests and benchmarks
+    /// (the iCub protocol of arXiv 1909.10403 is 150 N for 0.05 s). A push replaces one under
+    /// way; non-finite values are ignored.
+    pub fn push_pelvis(&mut self, side: Side, force_n: [f64; 3], duration_s: f64) {
+        if force_n.iter().chain([&duration_s]).all(|v| v.is_finite()) && duration_s > 0.0 {
+            self.pushes[side.index()] =
+                Some((force_n.map(|f| f as f32), self.t_s + duration_s - 1e-9));
+        }
+    }
+
+    /// Applies the pushes under way for the coming physics step, and ends those whose time
+    /// is over.
+    fn apply_pushes(&mut self) {
+        for side in Side::BOTH {
+            let i = side.index();
+            let Some((f, until_s)) = self.pushes[i] else {
+                continue;
+            };
+            let rb = &mut self.world.bodies[self.world.humanoids[i].base_body];
+            rb.reset_forces(false);
+            if self.t_s < until_s {
+                rb.add_force(Vector::new(f[0], f[1], f[2]), true);
+            } else {
+                self.pushes[i] = None;
+            }
+        }
     }
 
     /// Checks an action without applying it.
@@ -566,6 +610,9 @@ impl Arena {
         if ended.is_none() {
             ended = self.humanoids_on_table(t);
         }
+        if let Some(fall) = self.detect_falls(t) {
+            ended.get_or_insert(fall);
+        }
         self.measure_paddles();
         if ended.is_none() {
             ended = self
@@ -585,6 +632,52 @@ impl Arena {
             probe(true);
             self.park_ball();
             probe(false);
+        }
+        self.stand_fallen();
+    }
+
+    /// Floating mode: a humanoid any link of which other than its feet touches the floor, or
+    /// whose pelvis is under the robot spec's `fall_pelvis_height_m`, has fallen. The referee
+    /// records each fall once (during play the fallen side loses the rally); the outcome if a
+    /// fall ended the rally. Also records which feet are on the floor, for the observations.
+    fn detect_falls(&mut self, t: f64) -> Option<RallyOutcome> {
+        if self.cfg.robot.base_mode != BaseMode::Floating {
+            return None;
+        }
+        let contacts = self.world.floor_contacts();
+        let fall_height = self.robot.spec.fall_pelvis_height_m as f32;
+        let mut ended = None;
+        for side in Side::BOTH {
+            let i = side.index();
+            self.feet_on_floor[i] = contacts[i].feet;
+            if self.fallen[i] {
+                continue;
+            }
+            if contacts[i].other_link || self.world.pelvis_height_m(side) < fall_height {
+                self.fallen[i] = true;
+                self.falls[i] += 1;
+                self.output.flags[i].fell = true;
+                let out =
+                    self.referee
+                        .touch(Touch::Fall(side), t, self.step_index, &mut self.output.events);
+                if ended.is_none() {
+                    ended = out;
+                }
+            }
+        }
+        ended
+    }
+
+    /// Stands a fallen humanoid back in its stance where it started, once the ball is out of
+    /// play (at once when its fall ended the rally), so it meets the next serve on its feet.
+    fn stand_fallen(&mut self) {
+        if self.referee.in_play() {
+            return;
+        }
+        for side in Side::BOTH {
+            if std::mem::take(&mut self.fallen[side.index()]) {
+                self.world.stand_up(side, &self.stance);
+            }
         }
     }
 
@@ -617,6 +710,7 @@ impl Arena {
         // From here to the end of rapier's step, every call is into rapier (body and joint
         // writes, then the step itself).
         probe(true);
+        self.apply_pushes();
         self.drive_carriages(dt);
         for side in Side::BOTH {
             self.world.drive_joint_springs(side, &self.servos);
@@ -948,6 +1042,8 @@ impl Arena {
             };
             o.serving = server == side;
             o.in_play = in_play;
+            o.foot_contact = self.feet_on_floor[i];
+            o.falls = self.falls[i];
         }
         self.output.score = self.referee.score();
         self.output.done = self.referee.is_over();

@@ -10,6 +10,7 @@
 //! - [`robot`], [`kinematics`]: robot descriptions and a kinematic model of the paddle chain;
 //!   [`freeze`]: the URDF rewrite that holds frozen joints and merges rigid links.
 //! - [`fuzz`]: seeded byte mutations, for the robustness tests of the parsers.
+//! - [`controller`]: [`Controller`], the interface every player implements.
 //! - [`scripted`]: two reference controllers (`idle`, `tracker`) for tools and benchmarks.
 //! - `tools` (cargo feature `tools`): the `arena` command's play, export, render and bench.
 //!
@@ -20,6 +21,7 @@ pub mod ball;
 pub mod batch;
 pub mod conditions;
 pub mod config;
+pub mod controller;
 pub mod error;
 pub mod freeze;
 pub mod fuzz;
@@ -36,6 +38,7 @@ pub mod world;
 pub use arena::{ARENA_VERSION, Arena, LinkShape, ShapeKind};
 pub use batch::ArenaBatch;
 pub use config::ArenaConfig;
+pub use controller::Controller;
 pub use error::ArenaError;
 pub use obs::{Action, Observation, StepOutput};
 /// The physics engine, re-exported so callers use the same version's math types.

@@ -86,6 +86,15 @@ pub struct Observation {
     pub serving: bool,
     /// 1 if the ball is in play.
     pub in_play: bool,
+    /// Floating mode: each foot (left, right; the robot spec's `foot_links`) touches the floor
+    /// (what foot force sensors give). Always false in carriage mode. Not part of
+    /// [`Observation::write_flat`].
+    pub foot_contact: [bool; 2],
+    /// Falls of this player so far in the match. After a fall the arena stands the humanoid
+    /// back in its stance where it started (between rallies), so a controller that keeps an
+    /// estimate of its own pose resets it when this count changes. Not part of
+    /// [`Observation::write_flat`].
+    pub falls: u32,
 }
 
 impl Observation {
@@ -138,6 +147,8 @@ pub struct StepFlags {
     pub paddle_ball_dist_m: f32,
     /// Smallest such distance over the step's physics substeps (m).
     pub min_paddle_ball_dist_m: f32,
+    /// This player's humanoid fell during this step (floating mode).
+    pub fell: bool,
 }
 
 /// Ground truth at one physics step, for tools, calibration and benchmarks. Players never see

@@ -25,6 +25,9 @@ pub enum Touch {
     Body(Side),
     /// A player's humanoid touched the table.
     HumanoidOnTable(Side),
+    /// A player's humanoid fell: a link other than its feet touched the floor, or its pelvis
+    /// dropped below the robot spec's `fall_pelvis_height_m` (floating mode).
+    Fall(Side),
 }
 
 /// Why a point was awarded.
@@ -53,6 +56,8 @@ pub enum PointReason {
     Interference,
     /// Too many lets in a row: awarded to the receiver so the match ends.
     LetCap,
+    /// The loser's humanoid fell during play.
+    Fall,
 }
 
 /// Why a rally was replayed.
@@ -101,6 +106,11 @@ pub enum EventKind {
     },
     /// A humanoid touched the table.
     TableTouch {
+        /// Whose.
+        player: Side,
+    },
+    /// A humanoid fell (see [`Touch::Fall`]); during play the fallen side loses the rally.
+    Fall {
         /// Whose.
         player: Side,
     },
@@ -355,6 +365,14 @@ impl Referee {
         step: u64,
         events: &mut Vec<Event>,
     ) -> Option<RallyOutcome> {
+        if let Touch::Fall(p) = touch
+            && self.phase != Phase::Over
+        {
+            // A fall is recorded whenever it happens; it costs a point only during play.
+            push(events, t, step, EventKind::Fall { player: p });
+            return (self.phase == Phase::Rally)
+                .then(|| self.point(p.other(), PointReason::Fall, t, step, events));
+        }
         if self.phase != Phase::Rally {
             return None;
         }
@@ -443,6 +461,7 @@ impl Referee {
                 push(events, t, step, EventKind::TableTouch { player: p });
                 Some(self.point(p.other(), PointReason::TableTouch, t, step, events))
             }
+            Touch::Fall(_) => None,
         }
     }
 
@@ -645,6 +664,11 @@ mod tests {
                 vec![Table(A), HumanoidOnTable(B)],
                 point(A, PointReason::TableTouch),
             ),
+            (vec![Fall(A)], point(B, PointReason::Fall)),
+            (
+                vec![Table(A), Paddle(A), Fall(B)],
+                point(A, PointReason::Fall),
+            ),
             (
                 vec![Table(B)],
                 Some(RallyResult::Let {
@@ -810,5 +834,16 @@ mod tests {
         }
         assert_eq!(r.score().winner, Some(B));
         assert!(r.is_over());
+    }
+
+    #[test]
+    fn a_fall_between_rallies_is_recorded_and_costs_no_point() {
+        let mut r = referee();
+        let mut ev = Vec::new();
+        assert_eq!(r.touch(Fall(A), 0.0, 0, &mut ev), None);
+        assert_eq!(ev.len(), 1);
+        assert!(matches!(ev[0].kind, EventKind::Fall { player: A }));
+        assert_eq!(r.score().total_points, [0, 0]);
+        assert!(!r.in_play());
     }
 }

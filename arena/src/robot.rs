@@ -7,7 +7,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rapier3d_urdf::urdf_rs;
+/// The URDF parser, re-exported so players read the same parsed robot.
+pub use rapier3d_urdf::urdf_rs;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{BaseMode, RobotConfig};
@@ -46,6 +47,12 @@ pub struct RobotSpec {
     pub carriage_height_m: f64,
     /// Pelvis height at the start in floating mode (m).
     pub standing_height_m: f64,
+    /// The foot links, left then right: in floating mode the only links that may touch the
+    /// floor. A humanoid any other link of which touches the floor has fallen.
+    pub foot_links: [String; 2],
+    /// Pelvis height (m above the floor) below which a floating humanoid has fallen: lower
+    /// than any crouch the controllers use, above the pelvis of a humanoid on its knees.
+    pub fall_pelvis_height_m: f64,
     /// Waist joints, base to torso.
     pub waist: Vec<String>,
     /// Right-arm joints, shoulder to wrist (the paddle arm).
@@ -130,6 +137,8 @@ fn check_links_and_sizes(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<(), 
     for (what, link) in [
         ("base_link", &spec.base_link),
         ("paddle_link", &spec.paddle_link),
+        ("foot_links[0]", &spec.foot_links[0]),
+        ("foot_links[1]", &spec.foot_links[1]),
     ] {
         if !link_names.contains(&link.as_str()) {
             return Err(ArenaError::Robot(format!(
@@ -152,6 +161,20 @@ fn check_links_and_sizes(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<(), 
         if !(v.is_finite() && v > 0.0) {
             return Err(ArenaError::Robot(format!("{what} must be > 0, got {v}")));
         }
+    }
+    let fall = spec.fall_pelvis_height_m;
+    if !(fall.is_finite() && fall > 0.0 && fall < spec.standing_height_m) {
+        return Err(ArenaError::Robot(format!(
+            "fall_pelvis_height_m must be in (0, standing_height_m = {}), got {fall}",
+            spec.standing_height_m
+        )));
+    }
+    if spec.foot_links[0] == spec.foot_links[1]
+        || spec.foot_links.iter().any(|f| f == &spec.paddle_link || f == &spec.base_link)
+    {
+        return Err(ArenaError::Robot(
+            "foot_links must name two different links, neither the paddle nor the base".into(),
+        ));
     }
     Ok(())
 }

@@ -6,18 +6,12 @@
 use nalgebra::Vector3;
 
 use crate::config::ArenaConfig;
+use crate::controller::Controller;
 use crate::error::ArenaError;
 use crate::kinematics::{IkGoal, PaddleChain};
 use crate::mocap::MocapSample;
 use crate::obs::{Action, Observation};
 use crate::robot::RobotModel;
-
-/// A controller that maps an observation (and the motion-capture samples delivered with it) to
-/// an action.
-pub trait Controller: Send {
-    /// The action for this observation; `mocap` holds every sample delivered since the last step.
-    fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action;
-}
 
 /// Holds the stance, carriage at its anchor.
 #[derive(Debug, Clone)]

@@ -139,7 +139,7 @@ fn write_rally(spec: &v1::MatchSpec, a: &ReplayArgs, stored_score: [u32; 2]) -> 
         arena::ArenaConfig::from_toml(&spec.arena_config_toml)?
     };
     let robot = arena::Arena::new(cfg.clone(), spec.seed)?.robot().clone();
-    let build = |i: usize| -> Result<Box<dyn arena::scripted::Controller>> {
+    let build = |i: usize| -> Result<Box<dyn arena::Controller>> {
         let kind = spec.sides.get(i).and_then(|s| s.kind.as_ref());
         let p = worker::player_spec(kind)?;
         Ok(p.build(&robot, &cfg, spec.seed.wrapping_mul(2) + i as u64)?)

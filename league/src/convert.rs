@@ -293,6 +293,7 @@ mod tests {
             contacts: vec![20, 17],
             valid_returns: vec![15, 12],
             events_sha256: "e".repeat(64),
+            falls: vec![1, 0],
         };
         let msg = match_msg(&done((&ev).into()), &Roster::default());
         assert_eq!(msg.events, Some(ev));

@@ -19,6 +19,11 @@ use crate::convert::status_of;
 use crate::core::League;
 use crate::stats::{Z95, wilson};
 
+/// Most falls a job may report per serve it played (a humanoid is stood back up after each
+/// fall, and a fall takes the better part of a second, so even one that falls at once
+/// after every stand-up falls a few times per serve interval at most).
+pub const FALLS_PER_SERVE_MAX: u64 = 4;
+
 /// The condition used when a request names none.
 pub const CONDITION_DEFAULT: &str = "original";
 
@@ -29,6 +34,7 @@ pub fn counts_to_json(c: &v1::EvalCounts) -> String {
         "hit_at_0_12": c.hit_at_0_12, "hit_at_0_05": c.hit_at_0_05,
         "valid_returns": c.valid_returns, "net_cleared": c.net_cleared, "landed": c.landed,
         "landing_error_sum_m": c.landing_error_sum_m, "failures": c.failures,
+        "falls": c.falls,
     })
     .to_string()
 }
@@ -43,6 +49,7 @@ fn add_json(total: &mut v1::EvalCounts, j: &serde_json::Value) {
     total.valid_returns += u("valid_returns");
     total.net_cleared += u("net_cleared");
     total.landed += u("landed");
+    total.falls += u("falls");
     total.landing_error_sum_m += j
         .get("landing_error_sum_m")
         .and_then(|v| v.as_f64())
@@ -67,7 +74,8 @@ pub fn check_counts(c: &v1::EvalCounts, serves: u32) -> Result<(), Status> {
     .iter()
     .all(|&k| k <= n)
         && c.hit_at_0_05 <= c.hit_at_0_12
-        && c.failures.values().sum::<u64>() <= n;
+        && c.failures.values().sum::<u64>() <= n
+        && c.falls <= FALLS_PER_SERVE_MAX * (n + c.lets);
     if c.serves + c.lets != u64::from(serves) {
         return Err(Status::invalid_argument(format!(
             "the job had {serves} serves, the counts hold {} serves and {} lets",

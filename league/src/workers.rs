@@ -401,6 +401,14 @@ impl WorkerService for WorkerApi {
         }
         let match_id = MatchId::from(&r.match_id);
         let ev = r.events.unwrap_or_default();
+        if [&ev.contacts, &ev.valid_returns, &ev.falls]
+            .iter()
+            .any(|v| v.len() > 2)
+        {
+            return Err(Status::invalid_argument(
+                "events: contacts, valid_returns and falls hold one count per side (at most 2)",
+            ));
+        }
         let result = MatchResult {
             score: [r.score[0], r.score[1]],
             winner: r.winner as u8,

@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Arena, ArenaConfig, RallyResult};
 use burn::prelude::*;
 use player::learned::{Checkpoint, ObsNorm, PolicyPlayer, PolicySpec, PolicyStep, sha256_hex};

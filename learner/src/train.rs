@@ -13,7 +13,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Action, Arena, ArenaConfig};
 use burn::prelude::*;
 use player::learned::{

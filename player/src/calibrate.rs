@@ -13,7 +13,7 @@
 use arena::ball::{BounceModel, FlightModel, V3};
 use arena::config::ArenaConfig;
 use arena::obs::TruthSample;
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Arena, EventKind};
 use serde::Serialize;
 

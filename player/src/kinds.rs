@@ -1,9 +1,10 @@
 //! The player factory: one place that turns a player spec into a controller, so the worker and
 //! the tools build any kind (scripted today, neural later) the same way.
 
-use arena::config::ArenaConfig;
+use arena::config::{ArenaConfig, BaseMode};
 use arena::robot::RobotModel;
-use arena::scripted::{Controller, Idle, Tracker};
+use arena::Controller;
+use arena::scripted::{Idle, Tracker};
 use serde::{Deserialize, Serialize};
 
 use std::sync::Arc;
@@ -12,6 +13,7 @@ use crate::error::PlayerError;
 use crate::learned::{Checkpoint, PolicyPlayer};
 use crate::plan::ShotPolicy;
 use crate::striker::{PlannerConfig, Striker};
+use crate::wbc::{WbcConfig, WholeBody};
 use vocab::{KindError, PlayerKind};
 
 /// A player: its kind and parameters.
@@ -158,8 +160,24 @@ impl PlayerSpec {
     }
 
     /// Builds the controller for a robot in an arena config; `seed` drives any randomness. A
-    /// policy that is not loaded, or was trained for another robot shape, is refused.
+    /// policy that is not loaded, or was trained for another robot shape, is refused. In
+    /// floating-base mode the player stands on the whole-body controller
+    /// ([`crate::wbc::WholeBody`]): it drives the legs, the player the arms and waist.
     pub fn build(
+        &self,
+        robot: &RobotModel,
+        arena: &ArenaConfig,
+        seed: u64,
+    ) -> Result<Box<dyn Controller>, PlayerError> {
+        let inner = self.build_upper(robot, arena, seed)?;
+        Ok(match arena.robot.base_mode {
+            BaseMode::Carriage => inner,
+            BaseMode::Floating => Box::new(WholeBody::new(inner, WbcConfig::default(), robot, arena)?),
+        })
+    }
+
+    /// The player itself, without the whole-body controller.
+    fn build_upper(
         &self,
         robot: &RobotModel,
         arena: &ArenaConfig,

@@ -18,7 +18,7 @@
 
 use arena::mocap::MocapSample;
 use arena::robot::RobotModel;
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Action, ArenaConfig, Observation};
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};

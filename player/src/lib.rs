@@ -11,6 +11,8 @@
 //! - [`signals`]: what a step meant in physics terms (contact, valid return, predicted landing
 //!   and net clearance, torque and joint-limit load), the input of every reward;
 //! - [`batched`]: one policy network answering every arena of a worker in batched forward passes;
+//! - [`wbc`]: the whole-body controller that stands, balances and steps a floating humanoid
+//!   under any other player;
 //! - [`kinds`]: the player factory (`idle`, `tracker`, `planner[:noise]`);
 //! - `bench` (cargo feature `tools`, on by default): the `planner-bench` measurements.
 
@@ -29,6 +31,7 @@ pub mod predict;
 pub mod signals;
 pub mod striker;
 pub mod swing;
+pub mod wbc;
 
 pub use error::PlayerError;
 pub use kinds::PlayerSpec;

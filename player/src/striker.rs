@@ -11,7 +11,7 @@ use arena::kinematics::{IkGoal, PaddleChain};
 use arena::mocap::MocapSample;
 use arena::obs::{Action, Observation};
 use arena::robot::RobotModel;
-use arena::scripted::Controller;
+use arena::Controller;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

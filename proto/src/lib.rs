@@ -236,6 +236,7 @@ impl From<&v1::EventsSummary> for vocab::EventsSummary {
             lets: ev.lets,
             contacts: ev.contacts.clone(),
             valid_returns: ev.valid_returns.clone(),
+            falls: ev.falls.clone(),
         }
     }
 }
@@ -249,6 +250,7 @@ impl v1::EventsSummary {
             contacts: ev.contacts,
             valid_returns: ev.valid_returns,
             events_sha256,
+            falls: ev.falls,
         }
     }
 }

@@ -18,6 +18,9 @@ pub struct EventsSummary {
     pub contacts: Vec<u32>,
     /// Valid returns per side (A, B).
     pub valid_returns: Vec<u32>,
+    /// Falls per side (A, B): floating-base matches; empty in a summary stored before falls
+    /// were counted.
+    pub falls: Vec<u32>,
 }
 
 impl EventsSummary {
@@ -67,6 +70,7 @@ mod tests {
             lets: 1,
             contacts: vec![4, 2],
             valid_returns: vec![2, 1],
+            falls: vec![1, 0],
         };
         assert_eq!(EventsSummary::from_json(&s.to_json()).unwrap(), s);
         assert_eq!(

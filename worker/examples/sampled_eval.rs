@@ -9,7 +9,7 @@
 
 use arena::Arena;
 use arena::referee::EventKind;
-use arena::scripted::Controller;
+use arena::Controller;
 use player::learned::{Checkpoint, PolicyPlayer};
 
 fn main() -> anyhow::Result<()> {

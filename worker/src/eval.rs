@@ -63,6 +63,9 @@ pub struct Counts {
     pub landing_error_sum_m: f64,
     /// How the receiver lost the point when it did, by referee reason.
     pub failures: BTreeMap<String, u64>,
+    /// The evaluated player's falls (either side: both are the evaluated player), in play or
+    /// between rallies.
+    pub falls: u64,
 }
 
 impl Counts {
@@ -77,6 +80,7 @@ impl Counts {
         self.net_cleared += c.net_cleared;
         self.landed += c.landed;
         self.landing_error_sum_m += c.landing_error_sum_m;
+        self.falls += c.falls;
         for (k, v) in &c.failures {
             *self.failures.entry(k.clone()).or_default() += v;
         }
@@ -95,6 +99,7 @@ impl Counts {
             landed: self.landed,
             landing_error_sum_m: self.landing_error_sum_m,
             failures: self.failures.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+            falls: self.falls,
         }
     }
 
@@ -111,6 +116,7 @@ impl Counts {
             landed: c.landed,
             landing_error_sum_m: c.landing_error_sum_m,
             failures: c.failures.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+            falls: c.falls,
         }
     }
 }
@@ -312,6 +318,8 @@ pub fn run_arena_traced(
             players[1].act(&o.obs[1], &o.mocap[1]),
         ];
         let out = arena.step(&a)?;
+        // Both sides are the evaluated player: every fall is its own.
+        c.falls += out.flags.iter().filter(|f| f.fell).count() as u64;
         // Events and the ball's true path, interleaved by physics step.
         let mut events = out.events.iter().peekable();
         for t in &out.truth {
@@ -416,6 +424,7 @@ fn failure_name(r: PointReason) -> &'static str {
         PointReason::DoubleHit => "double_hit",
         PointReason::BodyHit => "body_hit",
         PointReason::Volley => "volley",
+        PointReason::Fall => "fall",
         PointReason::TableTouch | PointReason::Interference | PointReason::LetCap => "other",
     }
 }

@@ -17,7 +17,7 @@ pub mod eval;
 pub mod metrics;
 pub mod replay;
 
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::batched::BatchedNet;
 use player::learned::PolicyPlayer;
@@ -561,6 +561,7 @@ struct EventTally {
     lets: u32,
     contacts: [u32; 2],
     valid: [u32; 2],
+    falls: [u32; 2],
 }
 
 impl EventTally {
@@ -572,6 +573,7 @@ impl EventTally {
             match e.kind {
                 EventKind::Contact { player, .. } => self.contacts[player.index()] += 1,
                 EventKind::ValidReturn { player } => self.valid[player.index()] += 1,
+                EventKind::Fall { player } => self.falls[player.index()] += 1,
                 _ => {}
             }
         }
@@ -594,6 +596,7 @@ impl EventTally {
             contacts: self.contacts.to_vec(),
             valid_returns: self.valid.to_vec(),
             events_sha256: player::learned::hex(&self.hasher.finalize()),
+            falls: self.falls.to_vec(),
         }
     }
 }

@@ -13,7 +13,8 @@ use crate::batch::ArenaBatch;
 use crate::config::ArenaConfig;
 use crate::error::ArenaError;
 use crate::robot::RobotModel;
-use crate::scripted::{Controller, Tracker};
+use crate::controller::Controller;
+use crate::scripted::Tracker;
 use crate::world::World;
 
 /// The benchmark's result.

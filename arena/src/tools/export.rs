@@ -58,7 +58,7 @@ pub fn record(
 }
 
 /// The controllers of sides A and B.
-pub type Players = [Box<dyn scripted::Controller>; 2];
+pub type Players = [Box<dyn crate::Controller>; 2];
 
 /// The scripted players named `a` and `b` (`idle`, `tracker`) for the robot of `cfg`.
 pub fn scripted_pair(

@@ -88,6 +88,7 @@ pub fn describe(k: &EventKind) -> String {
         EventKind::Floor => "floor".into(),
         EventKind::BodyHit { player } => format!("ball hits {}'s body", name(player)),
         EventKind::TableTouch { player } => format!("{} touches the table", name(player)),
+        EventKind::Fall { player } => format!("{} falls", name(player)),
         EventKind::ValidReturn { player } => format!("valid return by {}", name(player)),
         EventKind::Let { reason } => format!("let ({reason:?})"),
         EventKind::Point { winner, reason } => format!("POINT {} ({reason:?})", name(winner)),

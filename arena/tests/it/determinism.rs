@@ -2,7 +2,8 @@
 
 use arena::batch::ArenaBatch;
 use arena::config::ArenaConfig;
-use arena::scripted::{Controller, Tracker};
+use arena::Controller;
+use arena::scripted::Tracker;
 use arena::{Action, Arena, ArenaError, Event};
 
 fn run(seed: u64, control_steps: usize) -> (Vec<Event>, Vec<u32>) {

@@ -3,6 +3,7 @@
 mod alloc;
 mod ball;
 mod determinism;
+mod floating;
 mod humanoid;
 mod scenarios;
 mod swing;

@@ -13,7 +13,7 @@ use std::time::Instant;
 use arena::ball::{BounceModel, FlightModel, V3};
 use arena::batch::ArenaBatch;
 use arena::config::ArenaConfig;
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Arena, EventKind, RallyResult, Side};
 use serde::Serialize;
 

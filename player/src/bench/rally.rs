@@ -9,7 +9,7 @@ use arena::ball::V3;
 use arena::config::ArenaConfig;
 use arena::referee::PointReason;
 use arena::robot::RobotModel;
-use arena::scripted::Controller;
+use arena::Controller;
 use arena::{Arena, EventKind, Side};
 use serde::Serialize;
 

@@ -1,4 +1,5 @@
-//! Black-box tests of the planner and striker against the arena.
+//! Black-box tests of the planner, the striker and the whole-body controller against the arena.
 
 mod calibration;
 mod striker;
+mod wbc;

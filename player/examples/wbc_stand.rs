@@ -1,0 +1,100 @@
+//! A floating-base match of two players on the whole-body controller, with what their bodies
+//! did: falls, the feet's slide, pelvis height and the controller's estimates.
+//!
+//! `cargo run --release -p player --example wbc_stand -- [SECONDS] [KIND] [ROBOT] [SEED]`
+
+use arena::config::{ArenaConfig, BaseMode};
+use arena::{Arena, Side};
+use player::PlayerSpec;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let secs: f64 = args.get(1).map_or(Ok(30.0), |s| s.parse())?;
+    let kind = args.get(2).map_or("idle", String::as_str);
+    let robot_name = args.get(3).map_or("g1", String::as_str);
+    let seed: u64 = args.get(4).map_or(Ok(1), |s| s.parse())?;
+    let mut cfg = ArenaConfig::default();
+    cfg.robot.base_mode = BaseMode::Floating;
+    cfg.robot.name = robot_name.into();
+    let mut arena = Arena::new(cfg.clone(), seed)?;
+    let robot = arena.robot().clone();
+    let spec = PlayerSpec::parse(kind)?;
+    let mut players = [
+        spec.build(&robot, &cfg, seed)?,
+        spec.build(&robot, &cfg, seed + 1)?,
+    ];
+    let feet = robot.spec.foot_links.clone();
+    let foot_pos = |a: &Arena, side: Side| -> [[f32; 3]; 2] {
+        let mut out = [[0.0; 3]; 2];
+        for (name, pose) in a.link_poses(side) {
+            for (k, f) in feet.iter().enumerate() {
+                if name == f {
+                    out[k] = pose.translation.to_array();
+                }
+            }
+        }
+        out
+    };
+    let steps = (secs / cfg.physics.control_dt_s()).round() as usize;
+    let mut start = [foot_pos(&arena, Side::A), foot_pos(&arena, Side::B)];
+    let mut slide_max = [0.0f32; 2];
+    let mut pelvis_min = [f32::INFINITY; 2];
+    let mut falls_seen = [0u32; 2];
+    for step in 0..steps {
+        let out = arena.output();
+        let actions = [
+            players[0].act(&out.obs[0], &out.mocap[0]),
+            players[1].act(&out.obs[1], &out.mocap[1]),
+        ];
+        let out = arena.step(&actions)?;
+        let falls = [out.obs[0].falls, out.obs[1].falls];
+        let pelvis = [out.obs[0].base_pos[2], out.obs[1].base_pos[2]];
+        let t = out.obs[0].t_s;
+        for side in Side::BOTH {
+            let i = side.index();
+            if falls[i] != falls_seen[i] {
+                eprintln!("t {t:.2} s: {side:?} fell (pelvis {:.3} m)", pelvis[i]);
+                falls_seen[i] = falls[i];
+            }
+        }
+        if step == 25 {
+            // After the first half second of settling: the feet's reference positions.
+            start = [foot_pos(&arena, Side::A), foot_pos(&arena, Side::B)];
+        }
+        if step > 25 {
+            for side in Side::BOTH {
+                let i = side.index();
+                let now = foot_pos(&arena, side);
+                for k in 0..2 {
+                    let dx = now[k][0] - start[i][k][0];
+                    let dy = now[k][1] - start[i][k][1];
+                    slide_max[i] = slide_max[i].max((dx * dx + dy * dy).sqrt());
+                }
+                pelvis_min[i] = pelvis_min[i].min(pelvis[i]);
+            }
+        }
+        if step % 250 == 0 {
+            let o = &arena.output().obs[0];
+            eprintln!(
+                "t {t:6.1} s  A pelvis z {:.3} feet {:?}  B pelvis z {:.3}",
+                o.base_pos[2],
+                o.foot_contact,
+                arena.output().obs[1].base_pos[2]
+            );
+        }
+        if arena.output().done {
+            break;
+        }
+    }
+    println!(
+        "{kind} on {robot_name}, {secs} s floating, seed {seed}: falls A {} B {}; feet slide max \
+         A {:.1} mm B {:.1} mm; pelvis min A {:.3} B {:.3} m",
+        falls_seen[0],
+        falls_seen[1],
+        slide_max[0] * 1e3,
+        slide_max[1] * 1e3,
+        pelvis_min[0],
+        pelvis_min[1]
+    );
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! The whole-body controller's body model against rapier's own bodies, and the controller
+//! holding a floating humanoid up.
+
+use arena::config::{ArenaConfig, BaseMode};
+use arena::rapier3d::prelude::*;
+use arena::{Arena, Side};
+use nalgebra::Vector3;
+use player::PlayerSpec;
+use player::wbc::body::BodyModel;
+
+fn floating(robot: &str) -> ArenaConfig {
+    let mut cfg = ArenaConfig::default();
+    cfg.robot.base_mode = BaseMode::Floating;
+    cfg.robot.name = robot.into();
+    cfg
+}
+
+/// The humanoid's joint angles in the arena (robot order).
+fn joint_angles(arena: &Arena, side: Side) -> Vec<f64> {
+    arena.output().obs[side.index()]
+        .joint_pos
+        .iter()
+        .map(|&q| q as f64)
+        .collect()
+}
+
+/// Every link's pose relative to the pelvis, the total mass and the centre of mass: the model
+/// against the rapier bodies the arena built from the same URDF, at the stance and after a
+/// perturbation of every joint.
+#[test]
+fn the_body_model_matches_rapiers_bodies() {
+    for robot in ["g1", "k1"] {
+        let cfg = floating(robot);
+        let mut arena = Arena::new(cfg, 3).unwrap();
+        let model = BodyModel::new(arena.robot()).unwrap();
+        // Perturb every live joint (rapier's coordinates) so the check is not of the stance
+        // alone; a step settles the poses and mass properties.
+        {
+            let mb = arena.world.humanoids[0].multibody;
+            let m = arena.world.multibody_joints.get_multibody_mut(mb).unwrap();
+            let disp: Vec<f32> = (0..m.ndofs())
+                .map(|k| if k < 6 { 0.0 } else { 0.05 * ((k % 5) as f32 - 2.0) })
+                .collect();
+            m.apply_displacements(&disp);
+        }
+        let hold = arena::obs::Action::hold(&arena.robot().stance());
+        arena.step(&[hold.clone(), hold]).unwrap();
+        let q = joint_angles(&arena, Side::A);
+        let mut kin = model.kinematics();
+        model.forward(&q, &mut kin);
+        let pelvis = arena
+            .link_poses(Side::A)
+            .find(|(n, _)| *n == arena.robot().spec.base_link)
+            .unwrap()
+            .1;
+        let names: Vec<String> = arena.link_poses(Side::A).map(|(n, _)| n.into()).collect();
+        // Link frames: the arena's (world) brought into the pelvis frame.
+        let mut checked = 0;
+        for (name, pose) in arena.link_poses(Side::A) {
+            let rel = pelvis.inverse() * pose;
+            let k = model.link_index(name).expect("every arena link is in the model");
+            let m = kin.poses[k].translation.vector;
+            let d = (Vector3::new(rel.translation.x, rel.translation.y, rel.translation.z)
+                .cast::<f64>()
+                - m)
+                .norm();
+            assert!(d < 2e-4, "{robot} link {name}: {d} m apart");
+            checked += 1;
+        }
+        assert_eq!(checked, names.len(), "{robot}: every link checked");
+        // Mass and centre of mass against rapier's bodies of humanoid A.
+        let h = &arena.world.humanoids[0];
+        let mb = &arena.world.multibody_joints[h.multibody];
+        let (mut mass, mut moment) = (0.0f64, Vector3::zeros());
+        for l in 0..mb.num_links() {
+            let rb = &arena.world.bodies[mb.link(l).unwrap().rigid_body_handle()];
+            let m = rb.mass() as f64;
+            let c = rb.center_of_mass();
+            mass += m;
+            moment += Vector3::new(c.x as f64, c.y as f64, c.z as f64) * m;
+        }
+        let com_world = moment / mass;
+        let com_rel = pelvis.inverse_transform_point(Vector::new(
+            com_world.x as f32,
+            com_world.y as f32,
+            com_world.z as f32,
+        ));
+        let c = model.com(&kin);
+        assert!(
+            (model.total_mass() - mass).abs() < 1e-3 * mass,
+            "{robot} mass {} vs rapier {mass}",
+            model.total_mass()
+        );
+        let d = (Vector3::new(com_rel.x as f64, com_rel.y as f64, com_rel.z as f64) - c).norm();
+        assert!(d < 5e-4, "{robot} centre of mass {d} m from rapier's");
+    }
+}
+
+/// The centre of mass's jacobian against finite differences of the model's own centre of
+/// mass, at a configuration away from the stance.
+#[test]
+fn the_centre_of_mass_jacobian_is_the_derivative_of_the_centre_of_mass() {
+    let robot = arena::robot::RobotModel::load("g1").unwrap();
+    let model = BodyModel::new(&robot).unwrap();
+    let n = robot.num_joints();
+    let q: Vec<f64> = (0..n).map(|k| 0.1 * ((k % 7) as f64 - 3.0)).collect();
+    let mut kin = model.kinematics();
+    model.forward(&q, &mut kin);
+    let mut jac = vec![Vector3::zeros(); n];
+    model.com_jacobian(&kin, &mut jac);
+    let h = 1e-6;
+    for j in 0..n {
+        let mut qp = q.clone();
+        qp[j] += h;
+        model.forward(&qp, &mut kin);
+        let cp = model.com(&kin);
+        qp[j] -= 2.0 * h;
+        model.forward(&qp, &mut kin);
+        let cm = model.com(&kin);
+        let fd = (cp - cm) / (2.0 * h);
+        assert!((fd - jac[j]).norm() < 1e-6, "joint {j}: {fd} vs {}", jac[j]);
+    }
+}
+
+/// Idle players on the whole-body controller stand a floating match's first 20 s (g1): no
+/// fall, pelvis above the fall height, feet where they stood.
+#[test]
+fn idle_players_on_the_whole_body_controller_stand() {
+    let cfg = floating("g1");
+    let mut arena = Arena::new(cfg.clone(), 1).unwrap();
+    let robot = arena.robot().clone();
+    let mut players = [
+        PlayerSpec::Idle.build(&robot, &cfg, 1).unwrap(),
+        PlayerSpec::Idle.build(&robot, &cfg, 2).unwrap(),
+    ];
+    let steps = (20.0 / cfg.physics.control_dt_s()) as usize;
+    for _ in 0..steps {
+        let out = arena.output();
+        let actions = [
+            players[0].act(&out.obs[0], &out.mocap[0]),
+            players[1].act(&out.obs[1], &out.mocap[1]),
+        ];
+        arena.step(&actions).unwrap();
+    }
+    let out = arena.output();
+    for side in Side::BOTH {
+        let o = &out.obs[side.index()];
+        assert_eq!(o.falls, 0, "{side:?} fell");
+        assert!(o.base_pos[2] > 0.7, "{side:?} pelvis at {}", o.base_pos[2]);
+        assert_eq!(o.foot_contact, [true, true], "{side:?} feet");
+    }
+}
