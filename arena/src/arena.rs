@@ -657,9 +657,12 @@ impl Arena {
                 self.fallen[i] = true;
                 self.falls[i] += 1;
                 self.output.flags[i].fell = true;
-                let out =
-                    self.referee
-                        .touch(Touch::Fall(side), t, self.step_index, &mut self.output.events);
+                let out = self.referee.touch(
+                    Touch::Fall(side),
+                    t,
+                    self.step_index,
+                    &mut self.output.events,
+                );
                 if ended.is_none() {
                     ended = out;
                 }

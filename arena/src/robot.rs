@@ -170,7 +170,10 @@ fn check_links_and_sizes(spec: &RobotSpec, urdf: &urdf_rs::Robot) -> Result<(), 
         )));
     }
     if spec.foot_links[0] == spec.foot_links[1]
-        || spec.foot_links.iter().any(|f| f == &spec.paddle_link || f == &spec.base_link)
+        || spec
+            .foot_links
+            .iter()
+            .any(|f| f == &spec.paddle_link || f == &spec.base_link)
     {
         return Err(ArenaError::Robot(
             "foot_links must name two different links, neither the paddle nor the base".into(),

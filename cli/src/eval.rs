@@ -266,10 +266,10 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     // Per player: (contact, valid returns, serves), for the chart.
     let mut bars = Vec::new();
     let mut csv = String::from(
-        "player,serves,lets,contact_rate,contact_lo,contact_hi,hit_rate_at_0_12,hit_rate_at_0_05,valid_return_rate,valid_return_lo,valid_return_hi\n",
+        "player,serves,lets,contact_rate,contact_lo,contact_hi,hit_rate_at_0_12,hit_rate_at_0_05,valid_return_rate,valid_return_lo,valid_return_hi,falls,falls_per_1000_serves\n",
     );
     println!(
-        "| player | serves | lets | contact | hit@0.12 m | hit@0.05 m | over the net | on the table | landing error | valid return (95 % CI) | failures |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        "| player | serves | lets | contact | hit@0.12 m | hit@0.05 m | over the net | on the table | landing error | valid return (95 % CI) | falls / 1,000 serves | failures |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for (name, c) in &evaluated {
         let n = c.serves;
@@ -277,8 +277,10 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         let ct = wilson(c.contact, n, Z95);
         let pct = |k: u64| 100.0 * k as f64 / n.max(1) as f64;
         let failures: Vec<String> = c.failures.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        // Falls per 1,000 launched serves (lets included: a humanoid can fall on any serve).
+        let falls_per_1000 = 1000.0 * c.falls as f64 / (n + c.lets).max(1) as f64;
         println!(
-            "| {name} | {n} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {} | {:.1} % [{:.1}, {:.1}] | {} |",
+            "| {name} | {n} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {} | {:.1} % [{:.1}, {:.1}] | {falls_per_1000:.1} | {} |",
             c.lets,
             pct(c.contact),
             pct(c.hit_12),
@@ -296,7 +298,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             failures.join(", ")
         );
         csv += &format!(
-            "{name},{n},{},{},{},{},{},{},{},{},{}\n",
+            "{name},{n},{},{},{},{},{},{},{},{},{},{},{falls_per_1000}\n",
             c.lets,
             c.contact as f64 / n.max(1) as f64,
             ct[0],
@@ -305,7 +307,8 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             c.hit_05 as f64 / n.max(1) as f64,
             c.valid as f64 / n.max(1) as f64,
             v[0],
-            v[1]
+            v[1],
+            c.falls
         );
         bars.push((c.contact, c.valid, n));
         results.push(json!({
@@ -318,6 +321,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             "net_clearance": rate(c.net_cleared, n),
             "landing_rate": c.landed as f64 / n.max(1) as f64, "landing": rate(c.landed, n),
             "landing_error_m": if c.landed > 0 { c.landing_error_sum_m / c.landed as f64 } else { f64::NAN },
+            "falls": c.falls, "falls_per_1000_serves": falls_per_1000,
             "failures": c.failures,
         }));
     }

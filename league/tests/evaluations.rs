@@ -129,6 +129,7 @@ fn counts(serves: u32, valid: u64) -> v1::EvalCounts {
         net_cleared: valid,
         landed: valid,
         landing_error_sum_m: 0.25 * valid as f64,
+        falls: 0,
         failures: [("missed".to_string(), n - valid)].into(),
     }
 }

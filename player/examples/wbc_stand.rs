@@ -1,7 +1,8 @@
 //! A floating-base match of two players on the whole-body controller, with what their bodies
 //! did: falls, the feet's slide, pelvis height and the controller's estimates.
 //!
-//! `cargo run --release -p player --example wbc_stand -- [SECONDS] [KIND] [ROBOT] [SEED]`
+//! `cargo run --release -p player --example wbc_stand -- [SECONDS] [KIND] [ROBOT] [SEED]`;
+//! KIND `step:DY` holds the stance and asks for the base DY metres to the side from 1 s.
 
 use arena::config::{ArenaConfig, BaseMode};
 use arena::{Arena, Side};
@@ -18,11 +19,38 @@ fn main() -> anyhow::Result<()> {
     cfg.robot.name = robot_name.into();
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
-    let spec = PlayerSpec::parse(kind)?;
-    let mut players = [
-        spec.build(&robot, &cfg, seed)?,
-        spec.build(&robot, &cfg, seed + 1)?,
-    ];
+    let mut players: [Box<dyn arena::Controller>; 2] = if let Some(dy) = kind.strip_prefix("step:")
+    {
+        let dy: f32 = dy.parse()?;
+        let wrap =
+            |inner: Box<dyn arena::Controller>| -> anyhow::Result<Box<dyn arena::Controller>> {
+                // WBC_CONFIG: a whole-body controller config (TOML) to try instead of the defaults.
+                let wbc: player::wbc::WbcConfig = match std::env::var("WBC_CONFIG") {
+                    Ok(text) => toml::from_str(&text)?,
+                    Err(_) => Default::default(),
+                };
+                Ok(Box::new(player::wbc::WholeBody::new(
+                    inner, wbc, &robot, &cfg,
+                )?))
+            };
+        [
+            wrap(Box::new(Mover {
+                stance: robot.stance(),
+                dy,
+            }))?,
+            wrap(Box::new(Mover {
+                stance: robot.stance(),
+                dy: 0.0,
+            }))?,
+        ]
+    } else {
+        let spec = PlayerSpec::parse(kind)?;
+        [
+            spec.build(&robot, &cfg, seed)?,
+            spec.build(&robot, &cfg, seed + 1)?,
+        ]
+    };
+    let verbose = std::env::var("WBC_TRACE").is_ok();
     let feet = robot.spec.foot_links.clone();
     let foot_pos = |a: &Arena, side: Side| -> [[f32; 3]; 2] {
         let mut out = [[0.0; 3]; 2];
@@ -73,6 +101,26 @@ fn main() -> anyhow::Result<()> {
                 pelvis_min[i] = pelvis_min[i].min(pelvis[i]);
             }
         }
+        if verbose {
+            let o = &arena.output().obs[0];
+            let mut soles = String::new();
+            for (name, pose) in arena.link_poses(Side::A) {
+                if feet.iter().any(|f| f == name) {
+                    let p = pose.translation;
+                    let (r, pt, y) = pose
+                        .rotation
+                        .to_euler(arena::rapier3d::glamx::EulerRot::ZYX);
+                    soles += &format!(
+                        " [{:+.3} {:+.3} {:.3} rpy {:+.2} {:+.2} {:+.2}]",
+                        p.x, p.y, p.z, y, pt, r
+                    );
+                }
+            }
+            eprintln!(
+                "t {t:5.2} pelvis {:+.3} {:+.3} {:.3} feet {:?}{soles}",
+                o.base_pos[0], o.base_pos[1], o.base_pos[2], o.foot_contact
+            );
+        }
         if step % 250 == 0 {
             let o = &arena.output().obs[0];
             eprintln!(
@@ -97,4 +145,24 @@ fn main() -> anyhow::Result<()> {
         pelvis_min[1]
     );
     Ok(())
+}
+
+/// Holds the stance and asks for the base `dy` to the side from 1 s on.
+struct Mover {
+    stance: Vec<f32>,
+    dy: f32,
+}
+
+impl arena::Controller for Mover {
+    fn act(
+        &mut self,
+        obs: &arena::Observation,
+        _mocap: &[arena::mocap::MocapSample],
+    ) -> arena::Action {
+        let mut a = arena::Action::hold(&self.stance);
+        if obs.t_s >= 1.0 {
+            a.base_target = [0.0, self.dy, 0.0];
+        }
+        a
+    }
 }

@@ -10,10 +10,10 @@
 //! - the striker's aim correction ([`AimCorrection`]) from each shot's commanded and true
 //!   outgoing velocity (medians of the direction and speed errors).
 
+use arena::Controller;
 use arena::ball::{BounceModel, FlightModel, V3};
 use arena::config::ArenaConfig;
 use arena::obs::TruthSample;
-use arena::Controller;
 use arena::{Arena, EventKind};
 use serde::Serialize;
 

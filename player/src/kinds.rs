@@ -1,9 +1,9 @@
 //! The player factory: one place that turns a player spec into a controller, so the worker and
 //! the tools build any kind (scripted today, neural later) the same way.
 
+use arena::Controller;
 use arena::config::{ArenaConfig, BaseMode};
 use arena::robot::RobotModel;
-use arena::Controller;
 use arena::scripted::{Idle, Tracker};
 use serde::{Deserialize, Serialize};
 
@@ -172,7 +172,9 @@ impl PlayerSpec {
         let inner = self.build_upper(robot, arena, seed)?;
         Ok(match arena.robot.base_mode {
             BaseMode::Carriage => inner,
-            BaseMode::Floating => Box::new(WholeBody::new(inner, WbcConfig::default(), robot, arena)?),
+            BaseMode::Floating => {
+                Box::new(WholeBody::new(inner, WbcConfig::default(), robot, arena)?)
+            }
         })
     }
 

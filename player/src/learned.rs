@@ -16,9 +16,9 @@
 //!   training match, sampling from it and keeping each step's input, action, log-probability
 //!   and value for the learner.
 
+use arena::Controller;
 use arena::mocap::MocapSample;
 use arena::robot::RobotModel;
-use arena::Controller;
 use arena::{Action, ArenaConfig, Observation};
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};

@@ -6,12 +6,12 @@
 //! and normal along a straight approach timed so the blade moves at the planned velocity at the
 //! strike time, blended with a reference swing (joint offsets that vanish at contact).
 
+use arena::Controller;
 use arena::config::ArenaConfig;
 use arena::kinematics::{IkGoal, PaddleChain};
 use arena::mocap::MocapSample;
 use arena::obs::{Action, Observation};
 use arena::robot::RobotModel;
-use arena::Controller;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -8,8 +8,8 @@
 //! `cargo run --release -p worker --example sampled_eval -- CKPT SERVES CONDITION...`
 
 use arena::Arena;
-use arena::referee::EventKind;
 use arena::Controller;
+use arena::referee::EventKind;
 use player::learned::{Checkpoint, PolicyPlayer};
 
 fn main() -> anyhow::Result<()> {

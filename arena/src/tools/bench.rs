@@ -11,9 +11,9 @@ use serde::Serialize;
 
 use crate::batch::ArenaBatch;
 use crate::config::ArenaConfig;
+use crate::controller::Controller;
 use crate::error::ArenaError;
 use crate::robot::RobotModel;
-use crate::controller::Controller;
 use crate::scripted::Tracker;
 use crate::world::World;
 

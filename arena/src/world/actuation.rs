@@ -3,8 +3,10 @@
 
 use rapier3d::prelude::*;
 
-use super::servo::{CARRIAGE_KD, CARRIAGE_KP, CARRIAGE_SERVO, Servo, ServoMemory, SpringCommand, limit_velocity};
 use super::humanoid::{Humanoid, JointRef};
+use super::servo::{
+    CARRIAGE_KD, CARRIAGE_KP, CARRIAGE_SERVO, Servo, ServoMemory, SpringCommand, limit_velocity,
+};
 use super::{CARRIAGE_AXES, Side, World};
 use crate::config::JointServo;
 
@@ -383,4 +385,3 @@ fn sync_body_velocities(
 
 /// Limit violations handled per humanoid per physics step (more are left to the next step).
 const LIMIT_HITS_PER_STEP_MAX: usize = 8;
-

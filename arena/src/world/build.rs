@@ -4,10 +4,10 @@
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
+use super::actuation::{CARRIAGE_SPATIAL, REVOLUTE_AXIS};
 use super::groups::*;
 use super::humanoid::{Humanoid, JointRef, LinkRef};
 use super::servo::{CARRIAGE_FORCE_N_MAX, CARRIAGE_KD, CARRIAGE_KP, ServoMemory};
-use super::actuation::{CARRIAGE_SPATIAL, REVOLUTE_AXIS};
 use super::{BALL_PARK, CARRIAGE_AXES, Side, Surface};
 use crate::config::{ArenaConfig, BaseMode, JointServo};
 use crate::error::ArenaError;
@@ -160,7 +160,6 @@ pub(crate) fn insert_ball(
 
     (ball_body, ball_collider)
 }
-
 
 /// The humanoid's rapier objects as loaded from the (merged) URDF.
 struct Loaded {
@@ -572,4 +571,3 @@ fn configure_motor(data: &mut GenericJoint, j: &crate::robot::JointInfo) {
     );
     data.set_motor_max_force(JointAxis::AngX, j.effort as f32);
 }
-

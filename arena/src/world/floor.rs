@@ -97,7 +97,10 @@ impl World {
         m.forward_kinematics(&self.bodies, false);
         m.update_rigid_bodies(&mut self.bodies, false);
         for i in 0..m.num_links() {
-            if let Some(rb) = m.link(i).and_then(|l| self.bodies.get_mut(l.rigid_body_handle())) {
+            if let Some(rb) = m
+                .link(i)
+                .and_then(|l| self.bodies.get_mut(l.rigid_body_handle()))
+            {
                 rb.set_linvel(Vector::ZERO, false);
                 rb.set_angvel(Vector::ZERO, false);
             }

@@ -16,4 +16,3 @@ pub(crate) const G_SENSOR: Group = Group::GROUP_8;
 pub(crate) fn groups(memberships: Group, filter: Group) -> InteractionGroups {
     InteractionGroups::new(memberships, filter, InteractionTestMode::And)
 }
-

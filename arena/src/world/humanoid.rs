@@ -102,4 +102,3 @@ impl Humanoid {
         (pose, b.velocity_at_point(pose.translation), b.angvel())
     }
 }
-

@@ -26,8 +26,8 @@ pub mod humanoid;
 pub mod servo;
 pub mod surface;
 
-pub use floor::FloorContacts;
 pub use build::{FLOOR_FRICTION, NET_FRICTION, TABLE_FRICTION, TABLE_SLAB_M};
+pub use floor::FloorContacts;
 pub use humanoid::{Humanoid, JointRef, LinkRef};
 pub use servo::{
     CARRIAGE_FORCE_N_MAX, CARRIAGE_KD, CARRIAGE_KP, Servo, ServoMemory, SpringCommand,
@@ -160,4 +160,3 @@ impl World {
         );
     }
 }
-

@@ -115,7 +115,6 @@ pub fn limit_velocity(q: f32, qd: f32, lo: f32, hi: f32, dt: f32) -> f32 {
     }
 }
 
-
 /// bang-bang reference within millimetres for a 35 kg humanoid (chosen).
 pub const CARRIAGE_KP: f32 = 40_000.0;
 /// Carriage servo damping (N s/m): about critical for the humanoid's mass (chosen).

@@ -1,8 +1,8 @@
 //! Same build, config and seed: bit-identical events and final state; bad input changes nothing.
 
+use arena::Controller;
 use arena::batch::ArenaBatch;
 use arena::config::ArenaConfig;
-use arena::Controller;
 use arena::scripted::Tracker;
 use arena::{Action, Arena, ArenaError, Event};
 

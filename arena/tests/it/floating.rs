@@ -45,13 +45,18 @@ fn a_fall_is_an_event_costs_the_rally_and_the_humanoid_is_stood_back_up() {
         let o = &out.obs[0];
         if o.falls > 0 && out.flags[0].fell {
             // The step that saw the fall ends with the humanoid back at its start, upright.
-            let d: f32 = (0..3).map(|k| (o.base_pos[k] - start[k]).powi(2)).sum::<f32>();
+            let d: f32 = (0..3)
+                .map(|k| (o.base_pos[k] - start[k]).powi(2))
+                .sum::<f32>();
             assert!(d.sqrt() < 0.01, "stood up {} m from the start", d.sqrt());
             assert!(o.base_quat[3].abs() > 0.999, "upright after the stand-up");
             stood = true;
         }
     }
-    assert!(stood, "a humanoid holding the stance falls and is stood back up");
+    assert!(
+        stood,
+        "a humanoid holding the stance falls and is stood back up"
+    );
     let per_side = |s: Side| falls.iter().filter(|&&p| p == s).count() as u32;
     for side in Side::BOTH {
         assert_eq!(
@@ -60,7 +65,11 @@ fn a_fall_is_an_event_costs_the_rally_and_the_humanoid_is_stood_back_up() {
             "{side:?}: one event per counted fall"
         );
         // Falling takes the better part of a second: a handful in 8 s, not one per step.
-        assert!(per_side(side) <= 8, "{side:?} fell {} times", per_side(side));
+        assert!(
+            per_side(side) <= 8,
+            "{side:?} fell {} times",
+            per_side(side)
+        );
     }
     assert!(fall_points > 0, "a fall in play loses the rally");
 }
@@ -81,5 +90,8 @@ fn a_push_moves_the_pelvis() {
     let v1 = arena.output().obs[0].base_lin_vel;
     let v1_b = arena.output().obs[1].base_lin_vel;
     assert!(v1[1] - v0[1] > 0.05, "pushed sideways: {v0:?} -> {v1:?}");
-    assert!(v1_b[1].abs() < 0.05, "the other humanoid is not pushed: {v1_b:?}");
+    assert!(
+        v1_b[1].abs() < 0.05,
+        "the other humanoid is not pushed: {v1_b:?}"
+    );
 }

@@ -7,13 +7,14 @@
 //! the arena's own flight and bounce models at 0.1 ms.
 
 pub mod rally;
+pub mod wbc;
 
 use std::time::Instant;
 
+use arena::Controller;
 use arena::ball::{BounceModel, FlightModel, V3};
 use arena::batch::ArenaBatch;
 use arena::config::ArenaConfig;
-use arena::Controller;
 use arena::{Arena, EventKind, RallyResult, Side};
 use serde::Serialize;
 

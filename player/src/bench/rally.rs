@@ -5,11 +5,11 @@
 
 use std::collections::BTreeMap;
 
+use arena::Controller;
 use arena::ball::V3;
 use arena::config::ArenaConfig;
 use arena::referee::PointReason;
 use arena::robot::RobotModel;
-use arena::Controller;
 use arena::{Arena, EventKind, Side};
 use serde::Serialize;
 

@@ -291,6 +291,7 @@ impl BodyModel {
     /// The sole's pose (centre, link orientation) of foot `f` (pelvis frame).
     pub fn sole_pose(&self, kin: &Kinematics, f: usize) -> Isometry3<f64> {
         let s = &self.soles[f];
-        kin.poses[s.link] * Isometry3::from_parts(Translation3::from(s.centre), UnitQuaternion::identity())
+        kin.poses[s.link]
+            * Isometry3::from_parts(Translation3::from(s.centre), UnitQuaternion::identity())
     }
 }

@@ -35,8 +35,21 @@ pub struct StepLimits {
     /// Height the swing foot's sole is lifted to at mid-swing (m) (chosen: clears the floor
     /// with the sole tilted by a few degrees).
     pub lift_m: f64,
-    /// A base target farther than this from the estimated base starts a plan (m).
+    /// A base target that moves farther than this from the last plan's starts a plan (m).
     pub replan_m: f64,
+    /// A base target farther than this from the estimated base starts a plan even when it
+    /// has not moved (m; chosen: above the base estimate's drift over a few steps).
+    pub settle_m: f64,
+    /// Both feet down between steps (s): the landed foot takes weight before the other lifts.
+    pub transfer_s: f64,
+    /// How far below the floor the swing sole aims at touchdown (m), so it lands however the
+    /// pelvis height is off (chosen: the pelvis sags by about 1 cm in single support; at 2 cm
+    /// the leg pressing a toe into the floor dragged the foot back).
+    pub touchdown_depth_m: f64,
+    /// A foot lifts only when the DCM is within this distance of where the step needs it
+    /// (m), or once the weight shift has taken its longest (chosen: a quarter of the sole's
+    /// width).
+    pub lift_dcm_error_m: f64,
 }
 
 impl Default for StepLimits {
@@ -49,6 +62,10 @@ impl Default for StepLimits {
             shift_s: 0.12,
             lift_m: 0.05,
             replan_m: 0.03,
+            settle_m: 0.08,
+            transfer_s: 0.04,
+            touchdown_depth_m: 0.005,
+            lift_dcm_error_m: 0.02,
         }
     }
 }
@@ -248,7 +265,10 @@ mod tests {
             let want = feet_at(0.0, dy);
             for f in 0..2 {
                 for a in 0..2 {
-                    assert!((cur[f][a] - want[f][a]).abs() < 1e-9, "{dy}: feet at their places");
+                    assert!(
+                        (cur[f][a] - want[f][a]).abs() < 1e-9,
+                        "{dy}: feet at their places"
+                    );
                 }
             }
             for w in steps.windows(2) {

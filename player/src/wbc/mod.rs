@@ -62,9 +62,14 @@ pub struct WbcConfig {
     /// Damping of the ankle joints (N m s/rad): the ankles carry the centre-of-pressure torque
     /// and no posture stiffness of their own (Hyon et al. 2007 control the feet by force).
     pub ankle_kd: f64,
-    /// Stiffness of the ankles toward a flat foot while the foot is off the floor or lightly
-    /// loaded (N m/rad).
+    /// Stiffness of the ankles toward a flat foot while the foot carries weight (N m/rad): a
+    /// foot that lands on its edge rolls flat (chosen: a tenth of gravity's toppling
+    /// stiffness, so the pressure torque still rules).
     pub ankle_flat_kp: f64,
+    /// Stiffness of the ankles toward a flat foot while the foot is off the floor or lightly
+    /// loaded (N m/rad): the g1 ankle servo's own 60 (at 20 a swing foot pitched by 0.2 rad
+    /// and landed on its toe).
+    pub ankle_swing_kp: f64,
     /// Distance the centre of pressure keeps from each sole's edges (m): a foot pressed at its
     /// edge starts to roll (chosen: 1.5 cm on the g1's 20 x 8 cm sole).
     pub cop_margin_m: f64,
@@ -74,6 +79,9 @@ pub struct WbcConfig {
     /// While standing, a DCM this far outside the support polygon starts a capture step
     /// (m): inside it the ankles alone can still bring it back (chosen).
     pub recovery_margin_m: f64,
+    /// Fastest change of a foot's share of the weight (1/s): 12.5 /s moves the whole weight
+    /// in 80 ms, four control steps (chosen: one-step switches made the feet bounce).
+    pub share_rate_per_s: f64,
     /// Footstep limits and timing.
     pub steps: StepLimits,
 }
@@ -85,10 +93,12 @@ impl Default for WbcConfig {
             leg_kp: 400.0,
             leg_kd: 12.0,
             ankle_kd: 2.0,
-            ankle_flat_kp: 20.0,
+            ankle_flat_kp: 15.0,
+            ankle_swing_kp: 60.0,
             cop_margin_m: 0.015,
             pelvis_height_m: None,
             recovery_margin_m: 0.02,
+            share_rate_per_s: 12.5,
             steps: StepLimits::default(),
         }
     }
@@ -100,6 +110,19 @@ const GRAVITY_MPS2: f64 = 9.81;
 /// How long past its planned swing time a foot may stay in the air before it counts as landed
 /// anyway (s): two control steps.
 const SWING_LATE_S: f64 = 0.04;
+
+/// Largest ratio of a joint's posture stiffness to its servo's own (see `balance`).
+const POSTURE_RATIO_MAX: f64 = 1.0;
+
+/// A swing foot touching the floor past this phase of its swing has landed (earlier, it is
+/// a scuff at lift-off).
+const LAND_PHASE_MIN: f64 = 0.5;
+
+/// A foot lifts only carrying at most this share of the weight.
+const LIFT_SHARE_MAX: f64 = 0.15;
+
+/// The weight shift before a step lasts at most this many times its planned time.
+const SHIFT_LONGEST: f64 = 3.0;
 
 /// A capture step puts the feet's midpoint this many times as far as the DCM is from it
 /// (>1: the feet land beyond the DCM, so the centre of mass comes to rest between them).
@@ -140,6 +163,8 @@ enum Gait {
     Shift { t_s: f64, from: [f64; 2] },
     /// A foot in the air (`t_s` into the swing), lifted at `from`.
     Swing { t_s: f64, from: [f64; 2] },
+    /// Both feet down between two steps (`t_s` since the landing).
+    Transfer { t_s: f64 },
 }
 
 /// The whole-body controller around an inner controller (see the module doc).
@@ -177,6 +202,8 @@ pub struct WholeBody {
     plan_target: [f64; 3],
     /// Falls seen in the observation: a change means the arena stood the humanoid back up.
     falls_seen: Option<u32>,
+    /// Each foot's share of the weight at the last step.
+    share: [f64; 2],
     state: WbcState,
 }
 
@@ -285,6 +312,7 @@ impl WholeBody {
             plan: Plan::default(),
             plan_target: [0.0; 3],
             falls_seen: None,
+            share: [0.5; 2],
             state: WbcState::default(),
             model,
         };
@@ -309,6 +337,8 @@ impl WholeBody {
             };
         }
         self.gait = Gait::Stand;
+        self.share = [0.5; 2];
+        self.plan_target = [0.0; 3];
         self.plan = Plan::default();
         self.state.base = [0.0; 3];
     }
@@ -362,12 +392,26 @@ impl WholeBody {
             Some(f) => [f != 0, f != 1],
             None => [true, true],
         };
-        let n_sup = support.iter().filter(|&&x| x).count() as f64;
+        // Leg odometry reads the feet that the gait plants and that touch the floor (a
+        // planted foot rocking on its edge or bouncing off is no reference); when neither
+        // touches, the planted ones.
+        let touching = [0, 1].map(|f| support[f] && obs.foot_contact[f]);
+        let odo = if touching.iter().any(|&t| t) {
+            touching
+        } else {
+            support
+        };
+        // Each foot's weight in the estimates: its share of the load at the last step (a
+        // loaded foot is the one that does not slip or rock), with a floor so that a foot
+        // taking load counts from the start.
+        let mut w_odo = [0, 1].map(|f| if odo[f] { self.share[f].max(0.1) } else { 0.0 });
+        let w_sum = w_odo[0] + w_odo[1];
+        w_odo = w_odo.map(|w| w / w_sum);
         // Leg odometry: the pelvis (own frame) from the planted soles under it.
         let mut pelvis = Vector3::zeros();
         for f in 0..2 {
-            if support[f] {
-                pelvis += (self.planted[f].pos - s.r_b * s.soles[f].translation.vector) / n_sup;
+            if odo[f] {
+                pelvis += (self.planted[f].pos - s.r_b * s.soles[f].translation.vector) * w_odo[f];
             }
         }
         let yaw = yaw_of(&s.r_b);
@@ -376,17 +420,16 @@ impl WholeBody {
         let c_w = pelvis + s.r_b * s.c_b;
         let mut v_c = Vector3::zeros();
         for f in 0..2 {
-            if support[f] {
+            if odo[f] {
                 let p_w = s.r_b * s.soles[f].translation.vector;
-                v_c += (s.r_b * (s.v_c_b - s.sole_vel[f])
-                    + s.omega.cross(&(s.r_b * s.c_b - p_w)))
-                    / n_sup;
+                v_c += (s.r_b * (s.v_c_b - s.sole_vel[f]) + s.omega.cross(&(s.r_b * s.c_b - p_w)))
+                    * w_odo[f];
             }
         }
         let z_c = c_w.z.max(0.1);
         let w0 = (GRAVITY_MPS2 / z_c).sqrt();
         let xi = [c_w.x + v_c.x / w0, c_w.y + v_c.y / w0];
-        self.update_gait(target, xi, obs, &s);
+        self.update_gait(target, xi, w0, obs, &s);
         let swing = self.swing_foot();
         let support: [bool; 2] = match swing {
             Some(f) => [f != 0, f != 1],
@@ -420,6 +463,22 @@ impl WholeBody {
             share[f] = 1.0;
             cops[f] = self.clip_to_sole(f, p_v);
         }
+        // The weight moves between the feet at a bounded rate (a foot that lands takes its
+        // load over `share_rate`'s time, not in one control step), except that a foot in the
+        // air carries nothing at once.
+        let rate = self.cfg.share_rate_per_s * self.control_dt_s;
+        for f in 0..2 {
+            share[f] = if support[f] {
+                self.share[f] + (share[f] - self.share[f]).clamp(-rate, rate)
+            } else {
+                0.0
+            };
+        }
+        let total = share[0] + share[1];
+        if total > 0.0 {
+            share = share.map(|x| x / total);
+        }
+        self.share = share;
         // Contact forces to leg torques: each foot's ground force points from its pressure
         // centre at the centre of mass (no moment about it) and carries its share of the
         // weight; its torque on each leg joint is the jacobian transposed.
@@ -446,13 +505,17 @@ impl WholeBody {
             Translation3::new(pelvis.x, pelvis.y, self.pelvis_height_m),
             UnitQuaternion::from_euler_angles(0.0, 0.0, self.plan_yaw(yaw)),
         );
+        // The swing foot follows its path in the world whatever the pelvis's tilt: its leg
+        // is solved from the pelvis as it is (odometry position, IMU orientation).
+        let pelvis_now = Isometry3::from_parts(Translation3::from(pelvis), s.r_b);
         for f in 0..2 {
             let (pos, yaw_f) = self.foot_target(f);
             let foot_w = Isometry3::from_parts(
                 Translation3::from(pos),
                 UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_f),
             );
-            let target = pelvis_des.inverse() * foot_w;
+            let from = if support[f] { &pelvis_des } else { &pelvis_now };
+            let target = from.inverse() * foot_w;
             leg_ik::solve(
                 &self.model,
                 &mut self.kin_ik,
@@ -467,19 +530,29 @@ impl WholeBody {
             let Some((f, ankle)) = *leg else {
                 continue;
             };
-            let mut tau = self.tau[j];
-            if ankle {
-                tau -= self.cfg.ankle_kd * self.qd[j];
-                if !support[f] || share[f] < 0.05 {
-                    tau += self.cfg.ankle_flat_kp * (self.q_ik[j] - self.q[j]);
-                }
+            // Feed-forward: the contact-force torque less gravity on the leg's own links below
+            // this joint, and damping.
+            let (kd_pd, kp_pd) = if ankle {
+                // Toward a flat foot: softly while it carries weight (the pressure torque
+                // rules then), stiffly in the air so it lands flat.
+                let kp = if !support[f] || share[f] < 0.05 {
+                    self.cfg.ankle_swing_kp
+                } else {
+                    self.cfg.ankle_flat_kp
+                };
+                (self.cfg.ankle_kd, kp)
             } else {
-                tau += self.cfg.leg_kp * (self.q_ik[j] - self.q[j]) - self.cfg.leg_kd * self.qd[j];
-            }
-            // Gravity on the leg's own links below this joint.
-            tau -= self.model.gravity_torque(&self.kin, j, &s.g_b);
+                (self.cfg.leg_kd, self.cfg.leg_kp)
+            };
+            let tau =
+                self.tau[j] - self.model.gravity_torque(&self.kin, j, &s.g_b) - kd_pd * self.qd[j];
+            // The servo holds a target for a whole control step: a posture stiffness above
+            // the servo's own would overshoot the inverse-kinematics angle every step (at
+            // twice the servo's gain the light swing leg oscillated), so it is capped there.
             let (kp, kd) = self.servo[j];
-            let q_target = self.q[j] + (tau + kd * self.qd[j]) / kp;
+            let ratio = (kp_pd / kp).min(POSTURE_RATIO_MAX);
+            let q_target =
+                self.q[j] + (tau + kd * self.qd[j]) / kp + ratio * (self.q_ik[j] - self.q[j]);
             action.joint_targets[j] = q_target.clamp(self.lower[j], self.upper[j]) as f32;
         }
         self.state.com_m = [c_w.x, c_w.y, c_w.z];
@@ -505,8 +578,11 @@ impl WholeBody {
         {
             let phase = t_s / self.limits.swing_s;
             let p = gait::swing_point(from, step.pos, phase, self.limits.lift_m);
+            // Past mid-swing the sole aims below the floor, down to the touchdown depth, so
+            // it meets the floor however the pelvis height is off.
+            let sink = self.limits.touchdown_depth_m * ((phase - 0.5) * 2.0).clamp(0.0, 1.0);
             let yaw = planted.yaw + (step.yaw - planted.yaw) * phase.clamp(0.0, 1.0);
-            return (Vector3::new(p[0], p[1], p[2]), yaw);
+            return (Vector3::new(p[0], p[1], p[2] - sink), yaw);
         }
         (planted.pos, planted.yaw)
     }
@@ -517,7 +593,10 @@ impl WholeBody {
         for s in self.plan.remaining() {
             feet[s.foot] = s.pos;
         }
-        [(feet[0][0] + feet[1][0]) / 2.0, (feet[0][1] + feet[1][1]) / 2.0]
+        [
+            (feet[0][0] + feet[1][0]) / 2.0,
+            (feet[0][1] + feet[1][1]) / 2.0,
+        ]
     }
 
     /// The stance sole of the current or next step (own frame).
@@ -527,19 +606,32 @@ impl WholeBody {
     }
 
     /// Starts, advances and ends steps.
-    fn update_gait(&mut self, target: [f64; 3], xi: [f64; 2], obs: &Observation, s: &Sensed) {
+    fn update_gait(
+        &mut self,
+        target: [f64; 3],
+        xi: [f64; 2],
+        w0: f64,
+        obs: &Observation,
+        s: &Sensed,
+    ) {
         let dt = self.control_dt_s;
         match self.gait {
             Gait::Stand => {
+                // A plan starts when the target moves by more than `replan_m` from the last
+                // plan's, or the base has strayed from it by more than `settle_m` (the base
+                // estimate wanders by centimetres after steps; re-planning for that would step
+                // for ever).
                 let base = self.state.base;
-                let far = ((target[0] - base[0]).powi(2) + (target[1] - base[1]).powi(2)).sqrt()
-                    > self.limits.replan_m;
+                let dist = |a: [f64; 3], b: [f64; 3]| {
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+                };
+                let far = dist(target, self.plan_target) > self.limits.replan_m
+                    || dist(target, base) > self.limits.settle_m;
                 let recovery = self.capture_target(xi);
                 let goal = recovery.unwrap_or(target);
                 if far || recovery.is_some() {
                     let feet = [0, 1].map(|f| [self.planted[f].pos.x, self.planted[f].pos.y]);
-                    self.plan =
-                        gait::plan_footsteps(feet, self.sole_offsets, goal, &self.limits);
+                    self.plan = gait::plan_footsteps(feet, self.sole_offsets, goal, &self.limits);
                     self.plan_target = goal;
                     if !self.plan.is_done() {
                         self.gait = Gait::Shift { t_s: 0.0, from: xi };
@@ -548,7 +640,20 @@ impl WholeBody {
             }
             Gait::Shift { t_s, from } => {
                 let t_s = t_s + dt;
-                self.gait = if t_s >= self.limits.shift_s {
+                // The foot lifts once the DCM is where the step needs it to start (or the
+                // shift has taken its longest).
+                let start = gait::dcm_start(
+                    self.plan.remaining(),
+                    self.plan_stance(),
+                    self.plan_end(),
+                    w0,
+                    self.limits.swing_s,
+                );
+                let err = ((xi[0] - start[0]).powi(2) + (xi[1] - start[1]).powi(2)).sqrt();
+                let ready = t_s >= self.limits.shift_s
+                    && err <= self.limits.lift_dcm_error_m
+                    && self.swing_unloaded();
+                self.gait = if ready || t_s >= SHIFT_LONGEST * self.limits.shift_s {
                     self.lift()
                 } else {
                     Gait::Shift { t_s, from }
@@ -560,20 +665,48 @@ impl WholeBody {
                     self.gait = Gait::Stand;
                     return;
                 };
-                let landed = obs.foot_contact[step.foot] && t_s >= 0.7 * self.limits.swing_s;
+                let landed =
+                    obs.foot_contact[step.foot] && t_s >= LAND_PHASE_MIN * self.limits.swing_s;
                 if landed || t_s >= self.limits.swing_s + SWING_LATE_S {
                     self.land(step, s);
                     self.plan.advance();
                     self.gait = if self.plan.is_done() {
                         Gait::Stand
                     } else {
-                        self.lift()
+                        Gait::Transfer { t_s: 0.0 }
                     };
                 } else {
                     self.gait = Gait::Swing { t_s, from };
                 }
             }
+            Gait::Transfer { t_s } => {
+                let t_s = t_s + dt;
+                let start = gait::dcm_start(
+                    self.plan.remaining(),
+                    self.plan_stance(),
+                    self.plan_end(),
+                    w0,
+                    self.limits.swing_s,
+                );
+                let err = ((xi[0] - start[0]).powi(2) + (xi[1] - start[1]).powi(2)).sqrt();
+                let ready = t_s >= self.limits.transfer_s
+                    && err <= self.limits.lift_dcm_error_m
+                    && self.swing_unloaded();
+                self.gait = if ready || t_s >= SHIFT_LONGEST * self.limits.shift_s {
+                    self.lift()
+                } else {
+                    Gait::Transfer { t_s }
+                };
+            }
         }
+    }
+
+    /// Whether the next step's foot carries little enough of the weight to lift.
+    fn swing_unloaded(&self) -> bool {
+        self.plan
+            .remaining()
+            .first()
+            .is_some_and(|s| self.share[s.foot] <= LIFT_SHARE_MAX)
     }
 
     /// Lifts the next step's foot.
@@ -645,6 +778,16 @@ impl WholeBody {
                     xi_ref[1] - rate * (start[1] - from[1]) / w0,
                 ];
                 (xi_ref, cmp)
+            }
+            Gait::Transfer { .. } => {
+                let start = gait::dcm_start(
+                    self.plan.remaining(),
+                    self.plan_stance(),
+                    end,
+                    w0,
+                    self.limits.swing_s,
+                );
+                (start, start)
             }
             Gait::Swing { t_s, .. } => gait::dcm_reference(
                 self.plan.remaining(),

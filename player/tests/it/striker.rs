@@ -1,7 +1,7 @@
 //! The scripted striker in the arena.
 
-use arena::config::ArenaConfig;
 use arena::Controller;
+use arena::config::ArenaConfig;
 use arena::{Arena, Event, RallyOutcome};
 use player::estimate::BallEstimate;
 use player::model::{BallModel, TableGeometry};

@@ -39,7 +39,13 @@ fn the_body_model_matches_rapiers_bodies() {
             let mb = arena.world.humanoids[0].multibody;
             let m = arena.world.multibody_joints.get_multibody_mut(mb).unwrap();
             let disp: Vec<f32> = (0..m.ndofs())
-                .map(|k| if k < 6 { 0.0 } else { 0.05 * ((k % 5) as f32 - 2.0) })
+                .map(|k| {
+                    if k < 6 {
+                        0.0
+                    } else {
+                        0.05 * ((k % 5) as f32 - 2.0)
+                    }
+                })
                 .collect();
             m.apply_displacements(&disp);
         }
@@ -58,7 +64,9 @@ fn the_body_model_matches_rapiers_bodies() {
         let mut checked = 0;
         for (name, pose) in arena.link_poses(Side::A) {
             let rel = pelvis.inverse() * pose;
-            let k = model.link_index(name).expect("every arena link is in the model");
+            let k = model
+                .link_index(name)
+                .expect("every arena link is in the model");
             let m = kin.poses[k].translation.vector;
             let d = (Vector3::new(rel.translation.x, rel.translation.y, rel.translation.z)
                 .cast::<f64>()
