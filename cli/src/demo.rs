@@ -42,6 +42,11 @@ pub struct DemoArgs {
     /// Arena config (TOML; default: the arena's, one game to 11).
     #[arg(long)]
     pub arena_config: Option<PathBuf>,
+    /// How the humanoids' pelvis is held, over the arena config's own `[robot] base_mode`:
+    /// carriage (a planar carriage, the fast mode) or floating (on their own legs, every
+    /// player under the whole-body controller; docs/results/floating.md has what it can do).
+    #[arg(long, value_parser = parse_base)]
+    pub base: Option<arena::config::BaseMode>,
     /// Serve the web dashboard here while the demo runs (empty: none). When the port is
     /// taken, another free port is used; the URL is printed either way.
     #[arg(long, default_value = "127.0.0.1:8080")]
@@ -148,7 +153,7 @@ pub async fn run(a: &DemoArgs) -> Result<()> {
     );
     let mut cfg = LeagueConfig::with_tokens(&db, &w, &l, &ad);
     cfg.validate().map_err(anyhow::Error::msg)?;
-    let arena = crate::arena_spec(a.arena_config.as_deref())?;
+    let arena = crate::spec_of(&demo_arena_config(a)?);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let url = format!("http://{}", listener.local_addr()?);
     let http = dashboard_listener(&a.http).await?;
@@ -419,6 +424,25 @@ fn fresh_learner(
     )
 }
 
+/// `--base`'s values.
+fn parse_base(s: &str) -> Result<arena::config::BaseMode, String> {
+    match s {
+        "carriage" => Ok(arena::config::BaseMode::Carriage),
+        "floating" => Ok(arena::config::BaseMode::Floating),
+        _ => Err(format!("unknown base mode {s:?} (carriage, floating)")),
+    }
+}
+
+/// The arena config the demo's league plays: --arena-config with --base over it.
+fn demo_arena_config(a: &DemoArgs) -> Result<arena::ArenaConfig> {
+    let mut cfg = crate::arena_config(a.arena_config.as_deref())?;
+    if let Some(b) = a.base {
+        cfg.robot.base_mode = b;
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
 /// Adds the learning player and starts its learner in this process.
 async fn start_learner(
     a: &DemoArgs,
@@ -427,7 +451,7 @@ async fn start_learner(
     c: &mut Client,
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<Result<learner::league::LeagueRunSummary>>> {
-    let arena_cfg = crate::arena_config(a.arena_config.as_deref())?;
+    let arena_cfg = demo_arena_config(a)?;
     let bytes = match &a.learn_checkpoint {
         Some(p) => std::fs::read(p).with_context(|| format!("reading {}", p.display()))?,
         None => {

@@ -108,10 +108,11 @@ impl BodyModel {
                 let child = link_index(&j.child.link).ok_or_else(|| {
                     PlayerError::Config(format!("joint '{}' names no link", j.name))
                 })?;
-                let joint = match robot.joints.iter().position(|ji| ji.name == j.name) {
-                    Some(idx) => Some((Vector3::from(j.axis.xyz.0).normalize(), idx)),
-                    None => None,
-                };
+                let joint = robot
+                    .joints
+                    .iter()
+                    .position(|ji| ji.name == j.name)
+                    .map(|idx| (Vector3::from(j.axis.xyz.0).normalize(), idx));
                 let (m, c) = inertial(child);
                 order.push(child);
                 links.push(BodyLink {

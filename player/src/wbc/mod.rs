@@ -508,13 +508,13 @@ impl WholeBody {
         // The swing foot follows its path in the world whatever the pelvis's tilt: its leg
         // is solved from the pelvis as it is (odometry position, IMU orientation).
         let pelvis_now = Isometry3::from_parts(Translation3::from(pelvis), s.r_b);
-        for f in 0..2 {
+        for (f, &planted) in support.iter().enumerate() {
             let (pos, yaw_f) = self.foot_target(f);
             let foot_w = Isometry3::from_parts(
                 Translation3::from(pos),
                 UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_f),
             );
-            let from = if support[f] { &pelvis_des } else { &pelvis_now };
+            let from = if planted { &pelvis_des } else { &pelvis_now };
             let target = from.inverse() * foot_w;
             leg_ik::solve(
                 &self.model,
@@ -806,10 +806,7 @@ impl WholeBody {
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
         let m = self.cfg.cop_margin_m;
-        for f in 0..2 {
-            if !support[f] {
-                continue;
-            }
+        for (f, _) in support.iter().enumerate().filter(|(_, s)| **s) {
             let [hx, hy] = self.model.soles[f].half_size;
             let (sn, cs) = self.planted[f].yaw.sin_cos();
             let c = self.planted[f].pos;
