@@ -331,6 +331,7 @@ function eventText(e) {
     case "floor": return "floor";
     case "body_hit": return `ball hits ${side(e.player)}'s body`;
     case "table_touch": return `${side(e.player)} touches the table`;
+    case "fall": return `${side(e.player)} falls`;
     case "valid_return": return `${side(e.player)}: valid return`;
     case "let": return `let (${e.reason.replaceAll("_", " ")})`;
     case "point": return `point to ${side(e.winner)} (${e.reason.replaceAll("_", " ")})`;
@@ -359,6 +360,7 @@ async function renderMatch(view, id) {
         h("dt", {}, "rallies (lets)"), h("dd", {}, `${ev.rallies || 0} (${ev.lets || 0})`),
         h("dt", {}, "contacts A – B"), h("dd", {}, pair(ev.contacts)),
         h("dt", {}, "valid returns A – B"), h("dd", {}, pair(ev.valid_returns)),
+        h("dt", {}, "falls A – B"), h("dd", {}, pair(ev.falls)),
         h("dt", {}, "simulated"), h("dd", {}, fmt.n(m.sim_duration_s, 1) + " s"),
         h("dt", {}, "seed"), h("dd", {}, m.seed_text || m.seed),
         h("dt", {}, "arena"), h("dd", {}, `${m.arena_version} · config ${m.config_hash.slice(0, 12)}`),
