@@ -261,7 +261,7 @@ fn idle_mover(cfg: &WbcBenchConfig) -> anyhow::Result<BaseMover> {
 }
 
 /// One step trial toward `dir` (+1 left, -1 right), trial `k`.
-fn step_trial(cfg: &WbcBenchConfig, dir: f64, k: u32) -> anyhow::Result<StepTrial> {
+pub fn step_trial(cfg: &WbcBenchConfig, dir: f64, k: u32) -> anyhow::Result<StepTrial> {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ (u64::from(k) << 8) ^ (dir > 0.0) as u64);
     let command_s = 1.0 + rng.random_range(0.0..0.2);
     let target = [rng.random_range(-0.02..0.02), dir * cfg.step_m, 0.0];

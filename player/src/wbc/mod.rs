@@ -114,6 +114,10 @@ const SWING_LATE_S: f64 = 0.04;
 /// Largest ratio of a joint's posture stiffness to its servo's own (see `balance`).
 const POSTURE_RATIO_MAX: f64 = 1.0;
 
+/// Largest ratio of a joint's damping to its servo's own (see `balance`): the g1's 12 on
+/// 5 N m s/rad servos.
+const DAMPING_RATIO_MAX: f64 = 2.4;
+
 /// A swing foot touching the floor past this phase of its swing has landed (earlier, it is
 /// a scuff at lift-off).
 const LAND_PHASE_MIN: f64 = 0.5;
@@ -544,12 +548,16 @@ impl WholeBody {
             } else {
                 (self.cfg.leg_kd, self.cfg.leg_kp)
             };
-            let tau =
-                self.tau[j] - self.model.gravity_torque(&self.kin, j, &s.g_b) - kd_pd * self.qd[j];
             // The servo holds a target for a whole control step: a posture stiffness above
             // the servo's own would overshoot the inverse-kinematics angle every step (at
-            // twice the servo's gain the light swing leg oscillated), so it is capped there.
+            // twice the servo's gain the light swing leg oscillated), so it is capped there;
+            // damping added through the held target lags by up to a step, and is capped too
+            // (the k1's legs, light against their 2.5 N m s/rad servos, hopped off the floor
+            // under the g1's 12 and stood at 6).
             let (kp, kd) = self.servo[j];
+            let kd_pd = kd_pd.min(DAMPING_RATIO_MAX * kd);
+            let tau =
+                self.tau[j] - self.model.gravity_torque(&self.kin, j, &s.g_b) - kd_pd * self.qd[j];
             let ratio = (kp_pd / kp).min(POSTURE_RATIO_MAX);
             let q_target =
                 self.q[j] + (tau + kd * self.qd[j]) / kp + ratio * (self.q_ik[j] - self.q[j]);

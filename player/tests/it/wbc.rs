@@ -130,31 +130,56 @@ fn the_centre_of_mass_jacobian_is_the_derivative_of_the_centre_of_mass() {
     }
 }
 
-/// Idle players on the whole-body controller stand a floating match's first 20 s (g1): no
-/// fall, pelvis above the fall height, feet where they stood.
+/// Idle players on the whole-body controller stand a floating match's first 20 s (g1 and k1):
+/// no fall, pelvis well above the fall height, feet where they stood.
 #[test]
 fn idle_players_on_the_whole_body_controller_stand() {
-    let cfg = floating("g1");
-    let mut arena = Arena::new(cfg.clone(), 1).unwrap();
-    let robot = arena.robot().clone();
-    let mut players = [
-        PlayerSpec::Idle.build(&robot, &cfg, 1).unwrap(),
-        PlayerSpec::Idle.build(&robot, &cfg, 2).unwrap(),
-    ];
-    let steps = (20.0 / cfg.physics.control_dt_s()) as usize;
-    for _ in 0..steps {
-        let out = arena.output();
-        let actions = [
-            players[0].act(&out.obs[0], &out.mocap[0]),
-            players[1].act(&out.obs[1], &out.mocap[1]),
+    for name in ["g1", "k1"] {
+        let cfg = floating(name);
+        let mut arena = Arena::new(cfg.clone(), 1).unwrap();
+        let robot = arena.robot().clone();
+        let mut players = [
+            PlayerSpec::Idle.build(&robot, &cfg, 1).unwrap(),
+            PlayerSpec::Idle.build(&robot, &cfg, 2).unwrap(),
         ];
-        arena.step(&actions).unwrap();
+        let steps = (20.0 / cfg.physics.control_dt_s()) as usize;
+        for _ in 0..steps {
+            let out = arena.output();
+            let actions = [
+                players[0].act(&out.obs[0], &out.mocap[0]),
+                players[1].act(&out.obs[1], &out.mocap[1]),
+            ];
+            arena.step(&actions).unwrap();
+        }
+        let out = arena.output();
+        let low = robot.spec.fall_pelvis_height_m + 0.1;
+        for side in Side::BOTH {
+            let o = &out.obs[side.index()];
+            assert_eq!(o.falls, 0, "{name} {side:?} fell");
+            assert!(
+                f64::from(o.base_pos[2]) > low,
+                "{name} {side:?} pelvis at {}",
+                o.base_pos[2]
+            );
+            assert_eq!(o.foot_contact, [true, true], "{name} {side:?} feet");
+        }
     }
-    let out = arena.output();
-    for side in Side::BOTH {
-        let o = &out.obs[side.index()];
-        assert_eq!(o.falls, 0, "{side:?} fell");
-        assert!(o.base_pos[2] > 0.7, "{side:?} pelvis at {}", o.base_pos[2]);
-        assert_eq!(o.foot_contact, [true, true], "{side:?} feet");
+}
+
+/// A k1 asked for its base 0.1 m to the side steps there: the true pelvis settles within 5 cm
+/// of the target, with no fall (`wbc-bench`'s step trial).
+#[test]
+fn a_k1_steps_to_a_base_target_beside_it() {
+    use player::bench::wbc::{WbcBenchConfig, step_trial};
+    let cfg = WbcBenchConfig {
+        robot: "k1".into(),
+        step_m: 0.1,
+        ..Default::default()
+    };
+    for dir in [1.0, -1.0] {
+        let t = step_trial(&cfg, dir, 0).unwrap();
+        assert_eq!(t.falls, 0, "{t:?}");
+        assert!(t.reached_s.is_some(), "{t:?}");
+        assert!(t.final_error_m <= cfg.reach_m, "{t:?}");
     }
 }
