@@ -43,6 +43,35 @@ fn main() -> anyhow::Result<()> {
                 dy: 0.0,
             }))?,
         ]
+    } else if let Ok(text) = std::env::var("WBC_CONFIG") {
+        // Any player kind on a whole-body controller config to try; WBC_HOLD (comma-separated
+        // joint-name fragments) also holds those joints at the stance and WBC_HOLD_BASE sends
+        // no base target, to find what in a player's motion topples it.
+        let wbc: player::wbc::WbcConfig = toml::from_str(&text)?;
+        let spec = PlayerSpec::parse(kind)?;
+        let hold: Vec<String> = std::env::var("WBC_HOLD")
+            .map(|h| h.split(',').filter(|x| !x.is_empty()).map(String::from).collect())
+            .unwrap_or_default();
+        let mut out = Vec::new();
+        for s in [seed, seed + 1] {
+            let inner: Box<dyn arena::Controller> = Box::new(Hold {
+                inner: spec.build_upper(&robot, &cfg, s)?,
+                joints: robot
+                    .joints
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, j)| hold.iter().any(|h| j.name.contains(h.as_str())))
+                    .map(|(k, _)| k)
+                    .collect(),
+                stance: robot.stance(),
+                hold_base: std::env::var("WBC_HOLD_BASE").is_ok(),
+            });
+            out.push(Box::new(player::wbc::WholeBody::new(inner, wbc.clone(), &robot, &cfg)?)
+                as Box<dyn arena::Controller>);
+        }
+        let b = out.pop().expect("two players");
+        let a = out.pop().expect("two players");
+        [a, b]
     } else {
         let spec = PlayerSpec::parse(kind)?;
         [
@@ -162,6 +191,31 @@ impl arena::Controller for Mover {
         let mut a = arena::Action::hold(&self.stance);
         if obs.t_s >= 1.0 {
             a.base_target = [0.0, self.dy, 0.0];
+        }
+        a
+    }
+}
+
+/// Another player with some joints held at the stance (and, with `hold_base`, no base target).
+struct Hold {
+    inner: Box<dyn arena::Controller>,
+    joints: Vec<usize>,
+    stance: Vec<f32>,
+    hold_base: bool,
+}
+
+impl arena::Controller for Hold {
+    fn act(
+        &mut self,
+        obs: &arena::Observation,
+        mocap: &[arena::mocap::MocapSample],
+    ) -> arena::Action {
+        let mut a = self.inner.act(obs, mocap);
+        for &k in &self.joints {
+            a.joint_targets[k] = self.stance[k];
+        }
+        if self.hold_base {
+            a.base_target = [0.0; 3];
         }
         a
     }

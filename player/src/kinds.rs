@@ -178,8 +178,9 @@ impl PlayerSpec {
         })
     }
 
-    /// The player itself, without the whole-body controller.
-    fn build_upper(
+    /// The player itself, without the whole-body controller (in floating mode it drives the
+    /// arms and waist, and names a base target, for a whole-body controller to wrap).
+    pub fn build_upper(
         &self,
         robot: &RobotModel,
         arena: &ArenaConfig,
