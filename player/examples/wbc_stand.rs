@@ -50,7 +50,12 @@ fn main() -> anyhow::Result<()> {
         let wbc: player::wbc::WbcConfig = toml::from_str(&text)?;
         let spec = PlayerSpec::parse(kind)?;
         let hold: Vec<String> = std::env::var("WBC_HOLD")
-            .map(|h| h.split(',').filter(|x| !x.is_empty()).map(String::from).collect())
+            .map(|h| {
+                h.split(',')
+                    .filter(|x| !x.is_empty())
+                    .map(String::from)
+                    .collect()
+            })
             .unwrap_or_default();
         let mut out = Vec::new();
         for s in [seed, seed + 1] {
@@ -66,8 +71,12 @@ fn main() -> anyhow::Result<()> {
                 stance: robot.stance(),
                 hold_base: std::env::var("WBC_HOLD_BASE").is_ok(),
             });
-            out.push(Box::new(player::wbc::WholeBody::new(inner, wbc.clone(), &robot, &cfg)?)
-                as Box<dyn arena::Controller>);
+            out.push(Box::new(player::wbc::WholeBody::new(
+                inner,
+                wbc.clone(),
+                &robot,
+                &cfg,
+            )?) as Box<dyn arena::Controller>);
         }
         let b = out.pop().expect("two players");
         let a = out.pop().expect("two players");
