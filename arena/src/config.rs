@@ -527,6 +527,12 @@ pub struct RobotConfig {
     /// ball still hits them, their actions are accepted and ignored. False simulates every joint
     /// (floating mode always does).
     pub freeze_joints: bool,
+    /// In floating mode, hold the free arm (the spec's `left_arm`) at its stance the same way
+    /// (`docs/results/floating.md` measures its speed and whether balance allows it). Off by
+    /// default: every joint is simulated. Left out of the serialised config while off, so
+    /// that configs (and their hashes) from before it are unchanged.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub freeze_free_arm: bool,
     /// Carriage anchor distance behind the end line (chosen so the stance paddle sits about
     /// 0.3 m behind the end line, where the default serves arrive at hitting height).
     pub anchor_behind_end_m: f64,
@@ -552,6 +558,7 @@ impl Default for RobotConfig {
             name: "g1".into(),
             base_mode: BaseMode::Carriage,
             freeze_joints: true,
+            freeze_free_arm: false,
             anchor_behind_end_m: 0.55,
             carriage_x_m: [-0.6, 0.45],
             carriage_y_m: [-0.9, 0.9],

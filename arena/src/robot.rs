@@ -120,6 +120,9 @@ pub struct RobotModel {
     pub merged_fixed: MergedUrdf,
     /// The URDF with `frozen_joints` held at the stance and merged too: carriage mode.
     pub merged_frozen: MergedUrdf,
+    /// The URDF with the free arm (`left_arm`) held at the stance and merged: floating mode
+    /// with `robot.freeze_free_arm`.
+    pub merged_free_arm: MergedUrdf,
 }
 
 const G1_SPEC: &str = include_str!("../robots/g1.toml");
@@ -332,6 +335,12 @@ impl RobotModel {
             .collect();
         let merged_fixed = merge_rigid_links(&urdf, &BTreeMap::new())?;
         let merged_frozen = merge_rigid_links(&urdf, &frozen)?;
+        let free_arm: BTreeMap<String, f64> = spec
+            .left_arm
+            .iter()
+            .filter_map(|n| Some((n.clone(), stance_of(n)?)))
+            .collect();
+        let merged_free_arm = merge_rigid_links(&urdf, &free_arm)?;
         let right_arm = index(&spec.right_arm, "right_arm")?;
         let left_arm = index(&spec.left_arm, "left_arm")?;
         let waist = index(&spec.waist, "waist")?;
@@ -351,6 +360,7 @@ impl RobotModel {
             dir: dir.to_path_buf(),
             merged_fixed,
             merged_frozen,
+            merged_free_arm,
         })
     }
 
@@ -369,39 +379,42 @@ impl RobotModel {
         self.joints.iter().map(|j| j.stance as f32).collect()
     }
 
-    /// Whether `frozen_joints` are held under this robot config (carriage mode with
-    /// `freeze_joints`).
-    pub fn freezes(rc: &RobotConfig) -> bool {
-        rc.base_mode == BaseMode::Carriage && rc.freeze_joints
+    /// The joints held at their stance under this robot config: `frozen_joints` in carriage
+    /// mode with `freeze_joints`, the free arm (`left_arm`) in floating mode with
+    /// `freeze_free_arm`, else none.
+    pub fn frozen_names(&self, rc: &RobotConfig) -> &[String] {
+        match rc.base_mode {
+            BaseMode::Carriage if rc.freeze_joints => &self.spec.frozen_joints,
+            BaseMode::Floating if rc.freeze_free_arm => &self.spec.left_arm,
+            _ => &[],
+        }
     }
 
     /// The joints held fixed under this robot config, with their angles (rad).
     pub fn frozen_angles(&self, rc: &RobotConfig) -> BTreeMap<String, f64> {
-        if !Self::freezes(rc) {
-            return BTreeMap::new();
-        }
+        let names = self.frozen_names(rc);
         self.joints
             .iter()
-            .filter(|j| self.spec.frozen_joints.contains(&j.name))
+            .filter(|j| names.contains(&j.name))
             .map(|j| (j.name.clone(), j.stance))
             .collect()
     }
 
     /// Per joint (robot order): whether it is simulated under this robot config.
     pub fn live_joints(&self, rc: &RobotConfig) -> Vec<bool> {
-        let frozen = Self::freezes(rc);
+        let names = self.frozen_names(rc);
         self.joints
             .iter()
-            .map(|j| !(frozen && self.spec.frozen_joints.contains(&j.name)))
+            .map(|j| !names.contains(&j.name))
             .collect()
     }
 
     /// The URDF rapier builds under this robot config.
     pub fn merged(&self, rc: &RobotConfig) -> Result<&MergedUrdf, ArenaError> {
-        Ok(if Self::freezes(rc) {
-            &self.merged_frozen
-        } else {
-            &self.merged_fixed
+        Ok(match rc.base_mode {
+            BaseMode::Carriage if rc.freeze_joints => &self.merged_frozen,
+            BaseMode::Floating if rc.freeze_free_arm => &self.merged_free_arm,
+            _ => &self.merged_fixed,
         })
     }
 }

@@ -95,3 +95,37 @@ fn a_push_moves_the_pelvis() {
         "the other humanoid is not pushed: {v1_b:?}"
     );
 }
+
+/// `robot.freeze_free_arm` holds the free arm at its stance in floating mode (its joints not
+/// live, reported at the stance whatever the action asks), leaves every other joint live, and
+/// is left out of the serialised config while off, so older configs keep their hashes.
+#[test]
+fn the_free_arm_can_be_frozen_in_floating_mode() {
+    let mut cfg = floating();
+    let plain = cfg.hash();
+    assert!(!cfg.to_toml().contains("freeze_free_arm"));
+    cfg.robot.freeze_free_arm = true;
+    assert_ne!(cfg.hash(), plain);
+    let mut arena = Arena::new(cfg.clone(), 1).unwrap();
+    let robot = arena.robot().clone();
+    let stance = robot.stance();
+    let free_arm: Vec<usize> = robot.left_arm.clone();
+    assert!(!free_arm.is_empty());
+    let mut act = Action::hold(&stance);
+    for &k in &free_arm {
+        act.joint_targets[k] = stance[k] + 0.5;
+    }
+    for _ in 0..25 {
+        arena.step(&[act.clone(), act.clone()]).unwrap();
+    }
+    let o = &arena.output().obs[0];
+    for k in 0..robot.num_joints() {
+        assert_eq!(o.joint_live[k], !free_arm.contains(&k), "joint {k}");
+    }
+    for &k in &free_arm {
+        assert!(
+            (o.joint_pos[k] - stance[k]).abs() < 1e-6,
+            "free-arm joint {k} moved"
+        );
+    }
+}

@@ -47,6 +47,8 @@ pub struct WbcBenchConfig {
     pub push_s: f64,
     /// Seed of the trials' jitter.
     pub seed: u64,
+    /// Hold the free arm at its stance (`robot.freeze_free_arm`).
+    pub freeze_free_arm: bool,
     /// The whole-body controller's constants.
     pub wbc: WbcConfig,
 }
@@ -63,6 +65,7 @@ impl Default for WbcBenchConfig {
             push_n: 150.0,
             push_s: 0.05,
             seed: 1,
+            freeze_free_arm: false,
             wbc: WbcConfig::default(),
         }
     }
@@ -184,6 +187,7 @@ impl Trial {
         let mut ac = ArenaConfig::default();
         ac.robot.name = cfg.robot.clone();
         ac.robot.base_mode = BaseMode::Floating;
+        ac.robot.freeze_free_arm = cfg.freeze_free_arm;
         ac.serve.first_delay_s = 1e9;
         let arena = Arena::new(ac.clone(), seed)?;
         let robot = arena.robot().clone();

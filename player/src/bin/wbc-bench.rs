@@ -39,6 +39,10 @@ struct Cli {
     /// the built-in one.
     #[arg(long)]
     wbc_config: Option<PathBuf>,
+    /// Hold the free arm at its stance (the arena's `robot.freeze_free_arm`: fewer live
+    /// joints, a faster step).
+    #[arg(long)]
+    freeze_free_arm: bool,
     /// Shorter run: 60 s standing, 5 step trials per direction.
     #[arg(long)]
     quick: bool,
@@ -67,6 +71,7 @@ fn main() -> Result<()> {
         push_n: cli.push_n,
         push_s: cli.push_s,
         seed: cli.seed,
+        freeze_free_arm: cli.freeze_free_arm,
         wbc,
         ..Default::default()
     };
