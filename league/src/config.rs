@@ -174,10 +174,10 @@ impl LeagueConfig {
             ("learner", &t.learner),
             ("admin", &t.admin),
         ] {
-            if EXAMPLE_TOKENS.contains(&token.as_str()) {
+            if let Some((_, file)) = EXAMPLE_TOKENS.iter().find(|(t, _)| t == token) {
                 return Err(format!(
-                    "tokens.{name} is the shipped example '{token}': set a secret of your own \
-                     (LEAGUE_{}_TOKEN, or the config file)",
+                    "tokens.{name} is the shipped example '{token}' of {file}: set a secret of \
+                     your own (LEAGUE_{}_TOKEN, or the config file)",
                     name.to_uppercase()
                 ));
             }
@@ -258,8 +258,25 @@ impl LeagueConfig {
 /// Shortest token `validate` accepts (bytes). `openssl rand -hex 16` gives 32 bytes (128 random
 /// bits); 16 is the floor below which a token is refused as too guessable.
 pub const TOKEN_BYTES_MIN: usize = 16;
-/// The tokens of `deploy/league.toml`, refused so the example never guards a real league.
-pub const EXAMPLE_TOKENS: [&str; 3] = ["change-me-worker", "change-me-learner", "change-me-admin"];
+/// Every token a shipped file holds, with the file: refused so that no example ever guards a
+/// real league (a test reads the files and fails when one holds a token not listed here).
+pub const EXAMPLE_TOKENS: [(&str, &str); 6] = [
+    ("change-me-worker", "deploy/league.toml"),
+    ("change-me-learner", "deploy/league.toml"),
+    ("change-me-admin", "deploy/league.toml"),
+    (
+        "replace-with-32-hex-digits-0001",
+        "deploy/k8s/secret.example.yaml",
+    ),
+    (
+        "replace-with-32-hex-digits-0002",
+        "deploy/k8s/secret.example.yaml",
+    ),
+    (
+        "replace-with-32-hex-digits-0003",
+        "deploy/k8s/secret.example.yaml",
+    ),
+];
 
 /// Bearer tokens per role.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -582,5 +599,51 @@ mod tests {
         let slow = "[tokens]\nworker = \"w\"\nlearner = \"l\"\nadmin = \"a\"\n\
                     [leases]\nheartbeat_interval_ms = 40000";
         assert!(LeagueConfig::from_toml(slow).is_err());
+    }
+
+    /// Every token in a shipped file is listed with that file, and a league given it is
+    /// refused with a message naming the file.
+    #[test]
+    fn the_example_tokens_of_every_shipped_file_are_refused() {
+        let files = [
+            (
+                "deploy/league.toml",
+                include_str!("../../deploy/league.toml"),
+            ),
+            (
+                "deploy/k8s/secret.example.yaml",
+                include_str!("../../deploy/k8s/secret.example.yaml"),
+            ),
+        ];
+        for (file, text) in files {
+            // Token values: `worker = "..."` (TOML) or `worker: ...` (YAML stringData).
+            let mut found = 0;
+            for line in text.lines().map(str::trim) {
+                for role in ["worker", "learner", "admin"] {
+                    let value = line
+                        .strip_prefix(&format!("{role} = "))
+                        .or_else(|| line.strip_prefix(&format!("{role}: ")));
+                    let Some(value) = value else { continue };
+                    let token = value.trim().trim_matches('"');
+                    assert!(
+                        EXAMPLE_TOKENS.contains(&(token, file)),
+                        "{file} holds the token {token:?}, not in EXAMPLE_TOKENS"
+                    );
+                    let mut cfg = LeagueConfig::default();
+                    cfg.tokens.worker = "0123456789abcdef-worker".into();
+                    cfg.tokens.learner = "0123456789abcdef-learner".into();
+                    cfg.tokens.admin = "0123456789abcdef-admin".into();
+                    match role {
+                        "worker" => cfg.tokens.worker = token.into(),
+                        "learner" => cfg.tokens.learner = token.into(),
+                        _ => cfg.tokens.admin = token.into(),
+                    }
+                    let e = cfg.validate().unwrap_err().to_string();
+                    assert!(e.contains("shipped example") && e.contains(file), "{e}");
+                    found += 1;
+                }
+            }
+            assert_eq!(found, 3, "{file}: three tokens");
+        }
     }
 }
