@@ -7,6 +7,7 @@
 use arena::config::{ArenaConfig, BaseMode};
 use arena::{Arena, Side};
 use player::PlayerSpec;
+use player::bench::wbc::BaseMover;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -21,7 +22,7 @@ fn main() -> anyhow::Result<()> {
     let robot = arena.robot().clone();
     let mut players: [Box<dyn arena::Controller>; 2] = if let Some(dy) = kind.strip_prefix("step:")
     {
-        let dy: f32 = dy.parse()?;
+        let dy: f64 = dy.parse()?;
         let wrap =
             |inner: Box<dyn arena::Controller>| -> anyhow::Result<Box<dyn arena::Controller>> {
                 // WBC_CONFIG: a whole-body controller config (TOML) to try instead of the defaults.
@@ -34,14 +35,12 @@ fn main() -> anyhow::Result<()> {
                 )?))
             };
         [
-            wrap(Box::new(Mover {
-                stance: robot.stance(),
-                dy,
-            }))?,
-            wrap(Box::new(Mover {
-                stance: robot.stance(),
-                dy: 0.0,
-            }))?,
+            wrap(Box::new(BaseMover::new(
+                robot.stance(),
+                1.0,
+                [0.0, dy, 0.0],
+            )))?,
+            wrap(Box::new(BaseMover::new(robot.stance(), 1.0, [0.0; 3])))?,
         ]
     } else if let Ok(text) = std::env::var("WBC_CONFIG") {
         // Any player kind on a whole-body controller config to try; WBC_HOLD (comma-separated
@@ -183,26 +182,6 @@ fn main() -> anyhow::Result<()> {
         pelvis_min[1]
     );
     Ok(())
-}
-
-/// Holds the stance and asks for the base `dy` to the side from 1 s on.
-struct Mover {
-    stance: Vec<f32>,
-    dy: f32,
-}
-
-impl arena::Controller for Mover {
-    fn act(
-        &mut self,
-        obs: &arena::Observation,
-        _mocap: &[arena::mocap::MocapSample],
-    ) -> arena::Action {
-        let mut a = arena::Action::hold(&self.stance);
-        if obs.t_s >= 1.0 {
-            a.base_target = [0.0, self.dy, 0.0];
-        }
-        a
-    }
 }
 
 /// Another player with some joints held at the stance (and, with `hold_base`, no base target).

@@ -183,7 +183,13 @@ struct Trial {
 }
 
 impl Trial {
-    fn new(cfg: &WbcBenchConfig, seed: u64, mover: BaseMover) -> anyhow::Result<Self> {
+    /// Side A asks for its base at `target` from `command_s` on; side B holds its stance.
+    fn new(
+        cfg: &WbcBenchConfig,
+        seed: u64,
+        command_s: f64,
+        target: [f64; 3],
+    ) -> anyhow::Result<Self> {
         let mut ac = ArenaConfig::default();
         ac.robot.name = cfg.robot.clone();
         ac.robot.base_mode = BaseMode::Floating;
@@ -191,6 +197,7 @@ impl Trial {
         ac.serve.first_delay_s = 1e9;
         let arena = Arena::new(ac.clone(), seed)?;
         let robot = arena.robot().clone();
+        let mover = BaseMover::new(robot.stance(), command_s, target);
         let idle = BaseMover::new(robot.stance(), f64::INFINITY, [0.0; 3]);
         let players = [
             WholeBody::new(Box::new(mover), cfg.wbc.clone(), &robot, &ac)?,
@@ -229,7 +236,7 @@ impl Trial {
 
 /// Standing: an idle humanoid for `cfg.stand_s`.
 pub fn stand(cfg: &WbcBenchConfig) -> anyhow::Result<StandReport> {
-    let mut trial = Trial::new(cfg, cfg.seed, idle_mover(cfg)?)?;
+    let mut trial = Trial::new(cfg, cfg.seed, f64::INFINITY, [0.0; 3])?;
     let feet_names = trial.arena.robot().spec.foot_links.clone();
     let mut start = None;
     let mut slide_max: f64 = 0.0;
@@ -257,24 +264,12 @@ pub fn stand(cfg: &WbcBenchConfig) -> anyhow::Result<StandReport> {
     })
 }
 
-fn idle_mover(cfg: &WbcBenchConfig) -> anyhow::Result<BaseMover> {
-    let mut ac = ArenaConfig::default();
-    ac.robot.name = cfg.robot.clone();
-    let robot = arena::robot::RobotModel::load(&ac.robot.name)?;
-    Ok(BaseMover::new(robot.stance(), f64::INFINITY, [0.0; 3]))
-}
-
 /// One step trial toward `dir` (+1 left, -1 right), trial `k`.
 pub fn step_trial(cfg: &WbcBenchConfig, dir: f64, k: u32) -> anyhow::Result<StepTrial> {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ (u64::from(k) << 8) ^ (dir > 0.0) as u64);
     let command_s = 1.0 + rng.random_range(0.0..0.2);
     let target = [rng.random_range(-0.02..0.02), dir * cfg.step_m, 0.0];
-    let stance = idle_mover(cfg)?.stance;
-    let mut trial = Trial::new(
-        cfg,
-        cfg.seed + u64::from(k),
-        BaseMover::new(stance, command_s, target),
-    )?;
+    let mut trial = Trial::new(cfg, cfg.seed + u64::from(k), command_s, target)?;
     let end_s = command_s + cfg.trial_s;
     let mut settled_at: Option<f64> = None;
     let mut falls = 0;
@@ -304,13 +299,10 @@ pub fn step_trial(cfg: &WbcBenchConfig, dir: f64, k: u32) -> anyhow::Result<Step
 
 /// One push trial.
 fn push_trial(cfg: &WbcBenchConfig, phase: PushPhase, dir_deg: f64) -> anyhow::Result<PushTrial> {
-    let stance = idle_mover(cfg)?.stance;
-    let command_s = 1.0;
-    let mover = match phase {
-        PushPhase::Standing => BaseMover::new(stance, f64::INFINITY, [0.0; 3]),
-        PushPhase::MidSwing => BaseMover::new(stance, command_s, [0.0, 0.2, 0.0]),
+    let mut trial = match phase {
+        PushPhase::Standing => Trial::new(cfg, cfg.seed, f64::INFINITY, [0.0; 3])?,
+        PushPhase::MidSwing => Trial::new(cfg, cfg.seed, 1.0, [0.0, 0.2, 0.0])?,
     };
-    let mut trial = Trial::new(cfg, cfg.seed, mover)?;
     let swing_s = cfg.wbc.steps.swing_s;
     let mut push_at = match phase {
         PushPhase::Standing => Some(1.5),

@@ -175,7 +175,6 @@ enum Gait {
 pub struct WholeBody {
     inner: Box<dyn Controller>,
     cfg: WbcConfig,
-    limits: StepLimits,
     model: BodyModel,
     kin: Kinematics,
     /// Scratch for the inverse-kinematics solves.
@@ -291,7 +290,6 @@ impl WholeBody {
         let mut wbc = Self {
             inner,
             pelvis_height_m: cfg.pelvis_height_m.unwrap_or(robot.spec.carriage_height_m),
-            limits: cfg.steps.clone(),
             cfg,
             kin_ik: model.kinematics(),
             kin,
@@ -584,11 +582,11 @@ impl WholeBody {
         if let (Gait::Swing { t_s, from }, Some(step)) = (self.gait, self.plan.remaining().first())
             && step.foot == f
         {
-            let phase = t_s / self.limits.swing_s;
-            let p = gait::swing_point(from, step.pos, phase, self.limits.lift_m);
+            let phase = t_s / self.cfg.steps.swing_s;
+            let p = gait::swing_point(from, step.pos, phase, self.cfg.steps.lift_m);
             // Past mid-swing the sole aims below the floor, down to the touchdown depth, so
             // it meets the floor however the pelvis height is off.
-            let sink = self.limits.touchdown_depth_m * ((phase - 0.5) * 2.0).clamp(0.0, 1.0);
+            let sink = self.cfg.steps.touchdown_depth_m * ((phase - 0.5) * 2.0).clamp(0.0, 1.0);
             let yaw = planted.yaw + (step.yaw - planted.yaw) * phase.clamp(0.0, 1.0);
             return (Vector3::new(p[0], p[1], p[2] - sink), yaw);
         }
@@ -633,13 +631,14 @@ impl WholeBody {
                 let dist = |a: [f64; 3], b: [f64; 3]| {
                     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
                 };
-                let far = dist(target, self.plan_target) > self.limits.replan_m
-                    || dist(target, base) > self.limits.settle_m;
+                let far = dist(target, self.plan_target) > self.cfg.steps.replan_m
+                    || dist(target, base) > self.cfg.steps.settle_m;
                 let recovery = self.capture_target(xi);
                 let goal = recovery.unwrap_or(target);
                 if far || recovery.is_some() {
                     let feet = [0, 1].map(|f| [self.planted[f].pos.x, self.planted[f].pos.y]);
-                    self.plan = gait::plan_footsteps(feet, self.sole_offsets, goal, &self.limits);
+                    self.plan =
+                        gait::plan_footsteps(feet, self.sole_offsets, goal, &self.cfg.steps);
                     self.plan_target = goal;
                     if !self.plan.is_done() {
                         self.gait = Gait::Shift { t_s: 0.0, from: xi };
@@ -648,20 +647,7 @@ impl WholeBody {
             }
             Gait::Shift { t_s, from } => {
                 let t_s = t_s + dt;
-                // The foot lifts once the DCM is where the step needs it to start (or the
-                // shift has taken its longest).
-                let start = gait::dcm_start(
-                    self.plan.remaining(),
-                    self.plan_stance(),
-                    self.plan_end(),
-                    w0,
-                    self.limits.swing_s,
-                );
-                let err = ((xi[0] - start[0]).powi(2) + (xi[1] - start[1]).powi(2)).sqrt();
-                let ready = t_s >= self.limits.shift_s
-                    && err <= self.limits.lift_dcm_error_m
-                    && self.swing_unloaded();
-                self.gait = if ready || t_s >= SHIFT_LONGEST * self.limits.shift_s {
+                self.gait = if self.ready_to_lift(t_s, self.cfg.steps.shift_s, xi, w0) {
                     self.lift()
                 } else {
                     Gait::Shift { t_s, from }
@@ -674,8 +660,8 @@ impl WholeBody {
                     return;
                 };
                 let landed =
-                    obs.foot_contact[step.foot] && t_s >= LAND_PHASE_MIN * self.limits.swing_s;
-                if landed || t_s >= self.limits.swing_s + SWING_LATE_S {
+                    obs.foot_contact[step.foot] && t_s >= LAND_PHASE_MIN * self.cfg.steps.swing_s;
+                if landed || t_s >= self.cfg.steps.swing_s + SWING_LATE_S {
                     self.land(step, s);
                     self.plan.advance();
                     self.gait = if self.plan.is_done() {
@@ -689,18 +675,7 @@ impl WholeBody {
             }
             Gait::Transfer { t_s } => {
                 let t_s = t_s + dt;
-                let start = gait::dcm_start(
-                    self.plan.remaining(),
-                    self.plan_stance(),
-                    self.plan_end(),
-                    w0,
-                    self.limits.swing_s,
-                );
-                let err = ((xi[0] - start[0]).powi(2) + (xi[1] - start[1]).powi(2)).sqrt();
-                let ready = t_s >= self.limits.transfer_s
-                    && err <= self.limits.lift_dcm_error_m
-                    && self.swing_unloaded();
-                self.gait = if ready || t_s >= SHIFT_LONGEST * self.limits.shift_s {
+                self.gait = if self.ready_to_lift(t_s, self.cfg.steps.transfer_s, xi, w0) {
                     self.lift()
                 } else {
                     Gait::Transfer { t_s }
@@ -709,12 +684,30 @@ impl WholeBody {
         }
     }
 
-    /// Whether the next step's foot carries little enough of the weight to lift.
-    fn swing_unloaded(&self) -> bool {
-        self.plan
+    /// The DCM where the next step needs it when its foot lifts (the reference's start).
+    fn step_start(&self, w0: f64) -> [f64; 2] {
+        gait::dcm_start(
+            self.plan.remaining(),
+            self.plan_stance(),
+            self.plan_end(),
+            w0,
+            self.cfg.steps.swing_s,
+        )
+    }
+
+    /// Whether the next step's foot lifts, `t_s` into a double-support phase planned to last
+    /// at least `min_s`: once the foot carries little enough of the weight and the DCM `xi`
+    /// is where the step needs it, or once the phase has taken its longest.
+    fn ready_to_lift(&self, t_s: f64, min_s: f64, xi: [f64; 2], w0: f64) -> bool {
+        let start = self.step_start(w0);
+        let err = ((xi[0] - start[0]).powi(2) + (xi[1] - start[1]).powi(2)).sqrt();
+        let unloaded = self
+            .plan
             .remaining()
             .first()
-            .is_some_and(|s| self.share[s.foot] <= LIFT_SHARE_MAX)
+            .is_some_and(|s| self.share[s.foot] <= LIFT_SHARE_MAX);
+        (t_s >= min_s && err <= self.cfg.steps.lift_dcm_error_m && unloaded)
+            || t_s >= SHIFT_LONGEST * self.cfg.steps.shift_s
     }
 
     /// Lifts the next step's foot.
@@ -768,15 +761,9 @@ impl WholeBody {
         match self.gait {
             Gait::Stand => (end, end),
             Gait::Shift { t_s, from } => {
-                let start = gait::dcm_start(
-                    self.plan.remaining(),
-                    self.plan_stance(),
-                    end,
-                    w0,
-                    self.limits.swing_s,
-                );
-                let a = (t_s / self.limits.shift_s).clamp(0.0, 1.0);
-                let rate = 1.0 / self.limits.shift_s;
+                let start = self.step_start(w0);
+                let a = (t_s / self.cfg.steps.shift_s).clamp(0.0, 1.0);
+                let rate = 1.0 / self.cfg.steps.shift_s;
                 let xi_ref = [
                     from[0] + a * (start[0] - from[0]),
                     from[1] + a * (start[1] - from[1]),
@@ -788,13 +775,7 @@ impl WholeBody {
                 (xi_ref, cmp)
             }
             Gait::Transfer { .. } => {
-                let start = gait::dcm_start(
-                    self.plan.remaining(),
-                    self.plan_stance(),
-                    end,
-                    w0,
-                    self.limits.swing_s,
-                );
+                let start = self.step_start(w0);
                 (start, start)
             }
             Gait::Swing { t_s, .. } => gait::dcm_reference(
@@ -803,7 +784,7 @@ impl WholeBody {
                 end,
                 t_s,
                 w0,
-                self.limits.swing_s,
+                self.cfg.steps.swing_s,
             ),
         }
     }
