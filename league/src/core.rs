@@ -79,6 +79,11 @@ pub struct League {
     pub metrics: Arc<crate::metrics::Metrics>,
     /// Turns true when the server shuts down, ending the long-lived streams.
     pub closing: tokio::sync::watch::Sender<bool>,
+    /// The open connections of both ports and their limits.
+    pub conns: Arc<crate::conns::Conns>,
+    /// Whether the store's last write probe succeeded (the server's prober keeps it; `/healthz`
+    /// and gRPC health read it, so no request writes).
+    pub store_writable: std::sync::atomic::AtomicBool,
     /// Feeds [`League::fresh_id`].
     ids: std::sync::atomic::AtomicU64,
     /// Drawn from the OS at start-up: what makes [`League::fresh_id`] differ across restarts.
@@ -119,6 +124,7 @@ impl League {
             worker: cfg.tokens.worker.clone(),
             learner: cfg.tokens.learner.clone(),
             admin: cfg.tokens.admin.clone(),
+            dashboard: cfg.tokens.dashboard.clone(),
         };
         let learners = Arc::new(Learners::new(cfg.limits.learner_queue_chunks));
         let metrics = Arc::new(crate::metrics::Metrics::new());
@@ -138,6 +144,8 @@ impl League {
             learners,
             metrics,
             closing: tokio::sync::watch::channel(false).0,
+            conns: crate::conns::Conns::new(&cfg.limits),
+            store_writable: std::sync::atomic::AtomicBool::new(true),
             ids: std::sync::atomic::AtomicU64::new(0),
             id_nonce: os_nonce(),
             cfg,

@@ -3,15 +3,22 @@
 //! limit. Without it, LeagueService (whose AddPlayer may carry a 64 MiB checkpoint) would decode
 //! that much for anyone before its handler looked at the token.
 //!
+//! It also tells the connection limits ([`crate::conns`]) about each call: a call is in flight
+//! on its connection until its response body ends, and a valid token marks the connection
+//! authenticated. Bodies of calls without a token are held against the process-wide budget
+//! ([`crate::conns::OpenBodies`]).
+//!
 //! The handlers still check the token themselves (a call reaching a service without the gate,
 //! as in a test, is not let through).
 
 use std::sync::Arc;
 use std::task::{Context, Poll};
 
+use http_body_util::BodyExt;
 use tonic::body::Body;
 
 use crate::auth::{Role, Tokens};
+use crate::conns::OpenBodies;
 
 /// The role a gRPC method (its request path) needs, or None for the calls anyone may make
 /// (LeagueService's reads, health, reflection).
@@ -32,16 +39,15 @@ pub fn role_of(path: &str) -> Option<Role> {
 #[derive(Debug, Clone)]
 pub struct GateLayer {
     tokens: Arc<Tokens>,
-    open_body_bytes_max: usize,
+    open_bodies: OpenBodies,
 }
 
 impl GateLayer {
-    /// A gate checking `tokens`, limiting the bodies of calls that need none to
-    /// `open_body_bytes_max` bytes.
-    pub fn new(tokens: Arc<Tokens>, open_body_bytes_max: usize) -> Self {
+    /// A gate checking `tokens`, holding the bodies of calls that need none to `open_bodies`.
+    pub fn new(tokens: Arc<Tokens>, open_bodies: OpenBodies) -> Self {
         Self {
             tokens,
-            open_body_bytes_max,
+            open_bodies,
         }
     }
 }
@@ -79,22 +85,37 @@ where
     }
 
     fn call(&mut self, req: http::Request<Body>) -> Self::Future {
+        let conn = crate::conns::conn_of(&req).cloned();
+        let call = conn.as_ref().map(|c| c.begin_call());
         let req = match role_of(req.uri().path()) {
             Some(role) => {
                 if let Err(status) = self.layer.tokens.check_headers(req.headers(), role) {
                     tracing::debug!(path = req.uri().path(), code = ?status.code(), "refused at the gate");
                     return Box::pin(async move { Ok(status.into_http()) });
                 }
+                if let Some(c) = &conn {
+                    c.authenticate();
+                }
                 req
             }
-            None => {
-                // A body past the limit ends the stream with an error, which the codec reports
-                // as the call's status; the handler never sees the message.
-                let limit = self.layer.open_body_bytes_max;
-                req.map(|b| Body::new(http_body_util::Limited::new(b, limit)))
-            }
+            // A body past its limits ends the stream with RESOURCE_EXHAUSTED, which the codec
+            // reports as the call's status; the handler never sees the message.
+            None => req.map(|b| self.layer.open_bodies.wrap(b)),
         };
-        Box::pin(self.inner.call(req))
+        let fut = self.inner.call(req);
+        Box::pin(async move {
+            let resp = fut.await?;
+            // The call is in flight until its body (a server stream's messages) ends.
+            Ok(match call {
+                Some(call) => resp.map(|b| {
+                    Body::new(b.map_frame(move |f| {
+                        let _in_flight = &call;
+                        f
+                    }))
+                }),
+                None => resp,
+            })
+        })
     }
 }
 

@@ -23,6 +23,7 @@
 pub mod auth;
 pub mod clock;
 pub mod config;
+pub mod conns;
 pub mod convert;
 pub mod core;
 pub mod evaluations;

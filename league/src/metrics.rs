@@ -49,6 +49,12 @@ pub struct Metrics {
     learners_attached: Gauge,
     learner_queue_chunks: Gauge,
     promotion_tests_running: Gauge,
+    connections_open: Gauge,
+    connections_cap: Gauge,
+    connections_refused: Gauge,
+    connections_evicted: Gauge,
+    connections_timed_out: Gauge,
+    accept_errors: Gauge,
 }
 
 impl Default for Metrics {
@@ -153,8 +159,50 @@ impl Metrics {
                 "league_promotion_tests_running",
                 "Promotion tests still testing",
             ),
+            connections_open: gauge(
+                &mut r,
+                "league_connections_open",
+                "Connections open now, both ports",
+            ),
+            connections_cap: gauge(
+                &mut r,
+                "league_connections_cap",
+                "Most connections open at once (limits.connections_max, or below the open-file limit)",
+            ),
+            connections_refused: gauge(
+                &mut r,
+                "league_connections_refused",
+                "Connections refused since start: every open one was authenticated or busy",
+            ),
+            connections_evicted: gauge(
+                &mut r,
+                "league_connections_evicted",
+                "Idle unauthenticated connections closed since start to admit newer ones",
+            ),
+            connections_timed_out: gauge(
+                &mut r,
+                "league_connections_timed_out",
+                "Connections closed since start for beginning no call, or idling unauthenticated",
+            ),
+            accept_errors: gauge(
+                &mut r,
+                "league_accept_errors",
+                "Failed accepts since start (EMFILE and the like), each followed by a pause",
+            ),
             registry: r,
         }
+    }
+
+    /// Sets the connection gauges from the connection table.
+    pub fn set_connections(&self, conns: &crate::conns::Conns) {
+        let i = |x: u64| i64::try_from(x).unwrap_or(i64::MAX);
+        let (refused, evicted, timed_out, accept_errors) = conns.counts();
+        self.connections_open.set(conns.open() as i64);
+        self.connections_cap.set(conns.cap() as i64);
+        self.connections_refused.set(i(refused));
+        self.connections_evicted.set(i(evicted));
+        self.connections_timed_out.set(i(timed_out));
+        self.accept_errors.set(i(accept_errors));
     }
 
     /// Sets the gauges read at scrape time: the store's counts, the attached learners, and

@@ -8,7 +8,6 @@ use std::time::Duration;
 
 use proto::v1::league_service_server::LeagueServiceServer;
 use tokio::net::TcpListener;
-use tokio_stream::StreamExt;
 
 use crate::core::League;
 use crate::service::{ADD_PLAYER_BYTES_MAX, LeagueApi};
@@ -53,6 +52,9 @@ async fn write_health(league: Arc<League>, reporter: tonic_health::server::Healt
             _ => {}
         }
         serving = ok;
+        league
+            .store_writable
+            .store(ok, std::sync::atomic::Ordering::Relaxed);
         let status = if ok {
             ServingStatus::Serving
         } else {
@@ -95,12 +97,29 @@ pub async fn run(
     let learners = LearnerServiceServer::new(crate::learners::LearnerApi::new(Arc::clone(&league)))
         .max_decoding_message_size(limit)
         .max_encoding_message_size(limit);
+    // Leases whose workers could not heartbeat while this coordinator was down get a full
+    // term from now, so a restart expires none of them before their workers can reach it.
+    let term = i64::from(league.cfg.leases.lease_duration_ms);
+    match league
+        .store
+        .extend_leases(crate::clock::now_ms() + term)
+        .await
+    {
+        Ok(0) => {}
+        Ok(n) => tracing::info!(
+            leases = n,
+            term_ms = term,
+            "live leases given a fresh term at start"
+        ),
+        Err(e) => tracing::warn!(error = %e, "could not extend the live leases at start"),
+    }
     // A first fit in the background, so GetRatings serves Bradley-Terry for a league restarted
     // on its file (until it lands, GetRatings orders by Elo and bt_computed_ms is 0).
     league.results_arrived.notify_one();
     let scheduler = tokio::spawn(crate::scheduler::run(Arc::clone(&league)));
     let fitter = tokio::spawn(Arc::clone(&league).bt_loop());
     let prober = tokio::spawn(write_health(Arc::clone(&league), reporter));
+    let sweeper = tokio::spawn(Arc::clone(&league.conns).sweep_loop());
     tracing::info!(
         addr = %listener.local_addr()?,
         arena_version = %league.arena.version,
@@ -139,7 +158,7 @@ pub async fn run(
         .http2_keepalive_timeout(Some(ms(limits.keepalive_timeout_ms)))
         .layer(crate::gate::GateLayer::new(
             Arc::new(league.tokens.clone()),
-            limit,
+            league.conns.open_bodies(),
         ))
         .add_service(health)
         .add_service(reflection)
@@ -147,21 +166,14 @@ pub async fn run(
         .add_service(workers)
         .add_service(learners)
         .serve_with_incoming_shutdown(
-            // Small replies must not wait for the client's delayed ACK (Nagle): no delay.
-            tokio_stream::wrappers::TcpListenerStream::new(listener).map(|s| {
-                if let Ok(s) = &s
-                    && let Err(e) = s.set_nodelay(true)
-                {
-                    tracing::warn!(error = %e, "TCP_NODELAY not set");
-                }
-                s
-            }),
+            league.conns.incoming(listener, crate::conns::Port::Grpc),
             shutdown,
         )
         .await;
     scheduler.abort();
     fitter.abort();
     prober.abort();
+    sweeper.abort();
     league.store.close().await;
     served?;
     Ok(())

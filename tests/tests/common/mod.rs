@@ -12,9 +12,11 @@ use arena::config::MatchFormat;
 use proto::v1::{self, league_service_client::LeagueServiceClient, player_kind::Kind};
 use tonic::transport::Channel;
 
-pub const WORKER: &str = "test-worker-token";
-pub const LEARNER: &str = "test-learner-token";
-pub const ADMIN: &str = "test-admin-token";
+pub const WORKER: &str = "5e0c3a7f9b1d2e4f6a8c0b2d4e6f8a1c";
+pub const LEARNER: &str = "c1a8f6e4d2b0c8a6f4e2d1b9f7a3c0e5";
+pub const ADMIN: &str = "8b3e1d9c7a5f2e0b4d6c8a1f3e5b7d92";
+/// The dashboard's read-only token.
+pub const DASHBOARD: &str = "2f7d4b9e1c6a3f8d0b5e2c7a9f4d1b6e";
 
 /// The `league` binary of this build (built first if `cargo test` has not).
 /// How long a cross-process test waits for a league event (a lease, a result) before it fails:
@@ -43,8 +45,12 @@ pub fn worker_bin() -> PathBuf {
     workspace_bin("worker", "worker")
 }
 
-/// Binary `name` of package `package`, next to this test's build directory.
+/// Binary `name` of package `package`, next to this test's build directory, or in the folder
+/// `LEAGUE_TEST_BINARIES` names (to run these tests against another build's binaries).
 fn workspace_bin(name: &str, package: &str) -> PathBuf {
+    if let Some(dir) = std::env::var_os("LEAGUE_TEST_BINARIES") {
+        return PathBuf::from(dir).join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    }
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap();
     let bin = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
@@ -91,6 +97,21 @@ impl Coordinator {
         Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true)
     }
 
+    /// [`Coordinator::start_with_dashboard`] under an open-file limit of `nofile` (soft and
+    /// hard, as `ulimit -n` sets it).
+    pub fn start_with_file_limit(
+        dir: &Path,
+        db: &Path,
+        arena: &ArenaConfig,
+        extra: &str,
+        nofile: u64,
+    ) -> Self {
+        NOFILE.with(|n| n.set(Some(nofile)));
+        let c = Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true);
+        NOFILE.with(|n| n.set(None));
+        c
+    }
+
     fn start_serving(
         dir: &Path,
         db: &Path,
@@ -105,7 +126,8 @@ impl Coordinator {
         std::fs::write(
             &cfg_path,
             format!(
-                "[tokens]\nworker = \"{WORKER}\"\nlearner = \"{LEARNER}\"\nadmin = \"{ADMIN}\"\n{extra}"
+                "[tokens]\nworker = \"{WORKER}\"\nlearner = \"{LEARNER}\"\nadmin = \"{ADMIN}\"\n\
+                 dashboard = \"{DASHBOARD}\"\n{extra}"
             ),
         )
         .unwrap();
@@ -114,7 +136,11 @@ impl Coordinator {
             .append(true)
             .open(dir.join("coordinator.log"))
             .unwrap();
-        let mut child = Command::new(league_bin())
+        let mut cmd = Command::new(league_bin());
+        if let Some(n) = NOFILE.with(|n| n.get()) {
+            set_file_limit(&mut cmd, n);
+        }
+        let mut child = cmd
             .arg("serve")
             .arg("--config")
             .arg(&cfg_path)
@@ -132,6 +158,7 @@ impl Coordinator {
             .env_remove("LEAGUE_WORKER_TOKEN")
             .env_remove("LEAGUE_ADMIN_TOKEN")
             .env_remove("LEAGUE_LEARNER_TOKEN")
+            .env_remove("LEAGUE_DASHBOARD_TOKEN")
             .stdout(Stdio::piped())
             .stderr(log)
             .spawn()
@@ -180,6 +207,55 @@ impl Drop for Coordinator {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+thread_local! {
+    static NOFILE: std::cell::Cell<Option<u64>> = const { std::cell::Cell::new(None) };
+}
+
+/// Runs `cmd` under an open-file limit of `n` (soft and hard).
+#[allow(unsafe_code)]
+pub fn set_file_limit(cmd: &mut Command, n: u64) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure runs in the child between fork and exec and calls only setrlimit,
+    // which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(move || {
+            let lim = libc::rlimit {
+                rlim_cur: n as libc::rlim_t,
+                rlim_max: n as libc::rlim_t,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// A process's resident memory (kB, VmRSS), threads, and CPU time so far (s), from /proc.
+pub fn proc_usage(pid: u32) -> (u64, u64, f64) {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let field = |name: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    };
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the command's closing parenthesis: utime and stime are the 12th and 13th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // SAFETY: sysconf reads a constant.
+    #[allow(unsafe_code)]
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (
+        field("VmRSS:"),
+        field("Threads:"),
+        (ticks(11) + ticks(12)) / hz.max(1.0),
+    )
 }
 
 /// A worker process.
@@ -351,6 +427,41 @@ pub async fn match_when(
         }
     })
     .await
+}
+
+/// One HTTP/1.1 request to `addr` (host:port) with these extra header lines (each ending in
+/// CRLF; `Host: addr` unless they hold a Host) and body: the status and the raw response (head
+/// and body). A server that answers before the body is sent whole is fine.
+pub fn http_request(
+    addr: &str,
+    method: &str,
+    path: &str,
+    headers: &str,
+    body: &str,
+) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    let host = if headers.to_ascii_lowercase().contains("host:") {
+        String::new()
+    } else {
+        format!("Host: {addr}\r\n")
+    };
+    let _ = write!(
+        s,
+        "{method} {path} HTTP/1.1\r\n{host}{headers}Content-Length: {}\r\n\
+         Connection: close\r\n\r\n{body}",
+        body.len()
+    );
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    let text = String::from_utf8_lossy(&raw).to_string();
+    let code = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    (code, text)
 }
 
 /// A plain HTTP/1.1 GET of `path` from `addr` (host:port), with a bearer `token` if given:
