@@ -17,6 +17,7 @@ pub mod eval;
 pub mod h2h;
 pub mod query;
 pub mod replay;
+pub mod scale;
 pub mod serve;
 
 use std::path::Path;
@@ -112,9 +113,6 @@ pub fn init_logging(json: bool, default: &str) {
 
 /// A fresh random token (hex), for demos and benchmarks.
 pub fn random_token() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos());
-    let salt = format!("{nanos}/{}/{:p}", std::process::id(), &nanos);
-    storage::Sha256::of(salt.as_bytes()).as_str()[..32].to_string()
+    // 128 bits from the OS (the clock and pid where it has none), as 32 hex digits.
+    format!("{:032x}", league::core::os_nonce())
 }

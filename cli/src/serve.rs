@@ -29,6 +29,10 @@ pub struct ServeArgs {
     /// Bearer token for administrators (league writes).
     #[arg(long, env = "LEAGUE_ADMIN_TOKEN", hide_env_values = true)]
     pub admin_token: Option<String>,
+    /// The dashboard's read-only token, which its readers sign in with where
+    /// `[http] reads_need_token` is on.
+    #[arg(long, env = "LEAGUE_DASHBOARD_TOKEN", hide_env_values = true)]
+    pub dashboard_token: Option<String>,
     /// Arena config every match is played under (TOML; default: the arena's defaults).
     #[arg(long, env = "LEAGUE_ARENA_CONFIG")]
     pub arena_config: Option<PathBuf>,
@@ -77,6 +81,7 @@ impl ServeArgs {
             (&mut cfg.tokens.worker, &self.worker_token),
             (&mut cfg.tokens.learner, &self.learner_token),
             (&mut cfg.tokens.admin, &self.admin_token),
+            (&mut cfg.tokens.dashboard, &self.dashboard_token),
         ] {
             if let Some(v) = v {
                 *slot = v.clone();

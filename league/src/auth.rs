@@ -11,6 +11,8 @@ pub struct Tokens {
     pub learner: String,
     /// Administrators (league writes).
     pub admin: String,
+    /// Dashboard readers (read-only); empty: none.
+    pub dashboard: String,
 }
 
 /// Roles a token can carry.
@@ -22,6 +24,8 @@ pub enum Role {
     Learner,
     /// An administrator.
     Admin,
+    /// A dashboard reader: reads only, and only where reads need a token.
+    Reader,
 }
 
 impl Tokens {
@@ -42,10 +46,11 @@ impl Tokens {
             .and_then(|v| v.strip_prefix("Bearer "))
             .ok_or_else(|| Status::unauthenticated("malformed authorization header"))?;
         // Every token is compared, each in time independent of where the bytes differ.
-        let (admin, worker, learner) = (
+        let (admin, worker, learner, reader) = (
             ct_eq(token, &self.admin),
             ct_eq(token, &self.worker),
             ct_eq(token, &self.learner),
+            !self.dashboard.is_empty() && ct_eq(token, &self.dashboard),
         );
         let held = if admin {
             Role::Admin
@@ -53,6 +58,8 @@ impl Tokens {
             Role::Worker
         } else if learner {
             Role::Learner
+        } else if reader {
+            Role::Reader
         } else {
             return Err(Status::unauthenticated("unknown token"));
         };

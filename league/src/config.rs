@@ -68,9 +68,16 @@ pub struct HttpConfig {
     /// Address to serve on; empty (the default) serves no HTTP. Plain HTTP: keep it on
     /// loopback or behind a TLS proxy.
     pub listen: String,
-    /// Whether reads need the admin token (`Authorization: Bearer`, or `?token=` from a
-    /// browser). Off by default, as LeagueService's reads need none.
+    /// Whether reads need a token: the dashboard token (`tokens.dashboard`, read-only) as
+    /// `Authorization: Bearer` or as the cookie its sign-in form sets, or the admin token as
+    /// `Authorization: Bearer`. Never in a URL. Off by default, as LeagueService's reads need
+    /// none.
     pub reads_need_token: bool,
+    /// Host names the dashboard answers to, besides IP literals and `localhost` (which it always
+    /// answers): any other `Host` header is refused (421), so a web page cannot reach a
+    /// loopback dashboard by rebinding its own DNS name to 127.0.0.1. Empty by default; list
+    /// the names a proxy or users reach it by, e.g. `["league.example.org"]`.
+    pub allowed_hosts: Vec<String>,
     /// Match replays re-simulated at once; more wait (each takes a core for about a match's
     /// simulated time divided by the arena's speed): 1, so a dashboard never takes a worker's
     /// share of a small coordinator.
@@ -85,6 +92,7 @@ impl Default for HttpConfig {
         Self {
             listen: String::new(),
             reads_need_token: false,
+            allowed_hosts: Vec::new(),
             replays_concurrent_max: 1,
             replay_cache_matches: 8,
         }
@@ -137,6 +145,7 @@ impl LeagueConfig {
                 worker: worker.into(),
                 learner: learner.into(),
                 admin: admin.into(),
+                dashboard: String::new(),
             },
             ..Self::default()
         }
@@ -156,7 +165,7 @@ impl LeagueConfig {
     }
 
     /// Checks ranges and that the three tokens are set, differ, are at least
-    /// [`TOKEN_BYTES_MIN`] long and are not the shipped examples ([`EXAMPLE_TOKENS`]).
+    /// able to hold [`TOKEN_ENTROPY_BITS_MIN`] bits and are not the shipped examples ([`EXAMPLE_TOKENS`]).
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.check().map_err(ConfigError::Invalid)
     }
@@ -169,11 +178,25 @@ impl LeagueConfig {
         if t.worker == t.admin || t.learner == t.admin || t.worker == t.learner {
             return Err("the worker, learner and admin tokens must differ".into());
         }
-        for (name, token) in [
+        let mut named = vec![
             ("worker", &t.worker),
             ("learner", &t.learner),
             ("admin", &t.admin),
-        ] {
+        ];
+        if !t.dashboard.is_empty() {
+            if [&t.worker, &t.learner, &t.admin].contains(&&t.dashboard) {
+                return Err("tokens.dashboard must differ from the other tokens".into());
+            }
+            named.push(("dashboard", &t.dashboard));
+        }
+        if self.http.reads_need_token && t.dashboard.is_empty() {
+            return Err(
+                "http.reads_need_token needs tokens.dashboard (LEAGUE_DASHBOARD_TOKEN), the \
+                 read-only token the dashboard's readers sign in with"
+                    .into(),
+            );
+        }
+        for (name, token) in named {
             if let Some((_, file)) = EXAMPLE_TOKENS.iter().find(|(t, _)| t == token) {
                 return Err(format!(
                     "tokens.{name} is the shipped example '{token}' of {file}: set a secret of \
@@ -181,11 +204,12 @@ impl LeagueConfig {
                     name.to_uppercase()
                 ));
             }
-            if token.len() < TOKEN_BYTES_MIN {
+            let bits = token_entropy_bits(token);
+            if bits < TOKEN_ENTROPY_BITS_MIN {
                 return Err(format!(
-                    "tokens.{name} has {} bytes; tokens need at least {TOKEN_BYTES_MIN} \
-                     (e.g. `openssl rand -hex 16`)",
-                    token.len()
+                    "tokens.{name} holds at most {bits:.0} bits of entropy (its length and \
+                     alphabet); tokens need at least {TOKEN_ENTROPY_BITS_MIN:.0}: generate one \
+                     with `openssl rand -hex 16`"
                 ));
             }
         }
@@ -243,10 +267,22 @@ impl LeagueConfig {
             ("call_timeout_ms", lim.call_timeout_ms),
             ("keepalive_interval_ms", lim.keepalive_interval_ms),
             ("keepalive_timeout_ms", lim.keepalive_timeout_ms),
+            ("connections_max", lim.connections_max as u64),
+            (
+                "peer_unauthenticated_max",
+                lim.peer_unauthenticated_max as u64,
+            ),
+            ("handshake_timeout_ms", lim.handshake_timeout_ms),
+            ("unauthenticated_idle_ms", lim.unauthenticated_idle_ms),
+            ("open_call_bytes_max", lim.open_call_bytes_max as u64),
+            ("open_bodies_bytes_max", lim.open_bodies_bytes_max as u64),
         ] {
             if v == 0 {
                 return Err(format!("limits.{name} must be > 0"));
             }
+        }
+        if lim.open_bodies_bytes_max < lim.open_call_bytes_max {
+            return Err("limits.open_bodies_bytes_max must hold one open_call_bytes_max".into());
         }
         if self.limits.message_bytes_max < 64 * 1024 {
             return Err("limits.message_bytes_max must be at least 64 KiB".into());
@@ -255,9 +291,48 @@ impl LeagueConfig {
     }
 }
 
-/// Shortest token `validate` accepts (bytes). `openssl rand -hex 16` gives 32 bytes (128 random
-/// bits); 16 is the floor below which a token is refused as too guessable.
-pub const TOKEN_BYTES_MIN: usize = 16;
+/// Least entropy a token must be able to hold (bits): 128, the strength of the keys TLS
+/// negotiates and of `openssl rand -hex 16` (32 hex digits).
+pub const TOKEN_ENTROPY_BITS_MIN: f64 = 128.0;
+
+/// Below this many distinct characters a token's alphabet is taken to be just those (a random
+/// 32-hex-digit token has fewer than 8 with probability about 4e-8).
+pub const TOKEN_DISTINCT_CHARS_MIN: usize = 8;
+
+/// The most entropy `token` can hold: its length times the bits per character of the smallest
+/// common alphabet holding all its characters (digits 3.3, hex 4, lower-case letters and digits
+/// 5.2, letters and digits 5.95, base64 6, printable ASCII 6.55); a token of fewer than
+/// [`TOKEN_DISTINCT_CHARS_MIN`] distinct characters counts only those. An upper bound: a chosen word scores as a random string of its alphabet
+/// would, so generate tokens rather than choose them.
+pub fn token_entropy_bits(token: &str) -> f64 {
+    let all = |f: fn(char) -> bool| token.chars().all(f);
+    let alphabet: f64 = if all(|c| c.is_ascii_digit()) {
+        10.0
+    } else if all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
+        || all(|c| c.is_ascii_hexdigit() && !c.is_ascii_lowercase())
+    {
+        16.0
+    } else if all(|c| c.is_ascii_lowercase() || c.is_ascii_digit()) {
+        36.0
+    } else if all(|c| c.is_ascii_alphanumeric()) {
+        62.0
+    } else if all(|c| c.is_ascii_alphanumeric() || "+/=-_".contains(c)) {
+        64.0
+    } else {
+        95.0
+    };
+    let mut distinct: Vec<char> = token.chars().collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    let alphabet = if distinct.len() < TOKEN_DISTINCT_CHARS_MIN {
+        distinct.len().max(1) as f64
+    } else {
+        alphabet
+    };
+    let per_char = alphabet.log2();
+    token.chars().count() as f64 * per_char
+}
+
 /// Every token a shipped file holds, with the file: refused so that no example ever guards a
 /// real league (a test reads the files and fails when one holds a token not listed here).
 pub const EXAMPLE_TOKENS: [(&str, &str); 6] = [
@@ -288,6 +363,8 @@ pub struct TokenConfig {
     pub learner: String,
     /// Administrators (LeagueService writes).
     pub admin: String,
+    /// Dashboard readers (read-only; only needed with `http.reads_need_token`). Empty: none.
+    pub dashboard: String,
 }
 
 /// Lease timing.
@@ -305,6 +382,10 @@ pub struct LeaseConfig {
     pub matches_per_lease_max: u32,
     /// A worker silent this long (ms) is marked gone: three lost heartbeats.
     pub worker_silent_ms: u32,
+    /// The row of a worker gone this long that holds no match is deleted (ms): 86,400,000
+    /// (a day), so `league workers` still shows yesterday's fleet but a client registering in a
+    /// loop cannot grow the table without bound.
+    pub worker_prune_ms: u32,
 }
 
 impl Default for LeaseConfig {
@@ -315,6 +396,7 @@ impl Default for LeaseConfig {
             attempts_max: 3,
             matches_per_lease_max: 64,
             worker_silent_ms: 30_000,
+            worker_prune_ms: 86_400_000,
         }
     }
 }
@@ -476,6 +558,30 @@ pub struct LimitsConfig {
     /// How long a ping may go unanswered before the connection is dropped (ms): 20,000 (gRPC's
     /// default keepalive timeout).
     pub keepalive_timeout_ms: u64,
+    /// Most connections open at once on both ports together (gRPC and the dashboard): 16,384.
+    /// Lowered at start to the open-file limit less `file_descriptors_reserved` (the soft
+    /// limit is first raised to the hard one), so accept never runs out of descriptors.
+    pub connections_max: usize,
+    /// Most unauthenticated connections (no valid token seen yet) from one IP address: 256.
+    /// A new one past it closes that address's longest-idle unauthenticated connection.
+    pub peer_unauthenticated_max: usize,
+    /// File descriptors kept free of connections for the store, logs and replays: 128.
+    pub file_descriptors_reserved: usize,
+    /// A connection that has not begun a call this long after opening is closed (ms): 10,000,
+    /// nginx's `client_header_timeout` is 60 s; a gRPC client sends its first call within
+    /// milliseconds of connecting.
+    pub handshake_timeout_ms: u64,
+    /// An unauthenticated connection with no call in flight for this long is closed (ms):
+    /// 60,000. Authenticated ones (workers, learners, admins) are kept (keepalive finds dead
+    /// peers among them).
+    pub unauthenticated_idle_ms: u64,
+    /// Largest body a call that needs no token may send (bytes): 64 KiB. LeagueService's reads,
+    /// health and reflection requests are a few hundred bytes.
+    pub open_call_bytes_max: usize,
+    /// Bytes of bodies of calls without a token held at once, across every connection: 32 MiB
+    /// (512 calls at `open_call_bytes_max`). Past it such calls fail with RESOURCE_EXHAUSTED;
+    /// calls with a token are not counted.
+    pub open_bodies_bytes_max: usize,
 }
 
 impl Default for LimitsConfig {
@@ -492,6 +598,13 @@ impl Default for LimitsConfig {
             call_timeout_ms: 60_000,
             keepalive_interval_ms: 20_000,
             keepalive_timeout_ms: 20_000,
+            connections_max: 16_384,
+            peer_unauthenticated_max: 256,
+            file_descriptors_reserved: 128,
+            handshake_timeout_ms: 10_000,
+            unauthenticated_idle_ms: 60_000,
+            open_call_bytes_max: 64 * 1024,
+            open_bodies_bytes_max: 32 * 1024 * 1024,
         }
     }
 }
@@ -583,8 +696,34 @@ mod tests {
             cfg.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("at least 16")
+                .contains("at least 128")
         );
+        // Long but guessable: one letter repeated, a dictionary phrase of lower-case letters.
+        for weak in [
+            "a".repeat(64),
+            "test-worker-token".into(),
+            "0123456789".repeat(3),
+        ] {
+            cfg.tokens.admin = weak.clone();
+            assert!(cfg.validate().is_err(), "{weak} accepted");
+        }
+        // What `openssl rand -hex 16` prints passes.
+        cfg.tokens.admin = "9f86d081884c7d659a2feaa0c55ad015".into();
+        cfg.validate().unwrap();
+        // The dashboard token is checked like the others, and reads_need_token needs it.
+        cfg.http.reads_need_token = true;
+        assert!(
+            cfg.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("tokens.dashboard")
+        );
+        cfg.tokens.dashboard = cfg.tokens.admin.clone();
+        assert!(cfg.validate().unwrap_err().to_string().contains("differ"));
+        cfg.tokens.dashboard = "dashboard".into();
+        assert!(cfg.validate().unwrap_err().to_string().contains("entropy"));
+        cfg.tokens.dashboard = "3b5d5c3712955042212316173ccf37be".into();
+        cfg.validate().unwrap();
         assert!(matches!(
             LeagueConfig::from_toml("bogus = 1"),
             Err(ConfigError::Parse(_))

@@ -168,8 +168,124 @@ pub fn router(league: Arc<League>, replayer: Option<Arc<dyn Replayer>>) -> Route
             get(|| async { page(STYLE_CSS, "text/css; charset=utf-8") }),
         )
         .route("/healthz", get(healthz))
+        .route(
+            "/api/session",
+            axum::routing::post(sign_in)
+                .layer(axum::extract::DefaultBodyLimit::max(SIGN_IN_BODY_BYTES_MAX)),
+        )
         .merge(api)
+        .layer(axum::middleware::from_fn_with_state(
+            web.clone(),
+            connection_gate,
+        ))
         .with_state(web)
+}
+
+/// Largest sign-in body (bytes): a JSON object holding one token.
+pub const SIGN_IN_BODY_BYTES_MAX: usize = 1_024;
+
+/// The cookie the sign-in form sets: the SHA-256 of the dashboard token (hex), so the browser
+/// never holds the token itself.
+pub const SESSION_COOKIE: &str = "league_dashboard";
+
+/// How long a dashboard sign-in lasts (s): 30 days.
+pub const SESSION_MAX_AGE_S: u64 = 30 * 24 * 3_600;
+
+/// Whether the dashboard answers to `host` (a `Host` header): IP literals and `localhost`
+/// always, other names only when listed in `http.allowed_hosts`.
+pub fn host_allowed(host: &str, allowed: &[String]) -> bool {
+    // Strip the port: "[::1]:8080", "127.0.0.1:8080", "name:8080".
+    let name = if let Some(rest) = host.strip_prefix('[') {
+        rest.split(']').next().unwrap_or("")
+    } else {
+        host.rsplit_once(':').map_or(host, |(h, p)| {
+            if p.bytes().all(|b| b.is_ascii_digit()) {
+                h
+            } else {
+                host
+            }
+        })
+    };
+    let name = name.trim_end_matches('.').to_ascii_lowercase();
+    name.parse::<std::net::IpAddr>().is_ok()
+        || name == "localhost"
+        || name.ends_with(".localhost")
+        || allowed.iter().any(|a| a.eq_ignore_ascii_case(&name))
+}
+
+/// In front of every route: refuses a `Host` the dashboard does not answer to (DNS
+/// rebinding), and tells the connection limits ([`crate::conns`]) that a call is in flight
+/// until its response body ends (an event stream's, for as long as it streams).
+async fn connection_gate(State(web): State<Web>, req: Request, next: Next) -> Response {
+    let host = req
+        .headers()
+        .get(header::HOST)
+        .and_then(|h| h.to_str().ok())
+        .or_else(|| req.uri().authority().map(|a| a.as_str()))
+        .unwrap_or("");
+    if !host_allowed(host, &web.league.cfg.http.allowed_hosts) {
+        return ApiError(
+            StatusCode::MISDIRECTED_REQUEST,
+            format!(
+                "this dashboard does not answer to the host {host:?}; add it to http.allowed_hosts"
+            ),
+        )
+        .into_response();
+    }
+    let conn = req
+        .extensions()
+        .get::<axum::extract::ConnectInfo<crate::conns::ConnInfo>>()
+        .map(|c| Arc::clone(&c.0.0));
+    let Some(conn) = conn else {
+        return next.run(req).await;
+    };
+    let call = conn.begin_call();
+    let resp = next.run(req).await;
+    resp.map(|b| {
+        use http_body_util::BodyExt;
+        axum::body::Body::new(b.map_frame(move |f| {
+            let _in_flight = &call;
+            f
+        }))
+    })
+}
+
+#[derive(Debug, Deserialize)]
+struct SignIn {
+    token: String,
+}
+
+/// `POST /api/session {"token": T}`: with the dashboard token, sets the session cookie
+/// ([`SESSION_COOKIE`]: HttpOnly, SameSite=Strict) that the pages and the event stream then
+/// send; any other token is 401.
+async fn sign_in(State(web): State<Web>, Json(body): Json<SignIn>) -> Response {
+    let want = &web.league.tokens.dashboard;
+    if want.is_empty() || !ct_eq(&body.token, want) {
+        return ApiError(StatusCode::UNAUTHORIZED, "not the dashboard token".into())
+            .into_response();
+    }
+    let cookie = format!(
+        "{SESSION_COOKIE}={}; Path=/; HttpOnly; SameSite=Strict; Max-Age={SESSION_MAX_AGE_S}",
+        session_value(want)
+    );
+    (StatusCode::NO_CONTENT, [(header::SET_COOKIE, cookie)]).into_response()
+}
+
+fn session_value(token: &str) -> String {
+    storage::Sha256::of(format!("tt-league dashboard session/{token}").as_bytes())
+        .as_str()
+        .to_string()
+}
+
+fn session_cookie(headers: &HeaderMap) -> Option<String> {
+    headers
+        .get_all(header::COOKIE)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(';'))
+        .filter_map(|kv| kv.trim().split_once('='))
+        .find(|(k, _)| *k == SESSION_COOKIE)
+        .map(|(_, v)| v.to_string())
 }
 
 fn page(body: &'static str, content_type: &'static str) -> Response {
@@ -191,22 +307,19 @@ pub async fn serve(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     tracing::info!(addr = %listener.local_addr()?, "dashboard serving");
-    axum::serve(listener, router(league, replayer))
+    let incoming = league.conns.incoming(listener, crate::conns::Port::Http);
+    let app =
+        router(league, replayer).into_make_service_with_connect_info::<crate::conns::ConnInfo>();
+    axum::serve(incoming, app)
         .with_graceful_shutdown(shutdown)
         .await
 }
 
-#[derive(Debug, Deserialize)]
-struct TokenQuery {
-    token: Option<String>,
-}
-
-/// With `http.reads_need_token`, every API read needs the admin token, from the
-/// `authorization` header or a `token` query parameter (what a browser's event stream can
-/// send). The pages themselves hold no data and are always served.
+/// With `http.reads_need_token`, every API read needs the dashboard token (header or the
+/// sign-in cookie) or the admin token (header). A token in the URL is not read: URLs end up
+/// in logs and histories. The pages themselves hold no data and are always served.
 async fn reads_gate(
     State(web): State<Web>,
-    Query(q): Query<TokenQuery>,
     headers: HeaderMap,
     req: Request,
     next: Next,
@@ -214,30 +327,51 @@ async fn reads_gate(
     if !web.league.cfg.http.reads_need_token {
         return next.run(req).await;
     }
+    let tokens = &web.league.tokens;
     let bearer = headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
-        .map(str::to_string);
-    match bearer.or(q.token) {
-        Some(t) if ct_eq(&t, &web.league.tokens.admin) => next.run(req).await,
-        Some(_) => ApiError(StatusCode::UNAUTHORIZED, "unknown token".into()).into_response(),
-        None => ApiError(
+        .and_then(|v| v.strip_prefix("Bearer "));
+    let by_header = bearer.map(|t| {
+        ct_eq(t, &tokens.admin) || (!tokens.dashboard.is_empty() && ct_eq(t, &tokens.dashboard))
+    });
+    let by_cookie = session_cookie(&headers)
+        .map(|c| !tokens.dashboard.is_empty() && ct_eq(&c, &session_value(&tokens.dashboard)));
+    match (by_header, by_cookie) {
+        (Some(true), _) | (_, Some(true)) => {
+            if let Some(c) = req
+                .extensions()
+                .get::<axum::extract::ConnectInfo<crate::conns::ConnInfo>>()
+            {
+                c.0.0.authenticate();
+            }
+            next.run(req).await
+        }
+        (None, None) => ApiError(
             StatusCode::UNAUTHORIZED,
-            "this dashboard needs the admin token (authorization: Bearer, or ?token=)".into(),
+            "this dashboard needs a token: sign in with the dashboard token, or send \
+             authorization: Bearer"
+                .into(),
         )
         .into_response(),
+        _ => ApiError(StatusCode::UNAUTHORIZED, "unknown token".into()).into_response(),
     }
 }
 
+/// What the server's write probe last found ([`League::store_writable`]); no request writes.
 async fn healthz(State(web): State<Web>) -> Response {
-    match web.league.store.probe_write().await {
-        Ok(()) => (StatusCode::OK, "serving\n").into_response(),
-        Err(e) => (
+    if web
+        .league
+        .store_writable
+        .load(std::sync::atomic::Ordering::Relaxed)
+    {
+        (StatusCode::OK, "serving\n").into_response()
+    } else {
+        (
             StatusCode::SERVICE_UNAVAILABLE,
-            format!("not serving: the store cannot write: {e}\n"),
+            "not serving: the store cannot write\n",
         )
-            .into_response(),
+            .into_response()
     }
 }
 
@@ -251,6 +385,7 @@ async fn metrics(State(web): State<Web>) -> Result<Response, ApiError> {
         .len();
     let m = &league.metrics;
     m.set_gauges(&st, &league.learners.snapshot(), testing);
+    m.set_connections(&league.conns);
     Ok((
         [(
             header::CONTENT_TYPE,
@@ -427,6 +562,17 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
     if let Some(track) = cached {
         return Ok(json_reply(track));
     }
+    // The permit is held by the simulation, not by this request: a client that hangs up
+    // neither frees it early nor loses the track, which the cache keeps for the next one.
+    let permit = Arc::clone(&web.replays).try_acquire_owned().map_err(|_| {
+        ApiError(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!(
+                "{} replay(s) already simulating; retry in a few seconds",
+                web.league.cfg.http.replays_concurrent_max
+            ),
+        )
+    })?;
     let store = &web.league.store;
     let m = store.get_match(&id.as_str().into()).await?;
     if m.status != storage::MatchStatus::Done {
@@ -455,25 +601,29 @@ async fn replay(State(web): State<Web>, Path(id): Path<String>) -> Result<Respon
             checkpoints.push(store.get_checkpoint(&sha).await?);
         }
     }
-    let _permit = web
-        .replays
-        .acquire()
+    let cache = Arc::clone(&web.cache);
+    let cap = web.league.cfg.http.replay_cache_matches;
+    // A task of its own, so the track is cached even when this request is gone.
+    let job = tokio::spawn(async move {
+        let started = std::time::Instant::now();
+        let track = tokio::task::spawn_blocking(move || {
+            let track = replayer.replay(spec, checkpoints);
+            drop(permit);
+            track
+        })
         .await
-        .map_err(|_| ApiError(StatusCode::SERVICE_UNAVAILABLE, "shutting down".into()))?;
-    let started = std::time::Instant::now();
-    let track = tokio::task::spawn_blocking(move || replayer.replay(spec, checkpoints))
+        .map_err(|e| e.to_string())??;
+        tracing::info!(match_id = %id, bytes = track.len(), ms = started.elapsed().as_millis() as u64, "match replayed for the dashboard");
+        let track = Arc::new(track);
+        if let Ok(mut c) = cache.lock() {
+            c.put(id, Arc::clone(&track), cap);
+        }
+        Ok::<_, String>(track)
+    });
+    let track = job
         .await
         .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
         .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, format!("replay: {e}")))?;
-    tracing::info!(match_id = %id, bytes = track.len(), ms = started.elapsed().as_millis() as u64, "match replayed for the dashboard");
-    let track = Arc::new(track);
-    if let Ok(mut c) = web.cache.lock() {
-        c.put(
-            id,
-            Arc::clone(&track),
-            web.league.cfg.http.replay_cache_matches,
-        );
-    }
     Ok(json_reply(track))
 }
 
@@ -591,8 +741,29 @@ async fn events(
 
 #[cfg(test)]
 mod tests {
-    use super::ReplayCache;
+    use super::{ReplayCache, host_allowed};
     use std::sync::Arc;
+
+    #[test]
+    fn only_ip_literals_localhost_and_listed_names_are_answered() {
+        let listed = vec!["league.example.org".to_string()];
+        for (host, ok) in [
+            ("127.0.0.1:8080", true),
+            ("10.1.2.3", true),
+            ("[::1]:8080", true),
+            ("localhost:8080", true),
+            ("LOCALHOST", true),
+            ("app.localhost", true),
+            ("league.example.org:443", true),
+            ("League.Example.Org.", true),
+            ("evil.example", false),
+            ("127.0.0.1.evil.example", false),
+            ("", false),
+            ("league.example.org.evil.example", false),
+        ] {
+            assert_eq!(host_allowed(host, &listed), ok, "{host}");
+        }
+    }
 
     #[test]
     fn the_replay_cache_keeps_the_most_recently_used() {

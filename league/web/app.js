@@ -5,18 +5,38 @@
 
 // ------------------------------------------------------------------ API and helpers
 
-const params = new URLSearchParams(location.search);
-if (params.get("token")) sessionStorage.setItem("token", params.get("token"));
-const TOKEN = sessionStorage.getItem("token");
-
+// Where the coordinator's reads need a token, the browser signs in once with the dashboard's
+// read-only token: POST /api/session sets an HttpOnly cookie that every read and the event
+// stream then carry. No token is ever put in a URL.
 async function api(path) {
-  const headers = TOKEN ? { Authorization: "Bearer " + TOKEN } : {};
-  const r = await fetch(path, { headers });
+  const r = await fetch(path, { credentials: "same-origin" });
   const text = await r.text();
   let body;
   try { body = JSON.parse(text); } catch (_) { body = { error: text }; }
+  if (r.status === 401) showSignIn();
   if (!r.ok) throw new Error((body && body.error) || r.statusText);
   return body;
+}
+
+let signInShown = false;
+function showSignIn() {
+  if (signInShown) return;
+  signInShown = true;
+  const input = h("input", { type: "password", id: "sign-in-token", autocomplete: "current-password", placeholder: "dashboard token" });
+  const msg = h("p", { class: "muted", id: "sign-in-msg" }, "This league's data needs its dashboard token.");
+  const form = h("form", { id: "sign-in", class: "sign-in" }, msg, input, h("button", { type: "submit" }, "Sign in"));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const r = await fetch("/api/session", {
+      method: "POST",
+      credentials: "same-origin",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ token: input.value }),
+    });
+    if (r.ok) location.reload();
+    else msg.textContent = "Not the dashboard token.";
+  });
+  document.getElementById("view").replaceChildren(h("h2", {}, "Sign in"), form);
 }
 
 // h("a", {href: "#/"}, "text", child, ...): an element.
@@ -644,7 +664,7 @@ async function route() {
     else if (routeName === "workers") await renderWorkers(view);
     else view.replaceChildren(h("h2", {}, "Not found"), h("p", {}, h("a", { href: "#/" }, "Back to the leaderboard")));
   } catch (e) {
-    view.replaceChildren(errorBox(e));
+    if (!signInShown) view.replaceChildren(errorBox(e));
   }
   document.body.dataset.route = routeName;
 }
@@ -662,7 +682,7 @@ function scheduleRefresh() {
 
 function connectEvents() {
   const live = document.getElementById("live");
-  const es = new EventSource("/api/events" + (TOKEN ? "?token=" + encodeURIComponent(TOKEN) : ""));
+  const es = new EventSource("/api/events", { withCredentials: true });
   es.onopen = () => { live.className = "live on"; live.textContent = "live"; };
   es.onerror = () => { live.className = "live off"; live.textContent = "reconnecting"; };
   const names = ["match_finished", "rating_changed", "version_published", "evaluation_finished", "promotion_decided", "lagged"];

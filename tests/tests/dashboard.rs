@@ -493,7 +493,7 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn reads_need_the_admin_token_when_configured_and_bad_requests_get_clear_errors() {
+async fn reads_need_a_token_when_configured_never_in_a_url_and_bad_requests_get_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let coord = Coordinator::start_with_dashboard(
         dir.path(),
@@ -517,9 +517,65 @@ async fn reads_need_the_admin_token_when_configured_and_bad_requests_get_clear_e
         );
     }
     assert_eq!(http_get(&web, "/api/ratings", Some(ADMIN)).0, 200);
+    assert_eq!(http_get(&web, "/api/ratings", Some(DASHBOARD)).0, 200);
+    // A token in the URL is not read (URLs end up in logs and histories).
+    for t in [ADMIN, DASHBOARD] {
+        assert_eq!(
+            http_get(&web, &format!("/api/ratings?token={t}"), None).0,
+            401
+        );
+    }
+    // Signing in: the dashboard token (only) sets a cookie that is not the token, and reads
+    // with the cookie pass.
+    let json = "Content-Type: application/json\r\n";
+    for wrong in [ADMIN, WORKER, "nonsense"] {
+        let body = format!("{{\"token\":\"{wrong}\"}}");
+        let (code, _) = http_request(&web, "POST", "/api/session", json, &body);
+        assert_eq!(code, 401, "signing in with {wrong}");
+    }
+    let body = format!("{{\"token\":\"{DASHBOARD}\"}}");
+    let (code, reply) = http_request(&web, "POST", "/api/session", json, &body);
+    assert_eq!(code, 204, "{reply}");
+    let cookie = reply
+        .lines()
+        .find_map(|l| l.strip_prefix("set-cookie: "))
+        .unwrap_or_else(|| panic!("no cookie: {reply}"));
+    assert!(
+        cookie.contains("HttpOnly") && cookie.contains("SameSite=Strict"),
+        "{cookie}"
+    );
+    assert!(
+        !cookie.contains(DASHBOARD),
+        "the cookie holds the token: {cookie}"
+    );
+    let pair = cookie.split(';').next().unwrap();
+    let with_cookie = format!("Cookie: {pair}\r\n");
     assert_eq!(
-        http_get(&web, &format!("/api/ratings?token={ADMIN}"), None).0,
+        http_request(&web, "GET", "/api/ratings", &with_cookie, "").0,
         200
+    );
+    let forged = "Cookie: league_dashboard=0000\r\n";
+    assert_eq!(http_request(&web, "GET", "/api/ratings", forged, "").0, 401);
+    // Another site's name for this address (DNS rebinding) is refused; IP literals and
+    // localhost are answered.
+    for (host, code) in [
+        ("evil.example:80", 421),
+        ("localhost:1", 200),
+        ("127.0.0.1", 200),
+        ("[::1]:8080", 200),
+    ] {
+        let h = format!("Host: {host}\r\n");
+        assert_eq!(
+            http_request(&web, "GET", "/healthz", &h, "").0,
+            code,
+            "{host}"
+        );
+    }
+    // A huge sign-in body is refused before it is read whole.
+    let big = "x".repeat(1 << 20);
+    assert_eq!(
+        http_request(&web, "POST", "/api/session", json, &big).0,
+        413
     );
     // Unknown ids and malformed pages: a status and a JSON error naming the problem.
     for (path, code, json) in [

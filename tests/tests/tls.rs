@@ -144,9 +144,9 @@ async fn clients_that_trust_the_leagues_ca_talk_to_it_over_tls_and_others_do_not
 
     let db = dir.path().join("league.sqlite");
     let (w, l, a) = (
-        "worker-0123456789",
-        "learner-0123456789",
-        "admin-0123456789",
+        "d4c3b2a1f0e9d8c7b6a5f4e3d2c1b0a9",
+        "0a9b8c7d6e5f4a3b2c1d0e9f8a7b6c5d",
+        "f1e2d3c4b5a6f7e8d9c0b1a2f3e4d5c6",
     );
     let mut cfg = LeagueConfig::with_tokens(&db, w, l, a);
     cfg.scheduler.enabled = false;
@@ -199,9 +199,9 @@ async fn with_a_client_ca_only_clients_with_its_certificates_are_served() {
     let db = dir.path().join("league.sqlite");
     let mut cfg = LeagueConfig::with_tokens(
         &db,
-        "worker-0123456789",
-        "learner-0123456789",
-        "admin-0123456789",
+        "d4c3b2a1f0e9d8c7b6a5f4e3d2c1b0a9",
+        "0a9b8c7d6e5f4a3b2c1d0e9f8a7b6c5d",
+        "f1e2d3c4b5a6f7e8d9c0b1a2f3e4d5c6",
     );
     cfg.scheduler.enabled = false;
     cfg.tls.client_ca_pem = file("client-ca.pem", &client_ca);
