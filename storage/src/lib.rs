@@ -1210,9 +1210,37 @@ impl Store {
         Ok(extended)
     }
 
-    /// Puts matches whose lease expired before `now_ms` back in the queue (attempts kept); a
-    /// match leased `attempts_max` times is marked failed with the reason. Returns
-    /// (requeued, failed).
+    /// Gives every live lease until at least `expires_ms`: what a coordinator does when it
+    /// starts, so that leases whose workers could not heartbeat while it was down do not expire
+    /// before they can. Returns the leases extended.
+    pub async fn extend_leases(&self, expires_ms: i64) -> Result<u64, StoreError> {
+        let r = sqlx::query(
+            "UPDATE matches SET lease_expires_ms = ?1 \
+             WHERE status = 'leased' AND lease_expires_ms < ?1",
+        )
+        .bind(expires_ms)
+        .execute(&self.writer)
+        .await?;
+        Ok(r.rows_affected())
+    }
+
+    /// Deletes the rows of workers gone and last seen before `seen_before_ms` that hold no
+    /// match (every registration makes a row: without this a client registering in a loop
+    /// grows the table for ever). Returns the rows deleted.
+    pub async fn prune_workers(&self, seen_before_ms: i64) -> Result<u64, StoreError> {
+        let r = sqlx::query(
+            "DELETE FROM workers WHERE gone = 1 AND last_seen_ms < ?1 \
+             AND NOT EXISTS (SELECT 1 FROM matches WHERE lease_worker = workers.worker_id)",
+        )
+        .bind(seen_before_ms)
+        .execute(&self.writer)
+        .await?;
+        Ok(r.rows_affected())
+    }
+
+    /// Puts matches whose lease expired before `now_ms` back in the queue (attempts kept; the
+    /// lease's id kept until the match is leased again); a match leased `attempts_max` times
+    /// is marked failed with the reason. Returns (requeued, failed).
     pub async fn expire_leases(
         &self,
         now_ms: i64,
@@ -1229,9 +1257,11 @@ impl Store {
         .execute(&mut *tx)
         .await?
         .rows_affected();
+        // The expired lease's id stays with the match until it is leased again, so that
+        // lease's result is still accepted if it arrives first (see `reports::judge`).
         let requeued = sqlx::query(
-            "UPDATE matches SET status = 'pending', lease_id = NULL, lease_worker = NULL, \
-             lease_expires_ms = NULL WHERE status = 'leased' AND lease_expires_ms < ?1",
+            "UPDATE matches SET status = 'pending', lease_expires_ms = NULL \
+             WHERE status = 'leased' AND lease_expires_ms < ?1",
         )
         .bind(now_ms)
         .execute(&mut *tx)

@@ -174,8 +174,9 @@ struct RatingDelta {
 
 /// One report judged against its match (updated when accepted), as if it came alone: a result
 /// that contradicts itself or its match's kind is INVALID_ARGUMENT; the first report of a
-/// leased match under its lease is accepted, the same match and lease again is a duplicate,
-/// anything else is FAILED_PRECONDITION.
+/// leased match under its lease is accepted (or of a match whose lease expired under it and
+/// that is not leased again yet), the same match and lease again is a duplicate, anything else
+/// is FAILED_PRECONDITION.
 fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> {
     let r = &rep.result;
     let w = usize::from(r.winner);
@@ -195,7 +196,9 @@ fn judge(m: &mut MatchState, rep: &Report) -> Result<ReportOutcome, StoreError> 
         MatchStatus::Done if m.result_lease.as_ref() == Some(&rep.lease_id) => {
             Ok(ReportOutcome::Duplicate)
         }
-        MatchStatus::Leased if m.lease.as_ref() == Some(&rep.lease_id) => {
+        // A late result: its lease expired, and the match waits in the queue, not yet leased
+        // again (the first lease after it replaces the id).
+        MatchStatus::Leased | MatchStatus::Pending if m.lease.as_ref() == Some(&rep.lease_id) => {
             m.status = MatchStatus::Done;
             m.result_lease = Some(rep.lease_id.clone());
             Ok(ReportOutcome::Accepted)

@@ -321,22 +321,48 @@ async fn expired_leases_are_requeued_then_failed() {
         store.match_status(&"m1".into()).await.unwrap().0,
         MatchStatus::Pending
     );
-    // The stale lease can no longer report.
-    assert!(matches!(
+    // Its lease expired but nobody holds the match yet: that lease's late result is taken.
+    assert_eq!(
         store
             .report_result(&"m1".into(), &"l1".into(), &result(), 260)
+            .await
+            .unwrap(),
+        ReportOutcome::Accepted
+    );
+    assert_eq!(
+        store.match_status(&"m1".into()).await.unwrap().0,
+        MatchStatus::Done
+    );
+    // Leased again after expiring: the old lease can no longer report.
+    store.insert_match(&new_match("m2"), 270).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l2".into(), 1, 280)
+        .await
+        .unwrap();
+    assert_eq!(store.expire_leases(400, 2).await.unwrap(), (1, 0));
+    store
+        .lease_matches(&"w1".into(), &"l3".into(), 1, 410)
+        .await
+        .unwrap();
+    assert!(matches!(
+        store
+            .report_result(&"m2".into(), &"l2".into(), &result(), 420)
             .await,
         Err(StoreError::FailedPrecondition(_))
     ));
-    store
-        .lease_matches(&"w1".into(), &"l2".into(), 1, 300)
-        .await
-        .unwrap();
-    assert_eq!(store.expire_leases(400, 2).await.unwrap(), (0, 1));
+    assert_eq!(store.expire_leases(600, 2).await.unwrap(), (0, 1));
     assert_eq!(
-        store.match_status(&"m1".into()).await.unwrap().0,
+        store.match_status(&"m2".into()).await.unwrap().0,
         MatchStatus::Failed
     );
+    // A coordinator starting again gives every live lease a fresh term.
+    store.insert_match(&new_match("m3"), 700).await.unwrap();
+    store
+        .lease_matches(&"w1".into(), &"l4".into(), 1, 800)
+        .await
+        .unwrap();
+    assert_eq!(store.extend_leases(5_000).await.unwrap(), 1);
+    assert_eq!(store.expire_leases(4_000, 3).await.unwrap(), (0, 0));
     assert_eq!(store.match_spec(&"m1".into()).await.unwrap().seed, 7);
     assert!(matches!(
         store.heartbeat(&"ghost".into(), &[], 1, 1).await,

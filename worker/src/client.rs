@@ -25,6 +25,8 @@ pub struct WorkerConfig {
     pub max_matches: u64,
     /// Checkpoint cache folder.
     pub cache_dir: std::path::PathBuf,
+    /// The outbox: finished reports on disk until acknowledged ([`crate::outbox`]).
+    pub outbox_dir: std::path::PathBuf,
     /// Serve each policy's forward passes batched across the slots (`crate::policy_nets`).
     pub batched_inference: bool,
     /// TLS files for an `https://` coordinator.
@@ -59,6 +61,11 @@ pub struct WorkerArgs {
     /// Checkpoint cache folder (default: $XDG_CACHE_HOME or ~/.cache, tt-league/checkpoints).
     #[arg(long, env = "LEAGUE_CHECKPOINT_CACHE")]
     pub cache_dir: Option<std::path::PathBuf>,
+    /// Outbox folder: each finished match's report is written here before it is sent and
+    /// deleted once the coordinator acknowledges it, so no outage or restart loses one
+    /// (default: $XDG_STATE_HOME or ~/.local/state, tt-league/outbox/NAME).
+    #[arg(long, env = "LEAGUE_WORKER_OUTBOX")]
+    pub outbox: Option<std::path::PathBuf>,
     /// TLS files for an `https://` coordinator.
     #[command(flatten)]
     pub tls: proto::ClientTls,
@@ -89,15 +96,20 @@ impl WorkerArgs {
         } else {
             self.slots
         };
+        let hostname = self
+            .name
+            .clone()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_else(|| "worker".into());
         WorkerConfig {
             coordinator: self.coordinator.clone(),
             token: self.token.clone(),
             slots,
-            hostname: self
-                .name
+            outbox_dir: self
+                .outbox
                 .clone()
-                .or_else(|| std::env::var("HOSTNAME").ok())
-                .unwrap_or_else(|| "worker".into()),
+                .unwrap_or_else(|| crate::outbox::Outbox::default_dir(&hostname)),
+            hostname,
             poll_ms: 200,
             max_matches: self.max_matches,
             cache_dir: self
@@ -165,9 +177,10 @@ async fn connect(cfg: &WorkerConfig, stop: &tokio::sync::watch::Receiver<bool>) 
 }
 
 /// Attempts at reporting one result, with backoff, while the coordinator is unreachable or
-/// cannot store it (a full disk); after the last the worker registers again. The lease survives
-/// a coordinator restart, so a late report is still accepted; otherwise the lease expires and
-/// the match is played again.
+/// cannot store it (a full disk); after the last the worker registers again, and sends the
+/// report from its outbox ([`crate::outbox`]) before leasing anything. A restarted coordinator
+/// gives live leases a fresh term, and takes the result of an expired lease whose match is not
+/// leased again yet.
 pub const REPORT_ATTEMPTS_MAX: u32 = 6;
 
 /// Errors a worker waits out (retrying with backoff) rather than giving up on: the transient
@@ -210,6 +223,13 @@ pub async fn run(
     cfg: WorkerConfig,
     stop: tokio::sync::watch::Receiver<bool>,
 ) -> Result<u64, Status> {
+    let outbox = crate::outbox::Outbox::open(&cfg.outbox_dir).map_err(|e| {
+        Status::failed_precondition(format!("the outbox {}: {e}", cfg.outbox_dir.display()))
+    })?;
+    let waiting = outbox.pending().len();
+    if waiting > 0 {
+        tracing::info!(reports = waiting, dir = %outbox.dir().display(), "finished reports in the outbox; sending them first");
+    }
     let mut done = 0u64;
     let mut wait = BACKOFF_MS[0];
     loop {
@@ -217,7 +237,8 @@ pub async fn run(
             break;
         };
         let before = done;
-        match session(&cfg, &stop, WorkerServiceClient::new(channel), &mut done).await {
+        let client = WorkerServiceClient::new(channel);
+        match session(&cfg, &stop, &outbox, client, &mut done).await {
             Ok(()) => break,
             Err(e) if fatal(&e) => return Err(e),
             Err(e) => {
@@ -234,10 +255,11 @@ pub async fn run(
     Ok(done)
 }
 
-/// One registration's lifetime: lease, play, heartbeat, upload, report.
+/// One registration's lifetime: send the outbox, then lease, play, heartbeat, upload, report.
 async fn session(
     cfg: &WorkerConfig,
     stop: &tokio::sync::watch::Receiver<bool>,
+    outbox: &crate::outbox::Outbox,
     mut client: WorkerServiceClient<Channel>,
     done: &mut u64,
 ) -> Result<(), Status> {
@@ -253,6 +275,7 @@ async fn session(
         .await?
         .into_inner();
     tracing::info!(worker_id = %reg.worker_id, slots = cfg.slots, "registered");
+    drain(&mut client, cfg, outbox, &reg.worker_id, done).await?;
     while !*stop.borrow() && (cfg.max_matches == 0 || *done < cfg.max_matches) {
         let want = if cfg.max_matches == 0 {
             cfg.slots
@@ -299,7 +322,10 @@ async fn session(
         let mut lost: Option<Status> = None;
         for ((match_id, lease_id), t) in tasks {
             let ids = (match_id.as_str(), lease_id.as_str());
-            if let Some(e) = settle(&mut client, cfg, &reg.worker_id, ids, t.await, done).await {
+            let joined = t.await;
+            if let Some(e) =
+                settle(&mut client, cfg, outbox, &reg.worker_id, ids, joined, done).await
+            {
                 lost = Some(e);
             }
         }
@@ -319,6 +345,7 @@ async fn session(
 async fn settle(
     client: &mut WorkerServiceClient<Channel>,
     cfg: &WorkerConfig,
+    outbox: &crate::outbox::Outbox,
     worker_id: &str,
     (match_id, lease_id): (&str, &str),
     joined: Result<(Result<Played, crate::PlayError>, v1::MatchSpec), tokio::task::JoinError>,
@@ -341,7 +368,7 @@ async fn settle(
         }
     };
     match outcome {
-        Ok(played) => match report_played(client, cfg, worker_id, &spec, played).await {
+        Ok(played) => match report_played(client, cfg, outbox, worker_id, &spec, played).await {
             Ok(true) => {
                 *done += 1;
                 None
@@ -414,12 +441,51 @@ fn heartbeat(
     (stop_tx, task)
 }
 
+/// Sends the outbox's reports (each under this registration's worker id): an acknowledged or
+/// refused one is deleted; a failure to wait out ends the session with the rest kept.
+async fn drain(
+    client: &mut WorkerServiceClient<Channel>,
+    cfg: &WorkerConfig,
+    outbox: &crate::outbox::Outbox,
+    worker_id: &str,
+    done: &mut u64,
+) -> Result<(), Status> {
+    for entry in outbox.pending() {
+        let mut req = entry.report;
+        req.worker_id = worker_id.to_string();
+        let match_id = req.match_id.clone();
+        match report(client, &cfg.token, req).await {
+            Ok(()) => {
+                outbox.remove(&entry.path);
+                *done += 1;
+                tracing::info!(%match_id, "reported from the outbox");
+            }
+            Err(e) if waits_out(&e) || fatal_for_reports(&e) => return Err(e),
+            Err(e) => {
+                outbox.remove(&entry.path);
+                tracing::warn!(%match_id, error = %e, "the coordinator no longer takes this report (its match was leased again); deleted");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Refusals that say nothing about the report itself (a wrong token or role): it is kept.
+fn fatal_for_reports(s: &Status) -> bool {
+    matches!(
+        s.code(),
+        tonic::Code::Unauthenticated | tonic::Code::PermissionDenied
+    )
+}
+
 /// Uploads a played match's trajectory chunks and reports its result (or an evaluation job's
-/// counts): true when it was stored, false when the league refused it (logged); `Err` only for
-/// a failure the next registration waits out (the session ends).
+/// counts), through the outbox: true when it was stored, false when the league refused it
+/// (logged); `Err` only for a failure the next registration waits out (the session ends, and
+/// the report stays in the outbox for the next registration to send).
 async fn report_played(
     client: &mut WorkerServiceClient<Channel>,
     cfg: &WorkerConfig,
+    outbox: &crate::outbox::Outbox,
     worker_id: &str,
     spec: &v1::MatchSpec,
     played: Played,
@@ -450,13 +516,30 @@ async fn report_played(
             format!("evaluation job: {} valid of {} serves", c.valid, c.serves)
         }
     };
+    let stored = match outbox.put(&req) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            tracing::error!(match_id = %spec.match_id, error = %e, dir = %outbox.dir().display(), "could not write the report to the outbox; sending it anyway");
+            None
+        }
+    };
+    let forget = |p: &Option<std::path::PathBuf>| {
+        if let Some(p) = p {
+            outbox.remove(p);
+        }
+    };
     match report(client, &cfg.token, req).await {
         Ok(()) => {
+            forget(&stored);
             tracing::info!(match_id = %spec.match_id, result = %what, "reported");
             Ok(true)
         }
-        Err(e) if waits_out(&e) => Err(e),
+        Err(e) if waits_out(&e) || fatal_for_reports(&e) => {
+            tracing::warn!(match_id = %spec.match_id, error = %e, "report kept in the outbox for the next registration");
+            Err(e)
+        }
         Err(e) => {
+            forget(&stored);
             tracing::warn!(match_id = %spec.match_id, error = %e, "report refused");
             Ok(false)
         }

@@ -15,6 +15,7 @@ pub mod checkpoints;
 pub mod client;
 pub mod eval;
 pub mod metrics;
+pub mod outbox;
 pub mod replay;
 
 use arena::Controller;
