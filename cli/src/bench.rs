@@ -53,6 +53,28 @@ pub struct BenchArgs {
     /// the benchmark makes), the clients trusting that CA.
     #[arg(long)]
     pub tls: bool,
+    /// Instead of the steps above, the scale test: a `league serve` process driven by this many
+    /// simulated one-core workers at real workers' rates (register, lease, heartbeat, report),
+    /// with event watchers and dashboard readers beside them; prints each RPC's p50/p99, the
+    /// leases wrongly expired, and the coordinator's CPU and memory.
+    #[arg(long)]
+    pub simulated_workers: Option<usize>,
+    /// Scale test: HTTP/2 connections the simulated workers share.
+    #[arg(long, default_value_t = 16)]
+    pub connections: usize,
+    /// Scale test: one match's wall time on one core (s): 5.7, a planner match to 11 as this
+    /// command's matches-per-hour step measures it (docs/league.md).
+    #[arg(long, default_value_t = 5.7)]
+    pub match_s: f64,
+    /// Scale test: the measured window after a warm-up of two match times (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub duration_s: f64,
+    /// Scale test: WatchEvents streams open meanwhile.
+    #[arg(long, default_value_t = 4)]
+    pub watchers: usize,
+    /// Scale test: dashboard readers (each reads /api/status and /api/ratings once a second).
+    #[arg(long, default_value_t = 2)]
+    pub dashboard_readers: usize,
 }
 
 struct Durations {
@@ -479,6 +501,18 @@ async fn worker_rate(
 
 /// Runs the benchmark.
 pub async fn run(a: &BenchArgs) -> Result<()> {
+    if let Some(workers) = a.simulated_workers {
+        return crate::scale::run(&crate::scale::ScaleArgs {
+            workers,
+            connections: a.connections,
+            match_s: a.match_s,
+            duration_s: if a.quick { 20.0 } else { a.duration_s },
+            watchers: a.watchers,
+            dashboard_readers: a.dashboard_readers,
+            json: a.json,
+        })
+        .await;
+    }
     let d = Durations::of(a.quick);
     let dir = tempfile::tempdir()?;
     let db = dir.path().join("bench.sqlite");

@@ -94,6 +94,16 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
     if gone > 0 {
         tracing::info!(workers = gone, "silent workers marked gone");
     }
+    let pruned = league
+        .store
+        .prune_workers(now - i64::from(league.cfg.leases.worker_prune_ms))
+        .await?;
+    if pruned > 0 {
+        tracing::info!(
+            workers = pruned,
+            "rows of long-gone workers that hold no match deleted"
+        );
+    }
     if !league.cfg.scheduler.enabled {
         return Ok(0);
     }
