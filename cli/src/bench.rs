@@ -477,6 +477,8 @@ async fn worker_rate(
                     "--name",
                     &format!("bench-{i}"),
                 ])
+                .arg("--outbox")
+                .arg(db.with_extension(format!("outbox-{i}")))
                 .env("RUST_LOG", "warn")
                 .stdout(std::process::Stdio::null())
                 .kill_on_drop(true)

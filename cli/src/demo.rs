@@ -311,6 +311,9 @@ fn spawn_workers(
             .args(["worker", "--coordinator", url, "--slots"])
             .arg(slots.to_string())
             .args(["--name", &format!("demo-worker-{i}")])
+            // Each run's outbox beside its logs: a new demo league never sees an old one's.
+            .arg("--outbox")
+            .arg(a.out.join(format!("outbox-{stamp}-{i}")))
             .env("LEAGUE_WORKER_TOKEN", &cfg.tokens.worker)
             .stdout(Stdio::null())
             .stderr(f)

@@ -27,26 +27,27 @@ pub struct WorkerApi {
 
 impl WorkerApi {
     /// Tells watchers a match finished and both sides' ratings changed.
-    async fn announce(&self, match_id: &MatchId) {
+    /// Tells the watchers about a finished match and its two ratings, reading only that
+    /// match, its two players and their two ratings (spawned after the ack: a watcher never
+    /// delays a worker's report).
+    async fn announce(league: Arc<League>, match_id: MatchId) {
         use v1::league_event::Event;
-        let store = &self.league.store;
-        let Ok(m) = store.get_match(match_id).await else {
+        let store = &league.store;
+        let Ok(m) = store.get_match(&match_id).await else {
             return;
         };
-        let roster = crate::convert::Roster::all(store).await.unwrap_or_default();
-        self.league
-            .emit(Event::MatchFinished(crate::convert::match_msg(&m, &roster)));
-        let Ok(rows) = store.list_ratings().await else {
+        let roster = crate::convert::Roster::of(store, &[&m.spec.a.player, &m.spec.b.player])
+            .await
+            .unwrap_or_default();
+        league.emit(Event::MatchFinished(crate::convert::match_msg(&m, &roster)));
+        let Ok(rows) = store
+            .ratings_of(&[m.spec.a.clone(), m.spec.b.clone()])
+            .await
+        else {
             return;
         };
-        for side in [&m.spec.a, &m.spec.b] {
-            if let Some(row) = rows
-                .iter()
-                .find(|x| x.player_id == side.player && x.version == side.version)
-            {
-                self.league
-                    .emit(Event::RatingChanged(crate::convert::rating_msg(row, None)));
-            }
+        for row in &rows {
+            league.emit(Event::RatingChanged(crate::convert::rating_msg(row, None)));
         }
     }
 
@@ -442,7 +443,7 @@ impl WorkerService for WorkerApi {
             self.league.metrics.matches_done.inc();
             self.league.results_arrived.notify_one();
             if self.league.events.receiver_count() > 0 {
-                self.announce(&match_id).await;
+                tokio::spawn(Self::announce(Arc::clone(&self.league), match_id));
             }
         }
         Ok(Response::new(v1::ReportResultResponse {

@@ -536,6 +536,12 @@ async fn bump(
     Ok(())
 }
 
+/// The columns of a rating row, joined with its player's name.
+const RATING_COLUMNS: &str = "SELECT r.player_id AS player_id, r.version AS version, \
+     p.name AS name, r.elo AS elo, r.games AS games, r.wins AS wins, r.losses AS losses, \
+     r.points_won AS points_won, r.points_lost AS points_lost \
+     FROM ratings r JOIN players p ON p.player_id = r.player_id";
+
 /// What a report did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReportOutcome {
@@ -1091,15 +1097,36 @@ impl Store {
     /// Every rated player version: (player id, version, name, Elo, [games, wins, losses]),
     /// best Elo first.
     pub async fn list_ratings(&self) -> Result<Vec<RatingRow>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT r.player_id AS player_id, r.version AS version, p.name AS name, \
-             r.elo AS elo, r.games AS games, r.wins AS wins, r.losses AS losses, \
-             r.points_won AS points_won, r.points_lost AS points_lost \
-             FROM ratings r JOIN players p ON p.player_id = r.player_id \
-             ORDER BY r.elo DESC, r.player_id, r.version",
-        )
+        let rows = sqlx::query(&format!(
+            "{RATING_COLUMNS} ORDER BY r.elo DESC, r.player_id, r.version"
+        ))
         .fetch_all(&self.pool)
         .await?;
+        Self::rating_rows(rows)
+    }
+
+    /// The rating rows of these player versions only (those rated), by index lookups: what a
+    /// finished match's announcement reads, instead of every rating.
+    pub async fn ratings_of(
+        &self,
+        versions: &[PlayerVersion],
+    ) -> Result<Vec<RatingRow>, StoreError> {
+        let mut rows = Vec::new();
+        for v in versions {
+            rows.extend(
+                sqlx::query(&format!(
+                    "{RATING_COLUMNS} WHERE r.player_id = ?1 AND r.version = ?2"
+                ))
+                .bind(&v.player)
+                .bind(v.version)
+                .fetch_all(&self.pool)
+                .await?,
+            );
+        }
+        Self::rating_rows(rows)
+    }
+
+    fn rating_rows(rows: Vec<sqlx::sqlite::SqliteRow>) -> Result<Vec<RatingRow>, StoreError> {
         rows.into_iter()
             .map(|r| {
                 let count = |c: &str| r.try_get::<u32, _>(c);

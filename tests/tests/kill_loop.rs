@@ -10,9 +10,12 @@
 //! - after every restart the league schedules and accepts results again (the time to the first
 //!   result after each restart is printed).
 //!
-//! `KILL_LOOPS` sets the number of coordinator kills (3 in CI; `KILL_LOOPS=20 cargo test
-//! --release -p integration-tests --test kill_loop -- --nocapture` runs the long one and prints
-//! its figures).
+//! - no match was played to its end twice (each match id has at most one `played` line in all
+//!   the workers' logs): a result finished before a kill reaches the league from its worker's
+//!   outbox instead of being played again.
+//!
+//! `KILL_LOOPS` sets the number of coordinator kills (20 by default; `-- --nocapture` prints the
+//! figures).
 
 mod common;
 
@@ -58,7 +61,7 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let kills: usize = std::env::var("KILL_LOOPS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(3);
+        .unwrap_or(20);
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("league.sqlite");
     let arena = arena_config(3);
@@ -134,6 +137,28 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
             acked += 1;
         }
     }
+    // No match was played to its end twice.
+    let mut played: BTreeMap<String, usize> = BTreeMap::new();
+    for l in &logs {
+        let text = std::fs::read_to_string(l).unwrap_or_default();
+        for line in text
+            .lines()
+            .filter(|l| l.contains("played; the report is in the outbox"))
+        {
+            if let Some(id) = line
+                .split_once("match_id=")
+                .and_then(|(_, r)| r.split_whitespace().next())
+            {
+                *played.entry(id.to_string()).or_default() += 1;
+            }
+        }
+    }
+    let twice: Vec<_> = played.iter().filter(|(_, n)| **n > 1).collect();
+    assert!(!played.is_empty(), "no played lines in the logs");
+    assert!(
+        twice.is_empty(),
+        "matches played to their end twice: {twice:?}"
+    );
     // Elo from the rated results in the order they were applied.
     let rated = store.rated_results().await.unwrap();
     let players = store.list_players().await.unwrap();
@@ -187,10 +212,11 @@ async fn results_and_ratings_survive_a_coordinator_killed_again_and_again() {
     let median = recoveries.get(recoveries.len() / 2).copied().unwrap_or(0.0);
     eprintln!(
         "kill loop: {kills} coordinator kills in {:.0} s, {} worker restarts; {done} matches done, \
-         {acked} acknowledged results all stored once, {} rated ({history_rows} history rows) and \
-         every Elo recomputed; first result after a restart: median {median:.2} s, max {:.2} s",
+         {acked} acknowledged results all stored once, {} played to the end, none twice, {} rated \
+         ({history_rows} history rows) and every Elo recomputed; first result after a restart: median {median:.2} s, max {:.2} s",
         started.elapsed().as_secs_f64(),
         logs.len() - 2,
+        played.len(),
         rated.len(),
         recoveries.last().copied().unwrap_or(0.0),
     );

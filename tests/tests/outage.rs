@@ -37,10 +37,10 @@ fn outbox(dir: &Path) -> BTreeMap<String, String> {
         .collect()
 }
 
+/// A worker whose outbox is `outbox-NAME` in `dir` (what `Worker::start` gives it).
 fn worker(url: &str, name: &str, dir: &Path, run: u32) -> Worker {
-    let ob = dir.join(format!("outbox-{name}"));
     let log = dir.join(format!("{name}-{run}.log"));
-    Worker::start(url, name, 1, &["--outbox", ob.to_str().unwrap()], &log)
+    Worker::start(url, name, 1, &[], &log)
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -83,10 +83,6 @@ async fn an_outage_longer_than_leases_and_retries_loses_no_result_and_replays_no
         }
         std::thread::sleep(Duration::from_millis(200));
     };
-    assert!(
-        !waiting.is_empty(),
-        "w2 finished no match during the outage"
-    );
     w2.kill();
     let remaining = Duration::from_secs(outage_s).saturating_sub(down.elapsed());
     std::thread::sleep(remaining);
@@ -137,6 +133,10 @@ async fn an_outage_longer_than_leases_and_retries_loses_no_result_and_replays_no
          outbox results not stored {lost:?}"
     );
     assert!(replayed.is_empty(), "matches played twice: {replayed:?}");
+    assert!(
+        !waiting.is_empty(),
+        "w2 finished no match during the outage"
+    );
     assert!(lost.is_empty(), "finished results lost: {lost:?}");
     for w in ["w1", "w2"] {
         let left = outbox(&d.join(format!("outbox-{w}")));

@@ -517,7 +517,10 @@ async fn report_played(
         }
     };
     let stored = match outbox.put(&req) {
-        Ok(p) => Some(p),
+        Ok(p) => {
+            tracing::info!(match_id = %spec.match_id, "played; the report is in the outbox");
+            Some(p)
+        }
         Err(e) => {
             tracing::error!(match_id = %spec.match_id, error = %e, dir = %outbox.dir().display(), "could not write the report to the outbox; sending it anyway");
             None

@@ -60,6 +60,7 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
             "--max-matches",
             "2",
         ])
+        .env("LEAGUE_WORKER_OUTBOX", db.with_extension("outbox"))
         .kill_on_drop(true)
         .spawn()
         .unwrap();
@@ -134,6 +135,7 @@ async fn a_match_the_worker_cannot_build_is_reported_failed_at_once_with_its_rea
     let coord = Coordinator::start(&store, &db, &cfg).await;
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_worker"))
         .args(["--coordinator", &coord.url, "--token", "w", "--slots", "1"])
+        .env("LEAGUE_WORKER_OUTBOX", db.with_extension("outbox"))
         .kill_on_drop(true)
         .spawn()
         .unwrap();

@@ -58,6 +58,7 @@ async fn a_worker_fetches_a_policy_checkpoint_and_plays_it() {
         .args(["--coordinator", &url, "--token", "w", "--slots", "1"])
         .args(["--max-matches", "1", "--cache-dir"])
         .arg(&cache)
+        .env("LEAGUE_WORKER_OUTBOX", dir.path().join("outbox"))
         .kill_on_drop(true)
         .spawn()
         .unwrap();

@@ -126,8 +126,7 @@ impl Coordinator {
         std::fs::write(
             &cfg_path,
             format!(
-                "[tokens]\nworker = \"{WORKER}\"\nlearner = \"{LEARNER}\"\nadmin = \"{ADMIN}\"\n\
-                 dashboard = \"{DASHBOARD}\"\n{extra}"
+                "[tokens]\nworker = \"{WORKER}\"\nlearner = \"{LEARNER}\"\nadmin = \"{ADMIN}\"\n{extra}"
             ),
         )
         .unwrap();
@@ -158,7 +157,8 @@ impl Coordinator {
             .env_remove("LEAGUE_WORKER_TOKEN")
             .env_remove("LEAGUE_ADMIN_TOKEN")
             .env_remove("LEAGUE_LEARNER_TOKEN")
-            .env_remove("LEAGUE_DASHBOARD_TOKEN")
+            // From the environment, as deployments pass tokens.
+            .env("LEAGUE_DASHBOARD_TOKEN", DASHBOARD)
             .stdout(Stdio::piped())
             .stderr(log)
             .spawn()
@@ -264,7 +264,17 @@ pub struct Worker {
 }
 
 impl Worker {
+    /// Starts `league worker` (its outbox `outbox-NAME` beside `log`, unless `extra` names one,
+    /// so a worker started again under its name finds its outbox and no test sees another's).
     pub fn start(url: &str, name: &str, slots: u32, extra: &[&str], log: &Path) -> Self {
+        let outbox = log.parent().unwrap().join(format!("outbox-{name}"));
+        // Another build's binaries (LEAGUE_TEST_BINARIES) may predate --outbox.
+        let other_build = std::env::var_os("LEAGUE_TEST_BINARIES").is_some();
+        let outbox_args: Vec<&std::ffi::OsStr> = if extra.contains(&"--outbox") || other_build {
+            vec![]
+        } else {
+            vec!["--outbox".as_ref(), outbox.as_os_str()]
+        };
         let log = std::fs::File::create(log).unwrap();
         let child = Command::new(league_bin())
             .args([
@@ -277,6 +287,7 @@ impl Worker {
                 name,
             ])
             .args(["--slots", &slots.to_string()])
+            .args(&outbox_args)
             .args(extra)
             .stdout(Stdio::null())
             .stderr(log)
