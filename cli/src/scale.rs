@@ -312,6 +312,7 @@ pub async fn run(a: &ScaleArgs) -> Result<()> {
         .env_remove("LEAGUE_LEARNER_TOKEN")
         .env_remove("LEAGUE_ADMIN_TOKEN")
         .env_remove("LEAGUE_DASHBOARD_TOKEN")
+        .env("RUST_LOG", "warn")
         .stdout(std::process::Stdio::piped())
         .kill_on_drop(true)
         .spawn()

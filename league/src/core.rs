@@ -52,6 +52,11 @@ pub struct BtCache {
     pub matches: u64,
 }
 
+/// How long a lease that found the queue empty lets later leases answer "empty" without the
+/// store (ms): 100. Matches the scheduler queues end it at once; an evaluation's or a
+/// promotion's are seen at most this late.
+pub const EMPTY_QUEUE_MS: i64 = 100;
+
 /// The shared state.
 #[derive(Debug)]
 pub struct League {
@@ -81,6 +86,13 @@ pub struct League {
     pub closing: tokio::sync::watch::Sender<bool>,
     /// The open connections of both ports and their limits.
     pub conns: Arc<crate::conns::Conns>,
+    /// Until when (league ms) LeaseMatches answers "nothing queued" without the store: set
+    /// [`EMPTY_QUEUE_MS`] ahead when a lease finds the queue empty, cleared when the scheduler
+    /// queues or requeues matches.
+    pub queue_empty_until_ms: std::sync::atomic::AtomicI64,
+    /// Workers that leased (a sign of life) while the queue was known empty, with when:
+    /// written to the store in one statement by the scheduler's next tick.
+    pub seen: std::sync::Mutex<HashMap<String, i64>>,
     /// Whether the store's last write probe succeeded (the server's prober keeps it; `/healthz`
     /// and gRPC health read it, so no request writes).
     pub store_writable: std::sync::atomic::AtomicBool,
@@ -146,6 +158,8 @@ impl League {
             closing: tokio::sync::watch::channel(false).0,
             conns: crate::conns::Conns::new(&cfg.limits),
             store_writable: std::sync::atomic::AtomicBool::new(true),
+            queue_empty_until_ms: std::sync::atomic::AtomicI64::new(0),
+            seen: std::sync::Mutex::new(HashMap::new()),
             ids: std::sync::atomic::AtomicU64::new(0),
             id_nonce: os_nonce(),
             cfg,
@@ -161,6 +175,39 @@ impl League {
         let n = self.ids.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let h = storage::Sha256::of(format!("{:032x}/{salt}/{n}", self.id_nonce).as_bytes());
         format!("{prefix}-{}", &h.as_str()[..16])
+    }
+
+    /// Whether a lease found the queue empty less than [`EMPTY_QUEUE_MS`] ago (and the
+    /// scheduler has queued nothing since).
+    pub fn queue_known_empty(&self, now_ms: i64) -> bool {
+        now_ms < self.queue_empty_until_ms.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// A lease found the queue empty at `now_ms`.
+    pub fn queue_found_empty(&self, now_ms: i64) {
+        self.queue_empty_until_ms
+            .store(now_ms + EMPTY_QUEUE_MS, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Matches were queued or requeued: the next lease reads the store.
+    pub fn queue_grew(&self) {
+        self.queue_empty_until_ms
+            .store(0, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Notes that `worker_id` was alive at `now_ms` (see [`League::seen`]).
+    pub fn note_seen(&self, worker_id: &str, now_ms: i64) {
+        if let Ok(mut seen) = self.seen.lock() {
+            seen.insert(worker_id.to_string(), now_ms);
+        }
+    }
+
+    /// Takes the signs of life noted since the last call.
+    pub fn take_seen(&self) -> Vec<(String, i64)> {
+        self.seen
+            .lock()
+            .map(|mut s| s.drain().collect())
+            .unwrap_or_default()
     }
 
     /// Ends the long-lived streams (event watchers, trajectory subscriptions) so a graceful

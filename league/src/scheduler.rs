@@ -87,6 +87,12 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
     if requeued + failed > 0 {
         tracing::info!(requeued, failed, "leases expired");
     }
+    if requeued > 0 {
+        league.queue_grew();
+    }
+    // Signs of life noted without the store (leases while the queue was known empty), before
+    // silent workers are marked gone.
+    league.store.mark_seen(&league.take_seen()).await?;
     let gone = league
         .store
         .mark_gone_workers(now - league.cfg.leases.worker_silent_ms as i64)
@@ -110,6 +116,9 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
     let (cores, pending) = league.store.queue_state().await?;
     // Promotion tests' pairs first: they decide which version the league follows.
     let promotions = crate::promotion::step(league, rng, cores).await?;
+    if promotions > 0 {
+        league.queue_grew();
+    }
     let pending = pending + promotions;
     let target = cores * league.cfg.scheduler.queue_per_core as u64;
     if pending >= target {
@@ -121,6 +130,7 @@ pub async fn tick(league: &League, rng: &mut ChaCha8Rng) -> Result<u64, StoreErr
         return Ok(promotions);
     }
     league.store.insert_matches(&matches, now).await?;
+    league.queue_grew();
     tracing::debug!(queued = matches.len(), "matches queued");
     Ok(promotions + matches.len() as u64)
 }

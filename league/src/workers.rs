@@ -321,6 +321,13 @@ impl WorkerService for WorkerApi {
         let lease_id = LeaseId::new(self.league.fresh_id("l", &r.worker_id));
         let expires = now + leases.lease_duration_ms as i64;
         let n = r.max_matches.clamp(1, leases.matches_per_lease_max);
+        // The queue was found empty a moment ago: answer so without the writer (thousands of
+        // idle workers polling would otherwise queue a write each), and note the sign of life
+        // for the scheduler's next flush.
+        if self.league.queue_known_empty(now) {
+            self.league.note_seen(&r.worker_id, now);
+            return Ok(Response::new(v1::LeaseResponse { matches: vec![] }));
+        }
         let store = &self.league.store;
         let rows = store
             // Leasing is a sign of life, as a heartbeat is.
@@ -333,6 +340,9 @@ impl WorkerService for WorkerApi {
             )
             .await
             .map_err(status_of)?;
+        if rows.is_empty() {
+            self.league.queue_found_empty(now);
+        }
         let ids: Vec<&PlayerId> = rows
             .iter()
             .flat_map(|m| [&m.spec.a.player, &m.spec.b.player])

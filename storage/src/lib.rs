@@ -1522,6 +1522,26 @@ impl Store {
         self.fetch_rows(query, match_row).await
     }
 
+    /// Records signs of life (worker id, when) in one statement; unknown ids are skipped, and
+    /// no worker's last sighting moves back.
+    pub async fn mark_seen(&self, seen: &[(String, i64)]) -> Result<(), StoreError> {
+        if seen.is_empty() {
+            return Ok(());
+        }
+        let rows: Vec<serde_json::Value> = seen
+            .iter()
+            .map(|(w, t)| serde_json::json!({"worker_id": w, "seen_ms": t}))
+            .collect();
+        sqlx::query(
+            "UPDATE workers SET last_seen_ms = max(last_seen_ms, j.value ->> 'seen_ms'), gone = 0 \
+             FROM json_each(?1) AS j WHERE workers.worker_id = j.value ->> 'worker_id'",
+        )
+        .bind(serde_json::Value::Array(rows).to_string())
+        .execute(&self.writer)
+        .await?;
+        Ok(())
+    }
+
     /// Marks workers not seen since `seen_before_ms` gone; returns how many changed.
     pub async fn mark_gone_workers(&self, seen_before_ms: i64) -> Result<u64, StoreError> {
         let r = sqlx::query("UPDATE workers SET gone = 1 WHERE gone = 0 AND last_seen_ms < ?1")
