@@ -180,13 +180,18 @@ impl League {
     /// Whether a lease found the queue empty less than [`EMPTY_QUEUE_MS`] ago (and the
     /// scheduler has queued nothing since).
     pub fn queue_known_empty(&self, now_ms: i64) -> bool {
-        now_ms < self.queue_empty_until_ms.load(std::sync::atomic::Ordering::Relaxed)
+        now_ms
+            < self
+                .queue_empty_until_ms
+                .load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// A lease found the queue empty at `now_ms`.
     pub fn queue_found_empty(&self, now_ms: i64) {
-        self.queue_empty_until_ms
-            .store(now_ms + EMPTY_QUEUE_MS, std::sync::atomic::Ordering::Relaxed);
+        self.queue_empty_until_ms.store(
+            now_ms + EMPTY_QUEUE_MS,
+            std::sync::atomic::Ordering::Relaxed,
+        );
     }
 
     /// Matches were queued or requeued: the next lease reads the store.

@@ -25,6 +25,7 @@ pub use vocab::{
 };
 
 pub mod evals;
+pub mod leases;
 pub mod reports;
 pub use reports::{BatchCommitted, BatchObserver};
 
@@ -567,6 +568,7 @@ pub struct Store {
     pool: SqlitePool,
     writer: SqlitePool,
     reports: ReportQueue,
+    leases: leases::LeaseQueue,
     /// The result writer's observer.
     batch_observer: reports::ObserverSlot,
     /// The page cap applied to every writer connection (0: SQLite's own limit).
@@ -646,10 +648,12 @@ impl Store {
             .await?;
         let batch_observer = reports::ObserverSlot::default();
         let reports = ReportQueue::start(writer.clone(), batch_observer.clone());
+        let leases = leases::LeaseQueue::start(writer.clone());
         Ok(Self {
             pool,
             writer,
             reports,
+            leases,
             batch_observer,
             page_count_max,
         })
@@ -856,38 +860,16 @@ impl Store {
         expires_ms: i64,
         seen_ms: Option<i64>,
     ) -> Result<Vec<MatchRow>, StoreError> {
-        let mut tx = self.write_tx().await?;
-        let seen = sqlx::query(
-            "UPDATE workers SET last_seen_ms = COALESCE(?1, last_seen_ms), gone = 0 \
-             WHERE worker_id = ?2",
-        )
-        .bind(seen_ms)
-        .bind(worker_id)
-        .execute(&mut *tx)
-        .await?;
-        if seen.rows_affected() == 0 {
-            return Err(StoreError::NotFound(format!(
-                "worker {worker_id} (register first)"
-            )));
-        }
-        sqlx::query(
-            "UPDATE matches SET status = 'leased', lease_id = ?1, lease_worker = ?2, \
-             lease_expires_ms = ?3, attempts = attempts + 1 WHERE match_id IN \
-             (SELECT match_id FROM matches WHERE status = 'pending' \
-              ORDER BY created_ms, match_id LIMIT ?4)",
-        )
-        .bind(lease_id)
-        .bind(worker_id)
-        .bind(expires_ms)
-        .bind(max as i64)
-        .execute(&mut *tx)
-        .await?;
-        let sql = format!(
-            "{MATCH_COLUMNS} WHERE lease_id = ?1 AND status = 'leased' ORDER BY created_ms, match_id"
-        );
-        let rows = sqlx::query(&sql).bind(lease_id).fetch_all(&mut *tx).await?;
-        tx.commit().await?;
-        rows.iter().map(match_row).collect()
+        // Group-committed with the other lease calls waiting (`leases`).
+        self.leases
+            .submit(leases::LeaseCall {
+                worker_id: worker_id.clone(),
+                lease_id: lease_id.clone(),
+                max,
+                expires_ms,
+                seen_ms,
+            })
+            .await
     }
 
     /// The players with these ids (unknown ids are skipped).
