@@ -15,9 +15,10 @@ use proto::v1;
 const LEASES: &str = "[leases]\nlease_duration_ms = 6000\nheartbeat_interval_ms = 2000\n\
                       worker_silent_ms = 6000\n";
 
-/// Raises this process's soft open-file limit to its hard one (the test opens thousands).
+/// Raises this process's open-file limit to at least `want` where it may (root may raise the
+/// hard limit too), else its soft limit to its hard one (the test opens thousands of sockets).
 #[allow(unsafe_code)]
-fn raise_own_file_limit() -> libc::rlim_t {
+fn raise_own_file_limit(want: u64) {
     // SAFETY: getrlimit/setrlimit read and write the one struct passed.
     unsafe {
         let mut lim = libc::rlimit {
@@ -25,9 +26,31 @@ fn raise_own_file_limit() -> libc::rlim_t {
             rlim_max: 0,
         };
         libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim);
-        lim.rlim_cur = lim.rlim_max;
-        libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
-        lim.rlim_cur
+        let want = want as libc::rlim_t;
+        let raised = libc::rlimit {
+            rlim_cur: want.max(lim.rlim_cur),
+            rlim_max: want.max(lim.rlim_max),
+        };
+        if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) != 0 {
+            lim.rlim_cur = lim.rlim_max;
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+}
+
+/// This process's soft open-file limit.
+#[allow(unsafe_code)]
+fn own_file_limit() -> u64 {
+    // SAFETY: getrlimit writes the one struct passed.
+    unsafe {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim);
+        #[allow(clippy::unnecessary_cast)]
+        let n = lim.rlim_cur as u64;
+        n
     }
 }
 
@@ -92,11 +115,22 @@ fn idle_sockets(addr: SocketAddr, n: usize) -> Vec<TcpStream> {
         .collect()
 }
 
+/// `HOSTILE_SOCKETS` idle sockets (1,500) against a coordinator under an open-file limit of
+/// `HOSTILE_NOFILE` (1,024); `HOSTILE_SOCKETS=20000 HOSTILE_NOFILE=65536` is the large run
+/// (as root, which may raise hard limits).
 #[tokio::test(flavor = "multi_thread")]
 async fn idle_sockets_on_either_port_leave_status_answering_and_workers_their_leases() {
+    let env = |k: &str, d: u64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let (sockets, nofile) = (env("HOSTILE_SOCKETS", 1_500), env("HOSTILE_NOFILE", 1_024));
+    raise_own_file_limit(sockets + 1_000);
     assert!(
-        raise_own_file_limit() >= 4_000,
-        "this test opens 1,500 sockets"
+        own_file_limit() >= sockets + 500,
+        "this test opens {sockets} sockets"
     );
     let dir = tempfile::tempdir().unwrap();
     let coord = Coordinator::start_with_file_limit(
@@ -104,7 +138,7 @@ async fn idle_sockets_on_either_port_leave_status_answering_and_workers_their_le
         &dir.path().join("l.sqlite"),
         &arena_config(3),
         LEASES,
-        1_024,
+        nofile,
     );
     let (_w1, _w2) = playing(dir.path(), &coord).await;
     let before = league_state(&coord.url).await;
@@ -112,7 +146,7 @@ async fn idle_sockets_on_either_port_leave_status_answering_and_workers_their_le
     let http: SocketAddr = coord.http.clone().unwrap().parse().unwrap();
     for (port, addr) in [("gRPC", grpc_addr(&coord)), ("HTTP", http)] {
         let t0 = Instant::now();
-        let socks = idle_sockets(addr, 1_500);
+        let socks = idle_sockets(addr, sockets as usize);
         let (_, _, cpu0) = proc_usage(pid);
         let c0 = Instant::now();
         let mut slowest = Duration::ZERO;
@@ -205,7 +239,7 @@ async fn slow_body_call(url: String, until: Instant) -> Option<i32> {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn slow_unauthenticated_bodies_hold_no_memory_and_play_goes_on() {
-    raise_own_file_limit();
+    raise_own_file_limit(4_000);
     let dir = tempfile::tempdir().unwrap();
     let coord = Coordinator::start(
         dir.path(),
