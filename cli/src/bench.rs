@@ -208,30 +208,45 @@ async fn reporter(channel: tonic::transport::Channel, n: usize) -> Result<usize>
             return Ok(done);
         }
         for m in lease.matches {
-            c.report_result(authed(v1::ReportResultRequest {
-                worker_id: reg.worker_id.clone(),
-                match_id: m.match_id,
-                lease_id: m.lease_id,
-                score: vec![11, 5],
-                winner: 0,
-                events: Some(v1::EventsSummary {
-                    rallies: 16,
-                    events_sha256: "0".repeat(64),
-                    ..Default::default()
-                }),
-                sim_duration_s: 50.0,
-                arena_version: arena::ARENA_VERSION.into(),
-                config_hash: m.config_hash,
-                ..Default::default()
-            })?)
-            .await?;
+            c.report_result(authed(simulated_result(&reg.worker_id, m, vec![11, 5], 0))?)
+                .await?;
             done += 1;
         }
     }
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
+/// The `q` quantile of sorted values (NaN for none).
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The result a simulated worker reports for leased match `m`: `score` (winner first to 11),
+/// a stand-in events summary and 50 simulated seconds.
+pub(crate) fn simulated_result(
+    worker_id: &str,
+    m: v1::MatchSpec,
+    score: Vec<u32>,
+    winner: u32,
+) -> v1::ReportResultRequest {
+    v1::ReportResultRequest {
+        worker_id: worker_id.to_string(),
+        match_id: m.match_id,
+        lease_id: m.lease_id,
+        score,
+        winner,
+        events: Some(v1::EventsSummary {
+            rallies: 16,
+            events_sha256: "0".repeat(64),
+            ..Default::default()
+        }),
+        sim_duration_s: 50.0,
+        arena_version: arena::ARENA_VERSION.into(),
+        config_hash: m.config_hash,
+        ..Default::default()
+    }
 }
 
 /// A plain HTTP/1.1 GET of `path` from `addr` (host:port): the status code, the body

@@ -27,6 +27,7 @@ use rand::{Rng, SeedableRng};
 use serde_json::json;
 use tokio::io::AsyncBufReadExt;
 
+use crate::bench::quantile;
 use crate::query::admin;
 
 /// One simulated worker's poll interval while the queue is empty (ms), as a real worker's.
@@ -83,13 +84,6 @@ impl Tally {
             *self.errors.entry(k).or_default() += n;
         }
     }
-}
-
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// CPU seconds (user + system) and resident kB of process `pid`, from /proc.
@@ -219,22 +213,7 @@ async fn simulated(ch: tonic::transport::Channel, n: usize, sh: Arc<Shared>) -> 
         let r = c
             .report_result(tok(
                 &sh.token,
-                v1::ReportResultRequest {
-                    worker_id: reg.worker_id.clone(),
-                    match_id: m.match_id,
-                    lease_id: m.lease_id,
-                    score,
-                    winner,
-                    events: Some(v1::EventsSummary {
-                        rallies: 16,
-                        events_sha256: "0".repeat(64),
-                        ..Default::default()
-                    }),
-                    sim_duration_s: 50.0,
-                    arena_version: arena::ARENA_VERSION.into(),
-                    config_hash: m.config_hash,
-                    ..Default::default()
-                },
+                crate::bench::simulated_result(&reg.worker_id, m, score, winner),
             ))
             .await;
         match r {

@@ -37,6 +37,18 @@ fn outbox(dir: &Path) -> BTreeMap<String, String> {
         .collect()
 }
 
+/// The league's status; None while the coordinator does not answer the call.
+async fn status(url: &str) -> Option<v1::LeagueStatus> {
+    Some(
+        client(url)
+            .await
+            .get_status(v1::GetStatusRequest {})
+            .await
+            .ok()?
+            .into_inner(),
+    )
+}
+
 /// A worker whose outbox is `outbox-NAME` in `dir` (what `Worker::start` gives it).
 fn worker(url: &str, name: &str, dir: &Path, run: u32) -> Worker {
     let log = dir.join(format!("{name}-{run}.log"));
@@ -62,12 +74,7 @@ async fn an_outage_longer_than_leases_and_retries_loses_no_result_and_replays_no
     let _w1 = worker(&url, "w1", d, 0);
     let mut w2 = worker(&url, "w2", d, 0);
     wait_for(Duration::from_secs(120), "matches under way", || async {
-        let s = client(&url)
-            .await
-            .get_status(v1::GetStatusRequest {})
-            .await
-            .ok()?
-            .into_inner();
+        let s = status(&url).await?;
         (s.matches_done >= 2 && s.leases_active >= 2).then_some(())
     })
     .await;
@@ -96,12 +103,7 @@ async fn an_outage_longer_than_leases_and_retries_loses_no_result_and_replays_no
         Duration::from_secs(120),
         "results after the outage",
         || async {
-            let s = client(&url)
-                .await
-                .get_status(v1::GetStatusRequest {})
-                .await
-                .ok()?
-                .into_inner();
+            let s = status(&url).await?;
             (back.elapsed() > Duration::from_secs(8) && s.matches_done >= 6).then_some(())
         },
     )

@@ -84,17 +84,17 @@ impl Coordinator {
     /// Starts `league serve` on `db` with `extra` appended to the league TOML (leases,
     /// scheduler) and matches of `arena`.
     pub fn start(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
-        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", false)
+        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", false, None)
     }
 
     /// [`Coordinator::start`] listening on `listen` (a restart at the same address).
     pub fn start_at(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str, listen: &str) -> Self {
-        Self::start_serving(dir, db, arena, extra, listen, false)
+        Self::start_serving(dir, db, arena, extra, listen, false, None)
     }
 
     /// [`Coordinator::start`] with the web dashboard on a free loopback port.
     pub fn start_with_dashboard(dir: &Path, db: &Path, arena: &ArenaConfig, extra: &str) -> Self {
-        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true)
+        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true, None)
     }
 
     /// [`Coordinator::start_with_dashboard`] under an open-file limit of `nofile` (soft and
@@ -106,10 +106,7 @@ impl Coordinator {
         extra: &str,
         nofile: u64,
     ) -> Self {
-        NOFILE.with(|n| n.set(Some(nofile)));
-        let c = Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true);
-        NOFILE.with(|n| n.set(None));
-        c
+        Self::start_serving(dir, db, arena, extra, "127.0.0.1:0", true, Some(nofile))
     }
 
     fn start_serving(
@@ -119,6 +116,7 @@ impl Coordinator {
         extra: &str,
         listen: &str,
         http: bool,
+        nofile: Option<u64>,
     ) -> Self {
         let arena_path = dir.join("arena.toml");
         std::fs::write(&arena_path, arena.to_toml()).unwrap();
@@ -136,7 +134,7 @@ impl Coordinator {
             .open(dir.join("coordinator.log"))
             .unwrap();
         let mut cmd = Command::new(league_bin());
-        if let Some(n) = NOFILE.with(|n| n.get()) {
+        if let Some(n) = nofile {
             set_file_limit(&mut cmd, n);
         }
         let mut child = cmd
@@ -207,10 +205,6 @@ impl Drop for Coordinator {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
-}
-
-thread_local! {
-    static NOFILE: std::cell::Cell<Option<u64>> = const { std::cell::Cell::new(None) };
 }
 
 /// Runs `cmd` under an open-file limit of `n` (soft and hard).
