@@ -43,23 +43,8 @@ impl LeaseQueue {
             let mut jobs = Vec::with_capacity(LEASE_BATCH_MAX);
             while rx.recv_many(&mut jobs, LEASE_BATCH_MAX).await > 0 {
                 let (calls, replies): (Vec<LeaseCall>, Vec<_>) = jobs.drain(..).unzip();
-                match serve_batch(&writer, &calls).await {
-                    Ok(outcomes) => {
-                        for (reply, o) in replies.into_iter().zip(outcomes) {
-                            let _ = reply.send(o);
-                        }
-                    }
-                    Err(e) => {
-                        let (reason, full) = (e.to_string(), e.is_full());
-                        tracing::error!(error = %reason, "a lease batch failed; nothing of it was leased");
-                        for reply in replies {
-                            let _ = reply.send(Err(StoreError::Batch {
-                                reason: reason.clone(),
-                                full,
-                            }));
-                        }
-                    }
-                }
+                let served = serve_batch(&writer, &calls).await;
+                crate::reports::answer_batch(replies, served, "lease");
             }
         });
         Self { tx }

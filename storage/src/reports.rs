@@ -116,23 +116,7 @@ impl ReportQueue {
                         committed: stored.is_ok(),
                     });
                 }
-                match stored {
-                    Ok(outcomes) => {
-                        for (reply, o) in replies.into_iter().zip(outcomes) {
-                            let _ = reply.send(o);
-                        }
-                    }
-                    Err(e) => {
-                        let (reason, full) = (e.to_string(), e.is_full());
-                        tracing::error!(error = %reason, "a result batch failed; nothing of it was stored");
-                        for reply in replies {
-                            let _ = reply.send(Err(StoreError::Batch {
-                                reason: reason.clone(),
-                                full,
-                            }));
-                        }
-                    }
-                }
+                answer_batch(replies, stored, "result");
             }
         });
         Self { tx }
@@ -147,6 +131,32 @@ impl ReportQueue {
         };
         self.tx.send((r, tx)).await.map_err(|_| stopped())?;
         rx.await.map_err(|_| stopped())?
+    }
+}
+
+/// Sends each caller of a group-committed batch its own outcome, or, when the batch's
+/// transaction failed as a whole, that failure (logged once, naming `what` the batch held).
+pub(crate) fn answer_batch<T>(
+    replies: Vec<oneshot::Sender<Result<T, StoreError>>>,
+    outcome: Result<Vec<Result<T, StoreError>>, StoreError>,
+    what: &str,
+) {
+    match outcome {
+        Ok(outcomes) => {
+            for (reply, o) in replies.into_iter().zip(outcomes) {
+                let _ = reply.send(o);
+            }
+        }
+        Err(e) => {
+            let (reason, full) = (e.to_string(), e.is_full());
+            tracing::error!(error = %reason, "a {what} batch failed; nothing of it was stored");
+            for reply in replies {
+                let _ = reply.send(Err(StoreError::Batch {
+                    reason: reason.clone(),
+                    full,
+                }));
+            }
+        }
     }
 }
 
