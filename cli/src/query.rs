@@ -145,14 +145,13 @@ pub fn ratings_table(rs: &[v1::Rating]) -> String {
     );
     for (i, r) in rs.iter().enumerate() {
         s += &format!(
-            "{:>4}  {:<16} {:>3}  {:>7.1}  {:>7.1}  [{:>7.1}, {:>7.1}]  {:>5}  {:>4}-{:<4}  {:>5}-{:<5}\n",
+            "{:>4}  {:<16} {:>3}  {:>7.1}  {:>7.1}  {:>18}  {:>5}  {:>4}-{:<4}  {:>5}-{:<5}\n",
             i + 1,
             r.name,
             r.version,
             r.elo,
             r.bt,
-            r.bt_lo95,
-            r.bt_hi95,
+            bt_interval(r),
             r.games,
             r.wins,
             r.losses,
@@ -163,10 +162,25 @@ pub fn ratings_table(rs: &[v1::Rating]) -> String {
     s
 }
 
+/// A rating's Bradley-Terry 95 % interval for a table: `[lo, hi]`, or open on the side the
+/// games do not bound (`> lo`: it never lost; `< hi`: it never won), `open` on both, `-`
+/// before a fit covers it.
+pub fn bt_interval(r: &v1::Rating) -> String {
+    match (r.bt_fitted, r.bt_lo95, r.bt_hi95) {
+        (false, _, _) => "-".into(),
+        (true, Some(lo), Some(hi)) => format!("[{lo:>7.1}, {hi:>7.1}]"),
+        (true, Some(lo), None) => format!("> {lo:.1}"),
+        (true, None, Some(hi)) => format!("< {hi:.1}"),
+        (true, None, None) => "open".into(),
+    }
+}
+
 fn rating_json(r: &v1::Rating) -> serde_json::Value {
+    // An open end of the interval is null.
     json!({
         "player_id": r.player_id, "name": r.name, "version": r.version, "elo": r.elo,
-        "bt": r.bt, "bt_ci95": [r.bt_lo95, r.bt_hi95], "games": r.games, "wins": r.wins,
+        "bt": r.bt, "bt_ci95": [r.bt_lo95, r.bt_hi95], "bt_fitted": r.bt_fitted,
+        "games": r.games, "wins": r.wins,
         "losses": r.losses, "points_won": r.points_won, "points_lost": r.points_lost,
     })
 }

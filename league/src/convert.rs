@@ -201,9 +201,10 @@ pub fn match_msg(m: &MatchRow, roster: &Roster) -> v1::Match {
     }
 }
 
-/// The protobuf of a rating row with its Bradley-Terry fit (zeros until one covers it).
-pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
-    let (bt, lo, hi) = bt.unwrap_or((0.0, 0.0, 0.0));
+/// The protobuf of a rating row with its Bradley-Terry fit (zero and no interval until one
+/// covers it).
+pub fn rating_msg(x: &RatingRow, fit: Option<crate::ratings::BtRating>) -> v1::Rating {
+    let (bt, lo, hi) = fit.map_or((0.0, None, None), |f| (f.rating, f.lo95, f.hi95));
     v1::Rating {
         player_id: x.player_id.to_string(),
         version: x.version,
@@ -217,6 +218,7 @@ pub fn rating_msg(x: &RatingRow, bt: Option<(f64, f64, f64)>) -> v1::Rating {
         losses: x.record[2],
         points_won: x.points[0],
         points_lost: x.points[1],
+        bt_fitted: fit.is_some(),
     }
 }
 

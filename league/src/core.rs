@@ -44,8 +44,8 @@ pub enum FitError {
 /// A Bradley-Terry fit as GetRatings serves it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BtCache {
-    /// (player, version) -> (rating, lo95, hi95).
-    pub ratings: HashMap<storage::PlayerVersion, (f64, f64, f64)>,
+    /// (player, version) -> its rating and interval.
+    pub ratings: HashMap<storage::PlayerVersion, crate::ratings::BtRating>,
     /// When it was computed (Unix ms; 0 = never).
     pub computed_ms: i64,
     /// Matches in the fit.
@@ -272,7 +272,7 @@ impl League {
         let ratings = keys
             .into_iter()
             .enumerate()
-            .map(|(i, k)| (k, (fit.rating[i], fit.lo95[i], fit.hi95[i])))
+            .map(|(i, k)| (k, fit.of(i)))
             .collect();
         let cache = BtCache {
             ratings,

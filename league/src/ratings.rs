@@ -52,8 +52,9 @@ pub type Game = (usize, usize);
 /// Bradley-Terry settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BtConfig {
-    /// Weak prior: each player is credited this many virtual wins and losses against a virtual
-    /// opponent of the anchor's strength, so a player who never wins still gets a finite rating.
+    /// Weak prior: each player (the anchor included) is credited this many virtual wins and
+    /// losses against a virtual opponent of strength 1, so a player who never wins still gets a
+    /// finite rating (whose open side [`bt_fit`] reports).
     pub prior_games: f64,
     /// Most MM iterations (Hunter 2004) per fit; each stops earlier once converged
     /// ([`BT_TOLERANCE`], [`BT_BOOTSTRAP_TOLERANCE`]).
@@ -78,12 +79,96 @@ impl Default for BtConfig {
 /// A Bradley-Terry fit with 95 % intervals (Elo scale).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BtFit {
-    /// Ratings, one per player.
+    /// Ratings, one per player. Where the games do not bound a player on a side (see
+    /// [`bounded`]) the estimate is the prior's: its `prior_games` virtual wins and losses
+    /// against the virtual player of strength 1 that every player, the anchor included, meets.
     pub rating: Vec<f64>,
-    /// Lower end of the bootstrap 95 % interval.
-    pub lo95: Vec<f64>,
-    /// Upper end.
-    pub hi95: Vec<f64>,
+    /// Lower end of the bootstrap 95 % interval; `None` where the games give no lower bound
+    /// (the player never won, or no chain of wins leads from it to the anchor).
+    pub lo95: Vec<Option<f64>>,
+    /// Upper end; `None` where the games give no upper bound (the player never lost, or no
+    /// chain of losses leads from it to the anchor).
+    pub hi95: Vec<Option<f64>>,
+}
+
+/// One player's fitted rating as the league serves it (Elo scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BtRating {
+    /// The estimate (the prior's where a side is open; see [`BtFit::rating`]).
+    pub rating: f64,
+    /// Lower end of the 95 % interval; `None`: open (the games give no lower bound).
+    pub lo95: Option<f64>,
+    /// Upper end; `None`: open.
+    pub hi95: Option<f64>,
+}
+
+impl BtFit {
+    /// Player `i`'s rating and interval.
+    pub fn of(&self, i: usize) -> BtRating {
+        BtRating {
+            rating: self.rating[i],
+            lo95: self.lo95[i],
+            hi95: self.hi95[i],
+        }
+    }
+}
+
+/// Which sides of each player's rating the games bound, without the prior: `[below,
+/// above]`. The maximum-likelihood Bradley-Terry rating of `i` relative to the anchor is
+/// bounded above exactly when a chain "the anchor beat j1, j1 beat j2, ..., jk beat i"
+/// exists (else the players no such chain reaches never lost to the rest, and the
+/// likelihood grows without end as they all move up together), and bounded below when a
+/// chain of wins leads from `i` to the anchor (Zermelo 1929; Ford 1957; Hunter 2004,
+/// assumption 1, is the same condition for every player at once). With no anchor the
+/// ratings are relative to their mean, and a side is bounded when the chains reach `i`
+/// from every player (above) or every player from `i` (below).
+pub fn bounded(n: usize, games: &[Game], anchor: Option<usize>) -> Vec<[bool; 2]> {
+    // beat[w] holds the players w beat; lost[l] the players l lost to.
+    let mut beat = vec![Vec::new(); n];
+    let mut lost = vec![Vec::new(); n];
+    for &(w, l) in games {
+        if w < n && l < n && w != l {
+            beat[w].push(l);
+            lost[l].push(w);
+        }
+    }
+    let reach = |from: usize, edges: &[Vec<usize>]| {
+        let mut seen = vec![false; n];
+        let mut stack = vec![from];
+        seen[from] = true;
+        while let Some(v) = stack.pop() {
+            for &u in &edges[v] {
+                if !seen[u] {
+                    seen[u] = true;
+                    stack.push(u);
+                }
+            }
+        }
+        seen
+    };
+    match anchor {
+        Some(a) if a < n => {
+            // Above: reached from the anchor along "beat"; below: the anchor reached from i,
+            // that is, i reached from the anchor along "lost to".
+            let above = reach(a, &beat);
+            let below = reach(a, &lost);
+            (0..n).map(|i| [below[i], above[i]]).collect()
+        }
+        _ => {
+            let mut out = vec![[true; 2]; n];
+            for v in 0..n {
+                let down = reach(v, &beat);
+                let up = reach(v, &lost);
+                for i in 0..n {
+                    // v beats its way down to i: i bounded above by v; v reached from i
+                    // by i's wins: i bounded below by v.
+                    out[i][1] &= down[i];
+                    out[i][0] &= up[i];
+                }
+            }
+            out
+        }
+    }
 }
 
 /// Relative change of every strength below which the MM iteration of the fit has converged.
@@ -262,9 +347,11 @@ pub fn bt_fit(
     let mut hi95 = Vec::with_capacity(n);
     // Each resample's iteration stops within its tolerance of its optimum, so a resample equal
     // to the data can land a hair beside the fit: the interval is widened to hold the fit itself.
-    for (s, r) in samples.iter_mut().zip(&rating) {
-        lo95.push(q(s, 0.025).min(*r));
-        hi95.push(q(s, 0.975).max(*r));
+    // A side the games do not bound is open: the bootstrap's quantile there is the prior's.
+    let sides = bounded(n, games, anchor);
+    for ((s, r), [below, above]) in samples.iter_mut().zip(&rating).zip(sides) {
+        lo95.push(below.then(|| q(s, 0.025).min(*r)));
+        hi95.push(above.then(|| q(s, 0.975).max(*r)));
     }
     BtFit { rating, lo95, hi95 }
 }
@@ -313,9 +400,13 @@ mod tests {
                 "{k}: {} vs {t}",
                 fit.rating[k]
             );
-            assert!(fit.lo95[k] <= fit.rating[k] && fit.rating[k] <= fit.hi95[k]);
+            let (lo, hi) = (fit.lo95[k].unwrap(), fit.hi95[k].unwrap());
+            assert!(lo <= fit.rating[k] && fit.rating[k] <= hi);
         }
-        assert!(fit.lo95[2] > fit.hi95[1], "400 vs 200 is resolved");
+        assert!(
+            fit.lo95[2].unwrap() > fit.hi95[1].unwrap(),
+            "400 vs 200 is resolved"
+        );
     }
 
     #[test]
@@ -323,5 +414,44 @@ mod tests {
         let games: Vec<Game> = (0..50).map(|_| (0, 1)).collect();
         let r = bt_mle(2, &games, &BtConfig::default(), Some(0), 1000.0);
         assert!(r[1].is_finite() && r[1] < 700.0, "{r:?}");
+    }
+
+    #[test]
+    fn a_player_who_never_wins_or_never_loses_has_an_open_interval_on_that_side() {
+        // 0 the anchor; 1 and 0 trade wins; 2 only loses; 3 only wins; 4 and 5 play only
+        // each other (both directions), cut off from the anchor.
+        let mut games: Vec<Game> = vec![(0, 1), (1, 0), (0, 1)];
+        games.extend([(0, 2), (1, 2), (3, 0), (3, 1), (4, 5), (5, 4)]);
+        let sides = bounded(6, &games, Some(0));
+        assert_eq!(
+            sides,
+            vec![
+                [true, true],
+                [true, true],
+                [false, true],
+                [true, false],
+                [false, false],
+                [false, false]
+            ]
+        );
+        let fit = bt_fit(6, &games, &BtConfig::default(), Some(0), 1000.0);
+        for (k, [below, above]) in sides.iter().enumerate() {
+            assert_eq!(fit.lo95[k].is_some(), *below, "{k}");
+            assert_eq!(fit.hi95[k].is_some(), *above, "{k}");
+        }
+        // A chain reaches further: 6 lost only to 2, who lost to the anchor: bounded above.
+        games.push((2, 6));
+        assert_eq!(bounded(7, &games, Some(0))[6], [false, true]);
+        // With no anchor, the ratings are relative to the mean: only a strongly connected
+        // league is bounded: here 3 never lost, so everyone else can sink against it, and 2
+        // never won, so it can sink against everyone; every chain of wins reaches 2 (its upper
+        // side is bounded) and 3's wins reach everyone (its lower side is).
+        let sides = bounded(4, &[(0, 1), (1, 0), (0, 2), (3, 0)], None);
+        assert_eq!(
+            sides,
+            vec![[false, false], [false, false], [false, true], [true, false]]
+        );
+        let sides = bounded(3, &[(0, 1), (1, 2), (2, 0)], None);
+        assert_eq!(sides, vec![[true; 2]; 3]);
     }
 }

@@ -1,5 +1,6 @@
 //! Wilson intervals and GSPRT log-likelihood ratios against values computed independently with
-//! SciPy (`tests/reference/eval_reference.py`, output committed as `values.json`).
+//! SciPy (`tests/reference/eval_reference.py`, output committed as `values.json`), and the
+//! Bradley-Terry fit against `tests/reference/bt_reference.py` (`bt_values.json`).
 
 use league::stats::{Z95, llr, sprt_bounds, wilson};
 
@@ -49,4 +50,49 @@ fn gsprt_llr_matches_a_constrained_multinomial_fit() {
     let bounds = sprt_bounds(0.05, 0.05);
     assert!((bounds[0] - b[0].as_f64().unwrap()).abs() < 1e-12);
     assert!((bounds[1] - b[1].as_f64().unwrap()).abs() < 1e-12);
+}
+
+/// Bradley-Terry against SciPy (`tests/reference/bt_reference.py`, output committed as
+/// `bt_values.json`): the point estimates with the prior, and which sides of each rating the
+/// games bound, found there by profile likelihood rather than from the win graph.
+#[test]
+fn bradley_terry_estimates_and_open_sides_match_scipy() {
+    use league::ratings::{BtConfig, bounded, bt_fit, bt_mle};
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("reference/bt_values.json")).unwrap();
+    let n = v["n"].as_u64().unwrap() as usize;
+    let anchor = v["anchor"].as_u64().unwrap() as usize;
+    let games: Vec<(usize, usize)> = v["games"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            (
+                g[0].as_u64().unwrap() as usize,
+                g[1].as_u64().unwrap() as usize,
+            )
+        })
+        .collect();
+    let cfg = BtConfig {
+        prior_games: v["prior_games"].as_f64().unwrap(),
+        bootstrap: 50,
+        ..BtConfig::default()
+    };
+    let elo = bt_mle(n, &games, &cfg, Some(anchor), 1000.0);
+    let sides = bounded(n, &games, Some(anchor));
+    let fit = bt_fit(n, &games, &cfg, Some(anchor), 1000.0);
+    for i in 0..n {
+        let want = v["elo"][i].as_f64().unwrap();
+        assert!((elo[i] - want).abs() < 0.01, "{i}: {} vs {want}", elo[i]);
+        let want: [bool; 2] = [
+            v["bounded"][i][0].as_bool().unwrap(),
+            v["bounded"][i][1].as_bool().unwrap(),
+        ];
+        assert_eq!(sides[i], want, "player {i}'s bounded sides");
+        assert_eq!(
+            [fit.lo95[i].is_some(), fit.hi95[i].is_some()],
+            want,
+            "player {i}'s interval is open exactly where the games do not bound it"
+        );
+    }
 }

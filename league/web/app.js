@@ -133,11 +133,26 @@ async function renderStatus() {
 
 // ------------------------------------------------------------------ leaderboard
 
+// A Bradley-Terry interval as text: an end the games do not bound (null: the version never
+// won, never lost, or is not linked to the anchor) is open.
+function ciText(r) {
+  if (!r.bt_fitted) return "–";
+  const [a, b] = [r.bt_lo95, r.bt_hi95];
+  if (a == null && b == null) return "open";
+  if (a == null) return `< ${fmt.n(b)}`;
+  if (b == null) return `> ${fmt.n(a)}`;
+  return `[${fmt.n(a)}, ${fmt.n(b)}]`;
+}
+
 function ciBar(r, lo, hi) {
   const span = Math.max(hi - lo, 1);
   const x = (v) => (100 * (v - lo) / span).toFixed(2) + "%";
-  const el = h("span", { class: "ci", title: `${fmt.n(r.bt_lo95)} – ${fmt.n(r.bt_hi95)}` });
-  el.append(h("span", { class: "bar", style: `left:${x(r.bt_lo95)};width:calc(${x(r.bt_hi95)} - ${x(r.bt_lo95)})` }));
+  // An open end runs to the chart's edge, drawn faded on that side.
+  const a = r.bt_lo95 ?? lo;
+  const b = r.bt_hi95 ?? hi;
+  const open = (r.bt_lo95 == null ? " open-lo" : "") + (r.bt_hi95 == null ? " open-hi" : "");
+  const el = h("span", { class: "ci", title: ciText(r) });
+  el.append(h("span", { class: "bar" + open, style: `left:${x(a)};width:calc(${x(b)} - ${x(a)})` }));
   if (lo <= 1000 && 1000 <= hi) el.append(h("span", { class: "anchor", style: `left:${x(1000)}`, title: "anchor 1000" }));
   el.append(h("span", { class: "dot", style: `left:calc(${x(r.bt)} - 1px)` }));
   return el;
@@ -166,21 +181,22 @@ async function renderLeaderboard(view) {
   await loadNames();
   const r = await api("/api/ratings");
   const rated = r.ratings;
-  const lo = Math.min(1000, ...rated.map((x) => x.bt_lo95)) - 20;
-  const hi = Math.max(1000, ...rated.map((x) => x.bt_hi95)) + 20;
+  const ends = (k) => rated.flatMap((x) => [x.bt, x[k]]).filter((v) => v != null);
+  const lo = Math.min(1000, ...ends("bt_lo95")) - 20;
+  const hi = Math.max(1000, ...ends("bt_hi95")) + 20;
   const rows = rated.map((x, i) => h("tr", { "data-player": x.player_id, "data-version": x.version },
     h("td", { class: "num" }, i + 1),
     h("td", {}, playerLink(x.player_id)),
     h("td", { class: "num" }, x.version),
     h("td", { class: "num" }, fmt.n(x.bt)),
-    h("td", {}, ciBar(x, lo, hi), " ", h("span", { class: "muted" }, `[${fmt.n(x.bt_lo95)}, ${fmt.n(x.bt_hi95)}]`)),
+    h("td", {}, ciBar(x, lo, hi), " ", h("span", { class: "muted" }, ciText(x))),
     h("td", { class: "num" }, fmt.n(x.elo)),
     h("td", { class: "num" }, x.games),
     h("td", { class: "num" }, `${x.wins}–${x.losses}`),
     h("td", { class: "num" }, `${x.points_won}–${x.points_lost}`),
   ));
   const fit = r.bt_computed_ms
-    ? `Ordered by the Bradley-Terry fit over ${r.bt_matches} matches (${fmt.ago(r.bt_computed_ms)}); 95 % bootstrap intervals, the anchor at 1000.`
+    ? `Ordered by the Bradley-Terry fit over ${r.bt_matches} matches (${fmt.ago(r.bt_computed_ms)}); 95 % bootstrap intervals, the anchor at 1000; an interval is open (< or >) on a side the games do not bound, and the estimate there is the prior's.`
     : "Ordered by Elo until the first Bradley-Terry fit lands.";
   view.replaceChildren(
     h("h2", {}, "Leaderboard"),
@@ -251,7 +267,7 @@ async function renderPlayer(view, id) {
       h("td", {}, v.checkpoint_sha256 ? v.checkpoint_sha256.slice(0, 16) : "scripted"),
       h("td", {}, fmt.time(v.created_ms)),
       h("td", { class: "num" }, r ? fmt.n(r.bt) : "–"),
-      h("td", {}, r ? `[${fmt.n(r.bt_lo95)}, ${fmt.n(r.bt_hi95)}]` : "–"),
+      h("td", {}, r ? ciText(r) : "–"),
       h("td", { class: "num" }, r ? fmt.n(r.elo) : "–"),
       h("td", { class: "num" }, r ? r.games : 0));
   });

@@ -1125,10 +1125,14 @@ impl Store {
     }
 
     /// The finished-match log for rating fits: ((player A, version), (player B, version), winner).
+    /// Training matches (a side streaming trajectories to its learner, so playing with
+    /// exploration noise) are left out: they rate the noisy policy, not the version (fishtest
+    /// and Leela keep such games out of their ratings too).
     pub async fn results_log(&self) -> Result<Vec<(PlayerVersion, PlayerVersion, u8)>, StoreError> {
         let rows = sqlx::query(
             "SELECT player_a, version_a, player_b, version_b, winner FROM matches \
-             WHERE status = 'done' AND evaluation_id IS NULL ORDER BY finished_ms, match_id",
+             WHERE status = 'done' AND evaluation_id IS NULL \
+             AND json_array_length(trajectories) = 0 ORDER BY finished_ms, match_id",
         )
         .fetch_all(&self.pool)
         .await?;

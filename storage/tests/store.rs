@@ -572,6 +572,29 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
 }
 
 #[tokio::test]
+async fn a_training_match_counts_in_records_but_not_in_the_rating_log() {
+    let (_dir, store) = fresh().await;
+    let mut training = new_match("t1");
+    training.trajectories = vec!["p1".into()];
+    store
+        .import_results(
+            &[(new_match("i1"), result()), (training, result())],
+            1000.0,
+            50,
+        )
+        .await
+        .unwrap();
+    let rows = store.list_ratings().await.unwrap();
+    let p1 = rows.iter().find(|r| r.player_id == "p1").unwrap();
+    assert_eq!(p1.record[0], 2, "both matches are in the record");
+    assert_eq!(
+        store.results_log().await.unwrap().len(),
+        1,
+        "the exploring side's match is not in the log the fit reads"
+    );
+}
+
+#[tokio::test]
 async fn imported_results_count_in_records_and_the_log() {
     let (_dir, store) = fresh().await;
     let mut second = new_match("i2");

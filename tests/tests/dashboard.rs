@@ -302,6 +302,23 @@ async fn the_dashboard_shows_the_league_as_the_api_does_and_updates_live() {
         .await
         .unwrap();
     assert_eq!(first.text().await.unwrap(), ratings.ratings[0].name);
+    // Each interval is open exactly where GetRatings leaves an end out.
+    let cells = b
+        .find_all(Locator::Css("#leaderboard tbody tr td:nth-child(5) .muted"))
+        .await
+        .unwrap();
+    assert_eq!(cells.len(), n);
+    for (cell, r) in cells.iter().zip(&ratings.ratings) {
+        let text = cell.text().await.unwrap();
+        let want = match (r.bt_fitted, r.bt_lo95, r.bt_hi95) {
+            (false, _, _) => "–",
+            (true, Some(_), Some(_)) => "[",
+            (true, Some(_), None) => ">",
+            (true, None, Some(_)) => "<",
+            (true, None, None) => "open",
+        };
+        assert!(text.starts_with(want), "{}: {text:?} for {r:?}", r.name);
+    }
     wait_js(
         &b,
         "the status cards",

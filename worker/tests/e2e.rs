@@ -107,7 +107,11 @@ async fn a_worker_process_plays_and_reports_queued_matches() {
     assert_eq!(ratings.len(), 2);
     assert_eq!(ratings[0].player_id, "planner");
     assert!(ratings[0].bt > ratings[1].bt, "{ratings:?}");
-    assert!(ratings[0].bt_lo95 <= ratings[0].bt && ratings[0].bt <= ratings[0].bt_hi95);
+    // Two games, both the planner's: nothing bounds how much better it is (and how much worse
+    // idle is), so its interval is open above and idle's below.
+    assert!(ratings.iter().all(|r| r.bt_fitted), "{ratings:?}");
+    assert_eq!(ratings[0].bt_hi95, None, "the planner never lost");
+    assert_eq!(ratings[1].bt_lo95, None, "idle never won");
     coord.stop().await;
 }
 
