@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use league::stats::{Z95, wilson};
 use player::PlayerSpec;
+use player::wbc::WbcConfig;
 use serde_json::json;
 use worker::eval::{ContactRecord, Counts, condition_in, evaluate_traced};
 
@@ -61,6 +62,23 @@ pub struct EvalArgs {
     /// with the player) and summarised per player as medians.
     #[arg(long)]
     pub contacts: bool,
+    /// Whole-body controller constants for floating-base players (TOML, the fields of
+    /// `player::wbc::WbcConfig`, a missing field taking `WbcConfig::default()`'s value; examples
+    /// in player/wbc/). Without it, the constants players play with (`WbcConfig::for_play`,
+    /// the same as player/wbc/play.toml). Local evaluation only: a league's matches and
+    /// evaluations always play `for_play`, so every worker plays them alike.
+    #[arg(long)]
+    pub wbc_config: Option<PathBuf>,
+}
+
+/// The whole-body controller constants of `--wbc-config`.
+fn wbc_config(a: &EvalArgs) -> Result<WbcConfig> {
+    let Some(path) = &a.wbc_config else {
+        return Ok(WbcConfig::for_play());
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("--wbc-config {}: {e}", path.display()))?;
+    toml::from_str(&text).map_err(|e| anyhow::anyhow!("--wbc-config {}: {e}", path.display()))
 }
 
 fn rate(k: u64, n: u64) -> serde_json::Value {
@@ -117,6 +135,7 @@ fn contact_summary(name: &str, contacts: &[ContactRecord]) -> serde_json::Value 
 /// and their summary table.
 fn local(a: &EvalArgs) -> Result<Vec<(String, Counts)>> {
     let cfg = local_config(a)?;
+    let wbc = wbc_config(a)?;
     let mut out = Vec::new();
     let mut records = String::new();
     let mut summaries = Vec::new();
@@ -131,7 +150,7 @@ fn local(a: &EvalArgs) -> Result<Vec<(String, Counts)>> {
             "[eval] {name}: {} serves, condition {}",
             a.serves, a.condition
         );
-        let (counts, contacts) = evaluate_traced(&cfg, &spec, a.serves, a.seed, a.contacts)?;
+        let (counts, contacts) = evaluate_traced(&cfg, &spec, a.serves, a.seed, a.contacts, &wbc)?;
         for r in &contacts {
             let mut line = serde_json::to_value(r)?;
             line["player"] = json!(name);
@@ -255,6 +274,9 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         None => {
             let cfg = local_config(a)?;
             (local(a)?, arena::ARENA_VERSION.to_string(), cfg.hash())
+        }
+        Some(_) if a.wbc_config.is_some() => {
+            anyhow::bail!("--wbc-config is for local evaluation: a league plays its own constants")
         }
         Some(url) => tokio::runtime::Builder::new_current_thread()
             .enable_all()

@@ -15,6 +15,10 @@ fn main() -> anyhow::Result<()> {
     let kind = args.get(2).map_or("idle", String::as_str);
     let robot_name = args.get(3).map_or("g1", String::as_str);
     let seed: u64 = args.get(4).map_or(Ok(1), |s| s.parse())?;
+    // WBC_FALLS (with WBC_CONFIG): the controller's estimates over the last second before each
+    // fall, beside the simulator's true pelvis.
+    let probes: [std::sync::Arc<std::sync::Mutex<std::collections::VecDeque<Probed>>>; 2] =
+        Default::default();
     let mut cfg = ArenaConfig::default();
     cfg.robot.base_mode = BaseMode::Floating;
     cfg.robot.name = robot_name.into();
@@ -57,7 +61,7 @@ fn main() -> anyhow::Result<()> {
             })
             .unwrap_or_default();
         let mut out = Vec::new();
-        for s in [seed, seed + 1] {
+        for (side, s) in [seed, seed + 1].into_iter().enumerate() {
             let inner: Box<dyn arena::Controller> = Box::new(Hold {
                 inner: spec.build_upper(&robot, &cfg, s)?,
                 joints: robot
@@ -70,12 +74,10 @@ fn main() -> anyhow::Result<()> {
                 stance: robot.stance(),
                 hold_base: std::env::var("WBC_HOLD_BASE").is_ok(),
             });
-            out.push(Box::new(player::wbc::WholeBody::new(
-                inner,
-                wbc.clone(),
-                &robot,
-                &cfg,
-            )?) as Box<dyn arena::Controller>);
+            out.push(Box::new(Probe {
+                wbc: player::wbc::WholeBody::new(inner, wbc.clone(), &robot, &cfg)?,
+                log: std::sync::Arc::clone(&probes[side]),
+            }) as Box<dyn arena::Controller>);
         }
         let b = out.pop().expect("two players");
         let a = out.pop().expect("two players");
@@ -119,6 +121,15 @@ fn main() -> anyhow::Result<()> {
             let i = side.index();
             if falls[i] != falls_seen[i] {
                 eprintln!("t {t:.2} s: {side:?} fell (pelvis {:.3} m)", pelvis[i]);
+                if std::env::var("WBC_FALLS").is_ok() {
+                    let every = std::env::var("WBC_FALLS")
+                        .ok()
+                        .and_then(|s| s.parse().ok())
+                        .unwrap_or(5);
+                    for p in probes[i].lock().unwrap().iter().step_by(every) {
+                        eprintln!("  {p}");
+                    }
+                }
                 falls_seen[i] = falls[i];
             }
         }
@@ -205,6 +216,74 @@ impl arena::Controller for Hold {
         if self.hold_base {
             a.base_target = [0.0; 3];
         }
+        a
+    }
+}
+
+/// One control step as the fall probe saw it.
+#[derive(Debug, Clone, Copy)]
+struct Probed {
+    t_s: f64,
+    /// The simulator's pelvis (own frame).
+    pelvis: [f32; 3],
+    /// Gravity in the pelvis frame (unit): its x and y are the tilt.
+    tilt: [f32; 2],
+    state: player::wbc::WbcState,
+    contact: [bool; 2],
+}
+
+impl std::fmt::Display for Probed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = &self.state;
+        write!(
+            f,
+            "t {:6.2} pelvis true {:+.3} {:+.3} {:.3} est {:+.3} {:+.3} tilt {:+.2} {:+.2} | \
+             com {:+.3} {:+.3} {:.3} dcm {:+.3} {:+.3} cop {:+.3} {:+.3} support {:?} contact {:?}",
+            self.t_s,
+            self.pelvis[0],
+            self.pelvis[1],
+            self.pelvis[2],
+            s.base[0],
+            s.base[1],
+            self.tilt[0],
+            self.tilt[1],
+            s.com_m[0],
+            s.com_m[1],
+            s.com_m[2],
+            s.dcm_m[0],
+            s.dcm_m[1],
+            s.cop_m[0],
+            s.cop_m[1],
+            s.support,
+            self.contact,
+        )
+    }
+}
+
+/// A whole-body controller that keeps its last second of estimates for the fall probe.
+struct Probe {
+    wbc: player::wbc::WholeBody,
+    log: std::sync::Arc<std::sync::Mutex<std::collections::VecDeque<Probed>>>,
+}
+
+impl arena::Controller for Probe {
+    fn act(
+        &mut self,
+        obs: &arena::Observation,
+        mocap: &[arena::mocap::MocapSample],
+    ) -> arena::Action {
+        let a = self.wbc.act(obs, mocap);
+        let mut log = self.log.lock().unwrap();
+        if log.len() == 50 {
+            log.pop_front();
+        }
+        log.push_back(Probed {
+            t_s: obs.t_s,
+            pelvis: obs.base_pos,
+            tilt: [obs.gravity_base[0], obs.gravity_base[1]],
+            state: *self.wbc.state(),
+            contact: obs.foot_contact,
+        });
         a
     }
 }

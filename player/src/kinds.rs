@@ -162,19 +162,31 @@ impl PlayerSpec {
     /// Builds the controller for a robot in an arena config; `seed` drives any randomness. A
     /// policy that is not loaded, or was trained for another robot shape, is refused. In
     /// floating-base mode the player stands on the whole-body controller
-    /// ([`crate::wbc::WholeBody`]): it drives the legs, the player the arms and waist.
+    /// ([`crate::wbc::WholeBody`], constants [`WbcConfig::for_play`]): it drives the legs, the
+    /// player the arms and waist.
     pub fn build(
         &self,
         robot: &RobotModel,
         arena: &ArenaConfig,
         seed: u64,
     ) -> Result<Box<dyn Controller>, PlayerError> {
+        self.build_on(robot, arena, seed, &WbcConfig::for_play())
+    }
+
+    /// [`Self::build`] with the whole-body controller's constants given (floating mode; in
+    /// carriage mode `wbc` is unused). League matches always use [`WbcConfig::for_play`], so
+    /// that every worker plays a stored match the same way.
+    pub fn build_on(
+        &self,
+        robot: &RobotModel,
+        arena: &ArenaConfig,
+        seed: u64,
+        wbc: &WbcConfig,
+    ) -> Result<Box<dyn Controller>, PlayerError> {
         let inner = self.build_upper(robot, arena, seed)?;
         Ok(match arena.robot.base_mode {
             BaseMode::Carriage => inner,
-            BaseMode::Floating => {
-                Box::new(WholeBody::new(inner, WbcConfig::default(), robot, arena)?)
-            }
+            BaseMode::Floating => Box::new(WholeBody::new(inner, wbc.clone(), robot, arena)?),
         })
     }
 

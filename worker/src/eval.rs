@@ -15,6 +15,7 @@ use arena::conditions::Conditions;
 use arena::referee::PointReason;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult, Side};
 use player::PlayerSpec;
+use player::wbc::WbcConfig;
 use proto::v1;
 
 use crate::PlayError;
@@ -284,22 +285,23 @@ pub fn run_arena(
     seed: u64,
     serves: u32,
 ) -> Result<Counts, PlayError> {
-    run_arena_traced(cfg, spec, seed, serves, None)
+    run_arena_traced(cfg, spec, seed, serves, None, &WbcConfig::for_play())
 }
 
 /// [`run_arena`], pushing the receiver's first contact of each counted serve onto `contacts`
-/// when given.
+/// when given, with the whole-body controller's constants `wbc` (floating mode).
 pub fn run_arena_traced(
     cfg: &ArenaConfig,
     spec: &PlayerSpec,
     seed: u64,
     serves: u32,
     mut contacts: Option<&mut Vec<ContactRecord>>,
+    wbc: &WbcConfig,
 ) -> Result<Counts, PlayError> {
     let mut arena = Arena::new(cfg.clone(), seed)?;
     let robot = arena.robot().clone();
     let build = |k: u64| {
-        spec.build(&robot, cfg, seed.wrapping_mul(2) + k)
+        spec.build_on(&robot, cfg, seed.wrapping_mul(2) + k, wbc)
             .map_err(|e| PlayError::Spec(e.to_string()))
     };
     let mut players = [build(0)?, build(1)?];
@@ -436,17 +438,19 @@ pub fn evaluate(
     serves: u32,
     seed: u64,
 ) -> Result<Counts, PlayError> {
-    Ok(evaluate_traced(cfg, spec, serves, seed, false)?.0)
+    Ok(evaluate_traced(cfg, spec, serves, seed, false, &WbcConfig::for_play())?.0)
 }
 
 /// [`evaluate`], with the receiver's first contact of every counted serve when `trace` is set
-/// (ordered by arena seed, then serve).
+/// (ordered by arena seed, then serve), and the whole-body controller's constants `wbc`
+/// (floating mode).
 pub fn evaluate_traced(
     cfg: &ArenaConfig,
     spec: &PlayerSpec,
     serves: u32,
     seed: u64,
     trace: bool,
+    wbc: &WbcConfig,
 ) -> Result<(Counts, Vec<ContactRecord>), PlayError> {
     let arenas = serves.div_ceil(SERVES_PER_ARENA);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -466,7 +470,7 @@ pub fn evaluate_traced(
                         let mut contacts = Vec::new();
                         let arena_seed = seed.wrapping_add(u64::from(k));
                         let sink = trace.then_some(&mut contacts);
-                        let counts = run_arena_traced(cfg, spec, arena_seed, n, sink);
+                        let counts = run_arena_traced(cfg, spec, arena_seed, n, sink, wbc);
                         mine.push((k, counts.map(|c| (c, contacts))));
                     }
                 })
@@ -523,7 +527,8 @@ mod tests {
     fn a_contact_record_per_touched_serve_and_valid_returns_leave_toward_the_opponent() {
         let cfg = condition("original").unwrap();
         let planner = PlayerSpec::parse("planner").unwrap();
-        let (counts, contacts) = evaluate_traced(&cfg, &planner, 40, 11, true).unwrap();
+        let (counts, contacts) =
+            evaluate_traced(&cfg, &planner, 40, 11, true, &WbcConfig::default()).unwrap();
         assert_eq!(counts, evaluate(&cfg, &planner, 40, 11).unwrap());
         assert_eq!(contacts.len() as u64, counts.contact);
         let valid: Vec<_> = contacts.iter().filter(|r| r.outcome == "valid").collect();

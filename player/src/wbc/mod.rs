@@ -82,6 +82,16 @@ pub struct WbcConfig {
     /// Fastest change of a foot's share of the weight (1/s): 12.5 /s moves the whole weight
     /// in 80 ms, four control steps (chosen: one-step switches made the feet bounce).
     pub share_rate_per_s: f64,
+    /// Fastest the waist's joint targets may move (rad/s); `None`: as the inner controller
+    /// sends them. The torso's swing is what topples a standing humanoid (see
+    /// docs/results/floating.md).
+    pub waist_rate_radps: Option<f64>,
+    /// The same for both arms' joints.
+    pub arm_rate_radps: Option<f64>,
+    /// The rate limits lift while the ball, coming toward the player, is at most this long
+    /// (s) from the pelvis's fore-aft place (its speed from the last two motion-capture
+    /// samples), so the stroke itself keeps its speed; `None`: they never lift.
+    pub strike_window_s: Option<f64>,
     /// Footstep limits and timing.
     pub steps: StepLimits,
 }
@@ -99,10 +109,37 @@ impl Default for WbcConfig {
             pelvis_height_m: None,
             recovery_margin_m: 0.02,
             share_rate_per_s: 12.5,
+            waist_rate_radps: None,
+            arm_rate_radps: None,
+            strike_window_s: None,
             steps: StepLimits::default(),
         }
     }
 }
+
+impl WbcConfig {
+    /// The constants floating players play with ([`crate::PlayerSpec::build`], so every
+    /// league match and `league eval`): the defaults, except that the humanoid stands where it
+    /// is (no footstep plans toward the inner player's base targets; capture steps stay) and
+    /// its waist and arms move at most 0.5 and 2 rad/s outside a 0.4 s strike window. Chosen
+    /// by `league eval` against the defaults (which step to every base target and leave the
+    /// upper body as the player drives it), and checked on serves it was not chosen on:
+    /// docs/results/floating.md. `player/wbc/play.toml` holds the same values.
+    pub fn for_play() -> Self {
+        let mut cfg = Self {
+            waist_rate_radps: Some(0.5),
+            arm_rate_radps: Some(2.0),
+            strike_window_s: Some(0.4),
+            ..Self::default()
+        };
+        cfg.steps.replan_m = STAND_STILL_M;
+        cfg.steps.settle_m = STAND_STILL_M;
+        cfg
+    }
+}
+
+/// A base target this far away (m) is never reached for: footstep plans are off.
+const STAND_STILL_M: f64 = 100.0;
 
 /// Standard gravity (m/s^2), as the arena's default config has it.
 const GRAVITY_MPS2: f64 = 9.81;
@@ -205,6 +242,14 @@ pub struct WholeBody {
     plan_target: [f64; 3],
     /// Falls seen in the observation: a change means the arena stood the humanoid back up.
     falls_seen: Option<u32>,
+    /// Per joint: the most its target moves per control step (rad; infinite: not limited).
+    target_step_max: Vec<f64>,
+    /// The joint targets sent at the last step (the rate limits' reference).
+    last_targets: Vec<f32>,
+    /// The last new motion-capture sample of the ball: capture time (s) and position.
+    ball_seen: Option<(f64, [f32; 3])>,
+    /// The ball's fore-aft velocity from the last two samples (m/s, own frame).
+    ball_vx_mps: f64,
     /// Each foot's share of the weight at the last step.
     share: [f64; 2],
     state: WbcState,
@@ -314,10 +359,27 @@ impl WholeBody {
             plan: Plan::default(),
             plan_target: [0.0; 3],
             falls_seen: None,
+            target_step_max: Vec::new(),
+            last_targets: robot.stance(),
+            ball_seen: None,
+            ball_vx_mps: 0.0,
             share: [0.5; 2],
             state: WbcState::default(),
             model,
         };
+        let dt = wbc.control_dt_s;
+        wbc.target_step_max = (0..n)
+            .map(|j| {
+                let rate = if robot.waist.contains(&j) {
+                    wbc.cfg.waist_rate_radps
+                } else if robot.right_arm.contains(&j) || robot.left_arm.contains(&j) {
+                    wbc.cfg.arm_rate_radps
+                } else {
+                    None
+                };
+                rate.map_or(f64::INFINITY, |r| r * dt)
+            })
+            .collect();
         wbc.reset_odometry();
         Ok(wbc)
     }
@@ -340,6 +402,9 @@ impl WholeBody {
         }
         self.gait = Gait::Stand;
         self.share = [0.5; 2];
+        for (t, &s) in self.last_targets.iter_mut().zip(&self.stance) {
+            *t = s as f32;
+        }
         self.plan_target = [0.0; 3];
         self.plan = Plan::default();
         self.state.base = [0.0; 3];
@@ -825,6 +890,37 @@ impl WholeBody {
     }
 }
 
+impl WholeBody {
+    /// Whether the ball is inside the strike window (`strike_window_s`): coming toward the
+    /// player and due at the blade's fore-aft place within the window.
+    fn striking(&mut self, obs: &Observation) -> bool {
+        let b = &obs.ball;
+        if !b.visible {
+            self.ball_seen = None;
+            return false;
+        }
+        match self.ball_seen {
+            Some((t, p)) if b.t_capture_s > t => {
+                self.ball_vx_mps = f64::from(b.pos[0] - p[0]) / (b.t_capture_s - t);
+                self.ball_seen = Some((b.t_capture_s, b.pos));
+            }
+            Some(_) => {}
+            None => {
+                self.ball_seen = Some((b.t_capture_s, b.pos));
+                self.ball_vx_mps = 0.0;
+            }
+        }
+        let Some(window) = self.cfg.strike_window_s else {
+            return false;
+        };
+        // Fore-aft distance to the pelvis (its odometry estimate): the blade meets the ball
+        // ahead of it, so the window is counted to the pelvis's plane, and ends once the
+        // ball has passed it.
+        let gap = f64::from(b.pos[0]) - self.state.base[0];
+        self.ball_vx_mps < 0.0 && gap > 0.0 && gap / -self.ball_vx_mps <= window
+    }
+}
+
 impl Controller for WholeBody {
     fn act(&mut self, obs: &Observation, mocap: &[MocapSample]) -> Action {
         if self.falls_seen != Some(obs.falls) {
@@ -840,6 +936,19 @@ impl Controller for WholeBody {
             self.state.base[2] as f32,
         ];
         let mut action = self.inner.act(&self.inner_obs, mocap);
+        let striking = self.striking(obs);
+        for ((t, last), &max) in action
+            .joint_targets
+            .iter_mut()
+            .zip(&mut self.last_targets)
+            .zip(&self.target_step_max)
+        {
+            if max.is_finite() && !striking {
+                let max = max as f32;
+                *t = *last + (*t - *last).clamp(-max, max);
+            }
+            *last = *t;
+        }
         let target = action.base_target.map(|x| x as f64);
         self.balance(obs, target, &mut action);
         action

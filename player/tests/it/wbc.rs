@@ -183,3 +183,81 @@ fn a_k1_steps_to_a_base_target_beside_it() {
         assert!(t.final_error_m <= cfg.reach_m, "{t:?}");
     }
 }
+
+/// The upper-body rate limits: every waist and arm target a planner sends through the
+/// whole-body controller moves at most its limit per control step, and two planners so
+/// slowed, standing where they are (no footstep plans), play 20 s without a fall (measured:
+/// 20 falls in 30 s without the limits; docs/results/floating.md).
+#[test]
+fn rate_limited_upper_bodies_keep_two_standing_planners_up() {
+    use player::wbc::{WbcConfig, WholeBody};
+    let cfg = floating("g1");
+    let mut arena = Arena::new(cfg.clone(), 1).unwrap();
+    let robot = arena.robot().clone();
+    let mut wbc = WbcConfig {
+        waist_rate_radps: Some(0.5),
+        arm_rate_radps: Some(2.0),
+        ..WbcConfig::default()
+    };
+    wbc.steps.replan_m = 100.0;
+    wbc.steps.settle_m = 100.0;
+    let planner = PlayerSpec::parse("planner").unwrap();
+    let mut players: Vec<WholeBody> = (0..2)
+        .map(|s| {
+            let inner = planner.build_upper(&robot, &cfg, s).unwrap();
+            WholeBody::new(inner, wbc.clone(), &robot, &cfg).unwrap()
+        })
+        .collect();
+    let dt = cfg.physics.control_dt_s();
+    let limited: Vec<(usize, f64)> = (0..robot.num_joints())
+        .filter_map(|j| {
+            if robot.waist.contains(&j) {
+                Some((j, 0.5 * dt))
+            } else if robot.right_arm.contains(&j) || robot.left_arm.contains(&j) {
+                Some((j, 2.0 * dt))
+            } else {
+                None
+            }
+        })
+        .collect();
+    let mut last: Option<[Vec<f32>; 2]> = None;
+    let mut moved = 0.0f64;
+    for _ in 0..(20.0 / dt) as usize {
+        let out = arena.output();
+        let actions = [
+            arena::Controller::act(&mut players[0], &out.obs[0], &out.mocap[0]),
+            arena::Controller::act(&mut players[1], &out.obs[1], &out.mocap[1]),
+        ];
+        if let Some(prev) = &last {
+            for (i, a) in actions.iter().enumerate() {
+                for &(j, max) in &limited {
+                    let d = f64::from((a.joint_targets[j] - prev[i][j]).abs());
+                    assert!(d <= max + 1e-6, "joint {j} moved {d} rad in a step");
+                    moved = moved.max(d);
+                }
+            }
+        }
+        last = Some([
+            actions[0].joint_targets.clone(),
+            actions[1].joint_targets.clone(),
+        ]);
+        arena.step(&actions).unwrap();
+    }
+    assert!(moved > 0.0, "the planners moved their upper bodies");
+    for side in Side::BOTH {
+        assert_eq!(arena.output().obs[side.index()].falls, 0, "{side:?} fell");
+    }
+}
+
+/// `player/wbc/play.toml` is what players play with, and `stepping.toml` the controller's
+/// defaults.
+#[test]
+fn the_shipped_controller_files_hold_the_play_constants_and_the_defaults() {
+    use player::wbc::WbcConfig;
+    let read = |name: &str| -> WbcConfig {
+        let path = format!("{}/wbc/{name}", env!("CARGO_MANIFEST_DIR"));
+        toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    };
+    assert_eq!(read("play.toml"), WbcConfig::for_play());
+    assert_eq!(read("stepping.toml"), WbcConfig::default());
+}
