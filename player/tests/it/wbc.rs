@@ -261,3 +261,56 @@ fn the_shipped_controller_files_hold_the_play_constants_and_the_defaults() {
     assert_eq!(read("play.toml"), WbcConfig::for_play());
     assert_eq!(read("stepping.toml"), WbcConfig::default());
 }
+
+/// The strike window: the rate limits hold while the ball is far in time, and lift while it
+/// is coming and due at the pelvis within the window.
+#[test]
+fn the_rate_limits_lift_only_inside_the_strike_window() {
+    use player::wbc::{WbcConfig, WholeBody};
+    /// Asks for the waist 1 rad from the stance every step.
+    struct Lean(Vec<f32>, Vec<usize>);
+    impl arena::Controller for Lean {
+        fn act(
+            &mut self,
+            _: &arena::Observation,
+            _: &[arena::mocap::MocapSample],
+        ) -> arena::Action {
+            let mut a = arena::Action::hold(&self.0);
+            for &j in &self.1 {
+                a.joint_targets[j] += 1.0;
+            }
+            a
+        }
+    }
+    let cfg = floating("g1");
+    let arena = Arena::new(cfg.clone(), 1).unwrap();
+    let robot = arena.robot().clone();
+    let wbc = WbcConfig {
+        waist_rate_radps: Some(0.5),
+        strike_window_s: Some(0.4),
+        ..WbcConfig::default()
+    };
+    let dt = cfg.physics.control_dt_s();
+    let waist = robot.waist[0];
+    let stance = robot.stance();
+    // The waist's first target after a ball seen at 3.0 m and then at 3.0 - speed * 0.1 m.
+    let first_step = |speed: f32| -> f64 {
+        let inner = Lean(stance.clone(), robot.waist.clone());
+        let mut c = WholeBody::new(Box::new(inner), wbc.clone(), &robot, &cfg).unwrap();
+        let mut obs = arena.output().obs[0].clone();
+        obs.ball.visible = true;
+        obs.ball.pos = [3.0, 0.0, 1.0];
+        obs.ball.t_capture_s = 0.0;
+        arena::Controller::act(&mut c, &obs, &[]);
+        obs.ball.pos = [3.0 - speed * 0.1, 0.0, 1.0];
+        obs.ball.t_capture_s = 0.1;
+        let a = arena::Controller::act(&mut c, &obs, &[]);
+        f64::from(a.joint_targets[waist] - stance[waist])
+    };
+    // At 1 m/s the ball is ~2.9 s away: the waist moves 0.5 rad/s for two steps.
+    assert!((first_step(1.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
+    // At 10 m/s it is 0.29 s away: the target goes through as sent.
+    assert!((first_step(10.0) - 1.0).abs() < 1e-5);
+    // Going away from the player (negative speed toward it): limited.
+    assert!((first_step(-10.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
+}
