@@ -76,9 +76,9 @@ fn wbc_config(a: &EvalArgs) -> Result<WbcConfig> {
     let Some(path) = &a.wbc_config else {
         return Ok(WbcConfig::for_play());
     };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("--wbc-config {}: {e}", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("--wbc-config {}: {e}", path.display()))
+    let what = || format!("--wbc-config {}", path.display());
+    let text = std::fs::read_to_string(path).with_context(what)?;
+    toml::from_str(&text).with_context(what)
 }
 
 fn rate(k: u64, n: u64) -> serde_json::Value {

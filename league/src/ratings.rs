@@ -132,6 +132,11 @@ pub fn bounded(n: usize, games: &[Game], anchor: Option<usize>) -> Vec<[bool; 2]
             lost[l].push(w);
         }
     }
+    // One edge per pair: a long log repeats them, and each search walks every edge.
+    for list in beat.iter_mut().chain(lost.iter_mut()) {
+        list.sort_unstable();
+        list.dedup();
+    }
     let reach = |from: usize, edges: &[Vec<usize>]| {
         let mut seen = vec![false; n];
         let mut stack = vec![from];

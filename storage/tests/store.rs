@@ -571,19 +571,24 @@ async fn published_versions_become_current_and_keep_the_old_ones() {
     assert_eq!(versions, [(1, None), (2, Some(sha))]);
 }
 
-#[tokio::test]
-async fn a_training_match_counts_in_records_but_not_in_the_rating_log() {
-    let (_dir, store) = fresh().await;
-    let mut training = new_match("t1");
-    training.trajectories = vec!["p1".into()];
+/// Imports match "i1" (`new_match`) and `second`, both with `result()`.
+async fn import_with_i1(store: &Store, second: NewMatch) {
     store
         .import_results(
-            &[(new_match("i1"), result()), (training, result())],
+            &[(new_match("i1"), result()), (second, result())],
             1000.0,
             50,
         )
         .await
         .unwrap();
+}
+
+#[tokio::test]
+async fn a_training_match_counts_in_records_but_not_in_the_rating_log() {
+    let (_dir, store) = fresh().await;
+    let mut training = new_match("t1");
+    training.trajectories = vec!["p1".into()];
+    import_with_i1(&store, training).await;
     let rows = store.list_ratings().await.unwrap();
     let p1 = rows.iter().find(|r| r.player_id == "p1").unwrap();
     assert_eq!(p1.record[0], 2, "both matches are in the record");
@@ -600,14 +605,7 @@ async fn imported_results_count_in_records_and_the_log() {
     let mut second = new_match("i2");
     second.a = PlayerVersion::new("p2", 1);
     second.b = PlayerVersion::new("p1", 1);
-    store
-        .import_results(
-            &[(new_match("i1"), result()), (second, result())],
-            1000.0,
-            50,
-        )
-        .await
-        .unwrap();
+    import_with_i1(&store, second).await;
     let rows = store.list_ratings().await.unwrap();
     let p1 = rows.iter().find(|r| r.player_id == "p1").unwrap();
     assert_eq!((p1.record, p1.points), ([2, 1, 1], [17, 17]));

@@ -528,7 +528,7 @@ mod tests {
         let cfg = condition("original").unwrap();
         let planner = PlayerSpec::parse("planner").unwrap();
         let (counts, contacts) =
-            evaluate_traced(&cfg, &planner, 40, 11, true, &WbcConfig::default()).unwrap();
+            evaluate_traced(&cfg, &planner, 40, 11, true, &WbcConfig::for_play()).unwrap();
         assert_eq!(counts, evaluate(&cfg, &planner, 40, 11).unwrap());
         assert_eq!(contacts.len() as u64, counts.contact);
         let valid: Vec<_> = contacts.iter().filter(|r| r.outcome == "valid").collect();

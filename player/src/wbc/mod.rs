@@ -88,6 +88,9 @@ pub struct WbcConfig {
     pub waist_rate_radps: Option<f64>,
     /// The same for both arms' joints.
     pub arm_rate_radps: Option<f64>,
+    /// Whether the controller plans footsteps to the inner player's base targets; off, the
+    /// humanoid stands where it is and steps only to catch its DCM (capture steps).
+    pub follow_base_target: bool,
     /// The rate limits lift while the ball, coming toward the player, is at most this long
     /// (s) from the pelvis's fore-aft place (its speed from the last two motion-capture
     /// samples), so the stroke itself keeps its speed; `None`: they never lift.
@@ -111,6 +114,7 @@ impl Default for WbcConfig {
             share_rate_per_s: 12.5,
             waist_rate_radps: None,
             arm_rate_radps: None,
+            follow_base_target: true,
             strike_window_s: None,
             steps: StepLimits::default(),
         }
@@ -126,20 +130,15 @@ impl WbcConfig {
     /// upper body as the player drives it), and checked on serves it was not chosen on:
     /// docs/results/floating.md. `player/wbc/play.toml` holds the same values.
     pub fn for_play() -> Self {
-        let mut cfg = Self {
+        Self {
             waist_rate_radps: Some(0.5),
             arm_rate_radps: Some(2.0),
+            follow_base_target: false,
             strike_window_s: Some(0.4),
             ..Self::default()
-        };
-        cfg.steps.replan_m = STAND_STILL_M;
-        cfg.steps.settle_m = STAND_STILL_M;
-        cfg
+        }
     }
 }
-
-/// A base target this far away (m) is never reached for: footstep plans are off.
-const STAND_STILL_M: f64 = 100.0;
 
 /// Standard gravity (m/s^2), as the arena's default config has it.
 const GRAVITY_MPS2: f64 = 9.81;
@@ -360,7 +359,7 @@ impl WholeBody {
             plan_target: [0.0; 3],
             falls_seen: None,
             target_step_max: Vec::new(),
-            last_targets: robot.stance(),
+            last_targets: vec![0.0; n],
             ball_seen: None,
             ball_vx_mps: 0.0,
             share: [0.5; 2],
@@ -696,8 +695,9 @@ impl WholeBody {
                 let dist = |a: [f64; 3], b: [f64; 3]| {
                     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
                 };
-                let far = dist(target, self.plan_target) > self.cfg.steps.replan_m
-                    || dist(target, base) > self.cfg.steps.settle_m;
+                let far = self.cfg.follow_base_target
+                    && (dist(target, self.plan_target) > self.cfg.steps.replan_m
+                        || dist(target, base) > self.cfg.steps.settle_m);
                 let recovery = self.capture_target(xi);
                 let goal = recovery.unwrap_or(target);
                 if far || recovery.is_some() {
@@ -888,12 +888,13 @@ impl WholeBody {
         let (lx, ly) = (lx.clamp(-(hx - m), hx - m), ly.clamp(-(hy - m), hy - m));
         Vector3::new(c.x + cs * lx - sn * ly, c.y + sn * lx + cs * ly, 0.0)
     }
-}
 
-impl WholeBody {
     /// Whether the ball is inside the strike window (`strike_window_s`): coming toward the
-    /// player and due at the blade's fore-aft place within the window.
+    /// player and due at the pelvis's fore-aft place within the window.
     fn striking(&mut self, obs: &Observation) -> bool {
+        let Some(window) = self.cfg.strike_window_s else {
+            return false;
+        };
         let b = &obs.ball;
         if !b.visible {
             self.ball_seen = None;
@@ -910,9 +911,6 @@ impl WholeBody {
                 self.ball_vx_mps = 0.0;
             }
         }
-        let Some(window) = self.cfg.strike_window_s else {
-            return false;
-        };
         // Fore-aft distance to the pelvis (its odometry estimate): the blade meets the ball
         // ahead of it, so the window is counted to the pelvis's plane, and ends once the
         // ball has passed it.

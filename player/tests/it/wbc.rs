@@ -194,13 +194,12 @@ fn rate_limited_upper_bodies_keep_two_standing_planners_up() {
     let cfg = floating("g1");
     let mut arena = Arena::new(cfg.clone(), 1).unwrap();
     let robot = arena.robot().clone();
-    let mut wbc = WbcConfig {
+    let wbc = WbcConfig {
         waist_rate_radps: Some(0.5),
         arm_rate_radps: Some(2.0),
+        follow_base_target: false,
         ..WbcConfig::default()
     };
-    wbc.steps.replan_m = 100.0;
-    wbc.steps.settle_m = 100.0;
     let planner = PlayerSpec::parse("planner").unwrap();
     let mut players: Vec<WholeBody> = (0..2)
         .map(|s| {
