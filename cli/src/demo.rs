@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use league::config::LeagueConfig;
 use proto::v1;
 
-use player::learned::PolicyFamily;
+use player::learned::{Decision, PolicyFamily, family};
 
 use crate::query::{
     Client, admin, all_promotions, all_ratings, connect, parse_kind, promotions_table,
@@ -86,19 +86,28 @@ pub struct DemoArgs {
 /// strike-residual bandit); the flat families train locally only (`learner train`).
 fn learn_family(s: &str) -> Result<PolicyFamily, String> {
     let f: PolicyFamily = s.parse().map_err(|e| format!("{e}"))?;
-    match f {
-        PolicyFamily::Hierarchical | PolicyFamily::StrikeResidual => Ok(f),
-        PolicyFamily::FlatReactive | PolicyFamily::FlatPredictive => Err(format!(
-            "{f} trains locally (learner train); the demo learns hierarchical or strike-residual"
-        )),
+    if family::of(f).league_trainable() {
+        return Ok(f);
     }
+    let league: Vec<&str> = PolicyFamily::ALL
+        .iter()
+        .filter(|&&g| family::of(g).league_trainable())
+        .map(|g| g.as_str())
+        .collect();
+    Err(format!(
+        "{f} trains locally (learner train); the demo learns {}",
+        league.join(" or ")
+    ))
 }
 
 /// Samples per update of a league learner of `family` when `--samples-per-update` is not
 /// given: 4,096 control steps (hierarchical) or 256 balls (strike-residual: `learner train`'s
 /// 32 arenas x 8 serves).
 pub fn default_samples_per_update(family: PolicyFamily) -> usize {
-    if family.per_ball() { 256 } else { 4_096 }
+    match family::of(family).decision() {
+        Decision::PerBall => 256,
+        Decision::PerStep => 4_096,
+    }
 }
 
 /// The learning player's name in `league demo --learn`.
@@ -406,7 +415,7 @@ fn fresh_learner(
     family: PolicyFamily,
     arena: &arena::ArenaConfig,
 ) -> Result<player::learned::Checkpoint> {
-    if family.per_ball() {
+    if family::of(family).decision() == Decision::PerBall {
         // League training samples every ball a player decides, rallies included.
         return learner::strike::fresh_strike_checkpoint(
             arena,

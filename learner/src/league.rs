@@ -29,7 +29,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::*;
-use player::learned::{Checkpoint, ValueNorm, sha256_hex};
+use player::learned::{Checkpoint, Decision, ValueNorm, sha256_hex};
 use player::signals::{SIGNALS_DIM, StepSignals};
 use proto::authed;
 use proto::v1::{self, learner_service_client::LearnerServiceClient};
@@ -262,7 +262,7 @@ pub async fn run(
     let mut ckpt = Checkpoint::from_bytes(&cfg.checkpoint, Some(&att.checkpoint_sha256), &device)
         .map_err(|e| anyhow::anyhow!("the starting checkpoint: {e}"))?;
     let (od, ad) = (ckpt.spec.obs_dim, ckpt.spec.act_dim);
-    let per_ball = ckpt.spec.strike_family();
+    let per_ball = ckpt.spec.decision() == Decision::PerBall;
     let mut version = att.latest_version;
     tracing::info!(player_id = %cfg.player_id, learner_id = %att.learner_id, version, "attached");
     let mut stream = client

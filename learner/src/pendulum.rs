@@ -15,7 +15,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
+use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
+use player::policy::sample_gaussian;
 
 /// Gymnasium's pendulum constants (`PendulumEnv.__init__`, defaults).
 pub mod consts {
@@ -291,7 +292,7 @@ fn rollout(
         let input = Tensor::<2>::from_data(TensorData::new(x.clone(), [run.envs, od]), device);
         let mean = values(model.mean(input.clone()));
         let value = values(model.value(input));
-        let act = sample_actions(&mean, &[std], rng);
+        let act = sample_gaussian(&mean, &[std], rng);
         let (rewards, next_obs) = envs.step(&act, rng);
         // The time limit: bootstrap from the final observation's value.
         let timeouts = timeout_values(model, &next_obs, device);

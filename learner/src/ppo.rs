@@ -183,20 +183,6 @@ impl<'a> Transition<'a> {
     }
 }
 
-/// Actions drawn around `means` (every environment's row in order) with per-dimension standard
-/// deviations `std` (row `i`'s element `k` gets `std[k]`).
-pub fn sample_actions(means: &[f32], std: &[f32], rng: &mut impl rand::Rng) -> Vec<f32> {
-    use rand_distr::{Distribution, StandardNormal};
-    means
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let z: f32 = StandardNormal.sample(rng);
-            m + std[i % std.len()] * z
-        })
-        .collect()
-}
-
 /// `steps x envs` transitions (index `t * envs + e`).
 #[derive(Debug, Clone, Default)]
 pub struct Rollout {

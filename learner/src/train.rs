@@ -17,26 +17,23 @@ use arena::Controller;
 use arena::{Action, Arena, ArenaConfig};
 use burn::prelude::*;
 use player::learned::{
-    ActionLimits, Checkpoint, FlatPose, PolicyFamily, PolicySpec, apply_residual, flat_obs,
-    hierarchical_obs, sha256_hex,
+    ActionLimits, BallHistory, Checkpoint, Decision, Family, FlatPose, PREDICTOR_IN, PolicyFamily,
+    PolicySpec, predicted_position, sha256_hex,
 };
-use player::learned::{BallHistory, PREDICTOR_IN, predicted_position};
-use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT};
+use player::policy::{Mlp, PREDICTOR_HIDDEN, PREDICTOR_OUT, sample_gaussian};
 use player::signals::{SignalProbe, touch_error_m};
+use player::striker::{PlannerConfig, Striker};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
 use vocab::ReceivedCounts;
 
+use crate::ppo::{Ppo, PpoConfig, Rollout, Transition};
 use crate::predictor::OnlinePredictor;
 
 /// Predictor passes over its pairs after each PPO update.
 pub const PREDICTOR_EPOCHS: usize = 2;
-use player::striker::{PlannerConfig, Striker};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
-use rayon::prelude::*;
-use serde::Serialize;
-
-use crate::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
 
 pub use crate::reward::{RewardConfig, RewardTerms};
 
@@ -308,9 +305,11 @@ fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 
 struct Slot {
     arena: Arena,
-    /// The scripted strikers of the hierarchical family (None: flat).
+    /// The policy's family: what it observes and how its action applies.
+    family: &'static dyn Family,
+    /// The scripted strikers of the families that use one.
     strikers: Option<[Striker; 2]>,
-    /// The flat families' zero action ([`PolicySpec::zero_pose`]).
+    /// The zero action of the families without one ([`PolicySpec::zero_pose`]).
     stance: Vec<f32>,
     base: [Action; 2],
     raw: [Vec<f32>; 2],
@@ -324,18 +323,28 @@ impl Slot {
         let o = self.arena.output();
         for k in 0..2 {
             self.history[k].push(&o.obs[k]);
-            self.base[k] = match &mut self.strikers {
-                Some(s) => {
-                    let base = s[k].act(&o.obs[k], &o.mocap[k]);
-                    hierarchical_obs(&o.obs[k], &s[k], &base, &mut self.raw[k]);
-                    base
-                }
-                None => {
-                    flat_obs(&o.obs[k], &mut self.raw[k]);
-                    Action::hold(&self.stance)
-                }
+            let striker = self.strikers.as_mut().map(|s| &mut s[k]);
+            self.base[k] = match striker {
+                Some(s) => s.act(&o.obs[k], &o.mocap[k]),
+                None => Action::hold(&self.stance),
             };
+            let striker = self.strikers.as_ref().map(|s| &s[k]);
+            self.family
+                .observe(&o.obs[k], striker, &self.base[k], &mut self.raw[k]);
         }
+    }
+
+    /// Side `k`'s action for the policy's `action` (policy units).
+    fn action(
+        &mut self,
+        k: usize,
+        action: &[f32],
+        spec: &PolicySpec,
+        limits: &ActionLimits,
+    ) -> Action {
+        let striker = self.strikers.as_mut().map(|s| &mut s[k]);
+        self.family
+            .to_action(&self.base[k], action, spec, limits, striker)
     }
 }
 
@@ -351,11 +360,13 @@ fn make_slots(
     (0..n)
         .map(|i| {
             let seed = seed.wrapping_add(i as u64 * 7_919);
-            let strikers = spec.hierarchical_family().then(|| {
+            let family = spec.kind();
+            let strikers = family.uses_striker().then(|| {
                 [0, 1].map(|k| Striker::new(PlannerConfig::default(), robot, arena, seed * 2 + k))
             });
             let mut s = Slot {
                 arena: Arena::new(arena.clone(), seed)?,
+                family,
                 strikers,
                 base: [0, 1].map(|_| Action::hold(&zero)),
                 stance: zero.clone(),
@@ -453,7 +464,7 @@ impl Envs<'_> {
         let mut x = Vec::with_capacity(self.len() * self.spec.obs_dim);
         for (e, raw) in self.slots.iter().flat_map(|s| s.raw.iter()).enumerate() {
             x.extend_from_slice(raw);
-            if self.spec.predictive()
+            if self.spec.kind().predictive()
                 && let Some(p) = pred
             {
                 x.extend_from_slice(&p[e]);
@@ -481,7 +492,7 @@ impl Envs<'_> {
             .map(|(i, s)| {
                 let a = [0, 1].map(|k| {
                     let r = &act[(2 * i + k) * ad..(2 * i + k + 1) * ad];
-                    apply_residual(&s.base[k], r, spec, limits)
+                    s.action(k, r, spec, limits)
                 });
                 let out = s.arena.step(&a)?;
                 let mut res = [EnvStep::default(); 2];
@@ -548,7 +559,7 @@ impl Envs<'_> {
                 Tensor::<2>::from_data(TensorData::new(x.clone(), [envs, od]), &self.device);
             let mean: Vec<f32> = values(ckpt.model.mean(input.clone()));
             let value: Vec<f32> = values(ckpt.value(input));
-            let act = sample_actions(&mean, &std, rng);
+            let act = sample_gaussian(&mean, &std, rng);
             let flat = self.step(&act, rw, &pred)?;
             let mut step = Vec::with_capacity(envs);
             for (e, st) in flat.iter().enumerate() {
@@ -573,7 +584,7 @@ impl Envs<'_> {
     fn fit_predictor(&mut self, ckpt: &mut Checkpoint) -> Option<f32> {
         let p = self.predictor.as_mut()?;
         let mse = p.fit(PREDICTOR_EPOCHS, &self.device);
-        if self.spec.predictive() {
+        if self.spec.kind().predictive() {
             ckpt.model.set_predictor(p.model.clone());
         }
         mse
@@ -597,8 +608,8 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     let robot = Arena::new(cfg.arena.clone(), cfg.seed)?.robot().clone();
     let n = robot.num_joints();
     anyhow::ensure!(
-        !cfg.family.per_ball(),
-        "the {} family trains with learner::strike, not per-step PPO",
+        player::learned::family::of(cfg.family).decision() == Decision::PerStep,
+        "the {} family decides once per ball: it trains with learner::strike, not per-step PPO",
         cfg.family
     );
     let spec = PolicySpec::for_family(cfg.family, &cfg.arena.robot.name, n, cfg.hidden.clone())
@@ -611,7 +622,7 @@ pub fn train(cfg: &TrainConfig, mut progress: impl FnMut(&UpdateLog)) -> anyhow:
     {
         arena_cfg.serve = c.serves_at(0);
     }
-    let predictor = (spec.predictive() || cfg.predictive_shaping).then(|| {
+    let predictor = (spec.kind().predictive() || cfg.predictive_shaping).then(|| {
         let m =
             ckpt.model.predictor().cloned().unwrap_or_else(|| {
                 Mlp::new(PREDICTOR_IN, &PREDICTOR_HIDDEN, PREDICTOR_OUT, &device)

@@ -3,7 +3,8 @@
 //! wide margin within a bounded number of updates.
 
 use burn::prelude::*;
-use learner::ppo::{Ppo, PpoConfig, Rollout, Transition, sample_actions};
+use learner::ppo::{Ppo, PpoConfig, Rollout, Transition};
+use player::policy::sample_gaussian;
 use player::policy::{ActorCritic, ActorCriticConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -116,7 +117,7 @@ fn ppo_learns_to_reach_the_target_far_better_than_a_random_policy() {
             let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [ENVS, 2]), &device);
             let mean = rows(model.mean(x.clone()).detach());
             let value: Vec<f32> = model.value(x).detach().into_data().try_to_vec().unwrap();
-            let act = sample_actions(&mean, &[std], &mut rng);
+            let act = sample_gaussian(&mean, &[std], &mut rng);
             let (rewards, end) = env.step(&act);
             // The time limit is a cut, not a terminal state: bootstrap with V(final obs).
             let final_values: Vec<f32> = if end {

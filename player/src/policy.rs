@@ -28,6 +28,21 @@ pub fn gaussian_log_prob(action: &[f32], mean: &[f32], log_std: &[f32]) -> f32 {
         .sum()
 }
 
+/// Actions drawn around `means` (one or more rows in order) with per-dimension standard
+/// deviations `std` (row `i`'s element `k` gets `std[k]`): the one exploration sampler, used by
+/// exploring players and by the learner's rollouts alike.
+pub fn sample_gaussian(means: &[f32], std: &[f32], rng: &mut impl rand::Rng) -> Vec<f32> {
+    use rand_distr::{Distribution, StandardNormal};
+    means
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let z: f32 = StandardNormal.sample(rng);
+            m + std[i % std.len()] * z
+        })
+        .collect()
+}
+
 /// Shape of an actor-critic.
 #[derive(Config, Debug, PartialEq)]
 pub struct ActorCriticConfig {

@@ -265,7 +265,8 @@ closed_set! {
 
 closed_set! {
     /// What a learned policy's network drives: the shape of its input and output, and
-    /// whether it plays through the scripted striker.
+    /// whether it plays through the scripted striker (the names; what each does is its
+    /// `player::learned::Family`).
     PolicyFamily, "policy family" {
         /// Per-step residuals on the scripted striker's joint and carriage targets.
         Hierarchical = "hierarchical",
@@ -275,18 +276,6 @@ closed_set! {
         FlatReactive = "flat-reactive",
         /// The flat reactive input plus an online ball predictor's future ball position.
         FlatPredictive = "flat-predictive",
-    }
-}
-
-impl PolicyFamily {
-    /// Whether the policy plays through the scripted striker (hierarchical, strike-residual).
-    pub const fn uses_striker(self) -> bool {
-        matches!(self, Self::Hierarchical | Self::StrikeResidual)
-    }
-
-    /// Whether the policy decides once per incoming ball rather than every control step.
-    pub const fn per_ball(self) -> bool {
-        matches!(self, Self::StrikeResidual)
     }
 }
 

@@ -21,7 +21,7 @@ pub mod replay;
 use arena::Controller;
 use arena::{Arena, ArenaConfig, EventKind, RallyResult};
 use player::batched::BatchedNet;
-use player::learned::PolicyPlayer;
+use player::learned::{Decision, PolicyPlayer};
 use player::signals::{SIGNALS_DIM, SignalProbe, StepSignals};
 use player::{PlayerError, PlayerSpec};
 use proto::v1::{self, player_kind::Kind};
@@ -160,7 +160,7 @@ impl Seat {
 #[derive(Debug)]
 struct Recorder {
     side: usize,
-    /// The seat's policy decides once per ball (rows are balls).
+    /// The seat's policy decides once per ball (rows are balls: its family's [`Decision`]).
     per_ball: bool,
     /// A per-ball decision whose ball is not decided yet.
     open: Option<OpenBall>,
@@ -212,7 +212,9 @@ impl Recorder {
         };
         Self {
             side,
-            per_ball: seat.policy().is_some_and(|p| p.spec().strike_family()),
+            per_ball: seat
+                .policy()
+                .is_some_and(|p| p.spec().decision() == Decision::PerBall),
             open: None,
             obs_dim,
             act_dim,

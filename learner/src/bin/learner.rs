@@ -247,16 +247,17 @@ fn train(a: &TrainArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from("out/train").join(a.family.as_str()));
-    if a.family.per_ball() {
+    let family = player::learned::family::of(a.family);
+    if family.decision() == player::learned::Decision::PerBall {
         return train_strike(a, hidden, arena, out);
     }
     let cfg = learner::train::TrainConfig {
-        curriculum: (a.family != player::learned::PolicyFamily::Hierarchical).then(|| {
-            learner::train::Curriculum {
+        curriculum: family
+            .contact_curriculum()
+            .then(|| learner::train::Curriculum {
                 strict_contact_event: a.strict_contact_event,
                 ..Default::default()
-            }
-        }),
+            }),
         family: a.family,
         arenas: a.arenas,
         steps_per_env: a.steps,
