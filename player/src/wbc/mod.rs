@@ -95,6 +95,11 @@ pub struct WbcConfig {
     /// (s) from the pelvis's fore-aft place (its speed from the last two motion-capture
     /// samples), so the stroke itself keeps its speed; `None`: they never lift.
     pub strike_window_s: Option<f64>,
+    /// Fastest the waist's joint targets may move inside the strike window (rad/s); `None`:
+    /// as the inner controller sends them.
+    pub strike_waist_rate_radps: Option<f64>,
+    /// The same for both arms' joints.
+    pub strike_arm_rate_radps: Option<f64>,
     /// Footstep limits and timing.
     pub steps: StepLimits,
 }
@@ -116,6 +121,8 @@ impl Default for WbcConfig {
             arm_rate_radps: None,
             follow_base_target: true,
             strike_window_s: None,
+            strike_waist_rate_radps: None,
+            strike_arm_rate_radps: None,
             steps: StepLimits::default(),
         }
     }
@@ -243,6 +250,8 @@ pub struct WholeBody {
     falls_seen: Option<u32>,
     /// Per joint: the most its target moves per control step (rad; infinite: not limited).
     target_step_max: Vec<f64>,
+    /// The same inside the strike window.
+    strike_step_max: Vec<f64>,
     /// The joint targets sent at the last step (the rate limits' reference).
     last_targets: Vec<f32>,
     /// The last new motion-capture sample of the ball: capture time (s) and position.
@@ -359,6 +368,7 @@ impl WholeBody {
             plan_target: [0.0; 3],
             falls_seen: None,
             target_step_max: Vec::new(),
+            strike_step_max: Vec::new(),
             last_targets: vec![0.0; n],
             ball_seen: None,
             ball_vx_mps: 0.0,
@@ -367,18 +377,25 @@ impl WholeBody {
             model,
         };
         let dt = wbc.control_dt_s;
-        wbc.target_step_max = (0..n)
-            .map(|j| {
-                let rate = if robot.waist.contains(&j) {
-                    wbc.cfg.waist_rate_radps
-                } else if robot.right_arm.contains(&j) || robot.left_arm.contains(&j) {
-                    wbc.cfg.arm_rate_radps
-                } else {
-                    None
-                };
-                rate.map_or(f64::INFINITY, |r| r * dt)
-            })
-            .collect();
+        let steps_max = |waist: Option<f64>, arm: Option<f64>| -> Vec<f64> {
+            (0..n)
+                .map(|j| {
+                    let rate = if robot.waist.contains(&j) {
+                        waist
+                    } else if robot.right_arm.contains(&j) || robot.left_arm.contains(&j) {
+                        arm
+                    } else {
+                        None
+                    };
+                    rate.map_or(f64::INFINITY, |r| r * dt)
+                })
+                .collect()
+        };
+        wbc.target_step_max = steps_max(wbc.cfg.waist_rate_radps, wbc.cfg.arm_rate_radps);
+        wbc.strike_step_max = steps_max(
+            wbc.cfg.strike_waist_rate_radps,
+            wbc.cfg.strike_arm_rate_radps,
+        );
         wbc.reset_odometry();
         Ok(wbc)
     }
@@ -934,14 +951,18 @@ impl Controller for WholeBody {
             self.state.base[2] as f32,
         ];
         let mut action = self.inner.act(&self.inner_obs, mocap);
-        let striking = self.striking(obs);
+        let limits = if self.striking(obs) {
+            &self.strike_step_max
+        } else {
+            &self.target_step_max
+        };
         for ((t, last), &max) in action
             .joint_targets
             .iter_mut()
             .zip(&mut self.last_targets)
-            .zip(&self.target_step_max)
+            .zip(limits)
         {
-            if max.is_finite() && !striking {
+            if max.is_finite() {
                 let max = max as f32;
                 *t = *last + (*t - *last).clamp(-max, max);
             }

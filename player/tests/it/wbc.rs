@@ -259,6 +259,23 @@ fn the_shipped_controller_files_hold_the_play_constants_and_the_defaults() {
     };
     assert_eq!(read("play.toml"), WbcConfig::for_play());
     assert_eq!(read("stepping.toml"), WbcConfig::default());
+    assert_eq!(
+        read("play-capped.toml"),
+        WbcConfig {
+            strike_window_s: Some(0.6),
+            strike_waist_rate_radps: Some(2.0),
+            strike_arm_rate_radps: Some(8.0),
+            ..WbcConfig::for_play()
+        }
+    );
+    // Every named set parses (an unknown or misspelt field is refused).
+    let dir = format!("{}/wbc", env!("CARGO_MANIFEST_DIR"));
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        if name.ends_with(".toml") {
+            read(&name);
+        }
+    }
 }
 
 /// The strike window: the rate limits hold while the ball is far in time, and lift while it
@@ -293,7 +310,7 @@ fn the_rate_limits_lift_only_inside_the_strike_window() {
     let waist = robot.waist[0];
     let stance = robot.stance();
     // The waist's first target after a ball seen at 3.0 m and then at 3.0 - speed * 0.1 m.
-    let first_step = |speed: f32| -> f64 {
+    let first_step = |wbc: &WbcConfig, speed: f32| -> f64 {
         let inner = Lean(stance.clone(), robot.waist.clone());
         let mut c = WholeBody::new(Box::new(inner), wbc.clone(), &robot, &cfg).unwrap();
         let mut obs = arena.output().obs[0].clone();
@@ -307,9 +324,16 @@ fn the_rate_limits_lift_only_inside_the_strike_window() {
         f64::from(a.joint_targets[waist] - stance[waist])
     };
     // At 1 m/s the ball is ~2.9 s away: the waist moves 0.5 rad/s for two steps.
-    assert!((first_step(1.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
+    assert!((first_step(&wbc, 1.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
     // At 10 m/s it is 0.29 s away: the target goes through as sent.
-    assert!((first_step(10.0) - 1.0).abs() < 1e-5);
+    assert!((first_step(&wbc, 10.0) - 1.0).abs() < 1e-5);
     // Going away from the player (negative speed toward it): limited.
-    assert!((first_step(-10.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
+    assert!((first_step(&wbc, -10.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
+    // With a limit of its own inside the window, the second step moves 3 rad/s.
+    let capped = WbcConfig {
+        strike_waist_rate_radps: Some(3.0),
+        ..wbc.clone()
+    };
+    assert!((first_step(&capped, 10.0) - (0.5 + 3.0) * dt).abs() < 1e-5);
+    assert!((first_step(&capped, 1.0) - 2.0 * 0.5 * dt).abs() < 1e-5);
 }
