@@ -18,6 +18,7 @@ pub mod h2h;
 pub mod query;
 pub mod replay;
 pub mod scale;
+pub mod seeds;
 pub mod serve;
 
 use std::path::Path;

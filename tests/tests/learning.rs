@@ -177,3 +177,85 @@ async fn a_learner_trains_from_league_trajectories_and_publishes_versions() {
     assert_ne!(sha256_hex(&published), sha, "the weights changed");
     coord.stop();
 }
+
+/// `league seeds`: one recipe over two seeds, each final checkpoint evaluated frozen on the
+/// same serves, with a baseline beside them; a recipe that sets its own seed, and an
+/// evaluation seed among the training serves, are refused.
+#[test]
+fn league_seeds_trains_every_seed_and_writes_the_across_seed_table() {
+    let dir = tempfile::tempdir().unwrap();
+    learner_bin();
+    let recipe = [
+        "--family",
+        "strike-residual",
+        "--updates",
+        "1",
+        "--arenas",
+        "1",
+        "--serves-per-arena",
+        "2",
+        "--hidden",
+        "8,8",
+        "--condition",
+        "original",
+    ];
+    let out = dir.path().join("seeds");
+    let run = |extra: &[&str], recipe: &[&str]| {
+        Command::new(league_bin())
+            .args([
+                "seeds",
+                "--seeds",
+                "1,2",
+                "--eval-serves",
+                "6",
+                "--baseline",
+                "idle",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .arg("--")
+            .args(recipe)
+            .output()
+            .unwrap()
+    };
+    let ok = run(&["--eval-seed", "5"], &recipe);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let table = String::from_utf8_lossy(&ok.stdout);
+    assert!(table.contains("Across 2 seeds: mean"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("seeds.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3, "two seeds and the baseline");
+    for (r, seed) in rows.iter().zip([1, 2]) {
+        assert_eq!(r["seed"], seed);
+        assert_eq!(r["updates"], 1);
+        assert!(r["samples"].as_u64().unwrap() > 0);
+        assert!(r["serves"].as_u64().unwrap() >= 5, "{r}");
+        assert!(out.join(format!("seed-{seed}/policy.safetensors")).exists());
+    }
+    assert_eq!(rows[2]["player"], "idle");
+    assert_eq!(rows[2]["valid"], 0, "idle returns nothing");
+    let across = &json["across_seeds"];
+    assert_eq!(across["n"], 2);
+    let mean = across["mean"].as_f64().unwrap();
+    let rates: Vec<f64> = rows[..2]
+        .iter()
+        .map(|r| r["valid_rate"].as_f64().unwrap())
+        .collect();
+    assert!((mean - (rates[0] + rates[1]) / 2.0).abs() < 1e-12);
+    assert!(across["ci95"].is_array());
+
+    let mut own_seed = recipe.to_vec();
+    own_seed.extend(["--seed", "3"]);
+    let refused = run(&["--eval-seed", "5"], &own_seed);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--seed"));
+    let training = run(&["--eval-seed", "1000000001"], &recipe);
+    assert!(!training.status.success());
+    assert!(String::from_utf8_lossy(&training.stderr).contains("training seed"));
+}

@@ -84,6 +84,10 @@ enum Cmd {
     /// Evaluate frozen players against the serve machine under one named condition, locally or
     /// (--coordinator) on the league's workers.
     Eval(league_cli::eval::EvalArgs),
+    /// Train one recipe (`learner train` arguments after --) over several seeds, evaluate each
+    /// seed's final checkpoint frozen on the same held-out serves, and write the table: every
+    /// seed, the across-seed mean with its t interval, and baselines on the same serves.
+    Seeds(league_cli::seeds::SeedsArgs),
     /// Evaluations stored by the league, per player version, newest first.
     Evaluations {
         #[command(flatten)]
@@ -128,7 +132,7 @@ async fn main() -> Result<()> {
     };
     let quiet = matches!(
         &cli.cmd,
-        Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_) | Cmd::H2h(_)
+        Cmd::Demo(_) | Cmd::Bench(_) | Cmd::Eval(_) | Cmd::Seeds(_) | Cmd::H2h(_)
     );
     league_cli::init_logging(json_logs, if quiet { "warn" } else { "info" });
     match cli.cmd {
@@ -170,6 +174,7 @@ async fn main() -> Result<()> {
         } => league_cli::query::evaluations(&target, player, version).await,
         Cmd::Promotions { target, player } => league_cli::query::promotions(&target, player).await,
         Cmd::Eval(a) => tokio::task::spawn_blocking(move || league_cli::eval::run(&a)).await?,
+        Cmd::Seeds(a) => tokio::task::spawn_blocking(move || league_cli::seeds::run(&a)).await?,
         Cmd::H2h(a) => tokio::task::spawn_blocking(move || league_cli::h2h::run(&a)).await?,
         Cmd::EloPlot {
             target,
