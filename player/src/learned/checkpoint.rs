@@ -75,8 +75,8 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 pub use vocab::hex;
 
-/// The metadata of a safetensors file (its JSON header's `__metadata__`).
-fn metadata(bytes: &[u8]) -> Result<serde_json::Map<String, serde_json::Value>, CheckpointError> {
+/// A safetensors file's JSON header, and its length in bytes.
+fn header(bytes: &[u8]) -> Result<(serde_json::Value, usize), CheckpointError> {
     let len = bytes
         .get(..8)
         .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize)
@@ -84,12 +84,35 @@ fn metadata(bytes: &[u8]) -> Result<serde_json::Map<String, serde_json::Value>, 
     let header = bytes
         .get(8..8usize.saturating_add(len))
         .ok_or_else(|| CheckpointError::Format("truncated safetensors header".into()))?;
-    let v: serde_json::Value = serde_json::from_slice(header)
+    let v = serde_json::from_slice(header)
         .map_err(|e| CheckpointError::Format(format!("header is not JSON: {e}")))?;
-    v.get("__metadata__")
+    Ok((v, len))
+}
+
+/// The metadata of a safetensors file (its JSON header's `__metadata__`).
+fn metadata(bytes: &[u8]) -> Result<serde_json::Map<String, serde_json::Value>, CheckpointError> {
+    header(bytes)?
+        .0
+        .get("__metadata__")
         .and_then(|m| m.as_object())
         .cloned()
         .ok_or_else(|| CheckpointError::Format("no metadata".into()))
+}
+
+/// The same safetensors file with its header's keys sorted (padded with spaces to a multiple
+/// of 8 bytes, as the format's writers do): the store writes the metadata from a hash map, in
+/// an order that changed from run to run, so the same network had different SHA-256s.
+fn canonical(bytes: &[u8]) -> Result<Vec<u8>, CheckpointError> {
+    let (mut h, len) = header(bytes)?;
+    h.sort_all_objects();
+    let mut text = serde_json::to_vec(&h).map_err(|e| CheckpointError::Format(e.to_string()))?;
+    text.resize(text.len().next_multiple_of(8), b' ');
+    let data = &bytes[8 + len..];
+    let mut out = Vec::with_capacity(8 + text.len() + data.len());
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(data);
+    Ok(out)
 }
 
 impl Checkpoint {
@@ -122,7 +145,8 @@ impl Checkpoint {
             .add_scalar(self.value_norm.mean)
     }
 
-    /// The safetensors bytes, with the spec and normaliser as metadata.
+    /// The safetensors bytes, with the spec and normalisers as metadata; the same checkpoint
+    /// always gives the same bytes.
     pub fn to_bytes(&self) -> Result<Vec<u8>, CheckpointError> {
         let spec = serde_json::to_string(&self.spec)
             .map_err(|e| CheckpointError::Format(e.to_string()))?;
@@ -137,9 +161,10 @@ impl Checkpoint {
         self.model
             .save_into(&mut store)
             .map_err(|e| CheckpointError::Format(e.to_string()))?;
-        store
+        let bytes = store
             .get_bytes()
-            .map_err(|e| CheckpointError::Format(e.to_string()))
+            .map_err(|e| CheckpointError::Format(e.to_string()))?;
+        canonical(&bytes)
     }
 
     /// Loads bytes, checking their SHA-256 when `sha256` is given, the spec, and every tensor.
@@ -246,6 +271,10 @@ mod tests {
         let mut ckpt = Checkpoint::init(spec.clone(), &device);
         ckpt.norm.update(&vec![0.5; spec.obs_dim * 3]);
         let bytes = ckpt.to_bytes().unwrap();
+        // The same checkpoint, the same bytes (so the same content address).
+        for _ in 0..4 {
+            assert_eq!(ckpt.to_bytes().unwrap(), bytes);
+        }
         let sha = sha256_hex(&bytes);
         let back = Checkpoint::from_bytes(&bytes, Some(&sha), &device).unwrap();
         assert_eq!(
