@@ -54,6 +54,29 @@ fn unit_action_bound() -> f32 {
 }
 
 impl PolicySpec {
+    /// A spec of `family` for `robot` with `dims` (observations, actions), `hidden` layers and
+    /// `residual` scales (joint rad, carriage m and rad per unit action), offset from the
+    /// stance with unit action bounds: what [`Family::spec`] builds.
+    pub fn new(
+        family: PolicyFamily,
+        robot: &str,
+        dims: (usize, usize),
+        hidden: Vec<usize>,
+        residual: (f32, f32),
+    ) -> Self {
+        Self {
+            family,
+            robot: robot.into(),
+            obs_dim: dims.0,
+            act_dim: dims.1,
+            hidden,
+            joint_residual_rad: residual.0,
+            base_residual: residual.1,
+            flat_pose: FlatPose::Stance,
+            action_bound: 1.0,
+        }
+    }
+
     /// The spec of `family` for a robot of `n_joints` joints ([`Family::spec`]).
     pub fn for_family(
         family: PolicyFamily,

@@ -4,9 +4,9 @@
 use arena::{Action, Observation};
 use vocab::PolicyFamily;
 
+use super::Family;
 use super::flat_reactive::FlatReactive;
-use super::{Decision, Family};
-use crate::learned::spec::{ActionLimits, PolicySpec};
+use crate::learned::spec::PolicySpec;
 use crate::striker::Striker;
 
 /// The flat predictive family.
@@ -26,10 +26,6 @@ impl Family for FlatPredictive {
         }
     }
 
-    fn decision(&self) -> Decision {
-        Decision::PerStep
-    }
-
     fn uses_striker(&self) -> bool {
         false
     }
@@ -46,16 +42,5 @@ impl Family for FlatPredictive {
         out: &mut Vec<f32>,
     ) -> bool {
         FlatReactive.observe(obs, striker, base, out)
-    }
-
-    fn to_action(
-        &self,
-        base: &Action,
-        action: &[f32],
-        spec: &PolicySpec,
-        limits: &ActionLimits,
-        striker: Option<&mut Striker>,
-    ) -> Action {
-        FlatReactive.to_action(base, action, spec, limits, striker)
     }
 }

@@ -4,8 +4,8 @@
 use arena::{Action, Observation};
 use vocab::PolicyFamily;
 
-use super::{Decision, Family};
-use crate::learned::spec::{ActionLimits, FlatPose, PolicySpec, apply_residual};
+use super::Family;
+use crate::learned::spec::PolicySpec;
 use crate::striker::Striker;
 
 /// Joint target scale of the flat family around the default pose (rad per unit action; TTRL's
@@ -32,21 +32,13 @@ impl Family for FlatReactive {
     }
 
     fn spec(&self, robot: &str, n_joints: usize, hidden: Vec<usize>) -> PolicySpec {
-        PolicySpec {
-            family: self.id(),
-            robot: robot.into(),
-            obs_dim: Observation::flat_len(n_joints),
-            act_dim: n_joints + 3,
+        PolicySpec::new(
+            self.id(),
+            robot,
+            (Observation::flat_len(n_joints), n_joints + 3),
             hidden,
-            joint_residual_rad: FLAT_JOINT_SCALE_RAD,
-            base_residual: FLAT_BASE_SCALE,
-            flat_pose: FlatPose::Stance,
-            action_bound: 1.0,
-        }
-    }
-
-    fn decision(&self) -> Decision {
-        Decision::PerStep
+            (FLAT_JOINT_SCALE_RAD, FLAT_BASE_SCALE),
+        )
     }
 
     fn uses_striker(&self) -> bool {
@@ -62,16 +54,5 @@ impl Family for FlatReactive {
     ) -> bool {
         flat_obs(obs, out);
         true
-    }
-
-    fn to_action(
-        &self,
-        base: &Action,
-        action: &[f32],
-        spec: &PolicySpec,
-        limits: &ActionLimits,
-        _striker: Option<&mut Striker>,
-    ) -> Action {
-        apply_residual(base, action, spec, limits)
     }
 }

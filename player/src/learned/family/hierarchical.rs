@@ -4,8 +4,8 @@
 use arena::{Action, Observation};
 use vocab::PolicyFamily;
 
-use super::{Decision, Family};
-use crate::learned::spec::{ActionLimits, FlatPose, PolicySpec, apply_residual};
+use super::Family;
+use crate::learned::spec::PolicySpec;
 use crate::striker::Striker;
 
 /// Longest time to strike the observation carries (s); later strikes read as this.
@@ -51,21 +51,16 @@ impl Family for Hierarchical {
     }
 
     fn spec(&self, robot: &str, n_joints: usize, hidden: Vec<usize>) -> PolicySpec {
-        PolicySpec {
-            family: self.id(),
-            robot: robot.into(),
-            obs_dim: hierarchical_obs_len(n_joints),
-            act_dim: hierarchical_act_len(n_joints),
+        PolicySpec::new(
+            self.id(),
+            robot,
+            (
+                hierarchical_obs_len(n_joints),
+                hierarchical_act_len(n_joints),
+            ),
             hidden,
-            joint_residual_rad: 0.1,
-            base_residual: 0.1,
-            flat_pose: FlatPose::Stance,
-            action_bound: 1.0,
-        }
-    }
-
-    fn decision(&self) -> Decision {
-        Decision::PerStep
+            (0.1, 0.1),
+        )
     }
 
     fn uses_striker(&self) -> bool {
@@ -82,16 +77,5 @@ impl Family for Hierarchical {
         let Some(s) = striker else { return false };
         hierarchical_obs(obs, s, base, out);
         true
-    }
-
-    fn to_action(
-        &self,
-        base: &Action,
-        action: &[f32],
-        spec: &PolicySpec,
-        limits: &ActionLimits,
-        _striker: Option<&mut Striker>,
-    ) -> Action {
-        apply_residual(base, action, spec, limits)
     }
 }

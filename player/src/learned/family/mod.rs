@@ -25,7 +25,7 @@ pub use strike_residual::{
 use arena::{Action, Observation};
 use vocab::PolicyFamily;
 
-use super::spec::{ActionLimits, PolicySpec};
+use super::spec::{ActionLimits, PolicySpec, apply_residual};
 use crate::striker::Striker;
 
 /// When a family's network decides, which fixes what the worker records and how the
@@ -49,8 +49,10 @@ pub trait Family: Sync {
     /// scales (the flat pose stance, action bound 1).
     fn spec(&self, robot: &str, n_joints: usize, hidden: Vec<usize>) -> PolicySpec;
 
-    /// When it decides.
-    fn decision(&self) -> Decision;
+    /// When it decides (by default every control step).
+    fn decision(&self) -> Decision {
+        Decision::PerStep
+    }
 
     /// Whether it plays through the scripted striker: the striker's action is the base its
     /// output corrects, and the flat pose and action bound do not apply.
@@ -86,16 +88,19 @@ pub trait Family: Sync {
     ) -> bool;
 
     /// The arena action of the network's `action` (policy units) on top of `base`, kept
-    /// within `limits`; a family that corrects the striker's plan sets it on `striker` and
-    /// returns `base`, the correction acting from the next step.
+    /// within `limits`: by default the spec's scaled residuals added to `base`
+    /// ([`apply_residual`]); a family that corrects the striker's plan sets it on `striker`
+    /// and returns `base`, the correction acting from the next step.
     fn to_action(
         &self,
         base: &Action,
         action: &[f32],
         spec: &PolicySpec,
         limits: &ActionLimits,
-        striker: Option<&mut Striker>,
-    ) -> Action;
+        _striker: Option<&mut Striker>,
+    ) -> Action {
+        apply_residual(base, action, spec, limits)
+    }
 }
 
 /// The family named `id`: the registry, one line per family.

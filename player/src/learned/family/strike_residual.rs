@@ -5,7 +5,7 @@ use arena::{Action, Observation};
 use vocab::PolicyFamily;
 
 use super::{Decision, Family};
-use crate::learned::spec::{ActionLimits, FlatPose, PolicySpec};
+use crate::learned::spec::{ActionLimits, PolicySpec};
 use crate::striker::{StrikeAdjust, Striker};
 
 /// The strike-residual family decides its correction at the first control step of an incoming
@@ -87,17 +87,13 @@ impl Family for StrikeResidual {
 
     /// Scales [`STRIKE_SCALES`]; the joint and carriage residual fields are unused (0).
     fn spec(&self, robot: &str, _n_joints: usize, hidden: Vec<usize>) -> PolicySpec {
-        PolicySpec {
-            family: self.id(),
-            robot: robot.into(),
-            obs_dim: STRIKE_OBS_LEN,
-            act_dim: STRIKE_ACT_LEN,
+        PolicySpec::new(
+            self.id(),
+            robot,
+            (STRIKE_OBS_LEN, STRIKE_ACT_LEN),
             hidden,
-            joint_residual_rad: 0.0,
-            base_residual: 0.0,
-            flat_pose: FlatPose::Stance,
-            action_bound: 1.0,
-        }
+            (0.0, 0.0),
+        )
     }
 
     fn decision(&self) -> Decision {
