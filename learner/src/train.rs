@@ -462,11 +462,10 @@ impl Envs<'_> {
     /// Every environment's observation (planned at the end of the previous step), raw.
     fn gather(&self, pred: &Option<Vec<[f32; 3]>>) -> Vec<f32> {
         let mut x = Vec::with_capacity(self.len() * self.spec.obs_dim);
+        let predictive = self.spec.kind().predictive();
         for (e, raw) in self.slots.iter().flat_map(|s| s.raw.iter()).enumerate() {
             x.extend_from_slice(raw);
-            if self.spec.kind().predictive()
-                && let Some(p) = pred
-            {
+            if predictive && let Some(p) = pred {
                 x.extend_from_slice(&p[e]);
             }
         }
